@@ -1,0 +1,1 @@
+"""fusion-review core: everything that runs without a screen."""

@@ -1,0 +1,60 @@
+"""The exceptions fusion-review raises for bad input.
+
+Every reader that meets bad input raises a subclass of :class:`FusionReviewError` whose message
+names the file, the line or field, and what was expected. The CLI turns them into one line on
+stderr and a non-zero exit code; the GUI shows them and keeps the user's work.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+
+class FusionReviewError(Exception):
+    """Base of every error caused by input the user gave us (files, specs, configs)."""
+
+
+class InputFileError(FusionReviewError):
+    """A file is missing, unreadable or malformed.
+
+    The message reads ``PATH[:LINE]: WHAT`` so that editors and terminals can jump to it.
+    """
+
+    def __init__(self, path: str | Path, problem: str, line: int | None = None):
+        self.path = Path(path)
+        self.problem = problem
+        self.line = line
+        where = f"{self.path}:{line}" if line is not None else str(self.path)
+        super().__init__(f"{where}: {problem}")
+
+
+class CalibrationError(InputFileError):
+    """A KITTI calib file lacks a key or has the wrong number of values."""
+
+
+class PointCloudError(InputFileError):
+    """A velodyne scan is truncated or not a float32 (x, y, z, reflectance) array."""
+
+
+class ImageError(InputFileError):
+    """An image is missing or cannot be decoded."""
+
+
+class LabelError(InputFileError):
+    """A label_2 / result line has the wrong number of fields or a non-number."""
+
+
+class ModelFileError(InputFileError):
+    """A model file is not what its source expects (not ONNX, other inputs/outputs, bad checkpoint)."""
+
+
+class DatasetError(FusionReviewError):
+    """A dataset root lacks a folder, or a frame id is not in it."""
+
+
+class ConfigError(FusionReviewError):
+    """A configuration file or source spec string is invalid."""
+
+
+class ChecksumError(InputFileError):
+    """A downloaded or cached sample file does not match its manifest checksum."""

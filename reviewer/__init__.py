@@ -1,0 +1,1 @@
+"""The PySide6 reviewer application; it only calls fusion_core."""
