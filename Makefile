@@ -11,10 +11,10 @@ export QT_QPA_PLATFORM ?= offscreen
 
 .PHONY: demo test system-deps venv lint clean
 
-demo: $(STAMP)
+demo: system-deps $(STAMP)
 	$(BIN)/fusion-review info
 
-test: $(STAMP)
+test: system-deps $(STAMP)
 	$(BIN)/python -m pytest -n 2 -q
 
 lint: $(STAMP)
@@ -25,8 +25,7 @@ system-deps:
 
 venv: $(STAMP)
 
-$(STAMP): pyproject.toml scripts/install_system_deps.sh
-	@bash scripts/install_system_deps.sh $(SYSTEM_PACKAGES)
+$(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
 	$(BIN)/python -m pip install --quiet -e '.[dev]'
