@@ -1,0 +1,77 @@
+"""``fusion-review info [DATASET] [--split NAME|FILE]``: what a KITTI dataset holds.
+
+Prints frames, the ImageSets splits' counts among those frames, ground-truth objects per class
+and points per scan (min / median / max, from the velodyne file sizes alone).
+"""
+
+from __future__ import annotations
+
+import argparse
+from collections import Counter
+
+import numpy as np
+
+from fusion_core.kitti import KittiDataset, read_split, velodyne_point_count
+
+
+def register(subparsers) -> None:
+    parser = subparsers.add_parser(
+        "info",
+        help="summarise a KITTI dataset (the sample data by default)",
+        description="Summarise a KITTI dataset: frames, splits, objects per class, points a scan.",
+    )
+    parser.add_argument(
+        "dataset",
+        nargs="?",
+        help="KITTI root with training/ and ImageSets/, or a folder with calib/ velodyne/ ...",
+    )
+    parser.add_argument("--split", help="restrict to a split: a name in ImageSets/ or a file")
+    parser.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    if args.dataset is None:
+        from fusion_core.samples import sample_dataset
+
+        dataset = sample_dataset(args.split)
+    else:
+        dataset = KittiDataset(args.dataset, split=args.split)
+    print(format_table(info_rows(dataset)))
+    return 0
+
+
+def info_rows(dataset: KittiDataset) -> list[tuple[str, str]]:
+    """(label, value) rows describing the dataset's selected frames."""
+    frames = set(dataset.frame_ids)
+    rows = [("dataset", str(dataset.root))]
+    if dataset.split_path is not None:
+        rows.append(
+            ("split", f"{dataset.split_path} ({len(dataset.missing_ids)} listed not on disk)")
+        )
+    rows.append(("frames", str(len(frames))))
+    for name, path in dataset.split_files.items():
+        listed = read_split(path)
+        rows.append(
+            (f"  in {name}", f"{len(frames.intersection(listed))} (of {len(listed)} listed)")
+        )
+    labelled = [i for i in dataset.frame_ids if dataset.has_labels(i)]
+    rows.append(("labelled frames", str(len(labelled))))
+    objects = Counter()
+    for frame_id in labelled:
+        objects.update(dataset.labels(frame_id).class_name.tolist())
+    for name, count in sorted(objects.items(), key=lambda item: (-item[1], item[0])):
+        rows.append((f"  {name}", str(count)))
+    if dataset.frame_ids and (dataset.data_dir / "velodyne").is_dir():
+        counts = [velodyne_point_count(dataset.velodyne_path(i)) for i in dataset.frame_ids]
+        rows.append(
+            (
+                "points per frame",
+                f"min {min(counts)}, median {int(np.median(counts))}, max {max(counts)}",
+            )
+        )
+    return rows
+
+
+def format_table(rows: list[tuple[str, str]]) -> str:
+    width = max(len(label) for label, _ in rows)
+    return "\n".join(f"{label:<{width}}  {value}" for label, value in rows)

@@ -1,0 +1,97 @@
+"""``fusion-review info`` on the sample data and on bad datasets."""
+
+from __future__ import annotations
+
+import shutil
+import subprocess
+import sys
+from collections import Counter
+
+import numpy as np
+import pytest
+
+from fusion_core.cli import main
+
+RUN_CLI = "import sys; from fusion_core.cli import main; sys.exit(main())"
+
+
+def info(capsys, *args):
+    code = main(["info", *args])
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def table(out):
+    """The printed rows as {label: value}."""
+    return dict(line.strip().split("  ", 1) for line in out.splitlines())
+
+
+def test_info_on_the_sample_data(capsys, monkeypatch, kitti_root):
+    monkeypatch.setenv("FUSION_REVIEW_DATA", str(kitti_root.parent))
+    code, out, err = info(capsys)
+    assert code == 0 and err == ""
+    rows = {label: value.strip() for label, value in table(out).items()}
+    assert rows["frames"] == "33"
+    assert rows["in val"].startswith("16 (of ")
+    assert rows["in train"].startswith("17 (of ")
+    labels = Counter(
+        line.split()[0]
+        for path in (kitti_root / "training" / "label_2").glob("*.txt")
+        for line in path.read_text().splitlines()
+        if line.strip()
+    )
+    assert {name: int(rows[name]) for name in labels} == labels
+    sizes = [p.stat().st_size // 16 for p in (kitti_root / "training" / "velodyne").glob("*.bin")]
+    expected = f"min {min(sizes)}, median {int(np.median(sizes))}, max {max(sizes)}"
+    assert rows["points per frame"] == expected
+
+
+def test_info_with_a_split(capsys, kitti_root):
+    code, out, _ = info(capsys, str(kitti_root), "--split", "val")
+    rows = {label: value.strip() for label, value in table(out).items()}
+    assert code == 0 and rows["frames"] == "16" and rows["in train"].startswith("0 ")
+
+
+@pytest.fixture
+def broken_dataset(kitti_root, tmp_path):
+    """A copy of two frames' files with a truncated scan for 000001."""
+    training = kitti_root / "training"
+    for folder, suffix in (("calib", "txt"), ("velodyne", "bin"), ("label_2", "txt")):
+        (tmp_path / folder).mkdir()
+        for frame_id in ("000000", "000001"):
+            shutil.copy(training / folder / f"{frame_id}.{suffix}", tmp_path / folder)
+    scan = tmp_path / "velodyne" / "000001.bin"
+    scan.chmod(0o644)
+    scan.write_bytes(scan.read_bytes()[:-4])
+    return tmp_path
+
+
+def test_bad_input_is_one_line_and_a_nonzero_exit(broken_dataset):
+    result = subprocess.run(
+        [sys.executable, "-c", RUN_CLI, "info", str(broken_dataset)],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert result.returncode != 0
+    assert result.stdout == ""
+    assert len(result.stderr.splitlines()) == 1
+    assert "Traceback" not in result.stderr
+    assert str(broken_dataset / "velodyne" / "000001.bin") in result.stderr
+
+
+@pytest.mark.parametrize(
+    "args, named",
+    [
+        (["{tmp}/nowhere"], "{tmp}/nowhere"),
+        (["{kitti}", "--split", "nosuch"], "nosuch.txt"),
+        (["{kitti}", "--split", "{tmp}/split.txt"], "{tmp}/split.txt:2"),
+    ],
+)
+def test_bad_dataset_arguments(capsys, kitti_root, tmp_path, args, named):
+    (tmp_path / "split.txt").write_text("000001\nframe-two\n")
+    fill = {"tmp": tmp_path, "kitti": kitti_root}
+    code, out, err = info(capsys, *(a.format(**fill) for a in args))
+    assert code == 2 and out == ""
+    assert err.startswith("fusion-review: error: ") and err.count("\n") == 1
+    assert named.format(**fill) in err
