@@ -1,0 +1,58 @@
+"""Median time to load one KITTI frame and project its scan into image_2 (issue 2).
+
+Run: ``.venv/bin/python benchmarks/load_project.py [--runs N]``. Each run builds a fresh
+:class:`~fusion_core.model.Frame` (calib read, velodyne memory-mapped, image read for its shape)
+and computes ``frame.projected`` for its ~120k points; the files stay in the OS page cache
+after the first run, as when a user steps through frames. Target: ≤ 15 ms.
+Also prints the median of each part (calib, image, projection alone) to show where time goes,
+and each median's CPU time.
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import time
+from collections.abc import Callable
+
+from fusion_core.geometry import project_velo_to_image
+from fusion_core.samples import sample_dataset
+
+FRAME_ID = "000008"
+
+
+def median_ms(run: Callable[[], object], runs: int) -> tuple[float, float]:
+    """Median wall and CPU (this process) time of ``run()`` over ``runs`` calls after one
+    warm-up call, milliseconds. On a shared machine the CPU time shows the cost without the
+    waits for a core."""
+    run()
+    wall, cpu = [], []
+    for _ in range(runs):
+        start, start_cpu = time.perf_counter(), time.process_time()
+        run()
+        wall.append((time.perf_counter() - start) * 1e3)
+        cpu.append((time.process_time() - start_cpu) * 1e3)
+    return statistics.median(wall), statistics.median(cpu)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--runs", type=int, default=50, help="timed runs (default 50, min 20)")
+    runs = max(parser.parse_args().runs, 20)
+    dataset = sample_dataset()
+    loaded = dataset.frame(FRAME_ID)
+    points, shape = loaded.points_velo[:, :3], loaded.image_shape
+    parts = {
+        "load_project_ms_median": lambda: dataset.frame(FRAME_ID).projected,
+        "calib_ms_median": lambda: dataset.frame(FRAME_ID),
+        "image_ms_median": lambda: dataset.frame(FRAME_ID).image_shape,
+        "project_ms_median": lambda: project_velo_to_image(points, loaded.calib, shape),
+    }
+    print(f"frame {FRAME_ID}: {len(points)} points, {len(loaded.projected.index)} in the image")
+    for name, run in parts.items():
+        wall, cpu = median_ms(run, runs)
+        print(f"{name}: {wall:.2f} (cpu {cpu:.2f})", flush=True)
+
+
+if __name__ == "__main__":
+    main()
