@@ -7,6 +7,7 @@ File formats as read here are described in docs/formats.md. Every reader raises 
 from __future__ import annotations
 
 import os
+import struct
 from collections.abc import Iterator
 from functools import partial
 from pathlib import Path
@@ -66,6 +67,7 @@ UNKNOWN_ALPHA = -10.0
 UNKNOWN_BOX2D = -1.0
 
 POINT_BYTES = 16  # float32 x, y, z, reflectance
+PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 
 
 def read_calib(path: str | Path) -> Calibration:
@@ -129,6 +131,20 @@ def read_image(path: str | Path) -> np.ndarray:
     if image is None:
         raise ImageError(path, "cannot decode the image (expected a PNG or JPEG file)")
     return image
+
+
+def read_image_shape(path: str | Path) -> tuple[int, int]:
+    """(height, width) of an image; from the IHDR header for a PNG, else by decoding it."""
+    path = Path(path)
+    try:
+        with path.open("rb") as handle:
+            header = handle.read(24)
+    except OSError as error:
+        raise ImageError(path, f"cannot read the image ({error.strerror})") from error
+    if header[:8] == PNG_SIGNATURE and header[12:16] == b"IHDR":
+        width, height = struct.unpack(">II", header[16:24])
+        return height, width
+    return tuple(read_image(path).shape[:2])
 
 
 def read_label(path: str | Path) -> Boxes3D:
@@ -258,6 +274,7 @@ class KittiDataset:
             read_calib(self.calib_path(frame_id)),
             partial(read_image, self.image_path(frame_id)),
             partial(read_velodyne, self.velodyne_path(frame_id)),
+            partial(read_image_shape, self.image_path(frame_id)),
         )
 
     def has_labels(self, frame_id: str) -> bool:

@@ -89,6 +89,7 @@ class Frame:
     calib: Calibration
     load_image: Callable[[], np.ndarray] = field(repr=False)
     load_points: Callable[[], np.ndarray] = field(repr=False)
+    load_image_shape: Callable[[], tuple[int, int]] | None = field(default=None, repr=False)
 
     @classmethod
     def from_arrays(
@@ -105,10 +106,13 @@ class Frame:
     def points_velo(self) -> np.ndarray:
         return self.load_points()
 
-    @property
+    @cached_property
     def image_shape(self) -> tuple[int, int]:
-        """(height, width) of the image in pixels."""
-        return self.image.shape[:2]
+        """(height, width) of the image in pixels; read from the file header when it can be,
+        so that projecting a scan does not decode the image."""
+        if self.load_image_shape is None or "image" in self.__dict__:
+            return tuple(self.image.shape[:2])
+        return self.load_image_shape()
 
     @cached_property
     def projected(self) -> ProjectedPoints:
@@ -285,6 +289,8 @@ class Provenance:
     ``camera_index`` / ``lidar_index`` index the frame's ``Detections2D`` / ``Boxes3D`` inputs
     (None where that stream had no part). ``lifted_center``: rect-frame centre (x, y, z) of the
     camera object's lifted LiDAR cluster, metres, when it had 3D support.
+    ``detail``: how the rule built the box, in words (e.g. the lifted centre's correction, the
+    depth cues of a pseudo-3D box).
     """
 
     rule: Rule
@@ -298,6 +304,7 @@ class Provenance:
     lifted_points: int = 0
     lifted_center: tuple[float, float, float] | None = None
     refinement: Refinement | None = None
+    detail: str = ""
 
 
 @dataclass(frozen=True, slots=True)
