@@ -1,0 +1,65 @@
+"""``fusion-review compare BASELINE FUSED --gt LABELS [--split FILE] [--json P] [--markdown P]``.
+
+Evaluates two folders of KITTI result files (e.g. a run's baseline/ and fused/) on the same
+frames and prints the paper's Table 1 (method × class × P, R, F1, mIoU) beside the KITTI AP.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from fusion_core.cli.eval import add_common_arguments
+from fusion_core.errors import DatasetError
+from fusion_core.evaluation.evaluate import (
+    check_classes,
+    evaluate_frames,
+    evaluation_frame_ids,
+    load_frame_overlaps,
+    resolve_labels_dir,
+)
+from fusion_core.evaluation.report import comparison, write_json
+from fusion_core.evaluation.tables import evaluation_markdown
+from fusion_core.io_utils import atomic_write_text
+
+
+def register(subparsers) -> None:
+    parser = subparsers.add_parser(
+        "compare",
+        help="baseline vs fused result folders: the paper's Table 1 and the KITTI AP",
+        description=" ".join(__doc__.split("\n\n")[1].split()),
+    )
+    parser.add_argument("baseline", help="folder of the baseline's KITTI result files")
+    parser.add_argument("fused", help="folder of the fused KITTI result files")
+    add_common_arguments(parser)
+    parser.add_argument("--markdown", metavar="PATH", help="also write the tables here")
+    parser.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    check_classes(args.classes)
+    labels_dir = resolve_labels_dir(args.gt)
+    baseline_dir, fused_dir = Path(args.baseline), Path(args.fused)
+    frame_ids = evaluation_frame_ids(baseline_dir, args.split)
+    fused_ids = evaluation_frame_ids(fused_dir, args.split)
+    if fused_ids != frame_ids:
+        only = sorted(set(frame_ids) ^ set(fused_ids))
+        raise DatasetError(
+            f"{baseline_dir} and {fused_dir} hold results for different frames "
+            f"({len(only)} in only one, first: {only[0]}); pass --split to choose the frames"
+        )
+    evaluations = {
+        method: evaluate_frames(
+            load_frame_overlaps(folder, labels_dir, frame_ids, args.workers, progress=True),
+            args.min_score,
+            args.classes,
+        )
+        for method, folder in (("Baseline", baseline_dir), ("Fusion", fused_dir))
+    }
+    markdown = evaluation_markdown(evaluations)
+    print(markdown, end="")
+    if args.markdown:
+        atomic_write_text(args.markdown, markdown)
+    if args.json:
+        write_json(args.json, comparison(evaluations["Baseline"], evaluations["Fusion"]))
+    return 0

@@ -1,0 +1,74 @@
+"""``fusion-review eval RESULTS --gt LABELS [--split FILE] [--json PATH] [--workers N]``.
+
+Evaluates a folder of KITTI result files against label_2 ground truth: the official KITTI AP
+(2D, BEV, 3D, AOS; easy / moderate / hard; 11 and 40 recall points) and the paper's per-class
+precision, recall, F1 and mean IoU under each matching criterion. Prints Markdown tables.
+"""
+
+from __future__ import annotations
+
+import argparse
+
+from fusion_core.evaluation.evaluate import evaluate_folder
+from fusion_core.evaluation.report import write_json
+from fusion_core.evaluation.rules import EVALUATED_CLASSES
+from fusion_core.evaluation.tables import evaluation_markdown
+
+
+def register(subparsers) -> None:
+    parser = subparsers.add_parser(
+        "eval",
+        help="KITTI AP and the paper's P/R/F1/mIoU of a folder of result files",
+        description=" ".join(__doc__.split("\n\n")[1].split()),
+    )
+    parser.add_argument("results", help="folder of KITTI result files NNNNNN.txt")
+    add_common_arguments(parser)
+    parser.set_defaults(func=run)
+
+
+def add_common_arguments(parser: argparse.ArgumentParser) -> None:
+    """The options ``eval`` and ``compare`` share."""
+    parser.add_argument(
+        "--gt",
+        required=True,
+        metavar="LABELS",
+        help="label_2 folder (or a folder holding label_2/ or training/label_2/)",
+    )
+    parser.add_argument(
+        "--split",
+        metavar="FILE",
+        help="ImageSets file of the frames to evaluate (default: every result file)",
+    )
+    parser.add_argument("--json", metavar="PATH", help="also write the figures as JSON here")
+    parser.add_argument(
+        "--min-score",
+        type=float,
+        default=0.0,
+        metavar="S",
+        help="leave detections scoring below S out of the paper's metrics (default 0: all; "
+        "the KITTI AP always uses all)",
+    )
+    parser.add_argument(
+        "--classes",
+        type=lambda text: tuple(name.strip() for name in text.split(",") if name.strip()),
+        default=EVALUATED_CLASSES,
+        metavar="LIST",
+        help="comma-separated classes to evaluate (default: Car,Pedestrian,Cyclist)",
+    )
+    parser.add_argument("--workers", type=int, default=1, metavar="N", help="processes (default 1)")
+
+
+def run(args: argparse.Namespace) -> int:
+    evaluation = evaluate_folder(
+        args.results,
+        args.gt,
+        args.split,
+        args.workers,
+        progress=True,
+        min_score=args.min_score,
+        classes=args.classes,
+    )
+    print(evaluation_markdown({str(args.results): evaluation}), end="")
+    if args.json:
+        write_json(args.json, evaluation)
+    return 0

@@ -1,0 +1,141 @@
+"""Evaluate a folder of KITTI result files against label_2 ground truth.
+
+Reading the files and computing each frame's overlaps runs in ``workers`` processes; the KITTI
+AP and the paper's metrics are then computed from all frames at once.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+
+from tqdm import tqdm
+
+from fusion_core.errors import ConfigError, DatasetError
+from fusion_core.evaluation.kitti_ap import kitti_ap
+from fusion_core.evaluation.overlaps import FrameOverlaps, frame_overlaps
+from fusion_core.evaluation.paper_metrics import paper_metrics
+from fusion_core.evaluation.rules import EVALUATED_CLASSES
+from fusion_core.kitti import read_label, read_results, read_split
+
+CHUNK_FRAMES = 200
+
+
+def evaluate_frames(
+    frames: Sequence[FrameOverlaps],
+    min_score: float = 0.0,
+    classes: Sequence[str] = EVALUATED_CLASSES,
+) -> dict:
+    """The evaluation JSON object (see docs/formats.md, "Evaluation JSON") of ``frames``.
+
+    ``min_score``: detections scoring below it take no part in the paper's metrics (the KITTI
+    AP always uses every detection). ``classes``: a subset of Car, Pedestrian, Cyclist.
+    """
+    check_classes(classes)
+    return {
+        "kitti_ap": kitti_ap(frames, classes),
+        "paper_metrics": paper_metrics(frames, classes=classes, min_score=min_score),
+        "paper_metrics_min_score": min_score,
+    }
+
+
+def evaluate_folder(
+    results_dir: str | Path,
+    labels_dir: str | Path,
+    split: str | Path | None = None,
+    workers: int = 1,
+    progress: bool = False,
+    min_score: float = 0.0,
+    classes: Sequence[str] = EVALUATED_CLASSES,
+) -> dict:
+    """Evaluate ``results_dir/NNNNNN.txt`` against ``labels_dir/NNNNNN.txt``.
+
+    The frames are those of the ``split`` file, else every result file in ``results_dir``.
+    """
+    check_classes(classes)
+    results_dir, labels_dir = Path(results_dir), resolve_labels_dir(labels_dir)
+    frame_ids = evaluation_frame_ids(results_dir, split)
+    frames = load_frame_overlaps(results_dir, labels_dir, frame_ids, workers, progress)
+    return evaluate_frames(frames, min_score, classes)
+
+
+def check_classes(classes: Sequence[str]) -> None:
+    """ConfigError unless ``classes`` are among Car, Pedestrian, Cyclist."""
+    unknown = sorted(set(classes) - set(EVALUATED_CLASSES))
+    if unknown:
+        raise ConfigError(
+            f"cannot evaluate class {unknown[0]!r}: expected {', '.join(EVALUATED_CLASSES)}"
+        )
+
+
+def resolve_labels_dir(labels_dir: str | Path) -> Path:
+    """``labels_dir`` itself, or its ``label_2`` / ``training/label_2`` subfolder if it has one."""
+    labels_dir = Path(labels_dir)
+    for candidate in (labels_dir / "label_2", labels_dir / "training" / "label_2"):
+        if candidate.is_dir():
+            return candidate
+    if not labels_dir.is_dir():
+        raise DatasetError(f"{labels_dir}: no such label folder")
+    return labels_dir
+
+
+def evaluation_frame_ids(results_dir: Path, split: str | Path | None) -> list[str]:
+    """The split's frame ids (each must have a result file), else the result files' ids."""
+    if not results_dir.is_dir():
+        raise DatasetError(f"{results_dir}: no such results folder")
+    present = {path.stem for path in results_dir.glob("*.txt")}
+    if split is None:
+        if not present:
+            raise DatasetError(f"{results_dir}: no result files (NNNNNN.txt) in it")
+        return sorted(present)
+    frame_ids = read_split(split)
+    missing = [frame_id for frame_id in frame_ids if frame_id not in present]
+    if missing:
+        raise DatasetError(
+            f"{results_dir}: no result file for {len(missing)} of the {len(frame_ids)} frames of "
+            f"{split} (first: {missing[0]}.txt); write an empty file for a frame without detections"
+        )
+    return frame_ids
+
+
+def load_frame_overlaps(
+    results_dir: Path,
+    labels_dir: Path,
+    frame_ids: Sequence[str],
+    workers: int = 1,
+    progress: bool = False,
+) -> list[FrameOverlaps]:
+    """Each frame's labels and results read and paired (:func:`frame_overlaps`), in order."""
+    chunks = [
+        (results_dir, labels_dir, list(frame_ids[start : start + CHUNK_FRAMES]))
+        for start in range(0, len(frame_ids), CHUNK_FRAMES)
+    ]
+    bar = tqdm(total=len(frame_ids), unit="frame", desc="evaluate", disable=not progress)
+    frames: list[FrameOverlaps] = []
+    if workers <= 1:
+        parts = map(_load_chunk, chunks)
+    else:
+        pool = ProcessPoolExecutor(max_workers=workers)
+        parts = pool.map(_load_chunk, chunks)
+    try:
+        for part in parts:
+            frames.extend(part)
+            bar.update(len(part))
+    finally:
+        bar.close()
+        if workers > 1:
+            pool.shutdown(cancel_futures=True)
+    return frames
+
+
+def _load_chunk(chunk: tuple[Path, Path, list[str]]) -> list[FrameOverlaps]:
+    results_dir, labels_dir, frame_ids = chunk
+    return [
+        frame_overlaps(
+            frame_id,
+            read_label(labels_dir / f"{frame_id}.txt"),
+            read_results(results_dir / f"{frame_id}.txt"),
+        )
+        for frame_id in frame_ids
+    ]
