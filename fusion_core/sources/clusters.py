@@ -1,0 +1,467 @@
+"""A weight-free LiDAR detector: ground removal, BEV clustering, box fitting, size rules.
+
+Spec ``clusters`` (defaults) or ``clusters:CONFIG.toml`` (fields of :class:`ClustersConfig`;
+class size ranges under ``[classes.Car]`` etc.). It works in the rect frame on the points the
+camera sees (``frame.projected``, cached per frame), so its boxes need no conversion:
+
+1. crop to the camera's field of view and ``min_depth_m``..``max_depth_m``;
+2. fit the ground plane by RANSAC (seeded near the expected camera height), refine it by least
+   squares on its inliers; keep points between ``ground_clearance_m`` and ``max_height_m`` above
+   it;
+3. cluster them by 8-connected components of an occupancy grid in BEV (x, z); a cluster larger
+   than every class (two parked cars touching, a car against a hedge) is clustered again on a
+   finer grid, down to the last of ``grid_cells_m``; a cluster with more than
+   ``max_tall_fraction`` of its points in grid cells that also hold points just above
+   ``max_height_m`` is part of a taller structure (trunk, pole, wall, truck) and is dropped;
+4. fit a rectangle to each cluster's BEV points by the search-based L-shape fit (closeness
+   criterion of Zhang et al., "Efficient L-shape fitting for vehicle detection using laser
+   scanners", 2017), classify it by the size rules of :class:`ClassShape`, and for non-cars take
+   the yaw of the points' principal axis instead;
+5. complete each box to at least the class's typical size, growing it away from the sensor (the
+   faces the LiDAR sees are the near ones), and stand it on the ground plane.
+
+The score is how well the observed extents and height fall in the class's ranges (each excess
+beyond a range costs a Gaussian factor of width ``size_tolerance_m``), times a point-count factor
+``n / (n + points_half_score)``, times a ground-contact factor (the cluster's lowest point must be
+within one beam spacing of the lowest height a beam can hit at its range). Yaw is ambiguous by
+π; the heading chosen points away from the sensor.
+"""
+
+from __future__ import annotations
+
+import tomllib
+from dataclasses import dataclass, field, fields, replace
+from pathlib import Path
+
+import numpy as np
+from scipy import ndimage
+
+from fusion_core.errors import ConfigError
+from fusion_core.geometry import alpha_from_rotation_y, project_boxes_to_image
+from fusion_core.model import Boxes3D, Frame
+from fusion_core.sources import register
+
+
+@dataclass(frozen=True, slots=True)
+class ClassShape:
+    """Plausible observed extents of one class, metres.
+
+    ``height_m``: (min, max) height above the ground. ``long_side_m`` / ``short_side_m``: (min,
+    max) of the longer / shorter side of the observed BEV rectangle (the LiDAR sees only the near
+    faces, so the minima are what any view of the object shows). ``typical_hwl_m``: the size a box
+    is completed to where the observation is smaller (the KITTI PointPillars anchor sizes).
+    """
+
+    height_m: tuple[float, float]
+    long_side_m: tuple[float, float]
+    short_side_m: tuple[float, float]
+    typical_hwl_m: tuple[float, float, float]
+
+
+def _default_classes() -> dict[str, ClassShape]:
+    # Passenger cars are 1.4-1.9 m wide, 3.5-5.2 m long, 1.4-1.9 m tall (vans and trucks are
+    # other KITTI classes; at 40 m the beams are 0.3 m apart, so the top seen may be that much
+    # lower); any view shows at least the rear or a side (>= 1.2 m). Walking people are 1.2-2.0 m
+    # tall (shorter: bollards, posts, bushes) with a footprint of 0.3-1 m; a bicycle is 1.5-1.9 m
+    # long, under 0.8 m wide, and with its rider at least 1.4 m tall (a parked one is ~1 m).
+    return {
+        "Car": ClassShape((1.1, 1.9), (1.2, 5.5), (0.0, 2.2), (1.56, 1.6, 3.9)),
+        "Pedestrian": ClassShape((1.2, 2.0), (0.3, 1.1), (0.0, 0.9), (1.73, 0.6, 0.8)),
+        "Cyclist": ClassShape((1.4, 2.0), (1.2, 2.1), (0.0, 0.9), (1.73, 0.6, 1.76)),
+    }
+
+
+@dataclass(frozen=True, slots=True)
+class ClustersConfig:
+    """Thresholds of the clusters detector; distances in metres, angles in degrees."""
+
+    min_depth_m: float = 1.0
+    max_depth_m: float = 50.0
+    camera_height_m: float = 1.65  # rect origin above the road (KITTI setup), seeds RANSAC
+    ground_seed_band_m: float = 0.6  # RANSAC samples points within this of the expected road
+    ground_inlier_m: float = 0.15
+    ground_max_tilt_deg: float = 10.0
+    ransac_iterations: int = 64
+    ransac_sample_points: int = 4000
+    ground_clearance_m: float = 0.25  # points lower than this above the plane are ground
+    max_height_m: float = 2.5  # points higher are not clustered (canopies, overhangs) ...
+    tall_band_m: float = 1.0  # ... but points up to this much higher mark taller structures
+    max_tall_fraction: float = 0.2  # clusters with more of their points under them (in cells of
+    # grid_cells_m[0]) are dropped
+    grid_cells_m: tuple[float, ...] = (0.3, 0.15, 0.1)  # coarse to fine; see split_clusters
+    min_points: int = 8  # smaller clusters are dropped
+    beam_spacing_deg: float = 0.4  # vertical angle between LiDAR beams (HDL-64E: 26.9° / 64)
+    max_fit_points: int = 400  # rectangle fitting uses at most this many points per cluster
+    coarse_yaw_step_deg: float = 5.0  # L-shape search: every this many degrees, ...
+    yaw_step_deg: float = 1.0  # ... then every this many around the best
+    closeness_floor_m: float = 0.01  # d0 of the closeness criterion
+    coarse_closeness_floor_m: float = 0.1  # d0 of the coarse search
+    size_tolerance_m: float = 0.1  # width of the Gaussian penalty beyond a size range
+    points_half_score: float = 30.0  # point count at which the count factor is 0.5
+    min_score: float = 0.1  # boxes scoring less are dropped
+    seed: int = 0  # of RANSAC's random samples: the same scan gives the same boxes
+    classes: dict[str, ClassShape] = field(default_factory=_default_classes)
+
+    @classmethod
+    def from_toml(cls, path: str | Path) -> ClustersConfig:
+        """Defaults overridden by a TOML file's top-level keys and ``[classes.NAME]`` tables.
+
+        A table for a known class overrides some of its ranges; a new class needs all four.
+        Unknown keys and values of the wrong type raise :class:`ConfigError` naming the key.
+        """
+        path = Path(path)
+        try:
+            data = tomllib.loads(path.read_text(encoding="utf-8"))
+        except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as error:
+            raise ConfigError(f"{path}: not a readable clusters config ({error})") from None
+        defaults = cls()
+        values = {}
+        for key, value in data.items():
+            if key == "classes":
+                values[key] = _class_shapes(value, defaults.classes, path)
+            elif key in cls.__dataclass_fields__:
+                values[key] = _typed(value, getattr(defaults, key), f"{path}: {key}", False)
+            else:
+                names = ", ".join(f.name for f in fields(cls))
+                raise ConfigError(f"{path}: unknown key {key!r}; expected one of {names}")
+        return replace(defaults, **values)
+
+
+def _typed(value, default, where: str, same_length: bool = True):
+    """``value`` converted to the type of ``default`` (int, float or a tuple of floats)."""
+    if isinstance(default, tuple):
+        if not isinstance(value, list) or not value or same_length and len(value) != len(default):
+            raise ConfigError(f"{where}: expected an array like {list(default)}, got {value!r}")
+        return tuple(_typed(v, 0.0, where) for v in value)
+    number = isinstance(value, int | float) and not isinstance(value, bool)
+    if isinstance(default, int) and not (number and float(value).is_integer()):
+        raise ConfigError(f"{where}: expected an integer, got {value!r}")
+    if not number:
+        raise ConfigError(f"{where}: expected a number, got {value!r}")
+    return type(default)(value)
+
+
+def _class_shapes(tables, defaults: dict[str, ClassShape], path: Path) -> dict[str, ClassShape]:
+    if not isinstance(tables, dict):
+        raise ConfigError(f"{path}: classes: expected tables [classes.NAME]")
+    shapes = dict(defaults)
+    template = ClassShape((0.0, 0.0), (0.0, 0.0), (0.0, 0.0), (0.0, 0.0, 0.0))
+    for name, table in tables.items():
+        where = f"{path}: classes.{name}"
+        if not isinstance(table, dict):
+            raise ConfigError(f"{where}: expected a table, got {table!r}")
+        unknown = set(table) - set(ClassShape.__dataclass_fields__)
+        missing = set(ClassShape.__dataclass_fields__) - set(table)
+        if unknown or (name not in defaults and missing):
+            raise ConfigError(
+                f"{where}: expected the keys {', '.join(ClassShape.__dataclass_fields__)}"
+            )
+        base = shapes.get(name, template)
+        shapes[name] = replace(
+            base,
+            **{key: _typed(v, getattr(base, key), f"{where}.{key}") for key, v in table.items()},
+        )
+    return shapes
+
+
+@dataclass(frozen=True, slots=True)
+class GroundPlane:
+    """``normal · p + offset`` is the height of rect point p above the ground (normal points up)."""
+
+    normal: np.ndarray  # (3,) unit, rect frame, normal[1] < 0
+    offset: float
+
+    def height(self, points_rect: np.ndarray) -> np.ndarray:
+        """(N,) height above the ground of (N, 3) rect points, metres."""
+        return points_rect @ self.normal + self.offset
+
+    def ground_y(self, x: np.ndarray, z: np.ndarray) -> np.ndarray:
+        """(N,) rect y of the ground below BEV points (x, z)."""
+        nx, ny, nz = self.normal
+        return -(nx * x + nz * z + self.offset) / ny
+
+
+def fit_ground_plane(points_rect: np.ndarray, config: ClustersConfig) -> GroundPlane:
+    """RANSAC plane through (N, 3) rect points near the expected road, refined by least squares."""
+    seed_band = np.abs(points_rect[:, 1] - config.camera_height_m) < config.ground_seed_band_m
+    candidates = points_rect[seed_band] if seed_band.sum() >= 3 else points_rect
+    rng = np.random.default_rng(config.seed)
+    if len(candidates) > config.ransac_sample_points:
+        candidates = candidates[rng.choice(len(candidates), config.ransac_sample_points, False)]
+    if len(candidates) < 3:
+        return _level_ground(config)
+    triples = candidates[rng.integers(0, len(candidates), (config.ransac_iterations, 3))]
+    normals = np.cross(triples[:, 1] - triples[:, 0], triples[:, 2] - triples[:, 0])
+    length = np.linalg.norm(normals, axis=1)
+    normals = normals / np.where(length > 0, length, 1)[:, None]
+    normals *= -np.sign(normals[:, 1:2] + 1e-12)  # point up (rect -y)
+    upright = -normals[:, 1] > np.cos(np.radians(config.ground_max_tilt_deg))
+    offsets = -np.einsum("kj,kj->k", normals, triples[:, 0])
+    residual = np.abs(candidates @ normals.T + offsets)
+    inliers = ((residual < config.ground_inlier_m) & upright & (length > 0)).sum(axis=0)
+    best = int(np.argmax(inliers))
+    on_plane = candidates[residual[:, best] < config.ground_inlier_m]
+    if len(on_plane) < 3 or not upright[best]:
+        return _level_ground(config)
+    centroid = on_plane.mean(axis=0)
+    normal = np.linalg.svd(on_plane - centroid, full_matrices=False)[2][2]
+    normal = normal * -np.sign(normal[1])
+    return GroundPlane(normal, float(-normal @ centroid))
+
+
+def _level_ground(config: ClustersConfig) -> GroundPlane:
+    """The road of the KITTI setup, level and ``camera_height_m`` below the camera."""
+    return GroundPlane(np.array([0.0, -1.0, 0.0]), config.camera_height_m)
+
+
+def cluster_bev(points_xz: np.ndarray, cell_m: float) -> np.ndarray:
+    """(N,) cluster label per (N, 2) BEV point: 8-connected occupied cells of a square grid."""
+    if len(points_xz) == 0:
+        return np.zeros(0, np.int64)
+    cells = np.floor((points_xz - points_xz.min(axis=0)) / cell_m).astype(np.int64)
+    grid = np.zeros(cells.max(axis=0) + 1, bool)
+    grid[cells[:, 0], cells[:, 1]] = True
+    labels, _ = ndimage.label(grid, structure=np.ones((3, 3), bool))
+    return labels[cells[:, 0], cells[:, 1]] - 1
+
+
+def fit_rectangle_lshape(
+    points_xz: np.ndarray, config: ClustersConfig
+) -> tuple[np.ndarray, np.ndarray]:
+    """Best rectangle of (N, 2) BEV points by the closeness criterion.
+
+    Searches edge angles in [0°, 90°) every ``coarse_yaw_step_deg`` with the smoother
+    ``coarse_closeness_floor_m`` (a sharp criterion can fall between coarse angles), then every
+    ``yaw_step_deg`` around the best coarse angle with ``closeness_floor_m``. Returns ``axes``
+    (2, 2), the rectangle's two unit edge directions as rows, and ``extent`` (2, 2): rows
+    (min, max) of the points' coordinates along each axis.
+    """
+    step = config.coarse_yaw_step_deg
+    coarse = np.arange(0.0, 90.0, step)
+    best = coarse[np.argmax(_closeness(points_xz, coarse, config.coarse_closeness_floor_m))]
+    fine = best + np.arange(-step, step + 1e-9, config.yaw_step_deg)
+    angle = np.radians(fine[np.argmax(_closeness(points_xz, fine, config.closeness_floor_m))])
+    axes = np.array([[np.cos(angle), np.sin(angle)], [-np.sin(angle), np.cos(angle)]])
+    return axes, _extent(points_xz, axes)
+
+
+def _closeness(points_xz: np.ndarray, angles_deg: np.ndarray, floor_m: float) -> np.ndarray:
+    """(A,) closeness of (N, 2) points to the edges of their bounding rectangle at each angle."""
+    angles = np.radians(angles_deg)
+    c1 = np.outer(np.cos(angles), points_xz[:, 0]) + np.outer(np.sin(angles), points_xz[:, 1])
+    c2 = np.outer(-np.sin(angles), points_xz[:, 0]) + np.outer(np.cos(angles), points_xz[:, 1])
+    d1 = np.minimum(c1.max(1, keepdims=True) - c1, c1 - c1.min(1, keepdims=True))
+    d2 = np.minimum(c2.max(1, keepdims=True) - c2, c2 - c2.min(1, keepdims=True))
+    return (1.0 / np.maximum(np.minimum(d1, d2), floor_m)).sum(axis=1)
+
+
+def fit_axes_pca(points_xz: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Principal axes (2, 2) of (N, 2) BEV points (major first) and their (2, 2) extent."""
+    centred = points_xz - points_xz.mean(axis=0)
+    _, vectors = np.linalg.eigh(centred.T @ centred)
+    axes = vectors[:, ::-1].T
+    return axes, _extent(points_xz, axes)
+
+
+def _extent(points_xz: np.ndarray, axes: np.ndarray) -> np.ndarray:
+    coords = points_xz @ axes.T
+    return np.stack([coords.min(axis=0), coords.max(axis=0)], axis=1)
+
+
+def _range_fit(value: float, bounds: tuple[float, float], tolerance: float) -> float:
+    excess = max(bounds[0] - value, value - bounds[1], 0.0)
+    return float(np.exp(-((excess / tolerance) ** 2)))
+
+
+def classify(
+    long_m: float, short_m: float, height_m: float, n_points: int, config: ClustersConfig
+) -> tuple[str, float]:
+    """(class name, score) of the class whose size ranges best fit a cluster's observed sides
+    and height (metres), the fit times the point-count factor."""
+    count = n_points / (n_points + config.points_half_score)
+    tol = config.size_tolerance_m
+    fits = {
+        name: count
+        * _range_fit(height_m, shape.height_m, tol)
+        * _range_fit(long_m, shape.long_side_m, tol)
+        * _range_fit(short_m, shape.short_side_m, tol)
+        for name, shape in config.classes.items()
+    }
+    name = max(fits, key=fits.get)
+    return name, fits[name]
+
+
+def _complete_side(extent: np.ndarray, size: float) -> np.ndarray:
+    """Grow a (min, max) extent to ``size`` away from the sensor at coordinate 0."""
+    grow = size - (extent[1] - extent[0])
+    if grow <= 0:
+        return extent
+    if extent[0] > 0:  # the sensor sees the min face
+        return np.array([extent[0], extent[1] + grow])
+    if extent[1] < 0:
+        return np.array([extent[0] - grow, extent[1]])
+    return extent + np.array([-grow / 2, grow / 2])
+
+
+def _fit_box(points_rect: np.ndarray, heights: np.ndarray, ground_y: np.ndarray, config):
+    """One cluster's box ``(class, score, [x, y, z, h, w, l, ry])``, or None if no class fits.
+
+    ``points_rect`` (N, 3), their ``heights`` (N,) above the ground and ``ground_y`` (N,), the
+    rect y of the ground under them.
+    """
+    xz = _fit_points(points_rect, config)
+    axes, extent = fit_rectangle_lshape(xz, config)
+    sides = extent[:, 1] - extent[:, 0]
+    height = float(heights.max())
+    name, score = classify(sides.max(), sides.min(), height, len(points_rect), config)
+    score *= _ground_contact(points_rect, heights, config)
+    if score < config.min_score:
+        return None
+    if name == "Car":
+        length_axis = _car_length_axis(axes, extent, config.classes["Car"])
+    else:
+        axes, extent = fit_axes_pca(xz)
+        length_axis = 0
+    order = [length_axis, 1 - length_axis]
+    axes, extent = axes[order], extent[order]
+    _, typical_w, typical_l = config.classes[name].typical_hwl_m
+    extent = np.stack([_complete_side(extent[0], typical_l), _complete_side(extent[1], typical_w)])
+    centre_xz = axes.T @ extent.mean(axis=1)
+    length_dir = axes[0] if axes[0] @ centre_xz >= 0 else -axes[0]  # heading away from the sensor
+    rotation_y = float(np.arctan2(-length_dir[1], length_dir[0]))
+    bottom_y = float(np.median(ground_y))
+    l_m, w_m = extent[:, 1] - extent[:, 0]
+    return name, score, [centre_xz[0], bottom_y, centre_xz[1], height, w_m, l_m, rotation_y]
+
+
+def _ground_contact(points_rect: np.ndarray, heights: np.ndarray, config: ClustersConfig) -> float:
+    """Score factor in (0, 1]: 1 when the cluster reaches down to the lowest height a beam can hit.
+
+    An object standing on the road shows points down to ``ground_clearance_m`` plus at most one
+    beam spacing at its range; a cluster that floats higher is an overhang or a fragment.
+    """
+    lowest = float(heights.min())
+    range_m = float(np.linalg.norm(points_rect[:, [0, 2]].mean(axis=0)))
+    reach = config.ground_clearance_m + range_m * np.tan(np.radians(config.beam_spacing_deg))
+    return _range_fit(lowest, (0.0, reach), config.size_tolerance_m)
+
+
+def _fit_points(points_rect: np.ndarray, config: ClustersConfig) -> np.ndarray:
+    """(M, 2) BEV points of a cluster for rectangle fitting, evenly thinned to max_fit_points."""
+    xz = points_rect[:, [0, 2]]
+    if len(xz) > config.max_fit_points:
+        xz = xz[np.linspace(0, len(xz) - 1, config.max_fit_points).astype(np.int64)]
+    return xz
+
+
+def _larger_than_every_class(points_rect: np.ndarray, config: ClustersConfig) -> bool:
+    _, extent = fit_axes_pca(_fit_points(points_rect, config))
+    sides = np.sort(extent[:, 1] - extent[:, 0])
+    slack = 2 * config.size_tolerance_m
+    return all(
+        sides[1] > shape.long_side_m[1] + slack or sides[0] > shape.short_side_m[1] + slack
+        for shape in config.classes.values()
+    )
+
+
+def split_clusters(points_rect: np.ndarray, config: ClustersConfig, level: int = 0) -> list:
+    """Index arrays of the clusters of (N, 3) rect points, at least ``min_points`` each.
+
+    Clusters at ``grid_cells_m[level]``; a cluster larger than every class is split on the next,
+    finer grid.
+    """
+    labels = cluster_bev(points_rect[:, [0, 2]], config.grid_cells_m[level])
+    order = np.argsort(labels, kind="stable")
+    starts = np.flatnonzero(np.diff(labels[order], prepend=-1))
+    clusters = []
+    for members in np.split(order, starts[1:]):
+        if len(members) < config.min_points:
+            continue
+        finer = level + 1 < len(config.grid_cells_m)
+        if finer and _larger_than_every_class(points_rect[members], config):
+            clusters += [
+                members[sub] for sub in split_clusters(points_rect[members], config, level + 1)
+            ]
+        else:
+            clusters.append(members)
+    return clusters
+
+
+def _car_length_axis(axes: np.ndarray, extent: np.ndarray, car: ClassShape) -> int:
+    """Which fitted axis (0 or 1) is the car's length.
+
+    A side longer than any car's width is the length; otherwise (only the rear or the front is
+    seen) the length runs along the line of sight.
+    """
+    sides = extent[:, 1] - extent[:, 0]
+    if sides.max() > car.short_side_m[1]:
+        return int(np.argmax(sides))
+    centre = axes.T @ extent.mean(axis=1)
+    sight = centre / max(np.linalg.norm(centre), 1e-9)
+    return int(np.argmax(np.abs(axes @ sight)))
+
+
+def detect_clusters(points_rect: np.ndarray, config: ClustersConfig) -> list[tuple]:
+    """Boxes ``(class, score, [x, y, z, h, w, l, ry])`` in rect from (N, 3) rect points in view."""
+    depth = points_rect[:, 2]
+    points_rect = points_rect[(depth >= config.min_depth_m) & (depth <= config.max_depth_m)]
+    if len(points_rect) == 0:
+        return []
+    plane = fit_ground_plane(points_rect, config)
+    heights = plane.height(points_rect)
+    ground_y = plane.ground_y(points_rect[:, 0], points_rect[:, 2])
+    above = (heights > config.ground_clearance_m) & (heights < config.max_height_m)
+    tall = (heights >= config.max_height_m) & (heights < config.max_height_m + config.tall_band_m)
+    cell_m = config.grid_cells_m[0]
+    under_tall = np.isin(
+        _cell_keys(points_rect[above], cell_m), _cell_keys(points_rect[tall], cell_m)
+    )
+    points_rect, heights, ground_y = points_rect[above], heights[above], ground_y[above]
+    lowest_class_m = min(shape.height_m[0] for shape in config.classes.values())
+    boxes = []
+    for members in split_clusters(points_rect, config):
+        if heights[members].max() < lowest_class_m - 2 * config.size_tolerance_m:
+            continue
+        if under_tall[members].mean() > config.max_tall_fraction:
+            continue
+        box = _fit_box(points_rect[members], heights[members], ground_y[members], config)
+        if box is not None:
+            boxes.append(box)
+    return boxes
+
+
+def _cell_keys(points_rect: np.ndarray, cell_m: float) -> np.ndarray:
+    """(N,) int64 key of each rect point's BEV grid cell (x, z), comparable across point sets."""
+    cells = np.floor(points_rect[:, [0, 2]] / cell_m).astype(np.int64)
+    return cells[:, 0] * 1_000_003 + cells[:, 1]
+
+
+class ClustersSource:
+    """``source(frame) -> Boxes3D`` (rect frame, with box2d and alpha) of the clusters detector."""
+
+    def __init__(self, config: ClustersConfig | None = None):
+        self.config = config or ClustersConfig()
+
+    def __call__(self, frame: Frame) -> Boxes3D:
+        found = detect_clusters(frame.projected.points_rect, self.config)
+        if not found:
+            return Boxes3D.empty()
+        names, scores, arrays = zip(*found, strict=True)
+        array7 = np.asarray(arrays, np.float64)
+        location = array7[:, :3]
+        return Boxes3D.create(
+            names,
+            location,
+            array7[:, 3:6],
+            array7[:, 6],
+            score=np.asarray(scores),
+            box2d=project_boxes_to_image(array7, frame.calib.P2, frame.image_shape),
+            alpha=alpha_from_rotation_y(array7[:, 6], location),
+        )
+
+
+def _factory(argument: str | None) -> ClustersSource:
+    return ClustersSource(ClustersConfig.from_toml(argument) if argument else None)
+
+
+register("clusters", _factory)
