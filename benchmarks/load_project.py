@@ -11,28 +11,13 @@ and each median's CPU time.
 from __future__ import annotations
 
 import argparse
-import statistics
-import time
-from collections.abc import Callable
+
+from timing import median_ms
 
 from fusion_core.geometry import project_velo_to_image
 from fusion_core.samples import sample_dataset
 
 FRAME_ID = "000008"
-
-
-def median_ms(run: Callable[[], object], runs: int) -> tuple[float, float]:
-    """Median wall and CPU (this process) time of ``run()`` over ``runs`` calls after one
-    warm-up call, milliseconds. On a shared machine the CPU time shows the cost without the
-    waits for a core."""
-    run()
-    wall, cpu = [], []
-    for _ in range(runs):
-        start, start_cpu = time.perf_counter(), time.process_time()
-        run()
-        wall.append((time.perf_counter() - start) * 1e3)
-        cpu.append((time.process_time() - start_cpu) * 1e3)
-    return statistics.median(wall), statistics.median(cpu)
 
 
 def main() -> None:
@@ -50,7 +35,7 @@ def main() -> None:
     }
     print(f"frame {FRAME_ID}: {len(points)} points, {len(loaded.projected.index)} in the image")
     for name, run in parts.items():
-        wall, cpu = median_ms(run, runs)
+        wall, cpu = median_ms(lambda _, run=run: run(), range(runs))
         print(f"{name}: {wall:.2f} (cpu {cpu:.2f})", flush=True)
 
 

@@ -1,33 +1,21 @@
 """Median per-frame time of each detection-source stage on the shared KITTI frames (issue 3).
 
-Run: ``.venv/bin/python benchmarks/sources.py``. Prints one ``NAME_ms_median: X`` line per stage.
+Run: ``.venv/bin/python benchmarks/sources.py``. Prints one ``NAME_ms_median: X (cpu Y)`` line
+per stage: the median wall time per frame and its CPU time (all threads).
 Targets: YOLO 640 ≤ 150 ms, PointPillars pre+post ≤ 60 ms, clusters ≤ 150 ms.
 """
 
 from __future__ import annotations
 
 import functools
-import statistics
-import time
-from collections.abc import Callable, Iterable
+from collections.abc import Callable
+
+from timing import median_ms
 
 from fusion_core.samples import sample_dataset, sample_root
 
 
-def median_ms(run: Callable[[object], object], inputs: Iterable[object], warmup: int = 1) -> float:
-    """Median wall time of ``run(x)`` over ``inputs`` in milliseconds, after ``warmup`` calls."""
-    inputs = list(inputs)
-    for x in inputs[:warmup]:
-        run(x)
-    times = []
-    for x in inputs:
-        start = time.perf_counter()
-        run(x)
-        times.append((time.perf_counter() - start) * 1e3)
-    return statistics.median(times)
-
-
-def yolo640_ms_median() -> float:
+def yolo640_ms_median() -> tuple[float, float]:
     """YOLOv8n-seg 640 on full frames: letterbox, network, decode, NMS, full-image masks."""
     from fusion_core.sources.yolo_seg import YoloSegSource
 
@@ -101,7 +89,7 @@ def _pointpillars_runs(frame_count: int = 8):
     return source, frames, outputs
 
 
-def pointpillars_prepost_ms_median() -> float:
+def pointpillars_prepost_ms_median() -> tuple[float, float]:
     """PointPillars without the network: pillarisation, decoding, NMS, rect conversion."""
     from fusion_core.sources.pointpillars import detections_to_rect
     from fusion_core.sources.pointpillars.decode import decode_head
@@ -125,13 +113,13 @@ def pointpillars_prepost_ms_median() -> float:
     return median_ms(prepost, frames)
 
 
-def pointpillars_network_ms_median() -> float:
+def pointpillars_network_ms_median() -> tuple[float, float]:
     """The PointPillars network alone (random weights, ONNX Runtime on the CPU)."""
     source, frames, outputs = _pointpillars_runs()
     return median_ms(lambda frame: source.session.run(None, outputs[frame.frame_id][0]), frames)
 
 
-def clusters_ms_median() -> float:
+def clusters_ms_median() -> tuple[float, float]:
     """The clusters detector on full scans (~120k points): camera-view crop, ground, clustering,
     box fitting. Each call gets a fresh Frame, so the cached projection is timed too."""
     import numpy as np
@@ -149,7 +137,7 @@ def clusters_ms_median() -> float:
     )
 
 
-STAGES: dict[str, Callable[[], float]] = {
+STAGES: dict[str, Callable[[], tuple[float, float]]] = {
     "yolo640_ms_median": yolo640_ms_median,
     "pointpillars_prepost_ms_median": pointpillars_prepost_ms_median,
     "pointpillars_network_ms_median": pointpillars_network_ms_median,
@@ -159,7 +147,8 @@ STAGES: dict[str, Callable[[], float]] = {
 
 def main() -> None:
     for name, stage in STAGES.items():
-        print(f"{name}: {stage():.1f}", flush=True)
+        wall, cpu = stage()
+        print(f"{name}: {wall:.1f} (cpu {cpu:.1f})", flush=True)
 
 
 if __name__ == "__main__":

@@ -45,7 +45,12 @@ class LabelError(InputFileError):
 
 
 class ModelFileError(InputFileError):
-    """A model file is not what its source expects (not ONNX, other inputs/outputs, bad checkpoint)."""
+    """A model file is not what its source expects (not ONNX, other inputs or outputs, a bad
+    checkpoint)."""
+
+
+class OutputFileError(InputFileError):
+    """A file the user asked for cannot be written (its folder is a file, no space, read-only)."""
 
 
 class DatasetError(FusionReviewError):

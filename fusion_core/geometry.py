@@ -286,6 +286,21 @@ def iou_2d(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.divide(inter, union, out=np.zeros_like(inter), where=union > 0)
 
 
+def greedy_nms(suppresses: np.ndarray, score: np.ndarray) -> np.ndarray:
+    """Greedy non-maximum suppression: the indices kept, best ``score`` (N,) first.
+
+    ``suppresses``: (N, N) bool, True where box i, once kept, removes a lower-scored box j (for
+    instance ``iou > 0.5`` of one class). Ties in score keep the input order.
+    """
+    order = np.argsort(-np.asarray(score), kind="stable")
+    overlaps = np.asarray(suppresses, bool)[np.ix_(order, order)]
+    suppressed = np.zeros(len(order), bool)
+    for i in range(len(order)):
+        if not suppressed[i]:
+            suppressed[i + 1 :] |= overlaps[i, i + 1 :]
+    return order[~suppressed]
+
+
 def _clip_convex(subject: np.ndarray, clip: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Sutherland–Hodgman clipping of P convex polygons by P convex clip polygons at once.
 

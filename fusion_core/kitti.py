@@ -83,12 +83,12 @@ def read_calib(path: str | Path) -> Calibration:
         key = CALIB_ALIASES.get(key.strip(), key.strip())
         if not sep or key not in CALIB_SIZES:
             continue
+        texts = rest.split()
         try:
-            row = np.array(rest.split(), dtype=np.float64)
+            row = np.array(texts, dtype=np.float64)
         except ValueError:
-            raise CalibrationError(
-                path, f"{key}: expected numbers, got {rest.strip()!r}", number
-            ) from None
+            bad = next(text for text in texts if not _is_number(text))
+            raise CalibrationError(path, f"{key}: expected numbers, got {bad!r}", number) from None
         if row.size != CALIB_SIZES[key]:
             raise CalibrationError(
                 path, f"{key}: expected {CALIB_SIZES[key]} values, got {row.size}", number
@@ -139,8 +139,10 @@ def read_image_shape(path: str | Path) -> tuple[int, int]:
     try:
         with path.open("rb") as handle:
             header = handle.read(24)
+    except FileNotFoundError:
+        raise ImageError(path, "no such file") from None
     except OSError as error:
-        raise ImageError(path, f"cannot read the image ({error.strerror})") from error
+        raise ImageError(path, f"cannot read the image ({error.strerror})") from None
     if header[:8] == PNG_SIGNATURE and header[12:16] == b"IHDR":
         width, height = struct.unpack(">II", header[16:24])
         return height, width
@@ -371,6 +373,14 @@ def _read_boxes(path: Path, score_required: bool) -> Boxes3D:
         occluded=table[:, 2].astype(np.int64),
         alpha=table[:, 3],
     )
+
+
+def _is_number(text: str) -> bool:
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
 
 
 def _read_lines(path: Path, error: type[Exception]) -> list[str]:

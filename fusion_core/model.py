@@ -141,7 +141,7 @@ class _ParallelArrays:
         return len(getattr(self, fields(self)[0].name))
 
     def __getitem__(self, index: np.ndarray | slice | Sequence[int]):
-        """Select rows with an int array, a boolean mask or a slice; always returns the same type."""
+        """Select rows with an int, an int array, a boolean mask or a slice; same type back."""
         if isinstance(index, int | np.integer):
             index = [int(index)]
         return replace(
@@ -241,7 +241,9 @@ class Boxes3D(_ParallelArrays):
     def concatenate(cls, parts: Sequence[Boxes3D]) -> Boxes3D:
         if not parts:
             return cls.empty()
-        return cls(**{f.name: np.concatenate([getattr(p, f.name) for p in parts]) for f in fields(cls)})
+        return cls(
+            **{f.name: np.concatenate([getattr(p, f.name) for p in parts]) for f in fields(cls)}
+        )
 
     @property
     def center(self) -> np.ndarray:
@@ -252,7 +254,7 @@ class Boxes3D(_ParallelArrays):
 
     @property
     def array7(self) -> np.ndarray:
-        """(N, 7) ``[x, y, z, h, w, l, rotation_y]`` with (x, y, z) the bottom centre, rect frame."""
+        """(N, 7) ``[x, y, z, h, w, l, rotation_y]``, (x, y, z) the bottom centre, rect frame."""
         return np.column_stack([self.location, self.dimensions, self.rotation_y])
 
 

@@ -7,6 +7,9 @@ from pathlib import Path
 
 import pytest
 
+from fusion_core.kitti import KittiDataset
+from fusion_core.model import Boxes3D, Frame
+
 os.environ.setdefault("QT_QPA_PLATFORM", "offscreen")
 
 PROJECT_ROOT = Path(__file__).resolve().parents[1]
@@ -38,3 +41,27 @@ def kitti_root(shared_root) -> Path:
 @pytest.fixture(scope="session")
 def models_dir(shared_root) -> Path:
     return shared_root / "models"
+
+
+@pytest.fixture(scope="session")
+def kitti_dataset(kitti_root) -> KittiDataset:
+    """The 33 complete frames of kitti/training, with ImageSets."""
+    return KittiDataset(kitti_root)
+
+
+@pytest.fixture(scope="session")
+def reduced_dataset(kitti_root) -> KittiDataset:
+    """kitti/reduced/training: val frame 000134 with its camera-view-only scan."""
+    return KittiDataset(kitti_root / "reduced" / "training")
+
+
+@pytest.fixture(scope="session")
+def frame134(reduced_dataset) -> Frame:
+    """Frame 000134 (reduced scan), shared by the tests: do not modify its arrays."""
+    return reduced_dataset.frame("000134")
+
+
+@pytest.fixture(scope="session")
+def labels134(reduced_dataset) -> Boxes3D:
+    """The ground truth of frame 000134, DontCare rows included."""
+    return reduced_dataset.labels("000134")

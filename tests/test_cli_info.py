@@ -7,6 +7,7 @@ import subprocess
 import sys
 from collections import Counter
 
+import cv2
 import numpy as np
 import pytest
 
@@ -44,6 +45,12 @@ def test_info_on_the_sample_data(capsys, monkeypatch, kitti_root):
     sizes = [p.stat().st_size // 16 for p in (kitti_root / "training" / "velodyne").glob("*.bin")]
     expected = f"min {min(sizes)}, median {int(np.median(sizes))}, max {max(sizes)}"
     assert rows["points per frame"] == expected
+    shapes = Counter(
+        cv2.imread(str(p)).shape[1::-1] for p in (kitti_root / "training" / "image_2").glob("*.png")
+    )
+    assert rows["image sizes"] == ", ".join(
+        f"{w}x{h} ({n})" for (w, h), n in sorted(shapes.items(), key=lambda item: item[0][::-1])
+    )
 
 
 def test_info_with_a_split(capsys, kitti_root):
@@ -52,23 +59,53 @@ def test_info_with_a_split(capsys, kitti_root):
     assert code == 0 and rows["frames"] == "16" and rows["in train"].startswith("0 ")
 
 
-@pytest.fixture
-def broken_dataset(kitti_root, tmp_path):
-    """A copy of two frames' files with a truncated scan for 000001."""
+def drop_last_value(path, prefix):
+    """Remove the last value of the first line starting with ``prefix``."""
+    lines = path.read_text().splitlines()
+    number = next(i for i, line in enumerate(lines) if line.startswith(prefix))
+    lines[number] = lines[number].rsplit(" ", 1)[0]
+    path.write_text("\n".join(lines) + "\n")
+
+
+# how to break frame 000001 of a copy, and the file the error must name
+BREAKAGES = {
+    "truncated scan": ("velodyne/000001.bin", lambda p: p.write_bytes(p.read_bytes()[:-4])),
+    "calib missing a key": (
+        "calib/000001.txt",
+        lambda p: p.write_text(
+            "".join(line for line in p.open() if not line.startswith("R0_rect"))
+        ),
+    ),
+    "calib short of a value": ("calib/000001.txt", lambda p: drop_last_value(p, "P2:")),
+    "label short of a field": ("label_2/000001.txt", lambda p: drop_last_value(p, "")),
+    "missing image": ("image_2/000001.png", lambda p: p.unlink()),
+    "undecodable image": ("image_2/000001.png", lambda p: p.write_bytes(b"not an image")),
+}
+
+
+@pytest.fixture(params=sorted(BREAKAGES))
+def broken_dataset(request, kitti_root, tmp_path):
+    """A copy of two frames' files with frame 000001 broken one way: (folder, broken file)."""
     training = kitti_root / "training"
-    for folder, suffix in (("calib", "txt"), ("velodyne", "bin"), ("label_2", "txt")):
+    for folder, suffix in (
+        ("calib", "txt"),
+        ("velodyne", "bin"),
+        ("label_2", "txt"),
+        ("image_2", "png"),
+    ):
         (tmp_path / folder).mkdir()
         for frame_id in ("000000", "000001"):
             shutil.copy(training / folder / f"{frame_id}.{suffix}", tmp_path / folder)
-    scan = tmp_path / "velodyne" / "000001.bin"
-    scan.chmod(0o644)
-    scan.write_bytes(scan.read_bytes()[:-4])
-    return tmp_path
+            (tmp_path / folder / f"{frame_id}.{suffix}").chmod(0o644)
+    name, breakage = BREAKAGES[request.param]
+    breakage(tmp_path / name)
+    return tmp_path, tmp_path / name
 
 
 def test_bad_input_is_one_line_and_a_nonzero_exit(broken_dataset):
+    root, broken = broken_dataset
     result = subprocess.run(
-        [sys.executable, "-c", RUN_CLI, "info", str(broken_dataset)],
+        [sys.executable, "-c", RUN_CLI, "info", str(root)],
         capture_output=True,
         text=True,
         timeout=60,
@@ -77,7 +114,7 @@ def test_bad_input_is_one_line_and_a_nonzero_exit(broken_dataset):
     assert result.stdout == ""
     assert len(result.stderr.splitlines()) == 1
     assert "Traceback" not in result.stderr
-    assert str(broken_dataset / "velodyne" / "000001.bin") in result.stderr
+    assert result.stderr.startswith(f"fusion-review: error: {broken}")
 
 
 @pytest.mark.parametrize(

@@ -9,7 +9,6 @@ import pytest
 from pycocotools import mask as coco_mask
 
 from fusion_core.errors import InputFileError
-from fusion_core.kitti import KittiDataset
 from fusion_core.model import Detections2D
 from fusion_core.sources import camera_source
 from fusion_core.sources.coco_json import (
@@ -23,11 +22,6 @@ from fusion_core.sources.coco_json import (
     write_detections,
 )
 from fusion_core.sources.yolo_seg import YoloSegConfig, YoloSegSource
-
-
-@pytest.fixture(scope="module")
-def frame134(kitti_root):
-    return KittiDataset(kitti_root / "reduced" / "training").frame("000134")
 
 
 @pytest.fixture(scope="module")

@@ -21,19 +21,8 @@ from fusion_core.sources import lidar_source
 from fusion_core.sources.files import FileBoxesSource, read_lidar_boxes
 
 
-@pytest.fixture(scope="module")
-def frame_134(kitti_root):
-    dataset = KittiDataset(kitti_root / "reduced" / "training")
-    return dataset.frame("000134"), dataset.labels("000134")
-
-
-@pytest.fixture(scope="module")
-def training(kitti_root):
-    return KittiDataset(kitti_root / "training")
-
-
-def test_zhulf0804_car_lands_on_the_ground_truth_car(kitti_root, frame_134):
-    frame, labels = frame_134
+def test_zhulf0804_car_lands_on_the_ground_truth_car(kitti_root, frame134, labels134):
+    frame, labels = frame134, labels134
     folder = kitti_root / "detections" / "pointpillars_zhulf0804"
     boxes = lidar_source(f"file3d:zhulf0804={folder}")(frame)
 
@@ -52,16 +41,16 @@ def test_zhulf0804_car_lands_on_the_ground_truth_car(kitti_root, frame_134):
     assert near_car.alpha[0] == pytest.approx(gt_car.alpha[0], abs=0.05)
 
 
-def test_pointgnn_results_match_ground_truth_cars(kitti_root, training):
+def test_pointgnn_results_match_ground_truth_cars(kitti_root, kitti_dataset):
     source = lidar_source(f"file3d:{kitti_root / 'detections' / 'pointgnn_car_val'}")
     val_ids = set(KittiDataset(kitti_root / "training", split="val").frame_ids)
     best_ious = []
     for frame_id in sorted(val_ids):
-        labels = training.labels(frame_id)
+        labels = kitti_dataset.labels(frame_id)
         cars = labels[
             (labels.class_name == "Car") & (labels.occluded == 0) & (labels.truncated < 0.3)
         ]
-        boxes = source(training.frame(frame_id))
+        boxes = source(kitti_dataset.frame(frame_id))
         assert set(boxes.class_name) <= {"Car"}
         if len(cars):
             assert len(boxes), frame_id
@@ -71,15 +60,15 @@ def test_pointgnn_results_match_ground_truth_cars(kitti_root, training):
     assert np.median(best_ious) >= 0.7
 
 
-def test_blank_result_file_gives_no_boxes(kitti_root, training):
+def test_blank_result_file_gives_no_boxes(kitti_root, kitti_dataset):
     source = lidar_source(f"file3d:{kitti_root / 'detections' / 'pointgnn_car_val'}")
     assert (kitti_root / "detections" / "pointgnn_car_val" / "000005.txt").read_text().strip() == ""
-    assert len(source(training.frame("000005"))) == 0
+    assert len(source(kitti_dataset.frame("000005"))) == 0
 
 
-def test_openpcdet_centre_format_reads_back_the_boxes(tmp_path, training):
-    frame = training.frame("000008")
-    labels = training.labels("000008")
+def test_openpcdet_centre_format_reads_back_the_boxes(tmp_path, kitti_dataset):
+    frame = kitti_dataset.frame("000008")
+    labels = kitti_dataset.labels("000008")
     labels = labels[np.isin(labels.class_name, ["Car", "Pedestrian", "Cyclist"])]
     velo = boxes_rect_to_lidar_center(labels.array7, frame.calib)
     index = {"Car": 1, "Pedestrian": 2, "Cyclist": 3}
@@ -98,9 +87,9 @@ def test_openpcdet_centre_format_reads_back_the_boxes(tmp_path, training):
     assert np.diag(iou_2d(boxes.box2d, labels.box2d)).min() > 0.5
 
 
-def test_lidar_label_may_be_a_class_name(tmp_path, training):
-    frame = training.frame("000008")
-    labels = training.labels("000008")[:1]
+def test_lidar_label_may_be_a_class_name(tmp_path, kitti_dataset):
+    frame = kitti_dataset.frame("000008")
+    labels = kitti_dataset.labels("000008")[:1]
     row = boxes_rect_to_lidar_bottom(labels.array7, frame.calib)[0]
     (tmp_path / "000008.txt").write_text(" ".join(map(str, row)) + " 0.7 Car\n")
     boxes = read_lidar_boxes(tmp_path / "000008.txt", "zhulf0804", frame.calib)
@@ -116,32 +105,32 @@ def test_lidar_label_may_be_a_class_name(tmp_path, training):
         ("1 2 3 4 5 6 7 0.5 7", "label '7'"),
     ],
 )
-def test_malformed_lidar_line_names_file_and_line(tmp_path, training, line, problem):
+def test_malformed_lidar_line_names_file_and_line(tmp_path, kitti_dataset, line, problem):
     good = "10 1 -1.5 1.6 3.9 1.5 0.1 0.9 2"
     path = tmp_path / "000008.txt"
     path.write_text(f"{good}\n\n{line}\n")
     with pytest.raises(LabelError, match=problem) as raised:
-        lidar_source(f"file3d:zhulf0804={tmp_path}")(training.frame("000008"))
+        lidar_source(f"file3d:zhulf0804={tmp_path}")(kitti_dataset.frame("000008"))
     assert raised.value.path == path
     assert raised.value.line == 3
     assert str(raised.value).startswith(f"{path}:3: ")
 
 
-def test_malformed_kitti_result_line_names_file_and_line(tmp_path, training):
-    boxes = training.labels("000008")[:2]
+def test_malformed_kitti_result_line_names_file_and_line(tmp_path, kitti_dataset):
+    boxes = kitti_dataset.labels("000008")[:2]
     text = format_kitti_lines(boxes, with_score=True).splitlines()
     path = tmp_path / "000008.txt"
     path.write_text(f"{text[0]}\n{text[1].rsplit(' ', 1)[0]}\n")  # second line lacks its score
     with pytest.raises(LabelError) as raised:
-        lidar_source(f"file3d:{tmp_path}")(training.frame("000008"))
+        lidar_source(f"file3d:{tmp_path}")(kitti_dataset.frame("000008"))
     assert raised.value.path == path and raised.value.line == 2
 
 
-def test_missing_frame_file_is_no_detections_with_a_warning(tmp_path, training, caplog):
+def test_missing_frame_file_is_no_detections_with_a_warning(tmp_path, kitti_dataset, caplog):
     (tmp_path / "000001.txt").write_text("")
     source = lidar_source(f"file3d:{tmp_path}")
     with caplog.at_level(logging.WARNING, logger="fusion_core.sources.files"):
-        boxes = source(training.frame("000008"))
+        boxes = source(kitti_dataset.frame("000008"))
     assert len(boxes) == 0
     assert "000008.txt" in caplog.text
 

@@ -309,3 +309,13 @@ def test_empty_inputs():
     assert geometry.points_in_boxes_rect(np.zeros((0, 3)), one).shape == (0, 1)
     assert geometry.project_boxes_to_image(empty, P2, IMAGE_SHAPE).shape == (0, 4)
     assert geometry.box_corners_rect(empty).shape == (0, 8, 3)
+
+
+def test_greedy_nms_keeps_what_no_kept_box_suppresses():
+    # 1 suppresses 0 and 0 would suppress 2: with 0 gone, 2 stays. 3 ties 2 and follows it.
+    suppresses = np.zeros((4, 4), bool)
+    suppresses[1, 0] = suppresses[0, 1] = True
+    suppresses[0, 2] = suppresses[2, 0] = True
+    keep = geometry.greedy_nms(suppresses, np.array([0.8, 0.9, 0.5, 0.5]))
+    assert keep.tolist() == [1, 2, 3]
+    assert geometry.greedy_nms(np.zeros((0, 0), bool), np.zeros(0)).shape == (0,)

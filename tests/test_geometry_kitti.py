@@ -3,10 +3,9 @@
 from __future__ import annotations
 
 import numpy as np
-import pytest
 
 from fusion_core import geometry
-from fusion_core.kitti import KittiDataset, read_calib, read_label
+from fusion_core.kitti import read_calib, read_label
 
 # Classes whose label_2 2D box is the tight box of the projected cuboid. A pedestrian's cuboid
 # encloses the limbs of any stride, so only its vertical extent matches its 2D box.
@@ -14,23 +13,18 @@ RIGID_CLASSES = ("Car", "Van", "Truck", "Tram", "Misc", "Cyclist")
 ZHULF0804_CAR_LABEL = 2  # zhulf0804's class index of Car
 
 
-@pytest.fixture(scope="module")
-def dataset(kitti_root):
-    return KittiDataset(kitti_root)
-
-
-def unoccluded_untruncated(dataset, frame_id):
+def unoccluded_untruncated(kitti_dataset, frame_id):
     """The frame (with calib, image shape) and its fully visible labelled objects."""
-    frame = dataset.frame(frame_id)
-    labels = dataset.labels(frame_id)
+    frame = kitti_dataset.frame(frame_id)
+    labels = kitti_dataset.labels(frame_id)
     visible = (labels.class_name != "DontCare") & (labels.occluded == 0)
     return frame, labels[visible & (labels.truncated == 0)]
 
 
-def test_label_2d_boxes_agree_with_projected_3d_boxes(dataset):
+def test_label_2d_boxes_agree_with_projected_3d_boxes(kitti_dataset):
     rigid_ious, pedestrian_rows = [], []
-    for frame_id in dataset.frame_ids:
-        frame, boxes = unoccluded_untruncated(dataset, frame_id)
+    for frame_id in kitti_dataset.frame_ids:
+        frame, boxes = unoccluded_untruncated(kitti_dataset, frame_id)
         projected = geometry.project_boxes_to_image(boxes.array7, frame.calib.P2, frame.image_shape)
         iou = np.diag(geometry.iou_2d(projected, boxes.box2d))
         rigid = np.isin(boxes.class_name, RIGID_CLASSES)
@@ -51,9 +45,9 @@ def test_label_2d_boxes_agree_with_projected_3d_boxes(dataset):
         assert projected[0] <= (label[0] + label[2]) / 2 <= projected[2]
 
 
-def test_lidar_points_of_frame_000008_cars(dataset):
-    frame = dataset.frame("000008")
-    labels = dataset.labels("000008")
+def test_lidar_points_of_frame_000008_cars(kitti_dataset):
+    frame = kitti_dataset.frame("000008")
+    labels = kitti_dataset.labels("000008")
     cars = labels[(labels.class_name == "Car") & (labels.occluded == 0)]
     assert len(cars) >= 2
     projected = frame.projected
@@ -98,3 +92,23 @@ def test_zhulf0804_pointpillars_car_lands_on_ground_truth(kitti_root):
     assert bev_iou[nearest] > 0.7
     assert iou_3d[nearest] > 0.65
     assert np.count_nonzero(iou_3d) == 1
+
+
+def test_label_boxes_round_trip_through_both_lidar_conventions(kitti_dataset):
+    """Every labelled box of the 33 frames, camera → LiDAR → camera with its frame's calib."""
+    count = 0
+    for frame_id in kitti_dataset.frame_ids:
+        calib = kitti_dataset.frame(frame_id).calib
+        labels = kitti_dataset.labels(frame_id)
+        boxes = labels[labels.class_name != "DontCare"].array7
+        for to_lidar, to_rect in (
+            (geometry.boxes_rect_to_lidar_center, geometry.boxes_lidar_center_to_rect),
+            (geometry.boxes_rect_to_lidar_bottom, geometry.boxes_lidar_bottom_to_rect),
+        ):
+            back = to_rect(to_lidar(boxes, calib), calib)
+            np.testing.assert_allclose(back[:, :6], boxes[:, :6], atol=1e-6, err_msg=frame_id)
+            np.testing.assert_array_less(
+                np.abs(geometry.wrap_angle(back[:, 6] - boxes[:, 6])), 1e-6
+            )
+        count += len(boxes)
+    assert count >= 100  # 114 boxes besides DontCare

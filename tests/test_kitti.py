@@ -38,11 +38,6 @@ def training(kitti_root):
     return kitti_root / "training"
 
 
-@pytest.fixture(scope="module")
-def dataset(kitti_root):
-    return KittiDataset(kitti_root)
-
-
 def homogeneous(points):
     return np.column_stack([points, np.ones(len(points))])
 
@@ -64,16 +59,16 @@ def test_calib_of_frame_000000_parses_into_consistent_matrices(training):
         np.testing.assert_allclose(rotation @ rotation.T, np.eye(3), atol=1e-4)
 
 
-def test_projected_label_centres_fall_inside_their_2d_boxes(dataset):
+def test_projected_label_centres_fall_inside_their_2d_boxes(kitti_dataset):
     """P2 @ [centre, 1] lands inside the label's 2D box, near its middle, for clear objects."""
     checked = 0
-    for frame_id in dataset.frame_ids:
-        boxes = dataset.labels(frame_id)
+    for frame_id in kitti_dataset.frame_ids:
+        boxes = kitti_dataset.labels(frame_id)
         clear = (boxes.occluded == 0) & (boxes.truncated < 0.1) & (boxes.class_name != "DontCare")
         boxes = boxes[clear]
         if not len(boxes):
             continue
-        projected = (dataset.frame(frame_id).calib.P2 @ homogeneous(boxes.center).T).T
+        projected = (kitti_dataset.frame(frame_id).calib.P2 @ homogeneous(boxes.center).T).T
         uv = projected[:, :2] / projected[:, 2:]
         low, high = boxes.box2d[:, :2], boxes.box2d[:, 2:]
         assert np.all((uv >= low) & (uv <= high)), frame_id
@@ -117,16 +112,16 @@ def test_image_is_bgr_uint8(training):
     assert 370 <= image.shape[0] <= 376 and 1224 <= image.shape[1] <= 1242
 
 
-def test_every_label_line_becomes_one_box(dataset):
-    for frame_id in dataset.frame_ids:
-        path = dataset.label_path(frame_id)
+def test_every_label_line_becomes_one_box(kitti_dataset):
+    for frame_id in kitti_dataset.frame_ids:
+        path = kitti_dataset.label_path(frame_id)
         lines = [line.split() for line in path.read_text().splitlines() if line.strip()]
         boxes = read_label(path)
         assert len(boxes) == len(lines), frame_id
         assert boxes.class_name.tolist() == [line[0] for line in lines]
         np.testing.assert_array_equal(boxes.score, 1.0)
         np.testing.assert_array_equal(boxes.occluded, [int(line[2]) for line in lines])
-    assert "DontCare" in dataset.labels("000008").class_name
+    assert "DontCare" in kitti_dataset.labels("000008").class_name
 
 
 def test_label_fields_land_in_the_documented_columns(training):
@@ -139,10 +134,10 @@ def test_label_fields_land_in_the_documented_columns(training):
     assert (first.alpha[0], first.rotation_y[0], first.occluded[0]) == (-0.20, 0.01, 0)
 
 
-def test_written_labels_reproduce_the_kitti_lines(dataset, tmp_path):
+def test_written_labels_reproduce_the_kitti_lines(kitti_dataset, tmp_path):
     """label_2 → Boxes3D → label_2 gives back every object line byte for byte."""
-    for frame_id in dataset.frame_ids:
-        path = dataset.label_path(frame_id)
+    for frame_id in kitti_dataset.frame_ids:
+        path = kitti_dataset.label_path(frame_id)
         original = [line for line in path.read_text().splitlines() if line.strip()]
         written = write_label(tmp_path / f"{frame_id}.txt", read_label(path)).read_text()
         for before, after in zip(original, written.splitlines(), strict=True):
@@ -175,13 +170,13 @@ def test_format_of_no_boxes_is_empty():
 # --- datasets ---------------------------------------------------------------------------------
 
 
-def test_dataset_lists_the_frames_with_a_scan(dataset, training):
-    assert len(dataset) == 33
-    assert dataset.frame_ids == sorted(p.stem for p in (training / "velodyne").glob("*.bin"))
-    assert dataset.missing_ids == []
-    assert set(dataset.split_files) == {"train", "val", "trainval"}
-    frames = list(dataset)
-    assert [f.frame_id for f in frames] == dataset.frame_ids
+def test_dataset_lists_the_frames_with_a_scan(kitti_dataset, training):
+    assert len(kitti_dataset) == 33
+    assert kitti_dataset.frame_ids == sorted(p.stem for p in (training / "velodyne").glob("*.bin"))
+    assert kitti_dataset.missing_ids == []
+    assert set(kitti_dataset.split_files) == {"train", "val", "trainval"}
+    frames = list(kitti_dataset)
+    assert [f.frame_id for f in frames] == kitti_dataset.frame_ids
 
 
 def test_val_split_keeps_the_16_val_frames_present(kitti_root):
@@ -197,8 +192,8 @@ def test_val_split_keeps_the_16_val_frames_present(kitti_root):
         val.frame("000000")  # a train frame
 
 
-def test_frame_loads_lazily_and_pickles(dataset, training):
-    frame = dataset.frame("000008")
+def test_frame_loads_lazily_and_pickles(kitti_dataset, training):
+    frame = kitti_dataset.frame("000008")
     assert "points_velo" not in frame.__dict__ and "image" not in frame.__dict__
     restored = pickle.loads(pickle.dumps(frame))
     np.testing.assert_array_equal(
@@ -207,9 +202,9 @@ def test_frame_loads_lazily_and_pickles(dataset, training):
     assert restored.image.shape == read_image(training / "image_2" / "000008.png").shape
 
 
-def test_reduced_frame_000134(kitti_root):
+def test_reduced_frame_000134(reduced_dataset):
     """The reduced scan of 000134: only points in the camera's view, all projecting into it."""
-    reduced = KittiDataset(kitti_root / "reduced" / "training")
+    reduced = reduced_dataset
     assert reduced.frame_ids == ["000134"]
     frame = reduced.frame("000134")
     points = frame.points_velo
@@ -284,7 +279,7 @@ def test_calib_wrong_number_of_values(training, tmp_path):
 def test_calib_non_number(training, tmp_path):
     path = tmp_path / "000000.txt"
     path.write_text((training / "calib" / "000000.txt").read_text().replace("7.070493", "x7.07", 1))
-    with pytest.raises(CalibrationError, match=r"000000\.txt:1: P0: expected numbers"):
+    with pytest.raises(CalibrationError, match=r"000000\.txt:1: P0: expected numbers, got 'x7\.07"):
         read_calib(path)
 
 
@@ -355,12 +350,12 @@ def test_missing_image_surfaces_when_the_frame_image_is_used(training, tmp_path)
         _ = frame.image
 
 
-def test_unknown_frame_id(dataset, kitti_root):
+def test_unknown_frame_id(kitti_dataset, kitti_root):
     with pytest.raises(DatasetError) as error:
-        dataset.frame("999999")
+        kitti_dataset.frame("999999")
     assert str(kitti_root) in str(error.value) and "'999999'" in str(error.value)
     with pytest.raises(DatasetError):
-        dataset.labels("000032")
+        kitti_dataset.labels("000032")
 
 
 def test_not_a_dataset_and_unknown_split(kitti_root, tmp_path):

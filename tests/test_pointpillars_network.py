@@ -449,3 +449,18 @@ def test_cli_converts_and_reports_bad_checkpoints(checkpoint, tmp_path, capsys):
     error = capsys.readouterr().err.strip()
     assert "voxel_encoder.pfn_layers.0.linear.weight" in error and str(checkpoint) in error
     assert len(error.splitlines()) == 1
+
+
+def test_cli_reports_an_output_path_it_cannot_write(checkpoint, tmp_path, capsys):
+    from fusion_core.cli import main
+
+    (tmp_path / "a_file").write_text("")
+    for out, problem in (
+        (tmp_path, "cannot write the file (Is a directory)"),
+        (tmp_path / "a_file" / "x.onnx", f"cannot create its folder {tmp_path / 'a_file'}"),
+    ):
+        assert main(["convert-pointpillars", str(checkpoint), str(out)]) == 2
+        error = capsys.readouterr().err
+        assert error.startswith(f"fusion-review: error: {out}: {problem}")
+        assert error.count("\n") == 1
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["a_file"]  # no temp file left

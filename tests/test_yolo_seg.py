@@ -12,7 +12,6 @@ from onnx import TensorProto, helper, numpy_helper
 
 from fusion_core.errors import ModelFileError
 from fusion_core.geometry import iou_2d
-from fusion_core.kitti import KittiDataset
 from fusion_core.model import Frame
 from fusion_core.sources import camera_source
 from fusion_core.sources.yolo_seg import ClassMapping, YoloSegConfig, YoloSegSource
@@ -54,21 +53,15 @@ def yolo640(models_dir):
 
 
 @pytest.fixture(scope="module")
-def frame134(kitti_root):
-    dataset = KittiDataset(kitti_root / "reduced" / "training")
-    return dataset.frame("000134"), dataset.labels("000134")
-
-
-@pytest.fixture(scope="module")
-def shared_frame_results(kitti_root, yolo640):
+def shared_frame_results(kitti_dataset, yolo640):
     """Per shared frame: (labels, detections without masks, the masks' bounding boxes)."""
-    dataset = KittiDataset(kitti_root)
     results = []
-    for frame in dataset:
+    for frame in kitti_dataset:
         detections = yolo640(frame)
         assert detections.mask.shape == (len(detections), *frame.image_shape)
         boxes = mask_boxes(detections.mask)
-        results.append((dataset.labels(frame.frame_id), replace(detections, mask=None), boxes))
+        labels = kitti_dataset.labels(frame.frame_id)
+        results.append((labels, replace(detections, mask=None), boxes))
     return results
 
 
@@ -105,8 +98,10 @@ def test_detections_are_kitti_classes_with_masks_inside_their_boxes(shared_frame
             assert source in coco[kitti]
 
 
-def test_000134_unoccluded_pedestrians_and_cyclists_found_with_tiles(models_dir, frame134):
-    frame, labels = frame134
+def test_000134_unoccluded_pedestrians_and_cyclists_found_with_tiles(
+    models_dir, frame134, labels134
+):
+    frame, labels = frame134, labels134
     source = YoloSegSource(models_dir / "yolov8n-seg-640.onnx", YoloSegConfig(tiles=True))
     detections = source(frame)
     pedestrians = (labels.class_name == "Pedestrian") & (labels.occluded == 0)
@@ -125,8 +120,8 @@ def test_000134_unoccluded_pedestrians_and_cyclists_found_with_tiles(models_dir,
         )
 
 
-def test_tiles_find_more_pedestrians_with_the_320_model(models_dir, frame134):
-    frame, labels = frame134
+def test_tiles_find_more_pedestrians_with_the_320_model(models_dir, frame134, labels134):
+    frame, labels = frame134, labels134
     pedestrians = labels.box2d[labels.class_name == "Pedestrian"]
     counts = []
     for tiles in (False, True):

@@ -1,7 +1,8 @@
 """``fusion-review info [DATASET] [--split NAME|FILE]``: what a KITTI dataset holds.
 
-Prints frames, the ImageSets splits' counts among those frames, ground-truth objects per class
-and points per scan (min / median / max, from the velodyne file sizes alone).
+Prints frames, the ImageSets splits' counts among those frames, ground-truth objects per class,
+image sizes (from the PNG headers) and points per scan (min / median / max, from the velodyne
+file sizes alone). Every calib file is read, so a malformed one is reported like any bad label.
 """
 
 from __future__ import annotations
@@ -61,6 +62,15 @@ def info_rows(dataset: KittiDataset) -> list[tuple[str, str]]:
         objects.update(dataset.labels(frame_id).class_name.tolist())
     for name, count in sorted(objects.items(), key=lambda item: (-item[1], item[0])):
         rows.append((f"  {name}", str(count)))
+    frames_read = [dataset.frame(i) for i in dataset.frame_ids]  # reads (checks) each calib
+    if frames_read and (dataset.data_dir / "image_2").is_dir():
+        sizes = Counter(frame.image_shape for frame in frames_read)
+        rows.append(
+            (
+                "image sizes",
+                ", ".join(f"{w}x{h} ({n})" for (h, w), n in sorted(sizes.items())),
+            )
+        )
     if dataset.frame_ids and (dataset.data_dir / "velodyne").is_dir():
         counts = [velodyne_point_count(dataset.velodyne_path(i)) for i in dataset.frame_ids]
         rows.append(

@@ -50,9 +50,12 @@ def _build(spec: str, stream: str):
     kind, _, argument = spec.partition(":")
     if kind not in _MODULES or _MODULES[kind][0] != stream:
         kinds = ", ".join(k for k, (s, _) in _MODULES.items() if s == stream)
-        raise ConfigError(
-            f"source spec {spec!r}: unknown {stream} source {kind!r}; expected one of {kinds}"
+        problem = (
+            f"{kind!r} is a {_MODULES[kind][0]} source, not a {stream} one"
+            if kind in _MODULES
+            else f"unknown {stream} source {kind!r}"
         )
+        raise ConfigError(f"source spec {spec!r}: {problem}; expected one of {kinds}")
     importlib.import_module(_MODULES[kind][1])
     return _FACTORIES[kind](argument or None)
 

@@ -168,6 +168,11 @@ def _factory(argument: str | None) -> FileBoxesSource:
     box_format, separator, folder = argument.partition("=")
     if separator and box_format in FORMATS:
         return FileBoxesSource(folder, box_format)
+    if separator and not Path(argument).is_dir():
+        raise ConfigError(
+            f"source spec 'file3d:{argument}': unknown box file format {box_format!r}; "
+            f"expected file3d:DIR or file3d:FORMAT=DIR with FORMAT one of {', '.join(FORMATS)}"
+        )
     return FileBoxesSource(argument, "kitti")
 
 

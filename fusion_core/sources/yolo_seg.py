@@ -24,7 +24,7 @@ import numpy as np
 import onnxruntime as ort
 
 from fusion_core.errors import ConfigError, ModelFileError
-from fusion_core.geometry import iou_2d
+from fusion_core.geometry import greedy_nms, iou_2d
 from fusion_core.model import Detections2D, Frame
 from fusion_core.sources import register
 
@@ -407,15 +407,9 @@ def _nms(raw: _Raw, same_view_iou: float, cross_view_iou: float) -> np.ndarray:
     Two detections of one view are duplicates above ``same_view_iou``; of different views
     (the same object seen at two scales, whose boxes agree less) above ``cross_view_iou``.
     """
-    order = np.argsort(-raw.score, kind="stable")
-    xyxy, class_id, view = raw.xyxy[order], raw.class_id[order], raw.view[order]
-    threshold = np.where(view[:, None] == view[None, :], same_view_iou, cross_view_iou)
-    duplicate = (iou_2d(xyxy, xyxy) > threshold) & (class_id[:, None] == class_id[None, :])
-    suppressed = np.zeros(len(order), bool)
-    for k in range(len(order)):
-        if not suppressed[k]:
-            suppressed[k + 1 :] |= duplicate[k, k + 1 :]
-    return order[~suppressed]
+    threshold = np.where(raw.view[:, None] == raw.view[None, :], same_view_iou, cross_view_iou)
+    same_class = raw.class_id[:, None] == raw.class_id[None, :]
+    return greedy_nms((iou_2d(raw.xyxy, raw.xyxy) > threshold) & same_class, raw.score)
 
 
 def _match_riders(

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from fusion_core.geometry import bev_iou, wrap_angle
+from fusion_core.geometry import bev_iou, greedy_nms, wrap_angle
 from fusion_core.sources.pointpillars.config import PointPillarsConfig
 
 
@@ -114,18 +114,7 @@ def rotated_nms(boxes: np.ndarray, score: np.ndarray, iou_threshold: float) -> n
 
     A box is dropped when its BEV IoU with a kept, higher-scored box exceeds ``iou_threshold``.
     """
-    return greedy_nms(bev_iou_lidar(boxes, boxes), score, iou_threshold)
-
-
-def greedy_nms(iou: np.ndarray, score: np.ndarray, iou_threshold: float) -> np.ndarray:
-    """Greedy NMS over an (N, N) IoU matrix: indices kept, best ``score`` (N,) first."""
-    order = np.argsort(-np.asarray(score), kind="stable")
-    overlaps = iou[np.ix_(order, order)] > iou_threshold
-    suppressed = np.zeros(len(order), bool)
-    for i in range(len(order)):
-        if not suppressed[i]:
-            suppressed[i + 1 :] |= overlaps[i, i + 1 :]
-    return order[~suppressed]
+    return greedy_nms(bev_iou_lidar(boxes, boxes) > iou_threshold, score)
 
 
 def decode_head(
@@ -174,7 +163,7 @@ def decode_head(
         if len(passing) == 0:
             continue
         class_iou = iou[np.ix_(passing, passing)]
-        keep = passing[greedy_nms(class_iou, scores[passing, label], config.nms_iou_threshold)]
+        keep = passing[greedy_nms(class_iou > config.nms_iou_threshold, scores[passing, label])]
         yaw = resolve_direction(boxes[keep, 6], direction[keep], convention)
         kept_boxes.append(to_zhulf0804_boxes(np.column_stack([boxes[keep, :6], yaw]), convention))
         kept_scores.append(scores[keep, label])
