@@ -1,0 +1,183 @@
+"""Step 4, decisions: what each matched pair and each unmatched input becomes.
+
+* matched pair → the LiDAR box (its geometry and class), the combined score, the camera's 2D box;
+* unmatched LiDAR box → *rescued* when ``s_lidar ≥ rescue_min_score``, else dropped;
+* unmatched camera object → *override* when ``s_cam ≥ override_min_score``: a box fitted to its
+  lifted cluster with the class size prior when it has 3D support, else a pseudo-3D box from the
+  priors (:mod:`~fusion_core.fusion.pseudo3d`), keeping its 2D box; else dropped.
+
+A kept input becomes a :class:`Draft` (refinement still to come), a dropped one a
+:class:`~fusion_core.model.Candidate` whose reason gives the numbers that decided it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from fusion_core.config import DecisionConfig, FusionConfig
+from fusion_core.fusion.combination import combine_scores
+from fusion_core.fusion.lifting import LiftedObject
+from fusion_core.fusion.matching import Match
+from fusion_core.fusion.priors import ClassPrior
+from fusion_core.fusion.pseudo3d import pseudo3d_box
+from fusion_core.fusion.refine import fit_center_bev, principal_yaw, resolve_heading
+from fusion_core.fusion.sync import SyncedPoints
+from fusion_core.model import Boxes3D, Calibration, Candidate, Detections2D, Provenance, Rule
+
+
+@dataclass(frozen=True, slots=True)
+class Draft:
+    """A fused object before refinement.
+
+    ``box7``: (7,) rect ``[x, y, z, h, w, l, ry]``; ``box2d``: (4,) image box, NaN to project it
+    from the final 3D box; ``keep_box2d``: the 2D box is a camera measurement (not re-projected).
+    """
+
+    class_name: str
+    score: float
+    box7: np.ndarray
+    box2d: np.ndarray
+    keep_box2d: bool
+    provenance: Provenance
+
+
+def matched(
+    match: Match,
+    detections: Detections2D,
+    boxes: Boxes3D,
+    lifted: LiftedObject,
+    config: DecisionConfig,
+) -> Draft:
+    """The fused object of a matched pair: LiDAR geometry, combined score, camera 2D box."""
+    camera_score = float(detections.score[match.camera])
+    lidar_score = float(boxes.score[match.lidar])
+    score = combine_scores(camera_score, lidar_score, config.score_rule)
+    camera_class = str(detections.class_name[match.camera])
+    lidar_class = str(boxes.class_name[match.lidar])
+    detail = _lifted_detail(lifted)
+    if camera_class != lidar_class:
+        detail += f"; camera class {camera_class} matched as the LiDAR's {lidar_class}"
+    provenance = Provenance(
+        Rule.MATCHED,
+        score,
+        camera_index=match.camera,
+        camera_score=camera_score,
+        camera_class=camera_class,
+        lidar_index=match.lidar,
+        lidar_score=lidar_score,
+        match_distance_m=match.distance_m,
+        lifted_points=lifted.point_count,
+        lifted_center=_as_tuple(lifted.center),
+        detail=detail,
+    )
+    return Draft(
+        lidar_class,
+        score,
+        boxes.array7[match.lidar],
+        detections.xyxy[match.camera],
+        True,
+        provenance,
+    )
+
+
+def rescue(index: int, boxes: Boxes3D, config: DecisionConfig) -> Draft | Candidate:
+    """An unmatched LiDAR box: kept when confident enough, else a dropped candidate."""
+    name, score = str(boxes.class_name[index]), float(boxes.score[index])
+    if not config.rescue:
+        return Candidate("lidar", index, name, score, "unmatched and rescue is disabled")
+    if score < config.rescue_min_score:
+        return Candidate(
+            "lidar",
+            index,
+            name,
+            score,
+            f"unmatched: lidar score {score:.2f} < rescue_min_score {config.rescue_min_score:.2f}",
+        )
+    provenance = Provenance(Rule.RESCUED, score, lidar_index=index, lidar_score=score)
+    return Draft(name, score, boxes.array7[index], boxes.box2d[index], False, provenance)
+
+
+def override(
+    index: int,
+    detections: Detections2D,
+    lifted: LiftedObject,
+    prior: ClassPrior,
+    synced: SyncedPoints,
+    calib: Calibration,
+    image_shape: tuple[int, int],
+    config: FusionConfig,
+    unmatched_reason: str,
+) -> Draft | Candidate:
+    """An unmatched camera object: a 3D box from visual data when confident enough, else a
+    dropped candidate (``unmatched_reason`` says why no LiDAR box took it)."""
+    decisions = config.decisions
+    name, score = str(detections.class_name[index]), float(detections.score[index])
+    if not decisions.override or score < decisions.override_min_score:
+        why = (
+            "override is disabled"
+            if not decisions.override
+            else f"camera score {score:.2f} < override_min_score {decisions.override_min_score:.2f}"
+        )
+        return Candidate("camera", index, name, score, f"{unmatched_reason}; {why}")
+    if lifted.supported:
+        box7, detail = cluster_box(lifted.points_rect, prior, synced, config)
+        rule = Rule.OVERRIDE_CLUSTER
+        detail = f"{unmatched_reason}; {detail}"
+    else:
+        mask = None if detections.mask is None else detections.mask[index]
+        box7, detail = pseudo3d_box(
+            detections.xyxy[index], mask, prior, calib, synced.ground, image_shape, config.pseudo3d
+        )
+        rule = Rule.OVERRIDE_PRIOR
+        detail = f"{lifted.reason}; {detail}"
+    provenance = Provenance(
+        rule,
+        score,
+        camera_index=index,
+        camera_score=score,
+        camera_class=name,
+        lifted_points=lifted.point_count,
+        lifted_center=_as_tuple(lifted.center),
+        detail=detail,
+    )
+    return Draft(name, score, box7, detections.xyxy[index], True, provenance)
+
+
+def cluster_box(
+    cluster_rect: np.ndarray, prior: ClassPrior, synced: SyncedPoints, config: FusionConfig
+) -> tuple[np.ndarray, str]:
+    """The (7,) rect box of the class size ``prior`` fitted to a lifted (K, 3) cluster, standing
+    on the ground, and how its yaw was chosen."""
+    h, w, length = prior.hwl_m
+    xz = cluster_rect[:, [0, 2]]
+    default_yaw = config.pseudo3d.rotation_y_rad
+    yaw, elongation = principal_yaw(xz, w) if len(xz) >= 3 else (default_yaw, 1.0)
+    if elongation >= config.refinement.min_elongation:
+        yaw = resolve_heading(yaw, default_yaw)
+        how = f"yaw from PCA (elongation {elongation:.1f})"
+    else:
+        yaw = default_yaw
+        how = f"default yaw (elongation {elongation:.1f} < {config.refinement.min_elongation})"
+    x, z = fit_center_bev(xz, yaw, w, length)
+    y = float(synced.ground.ground_y(np.array([x]), np.array([z]))[0])
+    box7 = np.array([x, y, z, h, w, length, yaw])
+    return box7, f"{prior_name(prior)} fitted to {len(xz)} lifted points; {how}"
+
+
+def prior_name(prior: ClassPrior) -> str:
+    h, w, length = prior.hwl_m
+    return f"size prior {h:.2f} x {w:.2f} x {length:.2f} m"
+
+
+def _lifted_detail(lifted: LiftedObject) -> str:
+    near, far = lifted.depth_range_m
+    return (
+        f"lifted {lifted.point_count} points, depth {near:.1f}-{far:.1f} m; centre pushed "
+        f"back {lifted.correction_m:.2f} m along the ray"
+    )
+
+
+def _as_tuple(center: np.ndarray | None) -> tuple[float, float, float] | None:
+    return None if center is None else tuple(float(v) for v in center)

@@ -1,0 +1,143 @@
+"""Step 2, lifting: a 2D detection's mask → its LiDAR points → the object's 3D centre.
+
+The points above the ground whose pixel lies inside the (eroded) mask are clustered by DBSCAN;
+the dominant cluster is the object (clusters within ``cluster_tie_ratio`` of the largest tie,
+and the nearest in depth wins: an occluder in front of a background is what the mask shows).
+
+The LiDAR sees only the faces turned to it, so the cluster's centroid lies on the visible
+surface, nearer the sensor than the box centre the LiDAR detectors report. With
+``center_correction`` the centroid is pushed back along the horizontal viewing ray by half of
+what the visible part misses of the class's mean depth along a ray (the prior's
+``2 (l + w) / π``, minus the depth the cluster already spans).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from fusion_core.config import LiftingConfig
+from fusion_core.fusion.clustering import dbscan
+from fusion_core.fusion.priors import ClassPrior
+from fusion_core.fusion.sync import SyncedPoints
+from fusion_core.model import Detections2D
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class LiftedObject:
+    """The 3D support of one camera detection.
+
+    ``points_rect``: (K, 3) rect points of the dominant cluster (K = 0 without support).
+    ``mask_points``: points above the ground inside the mask, before clustering.
+    ``center``: (3,) rect centre to match box centres with (corrected centroid), or None.
+    ``centroid``: (3,) mean of the cluster's points, or None.
+    ``depth_range_m``: (nearest, farthest) rect z of the cluster, or None.
+    ``correction_m``: how far ``center`` lies behind ``centroid`` along the viewing ray.
+    ``supported``: at least ``min_points`` cluster points; ``reason`` says why not otherwise.
+    """
+
+    points_rect: np.ndarray
+    mask_points: int
+    center: np.ndarray | None
+    centroid: np.ndarray | None
+    depth_range_m: tuple[float, float] | None
+    correction_m: float
+    supported: bool
+    reason: str
+
+    @property
+    def point_count(self) -> int:
+        return len(self.points_rect)
+
+
+def mask_pixels_of(detections: Detections2D, index: int, erosion_px: int) -> np.ndarray:
+    """(H, W) bool pixels of detection ``index``: its mask eroded by ``erosion_px``. A mask
+    that erosion would empty is used as it is."""
+    mask = detections.mask[index]
+    if erosion_px <= 0:
+        return mask
+    x1, y1, x2, y2 = np.round(detections.xyxy[index]).astype(int)
+    height, width = mask.shape
+    pad = erosion_px + 1
+    r0, r1 = max(y1 - pad, 0), min(y2 + pad + 1, height)
+    c0, c1 = max(x1 - pad, 0), min(x2 + pad + 1, width)
+    kernel = np.ones((2 * erosion_px + 1, 2 * erosion_px + 1), np.uint8)
+    eroded_crop = cv2.erode(mask[r0:r1, c0:c1].astype(np.uint8), kernel).astype(bool)
+    if not eroded_crop.any():
+        return mask
+    eroded = np.zeros_like(mask)
+    eroded[r0:r1, c0:c1] = eroded_crop
+    return eroded
+
+
+def points_in_detection(
+    synced: SyncedPoints, detections: Detections2D, index: int, erosion_px: int
+) -> np.ndarray:
+    """(K,) indices into ``synced`` of the above-ground points inside detection ``index``."""
+    x1, y1, x2, y2 = detections.xyxy[index]
+    column, row = synced.pixel[:, 0], synced.pixel[:, 1]
+    in_box = synced.above_ground & (column >= x1) & (column <= x2) & (row >= y1) & (row <= y2)
+    candidates = np.flatnonzero(in_box)
+    if detections.mask is None:
+        return candidates
+    mask = mask_pixels_of(detections, index, erosion_px)
+    return candidates[mask[row[candidates], column[candidates]]]
+
+
+def dominant_cluster(points_rect: np.ndarray, config: LiftingConfig) -> np.ndarray:
+    """(K,) bool: the members of the object's cluster among (N, 3) rect points (all False when
+    it finds only noise)."""
+    if len(points_rect) < config.cluster_min_samples:
+        return np.zeros(len(points_rect), bool)
+    labels = dbscan(points_rect, config.cluster_eps_m, config.cluster_min_samples)
+    found = labels >= 0
+    if not found.any():
+        return found
+    names, sizes = np.unique(labels[found], return_counts=True)
+    tied = names[sizes >= config.cluster_tie_ratio * sizes.max()]
+    depths = [np.median(points_rect[labels == name, 2]) for name in tied]
+    return labels == tied[int(np.argmin(depths))]
+
+
+def center_correction_m(cluster_rect: np.ndarray, centroid: np.ndarray, prior: ClassPrior) -> float:
+    """How far behind the centroid of the visible surface (K, 3) the box centre is expected,
+    along the horizontal viewing ray: half of ``prior.mean_ray_depth_m`` minus the depth the
+    cluster spans, never negative."""
+    ray = _horizontal_ray(centroid)
+    along = cluster_rect[:, [0, 2]] @ ray
+    span = float(along.max() - along.min())
+    return max(0.0, (prior.mean_ray_depth_m - span) / 2)
+
+
+def lift(
+    synced: SyncedPoints,
+    detections: Detections2D,
+    index: int,
+    prior: ClassPrior,
+    config: LiftingConfig,
+) -> LiftedObject:
+    """The 3D support of detection ``index`` (class size ``prior``) among the frame's points."""
+    inside = points_in_detection(synced, detections, index, config.mask_erosion_px)
+    points = synced.points_rect[inside]
+    members = dominant_cluster(points, config)
+    cluster = points[members]
+    if len(cluster) < config.min_points:
+        reason = (
+            f"no 3D support: {len(cluster)} points < lifting_min_points {config.min_points}"
+            f" ({len(points)} in the mask)"
+        )
+        return LiftedObject(cluster, len(points), None, None, None, 0.0, False, reason)
+    centroid = cluster.mean(axis=0)
+    correction = center_correction_m(cluster, centroid, prior) if config.center_correction else 0.0
+    ray = _horizontal_ray(centroid)
+    center = centroid + correction * np.array([ray[0], 0.0, ray[1]])
+    depth_range = (float(cluster[:, 2].min()), float(cluster[:, 2].max()))
+    return LiftedObject(cluster, len(points), center, centroid, depth_range, correction, True, "")
+
+
+def _horizontal_ray(point_rect: np.ndarray) -> np.ndarray:
+    """(2,) unit (x, z) direction from the sensor to a rect point."""
+    xz = np.array([point_rect[0], point_rect[2]], np.float64)
+    return xz / max(float(np.linalg.norm(xz)), 1e-9)

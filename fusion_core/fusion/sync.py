@@ -1,0 +1,80 @@
+"""Step 1, sync: the frame's points as the camera sees them, with the ground taken out.
+
+The scan is projected into image_2 once per frame (``frame.projected``, cached on the Frame):
+points in front of the camera whose pixel is inside the image. Here they get their integer
+pixel and their height above the ground, a plane fitted per frame by RANSAC (the clusters
+detector's fit) or the flat-road prior ``camera_height_m`` below the camera.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from fusion_core.config import LiftingConfig
+from fusion_core.model import Frame
+from fusion_core.sources.clusters import ClustersConfig, GroundPlane, fit_ground_plane
+
+#: RANSAC scores its plane hypotheses on this many of the points near the expected road
+RANSAC_SAMPLE_POINTS = 2000
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class SyncedPoints:
+    """The points in view of one frame.
+
+    ``pixel``: (M, 2) int64 (column, row) of each point's pixel in image_2.
+    ``points_rect``: (M, 3) float64 rect-frame coordinates, metres.
+    ``above_ground``: (M,) bool, higher than ``ground_clearance_m`` above ``ground``.
+    ``object_points``: (K, 3) ``points_rect[above_ground]``, what objects are made of.
+    ``ground``: the ground plane (rect frame); ``ground_fitted`` False where the prior is used.
+    """
+
+    pixel: np.ndarray
+    points_rect: np.ndarray
+    above_ground: np.ndarray
+    object_points: np.ndarray
+    ground: GroundPlane
+    ground_fitted: bool
+
+
+def flat_ground(camera_height_m: float) -> GroundPlane:
+    """The road as a level plane ``camera_height_m`` below the rect origin."""
+    return GroundPlane(np.array([0.0, -1.0, 0.0]), camera_height_m)
+
+
+def fit_ground(points_rect: np.ndarray, config: LiftingConfig) -> tuple[GroundPlane, bool]:
+    """The frame's ground plane from (M, 3) rect points and whether it was fitted.
+
+    The RANSAC fit is rejected for the flat prior when it is tilted more than
+    ``ground_max_tilt_deg`` or passes more than ``ground_max_offset_m`` from the prior height.
+    """
+    prior = flat_ground(config.camera_height_m)
+    if config.ground_model == "camera_height":
+        return prior, False
+    plane = fit_ground_plane(
+        points_rect,
+        ClustersConfig(
+            camera_height_m=config.camera_height_m,
+            ground_seed_band_m=config.ground_max_offset_m,
+            ground_inlier_m=config.ground_inlier_m,
+            ground_max_tilt_deg=config.ground_max_tilt_deg,
+            ransac_sample_points=RANSAC_SAMPLE_POINTS,
+        ),
+    )
+    tilted = -plane.normal[1] < np.cos(np.radians(config.ground_max_tilt_deg))
+    if tilted or abs(plane.offset - config.camera_height_m) > config.ground_max_offset_m:
+        return prior, False
+    is_prior = np.array_equal(plane.normal, prior.normal) and plane.offset == prior.offset
+    return plane, not is_prior
+
+
+def synchronise(frame: Frame, config: LiftingConfig) -> SyncedPoints:
+    """The frame's points in view, their pixels and which of them stand above the ground."""
+    projected = frame.projected
+    pixel = np.floor(projected.uv).astype(np.int64)
+    ground, fitted = fit_ground(projected.points_rect, config)
+    above = ground.height(projected.points_rect) > config.ground_clearance_m
+    points = projected.points_rect
+    return SyncedPoints(pixel, points, above, points[above], ground, fitted)

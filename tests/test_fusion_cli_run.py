@@ -1,0 +1,100 @@
+"""``fusion-review run``: the output contract, resuming, --force and refusing mixed setups."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from fusion_core.cli import main
+from fusion_core.fusion import result_from_dict
+from fusion_core.kitti import read_results
+
+
+@pytest.fixture(scope="module")
+def specs(kitti_root, models_dir):
+    return {
+        "dataset": str(kitti_root / "reduced" / "training"),
+        "camera": f"yolo:{models_dir / 'yolov8n-seg-640.onnx'}",
+        "lidar": f"file3d:zhulf0804={kitti_root / 'detections' / 'pointpillars_zhulf0804'}",
+    }
+
+
+def _run(specs, out, *extra, camera=None):
+    return main(
+        [
+            "run",
+            specs["dataset"],
+            "--camera",
+            camera or specs["camera"],
+            "--lidar",
+            specs["lidar"],
+            "--frames",
+            "134",
+            "--out",
+            str(out),
+            *extra,
+        ]
+    )
+
+
+@pytest.fixture(scope="module")
+def run_dir(specs, tmp_path_factory):
+    out = tmp_path_factory.mktemp("run")
+    assert _run(specs, out) == 0
+    return out
+
+
+def test_run_writes_the_output_contract(run_dir, specs):
+    fused = read_results(run_dir / "fused" / "000134.txt")
+    baseline = read_results(run_dir / "baseline" / "000134.txt")
+    record = result_from_dict(json.loads((run_dir / "frames" / "000134.json").read_text()))
+    assert len(fused) == len(record.objects) > 0
+    assert list(fused.class_name) == [o.class_name for o in record.objects]
+    assert len(baseline) == 18  # the PointPillars file's boxes, all of them
+    assert (run_dir / "camera" / "000134.json").is_file()
+    run = json.loads((run_dir / "run.json").read_text())
+    assert run["frame_ids"] == ["000134"] and run["lidar"] == specs["lidar"]
+    assert run["config"]["matching"]["match_distance_m"] == 2.5
+
+
+def test_rerun_skips_done_frames_and_force_redoes_them(run_dir, specs, capsys):
+    fused = run_dir / "fused" / "000134.txt"
+    before = fused.stat().st_mtime_ns
+    assert _run(specs, run_dir) == 0
+    assert fused.stat().st_mtime_ns == before
+    assert "fused 0 frames" in capsys.readouterr().out
+    assert _run(specs, run_dir, "--force") == 0
+    assert fused.stat().st_mtime_ns != before
+
+
+def test_camera_json_reads_back_as_the_same_fusion(run_dir, specs, tmp_path):
+    again = tmp_path / "again"
+    assert _run(specs, again, camera=f"file2d:{run_dir / 'camera'}") == 0
+    assert (again / "fused" / "000134.txt").read_text() == (
+        run_dir / "fused" / "000134.txt"
+    ).read_text()
+
+
+def test_another_setup_in_the_same_folder_is_refused(run_dir, specs, tmp_path, capsys):
+    config = tmp_path / "c.toml"
+    config.write_text("[matching]\nmatch_distance_m = 1.5\n")
+    assert _run(specs, run_dir, "--config", str(config)) == 2
+    assert "run.json: this folder holds a run with another config" in capsys.readouterr().err
+
+
+def test_bad_spec_fails_before_writing(specs, tmp_path, capsys):
+    out = tmp_path / "out"
+    assert _run(specs, out, camera="yolo:/nonexistent.onnx") == 2
+    assert not out.exists()
+    assert capsys.readouterr().err.startswith("fusion-review: error:")
+
+
+def test_set_overrides_one_config_value(run_dir, specs, tmp_path, capsys):
+    out = tmp_path / "set"
+    camera = f"file2d:{run_dir / 'camera'}"
+    assert _run(specs, out, "--set", "matching.match_distance_m=1.5", camera=camera) == 0
+    run = json.loads((out / "run.json").read_text())
+    assert run["config"]["matching"]["match_distance_m"] == 1.5
+    assert _run(specs, tmp_path / "bad", "--set", "decisions.rescue=1", camera=camera) == 2
+    assert "--set: decisions.rescue: expected a boolean, got 1" in capsys.readouterr().err
