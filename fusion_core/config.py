@@ -80,11 +80,30 @@ class DecisionConfig:
     #: whose scores are not probabilities (scripts/calibrate_lidar_scores.py); empty: as given
     lidar_score_calibration: tuple[tuple[float, float], ...] = ()
     rescue: bool = True
-    #: an unmatched LiDAR box is kept when its score is at least this
+    #: an unmatched LiDAR box the camera could see is kept when its score is at least this
+    #: (the camera's silence already counts against it)
     rescue_min_score: float = 0.5
+    #: an unmatched LiDAR box the camera could not see (hidden, or too small) is kept from this
+    #: score: the camera's silence says nothing about it, and keeping a detection right with
+    #: probability p raises F1 when p > F1 / 2 (Lipton et al., 2014), ~0.35 at F1 ~0.7
+    rescue_occluded_min_score: float = 0.35
+    #: a LiDAR box is hidden from the camera when at least this fraction of its projected 2D box
+    #: lies outside the image or behind nearer objects (more hidden than seen)
+    hidden_min_fraction: float = 0.5
+    #: a LiDAR box projecting lower than this is too small for the camera detector to resolve,
+    #: pixels: one cell of YOLOv8's finest stride (8 px at its 640 px input, which sees KITTI's
+    #: 1242 px images at 0.52 x: 15.5 px)
+    camera_min_height_px: float = 16.0
     override: bool = True
     #: an unmatched camera object becomes a 3D box when its score is at least this
     override_min_score: float = 0.6
+    #: an override's lifted cluster is grown among the whole scan's points (outside the image
+    #: too) before the box is fitted (:mod:`~fusion_core.fusion.growth`)
+    override_grow: bool = True
+    #: a camera object cut by the image border whose (grown) cluster's longer BEV side is below
+    #: this fraction of its class's width is too poorly observed for a box and is skipped:
+    #: any view of a whole object shows at least its width
+    override_cut_min_side_fraction: float = 0.5
     #: an override box overlapping a fused object by more than this BEV IoU is that object
     #: seen again (two things cannot stand in one place) and is dropped
     override_max_overlap_iou: float = 0.1

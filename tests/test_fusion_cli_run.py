@@ -98,3 +98,34 @@ def test_set_overrides_one_config_value(run_dir, specs, tmp_path, capsys):
     assert run["config"]["matching"]["match_distance_m"] == 1.5
     assert _run(specs, tmp_path / "bad", "--set", "decisions.rescue=1", camera=camera) == 2
     assert "--set: decisions.rescue: expected a boolean, got 1" in capsys.readouterr().err
+
+
+def test_two_workers_write_what_one_does(kitti_root, models_dir, tmp_path):
+    frames = "000000,000001,000002"
+    outputs = {}
+    for workers in (1, 2):
+        out = tmp_path / f"w{workers}"
+        args = [
+            "run",
+            str(kitti_root / "training"),
+            "--camera",
+            f"yolo:{models_dir / 'yolov8n-seg-640.onnx'}",
+            "--lidar",
+            "clusters",
+            "--frames",
+            frames,
+            "--out",
+            str(out),
+            "--workers",
+            str(workers),
+        ]
+        assert main(args) == 0
+        outputs[workers] = {
+            p.relative_to(out).as_posix(): p.read_bytes()
+            for p in sorted(out.rglob("*"))
+            if p.is_file() and p.name != "run.json"
+        }
+    assert len(outputs[1]) == 4 * 3  # fused, baseline, camera, frames for each frame
+    assert outputs[2] == outputs[1]
+    fused = [read_results(tmp_path / "w1" / "fused" / f"{i}.txt") for i in frames.split(",")]
+    assert sum(len(f) for f in fused) > 0

@@ -16,6 +16,8 @@ from fusion_scene import (
 
 from fusion_core.config import FusionConfig, with_overrides
 from fusion_core.fusion import fuse
+from fusion_core.fusion.decisions import Draft, rescue
+from fusion_core.fusion.visibility import Visibility
 from fusion_core.model import Boxes3D, Detections2D, Rule
 
 CAR_HWL = (1.5, 1.6, 3.9)
@@ -50,7 +52,8 @@ def test_rescue_fires_at_rescue_min_score(scene, score, kept):
     else:
         (dropped,) = result.dropped
         assert dropped.stream == "lidar" and dropped.index == 0
-        assert dropped.reason == "unmatched: lidar score 0.50 < rescue_min_score 0.50"
+        assert dropped.reason.startswith("unmatched: lidar score 0.50 < rescue_min_score 0.50; ")
+        assert "seen by the camera: 0.00 of its image hidden" in dropped.reason
 
 
 def test_rescue_disabled_drops_every_unmatched_box(scene):
@@ -157,3 +160,51 @@ def test_every_input_is_accounted_for_once(scene, calib):
     lid += [c.index for c in result.dropped if c.stream == "lidar"]
     assert sorted(cam) == [0, 1, 2] and sorted(lid) == [0, 1]
     assert any("is not fused" in c.reason for c in result.dropped)
+
+
+@pytest.mark.parametrize(
+    ("hidden", "height_px", "score", "kept"),
+    [
+        (0.5, 40.0, 0.35, True),  # hidden: the lower threshold, exactly
+        (0.5, 40.0, 0.3499, False),
+        (0.4999, 40.0, 0.4999, False),  # seen: rescue_min_score applies
+        (0.0, 15.9, 0.35, True),  # too small for the camera to resolve
+        (0.0, 16.0, 0.35, False),
+    ],
+)
+def test_rescue_lowers_its_threshold_where_the_camera_could_not_see(hidden, height_px, score, kept):
+    boxes = lidar_boxes(["Pedestrian"], [[2.0, 0.9, 15.0]], [(1.7, 0.6, 0.8)], [0.0], [score])
+    config = FusionConfig().decisions
+    decision = rescue(0, boxes, config, Visibility(hidden, 0.0, height_px))
+    assert isinstance(decision, Draft) == kept
+    text = decision.provenance.detail if kept else decision.reason
+    unseen = hidden >= 0.5 or height_px < 16
+    key = "rescue_occluded_min_score 0.35" if unseen else "rescue_min_score 0.50"
+    assert key in text
+    assert ("not seen by the camera" in text) == unseen
+    assert f"{hidden:.2f} of its image hidden" in text
+
+
+def test_a_lidar_box_behind_a_camera_object_is_rescued_at_the_lower_threshold(calib):
+    """A car at 8 m, seen by both streams, hides a second LiDAR box 15 m away behind it (whose
+    points the near car shadows)."""
+    near = solid_box((2.0, 0.9, 8.0), CAR_HWL, np.pi / 2)
+    frame = frame_of(calib, np.vstack([ground(), near]))
+    camera = detections(["Car"], [0.9], [hull_mask(calib, near)])
+    centers = [[2.0, 0.9, 8.0], [2.0, 0.9, 15.0]]
+    for score, kept in [(0.4, True), (0.3, False)]:
+        boxes = lidar_boxes(["Car"] * 2, centers, [CAR_HWL] * 2, [np.pi / 2] * 2, [0.9, score])
+        result = fuse(frame, camera, boxes, FusionConfig())
+        rules = {o.provenance.lidar_index: o.provenance for o in result.objects}
+        assert rules[0].rule == Rule.MATCHED
+        if kept:
+            assert rules[1].rule == Rule.RESCUED
+            # the far car's roof shows above the near one's: hidden, but not wholly
+            assert "not seen by the camera: 0.6" in rules[1].detail
+        else:
+            (dropped,) = [d for d in result.dropped if d.stream == "lidar"]
+            assert "< rescue_occluded_min_score 0.35" in dropped.reason
+    # without the near car in the camera's view the far box is seen, and 0.4 is not enough
+    boxes = lidar_boxes(["Car"], [[2.0, 0.9, 15.0]], [CAR_HWL], [np.pi / 2], [0.4])
+    (dropped,) = fuse(frame, _no_camera(), boxes, FusionConfig()).dropped
+    assert "< rescue_min_score 0.50; seen by the camera" in dropped.reason

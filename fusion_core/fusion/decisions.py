@@ -1,7 +1,8 @@
 """Step 4, decisions: what each matched pair and each unmatched input becomes.
 
 * matched pair → the LiDAR box (its geometry and class), the combined score, the camera's 2D box;
-* unmatched LiDAR box → *rescued* when ``s_lidar ≥ rescue_min_score``, else dropped;
+* unmatched LiDAR box → *rescued* when ``s_lidar ≥ rescue_min_score`` (``rescue_occluded_min_score``
+  where the camera could not see it: :mod:`~fusion_core.fusion.visibility`), else dropped;
 * unmatched camera object → *override* when ``s_cam ≥ override_min_score``: a box fitted to its
   lifted cluster with the class size prior when it has 3D support, else a pseudo-3D box from the
   priors (:mod:`~fusion_core.fusion.pseudo3d`), keeping its 2D box; else dropped.
@@ -18,12 +19,14 @@ import numpy as np
 
 from fusion_core.config import DecisionConfig, FusionConfig
 from fusion_core.fusion.combination import combine_scores
+from fusion_core.fusion.growth import WholeScan, grow_cluster
 from fusion_core.fusion.lifting import LiftedObject
 from fusion_core.fusion.matching import Match
 from fusion_core.fusion.priors import ClassPrior
 from fusion_core.fusion.pseudo3d import pseudo3d_box
 from fusion_core.fusion.refine import fit_center_bev, principal_yaw, resolve_heading
 from fusion_core.fusion.sync import SyncedPoints
+from fusion_core.fusion.visibility import Visibility
 from fusion_core.model import Boxes3D, Calibration, Candidate, Detections2D, Provenance, Rule
 
 
@@ -82,20 +85,44 @@ def matched(
     )
 
 
-def rescue(index: int, boxes: Boxes3D, config: DecisionConfig) -> Draft | Candidate:
-    """An unmatched LiDAR box: kept when confident enough, else a dropped candidate."""
+def rescue(
+    index: int, boxes: Boxes3D, config: DecisionConfig, visibility: Visibility | None = None
+) -> Draft | Candidate:
+    """An unmatched LiDAR box: kept when confident enough, else a dropped candidate.
+
+    Where ``visibility`` says the camera could not see the box (hidden by at least
+    ``hidden_min_fraction`` or lower than ``camera_min_height_px``), the lower
+    ``rescue_occluded_min_score`` applies instead of ``rescue_min_score``.
+    """
     name, score = str(boxes.class_name[index]), float(boxes.score[index])
     if not config.rescue:
         return Candidate("lidar", index, name, score, "unmatched and rescue is disabled")
-    if score < config.rescue_min_score:
+    key, threshold, seen = "rescue_min_score", config.rescue_min_score, ""
+    if visibility is not None:
+        unseen = (
+            visibility.hidden_fraction >= config.hidden_min_fraction
+            or visibility.height_px < config.camera_min_height_px
+        )
+        if unseen:
+            key, threshold = "rescue_occluded_min_score", config.rescue_occluded_min_score
+        seen = (
+            f"{'not ' if unseen else ''}seen by the camera: {visibility.describe()} "
+            f"(hidden_min_fraction {config.hidden_min_fraction}, camera_min_height_px "
+            f"{config.camera_min_height_px:g})"
+        )
+    if score < threshold:
         return Candidate(
             "lidar",
             index,
             name,
             score,
-            f"unmatched: lidar score {score:.2f} < rescue_min_score {config.rescue_min_score:.2f}",
+            f"unmatched: lidar score {score:.2f} < {key} {threshold:.2f}"
+            + (f"; {seen}" if seen else ""),
         )
-    provenance = Provenance(Rule.RESCUED, score, lidar_index=index, lidar_score=score)
+    detail = f"lidar score {score:.2f} >= {key} {threshold:.2f}" + (f"; {seen}" if seen else "")
+    provenance = Provenance(
+        Rule.RESCUED, score, lidar_index=index, lidar_score=score, detail=detail
+    )
     return Draft(name, score, boxes.array7[index], boxes.box2d[index], False, provenance)
 
 
@@ -109,9 +136,15 @@ def override(
     image_shape: tuple[int, int],
     config: FusionConfig,
     unmatched_reason: str,
+    scan: WholeScan | None = None,
 ) -> Draft | Candidate:
     """An unmatched camera object: a 3D box from visual data when confident enough, else a
-    dropped candidate (``unmatched_reason`` says why no LiDAR box took it)."""
+    dropped candidate (``unmatched_reason`` says why no LiDAR box took it).
+
+    ``scan``: the frame's whole scan, to grow the lifted cluster in
+    (:func:`~fusion_core.fusion.growth.grow_cluster`); the cluster is fitted as lifted
+    without it. An object cut by the image border whose cluster
+    stays smaller than its class can show is skipped."""
     decisions = config.decisions
     name, score = str(detections.class_name[index]), float(detections.score[index])
     if not decisions.override or score < decisions.override_min_score:
@@ -122,9 +155,31 @@ def override(
         )
         return Candidate("camera", index, name, score, f"{unmatched_reason}; {why}")
     if lifted.supported:
-        box7, detail = cluster_box(lifted.points_rect, prior, synced, config)
+        cluster, growth = lifted.points_rect, ""
+        if decisions.override_grow and scan is not None:
+            grown = grow_cluster(
+                cluster,
+                scan,
+                prior,
+                config.lifting.cluster_eps_m,
+                config.lifting.cluster_min_samples,
+            )
+            cluster, growth = grown.points_rect, f"; {grown.note}"
+            least = decisions.override_cut_min_side_fraction * prior.hwl_m[1]
+            cut = _cut_by_border(detections.xyxy[index], image_shape, config)
+            if cut and grown.largest_side_m < least:
+                return Candidate(
+                    "camera",
+                    index,
+                    name,
+                    score,
+                    f"{unmatched_reason}; cut by the image border and poorly observed: cluster "
+                    f"side {grown.largest_side_m:.2f} m < override_cut_min_side_fraction x class "
+                    f"width {least:.2f} m{growth}",
+                )
+        box7, detail = cluster_box(cluster, prior, synced, config)
         rule = Rule.OVERRIDE_CLUSTER
-        detail = f"{unmatched_reason}; {detail}"
+        detail = f"{unmatched_reason}; {detail}{growth}"
     else:
         mask = None if detections.mask is None else detections.mask[index]
         box7, detail = pseudo3d_box(
@@ -164,6 +219,13 @@ def cluster_box(
     y = float(synced.ground.ground_y(np.array([x]), np.array([z]))[0])
     box7 = np.array([x, y, z, h, w, length, yaw])
     return box7, f"{prior_name(prior)} fitted to {len(xz)} lifted points; {how}"
+
+
+def _cut_by_border(xyxy: np.ndarray, image_shape: tuple[int, int], config: FusionConfig) -> bool:
+    """Whether a (4,) image box touches the image's left, right or bottom border."""
+    height, width = image_shape
+    margin = config.pseudo3d.border_margin_px
+    return bool(xyxy[0] <= margin or xyxy[2] >= width - margin or xyxy[3] >= height - margin)
 
 
 def prior_name(prior: ClassPrior) -> str:

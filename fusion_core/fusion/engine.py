@@ -1,8 +1,9 @@
 """``fuse(frame, dets2d, boxes3d, config) -> FusionResult``: the decision fusion of one frame.
 
 LiDAR scores calibrated (where the config says how) → sync → lift each camera detection →
-match to the LiDAR boxes → matched / rescue / override → refine every fused box. Every output
-carries its :class:`~fusion_core.model.Provenance` and every input that does not make it a
+match to the LiDAR boxes → matched / rescue (by how well the camera could see the box) /
+override (its cluster grown in the whole scan) → refine every fused box. Every output carries
+its :class:`~fusion_core.model.Provenance` and every input that does not make it a
 :class:`~fusion_core.model.Candidate` with the reason.
 """
 
@@ -15,11 +16,13 @@ import numpy as np
 from fusion_core.config import FusionConfig
 from fusion_core.errors import ConfigError
 from fusion_core.fusion.decisions import Draft, matched, override, rescue
-from fusion_core.fusion.lifting import lift
-from fusion_core.fusion.matching import match_objects
+from fusion_core.fusion.growth import WholeScan
+from fusion_core.fusion.lifting import LiftedObject, lift
+from fusion_core.fusion.matching import Match, match_objects
 from fusion_core.fusion.priors import ClassPrior, load_class_priors
 from fusion_core.fusion.refine import refine_box
 from fusion_core.fusion.sync import SyncedPoints, synchronise
+from fusion_core.fusion.visibility import Occluder, box_visibility
 from fusion_core.geometry import alpha_from_rotation_y, bev_iou, project_boxes_to_image
 from fusion_core.model import (
     Boxes3D,
@@ -59,10 +62,15 @@ def fuse(
     )
     drafts = [matched(m, dets2d, boxes3d, lifted[m.camera], config.decisions) for m in matches]
     matched_lidar = {m.lidar for m in matches}
+    matched_camera = {m.camera for m in matches}
+    occluders = _occluders(dets2d, lifted, matches, boxes3d, matched_camera)
     for j in lidar_rows:
         if j not in matched_lidar:
-            _keep(rescue(int(j), boxes3d, config.decisions), drafts, dropped)
-    matched_camera = {m.camera for m in matches}
+            seen = box_visibility(boxes3d.array7[j], occluders, frame.calib.P2, frame.image_shape)
+            _keep(rescue(int(j), boxes3d, config.decisions, seen), drafts, dropped)
+    scan = WholeScan(
+        frame.points_velo, frame.calib, synced.ground, config.lifting.ground_clearance_m
+    )
     for i in camera_rows:
         if i in matched_camera:
             continue
@@ -81,12 +89,43 @@ def fuse(
             frame.image_shape,
             config,
             reason,
+            scan,
         )
         if isinstance(decision, Draft):
             decision = _unless_overlapping(decision, drafts, config)
         _keep(decision, drafts, dropped)
     objects = tuple(_finish(k, draft, synced, frame, config) for k, draft in enumerate(drafts))
     return FusionResult(frame.frame_id, objects, tuple(dropped))
+
+
+def _occluders(
+    dets2d: Detections2D,
+    lifted: dict[int, LiftedObject],
+    matches: list[Match],
+    boxes3d: Boxes3D,
+    matched_camera: set[int],
+) -> list[Occluder]:
+    """What the camera saw, at its distance: matched objects at their LiDAR box's range, the
+    other lifted camera objects at their lifted centre's; mask where there is one."""
+    masks = dets2d.mask
+    occluders = [
+        Occluder(
+            float(np.hypot(*boxes3d.center[m.lidar, [0, 2]])),
+            dets2d.xyxy[m.camera],
+            None if masks is None else masks[m.camera],
+        )
+        for m in matches
+    ]
+    for i, object_ in lifted.items():
+        if object_.supported and i not in matched_camera:
+            occluders.append(
+                Occluder(
+                    float(np.hypot(*object_.center[[0, 2]])),
+                    dets2d.xyxy[i],
+                    None if masks is None else masks[i],
+                )
+            )
+    return occluders
 
 
 def calibrated(boxes: Boxes3D, config: FusionConfig) -> Boxes3D:

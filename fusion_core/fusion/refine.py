@@ -18,7 +18,7 @@ from fusion_core.config import RefinementConfig
 from fusion_core.fusion.clustering import dbscan
 from fusion_core.geometry import points_in_boxes_rect, wrap_angle
 from fusion_core.model import Refinement
-from fusion_core.sources.clusters import fit_axes_pca
+from fusion_core.sources.clusters import complete_extents, fit_axes_pca
 
 
 def principal_yaw(
@@ -66,23 +66,13 @@ def fit_center_bev(
     points_xz: np.ndarray, yaw: float, width_m: float, length_m: float
 ) -> np.ndarray:
     """(2,) BEV (x, z) centre of a ``length_m`` × ``width_m`` box at ``yaw`` over (N, 2) points
-    of an object seen by the sensor at the origin.
-
-    Along each box axis the points' extent is completed to the box's size away from the
-    sensor: the face the sensor sees is the one the points lie on. Where the points span more
-    than the size, or the sensor looks along the face (the extent straddles it), the box is
-    centred on them.
-    """
+    of an object seen by the sensor at the origin: the points' extent along each box axis
+    completed to the size away from the sensor (:func:`~fusion_core.sources.clusters.
+    complete_extents`, the clusters detector's rule)."""
     axes = _box_axes(yaw)
     coords = points_xz @ axes.T
-    low, high = coords.min(axis=0), coords.max(axis=0)
-    centre = (low + high) / 2
-    for axis, size in enumerate((length_m, width_m)):
-        if high[axis] - low[axis] < size and low[axis] > 0:
-            centre[axis] = low[axis] + size / 2
-        elif high[axis] - low[axis] < size and high[axis] < 0:
-            centre[axis] = high[axis] - size / 2
-    return axes.T @ centre
+    extent = np.stack([coords.min(axis=0), coords.max(axis=0)], axis=1)
+    return axes.T @ complete_extents(extent, (length_m, width_m)).mean(axis=1)
 
 
 def contain_points_bev(

@@ -291,16 +291,28 @@ def classify(
     return name, fits[name]
 
 
-def _complete_side(extent: np.ndarray, size: float) -> np.ndarray:
-    """Grow a (min, max) extent to ``size`` away from the sensor at coordinate 0."""
-    grow = size - (extent[1] - extent[0])
-    if grow <= 0:
-        return extent
-    if extent[0] > 0:  # the sensor sees the min face
-        return np.array([extent[0], extent[1] + grow])
-    if extent[1] < 0:
-        return np.array([extent[0] - grow, extent[1]])
-    return extent + np.array([-grow / 2, grow / 2])
+def complete_extents(extent: np.ndarray, sizes) -> np.ndarray:
+    """(2, 2) rows (min, max) of an object's extent along each of its box axes, each grown to
+    the class size in ``sizes`` (2,) away from the sensor at coordinate 0.
+
+    The LiDAR sees the faces turned to it, so the face the points lie on is the near one and
+    the box grows beyond the far end; where the sensor looks along the face (the extent
+    straddles 0) it grows equally both ways; an extent already as long as the size is kept.
+    Shared by this detector and the fusion's box fitting (``fusion.refine.fit_center_bev``).
+    """
+    completed = np.array(extent, np.float64)
+    for axis, size in enumerate(sizes):
+        low, high = completed[axis]
+        grow = size - (high - low)
+        if grow <= 0:
+            continue
+        if low > 0:
+            completed[axis] = low, high + grow
+        elif high < 0:
+            completed[axis] = low - grow, high
+        else:
+            completed[axis] = low - grow / 2, high + grow / 2
+    return completed
 
 
 def _fit_box(points_rect: np.ndarray, heights: np.ndarray, ground_y: np.ndarray, config):
@@ -325,7 +337,7 @@ def _fit_box(points_rect: np.ndarray, heights: np.ndarray, ground_y: np.ndarray,
     order = [length_axis, 1 - length_axis]
     axes, extent = axes[order], extent[order]
     _, typical_w, typical_l = config.classes[name].typical_hwl_m
-    extent = np.stack([_complete_side(extent[0], typical_l), _complete_side(extent[1], typical_w)])
+    extent = complete_extents(extent, (typical_l, typical_w))
     centre_xz = axes.T @ extent.mean(axis=1)
     length_dir = axes[0] if axes[0] @ centre_xz >= 0 else -axes[0]  # heading away from the sensor
     rotation_y = float(np.arctan2(-length_dir[1], length_dir[0]))
