@@ -11,14 +11,25 @@ export QT_QPA_PLATFORM ?= offscreen
 
 .PHONY: demo test system-deps venv lint clean
 
+# The sample pack: ../shared beside the project, or $FUSION_REVIEW_DATA.
+DATA ?= $(or $(FUSION_REVIEW_DATA),../shared)
+DEMO_OUT ?= demo-out
+
+# Fusion of YOLOv8n-seg (live) with the weight-free LiDAR detector on the shared frames,
+# baseline vs fusion evaluation, and the offline HTML report. Reruns skip finished frames.
 demo: system-deps $(STAMP)
-	$(BIN)/fusion-review info
+	$(BIN)/fusion-review info $(DATA)/kitti
+	$(BIN)/fusion-review run $(DATA)/kitti --camera yolo:$(DATA)/models/yolov8n-seg-640.onnx \
+	    --lidar clusters --config resources/configs/clusters.toml --out $(DEMO_OUT)/run --workers 2
+	$(BIN)/fusion-review compare $(DEMO_OUT)/run/baseline $(DEMO_OUT)/run/fused \
+	    --gt $(DATA)/kitti/training --markdown $(DEMO_OUT)/compare.md
+	$(BIN)/fusion-review report $(DATA)/kitti --results $(DEMO_OUT)/run --out $(DEMO_OUT)/report --workers 2
 
 test: system-deps $(STAMP)
 	$(BIN)/python -m pytest -n 2 -q
 
 lint: $(STAMP)
-	$(BIN)/ruff check fusion_core reviewer tests benchmarks
+	$(BIN)/ruff check fusion_core reviewer tests benchmarks scripts
 
 system-deps:
 	@bash scripts/install_system_deps.sh $(SYSTEM_PACKAGES)

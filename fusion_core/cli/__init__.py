@@ -14,7 +14,7 @@ import sys
 
 from fusion_core.errors import FusionReviewError
 
-SUBCOMMANDS = ("info", "eval", "compare", "run", "convert-pointpillars")
+SUBCOMMANDS = ("info", "eval", "compare", "run", "convert-pointpillars", "report")
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -1,0 +1,65 @@
+"""``fusion-review report DATASET --results DIR [--gt LABELS] --out DIR``: the batch QA report."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from fusion_core.evaluation import CRITERIA
+
+
+def register(subparsers) -> None:
+    parser = subparsers.add_parser(
+        "report",
+        help="render a run's frames and write an offline HTML QA report",
+        description="Render every frame of a `fusion-review run` output folder (camera, "
+        "bird's-eye and 3D views), evaluate baseline and fusion against the labels, and write "
+        "one offline HTML report: summary tables, plots, a failure gallery and a page per frame.",
+    )
+    parser.add_argument("dataset", help="KITTI root (training/, ImageSets/) or a data folder")
+    parser.add_argument(
+        "--results", required=True, type=Path, help="output folder of `fusion-review run`"
+    )
+    parser.add_argument(
+        "--gt", type=Path, help="label_2 folder (default: the dataset's own labels)"
+    )
+    parser.add_argument("--out", required=True, type=Path, help="report folder")
+    parser.add_argument("--workers", type=int, default=1, help="processes (default 1)")
+    parser.add_argument("--force", action="store_true", help="render frames already rendered")
+    parser.add_argument(
+        "--no-3d",
+        dest="scene3d",
+        action="store_false",
+        help="leave out the Open3D 3D view (faster)",
+    )
+    parser.add_argument(
+        "--criterion",
+        default="iou_loose",
+        choices=[c.name for c in CRITERIA],
+        help="matching criterion of the plots (default iou_loose)",
+    )
+    parser.add_argument(
+        "--gallery-limit",
+        type=int,
+        default=400,
+        help="most severe findings shown in the gallery (default 400)",
+    )
+    parser.set_defaults(func=report)
+
+
+def report(args: argparse.Namespace) -> int:
+    from fusion_core.report import build_report
+
+    index = build_report(
+        args.dataset,
+        args.results,
+        args.out,
+        labels_dir=args.gt,
+        workers=args.workers,
+        force=args.force,
+        scene3d=args.scene3d,
+        criterion=args.criterion,
+        gallery_limit=args.gallery_limit,
+    )
+    print(f"report: {index}")
+    return 0

@@ -1,0 +1,211 @@
+"""The bird's-eye view: the rect (x, z) plane seen from above, forward (+z) up the image."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from fusion_core.geometry import bev_corners, points_in_boxes_rect, velo_to_rect
+from fusion_core.model import Boxes3D
+from fusion_core.render.draw import draw_polygons, draw_segments, draw_tag, splat_points
+from fusion_core.render.style import (
+    BACKGROUND_COLOUR,
+    FUSED_STYLE,
+    GRID_COLOUR,
+    GROUND_TRUTH_STYLE,
+    LIDAR_STYLE,
+    MATCH_LINE_COLOUR,
+    TEXT_COLOUR,
+    BoxStyle,
+    class_colour,
+    cluster_colour,
+)
+from fusion_core.render.view_data import ViewData
+
+
+@dataclass(frozen=True, slots=True)
+class BevView:
+    """The pixel ↔ metre mapping of a bird's-eye image.
+
+    The image covers rect x in ``x_range_m`` (left → right) and rect z in ``z_range_m``
+    (bottom → top) at ``metres_per_pixel``. Pixel coordinates follow OpenCV: (col, row), integer
+    values at pixel centres, so pixel (c, r) is centred on x = x_min + (c + ½)·m/px,
+    z = z_max − (r + ½)·m/px.
+    """
+
+    x_range_m: tuple[float, float] = (-30.0, 30.0)
+    z_range_m: tuple[float, float] = (-2.0, 70.0)
+    metres_per_pixel: float = 0.08
+
+    @property
+    def width_px(self) -> int:
+        return round((self.x_range_m[1] - self.x_range_m[0]) / self.metres_per_pixel)
+
+    @property
+    def height_px(self) -> int:
+        return round((self.z_range_m[1] - self.z_range_m[0]) / self.metres_per_pixel)
+
+    def to_pixel(self, xz: np.ndarray) -> np.ndarray:
+        """(N, 2) rect (x, z) metres → (N, 2) float pixel (col, row)."""
+        xz = np.asarray(xz, np.float64).reshape(-1, 2)
+        col = (xz[:, 0] - self.x_range_m[0]) / self.metres_per_pixel - 0.5
+        row = (self.z_range_m[1] - xz[:, 1]) / self.metres_per_pixel - 0.5
+        return np.column_stack([col, row])
+
+    def to_metres(self, pixels: np.ndarray) -> np.ndarray:
+        """(N, 2) pixel (col, row) → (N, 2) rect (x, z) metres; the inverse of :meth:`to_pixel`."""
+        pixels = np.asarray(pixels, np.float64).reshape(-1, 2)
+        x = self.x_range_m[0] + (pixels[:, 0] + 0.5) * self.metres_per_pixel
+        z = self.z_range_m[1] - (pixels[:, 1] + 0.5) * self.metres_per_pixel
+        return np.column_stack([x, z])
+
+
+@dataclass(frozen=True, slots=True)
+class BevOptions:
+    """Which layers the bird's-eye view draws, and how."""
+
+    points: bool = True
+    clusters: bool = True
+    fused: bool = True
+    lidar: bool = True
+    ground_truth: bool = True
+    matches: bool = True
+    grid: bool = True
+    grid_step_m: float = 10.0
+    point_radius_px: int = 1
+    heading_mark_fraction: float = 0.35
+
+
+def render_bev(
+    data: ViewData, view: BevView = BevView(), options: BevOptions = BevOptions()
+) -> np.ndarray:
+    """(view.height_px, view.width_px, 3) uint8 BGR bird's-eye image of the frame.
+
+    Drawn bottom to top: grid, points (those inside a fused box in that object's cluster colour),
+    ground truth, LiDAR proposals, fused boxes with heading marks, match lines from each lifted
+    camera centre to its LiDAR box centre labelled with the distance.
+    """
+    image = np.full((view.height_px, view.width_px, 3), BACKGROUND_COLOUR, np.uint8)
+    if options.grid:
+        _draw_grid(image, view, options.grid_step_m)
+    if options.points:
+        _draw_points(image, data, view, options)
+    layers = [
+        (options.ground_truth, data.labels, GROUND_TRUTH_STYLE),
+        (options.lidar, data.proposals, LIDAR_STYLE),
+        (options.fused, data.fused, FUSED_STYLE),
+    ]
+    for enabled, boxes, style in layers:
+        if enabled:
+            draw_bev_boxes(image, boxes, view, style, options.heading_mark_fraction)
+    if options.matches:
+        _draw_matches(image, data, view)
+    _draw_ego(image, view)
+    return image
+
+
+def draw_bev_boxes(
+    image: np.ndarray, boxes: Boxes3D, view: BevView, style: BoxStyle, heading_fraction: float
+) -> None:
+    """Draw each box's footprint in place, with a heading mark: a tick from the middle of its
+    front edge (the +length side) reaching ``heading_fraction`` of the way to the centre."""
+    if len(boxes) == 0:
+        return
+    corners = bev_corners(boxes.array7)  # (N, 4, 2) rect (x, z)
+    pixels = view.to_pixel(corners.reshape(-1, 2)).reshape(-1, 4, 2)
+    front = (pixels[:, 0] + pixels[:, 1]) / 2
+    centre = pixels.mean(axis=1)
+    tick_end = front + heading_fraction * (centre - front)
+    for i, class_name in enumerate(boxes.class_name):
+        colour = style.colour_for(str(class_name))
+        draw_polygons(image, pixels[i : i + 1], colour, style.thickness_px, style.dash_px)
+        draw_segments(image, front[i : i + 1], tick_end[i : i + 1], colour, style.thickness_px)
+
+
+def _draw_points(image: np.ndarray, data: ViewData, view: BevView, options: BevOptions) -> None:
+    points = data.frame.points_velo
+    rect = velo_to_rect(points[:, :3], data.frame.calib)
+    xz = rect[:, [0, 2]]
+    inside = (
+        (xz[:, 0] >= view.x_range_m[0])
+        & (xz[:, 0] < view.x_range_m[1])
+        & (xz[:, 1] >= view.z_range_m[0])
+        & (xz[:, 1] < view.z_range_m[1])
+    )
+    rect, xz, reflectance = rect[inside], xz[inside], points[inside, 3]
+    grey = (110 + 120 * np.clip(reflectance, 0, 1)).astype(np.uint8)
+    colours = np.repeat(grey[:, None], 3, axis=1)
+    fused = data.fused
+    if options.clusters and len(fused):
+        owner = points_in_boxes_rect(rect, fused.array7)  # (N, M)
+        in_any = owner.any(axis=1)
+        palette = np.array([cluster_colour(i) for i in range(len(fused))], np.uint8)
+        colours[in_any] = palette[owner[in_any].argmax(axis=1)]
+        order = np.argsort(in_any, kind="stable")  # cluster points last, on top
+        xz, colours = xz[order], colours[order]
+    splat_points(image, view.to_pixel(xz), colours, options.point_radius_px)
+
+
+def _draw_matches(image: np.ndarray, data: ViewData, view: BevView) -> None:
+    if data.result is None:
+        return
+    for obj in data.result.objects:
+        prov = obj.provenance
+        if prov.lifted_center is None:
+            continue
+        lifted = view.to_pixel(np.array(prov.lifted_center)[[0, 2]])
+        if prov.lidar_index is not None and data.lidar is not None:
+            target = view.to_pixel(data.lidar.center[prov.lidar_index, [0, 2]])
+            draw_segments(image, lifted, target, MATCH_LINE_COLOUR, 1)
+            if prov.match_distance_m is not None:
+                middle = (lifted[0] + target[0]) / 2
+                draw_tag(
+                    image,
+                    f"{prov.match_distance_m:.2f} m",
+                    (middle[0] + 4, middle[1]),
+                    (60, 60, 60),
+                    scale=0.35,
+                )
+        centre = tuple(np.rint(lifted[0]).astype(int))
+        cv2.circle(image, centre, 3, class_colour(prov.camera_class or obj.class_name), -1)
+        cv2.circle(image, centre, 3, MATCH_LINE_COLOUR, 1)
+
+
+def _draw_grid(image: np.ndarray, view: BevView, step_m: float) -> None:
+    """Lines every ``step_m`` metres of x and z, labelled along the left and bottom edges."""
+    (x0, x1), (z0, z1) = view.x_range_m, view.z_range_m
+    for x in np.arange(np.ceil(x0 / step_m) * step_m, x1, step_m) + 0.0:  # + 0.0: no "-0"
+        ((c, _),) = view.to_pixel([x, z0])
+        cv2.line(image, (round(c), 0), (round(c), view.height_px - 1), GRID_COLOUR, 1)
+        cv2.putText(
+            image,
+            f"{x:g}",
+            (round(c) + 2, view.height_px - 4),
+            cv2.FONT_HERSHEY_SIMPLEX,
+            0.35,
+            TEXT_COLOUR,
+            1,
+            cv2.LINE_AA,
+        )
+    for z in np.arange(np.ceil(z0 / step_m) * step_m, z1, step_m) + 0.0:
+        ((_, r),) = view.to_pixel([x0, z])
+        cv2.line(image, (0, round(r)), (view.width_px - 1, round(r)), GRID_COLOUR, 1)
+        cv2.putText(
+            image,
+            f"{z:g} m",
+            (2, round(r) - 3),
+            cv2.FONT_HERSHEY_SIMPLEX,
+            0.35,
+            TEXT_COLOUR,
+            1,
+            cv2.LINE_AA,
+        )
+
+
+def _draw_ego(image: np.ndarray, view: BevView) -> None:
+    """A small triangle at the camera, pointing forward."""
+    tip, left, right = view.to_pixel(np.array([[0.0, 2.0], [-0.9, -0.6], [0.9, -0.6]]))
+    triangle = np.rint([tip, left, right]).astype(np.int32)
+    cv2.fillPoly(image, [triangle], TEXT_COLOUR)

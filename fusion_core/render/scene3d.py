@@ -1,0 +1,196 @@
+"""The 3D view: an Open3D offscreen scene of the points and boxes (line sets), rect frame.
+
+Rendering runs headless (Filament on Vulkan; on machines without a GPU, Mesa's llvmpipe).
+Creating a renderer costs about half a second, so each process keeps ONE, created lazily on
+first use and reused; it is replaced only when another image size is asked for.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import sys
+import tempfile
+from dataclasses import dataclass
+
+import numpy as np
+
+from fusion_core.geometry import box_corners_rect, velo_to_rect
+from fusion_core.model import Boxes3D
+from fusion_core.render.camera import BOX_EDGES
+from fusion_core.render.style import (
+    BACKGROUND_COLOUR,
+    FUSED_STYLE,
+    GROUND_TRUTH_STYLE,
+    LIDAR_STYLE,
+    BoxStyle,
+    depth_colours,
+)
+from fusion_core.render.view_data import ViewData
+
+_RENDERER = None  # the process's open3d OffscreenRenderer
+_RENDERER_SIZE: tuple[int, int] | None = None
+_UP_RECT = (0.0, -1.0, 0.0)  # rect y points down
+
+
+@dataclass(frozen=True, slots=True)
+class Viewpoint:
+    """A camera for the 3D view, rect frame: it sits at ``eye_m`` and looks at ``target_m``."""
+
+    eye_m: tuple[float, float, float] = (0.0, -14.0, -10.0)
+    target_m: tuple[float, float, float] = (0.0, 0.0, 22.0)
+    vertical_fov_deg: float = 55.0
+
+    @classmethod
+    def chase(cls, target_m, distance_m: float = 9.0, height_m: float = 6.0) -> Viewpoint:
+        """Behind and above ``target_m`` (rect x, y, z), looking at it along +z."""
+        x, y, z = (float(v) for v in target_m)
+        return cls((x, y - height_m, z - distance_m), (x, y, z), 50.0)
+
+
+@dataclass(frozen=True, slots=True)
+class SceneOptions:
+    """Which layers the 3D view draws, and the image size."""
+
+    points: bool = True
+    fused: bool = True
+    lidar: bool = True
+    ground_truth: bool = True
+    width_px: int = 640
+    height_px: int = 400
+    point_size_px: float = 2.0
+    max_depth_m: float = 60.0
+    dash_m: float = 0.25
+
+
+def render_scene3d(
+    data: ViewData, viewpoint: Viewpoint = Viewpoint(), options: SceneOptions = SceneOptions()
+) -> np.ndarray:
+    """(options.height_px, options.width_px, 3) uint8 BGR render of the frame's 3D scene.
+
+    Points are coloured by depth (as in the camera view); boxes are line sets styled as in the
+    other views (fused thick, LiDAR proposals dashed, ground truth in its fixed colour).
+    """
+    import open3d as o3d
+    from open3d.visualization import rendering
+
+    renderer = _renderer(options.width_px, options.height_px)
+    scene = renderer.scene
+    scene.clear_geometry()
+    if options.points:
+        rect = velo_to_rect(data.frame.points_velo[:, :3], data.frame.calib)
+        cloud = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(rect))
+        bgr = depth_colours(rect[:, 2], options.max_depth_m)
+        cloud.colors = o3d.utility.Vector3dVector(bgr[:, ::-1] / 255.0)
+        material = rendering.MaterialRecord()
+        material.shader = "defaultUnlit"
+        material.point_size = options.point_size_px
+        scene.add_geometry("points", cloud, material)
+    layers = [
+        ("ground_truth", options.ground_truth, data.labels, GROUND_TRUTH_STYLE),
+        ("lidar", options.lidar, data.proposals, LIDAR_STYLE),
+        ("fused", options.fused, data.fused, FUSED_STYLE),
+    ]
+    for name, enabled, boxes, style in layers:
+        if enabled and len(boxes):
+            line_set = box_line_set(boxes, style, options.dash_m)
+            material = rendering.MaterialRecord()
+            material.shader = "unlitLine"
+            material.line_width = 2.0 * style.thickness_px
+            scene.add_geometry(name, line_set, material)
+    renderer.setup_camera(
+        viewpoint.vertical_fov_deg, list(viewpoint.target_m), list(viewpoint.eye_m), list(_UP_RECT)
+    )
+    rgb = np.asarray(renderer.render_to_image())
+    return np.ascontiguousarray(rgb[:, :, ::-1])
+
+
+def box_line_set(boxes: Boxes3D, style: BoxStyle, dash_m: float):
+    """An ``open3d.geometry.LineSet`` of the boxes' 12 edges (dashed when ``style`` is)."""
+    import open3d as o3d
+
+    corners = box_corners_rect(boxes.array7).reshape(-1, 8, 3)
+    starts = corners[:, BOX_EDGES[:, 0]].reshape(-1, 3)
+    ends = corners[:, BOX_EDGES[:, 1]].reshape(-1, 3)
+    owner = np.repeat(np.arange(len(boxes)), len(BOX_EDGES))
+    if style.dash_px is not None:
+        starts, ends, owner = _dashes(starts, ends, owner, dash_m)
+    points = np.concatenate([starts, ends])
+    lines = np.column_stack([np.arange(len(starts)), np.arange(len(starts)) + len(starts)])
+    palette = np.array([style.colour_for(str(c)) for c in boxes.class_name], np.float64)
+    line_set = o3d.geometry.LineSet(
+        o3d.utility.Vector3dVector(points), o3d.utility.Vector2iVector(lines)
+    )
+    line_set.colors = o3d.utility.Vector3dVector(palette[owner][:, ::-1] / 255.0)
+    return line_set
+
+
+def _dashes(starts, ends, owner, dash_m):
+    """Split (K, 3) segments into dashes of ``dash_m`` with gaps of the same length."""
+    length = np.linalg.norm(ends - starts, axis=1)
+    count = np.maximum(np.ceil(length / (2 * dash_m)).astype(int), 1)
+    segment = np.repeat(np.arange(len(starts)), count)
+    k = np.arange(count.sum()) - np.repeat(np.cumsum(count) - count, count)
+    t0 = (2 * dash_m * k) / np.maximum(length[segment], 1e-9)
+    t1 = np.minimum(t0 + dash_m / np.maximum(length[segment], 1e-9), 1.0)
+    direction = ends[segment] - starts[segment]
+    return (
+        starts[segment] + t0[:, None] * direction,
+        starts[segment] + t1[:, None] * direction,
+        owner[segment],
+    )
+
+
+def _renderer(width_px: int, height_px: int):
+    """The process's one OffscreenRenderer, created on first use (or when the size changes)."""
+    global _RENDERER, _RENDERER_SIZE
+    if _RENDERER is None or _RENDERER_SIZE != (width_px, height_px):
+        import open3d as o3d
+        from open3d.visualization import rendering
+
+        o3d.utility.set_verbosity_level(o3d.utility.VerbosityLevel.Error)
+        _RENDERER = None  # release the old one before making its successor
+        with _native_output_captured():
+            _RENDERER = rendering.OffscreenRenderer(width_px, height_px)
+        _RENDERER_SIZE = (width_px, height_px)
+        # Without post-processing, geometry colours come out exactly as given; the background
+        # alone is read as sRGB and linearised, so it is passed sRGB-encoded.
+        _RENDERER.scene.view.set_post_processing(False)
+        # Unlit points and lines need no ambient occlusion or shadows; the ambient occlusion
+        # pass also leaks about 4 MB a render (Filament on Vulkan/llvmpipe, Open3D 0.20).
+        _RENDERER.scene.view.set_ambient_occlusion(False)
+        _RENDERER.scene.view.set_shadowing(False)
+        rgb = np.array(BACKGROUND_COLOUR[::-1]) / 255.0
+        _RENDERER.scene.set_background([*_linear_to_srgb(rgb), 1.0])
+    return _RENDERER
+
+
+def _linear_to_srgb(value: np.ndarray) -> list[float]:
+    """The sRGB encoding of linear intensities in [0, 1]."""
+    encoded = np.where(value <= 0.0031308, 12.92 * value, 1.055 * value ** (1 / 2.4) - 0.055)
+    return [float(v) for v in encoded]
+
+
+@contextlib.contextmanager
+def _native_output_captured():
+    """Divert what the C++ engine prints straight to fds 1 and 2 (its start-up chatter) to a
+    temporary file; if the block fails, raise with that text attached, as it says why."""
+    sys.stdout.flush()
+    sys.stderr.flush()
+    saved = [os.dup(1), os.dup(2)]
+    with tempfile.TemporaryFile() as log:
+        try:
+            os.dup2(log.fileno(), 1)
+            os.dup2(log.fileno(), 2)
+            yield
+        except Exception as error:
+            os.dup2(saved[0], 1)
+            os.dup2(saved[1], 2)
+            log.seek(0)
+            native = log.read().decode(errors="replace")
+            raise RuntimeError(f"Open3D offscreen renderer failed: {error}\n{native}") from error
+        finally:
+            os.dup2(saved[0], 1)
+            os.dup2(saved[1], 2)
+            for fd in saved:
+                os.close(fd)

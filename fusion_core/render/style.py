@@ -1,0 +1,93 @@
+"""Colours and line styles shared by every view (camera, bird's-eye, 3D), all BGR uint8.
+
+The three kinds of box are styled apart the same way in every view:
+
+* *fused* objects: solid, thick, in their class colour;
+* *LiDAR proposals* (the LiDAR stream's input boxes): dashed, thin, in their class colour;
+* *ground truth*: solid, thin, in one fixed colour (:data:`GROUND_TRUTH_COLOUR`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from fusion_core.model import Rule
+
+Colour = tuple[int, int, int]
+
+CLASS_COLOURS: dict[str, Colour] = {
+    "Car": (255, 160, 0),  # azure
+    "Van": (255, 90, 120),  # violet blue
+    "Truck": (200, 120, 255),  # pink
+    "Pedestrian": (64, 64, 255),  # red
+    "Person_sitting": (120, 40, 200),  # crimson
+    "Cyclist": (0, 200, 255),  # amber
+    "Tram": (180, 180, 0),  # teal
+    "Misc": (160, 160, 160),
+    "DontCare": (90, 90, 90),
+}
+OTHER_CLASS_COLOUR: Colour = (200, 200, 200)
+GROUND_TRUTH_COLOUR: Colour = (0, 255, 0)
+BACKGROUND_COLOUR: Colour = (28, 24, 24)
+GRID_COLOUR: Colour = (70, 66, 66)
+TEXT_COLOUR: Colour = (255, 255, 255)
+MATCH_LINE_COLOUR: Colour = (255, 255, 255)
+RULE_COLOURS: dict[Rule, Colour] = {
+    Rule.MATCHED: (80, 200, 80),
+    Rule.RESCUED: (0, 165, 255),
+    Rule.OVERRIDE_CLUSTER: (220, 80, 220),
+    Rule.OVERRIDE_PRIOR: (160, 60, 200),
+}
+# Distinct colours for point clusters (one per fused object), cycled.
+CLUSTER_PALETTE: tuple[Colour, ...] = (
+    (75, 25, 230),
+    (75, 180, 60),
+    (25, 225, 255),
+    (200, 130, 0),
+    (48, 130, 245),
+    (180, 30, 145),
+    (240, 240, 70),
+    (230, 50, 240),
+    (60, 245, 210),
+    (190, 190, 250),
+)
+
+
+@dataclass(frozen=True, slots=True)
+class BoxStyle:
+    """How one kind of box is drawn: ``colour`` None means the class colour; ``dash_px`` None
+    means solid, else the dash and gap length in pixels; ``thickness_px`` the line width."""
+
+    thickness_px: int
+    colour: Colour | None = None
+    dash_px: int | None = None
+
+    def colour_for(self, class_name: str) -> Colour:
+        return self.colour if self.colour is not None else class_colour(class_name)
+
+
+FUSED_STYLE = BoxStyle(thickness_px=2)
+LIDAR_STYLE = BoxStyle(thickness_px=1, dash_px=6)
+GROUND_TRUTH_STYLE = BoxStyle(thickness_px=1, colour=GROUND_TRUTH_COLOUR)
+
+
+def class_colour(class_name: str) -> Colour:
+    """BGR colour of a class name (KITTI classes; anything else gets a neutral grey)."""
+    return CLASS_COLOURS.get(class_name, OTHER_CLASS_COLOUR)
+
+
+def cluster_colour(index: int) -> Colour:
+    """BGR colour of the ``index``-th point cluster."""
+    return CLUSTER_PALETTE[index % len(CLUSTER_PALETTE)]
+
+
+_DEPTH_LUT = cv2.applyColorMap(np.arange(256, dtype=np.uint8)[:, None], cv2.COLORMAP_TURBO)[:, 0]
+
+
+def depth_colours(depth_m: np.ndarray, max_depth_m: float = 60.0) -> np.ndarray:
+    """(N,) depths in metres → (N, 3) uint8 BGR on the turbo colormap: near red, far blue."""
+    scaled = 1.0 - np.clip(np.asarray(depth_m, np.float64) / max_depth_m, 0.0, 1.0)
+    return _DEPTH_LUT[(scaled * 255).astype(np.intp)]

@@ -1,0 +1,203 @@
+"""What a reviewer should look at in one frame: failures against ground truth, and every object
+that only one stream saw (rescued, overridden).
+
+The fused boxes are associated one-to-one with the labels, class-agnostic, greedily by score
+(:func:`~fusion_core.evaluation.matching.greedy_match`): a pair may associate when their
+bird's-eye footprints overlap or their centres are within :data:`ASSOCIATION_DISTANCE_M`. Then
+
+* a counted label (an evaluated class within KITTI's hard limits, in view) left alone is *missed*;
+* a fused box left alone, and not in a DontCare region, is a *false positive*;
+* a pair of different classes (KITTI's neighbours, Van for Car, excepted) is a *class confusion*;
+* a pair of the same class with 3D IoU under KITTI's threshold (0.7 / 0.5 / 0.5) is *low IoU*.
+
+Severity orders the gallery: the kind's rank (in that order, then rescued, then overridden)
+plus a badness in [0, 1): nearer for misses, more confident for false positives and confusions,
+lower IoU, and less confident for rescued and overridden objects.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from enum import StrEnum
+
+import numpy as np
+
+from fusion_core.evaluation.matching import greedy_match
+from fusion_core.evaluation.paper_metrics import HARD, in_camera_view
+from fusion_core.evaluation.rules import (
+    DONTCARE,
+    EVALUATED_CLASSES,
+    MIN_OVERLAP,
+    class_is,
+    dontcare_fraction,
+    neighbour_of,
+    too_hard,
+)
+from fusion_core.geometry import bev_iou, iou_3d
+from fusion_core.model import Boxes3D, FusionResult, Rule
+
+ASSOCIATION_DISTANCE_M = 2.0
+MAX_RANGE_M = 80.0  # misses nearer than this rank by distance
+
+
+class Kind(StrEnum):
+    MISSED = "missed"
+    FALSE_POSITIVE = "false positive"
+    CONFUSION = "class confusion"
+    LOW_IOU = "low IoU"
+    RESCUED = "rescued"
+    OVERRIDDEN = "overridden"
+
+
+KIND_RANK = {kind: rank for rank, kind in enumerate(reversed(Kind))}
+
+
+@dataclass(frozen=True, slots=True)
+class Finding:
+    """One object to review. ``box``: the (7,) rect box shown (the label for a miss, else the
+    fused box); ``object_id``: the fused object's id, None for a miss; ``range_m``: bird's-eye
+    distance from the camera; ``iou``: 3D IoU with the associated label, None if none."""
+
+    frame_id: str
+    kind: Kind
+    severity: float
+    class_name: str
+    box: tuple[float, ...]
+    range_m: float
+    note: str
+    score: float | None = None
+    iou: float | None = None
+    object_id: int | None = None
+
+
+def frame_findings(result: FusionResult, labels: Boxes3D | None) -> list[Finding]:
+    """The frame's findings (unsorted); without ``labels`` only rescued and overridden ones."""
+    fused = result.boxes()
+    outcome: dict[int, str] = {}  # fused row -> what it is against the labels
+    findings: list[Finding] = []
+    ids = [obj.object_id for obj in result.objects]
+    if labels is not None:
+        findings += _against_labels(result.frame_id, fused, ids, labels, outcome)
+    for row, obj in enumerate(result.objects):
+        rule = obj.provenance.rule
+        if rule is Rule.MATCHED:
+            continue
+        kind = Kind.RESCUED if rule is Rule.RESCUED else Kind.OVERRIDDEN
+        note = f"{rule.value}; " + outcome.get(row, "no label to compare with")
+        findings.append(
+            _finding(
+                result.frame_id, kind, 1 - obj.score, fused, row, note, object_id=obj.object_id
+            )
+        )
+    return findings
+
+
+def _against_labels(
+    frame_id: str, fused: Boxes3D, object_ids: list[int], labels: Boxes3D, outcome: dict
+) -> list[Finding]:
+    names = labels.class_name
+    regions = labels.box2d[class_is(names, DONTCARE)]
+    gt = labels[~class_is(names, DONTCARE) & in_camera_view(labels)]
+    counted = np.zeros(len(gt), bool)
+    for class_name in EVALUATED_CLASSES:
+        counted |= class_is(gt.class_name, class_name)
+    counted &= ~too_hard(gt, HARD)
+    det_rows = np.flatnonzero(in_camera_view(fused))
+    det = fused[det_rows]
+    overlap_bev = bev_iou(det.array7, gt.array7)  # (D, G)
+    overlap_3d = iou_3d(det.array7, gt.array7)
+    distance = np.linalg.norm(det.location[:, None, [0, 2]] - gt.location[None, :, [0, 2]], axis=-1)
+    allowed = (overlap_bev > 0) | (distance <= ASSOCIATION_DISTANCE_M)
+    match = greedy_match(overlap_bev - 1e-3 * distance, allowed, det.score, counted)
+    in_dontcare = dontcare_fraction(det.box2d, regions) > 0.5
+    findings = []
+    for d, g in enumerate(match):
+        row, det_class = int(det_rows[d]), str(det.class_name[d])
+        if g < 0:
+            outcome[row] = "no label here"
+            if not in_dontcare[d]:
+                findings.append(
+                    _finding(
+                        frame_id,
+                        Kind.FALSE_POSITIVE,
+                        det.score[d],
+                        fused,
+                        row,
+                        "no label here",
+                        object_id=object_ids[row],
+                    )
+                )
+            continue
+        gt_class, iou = str(gt.class_name[g]), float(overlap_3d[d, g])
+        same = gt_class == det_class or bool(neighbour_of(np.array([gt_class]), det_class)[0])
+        threshold = MIN_OVERLAP.get(det_class)
+        if not same:
+            outcome[row] = f"labelled {gt_class}"
+            findings.append(
+                _finding(
+                    frame_id,
+                    Kind.CONFUSION,
+                    det.score[d],
+                    fused,
+                    row,
+                    f"{det_class} on a labelled {gt_class}",
+                    iou=iou,
+                    object_id=object_ids[row],
+                )
+            )
+        elif threshold is not None and iou < threshold:
+            outcome[row] = f"3D IoU {iou:.2f} with its label"
+            findings.append(
+                _finding(
+                    frame_id,
+                    Kind.LOW_IOU,
+                    1 - iou / threshold,
+                    fused,
+                    row,
+                    f"3D IoU {iou:.2f} < {threshold:.2f}",
+                    iou=iou,
+                    object_id=object_ids[row],
+                )
+            )
+        else:
+            outcome[row] = f"true positive, 3D IoU {iou:.2f}"
+    taken = set(int(g) for g in match if g >= 0)
+    for g in np.flatnonzero(counted):
+        if int(g) in taken:
+            continue
+        range_m = float(np.hypot(*gt.location[g, [0, 2]]))
+        note = f"occlusion {int(gt.occluded[g])}, truncation {float(gt.truncated[g]):.2f}"
+        findings.append(
+            _finding(
+                frame_id, Kind.MISSED, 1 - range_m / MAX_RANGE_M, gt, int(g), note, with_score=False
+            )
+        )
+    return findings
+
+
+def _finding(
+    frame_id: str,
+    kind: Kind,
+    badness: float,
+    boxes: Boxes3D,
+    row: int,
+    note: str,
+    *,
+    iou: float | None = None,
+    object_id: int | None = None,
+    with_score: bool = True,
+) -> Finding:
+    """The finding of kind ``kind`` about ``boxes[row]``, ``badness`` in [0, 1)."""
+    location = boxes.location[row]
+    return Finding(
+        frame_id=frame_id,
+        kind=kind,
+        severity=KIND_RANK[kind] + float(np.clip(badness, 0.0, 0.999)),
+        class_name=str(boxes.class_name[row]),
+        box=tuple(float(v) for v in boxes.array7[row]),
+        range_m=float(np.hypot(location[0], location[2])),
+        note=note,
+        score=float(boxes.score[row]) if with_score else None,
+        iou=iou,
+        object_id=object_id,
+    )

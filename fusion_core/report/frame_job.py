@@ -1,0 +1,232 @@
+"""One frame of a report, as a worker process does it: read, evaluate, render, write.
+
+A frame whose page and images are up to date (same inputs, same options; recorded in its
+``frames/NNNNNN.json`` stamp) is not rendered again unless forced; its small summary is still
+recomputed, which is cheap. Nothing but that summary goes back to the parent process.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from fusion_core.evaluation import FrameOverlaps, frame_overlaps
+from fusion_core.io_utils import atomic_write_bytes, atomic_write_text
+from fusion_core.kitti import KittiDataset, read_label
+from fusion_core.model import Boxes3D
+from fusion_core.render import (
+    BevView,
+    ViewData,
+    Viewpoint,
+    render_bev,
+    render_camera,
+    render_scene3d,
+)
+from fusion_core.render.crop import bev_region, camera_region, crop
+from fusion_core.report import layout
+from fusion_core.report.findings import Finding, frame_findings
+from fusion_core.report.inputs import RunFolder
+from fusion_core.report.pages import frame_page
+
+STAMP_VERSION = 1
+JPEG_QUALITY = 88
+
+
+@dataclass(frozen=True, slots=True)
+class ReportSetup:
+    """What every worker needs: the dataset, the run folder, the labels, the output folder.
+
+    ``labels_dir`` None: the dataset's own labels. ``scene3d``: render the 3D view (and 3D
+    crops). ``thumb_px``: (width, height) of a gallery crop.
+    """
+
+    dataset_root: str
+    results: Path
+    labels_dir: Path | None
+    out: Path
+    scene3d: bool = True
+    force: bool = False
+    thumb_px: tuple[int, int] = (240, 150)
+
+
+@dataclass(frozen=True, slots=True)
+class FrameJob:
+    frame_id: str
+    previous_id: str | None
+    next_id: str | None
+
+
+@dataclass(frozen=True, slots=True)
+class FrameSummary:
+    """The small record of one frame that the report aggregates.
+
+    ``fused`` / ``baseline``: the evaluation's overlaps (None without labels). ``findings``:
+    most severe first, with ``finding_views[k]`` the crops written for ``findings[k]``.
+    ``rule_scores``: (rule, class, fused score) per fused object. ``rendered``: False when skipped.
+    """
+
+    frame_id: str
+    fused: FrameOverlaps | None
+    baseline: FrameOverlaps | None
+    findings: tuple[Finding, ...]
+    finding_views: tuple[tuple[str, ...], ...]
+    rule_scores: tuple[tuple[str, str, float], ...]
+    fused_count: int
+    label_count: int | None
+    rendered: bool
+
+
+_STATE: dict = {}
+
+
+def start_worker(setup: ReportSetup) -> None:
+    """Per process: the dataset and the run folder, opened once."""
+    _STATE.update(
+        setup=setup, dataset=KittiDataset(setup.dataset_root), run=RunFolder(setup.results)
+    )
+
+
+def up_to_date(job: FrameJob) -> bool:
+    """Whether the frame's page and images were rendered from the same inputs and options (and
+    are all still there); a started worker state is needed (:func:`start_worker`)."""
+    setup: ReportSetup = _STATE["setup"]
+    stamp = _read_stamp(setup.out / layout.frame_stamp(job.frame_id))
+    return (
+        not setup.force
+        and stamp.get("signature") == _signature(job)
+        and _outputs_exist(setup.out, job.frame_id, stamp)
+    )
+
+
+def process_frame(job: FrameJob) -> FrameSummary:
+    """Summarise one frame, rendering its page, views and crops unless :func:`up_to_date`."""
+    setup: ReportSetup = _STATE["setup"]
+    dataset: KittiDataset = _STATE["dataset"]
+    run: RunFolder = _STATE["run"]
+    frame = dataset.frame(job.frame_id)
+    outputs = run.read(frame)
+    labels = _labels(setup, dataset, job.frame_id)
+    findings = sorted(frame_findings(outputs.result, labels), key=lambda f: -f.severity)
+    stamp_path = setup.out / layout.frame_stamp(job.frame_id)
+    rendered = not up_to_date(job)
+    stamp = _read_stamp(stamp_path)
+    if rendered:
+        data = ViewData(frame, outputs.camera, outputs.result, outputs.baseline, labels)
+        views, finding_views = _render(setup, data, findings)
+        atomic_write_text(
+            setup.out / layout.frame_page(job.frame_id),
+            frame_page(
+                outputs.result,
+                None if labels is None else _label_count(labels),
+                views,
+                findings,
+                finding_views,
+                job.previous_id,
+                job.next_id,
+            ),
+        )
+        stamp = {
+            "version": STAMP_VERSION,
+            "signature": _signature(job),
+            "views": views,
+            "finding_views": finding_views,
+        }
+        atomic_write_text(stamp_path, json.dumps(stamp, indent=1) + "\n")
+    return FrameSummary(
+        frame_id=job.frame_id,
+        fused=None if labels is None else frame_overlaps(job.frame_id, labels, outputs.fused),
+        baseline=None if labels is None else frame_overlaps(job.frame_id, labels, outputs.baseline),
+        findings=tuple(findings),
+        finding_views=tuple(tuple(v) for v in stamp["finding_views"]),
+        rule_scores=tuple(
+            (o.provenance.rule.value, o.class_name, o.score) for o in outputs.result.objects
+        ),
+        fused_count=len(outputs.result.objects),
+        label_count=None if labels is None else _label_count(labels),
+        rendered=rendered,
+    )
+
+
+def _render(setup: ReportSetup, data: ViewData, findings: list[Finding]):
+    """Write the frame's views and each finding's crops; return which were written."""
+    frame_id = data.frame.frame_id
+    bev_view = BevView()
+    images = {"camera": render_camera(data), "bev": render_bev(data, bev_view)}
+    if setup.scene3d:
+        images["scene3d"] = render_scene3d(data)
+    for view, pixels in images.items():
+        _write_jpeg(setup.out / layout.view_image(frame_id, view), pixels)
+    finding_views = []
+    for k, finding in enumerate(findings):
+        box = Boxes3D.create(
+            [finding.class_name], [finding.box[:3]], [finding.box[3:6]], [finding.box[6]]
+        )
+        crops = {"bev": crop(images["bev"], bev_region(box, bev_view), setup.thumb_px)}
+        region = camera_region(box, data.frame.calib.P2, data.frame.image_shape)
+        if region is not None:
+            crops["camera"] = crop(images["camera"], region, setup.thumb_px)
+        if setup.scene3d:
+            chase = render_scene3d(data, Viewpoint.chase(box.center[0]))
+            height, width = chase.shape[:2]
+            centre = np.array([0.2 * width, 0.2 * height, 0.8 * width, 0.8 * height])
+            crops["scene3d"] = crop(chase, centre, setup.thumb_px, margin=0.0)
+        for view, pixels in crops.items():
+            _write_jpeg(setup.out / layout.finding_image(frame_id, k, view), pixels)
+        finding_views.append([v for v in layout.VIEWS if v in crops])
+    return [v for v in layout.VIEWS if v in images], finding_views
+
+
+def _label_path(setup: ReportSetup, dataset: KittiDataset, frame_id: str) -> Path:
+    if setup.labels_dir is None:
+        return dataset.label_path(frame_id)
+    return setup.labels_dir / f"{frame_id}.txt"
+
+
+def _labels(setup: ReportSetup, dataset: KittiDataset, frame_id: str) -> Boxes3D | None:
+    path = _label_path(setup, dataset, frame_id)
+    return read_label(path) if path.is_file() else None
+
+
+def _label_count(labels: Boxes3D) -> int:
+    return int((labels.class_name != "DontCare").sum())
+
+
+def _signature(job: FrameJob) -> str:
+    """A digest of everything the frame's page depends on: options, neighbours, input files."""
+    setup: ReportSetup = _STATE["setup"]
+    label_path = _label_path(setup, _STATE["dataset"], job.frame_id)
+    inputs = [*_STATE["run"].input_paths(job.frame_id), label_path]
+    files = [(str(p), p.stat().st_mtime_ns, p.stat().st_size) for p in inputs if p.is_file()]
+    options = {k: v for k, v in asdict(setup).items() if k not in ("force", "out")}
+    document = json.dumps([STAMP_VERSION, options, asdict(job), files], default=str)
+    return hashlib.sha256(document.encode()).hexdigest()
+
+
+def _read_stamp(path: Path) -> dict:
+    try:
+        return json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return {}  # absent or half-written: render again
+
+
+def _outputs_exist(out: Path, frame_id: str, stamp: dict) -> bool:
+    paths = [layout.frame_page(frame_id)]
+    paths += [layout.view_image(frame_id, v) for v in stamp.get("views", [])]
+    paths += [
+        layout.finding_image(frame_id, k, v)
+        for k, views in enumerate(stamp.get("finding_views", []))
+        for v in views
+    ]
+    return all((out / p).is_file() for p in paths)
+
+
+def _write_jpeg(path: Path, pixels: np.ndarray) -> None:
+    ok, encoded = cv2.imencode(".jpg", pixels, [cv2.IMWRITE_JPEG_QUALITY, JPEG_QUALITY])
+    if not ok:
+        raise RuntimeError(f"{path}: JPEG encoding failed")
+    atomic_write_bytes(path, encoded.tobytes())

@@ -1,0 +1,174 @@
+"""The report's pages: one per frame, the failure gallery and the index."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+
+from fusion_core.model import FusionResult
+from fusion_core.render.style import CLASS_COLOURS, GROUND_TRUTH_COLOUR, Colour
+from fusion_core.report import layout
+from fusion_core.report.findings import Finding
+from fusion_core.report.html import Raw, image, link, page, table, text
+
+
+def frame_page(
+    result: FusionResult,
+    label_count: int | None,
+    views: Sequence[str],
+    findings: Sequence[Finding],
+    finding_views: Sequence[Sequence[str]],
+    previous_id: str | None,
+    next_id: str | None,
+) -> str:
+    """The page of one frame: its views, its fused objects with their provenance, the dropped
+    candidates and its findings with their crops. Links are relative to ``frames/``."""
+    frame_id = result.frame_id
+    up = layout.from_frame_page
+    nav = [link(up(layout.INDEX), "index"), link(up(layout.GALLERY), "gallery")]
+    if previous_id:
+        nav.append(link(f"{previous_id}.html", f"← {previous_id}"))
+    if next_id:
+        nav.append(link(f"{next_id}.html", f"{next_id} →"))
+    images = "\n".join(
+        image(up(layout.view_image(frame_id, v)), layout.VIEW_TITLES[v], f"view view-{v}").markup
+        for v in views
+    )
+    labels = "no labels" if label_count is None else f"{label_count} labelled objects"
+    body = [
+        f"<p>{len(result.objects)} fused objects, {len(result.dropped)} dropped candidates, "
+        f"{labels}, {len(findings)} findings.</p>",
+        legend(),
+        f'<div class="views">{images}</div>',
+        "<h2>Fused objects</h2>",
+        objects_table(result),
+        "<h2>Dropped candidates</h2>",
+        table(
+            ["stream", "input", "class", "score", "reason"],
+            [(c.stream, c.index, c.class_name, c.score, c.reason) for c in result.dropped],
+        ),
+        "<h2>Findings</h2>",
+        '<div class="gallery">',
+        *(
+            finding_card(f, k, v, frame_link=False, prefix="../")
+            for k, (f, v) in enumerate(zip(findings, finding_views, strict=True))
+        ),
+        "</div>",
+    ]
+    return page(f"Frame {frame_id}", "\n".join(body), up(layout.STYLESHEET), nav)
+
+
+def objects_table(result: FusionResult) -> str:
+    header = [
+        "id",
+        "class",
+        "rule",
+        "score",
+        "camera",
+        "LiDAR",
+        "match m",
+        "lifted pts",
+        "refinement",
+        "detail",
+    ]
+    rows = []
+    for obj in result.objects:
+        p = obj.provenance
+        camera = None if p.camera_score is None else f"{p.camera_class} {p.camera_score:.2f}"
+        refinement = None
+        if p.refinement is not None:
+            r = p.refinement
+            refinement = (
+                f"yaw {r.yaw_change_rad:+.2f} rad, moved {r.center_shift_m:.2f} m"
+                if r.applied
+                else f"skipped: {r.reason}"
+            )
+        anchor = Raw(f'<span id="object-{obj.object_id}">{obj.object_id}</span>')
+        rows.append(
+            (
+                anchor,
+                obj.class_name,
+                p.rule.value,
+                obj.score,
+                camera,
+                p.lidar_score,
+                p.match_distance_m,
+                p.lifted_points,
+                refinement,
+                p.detail or None,
+            )
+        )
+    return table(header, rows)
+
+
+def finding_card(
+    finding: Finding, index: int, views: Sequence[str], frame_link: bool, prefix: str = ""
+) -> str:
+    """A gallery card: kind, what it is, and one crop per view (a grey box where none)."""
+    kind = finding.kind.value
+    css_kind = "kind-" + kind.replace(" ", "-").lower()
+    where = f"frame {finding.frame_id}"
+    if frame_link:
+        where = link(f"{layout.frame_page(finding.frame_id)}#finding-{index}", where).markup
+    facts = [f"{finding.class_name}", f"{finding.range_m:.1f} m"]
+    if finding.score is not None:
+        facts.append(f"score {finding.score:.2f}")
+    if finding.object_id is not None:
+        facts.append(f"object {finding.object_id}")
+    crops = []
+    for view in layout.VIEWS:
+        if view in views:
+            crops.append(
+                image(
+                    prefix + layout.finding_image(finding.frame_id, index, view),
+                    f"{kind} {layout.VIEW_TITLES[view]}",
+                ).markup
+            )
+        else:
+            crops.append(f'<span class="missing">no {layout.VIEW_TITLES[view]} view</span>')
+    return (
+        f'<div class="card" id="finding-{index}">'
+        f'<span class="kind {css_kind}">{text(kind)}</span>{where} · '
+        f"{text(', '.join(facts))} · {text(finding.note)}"
+        f"<div>{''.join(crops)}</div></div>"
+    )
+
+
+def gallery_page(
+    entries: Sequence[tuple[Finding, int, Sequence[str]]], total: int, counts: Mapping[str, int]
+) -> str:
+    """``entries``: (finding, its index in its frame, its crop views), most severe first."""
+    summary = ", ".join(f"{n} {kind}" for kind, n in counts.items()) or "none"
+    shown = f"the {len(entries)} most severe of {total}" if len(entries) < total else f"all {total}"
+    body = [
+        f"<p>Findings: {text(summary)}. Shown: {shown}, most severe first (missed labels, "
+        "false positives, class confusions, low-IoU matches, then every rescued and "
+        "overridden object; within a kind, the worst first).</p>",
+        legend(),
+        '<div class="gallery">',
+        *(finding_card(f, k, v, frame_link=True) for f, k, v in entries),
+        "</div>",
+    ]
+    return page(
+        "Failure gallery", "\n".join(body), layout.STYLESHEET, [link(layout.INDEX, "index")]
+    )
+
+
+def legend() -> str:
+    swatches = " ".join(
+        f'<span class="swatch" style="background:{_hex(c)}"></span>{text(name)}'
+        for name, c in CLASS_COLOURS.items()
+        if name != "DontCare"
+    )
+    return (
+        f"<p>Boxes: fused thick solid and LiDAR proposals dashed, both in the class colour "
+        f"({swatches}); ground truth thin solid "
+        f'<span class="swatch" style="background:{_hex(GROUND_TRUTH_COLOUR)}"></span>. '
+        "Camera-view points are coloured by depth (near red, far blue); bird's-eye points "
+        "inside a fused box take that object's cluster colour, and a white line joins each "
+        "lifted camera centre (dot) to the LiDAR box it matched, labelled with the distance.</p>"
+    )
+
+
+def _hex(bgr: Colour) -> str:
+    b, g, r = bgr
+    return f"#{r:02x}{g:02x}{b:02x}"

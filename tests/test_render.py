@@ -1,0 +1,215 @@
+"""Renderers on real shared KITTI frames: what is drawn lands where the geometry says."""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+import pytest
+
+from fusion_core.geometry import box_corners_rect, rect_to_image
+from fusion_core.kitti import KittiDataset
+from fusion_core.model import Boxes3D, Detections2D, FusedObject, FusionResult, Provenance, Rule
+from fusion_core.render import (
+    BevOptions,
+    BevView,
+    CameraOptions,
+    SceneOptions,
+    ViewData,
+    Viewpoint,
+    render_bev,
+    render_camera,
+    render_scene3d,
+    scene3d,
+)
+from fusion_core.render.crop import bev_region, camera_region, crop
+from fusion_core.render.style import GROUND_TRUTH_COLOUR, RULE_COLOURS, class_colour
+
+FRAME_ID = "000008"  # six labelled cars at 5–35 m
+ONLY_GROUND_TRUTH = CameraOptions(masks=False, points=False, lidar=False, fused=False, tags=False)
+NOTHING = CameraOptions(
+    masks=False, points=False, lidar=False, fused=False, ground_truth=False, tags=False
+)
+
+
+@pytest.fixture(scope="module")
+def dataset(kitti_root):
+    return KittiDataset(kitti_root)
+
+
+@pytest.fixture(scope="module")
+def frame(dataset):
+    return dataset.frame(FRAME_ID)
+
+
+@pytest.fixture(scope="module")
+def cars(dataset):
+    labels = dataset.labels(FRAME_ID)
+    return labels[labels.class_name == "Car"]
+
+
+@pytest.fixture(scope="module")
+def clear_car(cars):
+    """The nearest car that is neither occluded nor truncated (about 20 m ahead)."""
+    clear = cars[(cars.occluded == 0) & (cars.truncated == 0)]
+    return clear[int(np.argmin(clear.location[:, 2]))]
+
+
+def _is_colour(image: np.ndarray, colour) -> np.ndarray:
+    return np.all(image == np.array(colour, np.uint8), axis=-1)
+
+
+def test_ground_truth_corners_carry_the_ground_truth_colour(frame, cars):
+    image = render_camera(ViewData(frame, ground_truth=cars), ONLY_GROUND_TRUTH)
+    uv, depth = rect_to_image(box_corners_rect(cars.array7).reshape(-1, 3), frame.calib.P2)
+    height, width = frame.image_shape
+    pixels = np.rint(uv).astype(int)
+    inside = (depth > 1) & (pixels[:, 0] >= 0) & (pixels[:, 0] < width)
+    inside &= (pixels[:, 1] >= 0) & (pixels[:, 1] < height)
+    assert inside.sum() >= 20  # most corners of the six cars are in view
+    coloured = _is_colour(image, GROUND_TRUTH_COLOUR)
+    assert coloured[pixels[inside, 1], pixels[inside, 0]].all()
+    # The camera image itself has almost no pixel of that pure green: the colour is the drawing.
+    assert _is_colour(frame.image, GROUND_TRUTH_COLOUR).sum() < 0.001 * coloured.sum() + 5
+
+
+def test_layers_toggle_and_proposals_are_dashed(frame, cars, clear_car):
+    plain = render_camera(ViewData(frame, lidar=cars, ground_truth=cars), NOTHING)
+    assert np.array_equal(plain, frame.image)
+    proposals = render_camera(
+        ViewData(frame, lidar=cars), CameraOptions(masks=False, points=False, tags=False)
+    )
+    # Sample one bottom edge (corner 3 → 2) of a car in full view densely: a dashed line.
+    corners = box_corners_rect(clear_car.array7)[0]
+    t = np.linspace(0.1, 0.9, 200)[:, None]
+    uv, _ = rect_to_image(corners[3] + t * (corners[2] - corners[3]), frame.calib.P2)
+    cols, rows = np.rint(uv).astype(int).T
+    on_edge = _is_colour(proposals, class_colour("Car"))[rows, cols]
+    assert 0.3 < on_edge.mean() < 0.8
+
+
+def test_mask_pixels_are_tinted_in_the_class_colour(frame, clear_car):
+    height, width = frame.image_shape
+    x1, y1, x2, y2 = np.rint(clear_car.box2d[0]).astype(int)
+    mask = np.zeros((1, height, width), bool)
+    mask[0, y1:y2, x1:x2] = True
+    detections = Detections2D(
+        np.array(["Pedestrian"]), np.array([0.9]), clear_car.box2d.astype(float), mask
+    )
+    opacity = 0.45
+    image = render_camera(
+        ViewData(frame, detections=detections),
+        CameraOptions(
+            points=False,
+            fused=False,
+            lidar=False,
+            ground_truth=False,
+            tags=False,
+            mask_opacity=opacity,
+        ),
+    )
+    interior = cv2.erode(mask[0].astype(np.uint8), np.ones((5, 5), np.uint8)).astype(bool)
+    colour = np.array(class_colour("Pedestrian"))
+    expected = (1 - opacity) * frame.image[interior] + opacity * colour
+    assert np.abs(image[interior].astype(float) - expected).max() <= 1.0
+    outside = ~cv2.dilate(mask[0].astype(np.uint8), np.ones((5, 5), np.uint8)).astype(bool)
+    assert np.array_equal(image[outside], frame.image[outside])
+
+
+def test_points_are_drawn_where_they_project(frame):
+    image = render_camera(
+        ViewData(frame), CameraOptions(masks=False, fused=False, lidar=False, ground_truth=False)
+    )
+    changed = np.any(image != frame.image, axis=-1)
+    cols, rows = np.rint(frame.projected.uv).astype(int).T
+    inside = (rows < changed.shape[0]) & (cols < changed.shape[1])
+    assert changed[rows[inside], cols[inside]].mean() > 0.95
+    assert changed.mean() < 0.5  # points, not a wash over the whole image
+
+
+def test_bev_box_centre_pixel_lies_inside_its_drawn_outline(frame, cars):
+    view = BevView()
+    options = BevOptions(points=False, grid=False, fused=False, lidar=False, matches=False)
+    image = render_bev(ViewData(frame, ground_truth=cars), view, options)
+    assert image.shape == (view.height_px, view.width_px, 3)
+    outline = _is_colour(image, GROUND_TRUTH_COLOUR)
+    _, regions = cv2.connectedComponents((~outline).astype(np.uint8), connectivity=4)
+    edges = np.concatenate([regions[0], regions[-1], regions[:, 0], regions[:, -1]])
+    outside = set(np.unique(edges))
+    centres = view.to_pixel(cars.location[:, [0, 2]])  # bottom centre = centre in (x, z)
+    for (col, row), (_, width, length) in zip(
+        np.rint(centres).astype(int), cars.dimensions, strict=True
+    ):
+        region = regions[row, col]
+        assert not outline[row, col] and region not in outside
+        area_m2 = (regions == region).sum() * view.metres_per_pixel**2
+        assert area_m2 == pytest.approx(width * length, rel=0.3)
+
+
+def test_bev_view_maps_pixels_and_metres_both_ways():
+    view = BevView(x_range_m=(-10.0, 10.0), z_range_m=(0.0, 30.0), metres_per_pixel=0.1)
+    xz = np.array([[-10.0, 30.0], [0.0, 15.0], [3.3, 1.2]])
+    assert view.to_pixel(xz)[0] == pytest.approx([-0.5, -0.5])
+    assert view.to_pixel(xz)[1] == pytest.approx([99.5, 149.5])
+    assert view.to_metres(view.to_pixel(xz)) == pytest.approx(xz)
+
+
+def test_scene3d_draws_points_and_boxes_and_reuses_its_renderer(frame, cars):
+    options = SceneOptions(width_px=320, height_px=200)
+    nothing = SceneOptions(
+        points=False, fused=False, lidar=False, ground_truth=False, width_px=320, height_px=200
+    )
+    data = ViewData(frame, ground_truth=cars)
+    empty = render_scene3d(data, options=nothing)
+    renderer = scene3d._renderer(320, 200)
+    full = render_scene3d(data, options=options)
+    assert scene3d._renderer(320, 200) is renderer
+    assert full.shape == (200, 320, 3) and full.dtype == np.uint8
+    assert np.any(full != empty, axis=-1).mean() > 0.05
+
+
+def test_scene3d_chase_view_centres_the_object_in_its_style_colour(frame, clear_car):
+    boxes_only = SceneOptions(points=False, fused=False, lidar=False, width_px=320, height_px=200)
+    image = render_scene3d(
+        ViewData(frame, ground_truth=clear_car), Viewpoint.chase(clear_car.center[0]), boxes_only
+    )
+    drawn = _is_colour(image, GROUND_TRUTH_COLOUR)
+    rows, cols = np.nonzero(drawn)
+    assert len(rows) > 200
+    assert abs(rows.mean() - 100) < 25 and abs(cols.mean() - 160) < 25
+
+
+def test_crops_follow_the_object(frame, cars, clear_car):
+    image = render_camera(ViewData(frame, ground_truth=cars), ONLY_GROUND_TRUTH)
+    region = camera_region(clear_car, frame.calib.P2, frame.image_shape)
+    assert region == pytest.approx(clear_car.box2d[0], abs=10)  # the label's own 2D box
+    tile = crop(image, region, size_px=(200, 150), margin=0.0)
+    assert tile.shape == (150, 200, 3)
+    assert _is_colour(tile, GROUND_TRUTH_COLOUR).mean() > 0.01
+    view = BevView()
+    area = bev_region(clear_car, view, min_extent_m=8.0)
+    assert area[2] - area[0] >= 8.0 / view.metres_per_pixel - 1e-9
+    outside = crop(image, np.array([-500.0, -500.0, -400.0, -400.0]), size_px=(40, 40))
+    assert outside.shape == (40, 40, 3) and len(np.unique(outside.reshape(-1, 3), axis=0)) == 1
+
+
+def test_partly_behind_camera_box_is_clipped_not_mirrored(frame):
+    # A box straddling the camera plane: its visible half must draw, nothing may wrap around.
+    box = Boxes3D.create(["Car"], [[2.0, 1.6, 0.5]], [[1.5, 1.6, 4.0]], [np.pi / 2])
+    image = render_camera(ViewData(frame, ground_truth=box), ONLY_GROUND_TRUTH)
+    coloured = _is_colour(image, GROUND_TRUTH_COLOUR)
+    assert coloured.any()
+    assert coloured[:, : frame.image_shape[1] // 2].sum() < 0.05 * coloured.sum()
+
+
+def test_each_fused_object_is_tagged_above_its_box_in_its_rule_colour(frame, clear_car):
+    result = FusionResult(
+        FRAME_ID, (FusedObject(0, clear_car, Provenance(Rule.RESCUED, 0.61)),), ()
+    )
+    options = CameraOptions(masks=False, points=False, lidar=False, ground_truth=False)
+    image = render_camera(ViewData(frame, result=result), options)
+    plate = _is_colour(image, RULE_COLOURS[Rule.RESCUED])
+    rows, cols = np.nonzero(plate)
+    x1, y1, x2, _ = camera_region(clear_car, frame.calib.P2, frame.image_shape)
+    assert len(rows) > 200  # a plate behind the text "Car rescued 0.61"
+    assert y1 - 25 <= rows.min() and rows.max() <= y1 + 2
+    assert x1 - 2 <= cols.min() <= x1 + 2
