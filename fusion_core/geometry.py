@@ -21,7 +21,7 @@ _CORNER_SIGNS = np.array([[1.0, 1.0], [1.0, -1.0], [-1.0, -1.0], [-1.0, 1.0]])
 # Points per chunk of project_velo_to_image's prefilter (its float32 temporaries: 128 kB each).
 _VIEW_CHUNK_POINTS = 32768
 # The 12 edges of a box as pairs of indices into box_corners_rect's 8 corners.
-_BOX_EDGES = np.array(
+BOX_EDGES = np.array(
     [[0, 1], [1, 2], [2, 3], [3, 0], [4, 5], [5, 6], [6, 7], [7, 4], [0, 4], [1, 5], [2, 6], [3, 7]]
 )
 
@@ -239,7 +239,7 @@ def project_boxes_to_image(
     ``image_shape`` = (H, W). Rows of boxes wholly behind that plane are NaN.
     """
     corners = box_corners_rect(boxes)  # (N, 8, 3)
-    start, end = corners[:, _BOX_EDGES[:, 0]], corners[:, _BOX_EDGES[:, 1]]  # (N, 12, 3)
+    start, end = corners[:, BOX_EDGES[:, 0]], corners[:, BOX_EDGES[:, 1]]  # (N, 12, 3)
     crosses = (start[..., 2] > min_depth) != (end[..., 2] > min_depth)
     with np.errstate(divide="ignore", invalid="ignore"):
         t = (min_depth - start[..., 2]) / (end[..., 2] - start[..., 2])

@@ -7,7 +7,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from fusion_core.geometry import box_corners_rect, rect_to_image
+from fusion_core.geometry import BOX_EDGES, box_corners_rect, rect_to_image
 from fusion_core.model import Boxes3D, Detections2D
 from fusion_core.render.draw import draw_segments, draw_tag, splat_points
 from fusion_core.render.style import (
@@ -20,11 +20,6 @@ from fusion_core.render.style import (
     depth_colours,
 )
 from fusion_core.render.view_data import ViewData
-
-# The 12 edges of a box_corners_rect box: bottom ring, top ring, verticals.
-BOX_EDGES = np.array(
-    [(0, 1), (1, 2), (2, 3), (3, 0), (4, 5), (5, 6), (6, 7), (7, 4), (0, 4), (1, 5), (2, 6), (3, 7)]
-)
 
 
 @dataclass(frozen=True, slots=True)

@@ -15,9 +15,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from fusion_core.geometry import box_corners_rect, velo_to_rect
+from fusion_core.geometry import BOX_EDGES, box_corners_rect, velo_to_rect
 from fusion_core.model import Boxes3D
-from fusion_core.render.camera import BOX_EDGES
 from fusion_core.render.style import (
     BACKGROUND_COLOUR,
     FUSED_STYLE,
