@@ -27,6 +27,10 @@ class InputFileError(FusionReviewError):
         where = f"{self.path}:{line}" if line is not None else str(self.path)
         super().__init__(f"{where}: {problem}")
 
+    def __reduce__(self):
+        # Rebuilt from (path, problem, line), so that it crosses process boundaries (--workers).
+        return type(self), (self.path, self.problem, self.line)
+
 
 class CalibrationError(InputFileError):
     """A KITTI calib file lacks a key or has the wrong number of values."""

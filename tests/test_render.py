@@ -19,6 +19,7 @@ from fusion_core.render import (
     render_bev,
     render_camera,
     render_scene3d,
+    render_scene3d_views,
     scene3d,
 )
 from fusion_core.render.crop import bev_region, camera_region, crop
@@ -176,6 +177,17 @@ def test_scene3d_chase_view_centres_the_object_in_its_style_colour(frame, clear_
     rows, cols = np.nonzero(drawn)
     assert len(rows) > 200
     assert abs(rows.mean() - 100) < 25 and abs(cols.mean() - 160) < 25
+
+
+def test_scene3d_views_of_one_scene_match_separate_renders(frame, cars, clear_car):
+    options = SceneOptions(width_px=320, height_px=200)
+    data = ViewData(frame, ground_truth=cars)
+    viewpoints = [Viewpoint(), Viewpoint.chase(clear_car.center[0])]
+    together = render_scene3d_views(data, viewpoints, options)
+    apart = [render_scene3d(data, v, options) for v in viewpoints]
+    assert len(together) == 2 and not np.array_equal(apart[0], apart[1])
+    for one, other in zip(together, apart, strict=True):
+        assert np.array_equal(one, other)
 
 
 def test_crops_follow_the_object(frame, cars, clear_car):

@@ -11,6 +11,7 @@ count. The LiDAR stream (baseline) is the labels themselves.
 from __future__ import annotations
 
 import json
+import re
 import shutil
 import subprocess
 import tempfile
@@ -29,7 +30,7 @@ from fusion_core.evaluation.rules import EVALUATED_CLASSES
 from fusion_core.fusion.record import result_to_dict
 from fusion_core.kitti import KittiDataset, write_results
 from fusion_core.model import Boxes3D, Detections2D, FusedObject, FusionResult, Provenance, Rule
-from fusion_core.report import build_report
+from fusion_core.report import build_report, frame_job
 from fusion_core.report.findings import Kind, frame_findings
 from fusion_core.report.metrics import criterion_named, precision_recall, within_range
 from fusion_core.sources.coco_json import write_detections
@@ -349,3 +350,102 @@ def test_chromium_check_catches_a_missing_image(report, tmp_path):
     parsed = _Targets()
     parsed.feed(_chromium_dom(copy / "frames" / "000008.html"))
     assert parsed.body.get("data-broken-images") == "1"
+
+
+def _corrupt_record(run: Path) -> Path:
+    path = run / "frames" / "000008.json"
+    path.write_text('{"frame_id": "000008", "objects": [')
+    return path
+
+
+def _box_not_an_object(run: Path) -> Path:
+    path = run / "frames" / "000008.json"
+    record = json.loads(path.read_text())
+    record["objects"][0]["box"] = [1.0, 2.0]
+    path.write_text(json.dumps(record))
+    return path
+
+
+def _no_frames_folder(run: Path) -> Path:
+    shutil.rmtree(run / "frames")
+    return run
+
+
+@pytest.mark.parametrize(
+    ("damage", "workers", "problem"),
+    [
+        (_corrupt_record, "2", ":1: not JSON"),  # raised in a worker process
+        (_box_not_an_object, "1", ": not a fusion record"),
+        (_no_frames_folder, "1", ": not a `fusion-review run` output folder"),
+    ],
+)
+def test_report_cli_names_the_bad_file_in_one_line(
+    dataset, report, tmp_path, capsys, damage, workers, problem
+):
+    run = tmp_path / "run"
+    shutil.copytree(report[0], run)
+    path = damage(run)
+    code = main(
+        ["report", str(dataset.root), "--results", str(run), "--out", str(tmp_path / "r")]
+        + ["--no-3d", "--workers", workers]
+    )
+    err = capsys.readouterr().err
+    assert code == 2 and "Traceback" not in err
+    assert err.splitlines()[-1].startswith(f"fusion-review: error: {path}{problem}")
+    if damage is _no_frames_folder:
+        assert "no frames/" in err
+
+
+def test_report_names_no_absolute_path_and_works_when_moved(report, dataset, tmp_path):
+    run, out, index = report
+    pages = [index, out / "gallery.html", *sorted((out / "frames").glob("*.html"))]
+    for page in pages:
+        html = page.read_text()
+        assert "file:" not in html
+        for absolute in (str(out.parent), str(dataset.root.resolve())):
+            for start in (">", '"'):  # a cell or an attribute that starts with the path
+                assert start + absolute not in html, f"{page} names {absolute}"
+    setup = dict(
+        re.findall(r"<tr><td>(dataset|results)</td><td>([^<]*)</td></tr>", index.read_text())
+    )
+    assert (out / setup["dataset"]).resolve() == dataset.root.resolve()
+    assert (out / setup["results"]).resolve() == run.resolve()
+    moved = tmp_path / "elsewhere" / "report"
+    shutil.copytree(out, moved)
+    for page in [moved / "index.html", moved / "gallery.html", *(moved / "frames").glob("*.html")]:
+        parsed = _Targets()
+        parsed.feed(page.read_text())
+        for href in parsed.images + parsed.links:
+            target = _local_target(page, href)
+            assert target is None or target.is_file(), f"{page}: {href} is missing once moved"
+
+
+def test_a_report_cut_off_mid_frame_leaves_no_partial_page_and_resumes(
+    report, dataset, tmp_path, monkeypatch
+):
+    run, out = report[0], tmp_path / "out"
+    write_bytes = frame_job.atomic_write_bytes
+
+    def crash_on_000008_bev(path, data):
+        if path.parent.name == "000008" and path.name == "bev.jpg":
+            raise KeyboardInterrupt  # as if killed half-way through the frame
+        return write_bytes(path, data)
+
+    monkeypatch.setattr(frame_job, "atomic_write_bytes", crash_on_000008_bev)
+    with pytest.raises(KeyboardInterrupt):
+        build_report(dataset.root, run, out, scene3d=False, progress=False)
+    assert (out / "images" / "000008" / "camera.jpg").is_file()  # written before the crash
+    assert not (out / "frames" / "000008.html").exists()
+    assert not (out / "frames" / "000008.json").exists()
+    assert not (out / "index.html").exists()
+    done = out / "frames" / "000001.html"
+    assert done.is_file() and (out / "frames" / "000001.json").is_file()
+    assert not [p for p in out.rglob("*") if p.name.endswith(".tmp")]
+    before = done.stat().st_mtime_ns
+    monkeypatch.undo()
+    build_report(dataset.root, run, out, scene3d=False, progress=False)
+    assert done.stat().st_mtime_ns == before  # finished frames are not rendered again
+    for frame_id in FRAMES:
+        assert (out / "frames" / f"{frame_id}.html").is_file()
+    assert cv2.imread(str(out / "images" / "000008" / "bev.jpg")) is not None
+    assert (out / "index.html").is_file()

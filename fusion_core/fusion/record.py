@@ -43,7 +43,7 @@ def result_from_dict(data: dict[str, Any], source: str = "fusion record") -> Fus
         objects = tuple(_object_from_dict(o) for o in data["objects"])
         dropped = tuple(Candidate(**c) for c in data["dropped"])
         return FusionResult(str(data["frame_id"]), objects, dropped)
-    except (KeyError, TypeError, ValueError) as exc:
+    except (AttributeError, KeyError, TypeError, ValueError) as exc:
         raise InputFileError(source, f"not a fusion record ({type(exc).__name__}: {exc})") from None
 
 

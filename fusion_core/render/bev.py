@@ -7,22 +7,19 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from fusion_core.geometry import bev_corners, points_in_boxes_rect, velo_to_rect
+from fusion_core.geometry import bev_corners, points_in_boxes_rect
 from fusion_core.model import Boxes3D
 from fusion_core.render.draw import draw_polygons, draw_segments, draw_tag, splat_points
 from fusion_core.render.style import (
     BACKGROUND_COLOUR,
-    FUSED_STYLE,
     GRID_COLOUR,
-    GROUND_TRUTH_STYLE,
-    LIDAR_STYLE,
     MATCH_LINE_COLOUR,
     TEXT_COLOUR,
     BoxStyle,
     class_colour,
     cluster_colour,
 )
-from fusion_core.render.view_data import ViewData
+from fusion_core.render.view_data import Layers, ViewData
 
 
 @dataclass(frozen=True, slots=True)
@@ -63,14 +60,11 @@ class BevView:
 
 
 @dataclass(frozen=True, slots=True)
-class BevOptions:
-    """Which layers the bird's-eye view draws, and how."""
+class BevOptions(Layers):
+    """Which layers the bird's-eye view draws (:class:`Layers`, point clusters, match lines,
+    the grid every ``grid_step_m``), and how."""
 
-    points: bool = True
     clusters: bool = True
-    fused: bool = True
-    lidar: bool = True
-    ground_truth: bool = True
     matches: bool = True
     grid: bool = True
     grid_step_m: float = 10.0
@@ -92,14 +86,8 @@ def render_bev(
         _draw_grid(image, view, options.grid_step_m)
     if options.points:
         _draw_points(image, data, view, options)
-    layers = [
-        (options.ground_truth, data.labels, GROUND_TRUTH_STYLE),
-        (options.lidar, data.proposals, LIDAR_STYLE),
-        (options.fused, data.fused, FUSED_STYLE),
-    ]
-    for enabled, boxes, style in layers:
-        if enabled:
-            draw_bev_boxes(image, boxes, view, style, options.heading_mark_fraction)
+    for _, boxes, style in options.box_layers(data):
+        draw_bev_boxes(image, boxes, view, style, options.heading_mark_fraction)
     if options.matches:
         _draw_matches(image, data, view)
     _draw_ego(image, view)
@@ -109,8 +97,9 @@ def render_bev(
 def draw_bev_boxes(
     image: np.ndarray, boxes: Boxes3D, view: BevView, style: BoxStyle, heading_fraction: float
 ) -> None:
-    """Draw each box's footprint in place, with a heading mark: a tick from the middle of its
-    front edge (the +length side) reaching ``heading_fraction`` of the way to the centre."""
+    """Draw each rect box's footprint on the bird's-eye ``image`` of ``view`` in place, with a
+    heading mark: a tick from the middle of its front edge (the +length side) reaching
+    ``heading_fraction`` of the way to the centre."""
     if len(boxes) == 0:
         return
     corners = bev_corners(boxes.array7)  # (N, 4, 2) rect (x, z)
@@ -125,8 +114,8 @@ def draw_bev_boxes(
 
 
 def _draw_points(image: np.ndarray, data: ViewData, view: BevView, options: BevOptions) -> None:
-    points = data.frame.points_velo
-    rect = velo_to_rect(points[:, :3], data.frame.calib)
+    """The points in view, grey by reflectance; those inside a fused box in its cluster colour."""
+    points, rect = data.frame.points_velo, data.points_rect
     xz = rect[:, [0, 2]]
     inside = (
         (xz[:, 0] >= view.x_range_m[0])
@@ -149,6 +138,7 @@ def _draw_points(image: np.ndarray, data: ViewData, view: BevView, options: BevO
 
 
 def _draw_matches(image: np.ndarray, data: ViewData, view: BevView) -> None:
+    """A dot at each lifted camera centre (rect x, z), a line to its LiDAR box's centre."""
     if data.result is None:
         return
     for obj in data.result.objects:
@@ -174,34 +164,20 @@ def _draw_matches(image: np.ndarray, data: ViewData, view: BevView) -> None:
 
 
 def _draw_grid(image: np.ndarray, view: BevView, step_m: float) -> None:
-    """Lines every ``step_m`` metres of x and z, labelled along the left and bottom edges."""
+    """Lines every ``step_m`` metres of x and z, labelled along the bottom and left edges."""
     (x0, x1), (z0, z1) = view.x_range_m, view.z_range_m
     for x in np.arange(np.ceil(x0 / step_m) * step_m, x1, step_m) + 0.0:  # + 0.0: no "-0"
         ((c, _),) = view.to_pixel([x, z0])
         cv2.line(image, (round(c), 0), (round(c), view.height_px - 1), GRID_COLOUR, 1)
-        cv2.putText(
-            image,
-            f"{x:g}",
-            (round(c) + 2, view.height_px - 4),
-            cv2.FONT_HERSHEY_SIMPLEX,
-            0.35,
-            TEXT_COLOUR,
-            1,
-            cv2.LINE_AA,
-        )
+        _grid_label(image, f"{x:g}", (round(c) + 2, view.height_px - 4))
     for z in np.arange(np.ceil(z0 / step_m) * step_m, z1, step_m) + 0.0:
         ((_, r),) = view.to_pixel([x0, z])
         cv2.line(image, (0, round(r)), (view.width_px - 1, round(r)), GRID_COLOUR, 1)
-        cv2.putText(
-            image,
-            f"{z:g} m",
-            (2, round(r) - 3),
-            cv2.FONT_HERSHEY_SIMPLEX,
-            0.35,
-            TEXT_COLOUR,
-            1,
-            cv2.LINE_AA,
-        )
+        _grid_label(image, f"{z:g} m", (2, round(r) - 3))
+
+
+def _grid_label(image: np.ndarray, text: str, origin_px: tuple[int, int]) -> None:
+    cv2.putText(image, text, origin_px, cv2.FONT_HERSHEY_SIMPLEX, 0.35, TEXT_COLOUR, 1, cv2.LINE_AA)
 
 
 def _draw_ego(image: np.ndarray, view: BevView) -> None:

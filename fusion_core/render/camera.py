@@ -10,27 +10,17 @@ import numpy as np
 from fusion_core.geometry import BOX_EDGES, box_corners_rect, rect_to_image
 from fusion_core.model import Boxes3D, Detections2D
 from fusion_core.render.draw import draw_segments, draw_tag, splat_points
-from fusion_core.render.style import (
-    FUSED_STYLE,
-    GROUND_TRUTH_STYLE,
-    LIDAR_STYLE,
-    RULE_COLOURS,
-    BoxStyle,
-    class_colour,
-    depth_colours,
-)
-from fusion_core.render.view_data import ViewData
+from fusion_core.render.style import RULE_COLOURS, BoxStyle, class_colour, depth_colours
+from fusion_core.render.view_data import Layers, ViewData
 
 
 @dataclass(frozen=True, slots=True)
-class CameraOptions:
-    """Which layers the camera view draws, and how."""
+class CameraOptions(Layers):
+    """Which layers the camera view draws (:class:`Layers`, the masks, the tags), and how;
+    points farther than ``max_depth_m`` share the far colour, box edges are cut at rect
+    z = ``near_m``."""
 
     masks: bool = True
-    points: bool = True
-    fused: bool = True
-    lidar: bool = True
-    ground_truth: bool = True
     tags: bool = True
     mask_opacity: float = 0.45
     point_radius_px: int = 1
@@ -39,9 +29,10 @@ class CameraOptions:
 
 
 def render_camera(data: ViewData, options: CameraOptions = CameraOptions()) -> np.ndarray:
-    """(H, W, 3) uint8 BGR: the frame's image with the layers of ``options`` drawn on a copy.
+    """(H, W, 3) uint8 BGR: the frame's image_2 with the layers of ``options`` drawn on a copy.
 
-    Drawn bottom to top: masks, points, ground truth, LiDAR proposals, fused boxes, tags.
+    Drawn bottom to top: masks, points (coloured by depth, rect z), ground truth, LiDAR
+    proposals, fused boxes, tags (class, rule, score above each fused box's projection).
     """
     image = data.frame.image.copy()
     P = data.frame.calib.P2
@@ -52,17 +43,10 @@ def render_camera(data: ViewData, options: CameraOptions = CameraOptions()) -> n
         order = np.argsort(-projected.depth)  # far first, so near points stay on top
         colours = depth_colours(projected.depth[order], options.max_depth_m)
         splat_points(image, projected.uv[order], colours, options.point_radius_px)
-    layers = [
-        (options.ground_truth, data.labels, GROUND_TRUTH_STYLE),
-        (options.lidar, data.proposals, LIDAR_STYLE),
-        (options.fused, data.fused, FUSED_STYLE),
-    ]
-    for enabled, boxes, style in layers:
-        if enabled:
-            draw_wireframes(image, boxes, P, style, options.near_m)
+    for _, boxes, style in options.box_layers(data):
+        draw_wireframes(image, boxes, P, style, options.near_m)
     if options.tags and data.result is not None:
-        fused = data.fused
-        starts, ends, owner = project_wireframes(fused.array7, P, options.near_m)
+        starts, ends, owner = project_wireframes(data.fused.array7, P, options.near_m)
         for i, obj in enumerate(data.result.objects):
             ends_of_box = np.concatenate([starts[owner == i], ends[owner == i]])
             if len(ends_of_box) == 0:
@@ -74,7 +58,8 @@ def render_camera(data: ViewData, options: CameraOptions = CameraOptions()) -> n
 
 
 def tint_masks(image: np.ndarray, detections: Detections2D, opacity: float) -> None:
-    """Blend each (H, W) instance mask into ``image`` in place in its class colour; outline it."""
+    """Blend each (H, W) instance mask of ``detections`` into the (H, W, 3) BGR ``image`` in
+    place, ``opacity`` of its class colour; outline it."""
     if detections.mask is None:
         return
     for mask, class_name in zip(detections.mask, detections.class_name, strict=True):
@@ -118,7 +103,8 @@ def _onto_near_plane(p: np.ndarray, q: np.ndarray, near_m: float) -> np.ndarray:
 def draw_wireframes(
     image: np.ndarray, boxes: Boxes3D, P: np.ndarray, style: BoxStyle, near_m: float = 0.1
 ) -> None:
-    """Draw the projected wireframes of ``boxes`` in place, each in ``style``."""
+    """Draw the wireframes of rect ``boxes`` projected with ``P`` (3, 4) onto the (H, W, 3) BGR
+    ``image`` in place, each in ``style``."""
     if len(boxes) == 0:
         return
     starts, ends, owner = project_wireframes(boxes.array7, P, near_m)

@@ -11,21 +11,15 @@ import contextlib
 import os
 import sys
 import tempfile
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 
-from fusion_core.geometry import BOX_EDGES, box_corners_rect, velo_to_rect
+from fusion_core.geometry import BOX_EDGES, box_corners_rect
 from fusion_core.model import Boxes3D
-from fusion_core.render.style import (
-    BACKGROUND_COLOUR,
-    FUSED_STYLE,
-    GROUND_TRUTH_STYLE,
-    LIDAR_STYLE,
-    BoxStyle,
-    depth_colours,
-)
-from fusion_core.render.view_data import ViewData
+from fusion_core.render.style import BACKGROUND_COLOUR, BoxStyle, depth_colours
+from fusion_core.render.view_data import Layers, ViewData
 
 _RENDERER = None  # the process's open3d OffscreenRenderer
 _RENDERER_SIZE: tuple[int, int] | None = None
@@ -41,20 +35,19 @@ class Viewpoint:
     vertical_fov_deg: float = 55.0
 
     @classmethod
-    def chase(cls, target_m, distance_m: float = 9.0, height_m: float = 6.0) -> Viewpoint:
+    def chase(
+        cls, target_m: Sequence[float], distance_m: float = 9.0, height_m: float = 6.0
+    ) -> Viewpoint:
         """Behind and above ``target_m`` (rect x, y, z), looking at it along +z."""
         x, y, z = (float(v) for v in target_m)
         return cls((x, y - height_m, z - distance_m), (x, y, z), 50.0)
 
 
 @dataclass(frozen=True, slots=True)
-class SceneOptions:
-    """Which layers the 3D view draws, and the image size."""
+class SceneOptions(Layers):
+    """Which layers the 3D view draws (:class:`Layers`), the image size, the point size, the
+    depth of the far colour and the dash length of dashed box edges (metres)."""
 
-    points: bool = True
-    fused: bool = True
-    lidar: bool = True
-    ground_truth: bool = True
     width_px: int = 640
     height_px: int = 400
     point_size_px: float = 2.0
@@ -65,11 +58,19 @@ class SceneOptions:
 def render_scene3d(
     data: ViewData, viewpoint: Viewpoint = Viewpoint(), options: SceneOptions = SceneOptions()
 ) -> np.ndarray:
-    """(options.height_px, options.width_px, 3) uint8 BGR render of the frame's 3D scene.
+    """(options.height_px, options.width_px, 3) uint8 BGR render of the frame's 3D scene (rect
+    frame) seen from ``viewpoint``.
 
-    Points are coloured by depth (as in the camera view); boxes are line sets styled as in the
-    other views (fused thick, LiDAR proposals dashed, ground truth in its fixed colour).
+    Points are coloured by depth (rect z, as in the camera view); boxes are line sets styled as
+    in the other views (fused thick, LiDAR proposals dashed, ground truth in its fixed colour).
     """
+    return render_scene3d_views(data, [viewpoint], options)[0]
+
+
+def render_scene3d_views(
+    data: ViewData, viewpoints: Sequence[Viewpoint], options: SceneOptions = SceneOptions()
+) -> list[np.ndarray]:
+    """:func:`render_scene3d` from each of ``viewpoints``, the scene built once for them all."""
     import open3d as o3d
     from open3d.visualization import rendering
 
@@ -77,7 +78,7 @@ def render_scene3d(
     scene = renderer.scene
     scene.clear_geometry()
     if options.points:
-        rect = velo_to_rect(data.frame.points_velo[:, :3], data.frame.calib)
+        rect = data.points_rect
         cloud = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(rect))
         bgr = depth_colours(rect[:, 2], options.max_depth_m)
         cloud.colors = o3d.utility.Vector3dVector(bgr[:, ::-1] / 255.0)
@@ -85,27 +86,29 @@ def render_scene3d(
         material.shader = "defaultUnlit"
         material.point_size = options.point_size_px
         scene.add_geometry("points", cloud, material)
-    layers = [
-        ("ground_truth", options.ground_truth, data.labels, GROUND_TRUTH_STYLE),
-        ("lidar", options.lidar, data.proposals, LIDAR_STYLE),
-        ("fused", options.fused, data.fused, FUSED_STYLE),
-    ]
-    for name, enabled, boxes, style in layers:
-        if enabled and len(boxes):
+    for name, boxes, style in options.box_layers(data):
+        if len(boxes):
             line_set = box_line_set(boxes, style, options.dash_m)
             material = rendering.MaterialRecord()
             material.shader = "unlitLine"
             material.line_width = 2.0 * style.thickness_px
             scene.add_geometry(name, line_set, material)
-    renderer.setup_camera(
-        viewpoint.vertical_fov_deg, list(viewpoint.target_m), list(viewpoint.eye_m), list(_UP_RECT)
-    )
-    rgb = np.asarray(renderer.render_to_image())
-    return np.ascontiguousarray(rgb[:, :, ::-1])
+    images = []
+    for viewpoint in viewpoints:
+        renderer.setup_camera(
+            viewpoint.vertical_fov_deg,
+            list(viewpoint.target_m),
+            list(viewpoint.eye_m),
+            list(_UP_RECT),
+        )
+        rgb = np.asarray(renderer.render_to_image())
+        images.append(np.ascontiguousarray(rgb[:, :, ::-1]))
+    return images
 
 
 def box_line_set(boxes: Boxes3D, style: BoxStyle, dash_m: float):
-    """An ``open3d.geometry.LineSet`` of the boxes' 12 edges (dashed when ``style`` is)."""
+    """An ``open3d.geometry.LineSet`` of the rect boxes' 12 edges each (dashed, ``dash_m`` on
+    and off, when ``style`` is), coloured by ``style``."""
     import open3d as o3d
 
     corners = box_corners_rect(boxes.array7).reshape(-1, 8, 3)
@@ -125,7 +128,8 @@ def box_line_set(boxes: Boxes3D, style: BoxStyle, dash_m: float):
 
 
 def _dashes(starts, ends, owner, dash_m):
-    """Split (K, 3) segments into dashes of ``dash_m`` with gaps of the same length."""
+    """Split K segments ``starts[k] → ends[k]`` ((K, 3) rect, ``owner`` (K,) their boxes) into
+    dashes of ``dash_m`` with gaps of the same length: (D, 3) starts, (D, 3) ends, (D,) owners."""
     length = np.linalg.norm(ends - starts, axis=1)
     count = np.maximum(np.ceil(length / (2 * dash_m)).astype(int), 1)
     segment = np.repeat(np.arange(len(starts)), count)

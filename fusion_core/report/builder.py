@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import heapq
 import multiprocessing
+import os
 from collections import Counter, defaultdict
 from collections.abc import Iterator
 from concurrent.futures import ProcessPoolExecutor
@@ -20,7 +21,7 @@ from pathlib import Path
 from tqdm import tqdm
 
 from fusion_core.errors import ConfigError, DatasetError
-from fusion_core.evaluation import FrameOverlaps, evaluate_frames
+from fusion_core.evaluation import Criterion, FrameOverlaps, evaluate_frames
 from fusion_core.evaluation.evaluate import resolve_labels_dir
 from fusion_core.evaluation.report import comparison, write_json
 from fusion_core.evaluation.tables import evaluation_markdown
@@ -32,9 +33,9 @@ from fusion_core.report.frame_job import (
     FrameJob,
     FrameSummary,
     ReportSetup,
+    current_stamp,
     process_frame,
     start_worker,
-    up_to_date,
 )
 from fusion_core.report.html import STYLESHEET, image, link, markdown_to_html, page, table, text
 from fusion_core.report.inputs import RunFolder
@@ -102,9 +103,15 @@ def build_report(
     progress: bool = True,
 ) -> Path:
     """Write the report of the run in ``results`` over ``dataset_root`` into ``out``; return the
-    index page's path. ``labels_dir`` None: the dataset's own labels, where it has them."""
+    index page's path. ``labels_dir`` None: the dataset's own labels, where it has them.
+
+    Bad input (a folder that is no run, a malformed frame record, frames the dataset lacks)
+    raises a :class:`~fusion_core.errors.FusionReviewError` naming the file.
+    """
     if workers < 1:
         raise ConfigError(f"--workers: expected a positive number, got {workers}")
+    if gallery_limit < 0:
+        raise ConfigError(f"--gallery-limit: expected 0 or more, got {gallery_limit}")
     chosen = criterion_named(criterion)
     run = RunFolder(results)
     dataset = KittiDataset(dataset_root)
@@ -117,7 +124,7 @@ def build_report(
         )
     out = Path(out)
     setup = ReportSetup(
-        str(dataset.root),
+        dataset.root,
         run.root,
         None if labels_dir is None else resolve_labels_dir(labels_dir),
         out,
@@ -150,9 +157,13 @@ def build_report(
 def _summaries(setup: ReportSetup, jobs: list[FrameJob], workers: int) -> Iterator[FrameSummary]:
     """Each frame's summary: up-to-date frames here (no rendering), the others in workers."""
     start_worker(setup)
-    todo = [job for job in jobs if not up_to_date(job)]
-    pending = {job.frame_id for job in todo}
-    yield from (process_frame(job) for job in jobs if job.frame_id not in pending)
+    todo = []
+    for job in jobs:
+        stamp = current_stamp(job)
+        if stamp is None:
+            todo.append(job)
+        else:
+            yield process_frame(job, stamp)
     if not todo:
         return
     if workers == 1:
@@ -168,7 +179,7 @@ def _summaries(setup: ReportSetup, jobs: list[FrameJob], workers: int) -> Iterat
         yield from pool.map(process_frame, todo)
 
 
-def _write_summary(out: Path, totals: _Totals, criterion) -> dict | None:
+def _write_summary(out: Path, totals: _Totals, criterion: Criterion) -> dict | None:
     """The compare JSON and the plots; None when no frame had labels."""
     scores = {m: _scores_by_class(totals.overlaps[m]) for m in METHODS}
     plot_score_histograms(scores, totals.rule_scores, out / layout.plot("scores"))
@@ -198,15 +209,34 @@ def _scores_by_class(frames: list[FrameOverlaps]) -> dict[str, list[float]]:
     return scores
 
 
-def _index(setup, run, totals: _Totals, evaluations, counts, criterion) -> str:
+def _relative(path: str | Path, report_dir: Path) -> str:
+    """``path`` as seen from ``report_dir``: the report names no absolute path, and stays right
+    when it is moved together with its inputs."""
+    try:
+        return os.path.relpath(Path(path).resolve(), report_dir.resolve())
+    except ValueError:  # on another drive (Windows): no relative path exists
+        return str(path)
+
+
+def _index(
+    setup: ReportSetup,
+    run: RunFolder,
+    totals: _Totals,
+    evaluations: dict | None,
+    counts: dict[str, int],
+    criterion: Criterion,
+) -> str:
+    """The index page: setup, the compare tables, rule and finding counts, plots, frames."""
     record = run.run_record()
-    labels = setup.labels_dir or "the dataset's label_2"
+    labels = "the dataset's label_2"
+    if setup.labels_dir is not None:
+        labels = _relative(setup.labels_dir, setup.out)
     setup_rows = [
-        ("dataset", setup.dataset_root),
-        ("results", str(run.root)),
+        ("dataset", _relative(setup.dataset_root, setup.out)),
+        ("results", _relative(run.root, setup.out)),
         ("camera source", record.get("camera")),
         ("LiDAR source", record.get("lidar")),
-        ("labels", str(labels)),
+        ("labels", labels),
         ("frames", len(totals.frames)),
         ("rendered this time", totals.rendered),
         ("written", datetime.now(UTC).strftime("%Y-%m-%d %H:%M UTC")),
@@ -216,6 +246,7 @@ def _index(setup, run, totals: _Totals, evaluations, counts, criterion) -> str:
         f"<p>{len(totals.frames)} frames, {findings} findings "
         f"({link(layout.GALLERY, 'failure gallery').markup}).</p>",
         "<h2>Setup</h2>",
+        "<p>Folders are given relative to this report's folder.</p>",
         table(["setting", "value"], setup_rows),
     ]
     body.append("<h2>Baseline (LiDAR stream) against fusion</h2>")

@@ -35,6 +35,7 @@ from fusion_core.evaluation.rules import (
 )
 from fusion_core.geometry import bev_iou, iou_3d
 from fusion_core.model import Boxes3D, FusionResult, Rule
+from fusion_core.report.metrics import bev_range_m
 
 ASSOCIATION_DISTANCE_M = 2.0
 MAX_RANGE_M = 80.0  # misses nearer than this rank by distance
@@ -73,11 +74,11 @@ class Finding:
 def frame_findings(result: FusionResult, labels: Boxes3D | None) -> list[Finding]:
     """The frame's findings (unsorted); without ``labels`` only rescued and overridden ones."""
     fused = result.boxes()
-    outcome: dict[int, str] = {}  # fused row -> what it is against the labels
     findings: list[Finding] = []
-    ids = [obj.object_id for obj in result.objects]
+    outcome: dict[int, str] = {}
     if labels is not None:
-        findings += _against_labels(result.frame_id, fused, ids, labels, outcome)
+        ids = [obj.object_id for obj in result.objects]
+        findings, outcome = _against_labels(result.frame_id, fused, ids, labels)
     for row, obj in enumerate(result.objects):
         rule = obj.provenance.rule
         if rule is Rule.MATCHED:
@@ -93,8 +94,11 @@ def frame_findings(result: FusionResult, labels: Boxes3D | None) -> list[Finding
 
 
 def _against_labels(
-    frame_id: str, fused: Boxes3D, object_ids: list[int], labels: Boxes3D, outcome: dict
-) -> list[Finding]:
+    frame_id: str, fused: Boxes3D, object_ids: list[int], labels: Boxes3D
+) -> tuple[list[Finding], dict[int, str]]:
+    """The failures of the fused (N, 7) rect boxes against the labels, and for each fused row
+    in the camera's view what it is against them (``outcome``, for the rescued / overridden
+    notes)."""
     names = labels.class_name
     regions = labels.box2d[class_is(names, DONTCARE)]
     gt = labels[~class_is(names, DONTCARE) & in_camera_view(labels)]
@@ -111,6 +115,7 @@ def _against_labels(
     match = greedy_match(overlap_bev - 1e-3 * distance, allowed, det.score, counted)
     in_dontcare = dontcare_fraction(det.box2d, regions) > 0.5
     findings = []
+    outcome: dict[int, str] = {}  # fused row -> what it is against the labels
     for d, g in enumerate(match):
         row, det_class = int(det_rows[d]), str(det.class_name[d])
         if g < 0:
@@ -162,17 +167,18 @@ def _against_labels(
         else:
             outcome[row] = f"true positive, 3D IoU {iou:.2f}"
     taken = set(int(g) for g in match if g >= 0)
+    gt_range_m = bev_range_m(gt)
     for g in np.flatnonzero(counted):
         if int(g) in taken:
             continue
-        range_m = float(np.hypot(*gt.location[g, [0, 2]]))
+        range_m = float(gt_range_m[g])
         note = f"occlusion {int(gt.occluded[g])}, truncation {float(gt.truncated[g]):.2f}"
         findings.append(
             _finding(
                 frame_id, Kind.MISSED, 1 - range_m / MAX_RANGE_M, gt, int(g), note, with_score=False
             )
         )
-    return findings
+    return findings, outcome
 
 
 def _finding(
@@ -188,14 +194,13 @@ def _finding(
     with_score: bool = True,
 ) -> Finding:
     """The finding of kind ``kind`` about ``boxes[row]``, ``badness`` in [0, 1)."""
-    location = boxes.location[row]
     return Finding(
         frame_id=frame_id,
         kind=kind,
         severity=KIND_RANK[kind] + float(np.clip(badness, 0.0, 0.999)),
         class_name=str(boxes.class_name[row]),
         box=tuple(float(v) for v in boxes.array7[row]),
-        range_m=float(np.hypot(location[0], location[2])),
+        range_m=float(bev_range_m(boxes)[row]),
         note=note,
         score=float(boxes.score[row]) if with_score else None,
         iou=iou,

@@ -1,8 +1,10 @@
 """One frame of a report, as a worker process does it: read, evaluate, render, write.
 
 A frame whose page and images are up to date (same inputs, same options; recorded in its
-``frames/NNNNNN.json`` stamp) is not rendered again unless forced; its small summary is still
-recomputed, which is cheap. Nothing but that summary goes back to the parent process.
+``frames/NNNNNN.json`` stamp, :func:`current_stamp`) is not rendered again unless forced; its
+small summary is still recomputed, which is cheap. Nothing but that summary goes back to the
+parent process. Every file is written atomically, the stamp last: a frame cut off half-way has
+no stamp that matches it and is rendered again on the next run.
 """
 
 from __future__ import annotations
@@ -16,6 +18,7 @@ import cv2
 import numpy as np
 
 from fusion_core.evaluation import FrameOverlaps, frame_overlaps
+from fusion_core.evaluation.rules import DONTCARE, class_is
 from fusion_core.io_utils import atomic_write_bytes, atomic_write_text
 from fusion_core.kitti import KittiDataset, read_label
 from fusion_core.model import Boxes3D
@@ -25,7 +28,7 @@ from fusion_core.render import (
     Viewpoint,
     render_bev,
     render_camera,
-    render_scene3d,
+    render_scene3d_views,
 )
 from fusion_core.render.crop import bev_region, camera_region, crop
 from fusion_core.report import layout
@@ -42,10 +45,11 @@ class ReportSetup:
     """What every worker needs: the dataset, the run folder, the labels, the output folder.
 
     ``labels_dir`` None: the dataset's own labels. ``scene3d``: render the 3D view (and 3D
-    crops). ``thumb_px``: (width, height) of a gallery crop.
+    crops). ``force``: render frames that are up to date too. ``thumb_px``: (width, height) of a
+    gallery crop, pixels.
     """
 
-    dataset_root: str
+    dataset_root: Path
     results: Path
     labels_dir: Path | None
     out: Path
@@ -56,6 +60,8 @@ class ReportSetup:
 
 @dataclass(frozen=True, slots=True)
 class FrameJob:
+    """One frame to report, with its neighbours in the report (linked from its page)."""
+
     frame_id: str
     previous_id: str | None
     next_id: str | None
@@ -91,30 +97,31 @@ def start_worker(setup: ReportSetup) -> None:
     )
 
 
-def up_to_date(job: FrameJob) -> bool:
-    """Whether the frame's page and images were rendered from the same inputs and options (and
-    are all still there); a started worker state is needed (:func:`start_worker`)."""
+def current_stamp(job: FrameJob) -> dict | None:
+    """The frame's stamp if its page and images were rendered from the same inputs and options
+    and are all still there (and rendering is not forced), else None; needs
+    :func:`start_worker` first."""
     setup: ReportSetup = _STATE["setup"]
+    if setup.force:
+        return None
     stamp = _read_stamp(setup.out / layout.frame_stamp(job.frame_id))
-    return (
-        not setup.force
-        and stamp.get("signature") == _signature(job)
-        and _outputs_exist(setup.out, job.frame_id, stamp)
-    )
+    if stamp.get("signature") != _signature(job):
+        return None
+    return stamp if _outputs_exist(setup.out, job.frame_id, stamp) else None
 
 
-def process_frame(job: FrameJob) -> FrameSummary:
-    """Summarise one frame, rendering its page, views and crops unless :func:`up_to_date`."""
+def process_frame(job: FrameJob, stamp: dict | None = None) -> FrameSummary:
+    """Summarise one frame; render its page, views and crops unless ``stamp``, the frame's
+    :func:`current_stamp`, says they are up to date."""
     setup: ReportSetup = _STATE["setup"]
     dataset: KittiDataset = _STATE["dataset"]
     run: RunFolder = _STATE["run"]
     frame = dataset.frame(job.frame_id)
-    outputs = run.read(frame)
+    rendered = stamp is None
+    outputs = run.read(frame, with_camera=rendered)  # masks are only drawn
     labels = _labels(setup, dataset, job.frame_id)
+    label_count = None if labels is None else int((~class_is(labels.class_name, DONTCARE)).sum())
     findings = sorted(frame_findings(outputs.result, labels), key=lambda f: -f.severity)
-    stamp_path = setup.out / layout.frame_stamp(job.frame_id)
-    rendered = not up_to_date(job)
-    stamp = _read_stamp(stamp_path)
     if rendered:
         data = ViewData(frame, outputs.camera, outputs.result, outputs.baseline, labels)
         views, finding_views = _render(setup, data, findings)
@@ -122,7 +129,7 @@ def process_frame(job: FrameJob) -> FrameSummary:
             setup.out / layout.frame_page(job.frame_id),
             frame_page(
                 outputs.result,
-                None if labels is None else _label_count(labels),
+                label_count,
                 views,
                 findings,
                 finding_views,
@@ -136,7 +143,9 @@ def process_frame(job: FrameJob) -> FrameSummary:
             "views": views,
             "finding_views": finding_views,
         }
-        atomic_write_text(stamp_path, json.dumps(stamp, indent=1) + "\n")
+        atomic_write_text(
+            setup.out / layout.frame_stamp(job.frame_id), json.dumps(stamp, indent=1) + "\n"
+        )
     return FrameSummary(
         frame_id=job.frame_id,
         fused=None if labels is None else frame_overlaps(job.frame_id, labels, outputs.fused),
@@ -147,31 +156,36 @@ def process_frame(job: FrameJob) -> FrameSummary:
             (o.provenance.rule.value, o.class_name, o.score) for o in outputs.result.objects
         ),
         fused_count=len(outputs.result.objects),
-        label_count=None if labels is None else _label_count(labels),
+        label_count=label_count,
         rendered=rendered,
     )
 
 
-def _render(setup: ReportSetup, data: ViewData, findings: list[Finding]):
-    """Write the frame's views and each finding's crops; return which were written."""
+def _render(
+    setup: ReportSetup, data: ViewData, findings: list[Finding]
+) -> tuple[list[str], list[list[str]]]:
+    """Write the frame's views and each finding's crops; return which views were written, for
+    the frame and for each finding (in :data:`layout.VIEWS` order)."""
     frame_id = data.frame.frame_id
     bev_view = BevView()
+    boxes = [
+        Boxes3D.create([f.class_name], [f.box[:3]], [f.box[3:6]], [f.box[6]]) for f in findings
+    ]
     images = {"camera": render_camera(data), "bev": render_bev(data, bev_view)}
-    if setup.scene3d:
-        images["scene3d"] = render_scene3d(data)
+    chases: list[np.ndarray] = []
+    if setup.scene3d:  # one scene, seen whole and from behind each finding's box
+        viewpoints = [Viewpoint(), *(Viewpoint.chase(box.center[0]) for box in boxes)]
+        images["scene3d"], *chases = render_scene3d_views(data, viewpoints)
     for view, pixels in images.items():
         _write_jpeg(setup.out / layout.view_image(frame_id, view), pixels)
     finding_views = []
-    for k, finding in enumerate(findings):
-        box = Boxes3D.create(
-            [finding.class_name], [finding.box[:3]], [finding.box[3:6]], [finding.box[6]]
-        )
+    for k, box in enumerate(boxes):
         crops = {"bev": crop(images["bev"], bev_region(box, bev_view), setup.thumb_px)}
         region = camera_region(box, data.frame.calib.P2, data.frame.image_shape)
         if region is not None:
             crops["camera"] = crop(images["camera"], region, setup.thumb_px)
-        if setup.scene3d:
-            chase = render_scene3d(data, Viewpoint.chase(box.center[0]))
+        if chases:
+            chase = chases[k]
             height, width = chase.shape[:2]
             centre = np.array([0.2 * width, 0.2 * height, 0.8 * width, 0.8 * height])
             crops["scene3d"] = crop(chase, centre, setup.thumb_px, margin=0.0)
@@ -192,10 +206,6 @@ def _labels(setup: ReportSetup, dataset: KittiDataset, frame_id: str) -> Boxes3D
     return read_label(path) if path.is_file() else None
 
 
-def _label_count(labels: Boxes3D) -> int:
-    return int((labels.class_name != "DontCare").sum())
-
-
 def _signature(job: FrameJob) -> str:
     """A digest of everything the frame's page depends on: options, neighbours, input files."""
     setup: ReportSetup = _STATE["setup"]
@@ -209,9 +219,10 @@ def _signature(job: FrameJob) -> str:
 
 def _read_stamp(path: Path) -> dict:
     try:
-        return json.loads(path.read_text(encoding="utf-8"))
+        stamp = json.loads(path.read_text(encoding="utf-8"))
     except (OSError, ValueError):
-        return {}  # absent or half-written: render again
+        return {}  # absent or unreadable: render again
+    return stamp if isinstance(stamp, dict) else {}
 
 
 def _outputs_exist(out: Path, frame_id: str, stamp: dict) -> bool:
@@ -226,6 +237,7 @@ def _outputs_exist(out: Path, frame_id: str, stamp: dict) -> bool:
 
 
 def _write_jpeg(path: Path, pixels: np.ndarray) -> None:
+    """(H, W, 3) uint8 BGR ``pixels`` as a JPEG file, atomically."""
     ok, encoded = cv2.imencode(".jpg", pixels, [cv2.IMWRITE_JPEG_QUALITY, JPEG_QUALITY])
     if not ok:
         raise RuntimeError(f"{path}: JPEG encoding failed")

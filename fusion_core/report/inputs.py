@@ -15,13 +15,14 @@ from fusion_core.errors import InputFileError
 from fusion_core.fusion.record import result_from_dict
 from fusion_core.kitti import read_results
 from fusion_core.model import Boxes3D, Detections2D, Frame, FusionResult
-from fusion_core.sources import camera_source
+from fusion_core.sources.coco_json import detections_path, read_detections
 
 
 @dataclass(frozen=True, slots=True)
 class RunFrame:
-    """One frame's fusion outputs: the fused and baseline (LiDAR stream) result boxes, the
-    FusionResult whose ``lidar_index`` values index ``baseline``, the camera detections."""
+    """One frame's fusion outputs: the fused and baseline (LiDAR stream) result boxes (rect, as
+    read back from the KITTI result files), the FusionResult whose ``lidar_index`` values index
+    ``baseline``, the camera detections (None when the run wrote none)."""
 
     fused: Boxes3D
     baseline: Boxes3D
@@ -30,15 +31,18 @@ class RunFrame:
 
 
 class RunFolder:
-    """The output folder of ``fusion-review run``."""
+    """The output folder of ``fusion-review run``; every reader raises :class:`InputFileError`
+    naming the file that is missing or malformed."""
 
     def __init__(self, root: str | Path):
         self.root = Path(root)
-        if not (self.root / "fused").is_dir() or not (self.root / "frames").is_dir():
+        missing = [name for name in ("fused", "frames") if not (self.root / name).is_dir()]
+        if missing:
             raise InputFileError(
-                self.root, "not a `fusion-review run` output folder: expected fused/ and frames/"
+                self.root,
+                "not a `fusion-review run` output folder: expected fused/ and frames/, "
+                f"no {' or '.join(f'{name}/' for name in missing)}",
             )
-        self._camera = None
 
     def frame_ids(self) -> list[str]:
         """The ids of the frames with a fused result file, sorted."""
@@ -58,11 +62,13 @@ class RunFolder:
             self.root / "fused" / f"{frame_id}.txt",
             self.root / "baseline" / f"{frame_id}.txt",
             self.root / "frames" / f"{frame_id}.json",
-            self.root / "camera" / f"{frame_id}.json",
+            detections_path(self.root / "camera", frame_id),
         ]
 
-    def read(self, frame: Frame) -> RunFrame:
-        fused_path, baseline_path, result_path, _ = self.input_paths(frame.frame_id)
+    def read(self, frame: Frame, with_camera: bool = True) -> RunFrame:
+        """The frame's outputs (the camera detections only ``with_camera``); baseline and camera
+        files are optional, the others not."""
+        fused_path, baseline_path, result_path, camera_path = self.input_paths(frame.frame_id)
         baseline = read_results(baseline_path) if baseline_path.is_file() else Boxes3D.empty()
         if not result_path.is_file():
             raise InputFileError(result_path, "missing: every fused frame needs its record")
@@ -71,21 +77,20 @@ class RunFolder:
             raise InputFileError(
                 result_path, f"frame_id {result.frame_id!r}: expected {frame.frame_id!r}"
             )
-        return RunFrame(read_results(fused_path), baseline, result, self._detections(frame))
-
-    def _detections(self, frame: Frame) -> Detections2D | None:
-        folder = self.root / "camera"
-        if not (folder / f"{frame.frame_id}.json").is_file():
-            return None
-        if self._camera is None:
-            self._camera = camera_source(f"file2d:{folder}")
-        return self._camera(frame)
+        camera = None
+        if with_camera and camera_path.is_file():
+            camera = read_detections(camera_path, frame.image_shape)
+        return RunFrame(read_results(fused_path), baseline, result, camera)
 
 
 def _read_json(path: Path) -> dict:
+    """The JSON object in ``path``; :class:`InputFileError` naming it when it holds none."""
     try:
-        return json.loads(path.read_text(encoding="utf-8"))
+        document = json.loads(path.read_text(encoding="utf-8"))
     except (OSError, UnicodeDecodeError) as error:
         raise InputFileError(path, f"cannot read it: {error}") from None
     except json.JSONDecodeError as error:
         raise InputFileError(path, f"not JSON: {error.msg}", line=error.lineno) from None
+    if not isinstance(document, dict):
+        raise InputFileError(path, f"expected a JSON object, found a {type(document).__name__}")
+    return document

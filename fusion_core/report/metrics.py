@@ -14,11 +14,18 @@ import numpy as np
 from fusion_core.errors import ConfigError
 from fusion_core.evaluation import CRITERIA, Criterion, FrameOverlaps, paper_metrics
 from fusion_core.evaluation.rules import EVALUATED_CLASSES
+from fusion_core.model import Boxes3D
 
 RANGE_BANDS_M = ((0.0, 10.0), (10.0, 20.0), (20.0, 30.0), (30.0, 40.0), (40.0, 50.0), (50.0, 80.0))
 
 
+def bev_range_m(boxes: Boxes3D) -> np.ndarray:
+    """(N,) bird's-eye distance of each box's location from the camera: hypot(rect x, rect z)."""
+    return np.hypot(boxes.location[:, 0], boxes.location[:, 2])
+
+
 def criterion_named(name: str) -> Criterion:
+    """The matching criterion called ``name``; :class:`ConfigError` listing them if none is."""
     for criterion in CRITERIA:
         if criterion.name == name:
             return criterion
@@ -68,7 +75,7 @@ def within_range(frame: FrameOverlaps, near_m: float, far_m: float) -> FrameOver
     is in [near_m, far_m)."""
 
     def rows(boxes):
-        distance = np.hypot(boxes.location[:, 0], boxes.location[:, 2])
+        distance = bev_range_m(boxes)
         return np.flatnonzero((distance >= near_m) & (distance < far_m))
 
     g, d = rows(frame.gt), rows(frame.det)

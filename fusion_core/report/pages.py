@@ -1,8 +1,8 @@
-"""The report's pages: one per frame, the failure gallery and the index."""
+"""The report's pages: one per frame and the failure gallery (the index is the builder's)."""
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 
 from fusion_core.model import FusionResult
 from fusion_core.render.style import CLASS_COLOURS, GROUND_TRUTH_COLOUR, Colour
@@ -49,7 +49,7 @@ def frame_page(
         "<h2>Findings</h2>",
         '<div class="gallery">',
         *(
-            finding_card(f, k, v, frame_link=False, prefix="../")
+            finding_card(f, k, v, frame_link=False, relative=up)
             for k, (f, v) in enumerate(zip(findings, finding_views, strict=True))
         ),
         "</div>",
@@ -101,9 +101,14 @@ def objects_table(result: FusionResult) -> str:
 
 
 def finding_card(
-    finding: Finding, index: int, views: Sequence[str], frame_link: bool, prefix: str = ""
+    finding: Finding,
+    index: int,
+    views: Sequence[str],
+    frame_link: bool,
+    relative: Callable[[str], str] = str,
 ) -> str:
-    """A gallery card: kind, what it is, and one crop per view (a grey box where none)."""
+    """A gallery card: kind, what it is, and one crop per view (a grey box where none);
+    ``relative`` maps a report-relative path to one relative to the page the card is on."""
     kind = finding.kind.value
     css_kind = "kind-" + kind.replace(" ", "-").lower()
     where = f"frame {finding.frame_id}"
@@ -119,7 +124,7 @@ def finding_card(
         if view in views:
             crops.append(
                 image(
-                    prefix + layout.finding_image(finding.frame_id, index, view),
+                    relative(layout.finding_image(finding.frame_id, index, view)),
                     f"{kind} {layout.VIEW_TITLES[view]}",
                 ).markup
             )
