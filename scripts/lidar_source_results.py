@@ -3,7 +3,9 @@
 Usage: ``.venv/bin/python scripts/lidar_source_results.py SPEC OUT [--data KITTI_ROOT]``, e.g.
 ``scripts/lidar_source_results.py clusters out/clusters`` then
 ``fusion-review eval out/clusters --gt ../shared/kitti/training``. The dataset defaults to the
-shared sample frames (``fusion_core.samples.sample_dataset``).
+shared sample frames (``fusion_core.samples.sample_dataset``). The files are the same as the
+``baseline/`` folder of a ``fusion-review run`` with this LiDAR spec, which also needs a camera
+source and runs the fusion.
 """
 
 from __future__ import annotations

@@ -115,3 +115,23 @@ def test_bad_input_is_one_line_and_exit_code_2(shared_root, tmp_path, capsys):
         ]
     )
     assert code == 2 and "'Truck'" in capsys.readouterr().err
+
+
+def test_folders_that_do_not_fit_are_named(shared_root, tmp_path, capsys):
+    baseline, fused = tmp_path / "baseline", tmp_path / "fused"
+    for folder, frame_ids in ((baseline, ["000001", "000002"]), (fused, ["000001"])):
+        folder.mkdir()
+        for frame_id in frame_ids:
+            (folder / f"{frame_id}.txt").write_text("")
+    labels = str(shared_root / "kitti" / "labels_full")
+    assert main(["compare", str(baseline), str(fused), "--gt", labels]) == 2
+    error = capsys.readouterr().err
+    assert error.count("\n") == 1
+    assert "hold results for different frames (1 in only one, first: 000002)" in error
+    assert main(["eval", str(baseline), "--gt", str(tmp_path / "nolabels")]) == 2
+    assert "nolabels: no such label folder" in capsys.readouterr().err
+    split = tmp_path / "split.txt"
+    split.write_text("000001\n000003\n")
+    assert main(["eval", str(baseline), "--gt", labels, "--split", str(split)]) == 2
+    error = capsys.readouterr().err
+    assert "no result file for 1 of the 2 frames" in error and "(first: 000003.txt)" in error

@@ -129,3 +129,48 @@ def test_two_workers_write_what_one_does(kitti_root, models_dir, tmp_path):
     assert outputs[2] == outputs[1]
     fused = [read_results(tmp_path / "w1" / "fused" / f"{i}.txt") for i in frames.split(",")]
     assert sum(len(f) for f in fused) > 0
+
+
+@pytest.mark.parametrize(
+    ("extra", "message"),
+    [
+        (["--config", "{tmp}/bad.toml"], "bad.toml: not a readable TOML file"),
+        (["--config", "{tmp}/unknown.toml"], "unknown.toml: unknown key 'matching.match_distance'"),
+        (["--config", "{tmp}/none.toml"], "none.toml: no such config file"),
+        (["--set", "matching.match_distance_m"], "--set 'matching.match_distance_m': expected"),
+        (["--set", "class_priors.x=1"], "--set 'class_priors.x=1': expected SECTION.KEY=VALUE"),
+        (["--set", "matching.match_distance_m=[1"], "VALUE must be a TOML value"),
+        (["--set", "matching.far=1"], "--set: unknown key 'matching.far'"),
+        (["--set", 'decisions.classes=["Car","Tractor"]'], "no size prior for class 'Tractor'"),
+        (["--frames", "999999"], "--frames: frame 999999 is not in"),
+        (["--frames", "12a"], "--frames: expected frame ids (digits), got '12a'"),
+        (["--frames", " , "], "--frames: expected comma-separated frame ids, got ' , '"),
+        (["--dataset", "{tmp}/nowhere"], "nowhere: not a KITTI dataset"),
+    ],
+)
+def test_bad_input_is_one_line_and_exit_code_2(kitti_root, tmp_path, capsys, extra, message):
+    (tmp_path / "bad.toml").write_text("[lifting\n")
+    (tmp_path / "unknown.toml").write_text("[matching]\nmatch_distance = 2.5\n")
+    extra = [e.format(tmp=tmp_path) for e in extra]
+    dataset = str(kitti_root / "training")
+    if extra[0] == "--dataset":
+        dataset, extra = extra[1], extra[2:]
+    out = tmp_path / "out"
+    # the sources are never built: every check here comes first
+    code = main(["run", dataset, "--camera", "x", "--lidar", "y", "--out", str(out), *extra])
+    error = capsys.readouterr().err
+    assert code == 2
+    assert error.startswith("fusion-review: error:") and error.count("\n") == 1
+    assert message in error
+    assert not out.exists()
+
+
+@pytest.mark.parametrize("text", ["{not json", "[1, 2]"])
+def test_a_broken_run_record_is_named(run_dir, specs, tmp_path, capsys, text):
+    out = tmp_path / "broken"
+    out.mkdir()
+    (out / "run.json").write_text(text)
+    assert _run(specs, out, camera=f"file2d:{run_dir / 'camera'}") == 2
+    error = capsys.readouterr().err
+    assert error.count("\n") == 1 and f"{out / 'run.json'}: not a run record" in error
+    assert not (out / "fused").exists()

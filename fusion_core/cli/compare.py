@@ -9,15 +9,9 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from fusion_core.cli.eval import add_common_arguments
+from fusion_core.cli.eval import add_common_arguments, evaluate_results
 from fusion_core.errors import DatasetError
-from fusion_core.evaluation.evaluate import (
-    check_classes,
-    evaluate_frames,
-    evaluation_frame_ids,
-    load_frame_overlaps,
-    resolve_labels_dir,
-)
+from fusion_core.evaluation.evaluate import evaluation_frame_ids
 from fusion_core.evaluation.report import comparison, write_json
 from fusion_core.evaluation.tables import evaluation_markdown
 from fusion_core.io_utils import atomic_write_text
@@ -37,8 +31,6 @@ def register(subparsers) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    check_classes(args.classes)
-    labels_dir = resolve_labels_dir(args.gt)
     baseline_dir, fused_dir = Path(args.baseline), Path(args.fused)
     frame_ids = evaluation_frame_ids(baseline_dir, args.split)
     fused_ids = evaluation_frame_ids(fused_dir, args.split)
@@ -49,12 +41,8 @@ def run(args: argparse.Namespace) -> int:
             f"({len(only)} in only one, first: {only[0]}); pass --split to choose the frames"
         )
     evaluations = {
-        method: evaluate_frames(
-            load_frame_overlaps(folder, labels_dir, frame_ids, args.workers, progress=True),
-            args.min_score,
-            args.classes,
-        )
-        for method, folder in (("Baseline", baseline_dir), ("Fusion", fused_dir))
+        "Baseline": evaluate_results(args, baseline_dir),
+        "Fusion": evaluate_results(args, fused_dir),
     }
     markdown = evaluation_markdown(evaluations)
     print(markdown, end="")

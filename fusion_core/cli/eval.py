@@ -8,6 +8,7 @@ precision, recall, F1 and mean IoU under each matching criterion. Prints Markdow
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
 
 from fusion_core.evaluation.evaluate import evaluate_folder
 from fusion_core.evaluation.report import write_json
@@ -58,9 +59,10 @@ def add_common_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--workers", type=int, default=1, metavar="N", help="processes (default 1)")
 
 
-def run(args: argparse.Namespace) -> int:
-    evaluation = evaluate_folder(
-        args.results,
+def evaluate_results(args: argparse.Namespace, results_dir: str | Path) -> dict:
+    """The evaluation JSON of one results folder under the shared options."""
+    return evaluate_folder(
+        results_dir,
         args.gt,
         args.split,
         args.workers,
@@ -68,6 +70,10 @@ def run(args: argparse.Namespace) -> int:
         min_score=args.min_score,
         classes=args.classes,
     )
+
+
+def run(args: argparse.Namespace) -> int:
+    evaluation = evaluate_results(args, args.results)
     print(evaluation_markdown({str(args.results): evaluation}), end="")
     if args.json:
         write_json(args.json, evaluation)

@@ -22,7 +22,7 @@ import json
 import multiprocessing
 import tomllib
 from concurrent.futures import ProcessPoolExecutor
-from dataclasses import dataclass
+from dataclasses import dataclass, fields, is_dataclass
 from pathlib import Path
 
 from tqdm import tqdm
@@ -34,8 +34,9 @@ from fusion_core.config import (
     load_config,
     with_overrides,
 )
-from fusion_core.errors import ConfigError
+from fusion_core.errors import ConfigError, DatasetError, InputFileError
 from fusion_core.fusion import fuse, result_to_dict
+from fusion_core.fusion.engine import class_priors
 from fusion_core.io_utils import atomic_write_text
 from fusion_core.kitti import KittiDataset, write_results
 from fusion_core.sources import camera_source, coco_json, lidar_source
@@ -86,6 +87,7 @@ class RunSetup:
 
 def run(args: argparse.Namespace) -> int:
     config = with_settings(load_config(args.config or PAPER_CONFIG), args.set)
+    class_priors(config)  # a missing or incomplete priors file fails before anything is written
     if args.workers < 1:
         raise ConfigError(f"--workers: expected a positive number, got {args.workers}")
     dataset = KittiDataset(args.dataset, split=args.split)
@@ -116,18 +118,20 @@ def run(args: argparse.Namespace) -> int:
 
 def with_settings(config: FusionConfig, settings: list[str]) -> FusionConfig:
     """``config`` with ``SECTION.KEY=VALUE`` settings applied (VALUE in TOML syntax)."""
+    sections_of = {f.name for f in fields(config) if is_dataclass(getattr(config, f.name))}
     sections: dict[str, dict] = {}
     for setting in settings:
-        key, _, value = setting.partition("=")
+        key, equals, value = setting.partition("=")
         section, _, name = key.strip().partition(".")
+        if not (equals and name and value.strip() and section in sections_of):
+            raise ConfigError(
+                f"--set {setting!r}: expected SECTION.KEY=VALUE with SECTION one of "
+                f"{', '.join(sorted(sections_of))}, e.g. matching.match_distance_m=1.5"
+            )
         try:
             parsed = tomllib.loads(f"value = {value.strip()}")["value"]
         except tomllib.TOMLDecodeError:
             raise ConfigError(f"--set {setting!r}: VALUE must be a TOML value") from None
-        if not name or section not in config_to_dict(config) or not value:
-            raise ConfigError(
-                f"--set {setting!r}: expected SECTION.KEY=VALUE, e.g. matching.match_distance_m=1.5"
-            )
         sections.setdefault(section, {})[name] = parsed
     try:
         return with_overrides(config, **sections)
@@ -136,6 +140,7 @@ def with_settings(config: FusionConfig, settings: list[str]) -> FusionConfig:
 
 
 def output_path(out: Path, folder: str, frame_id: str) -> Path:
+    """``out/FOLDER/NNNNNN.txt|.json``: one of a frame's files of :data:`OUTPUTS`."""
     suffix = dict(OUTPUTS)[folder]
     return Path(out) / folder / f"{frame_id}{suffix}"
 
@@ -156,8 +161,10 @@ def _selected_ids(dataset: KittiDataset, frames: str | None) -> list[str]:
             raise ConfigError(f"--frames: expected frame ids (digits), got {text!r}")
         frame_id = f"{int(text):06d}"
         if frame_id not in dataset:
-            raise ConfigError(f"--frames: frame {frame_id} is not in {dataset.root}")
+            raise DatasetError(f"--frames: frame {frame_id} is not in {dataset.root}")
         ids.append(frame_id)
+    if not ids:
+        raise ConfigError(f"--frames: expected comma-separated frame ids, got {frames!r}")
     return ids
 
 
@@ -172,7 +179,7 @@ def _write_run_record(setup: RunSetup, frame_ids: list[str], force: bool) -> Non
     }
     path = setup.out / "run.json"
     if path.is_file() and not force:
-        previous = json.loads(path.read_text(encoding="utf-8"))
+        previous = _read_run_record(path)
         for key in ("camera", "lidar", "config"):
             if previous.get(key) != record[key]:
                 raise ConfigError(
@@ -181,6 +188,18 @@ def _write_run_record(setup: RunSetup, frame_ids: list[str], force: bool) -> Non
                 )
         record["frame_ids"] = sorted(set(previous.get("frame_ids", [])) | set(frame_ids))
     atomic_write_text(path, json.dumps(record, indent=2) + "\n")
+
+
+def _read_run_record(path: Path) -> dict:
+    """The ``run.json`` of an earlier run in the same output folder."""
+    hint = "use --force to redo the run, or another --out"
+    try:
+        record = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise InputFileError(path, f"not a run record ({exc}); {hint}") from None
+    if not isinstance(record, dict):
+        raise InputFileError(path, f"not a run record (expected a JSON object); {hint}")
+    return record
 
 
 _WORKER: dict = {}

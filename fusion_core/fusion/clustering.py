@@ -31,6 +31,19 @@ def dbscan(points: np.ndarray, eps: float, min_samples: int, max_points: int = 2
     return _dbscan(points, eps, min_samples)
 
 
+def found_clusters(
+    points: np.ndarray, eps: float, min_samples: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`dbscan`'s (N,) labels of the (N, D) points, and the (K,) labels and (K,) sizes of
+    the clusters it found (K = 0 for only noise, or fewer than ``min_samples`` points)."""
+    if len(points) < min_samples:
+        labels = np.full(len(points), -1, np.int64)
+    else:
+        labels = dbscan(points, eps, min_samples)
+    names, sizes = np.unique(labels[labels >= 0], return_counts=True)
+    return labels, names, sizes
+
+
 def _dbscan(points: np.ndarray, eps: float, min_samples: int) -> np.ndarray:
     count = len(points)
     labels = np.full(count, -1, np.int64)

@@ -155,28 +155,10 @@ def override(
         )
         return Candidate("camera", index, name, score, f"{unmatched_reason}; {why}")
     if lifted.supported:
-        cluster, growth = lifted.points_rect, ""
-        if decisions.override_grow and scan is not None:
-            grown = grow_cluster(
-                cluster,
-                scan,
-                prior,
-                config.lifting.cluster_eps_m,
-                config.lifting.cluster_min_samples,
-            )
-            cluster, growth = grown.points_rect, f"; {grown.note}"
-            least = decisions.override_cut_min_side_fraction * prior.hwl_m[1]
-            cut = _cut_by_border(detections.xyxy[index], image_shape, config)
-            if cut and grown.largest_side_m < least:
-                return Candidate(
-                    "camera",
-                    index,
-                    name,
-                    score,
-                    f"{unmatched_reason}; cut by the image border and poorly observed: cluster "
-                    f"side {grown.largest_side_m:.2f} m < override_cut_min_side_fraction x class "
-                    f"width {least:.2f} m{growth}",
-                )
+        grown = _grown_cluster(index, detections, lifted, prior, image_shape, config, scan)
+        if isinstance(grown, str):
+            return Candidate("camera", index, name, score, f"{unmatched_reason}; {grown}")
+        cluster, growth = grown
         box7, detail = cluster_box(cluster, prior, synced, config)
         rule = Rule.OVERRIDE_CLUSTER
         detail = f"{unmatched_reason}; {detail}{growth}"
@@ -198,6 +180,40 @@ def override(
         detail=detail,
     )
     return Draft(name, score, box7, detections.xyxy[index], True, provenance)
+
+
+def _grown_cluster(
+    index: int,
+    detections: Detections2D,
+    lifted: LiftedObject,
+    prior: ClassPrior,
+    image_shape: tuple[int, int],
+    config: FusionConfig,
+    scan: WholeScan | None,
+) -> tuple[np.ndarray, str] | str:
+    """The (K, 3) rect cluster an override box is fitted to (the lifted one, grown in ``scan``
+    when ``override_grow``) and a note on the growth; or, for an object cut by the image border
+    whose grown cluster stays narrower than its class, why it is skipped."""
+    decisions = config.decisions
+    if not decisions.override_grow or scan is None:
+        return lifted.points_rect, ""
+    grown = grow_cluster(
+        lifted.points_rect,
+        scan,
+        prior,
+        config.lifting.cluster_eps_m,
+        config.lifting.cluster_min_samples,
+    )
+    growth = f"; {grown.note}"
+    least = decisions.override_cut_min_side_fraction * prior.hwl_m[1]
+    cut = _cut_by_border(detections.xyxy[index], image_shape, config)
+    if cut and grown.largest_side_m < least:
+        return (
+            f"cut by the image border and poorly observed: cluster side "
+            f"{grown.largest_side_m:.2f} m < override_cut_min_side_fraction x class width "
+            f"{least:.2f} m{growth}"
+        )
+    return grown.points_rect, growth
 
 
 def cluster_box(

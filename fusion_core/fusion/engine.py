@@ -42,6 +42,7 @@ def fuse(
     config = config or FusionConfig()
     priors = class_priors(config)
     boxes3d = calibrated(boxes3d, config)
+    lidar_boxes7, lidar_centers = boxes3d.array7, boxes3d.center  # (M, 7), (M, 3) rect
     synced = synchronise(frame, config.lifting)
     dropped: list[Candidate] = []
     camera_rows = _fused_rows("camera", dets2d.class_name, dets2d.score, config, dropped)
@@ -56,34 +57,36 @@ def fuse(
         np.array([lifted[i].center for i in supported]).reshape(-1, 3),
         dets2d.class_name[supported],
         lidar_rows,
-        boxes3d.center[lidar_rows],
+        lidar_centers[lidar_rows],
         boxes3d.class_name[lidar_rows],
         config.matching,
     )
     drafts = [matched(m, dets2d, boxes3d, lifted[m.camera], config.decisions) for m in matches]
     matched_lidar = {m.lidar for m in matches}
     matched_camera = {m.camera for m in matches}
-    occluders = _occluders(dets2d, lifted, matches, boxes3d, matched_camera)
+    occluders = _occluders(dets2d, lifted, matches, lidar_centers)
     for j in lidar_rows:
         if j not in matched_lidar:
-            seen = box_visibility(boxes3d.array7[j], occluders, frame.calib.P2, frame.image_shape)
+            seen = box_visibility(lidar_boxes7[j], occluders, frame.calib.P2, frame.image_shape)
             _keep(rescue(int(j), boxes3d, config.decisions, seen), drafts, dropped)
     scan = WholeScan(
         frame.points_velo, frame.calib, synced.ground, config.lifting.ground_clearance_m
     )
+    distance_row = {int(i): row for row, i in enumerate(supported)}
     for i in camera_rows:
         if i in matched_camera:
             continue
+        lifted_i, prior = lifted[i], priors[str(dets2d.class_name[i])]
         reason = (
-            _unmatched_reason(distances[int(np.flatnonzero(supported == i)[0])], config)
-            if lifted[i].supported
-            else lifted[i].reason
+            _unmatched_reason(distances[distance_row[int(i)]], config)
+            if lifted_i.supported
+            else lifted_i.reason
         )
         decision = override(
             int(i),
             dets2d,
-            lifted[i],
-            priors[str(dets2d.class_name[i])],
+            lifted_i,
+            prior,
             synced,
             frame.calib,
             frame.image_shape,
@@ -102,30 +105,24 @@ def _occluders(
     dets2d: Detections2D,
     lifted: dict[int, LiftedObject],
     matches: list[Match],
-    boxes3d: Boxes3D,
-    matched_camera: set[int],
+    lidar_centers: np.ndarray,
 ) -> list[Occluder]:
-    """What the camera saw, at its distance: matched objects at their LiDAR box's range, the
-    other lifted camera objects at their lifted centre's; mask where there is one."""
-    masks = dets2d.mask
-    occluders = [
-        Occluder(
-            float(np.hypot(*boxes3d.center[m.lidar, [0, 2]])),
-            dets2d.xyxy[m.camera],
-            None if masks is None else masks[m.camera],
-        )
-        for m in matches
-    ]
+    """What the camera saw, at its distance: matched objects at their LiDAR box's range (the
+    (M, 3) rect ``lidar_centers``), the other lifted camera objects at their lifted centre's;
+    mask where there is one."""
+    centers = {m.camera: lidar_centers[m.lidar] for m in matches}
     for i, object_ in lifted.items():
-        if object_.supported and i not in matched_camera:
-            occluders.append(
-                Occluder(
-                    float(np.hypot(*object_.center[[0, 2]])),
-                    dets2d.xyxy[i],
-                    None if masks is None else masks[i],
-                )
-            )
-    return occluders
+        if object_.supported and i not in centers:
+            centers[i] = object_.center
+    masks = dets2d.mask
+    return [
+        Occluder(
+            float(np.hypot(*center[[0, 2]])),
+            dets2d.xyxy[i],
+            None if masks is None else masks[i],
+        )
+        for i, center in centers.items()
+    ]
 
 
 def calibrated(boxes: Boxes3D, config: FusionConfig) -> Boxes3D:

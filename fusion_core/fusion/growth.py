@@ -30,19 +30,22 @@ VELO_SLACK_M = 0.25
 @dataclass(frozen=True, slots=True, eq=False)
 class GrownCluster:
     """``points_rect`` (M, 3) the grown cluster (the seed's points first), ``added`` how many
-    scan points growth joined to the seed, ``note`` what was done, in words."""
+    scan points growth joined to the seed, ``note`` what was done, in words, and
+    ``largest_side_m`` the longer side of its BEV footprint along its principal axes, metres."""
 
     points_rect: np.ndarray
     added: int
     note: str
+    largest_side_m: float
 
-    @property
-    def largest_side_m(self) -> float:
-        """The longer side of the cluster's BEV footprint along its principal axes, metres."""
-        if len(self.points_rect) < 2:
-            return 0.0
-        _, extent = fit_axes_pca(self.points_rect[:, [0, 2]])
-        return float((extent[:, 1] - extent[:, 0]).max())
+
+def largest_bev_side_m(points_rect: np.ndarray) -> float:
+    """The longer side of the BEV (x, z) footprint of (N, 3) rect points along their principal
+    axes, metres (0 for fewer than two points)."""
+    if len(points_rect) < 2:
+        return 0.0
+    _, extent = fit_axes_pca(points_rect[:, [0, 2]])
+    return float((extent[:, 1] - extent[:, 0]).max())
 
 
 @dataclass(frozen=True, slots=True, eq=False)
@@ -85,7 +88,7 @@ def grow_cluster(
     candidates, height = scan.near(seed_rect.mean(axis=0), reach)
     candidates = candidates[height < h + 3 * spread_h]
     if not len(candidates):
-        return GrownCluster(seed_rect, 0, "no scan points within the class's reach")
+        return _seed(seed_rect, "no scan points within the class's reach")
     labels = dbscan(np.vstack([seed_rect, candidates]), eps_m, min_samples)
     seed_labels = np.unique(labels[: len(seed_rect)])
     seed_labels = seed_labels[seed_labels >= 0]
@@ -94,13 +97,18 @@ def grow_cluster(
     if len(extra):  # the seed's own points are scan points too
         gap, _ = cKDTree(seed_rect).query(extra, distance_upper_bound=1e-4)
         extra = extra[~np.isfinite(gap)]
-    grown = GrownCluster(np.vstack([seed_rect, extra]), len(extra), "")
+    points = np.vstack([seed_rect, extra])
+    side = largest_bev_side_m(points)
     limit = length + 3 * spread_l
-    if grown.largest_side_m > limit:
-        return GrownCluster(
+    if side > limit:
+        return _seed(
             seed_rect,
-            0,
-            f"growth rejected: {len(extra)} scan points would span {grown.largest_side_m:.1f} m"
+            f"growth rejected: {len(extra)} scan points would span {side:.1f} m"
             f" > the class's length + 3 spreads {limit:.1f} m",
         )
-    return GrownCluster(grown.points_rect, len(extra), f"grown by {len(extra)} scan points")
+    return GrownCluster(points, len(extra), f"grown by {len(extra)} scan points", side)
+
+
+def _seed(seed_rect: np.ndarray, note: str) -> GrownCluster:
+    """The seed kept as it is."""
+    return GrownCluster(seed_rect, 0, note, largest_bev_side_m(seed_rect))

@@ -19,7 +19,7 @@ import cv2
 import numpy as np
 
 from fusion_core.config import LiftingConfig
-from fusion_core.fusion.clustering import dbscan
+from fusion_core.fusion.clustering import found_clusters
 from fusion_core.fusion.priors import ClassPrior
 from fusion_core.fusion.sync import SyncedPoints
 from fusion_core.model import Detections2D
@@ -31,25 +31,37 @@ class LiftedObject:
 
     ``points_rect``: (K, 3) rect points of the dominant cluster (K = 0 without support).
     ``mask_points``: points above the ground inside the mask, before clustering.
-    ``center``: (3,) rect centre to match box centres with (corrected centroid), or None.
-    ``centroid``: (3,) mean of the cluster's points, or None.
-    ``depth_range_m``: (nearest, farthest) rect z of the cluster, or None.
+    ``center``: (3,) rect centre to match box centres with (corrected centroid), None without
+    support, when ``reason`` says why.
     ``correction_m``: how far ``center`` lies behind ``centroid`` along the viewing ray.
-    ``supported``: at least ``min_points`` cluster points; ``reason`` says why not otherwise.
     """
 
     points_rect: np.ndarray
     mask_points: int
     center: np.ndarray | None
-    centroid: np.ndarray | None
-    depth_range_m: tuple[float, float] | None
     correction_m: float
-    supported: bool
     reason: str
+
+    @property
+    def supported(self) -> bool:
+        """At least ``min_points`` cluster points: the object has a 3D centre."""
+        return self.center is not None
 
     @property
     def point_count(self) -> int:
         return len(self.points_rect)
+
+    @property
+    def centroid(self) -> np.ndarray | None:
+        """(3,) rect mean of the cluster's points, or None without support."""
+        return self.points_rect.mean(axis=0) if self.supported else None
+
+    @property
+    def depth_range_m(self) -> tuple[float, float] | None:
+        """(nearest, farthest) rect z of the cluster, metres, or None without support."""
+        if not self.supported:
+            return None
+        return float(self.points_rect[:, 2].min()), float(self.points_rect[:, 2].max())
 
 
 def mask_pixels_of(detections: Detections2D, index: int, erosion_px: int) -> np.ndarray:
@@ -87,26 +99,23 @@ def points_in_detection(
 
 
 def dominant_cluster(points_rect: np.ndarray, config: LiftingConfig) -> np.ndarray:
-    """(K,) bool: the members of the object's cluster among (N, 3) rect points (all False when
+    """(N,) bool: the members of the object's cluster among (N, 3) rect points (all False when
     it finds only noise)."""
-    if len(points_rect) < config.cluster_min_samples:
-        return np.zeros(len(points_rect), bool)
-    labels = dbscan(points_rect, config.cluster_eps_m, config.cluster_min_samples)
-    found = labels >= 0
-    if not found.any():
-        return found
-    names, sizes = np.unique(labels[found], return_counts=True)
+    labels, names, sizes = found_clusters(
+        points_rect, config.cluster_eps_m, config.cluster_min_samples
+    )
+    if not len(names):
+        return labels >= 0
     tied = names[sizes >= config.cluster_tie_ratio * sizes.max()]
     depths = [np.median(points_rect[labels == name, 2]) for name in tied]
     return labels == tied[int(np.argmin(depths))]
 
 
-def center_correction_m(cluster_rect: np.ndarray, centroid: np.ndarray, prior: ClassPrior) -> float:
-    """How far behind the centroid of the visible surface (K, 3) the box centre is expected,
-    along the horizontal viewing ray: half of ``prior.mean_ray_depth_m`` minus the depth the
-    cluster spans, never negative."""
-    ray = _horizontal_ray(centroid)
-    along = cluster_rect[:, [0, 2]] @ ray
+def center_correction_m(cluster_rect: np.ndarray, ray_xz: np.ndarray, prior: ClassPrior) -> float:
+    """How far behind the centroid of the visible surface (K, 3) rect the box centre is
+    expected along the (2,) unit horizontal viewing ray ``ray_xz`` (rect x, z): half of
+    ``prior.mean_ray_depth_m`` minus the depth the cluster spans along it, never negative."""
+    along = cluster_rect[:, [0, 2]] @ ray_xz
     span = float(along.max() - along.min())
     return max(0.0, (prior.mean_ray_depth_m - span) / 2)
 
@@ -128,13 +137,12 @@ def lift(
             f"no 3D support: {len(cluster)} points < lifting_min_points {config.min_points}"
             f" ({len(points)} in the mask)"
         )
-        return LiftedObject(cluster, len(points), None, None, None, 0.0, False, reason)
+        return LiftedObject(cluster, len(points), None, 0.0, reason)
     centroid = cluster.mean(axis=0)
-    correction = center_correction_m(cluster, centroid, prior) if config.center_correction else 0.0
     ray = _horizontal_ray(centroid)
+    correction = center_correction_m(cluster, ray, prior) if config.center_correction else 0.0
     center = centroid + correction * np.array([ray[0], 0.0, ray[1]])
-    depth_range = (float(cluster[:, 2].min()), float(cluster[:, 2].max()))
-    return LiftedObject(cluster, len(points), center, centroid, depth_range, correction, True, "")
+    return LiftedObject(cluster, len(points), center, correction, "")
 
 
 def _horizontal_ray(point_rect: np.ndarray) -> np.ndarray:

@@ -8,8 +8,6 @@ from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
 
-import numpy as np
-
 from fusion_core.errors import ConfigError
 
 _KEYS = ("median_h_m", "median_w_m", "median_l_m", "spread_h_m", "spread_w_m", "spread_l_m")
@@ -28,11 +26,6 @@ class ClassPrior:
         """Mean extent of the footprint along a viewing ray, over all headings: 2 (l + w) / π."""
         _, w, length = self.hwl_m
         return 2 * (length + w) / math.pi
-
-    @property
-    def dimensions(self) -> np.ndarray:
-        """(3,) (h, w, l) as a float64 array, as :class:`~fusion_core.model.Boxes3D` stores it."""
-        return np.array(self.hwl_m, np.float64)
 
 
 @lru_cache(maxsize=8)

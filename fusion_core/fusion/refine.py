@@ -15,7 +15,7 @@ from __future__ import annotations
 import numpy as np
 
 from fusion_core.config import RefinementConfig
-from fusion_core.fusion.clustering import dbscan
+from fusion_core.fusion.clustering import found_clusters
 from fusion_core.geometry import points_in_boxes_rect, wrap_angle
 from fusion_core.model import Refinement
 from fusion_core.sources.clusters import complete_extents, fit_axes_pca
@@ -98,12 +98,9 @@ def _box_axes(yaw: float) -> np.ndarray:
 
 def largest_cluster(points_rect: np.ndarray, eps_m: float, min_samples: int) -> np.ndarray:
     """(N,) bool members of DBSCAN's largest cluster among (N, 3) rect points."""
-    if len(points_rect) < min_samples:
-        return np.zeros(len(points_rect), bool)
-    labels = dbscan(points_rect, eps_m, min_samples)
-    if (labels < 0).all():
+    labels, names, sizes = found_clusters(points_rect, eps_m, min_samples)
+    if not len(names):
         return labels >= 0
-    names, sizes = np.unique(labels[labels >= 0], return_counts=True)
     return labels == names[int(np.argmax(sizes))]
 
 

@@ -74,7 +74,7 @@ def synchronise(frame: Frame, config: LiftingConfig) -> SyncedPoints:
     """The frame's points in view, their pixels and which of them stand above the ground."""
     projected = frame.projected
     pixel = np.floor(projected.uv).astype(np.int64)
-    ground, fitted = fit_ground(projected.points_rect, config)
-    above = ground.height(projected.points_rect) > config.ground_clearance_m
     points = projected.points_rect
+    ground, fitted = fit_ground(points, config)
+    above = ground.height(points) > config.ground_clearance_m
     return SyncedPoints(pixel, points, above, points[above], ground, fitted)
