@@ -19,9 +19,9 @@ from fusion_core.config import FusionConfig, with_overrides
 from fusion_core.fusion import fuse
 from fusion_core.fusion.growth import WholeScan, grow_cluster
 from fusion_core.fusion.priors import ClassPrior
-from fusion_core.fusion.sync import flat_ground
 from fusion_core.geometry import rect_to_image, rect_to_velo
 from fusion_core.model import Boxes3D, Rule
+from fusion_core.sources.clusters import GroundPlane
 
 CAR_HWL = (1.5, 1.6, 3.9)
 CAR_PRIOR = ClassPrior(CAR_HWL, (0.1, 0.1, 0.4))
@@ -33,7 +33,8 @@ def calib(kitti_root):
 
 
 def _grow(calib, seed, scan_rect):
-    scan = WholeScan(rect_to_velo(scan_rect, calib), calib, flat_ground(CAMERA_HEIGHT_M), 0.25)
+    ground = GroundPlane.level(CAMERA_HEIGHT_M)
+    scan = WholeScan(rect_to_velo(scan_rect, calib), calib, ground, 0.25)
     return grow_cluster(seed, scan, CAR_PRIOR, 0.5, 3)
 
 

@@ -39,18 +39,13 @@ class SyncedPoints:
     ground_fitted: bool
 
 
-def flat_ground(camera_height_m: float) -> GroundPlane:
-    """The road as a level plane ``camera_height_m`` below the rect origin."""
-    return GroundPlane(np.array([0.0, -1.0, 0.0]), camera_height_m)
-
-
 def fit_ground(points_rect: np.ndarray, config: LiftingConfig) -> tuple[GroundPlane, bool]:
     """The frame's ground plane from (M, 3) rect points and whether it was fitted.
 
     The RANSAC fit is rejected for the flat prior when it is tilted more than
     ``ground_max_tilt_deg`` or passes more than ``ground_max_offset_m`` from the prior height.
     """
-    prior = flat_ground(config.camera_height_m)
+    prior = GroundPlane.level(config.camera_height_m)
     if config.ground_model == "camera_height":
         return prior, False
     plane = fit_ground_plane(

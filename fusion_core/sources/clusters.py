@@ -171,6 +171,11 @@ class GroundPlane:
     normal: np.ndarray  # (3,) unit, rect frame, normal[1] < 0
     offset: float
 
+    @classmethod
+    def level(cls, camera_height_m: float) -> GroundPlane:
+        """The road as a level plane ``camera_height_m`` below the rect origin (the camera)."""
+        return cls(np.array([0.0, -1.0, 0.0]), camera_height_m)
+
     def height(self, points_rect: np.ndarray) -> np.ndarray:
         """(N,) height above the ground of (N, 3) rect points, metres."""
         return points_rect @ self.normal + self.offset
@@ -189,7 +194,7 @@ def fit_ground_plane(points_rect: np.ndarray, config: ClustersConfig) -> GroundP
     if len(candidates) > config.ransac_sample_points:
         candidates = candidates[rng.choice(len(candidates), config.ransac_sample_points, False)]
     if len(candidates) < 3:
-        return _level_ground(config)
+        return GroundPlane.level(config.camera_height_m)
     triples = candidates[rng.integers(0, len(candidates), (config.ransac_iterations, 3))]
     normals = np.cross(triples[:, 1] - triples[:, 0], triples[:, 2] - triples[:, 0])
     length = np.linalg.norm(normals, axis=1)
@@ -202,16 +207,11 @@ def fit_ground_plane(points_rect: np.ndarray, config: ClustersConfig) -> GroundP
     best = int(np.argmax(inliers))
     on_plane = candidates[residual[:, best] < config.ground_inlier_m]
     if len(on_plane) < 3 or not upright[best]:
-        return _level_ground(config)
+        return GroundPlane.level(config.camera_height_m)
     centroid = on_plane.mean(axis=0)
     normal = np.linalg.svd(on_plane - centroid, full_matrices=False)[2][2]
     normal = normal * -np.sign(normal[1])
     return GroundPlane(normal, float(-normal @ centroid))
-
-
-def _level_ground(config: ClustersConfig) -> GroundPlane:
-    """The road of the KITTI setup, level and ``camera_height_m`` below the camera."""
-    return GroundPlane(np.array([0.0, -1.0, 0.0]), config.camera_height_m)
 
 
 def cluster_bev(points_xz: np.ndarray, cell_m: float) -> np.ndarray:
