@@ -1,0 +1,61 @@
+"""The labels of a frame under review: fused objects, or boxes an annotator made, with a state.
+
+A review is a layer over a frame's fusion record (``frames/NNNNNN.json`` of a run folder): each
+:class:`Label` starts as one fused object (same ``label_id`` as its ``object_id``) in state
+``unreviewed``; corrections change a label's box, class or state, or add and remove labels.
+Boxes are in the rect frame, as everywhere in ``fusion_core``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from enum import StrEnum
+
+from fusion_core.model import Boxes3D, FusionResult, Provenance
+
+
+class ReviewState(StrEnum):
+    """Where a label stands in its review."""
+
+    UNREVIEWED = "unreviewed"
+    ACCEPTED = "accepted"  # the fused object is right as it is
+    CORRECTED = "corrected"  # its box or class was changed by an annotator
+    REJECTED = "rejected"  # a false positive: not exported
+    ADDED = "added"  # made by an annotator (by hand, from a camera object or a cluster)
+
+
+@dataclass(frozen=True, slots=True)
+class Label:
+    """One label of a frame.
+
+    ``label_id``: unique within the frame's review, never reused (fused objects keep their
+    ``object_id``; added labels count on from the largest id). ``box``: a length-1
+    :class:`Boxes3D`, rect frame (its ``score`` is the fused score, 1.0 for a hand-made box).
+    ``provenance``: why fusion made it, or how it was added (None for a box drawn by hand).
+    """
+
+    label_id: int
+    box: Boxes3D
+    state: ReviewState
+    provenance: Provenance | None
+
+    @property
+    def class_name(self) -> str:
+        return str(self.box.class_name[0])
+
+    @property
+    def exported(self) -> bool:
+        """Whether the label belongs in the annotation files (every state but rejected)."""
+        return self.state is not ReviewState.REJECTED
+
+
+def labels_from_result(result: FusionResult) -> tuple[Label, ...]:
+    """The starting labels of a review: one unreviewed label per fused object."""
+    return tuple(
+        Label(o.object_id, o.box, ReviewState.UNREVIEWED, o.provenance) for o in result.objects
+    )
+
+
+def exported_boxes(labels: tuple[Label, ...] | list[Label]) -> Boxes3D:
+    """The boxes of the labels that are exported, in label order."""
+    return Boxes3D.concatenate([label.box for label in labels if label.exported])
