@@ -1,4 +1,9 @@
-"""Shared fixtures: the sample data of ../shared, found by fusion_core.samples' rules."""
+"""Shared fixtures: the sample data of ../shared, found by fusion_core.samples' rules.
+
+Two tiers: a test that needs the sample data (any fixture built on :func:`shared_root`) is
+marked ``data`` automatically; ``pytest -m "not data"`` runs the data-free tier alone, on
+synthetic frames, without ``../shared``.
+"""
 
 from __future__ import annotations
 
@@ -24,6 +29,16 @@ def _shared_root() -> Path:
             pytrace=False,
         )
     return root
+
+
+def pytest_configure(config):
+    config.addinivalue_line("markers", "data: needs the sample data of ../shared")
+
+
+def pytest_collection_modifyitems(items):
+    for item in items:
+        if "shared_root" in getattr(item, "fixturenames", ()):
+            item.add_marker(pytest.mark.data)
 
 
 @pytest.fixture(scope="session")
