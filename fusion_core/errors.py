@@ -14,11 +14,9 @@ class FusionReviewError(Exception):
     """Base of every error caused by input the user gave us (files, specs, configs)."""
 
 
-class InputFileError(FusionReviewError):
-    """A file is missing, unreadable or malformed.
-
-    The message reads ``PATH[:LINE]: WHAT`` so that editors and terminals can jump to it.
-    """
+class FileError(FusionReviewError):
+    """Something is wrong with one file; the message reads ``PATH[:LINE]: WHAT`` so that
+    editors and terminals can jump to it."""
 
     def __init__(self, path: str | Path, problem: str, line: int | None = None):
         self.path = Path(path)
@@ -30,6 +28,10 @@ class InputFileError(FusionReviewError):
     def __reduce__(self):
         # Rebuilt from (path, problem, line), so that it crosses process boundaries (--workers).
         return type(self), (self.path, self.problem, self.line)
+
+
+class InputFileError(FileError):
+    """A file we read is missing, unreadable or malformed."""
 
 
 class CalibrationError(InputFileError):
@@ -53,7 +55,7 @@ class ModelFileError(InputFileError):
     checkpoint)."""
 
 
-class OutputFileError(InputFileError):
+class OutputFileError(FileError):
     """A file the user asked for cannot be written (its folder is a file, no space, read-only)."""
 
 
