@@ -12,9 +12,11 @@ rotated by −θ. All geometry is float64.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
-from fusion_core.model import Calibration, ProjectedPoints
+from fusion_core.calibration import Calibration
 
 # Box-local (length, width) offsets of the BEV corners, in units of (l/2, w/2).
 _CORNER_SIGNS = np.array([[1.0, 1.0], [1.0, -1.0], [-1.0, -1.0], [-1.0, 1.0]])
@@ -83,6 +85,25 @@ def image_to_rect(uv: np.ndarray, depth: np.ndarray, P: np.ndarray) -> np.ndarra
     b = np.stack([u * w - P[0, 2] * z - P[0, 3], v * w - P[1, 2] * z - P[1, 3]], axis=1)
     xy = np.linalg.solve(a, b[:, :, None])[:, :, 0]
     return np.column_stack([xy, z])
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class ProjectedPoints:
+    """A scan's points that lie in front of the camera and inside the image.
+
+    ``index``: (M,) int64 rows of the frame's ``points_velo`` that were kept.
+    ``uv``: (M, 2) float64 image pixels. ``points_rect``: (M, 3) float64 rect-frame coordinates
+    (``points_rect[:, 2]`` is the depth).
+    """
+
+    index: np.ndarray
+    uv: np.ndarray
+    points_rect: np.ndarray
+
+    @property
+    def depth(self) -> np.ndarray:
+        """(M,) depth along the camera z axis, metres."""
+        return self.points_rect[:, 2]
 
 
 def project_velo_to_image(

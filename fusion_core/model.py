@@ -22,58 +22,12 @@ from typing import Any
 
 import numpy as np
 
+# Calibration and ProjectedPoints belong to the data model but are defined below geometry (in
+# calibration.py and geometry.py), which needs them: the model imports geometry, not the reverse.
+from fusion_core.calibration import Calibration
+from fusion_core.geometry import ProjectedPoints, project_velo_to_image
+
 KITTI_CLASSES = ("Car", "Pedestrian", "Cyclist")
-
-
-@dataclass(frozen=True, slots=True, eq=False)
-class Calibration:
-    """The KITTI calibration of one frame (all float64).
-
-    ``P0``..``P3``: (3, 4) projection matrices of the four cameras, rect → image.
-    ``R0_rect``: (3, 3) rectifying rotation of the reference camera.
-    ``Tr_velo_to_cam``: (3, 4) velo → reference camera. ``Tr_imu_to_velo``: (3, 4) IMU → velo.
-    """
-
-    P0: np.ndarray
-    P1: np.ndarray
-    P2: np.ndarray
-    P3: np.ndarray
-    R0_rect: np.ndarray
-    Tr_velo_to_cam: np.ndarray
-    Tr_imu_to_velo: np.ndarray
-
-    @property
-    def velo_to_rect(self) -> np.ndarray:
-        """(4, 4) homogeneous transform velo → rect: ``R0_rect @ Tr_velo_to_cam``."""
-        r0 = np.eye(4)
-        r0[:3, :3] = self.R0_rect
-        tr = np.eye(4)
-        tr[:3, :4] = self.Tr_velo_to_cam
-        return r0 @ tr
-
-    @property
-    def rect_to_velo(self) -> np.ndarray:
-        """(4, 4) homogeneous transform rect → velo, the inverse of :attr:`velo_to_rect`."""
-        return np.linalg.inv(self.velo_to_rect)
-
-
-@dataclass(frozen=True, slots=True, eq=False)
-class ProjectedPoints:
-    """A scan's points that lie in front of the camera and inside the image.
-
-    ``index``: (M,) int64 rows of the frame's ``points_velo`` that were kept.
-    ``uv``: (M, 2) float64 image pixels. ``points_rect``: (M, 3) float64 rect-frame coordinates
-    (``points_rect[:, 2]`` is the depth).
-    """
-
-    index: np.ndarray
-    uv: np.ndarray
-    points_rect: np.ndarray
-
-    @property
-    def depth(self) -> np.ndarray:
-        """(M,) depth along the camera z axis, metres."""
-        return self.points_rect[:, 2]
 
 
 @dataclass(frozen=True, eq=False)
@@ -117,8 +71,6 @@ class Frame:
     @cached_property
     def projected(self) -> ProjectedPoints:
         """The scan projected into image_2, computed once: points in front and inside the image."""
-        from fusion_core.geometry import project_velo_to_image
-
         return project_velo_to_image(self.points_velo[:, :3], self.calib, self.image_shape)
 
 
