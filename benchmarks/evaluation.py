@@ -1,4 +1,4 @@
-"""Median wall time to evaluate Point-GNN's Car results on the full KITTI val split (issue 4).
+"""Median wall time to evaluate Point-GNN's Car results on the full KITTI val split.
 
 Run: ``.venv/bin/python benchmarks/evaluation.py [--repeats N] [--workers N]``. Reads the 3769
 result and label files, computes every overlap, the KITTI AP (2D, BEV, 3D, AOS at 11 and 40

@@ -1,4 +1,4 @@
-"""Median time to load one KITTI frame and project its scan into image_2 (issue 2).
+"""Median time to load one KITTI frame and project its scan into image_2.
 
 Run: ``.venv/bin/python benchmarks/load_project.py [--runs N]``. Each run builds a fresh
 :class:`~fusion_core.model.Frame` (calib read, velodyne memory-mapped, image read for its shape)

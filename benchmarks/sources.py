@@ -1,4 +1,4 @@
-"""Median per-frame time of each detection-source stage on the shared KITTI frames (issue 3).
+"""Median per-frame time of each detection-source stage on the shared KITTI frames.
 
 Run: ``.venv/bin/python benchmarks/sources.py``. Prints one ``NAME_ms_median: X (cpu Y)`` line
 per stage: the median wall time per frame and its CPU time (all threads).

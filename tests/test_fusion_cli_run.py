@@ -1,4 +1,5 @@
-"""``fusion-review run``: the output contract, resuming, --force and refusing mixed setups."""
+"""``fusion-review run``: the output folder (docs/formats.md), resuming, --force and refusing
+mixed setups."""
 
 from __future__ import annotations
 

@@ -77,7 +77,7 @@ def test_zhulf0804_pointpillars_car_lands_on_ground_truth(kitti_root):
     data = kitti_root / "reduced" / "training"
     calib = read_calib(data / "calib" / "000134.txt")
     labels = read_label(data / "label_2" / "000134.txt")
-    # One box a line: x y z w l h yaw score label (bottom centre in velo; see shared/README.md).
+    # One box a line: x y z w l h yaw score label (bottom centre in velo; docs/lidar_sources.md).
     rows = np.loadtxt(kitti_root / "detections" / "pointpillars_zhulf0804" / "000134.txt", ndmin=2)
     cars = rows[rows[:, 8] == ZHULF0804_CAR_LABEL]
     detected = geometry.boxes_lidar_bottom_to_rect(cars[:, :7], calib)

@@ -29,7 +29,8 @@ from fusion_core.kitti import (
 )
 from fusion_core.model import Boxes3D
 
-# Train frames of shared/kitti/training, as its README lists them; the other 16 are val.
+# Train frames of shared/kitti/training, as its ImageSets/train.txt lists them; the other 16
+# are val.
 TRAIN_FRAMES = {f"{i:06d}" for i in [0, 3, 7, *range(9, 15), 16, 17, 18, 22, 26, 29, 30, 38]}
 
 

@@ -1,4 +1,5 @@
-"""Decision-level camera–LiDAR fusion, one small module per step (see DESIGN.md's data flow).
+"""Decision-level camera–LiDAR fusion, one small module per step (docs/architecture.md draws
+the data flow).
 
 :func:`fuse` (:mod:`.engine`) runs them all on one frame: :mod:`.sync` (points in view, ground
 removed), :mod:`.lifting` (a mask's points → a 3D centre, with :mod:`.clustering`'s DBSCAN),

@@ -37,7 +37,7 @@ from fusion_core.report.frame_job import (
     process_frame,
     start_worker,
 )
-from fusion_core.report.html import STYLESHEET, image, link, markdown_to_html, page, table, text
+from fusion_core.report.html import REPORT_CSS, image, link, markdown_to_html, page, table, text
 from fusion_core.report.inputs import RunFolder
 from fusion_core.report.metrics import criterion_named, f1_by_range, precision_recall
 from fusion_core.report.pages import gallery_page
@@ -131,7 +131,7 @@ def build_report(
         scene3d,
         force,
     )
-    atomic_write_text(out / layout.STYLESHEET, STYLESHEET)
+    atomic_write_text(out / layout.STYLESHEET, REPORT_CSS)
     jobs = [
         FrameJob(
             frame_id,

@@ -116,7 +116,8 @@ def page(title: str, body: str, stylesheet: str, nav: Sequence[Raw] = ()) -> str
 """
 
 
-STYLESHEET = """body { font: 14px/1.4 system-ui, sans-serif; margin: 1.5em; color: #222; }
+#: the text of report.css, the stylesheet every page links (its name: layout.STYLESHEET)
+REPORT_CSS = """body { font: 14px/1.4 system-ui, sans-serif; margin: 1.5em; color: #222; }
 nav { margin-bottom: 1em; } nav a { margin-right: .3em; }
 h1 { font-size: 1.5em; } h2 { margin-top: 1.6em; border-bottom: 1px solid #ccc; }
 table { border-collapse: collapse; margin: .5em 0 1em; font-size: 13px; }

@@ -1,4 +1,5 @@
-"""Reading one frame of a ``fusion-review run`` output folder (see the run output contract).
+"""Reading one frame of a ``fusion-review run`` output folder (docs/formats.md, "Run output
+folder").
 
 ``DIR/fused/NNNNNN.txt`` and ``DIR/baseline/NNNNNN.txt``: KITTI result files;
 ``DIR/frames/NNNNNN.json``: the FusionResult; ``DIR/camera/NNNNNN.json``: the camera
