@@ -240,8 +240,8 @@ def test_config_from_toml(tmp_path):
         ("max_range = 3\n", "unknown key 'max_range'"),
         ("min_points = 2.5\n", "min_points: expected an integer"),
         ("max_depth_m = 'far'\n", "max_depth_m: expected a number"),
-        ("[classes.Car]\nheight_m = [1.0]\n", "classes.Car.height_m: expected an array"),
-        ("[classes.Van]\nheight_m = [1.8, 2.6]\n", "classes.Van: expected the keys"),
+        ("[classes.Car]\nheight_m = [1.0]\n", r"classes.Car.height_m: expected 2 values"),
+        ("[classes.Van]\nheight_m = [1.8, 2.6]\n", "classes.Van: expected a table with the keys"),
     ],
 )
 def test_bad_config_names_the_key(tmp_path, text, problem):

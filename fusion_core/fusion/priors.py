@@ -3,14 +3,11 @@
 from __future__ import annotations
 
 import math
-import tomllib
 from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
 
-from fusion_core.errors import ConfigError
-
-_KEYS = ("median_h_m", "median_w_m", "median_l_m", "spread_h_m", "spread_w_m", "spread_l_m")
+from fusion_core.settings import NON_NEGATIVE, POSITIVE, load_toml, setting
 
 
 @dataclass(frozen=True, slots=True)
@@ -28,20 +25,29 @@ class ClassPrior:
         return 2 * (length + w) / math.pi
 
 
+@dataclass(frozen=True, slots=True)
+class _PriorTable:
+    """One ``[CLASS]`` table of a class priors file: medians and spreads (1.4826 × the median
+    absolute deviation) of the labels' sizes, metres, and how many labels they come from."""
+
+    median_h_m: float = setting(bounds=POSITIVE)
+    median_w_m: float = setting(bounds=POSITIVE)
+    median_l_m: float = setting(bounds=POSITIVE)
+    spread_h_m: float = setting(bounds=NON_NEGATIVE)
+    spread_w_m: float = setting(bounds=NON_NEGATIVE)
+    spread_l_m: float = setting(bounds=NON_NEGATIVE)
+    #: labels the sizes come from (0: not counted, e.g. a prior written by hand)
+    count: int = setting(0, NON_NEGATIVE)
+
+
 @lru_cache(maxsize=8)
 def load_class_priors(path: Path) -> dict[str, ClassPrior]:
-    """The priors of a class_priors.toml, by class name."""
-    try:
-        data = tomllib.loads(Path(path).read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise ConfigError(f"{path}: no such class priors file") from None
-    except (OSError, tomllib.TOMLDecodeError) as exc:
-        raise ConfigError(f"{path}: not a readable TOML file ({exc})") from None
-    priors = {}
-    for name, table in data.items():
-        try:
-            values = [float(table[key]) for key in _KEYS]
-        except (KeyError, TypeError, ValueError):
-            raise ConfigError(f"{path}: [{name}] needs the numbers {', '.join(_KEYS)}") from None
-        priors[name] = ClassPrior(tuple(values[:3]), tuple(values[3:]))
-    return priors
+    """The priors of a class_priors.toml, by class name; :class:`~fusion_core.errors.ConfigError`
+    naming the file and the key for a missing, non-numeric or non-positive size."""
+    tables = load_toml(path, dict[str, _PriorTable], "class priors file")
+    return {
+        name: ClassPrior(
+            (t.median_h_m, t.median_w_m, t.median_l_m), (t.spread_h_m, t.spread_w_m, t.spread_l_m)
+        )
+        for name, t in tables.items()
+    }

@@ -29,17 +29,24 @@ within one beam spacing of the lowest height a beam can hit at its range). Yaw i
 
 from __future__ import annotations
 
-import tomllib
-from dataclasses import dataclass, field, fields, replace
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 from scipy import ndimage
 
-from fusion_core.errors import ConfigError
 from fusion_core.geometry import alpha_from_rotation_y, project_boxes_to_image
 from fusion_core.model import Boxes3D, Frame
-from fusion_core.sources import register
+from fusion_core.settings import (
+    COUNT,
+    INCREASING,
+    NON_NEGATIVE,
+    POSITIVE,
+    UNIT_INTERVAL,
+    Range,
+    load_toml,
+    setting,
+)
 
 
 @dataclass(frozen=True, slots=True)
@@ -52,10 +59,10 @@ class ClassShape:
     is completed to where the observation is smaller (the KITTI PointPillars anchor sizes).
     """
 
-    height_m: tuple[float, float]
-    long_side_m: tuple[float, float]
-    short_side_m: tuple[float, float]
-    typical_hwl_m: tuple[float, float, float]
+    height_m: tuple[float, float] = setting(bounds=NON_NEGATIVE, check=INCREASING)
+    long_side_m: tuple[float, float] = setting(bounds=NON_NEGATIVE, check=INCREASING)
+    short_side_m: tuple[float, float] = setting(bounds=NON_NEGATIVE, check=INCREASING)
+    typical_hwl_m: tuple[float, float, float] = setting(bounds=POSITIVE)
 
 
 def _default_classes() -> dict[str, ClassShape]:
@@ -73,95 +80,64 @@ def _default_classes() -> dict[str, ClassShape]:
 
 @dataclass(frozen=True, slots=True)
 class ClustersConfig:
-    """Thresholds of the clusters detector; distances in metres, angles in degrees."""
+    """Thresholds of the clusters detector; distances in metres, angles in degrees.
 
-    min_depth_m: float = 1.0
-    max_depth_m: float = 50.0
-    camera_height_m: float = 1.65  # rect origin above the road (KITTI setup), seeds RANSAC
-    ground_seed_band_m: float = 0.6  # RANSAC samples points within this of the expected road
-    ground_inlier_m: float = 0.15
-    ground_max_tilt_deg: float = 10.0
-    ransac_iterations: int = 64
-    ransac_sample_points: int = 4000
-    ground_clearance_m: float = 0.25  # points lower than this above the plane are ground
-    max_height_m: float = 2.5  # points higher are not clustered (canopies, overhangs) ...
-    tall_band_m: float = 1.0  # ... but points up to this much higher mark taller structures
-    max_tall_fraction: float = 0.2  # clusters with more of their points under them (in cells of
-    # grid_cells_m[0]) are dropped
-    grid_cells_m: tuple[float, ...] = (0.3, 0.15, 0.1)  # coarse to fine; see split_clusters
-    min_points: int = 8  # smaller clusters are dropped
-    beam_spacing_deg: float = 0.4  # vertical angle between LiDAR beams (HDL-64E: 26.9° / 64)
-    max_fit_points: int = 400  # rectangle fitting uses at most this many points per cluster
-    coarse_yaw_step_deg: float = 5.0  # L-shape search: every this many degrees, ...
-    yaw_step_deg: float = 1.0  # ... then every this many around the best
-    closeness_floor_m: float = 0.01  # d0 of the closeness criterion
-    coarse_closeness_floor_m: float = 0.1  # d0 of the coarse search
-    size_tolerance_m: float = 0.1  # width of the Gaussian penalty beyond a size range
-    points_half_score: float = 30.0  # point count at which the count factor is 0.5
-    min_score: float = 0.1  # boxes scoring less are dropped
-    seed: int = 0  # of RANSAC's random samples: the same scan gives the same boxes
-    classes: dict[str, ClassShape] = field(default_factory=_default_classes)
+    Each field declares its range (:func:`~fusion_core.settings.setting`). Some bound what a
+    value may cost in memory: ``ransac_iterations`` at most 1000 (3-point samples hit a plane
+    holding 20 % of the points with probability 1 - 0.992^1000 > 0.9996), ``grid_cells_m`` at
+    least 1 cm (finer than the LiDAR's ranging noise; a 100 m scene is then 10^8 cells), the yaw
+    steps at least 0.1° (finer than any box fitted to LiDAR points) and ``max_fit_points`` at
+    most 5000, so that the L-shape search holds at most 1800 angles × 5000 points.
+    """
+
+    min_depth_m: float = setting(1.0, NON_NEGATIVE)
+    max_depth_m: float = setting(50.0, POSITIVE)
+    # rect origin above the road (KITTI setup), seeds RANSAC
+    camera_height_m: float = setting(1.65, POSITIVE)
+    # RANSAC samples points within this of the expected road
+    ground_seed_band_m: float = setting(0.6, POSITIVE)
+    ground_inlier_m: float = setting(0.15, POSITIVE)
+    ground_max_tilt_deg: float = setting(10.0, Range(0, 90))
+    ransac_iterations: int = setting(64, Range(1, 1000))
+    ransac_sample_points: int = setting(4000, Range(3))
+    # points lower than this above the plane are ground
+    ground_clearance_m: float = setting(0.25, NON_NEGATIVE)
+    # points higher are not clustered (canopies, overhangs) ...
+    max_height_m: float = setting(2.5, POSITIVE)
+    # ... but points up to this much higher mark taller structures
+    tall_band_m: float = setting(1.0, NON_NEGATIVE)
+    # clusters with more of their points under them (in cells of grid_cells_m[0]) are dropped
+    max_tall_fraction: float = setting(0.2, UNIT_INTERVAL)
+    # coarse to fine; see split_clusters
+    grid_cells_m: tuple[float, ...] = setting((0.3, 0.15, 0.1), Range(0.01), non_empty=True)
+    min_points: int = setting(8, COUNT)  # smaller clusters are dropped
+    # vertical angle between LiDAR beams (HDL-64E: 26.9° / 64)
+    beam_spacing_deg: float = setting(0.4, Range(0, 45))
+    # rectangle fitting uses at most this many points per cluster
+    max_fit_points: int = setting(400, Range(2, 5000))
+    # L-shape search: every this many degrees, ...
+    coarse_yaw_step_deg: float = setting(5.0, Range(0.1, 90))
+    yaw_step_deg: float = setting(1.0, Range(0.1, 90))  # ... then every this many around the best
+    closeness_floor_m: float = setting(0.01, POSITIVE)  # d0 of the closeness criterion
+    coarse_closeness_floor_m: float = setting(0.1, POSITIVE)  # d0 of the coarse search
+    # width of the Gaussian penalty beyond a size range
+    size_tolerance_m: float = setting(0.1, POSITIVE)
+    # point count at which the count factor is 0.5
+    points_half_score: float = setting(30.0, NON_NEGATIVE)
+    min_score: float = setting(0.1, UNIT_INTERVAL)  # boxes scoring less are dropped
+    # of RANSAC's random samples: the same scan gives the same boxes
+    seed: int = setting(0, NON_NEGATIVE)
+    classes: dict[str, ClassShape] = setting(default_factory=_default_classes, non_empty=True)
 
     @classmethod
     def from_toml(cls, path: str | Path) -> ClustersConfig:
         """Defaults overridden by a TOML file's top-level keys and ``[classes.NAME]`` tables.
 
         A table for a known class overrides some of its ranges; a new class needs all four.
-        Unknown keys and values of the wrong type raise :class:`ConfigError` naming the key.
+        Unknown keys, values of the wrong type or out of range raise :class:`ConfigError`
+        naming the file and the key.
         """
-        path = Path(path)
-        try:
-            data = tomllib.loads(path.read_text(encoding="utf-8"))
-        except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as error:
-            raise ConfigError(f"{path}: not a readable clusters config ({error})") from None
-        defaults = cls()
-        values = {}
-        for key, value in data.items():
-            if key == "classes":
-                values[key] = _class_shapes(value, defaults.classes, path)
-            elif key in cls.__dataclass_fields__:
-                values[key] = _typed(value, getattr(defaults, key), f"{path}: {key}", False)
-            else:
-                names = ", ".join(f.name for f in fields(cls))
-                raise ConfigError(f"{path}: unknown key {key!r}; expected one of {names}")
-        return replace(defaults, **values)
-
-
-def _typed(value, default, where: str, same_length: bool = True):
-    """``value`` converted to the type of ``default`` (int, float or a tuple of floats)."""
-    if isinstance(default, tuple):
-        if not isinstance(value, list) or not value or same_length and len(value) != len(default):
-            raise ConfigError(f"{where}: expected an array like {list(default)}, got {value!r}")
-        return tuple(_typed(v, 0.0, where) for v in value)
-    number = isinstance(value, int | float) and not isinstance(value, bool)
-    if isinstance(default, int) and not (number and float(value).is_integer()):
-        raise ConfigError(f"{where}: expected an integer, got {value!r}")
-    if not number:
-        raise ConfigError(f"{where}: expected a number, got {value!r}")
-    return type(default)(value)
-
-
-def _class_shapes(tables, defaults: dict[str, ClassShape], path: Path) -> dict[str, ClassShape]:
-    if not isinstance(tables, dict):
-        raise ConfigError(f"{path}: classes: expected tables [classes.NAME]")
-    shapes = dict(defaults)
-    template = ClassShape((0.0, 0.0), (0.0, 0.0), (0.0, 0.0), (0.0, 0.0, 0.0))
-    for name, table in tables.items():
-        where = f"{path}: classes.{name}"
-        if not isinstance(table, dict):
-            raise ConfigError(f"{where}: expected a table, got {table!r}")
-        unknown = set(table) - set(ClassShape.__dataclass_fields__)
-        missing = set(ClassShape.__dataclass_fields__) - set(table)
-        if unknown or (name not in defaults and missing):
-            raise ConfigError(
-                f"{where}: expected the keys {', '.join(ClassShape.__dataclass_fields__)}"
-            )
-        base = shapes.get(name, template)
-        shapes[name] = replace(
-            base,
-            **{key: _typed(v, getattr(base, key), f"{where}.{key}") for key, v in table.items()},
-        )
-    return shapes
+        return load_toml(path, cls, "clusters config")
 
 
 @dataclass(frozen=True, slots=True)
@@ -472,8 +448,11 @@ class ClustersSource:
         )
 
 
-def _factory(argument: str | None) -> ClustersSource:
+def from_spec(argument: str | None) -> ClustersSource:
+    """The source of spec ``clusters`` (defaults) or ``clusters:CONFIG.toml``."""
     return ClustersSource(ClustersConfig.from_toml(argument) if argument else None)
 
 
-register("clusters", _factory)
+from fusion_core.sources import register  # noqa: E402
+
+register("clusters", from_spec)
