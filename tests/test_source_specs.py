@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import subprocess
+import sys
+
 import pytest
 
 from fusion_core.errors import ConfigError
@@ -25,3 +28,17 @@ def test_bad_specs_are_config_errors_naming_the_spec(build, spec, problem):
         build(spec)
     assert str(error.value).startswith(f"source spec '{spec.partition(':')[0]}")
     assert problem in str(error.value)
+
+
+def test_naming_the_sources_imports_none_of_them():
+    """The registry imports a source's module (ONNX Runtime, OpenCV, SciPy) only to build it."""
+    code = (
+        "import sys\n"
+        "from fusion_core.sources import CAMERA_SOURCES, LIDAR_SOURCES, lidar_source\n"
+        "heavy = ['onnxruntime', 'cv2', 'scipy.ndimage', 'fusion_core.sources.yolo_seg']\n"
+        "print(sorted(m for m in heavy if m in sys.modules))\n"
+        "lidar_source('clusters')\n"
+        "print('fusion_core.sources.clusters' in sys.modules)\n"
+    )
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert done.stdout.split("\n")[:2] == ["[]", "True"]

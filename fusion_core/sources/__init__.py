@@ -4,13 +4,14 @@
 :class:`~fusion_core.model.Detections2D`); ``pointpillars:PATH.onnx``, ``file3d:DIR``,
 ``clusters`` (LiDAR sources, returning :class:`~fusion_core.model.Boxes3D` in the rect frame).
 
-A source module registers its factory with :func:`register`; :func:`camera_source` and
-:func:`lidar_source` parse a spec and build the source.
+:data:`CAMERA_SOURCES` and :data:`LIDAR_SOURCES` map each spec kind to the factory that builds
+its source from the spec's argument (None when there is none); :func:`camera_source` and
+:func:`lidar_source` parse a spec and call it. A factory imports its module when it is called,
+so that naming the sources costs nothing (the YOLO source loads ONNX Runtime and OpenCV).
 """
 
 from __future__ import annotations
 
-import importlib
 from collections.abc import Callable
 from typing import Protocol
 
@@ -30,41 +31,69 @@ class LidarSource(Protocol):
     def __call__(self, frame: Frame) -> Boxes3D: ...
 
 
-# spec kind → (stream, module that registers it)
-_MODULES = {
-    "yolo": ("camera", "fusion_core.sources.yolo_seg"),
-    "file2d": ("camera", "fusion_core.sources.coco_json"),
-    "pointpillars": ("lidar", "fusion_core.sources.pointpillars"),
-    "file3d": ("lidar", "fusion_core.sources.files"),
-    "clusters": ("lidar", "fusion_core.sources.clusters"),
+def _yolo(argument: str | None) -> CameraSource:
+    from fusion_core.sources import yolo_seg
+
+    return yolo_seg.from_spec(argument)
+
+
+def _file2d(argument: str | None) -> CameraSource:
+    from fusion_core.sources import coco_json
+
+    return coco_json.from_spec(argument)
+
+
+def _pointpillars(argument: str | None) -> LidarSource:
+    from fusion_core.sources import pointpillars
+
+    return pointpillars.from_spec(argument)
+
+
+def _file3d(argument: str | None) -> LidarSource:
+    from fusion_core.sources import files
+
+    return files.from_spec(argument)
+
+
+def _clusters(argument: str | None) -> LidarSource:
+    from fusion_core.sources import clusters
+
+    return clusters.from_spec(argument)
+
+
+#: spec kind → factory of the camera sources, ``factory(argument) -> CameraSource``
+CAMERA_SOURCES: dict[str, Callable[[str | None], CameraSource]] = {
+    "yolo": _yolo,
+    "file2d": _file2d,
 }
-_FACTORIES: dict[str, Callable[[str | None], CameraSource | LidarSource]] = {}
-
-
-def register(kind: str, factory: Callable[[str | None], CameraSource | LidarSource]) -> None:
-    """Make ``kind`` buildable: ``factory(argument)`` returns the source (argument may be None)."""
-    _FACTORIES[kind] = factory
-
-
-def _build(spec: str, stream: str):
-    kind, _, argument = spec.partition(":")
-    if kind not in _MODULES or _MODULES[kind][0] != stream:
-        kinds = ", ".join(k for k, (s, _) in _MODULES.items() if s == stream)
-        problem = (
-            f"{kind!r} is a {_MODULES[kind][0]} source, not a {stream} one"
-            if kind in _MODULES
-            else f"unknown {stream} source {kind!r}"
-        )
-        raise ConfigError(f"source spec {spec!r}: {problem}; expected one of {kinds}")
-    importlib.import_module(_MODULES[kind][1])
-    return _FACTORIES[kind](argument or None)
+#: spec kind → factory of the LiDAR sources, ``factory(argument) -> LidarSource``
+LIDAR_SOURCES: dict[str, Callable[[str | None], LidarSource]] = {
+    "pointpillars": _pointpillars,
+    "file3d": _file3d,
+    "clusters": _clusters,
+}
 
 
 def camera_source(spec: str) -> CameraSource:
     """The camera source for a spec such as ``yolo:models/yolov8n-seg-640.onnx``."""
-    return _build(spec, "camera")
+    return _build(spec, "camera", CAMERA_SOURCES, LIDAR_SOURCES)
 
 
 def lidar_source(spec: str) -> LidarSource:
     """The LiDAR source for a spec such as ``file3d:detections/pointgnn`` or ``clusters``."""
-    return _build(spec, "lidar")
+    return _build(spec, "lidar", LIDAR_SOURCES, CAMERA_SOURCES)
+
+
+def _build(spec: str, stream: str, factories: dict, others: dict):
+    kind, _, argument = spec.partition(":")
+    if kind not in factories:
+        other = "lidar" if stream == "camera" else "camera"
+        problem = (
+            f"{kind!r} is a {other} source, not a {stream} one"
+            if kind in others
+            else f"unknown {stream} source {kind!r}"
+        )
+        raise ConfigError(
+            f"source spec {spec!r}: {problem}; expected one of {', '.join(factories)}"
+        )
+    return factories[kind](argument or None)

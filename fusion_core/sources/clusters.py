@@ -451,8 +451,3 @@ class ClustersSource:
 def from_spec(argument: str | None) -> ClustersSource:
     """The source of spec ``clusters`` (defaults) or ``clusters:CONFIG.toml``."""
     return ClustersSource(ClustersConfig.from_toml(argument) if argument else None)
-
-
-from fusion_core.sources import register  # noqa: E402
-
-register("clusters", from_spec)

@@ -28,7 +28,6 @@ import numpy as np
 from fusion_core.errors import ConfigError, InputFileError
 from fusion_core.io_utils import atomic_write_text
 from fusion_core.model import KITTI_CLASSES, Detections2D, Frame
-from fusion_core.sources import register
 
 
 def detections_path(directory: str | Path, frame_id: str) -> Path:
@@ -309,10 +308,8 @@ class CocoJsonSource:
         return read_detections(path, frame.image_shape)
 
 
-def _source(argument: str | None) -> CocoJsonSource:
+def from_spec(argument: str | None) -> CocoJsonSource:
+    """The source of spec ``file2d:DIR``."""
     if not argument:
         raise ConfigError("source spec 'file2d': expected 'file2d:DIR' (a folder of NNNNNN.json)")
     return CocoJsonSource(argument)
-
-
-register("file2d", _source)

@@ -41,7 +41,6 @@ from fusion_core.geometry import (
 )
 from fusion_core.kitti import read_results
 from fusion_core.model import Boxes3D, Calibration, Frame
-from fusion_core.sources import register
 
 logger = logging.getLogger(__name__)
 
@@ -159,7 +158,8 @@ def _fill_image_fields(boxes: Boxes3D, frame: Frame) -> Boxes3D:
     return replace(boxes, box2d=box2d, alpha=alpha)
 
 
-def _factory(argument: str | None) -> FileBoxesSource:
+def from_spec(argument: str | None) -> FileBoxesSource:
+    """The source of spec ``file3d:DIR`` or ``file3d:FORMAT=DIR``."""
     if not argument:
         raise ConfigError(
             "source spec 'file3d': expected a folder: file3d:DIR, file3d:zhulf0804=DIR or "
@@ -174,6 +174,3 @@ def _factory(argument: str | None) -> FileBoxesSource:
             f"expected file3d:DIR or file3d:FORMAT=DIR with FORMAT one of {', '.join(FORMATS)}"
         )
     return FileBoxesSource(argument, "kitti")
-
-
-register("file3d", _factory)

@@ -26,7 +26,6 @@ import onnxruntime as ort
 from fusion_core.errors import ConfigError, ModelFileError
 from fusion_core.geometry import greedy_nms, iou_2d
 from fusion_core.model import Detections2D, Frame
-from fusion_core.sources import register
 
 EXPECTED_LAYOUT = (
     "expected an Ultralytics YOLOv8/YOLO11 segmentation ONNX: one float32 input [1, 3, H, W] "
@@ -438,12 +437,10 @@ def _match_riders(
     return pairs
 
 
-def _source(argument: str | None) -> YoloSegSource:
+def from_spec(argument: str | None) -> YoloSegSource:
+    """The source of spec ``yolo:PATH.onnx``."""
     if not argument:
         raise ConfigError(
             "source spec 'yolo': expected 'yolo:PATH.onnx' (a YOLOv8/YOLO11-seg model)"
         )
     return YoloSegSource(argument)
-
-
-register("yolo", _source)

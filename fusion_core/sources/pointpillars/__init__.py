@@ -20,7 +20,6 @@ from fusion_core.geometry import (
     project_boxes_to_image,
 )
 from fusion_core.model import Boxes3D, Calibration, Frame
-from fusion_core.sources import register
 from fusion_core.sources.pointpillars.anchors import anchor_grid
 from fusion_core.sources.pointpillars.config import FORMATS, INPUTS, OUTPUTS, PointPillarsConfig
 from fusion_core.sources.pointpillars.decode import LidarDetections, decode_head
@@ -134,13 +133,11 @@ def detections_to_rect(
     )
 
 
-def _source(argument: str | None) -> PointPillarsSource:
+def from_spec(argument: str | None) -> PointPillarsSource:
+    """The source of spec ``pointpillars:PATH.onnx``."""
     if not argument:
         raise ConfigError(
             "source spec 'pointpillars' needs a model: pointpillars:PATH.onnx "
             "(make one with: fusion-review convert-pointpillars CHECKPOINT OUT.onnx)"
         )
     return PointPillarsSource(argument)
-
-
-register("pointpillars", _source)
