@@ -111,6 +111,11 @@ def setting(
     )
 
 
+def constraint_of(f: dataclasses.Field) -> Constraint | None:
+    """What a field declared with :func:`setting` asks of its value; None for a plain field."""
+    return f.metadata.get(_METADATA_KEY)
+
+
 def read_toml(path: str | Path, what: str) -> dict[str, Any]:
     """The top-level table of a TOML file; :class:`ConfigError` naming it when it is missing
     (``PATH: no such WHAT``) or is no TOML."""
@@ -128,12 +133,11 @@ def load_toml(path: str | Path, kind: Any, what: str) -> Any:
     return from_dict(kind, read_toml(path, what), source=path)
 
 
-def from_dict(kind: Any, data: Any, source: str | Path | None = None, base: Any = None) -> Any:
-    """``kind`` built from plain nested dicts and lists, every value checked; keys missing from
-    ``data`` keep their value in ``base`` (default: ``kind``'s defaults). Errors read
-    ``SOURCE: KEY: ...`` (``KEY: ...`` without a source)."""
+def from_dict(kind: Any, data: Any, source: str | Path | None = None) -> Any:
+    """``kind`` built from plain nested dicts and lists, every value checked; missing keys keep
+    their defaults. Errors read ``SOURCE: KEY: ...`` (``KEY: ...`` without a source)."""
     try:
-        return _value(kind, data, "", Constraint(), base)
+        return _value(kind, data, "", Constraint())
     except ConfigError as exc:
         if source is None:
             raise
@@ -191,7 +195,7 @@ def _table(cls: type, data: Any, key: str, base: Any) -> Any:
     for name, value in data.items():
         f = known[name]
         inner = getattr(base, name) if base is not None else _default(f)
-        constraint = f.metadata.get(_METADATA_KEY, Constraint())
+        constraint = constraint_of(f) or Constraint()
         values[name] = _value(hints[name], value, _join(key, name), constraint, inner)
     return cls(**values) if base is None else replace(base, **values)
 

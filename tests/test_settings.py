@@ -23,7 +23,7 @@ from fusion_core.config import (
 )
 from fusion_core.errors import ConfigError
 from fusion_core.fusion.priors import load_class_priors
-from fusion_core.settings import from_dict, to_dict
+from fusion_core.settings import constraint_of, from_dict, to_dict
 from fusion_core.sources import lidar_source
 from fusion_core.sources.clusters import ClassShape, ClustersConfig
 
@@ -166,7 +166,7 @@ def _numeric_fields(cls, prefix=""):
         elif typing.get_origin(hint) is dict:
             yield from _numeric_fields(typing.get_args(hint)[1], f"{prefix}{f.name}.NAME.")
         elif hint in (int, float) or {int, float} & set(_leaf_types(hint)):
-            yield f"{prefix}{f.name}", f.metadata.get("setting")
+            yield f"{prefix}{f.name}", constraint_of(f)
 
 
 def _leaf_types(hint):
