@@ -15,13 +15,9 @@ from fusion_core.geometry import (
     rect_to_image,
 )
 from fusion_core.kitti import KittiDataset
+from fusion_core.pointcloud import fit_ground_plane
 from fusion_core.sources import lidar_source
-from fusion_core.sources.clusters import (
-    ClustersConfig,
-    detect_clusters,
-    fit_ground_plane,
-    fit_rectangle_lshape,
-)
+from fusion_core.sources.clusters import ClustersConfig, detect_clusters
 
 GROUND_Y = 1.65  # rect y of the synthetic road: the camera 1.65 m above it
 
@@ -60,22 +56,6 @@ def box_surface(box7: np.ndarray, rng: np.random.Generator, faces: str, n: int =
     xz = np.array([x, z]) + np.outer(along_l, length_dir) + np.outer(along_w, width_dir)
     heights = rng.uniform(0.2, h, m)
     return np.column_stack([xz[:, 0], y - heights, xz[:, 1]])
-
-
-def test_lshape_fit_recovers_an_l_shaped_outline():
-    rng = np.random.default_rng(1)
-    yaw = np.radians(33.0)
-    length_dir, width_dir = (
-        np.array([np.cos(yaw), np.sin(yaw)]),
-        np.array([-np.sin(yaw), np.cos(yaw)]),
-    )
-    side = np.outer(rng.uniform(0, 4.4, 300), length_dir)
-    back = np.outer(rng.uniform(0, 1.8, 150), width_dir)
-    points = np.vstack([side, back]) + rng.normal(0, 0.02, (450, 2)) + [5.0, 12.0]
-    axes, extent = fit_rectangle_lshape(points, ClustersConfig())
-    angle = np.degrees(np.arctan2(axes[0, 1], axes[0, 0])) % 90
-    assert angle == pytest.approx(33.0, abs=1.5)
-    assert sorted(extent[:, 1] - extent[:, 0]) == pytest.approx([1.8, 4.4], abs=0.1)
 
 
 def test_car_shaped_cluster_on_a_plane_gives_a_car_box_of_its_size_and_yaw():
@@ -134,7 +114,7 @@ def test_ground_alone_gives_no_boxes_and_its_plane_is_found(pitch_deg):
     points = road(rng)
     points[:, 1] -= np.tan(np.radians(pitch_deg)) * points[:, 2]  # the road climbs ahead
     points[:, 1] += 0.03 * np.sin(points[:, 0]) * np.cos(points[:, 2] / 3)  # 3 cm bumps
-    plane = fit_ground_plane(points, ClustersConfig())
+    plane = fit_ground_plane(points, ClustersConfig().ground)
     x, z = np.array([0.0, 10.0, -15.0]), np.array([5.0, 40.0, 25.0])
     expected = GROUND_Y - np.tan(np.radians(pitch_deg)) * z
     assert plane.ground_y(x, z) == pytest.approx(expected, abs=0.05)
@@ -209,7 +189,7 @@ def test_ground_plane_lies_under_the_labelled_cars(detections):
     for frame, labels, _ in detections:
         cars = labels[(labels.class_name == "Car") & (labels.location[:, 2] < 20)]
         if len(cars):
-            plane = fit_ground_plane(frame.projected.points_rect, ClustersConfig())
+            plane = fit_ground_plane(frame.projected.points_rect, ClustersConfig().ground)
             offsets += list(
                 plane.ground_y(cars.location[:, 0], cars.location[:, 2]) - cars.location[:, 1]
             )
@@ -220,7 +200,7 @@ def test_ground_plane_lies_under_the_labelled_cars(detections):
 def test_config_from_toml(tmp_path):
     path = tmp_path / "clusters.toml"
     path.write_text(
-        "max_depth_m = 30\ngrid_cells_m = [0.2, 0.1]\n"
+        "max_depth_m = 30\ngrid_cells_m = [0.2, 0.1]\nground_inlier_m = 0.2\nseed = 3\n"
         "[classes.Car]\nheight_m = [1.0, 2.5]\n"
         "[classes.Van]\nheight_m = [1.8, 2.6]\nlong_side_m = [1.5, 6.0]\n"
         "short_side_m = [0.0, 2.3]\ntypical_hwl_m = [2.1, 1.9, 5.0]\n"
@@ -228,6 +208,7 @@ def test_config_from_toml(tmp_path):
     config = ClustersConfig.from_toml(path)
     default = ClustersConfig()
     assert config.max_depth_m == 30.0 and config.grid_cells_m == (0.2, 0.1)
+    assert config.ground == replace(default.ground, inlier_m=0.2, seed=3)
     assert config.classes["Car"] == replace(default.classes["Car"], height_m=(1.0, 2.5))
     assert config.classes["Van"].typical_hwl_m == (2.1, 1.9, 5.0)
     assert config.classes["Pedestrian"] == default.classes["Pedestrian"]
@@ -240,6 +221,8 @@ def test_config_from_toml(tmp_path):
         ("max_range = 3\n", "unknown key 'max_range'"),
         ("min_points = 2.5\n", "min_points: expected an integer"),
         ("max_depth_m = 'far'\n", "max_depth_m: expected a number"),
+        ("ransac_iterations = 2.5\n", "ransac_iterations: expected an integer"),
+        ("ground = 1\n", "unknown key 'ground'; expected one of .*ground_seed_band_m"),
         ("[classes.Car]\nheight_m = [1.0]\n", "classes.Car.height_m: expected an array"),
         ("[classes.Van]\nheight_m = [1.8, 2.6]\n", "classes.Van: expected the keys"),
     ],

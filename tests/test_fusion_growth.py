@@ -21,7 +21,7 @@ from fusion_core.fusion.growth import WholeScan, grow_cluster
 from fusion_core.fusion.priors import ClassPrior
 from fusion_core.geometry import rect_to_image, rect_to_velo
 from fusion_core.model import Boxes3D, Rule
-from fusion_core.sources.clusters import GroundPlane
+from fusion_core.pointcloud import GroundPlane
 
 CAR_HWL = (1.5, 1.6, 3.9)
 CAR_PRIOR = ClassPrior(CAR_HWL, (0.1, 0.1, 0.4))

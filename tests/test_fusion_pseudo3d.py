@@ -9,7 +9,7 @@ from fusion_scene import IMAGE_SHAPE, hull_mask, kitti_calib, solid_box
 from fusion_core.config import Pseudo3DConfig
 from fusion_core.fusion.priors import ClassPrior
 from fusion_core.fusion.pseudo3d import fuse_cues, ground_contact_depth, height_depth, pseudo3d_box
-from fusion_core.sources.clusters import GroundPlane
+from fusion_core.pointcloud import GroundPlane
 
 PED = ClassPrior((1.77, 0.65, 0.88), (0.10, 0.15, 0.22))
 

@@ -9,7 +9,6 @@ from fusion_scene import solid_box
 from fusion_core.config import RefinementConfig
 from fusion_core.fusion.refine import fit_center_bev, principal_yaw, refine_box, resolve_heading
 from fusion_core.geometry import wrap_angle
-from fusion_core.sources.clusters import complete_extents
 
 CAR_HWL = (1.5, 1.6, 3.9)
 
@@ -109,11 +108,3 @@ def test_refinement_is_skipped_with_too_few_points():
     assert not info.applied and np.array_equal(refined, box)
     assert info.reason == "too few points: 7 < refinement min_points 10"
     assert info.points_in == 7 and info.yaw_change_rad == 0 and info.center_shift_m == 0
-
-
-def test_complete_extents_grows_each_side_away_from_the_sensor():
-    """The one box-completion rule of the clusters detector and of the fusion's box fits."""
-    extent = np.array([[2.0, 3.0], [-1.0, -0.5]])  # far side in +, near side in -
-    np.testing.assert_allclose(complete_extents(extent, (3.9, 1.6)), [[2.0, 5.9], [-2.1, -0.5]])
-    straddling = np.array([[-0.2, 0.3], [1.0, 5.0]])  # seen edge-on; already longer than 1.6
-    np.testing.assert_allclose(complete_extents(straddling, (1.5, 1.6)), [[-0.7, 0.8], [1.0, 5.0]])

@@ -20,7 +20,7 @@ from fusion_core.fusion.clustering import dbscan
 from fusion_core.fusion.priors import ClassPrior
 from fusion_core.geometry import rect_to_velo, velo_to_rect
 from fusion_core.model import Calibration
-from fusion_core.sources.clusters import GroundPlane, fit_axes_pca
+from fusion_core.pointcloud import GroundPlane, fit_axes_pca
 
 #: the velo frame's horizontal plane is within a degree of the rect frame's: a velo-frame
 #: square this much wider than the reach holds every point within reach in rect, metres

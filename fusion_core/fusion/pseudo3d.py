@@ -22,7 +22,7 @@ from fusion_core.config import Pseudo3DConfig
 from fusion_core.fusion.priors import ClassPrior
 from fusion_core.geometry import image_to_rect
 from fusion_core.model import Calibration
-from fusion_core.sources.clusters import GroundPlane
+from fusion_core.pointcloud import GroundPlane
 
 
 @dataclass(frozen=True, slots=True)

@@ -18,7 +18,7 @@ from fusion_core.config import RefinementConfig
 from fusion_core.fusion.clustering import found_clusters
 from fusion_core.geometry import points_in_boxes_rect, wrap_angle
 from fusion_core.model import Refinement
-from fusion_core.sources.clusters import complete_extents, fit_axes_pca
+from fusion_core.pointcloud import complete_extents, extents_along, fit_axes_pca
 
 
 def principal_yaw(
@@ -67,11 +67,10 @@ def fit_center_bev(
 ) -> np.ndarray:
     """(2,) BEV (x, z) centre of a ``length_m`` × ``width_m`` box at ``yaw`` over (N, 2) points
     of an object seen by the sensor at the origin: the points' extent along each box axis
-    completed to the size away from the sensor (:func:`~fusion_core.sources.clusters.
-    complete_extents`, the clusters detector's rule)."""
+    completed to the size away from the sensor (:func:`~fusion_core.pointcloud.complete_extents`,
+    the clusters detector's rule too)."""
     axes = _box_axes(yaw)
-    coords = points_xz @ axes.T
-    extent = np.stack([coords.min(axis=0), coords.max(axis=0)], axis=1)
+    extent = extents_along(points_xz, axes)
     return axes.T @ complete_extents(extent, (length_m, width_m)).mean(axis=1)
 
 

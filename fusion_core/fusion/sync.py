@@ -2,8 +2,9 @@
 
 The scan is projected into image_2 once per frame (``frame.projected``, cached on the Frame):
 points in front of the camera whose pixel is inside the image. Here they get their integer
-pixel and their height above the ground, a plane fitted per frame by RANSAC (the clusters
-detector's fit) or the flat-road prior ``camera_height_m`` below the camera.
+pixel and their height above the ground, a plane fitted per frame by RANSAC
+(:func:`~fusion_core.pointcloud.fit_ground_plane`) or the flat-road prior ``camera_height_m``
+below the camera.
 """
 
 from __future__ import annotations
@@ -14,7 +15,7 @@ import numpy as np
 
 from fusion_core.config import LiftingConfig
 from fusion_core.model import Frame
-from fusion_core.sources.clusters import ClustersConfig, GroundPlane, fit_ground_plane
+from fusion_core.pointcloud import GroundFit, GroundPlane, fit_ground_plane
 
 #: RANSAC scores its plane hypotheses on this many of the points near the expected road
 RANSAC_SAMPLE_POINTS = 2000
@@ -42,7 +43,8 @@ class SyncedPoints:
 def fit_ground(points_rect: np.ndarray, config: LiftingConfig) -> tuple[GroundPlane, bool]:
     """The frame's ground plane from (M, 3) rect points and whether it was fitted.
 
-    The RANSAC fit is rejected for the flat prior when it is tilted more than
+    RANSAC draws its hypotheses from the points within ``ground_max_offset_m`` of the prior
+    height; its plane is rejected for the flat prior when it is tilted more than
     ``ground_max_tilt_deg`` or passes more than ``ground_max_offset_m`` from the prior height.
     """
     prior = GroundPlane.level(config.camera_height_m)
@@ -50,12 +52,12 @@ def fit_ground(points_rect: np.ndarray, config: LiftingConfig) -> tuple[GroundPl
         return prior, False
     plane = fit_ground_plane(
         points_rect,
-        ClustersConfig(
+        GroundFit(
             camera_height_m=config.camera_height_m,
-            ground_seed_band_m=config.ground_max_offset_m,
-            ground_inlier_m=config.ground_inlier_m,
-            ground_max_tilt_deg=config.ground_max_tilt_deg,
-            ransac_sample_points=RANSAC_SAMPLE_POINTS,
+            seed_band_m=config.ground_max_offset_m,
+            inlier_m=config.ground_inlier_m,
+            max_tilt_deg=config.ground_max_tilt_deg,
+            sample_points=RANSAC_SAMPLE_POINTS,
         ),
     )
     tilted = -plane.normal[1] < np.cos(np.radians(config.ground_max_tilt_deg))

@@ -39,6 +39,13 @@ from scipy import ndimage
 from fusion_core.errors import ConfigError
 from fusion_core.geometry import alpha_from_rotation_y, project_boxes_to_image
 from fusion_core.model import Boxes3D, Frame
+from fusion_core.pointcloud import (
+    GroundFit,
+    complete_extents,
+    fit_axes_pca,
+    fit_ground_plane,
+    fit_rectangle_lshape,
+)
 from fusion_core.sources import register
 
 
@@ -77,12 +84,8 @@ class ClustersConfig:
 
     min_depth_m: float = 1.0
     max_depth_m: float = 50.0
-    camera_height_m: float = 1.65  # rect origin above the road (KITTI setup), seeds RANSAC
-    ground_seed_band_m: float = 0.6  # RANSAC samples points within this of the expected road
-    ground_inlier_m: float = 0.15
-    ground_max_tilt_deg: float = 10.0
-    ransac_iterations: int = 64
-    ransac_sample_points: int = 4000
+    # the RANSAC ground fit; a TOML file sets it by the top-level keys of GROUND_KEYS
+    ground: GroundFit = GroundFit(seed_band_m=0.6, inlier_m=0.15, sample_points=4000)
     ground_clearance_m: float = 0.25  # points lower than this above the plane are ground
     max_height_m: float = 2.5  # points higher are not clustered (canopies, overhangs) ...
     tall_band_m: float = 1.0  # ... but points up to this much higher mark taller structures
@@ -99,15 +102,16 @@ class ClustersConfig:
     size_tolerance_m: float = 0.1  # width of the Gaussian penalty beyond a size range
     points_half_score: float = 30.0  # point count at which the count factor is 0.5
     min_score: float = 0.1  # boxes scoring less are dropped
-    seed: int = 0  # of RANSAC's random samples: the same scan gives the same boxes
     classes: dict[str, ClassShape] = field(default_factory=_default_classes)
 
     @classmethod
     def from_toml(cls, path: str | Path) -> ClustersConfig:
         """Defaults overridden by a TOML file's top-level keys and ``[classes.NAME]`` tables.
 
-        A table for a known class overrides some of its ranges; a new class needs all four.
-        Unknown keys and values of the wrong type raise :class:`ConfigError` naming the key.
+        The top-level keys are the fields, the ground fit's under the names of
+        :data:`GROUND_KEYS`. A table for a known class overrides some of its ranges; a new class
+        needs all four. Unknown keys and values of the wrong type raise :class:`ConfigError`
+        naming the key.
         """
         path = Path(path)
         try:
@@ -115,16 +119,37 @@ class ClustersConfig:
         except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as error:
             raise ConfigError(f"{path}: not a readable clusters config ({error})") from None
         defaults = cls()
-        values = {}
+        values, ground = {}, {}
         for key, value in data.items():
+            where = f"{path}: {key}"
             if key == "classes":
                 values[key] = _class_shapes(value, defaults.classes, path)
-            elif key in cls.__dataclass_fields__:
-                values[key] = _typed(value, getattr(defaults, key), f"{path}: {key}", False)
+            elif key in GROUND_KEYS:
+                name = GROUND_KEYS[key]
+                ground[name] = _typed(value, getattr(defaults.ground, name), where, False)
+            elif key in cls.__dataclass_fields__ and key != "ground":
+                values[key] = _typed(value, getattr(defaults, key), where, False)
             else:
-                names = ", ".join(f.name for f in fields(cls))
+                names = ", ".join(
+                    name
+                    for f in fields(cls)
+                    for name in (GROUND_KEYS if f.name == "ground" else [f.name])
+                )
                 raise ConfigError(f"{path}: unknown key {key!r}; expected one of {names}")
-        return replace(defaults, **values)
+        return replace(defaults, ground=replace(defaults.ground, **ground), **values)
+
+
+#: the top-level keys of a clusters TOML file that set :attr:`ClustersConfig.ground`, each with
+#: its :class:`~fusion_core.pointcloud.GroundFit` field
+GROUND_KEYS = {
+    "camera_height_m": "camera_height_m",
+    "ground_seed_band_m": "seed_band_m",
+    "ground_inlier_m": "inlier_m",
+    "ground_max_tilt_deg": "max_tilt_deg",
+    "ransac_iterations": "iterations",
+    "ransac_sample_points": "sample_points",
+    "seed": "seed",
+}
 
 
 def _typed(value, default, where: str, same_length: bool = True):
@@ -164,56 +189,6 @@ def _class_shapes(tables, defaults: dict[str, ClassShape], path: Path) -> dict[s
     return shapes
 
 
-@dataclass(frozen=True, slots=True)
-class GroundPlane:
-    """``normal · p + offset`` is the height of rect point p above the ground (normal points up)."""
-
-    normal: np.ndarray  # (3,) unit, rect frame, normal[1] < 0
-    offset: float
-
-    @classmethod
-    def level(cls, camera_height_m: float) -> GroundPlane:
-        """The road as a level plane ``camera_height_m`` below the rect origin (the camera)."""
-        return cls(np.array([0.0, -1.0, 0.0]), camera_height_m)
-
-    def height(self, points_rect: np.ndarray) -> np.ndarray:
-        """(N,) height above the ground of (N, 3) rect points, metres."""
-        return points_rect @ self.normal + self.offset
-
-    def ground_y(self, x: np.ndarray, z: np.ndarray) -> np.ndarray:
-        """(N,) rect y of the ground below BEV points (x, z)."""
-        nx, ny, nz = self.normal
-        return -(nx * x + nz * z + self.offset) / ny
-
-
-def fit_ground_plane(points_rect: np.ndarray, config: ClustersConfig) -> GroundPlane:
-    """RANSAC plane through (N, 3) rect points near the expected road, refined by least squares."""
-    seed_band = np.abs(points_rect[:, 1] - config.camera_height_m) < config.ground_seed_band_m
-    candidates = points_rect[seed_band] if seed_band.sum() >= 3 else points_rect
-    rng = np.random.default_rng(config.seed)
-    if len(candidates) > config.ransac_sample_points:
-        candidates = candidates[rng.choice(len(candidates), config.ransac_sample_points, False)]
-    if len(candidates) < 3:
-        return GroundPlane.level(config.camera_height_m)
-    triples = candidates[rng.integers(0, len(candidates), (config.ransac_iterations, 3))]
-    normals = np.cross(triples[:, 1] - triples[:, 0], triples[:, 2] - triples[:, 0])
-    length = np.linalg.norm(normals, axis=1)
-    normals = normals / np.where(length > 0, length, 1)[:, None]
-    normals *= -np.sign(normals[:, 1:2] + 1e-12)  # point up (rect -y)
-    upright = -normals[:, 1] > np.cos(np.radians(config.ground_max_tilt_deg))
-    offsets = -np.einsum("kj,kj->k", normals, triples[:, 0])
-    residual = np.abs(candidates @ normals.T + offsets)
-    inliers = ((residual < config.ground_inlier_m) & upright & (length > 0)).sum(axis=0)
-    best = int(np.argmax(inliers))
-    on_plane = candidates[residual[:, best] < config.ground_inlier_m]
-    if len(on_plane) < 3 or not upright[best]:
-        return GroundPlane.level(config.camera_height_m)
-    centroid = on_plane.mean(axis=0)
-    normal = np.linalg.svd(on_plane - centroid, full_matrices=False)[2][2]
-    normal = normal * -np.sign(normal[1])
-    return GroundPlane(normal, float(-normal @ centroid))
-
-
 def cluster_bev(points_xz: np.ndarray, cell_m: float) -> np.ndarray:
     """(N,) cluster label per (N, 2) BEV point: 8-connected occupied cells of a square grid."""
     if len(points_xz) == 0:
@@ -223,49 +198,6 @@ def cluster_bev(points_xz: np.ndarray, cell_m: float) -> np.ndarray:
     grid[cells[:, 0], cells[:, 1]] = True
     labels, _ = ndimage.label(grid, structure=np.ones((3, 3), bool))
     return labels[cells[:, 0], cells[:, 1]] - 1
-
-
-def fit_rectangle_lshape(
-    points_xz: np.ndarray, config: ClustersConfig
-) -> tuple[np.ndarray, np.ndarray]:
-    """Best rectangle of (N, 2) BEV points by the closeness criterion.
-
-    Searches edge angles in [0°, 90°) every ``coarse_yaw_step_deg`` with the smoother
-    ``coarse_closeness_floor_m`` (a sharp criterion can fall between coarse angles), then every
-    ``yaw_step_deg`` around the best coarse angle with ``closeness_floor_m``. Returns ``axes``
-    (2, 2), the rectangle's two unit edge directions as rows, and ``extent`` (2, 2): rows
-    (min, max) of the points' coordinates along each axis.
-    """
-    step = config.coarse_yaw_step_deg
-    coarse = np.arange(0.0, 90.0, step)
-    best = coarse[np.argmax(_closeness(points_xz, coarse, config.coarse_closeness_floor_m))]
-    fine = best + np.arange(-step, step + 1e-9, config.yaw_step_deg)
-    angle = np.radians(fine[np.argmax(_closeness(points_xz, fine, config.closeness_floor_m))])
-    axes = np.array([[np.cos(angle), np.sin(angle)], [-np.sin(angle), np.cos(angle)]])
-    return axes, _extent(points_xz, axes)
-
-
-def _closeness(points_xz: np.ndarray, angles_deg: np.ndarray, floor_m: float) -> np.ndarray:
-    """(A,) closeness of (N, 2) points to the edges of their bounding rectangle at each angle."""
-    angles = np.radians(angles_deg)
-    c1 = np.outer(np.cos(angles), points_xz[:, 0]) + np.outer(np.sin(angles), points_xz[:, 1])
-    c2 = np.outer(-np.sin(angles), points_xz[:, 0]) + np.outer(np.cos(angles), points_xz[:, 1])
-    d1 = np.minimum(c1.max(1, keepdims=True) - c1, c1 - c1.min(1, keepdims=True))
-    d2 = np.minimum(c2.max(1, keepdims=True) - c2, c2 - c2.min(1, keepdims=True))
-    return (1.0 / np.maximum(np.minimum(d1, d2), floor_m)).sum(axis=1)
-
-
-def fit_axes_pca(points_xz: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Principal axes (2, 2) of (N, 2) BEV points (major first) and their (2, 2) extent."""
-    centred = points_xz - points_xz.mean(axis=0)
-    _, vectors = np.linalg.eigh(centred.T @ centred)
-    axes = vectors[:, ::-1].T
-    return axes, _extent(points_xz, axes)
-
-
-def _extent(points_xz: np.ndarray, axes: np.ndarray) -> np.ndarray:
-    coords = points_xz @ axes.T
-    return np.stack([coords.min(axis=0), coords.max(axis=0)], axis=1)
 
 
 def _range_fit(value: float, bounds: tuple[float, float], tolerance: float) -> float:
@@ -291,30 +223,6 @@ def classify(
     return name, fits[name]
 
 
-def complete_extents(extent: np.ndarray, sizes) -> np.ndarray:
-    """(2, 2) rows (min, max) of an object's extent along each of its box axes, each grown to
-    the class size in ``sizes`` (2,) away from the sensor at coordinate 0.
-
-    The LiDAR sees the faces turned to it, so the face the points lie on is the near one and
-    the box grows beyond the far end; where the sensor looks along the face (the extent
-    straddles 0) it grows equally both ways; an extent already as long as the size is kept.
-    Shared by this detector and the fusion's box fitting (``fusion.refine.fit_center_bev``).
-    """
-    completed = np.array(extent, np.float64)
-    for axis, size in enumerate(sizes):
-        low, high = completed[axis]
-        grow = size - (high - low)
-        if grow <= 0:
-            continue
-        if low > 0:
-            completed[axis] = low, high + grow
-        elif high < 0:
-            completed[axis] = low - grow, high
-        else:
-            completed[axis] = low - grow / 2, high + grow / 2
-    return completed
-
-
 def _fit_box(points_rect: np.ndarray, heights: np.ndarray, ground_y: np.ndarray, config):
     """One cluster's box ``(class, score, [x, y, z, h, w, l, ry])``, or None if no class fits.
 
@@ -322,7 +230,13 @@ def _fit_box(points_rect: np.ndarray, heights: np.ndarray, ground_y: np.ndarray,
     rect y of the ground under them.
     """
     xz = _fit_points(points_rect, config)
-    axes, extent = fit_rectangle_lshape(xz, config)
+    axes, extent = fit_rectangle_lshape(
+        xz,
+        coarse_step_deg=config.coarse_yaw_step_deg,
+        step_deg=config.yaw_step_deg,
+        coarse_floor_m=config.coarse_closeness_floor_m,
+        floor_m=config.closeness_floor_m,
+    )
     sides = extent[:, 1] - extent[:, 0]
     height = float(heights.max())
     name, score = classify(sides.max(), sides.min(), height, len(points_rect), config)
@@ -419,7 +333,7 @@ def detect_clusters(points_rect: np.ndarray, config: ClustersConfig) -> list[tup
     points_rect = points_rect[(depth >= config.min_depth_m) & (depth <= config.max_depth_m)]
     if len(points_rect) == 0:
         return []
-    plane = fit_ground_plane(points_rect, config)
+    plane = fit_ground_plane(points_rect, config.ground)
     heights = plane.height(points_rect)
     ground_y = plane.ground_y(points_rect[:, 0], points_rect[:, 2])
     above = (heights > config.ground_clearance_m) & (heights < config.max_height_m)
