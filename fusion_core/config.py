@@ -29,7 +29,7 @@ GROUND_MODELS = ("plane", "camera_height")
 
 @dataclass(frozen=True, slots=True)
 class LiftingConfig:
-    """Lifting a 2D mask to its LiDAR points (sync + lifting steps)."""
+    """Lifting a 2D mask to its LiDAR points (points-in-view + lifting steps)."""
 
     #: pixels peeled off the mask border, so points bleeding onto the background stay out
     mask_erosion_px: int = 2

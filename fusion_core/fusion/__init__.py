@@ -1,10 +1,10 @@
-"""Decision-level camera–LiDAR fusion, one small module per step (see DESIGN.md's data flow).
+"""Decision-level camera–LiDAR fusion, one small module per step (data flow: docs/architecture.md).
 
-:func:`fuse` (:mod:`.engine`) runs them all on one frame: :mod:`.sync` (points in view, ground
-removed), :mod:`.lifting` (a mask's points → a 3D centre, with :mod:`.clustering`'s DBSCAN),
-:mod:`.matching`, :mod:`.combination`, :mod:`.decisions` (rescue, judged by :mod:`.visibility`;
-override, with :mod:`.growth` and :mod:`.pseudo3d`; sizes from :mod:`.priors`), :mod:`.refine`;
-:mod:`.record` turns the result into JSON and back.
+:func:`fuse` (:mod:`.engine`) runs them all on one frame: :mod:`.points_in_view` (their pixels,
+ground removed), :mod:`.lifting` (a mask's points → a 3D centre, with :mod:`.clustering`'s
+DBSCAN), :mod:`.matching`, :mod:`.combination`, :mod:`.decisions` (rescue, judged by
+:mod:`.visibility`; override, with :mod:`.growth` and :mod:`.pseudo3d`; sizes from
+:mod:`.priors`), :mod:`.refine`; :mod:`.record` turns the result into JSON and back.
 """
 
 from fusion_core.fusion.engine import fuse

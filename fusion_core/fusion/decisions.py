@@ -22,10 +22,10 @@ from fusion_core.fusion.combination import combine_scores
 from fusion_core.fusion.growth import WholeScan, grow_cluster
 from fusion_core.fusion.lifting import LiftedObject
 from fusion_core.fusion.matching import Match
+from fusion_core.fusion.points_in_view import PointsInView
 from fusion_core.fusion.priors import ClassPrior
 from fusion_core.fusion.pseudo3d import pseudo3d_box
 from fusion_core.fusion.refine import fit_center_bev, principal_yaw, resolve_heading
-from fusion_core.fusion.sync import SyncedPoints
 from fusion_core.fusion.visibility import Visibility
 from fusion_core.model import Boxes3D, Calibration, Candidate, Detections2D, Provenance, Rule
 
@@ -131,7 +131,7 @@ def override(
     detections: Detections2D,
     lifted: LiftedObject,
     prior: ClassPrior,
-    synced: SyncedPoints,
+    in_view: PointsInView,
     calib: Calibration,
     image_shape: tuple[int, int],
     config: FusionConfig,
@@ -159,13 +159,13 @@ def override(
         if isinstance(grown, str):
             return Candidate("camera", index, name, score, f"{unmatched_reason}; {grown}")
         cluster, growth = grown
-        box7, detail = cluster_box(cluster, prior, synced, config)
+        box7, detail = cluster_box(cluster, prior, in_view, config)
         rule = Rule.OVERRIDE_CLUSTER
         detail = f"{unmatched_reason}; {detail}{growth}"
     else:
         mask = None if detections.mask is None else detections.mask[index]
         box7, detail = pseudo3d_box(
-            detections.xyxy[index], mask, prior, calib, synced.ground, image_shape, config.pseudo3d
+            detections.xyxy[index], mask, prior, calib, in_view.ground, image_shape, config.pseudo3d
         )
         rule = Rule.OVERRIDE_PRIOR
         detail = f"{lifted.reason}; {detail}"
@@ -217,7 +217,7 @@ def _grown_cluster(
 
 
 def cluster_box(
-    cluster_rect: np.ndarray, prior: ClassPrior, synced: SyncedPoints, config: FusionConfig
+    cluster_rect: np.ndarray, prior: ClassPrior, in_view: PointsInView, config: FusionConfig
 ) -> tuple[np.ndarray, str]:
     """The (7,) rect box of the class size ``prior`` fitted to a lifted (K, 3) cluster, standing
     on the ground, and how its yaw was chosen."""
@@ -232,7 +232,7 @@ def cluster_box(
         yaw = default_yaw
         how = f"default yaw (elongation {elongation:.1f} < {config.refinement.min_elongation})"
     x, z = fit_center_bev(xz, yaw, w, length)
-    y = float(synced.ground.ground_y(np.array([x]), np.array([z]))[0])
+    y = float(in_view.ground.ground_y(np.array([x]), np.array([z]))[0])
     box7 = np.array([x, y, z, h, w, length, yaw])
     return box7, f"{prior_name(prior)} fitted to {len(xz)} lifted points; {how}"
 

@@ -1,10 +1,10 @@
 """``fuse(frame, dets2d, boxes3d, config) -> FusionResult``: the decision fusion of one frame.
 
-LiDAR scores calibrated (where the config says how) → sync → lift each camera detection →
-match to the LiDAR boxes → matched / rescue (by how well the camera could see the box) /
-override (its cluster grown in the whole scan) → refine every fused box. Every output carries
-its :class:`~fusion_core.model.Provenance` and every input that does not make it a
-:class:`~fusion_core.model.Candidate` with the reason.
+LiDAR scores calibrated (where the config says how) → points in view (ground removed) → lift
+each camera detection → match to the LiDAR boxes → matched / rescue (by how well the camera
+could see the box) / override (its cluster grown in the whole scan) → refine every fused box.
+Every output carries its :class:`~fusion_core.model.Provenance` and every input that does not
+make it a :class:`~fusion_core.model.Candidate` with the reason.
 """
 
 from __future__ import annotations
@@ -19,9 +19,9 @@ from fusion_core.fusion.decisions import Draft, matched, override, rescue
 from fusion_core.fusion.growth import WholeScan
 from fusion_core.fusion.lifting import LiftedObject, lift
 from fusion_core.fusion.matching import Match, match_objects
+from fusion_core.fusion.points_in_view import PointsInView, points_in_view
 from fusion_core.fusion.priors import ClassPrior, load_class_priors
 from fusion_core.fusion.refine import refine_box
-from fusion_core.fusion.sync import SyncedPoints, synchronise
 from fusion_core.fusion.visibility import Occluder, box_visibility
 from fusion_core.geometry import alpha_from_rotation_y, bev_iou, project_boxes_to_image
 from fusion_core.model import (
@@ -43,12 +43,12 @@ def fuse(
     priors = class_priors(config)
     boxes3d = calibrated(boxes3d, config)
     lidar_boxes7, lidar_centers = boxes3d.array7, boxes3d.center  # (M, 7), (M, 3) rect
-    synced = synchronise(frame, config.lifting)
+    in_view = points_in_view(frame, config.lifting)
     dropped: list[Candidate] = []
     camera_rows = _fused_rows("camera", dets2d.class_name, dets2d.score, config, dropped)
     lidar_rows = _fused_rows("lidar", boxes3d.class_name, boxes3d.score, config, dropped)
     lifted = {
-        i: lift(synced, dets2d, i, priors[str(dets2d.class_name[i])], config.lifting)
+        i: lift(in_view, dets2d, i, priors[str(dets2d.class_name[i])], config.lifting)
         for i in camera_rows
     }
     supported = np.array([i for i in camera_rows if lifted[i].supported], np.int64)
@@ -70,7 +70,7 @@ def fuse(
             seen = box_visibility(lidar_boxes7[j], occluders, frame.calib.P2, frame.image_shape)
             _keep(rescue(int(j), boxes3d, config.decisions, seen), drafts, dropped)
     scan = WholeScan(
-        frame.points_velo, frame.calib, synced.ground, config.lifting.ground_clearance_m
+        frame.points_velo, frame.calib, in_view.ground, config.lifting.ground_clearance_m
     )
     distance_row = {int(i): row for row, i in enumerate(supported)}
     for i in camera_rows:
@@ -87,7 +87,7 @@ def fuse(
             dets2d,
             lifted_i,
             prior,
-            synced,
+            in_view,
             frame.calib,
             frame.image_shape,
             config,
@@ -97,7 +97,7 @@ def fuse(
         if isinstance(decision, Draft):
             decision = _unless_overlapping(decision, drafts, config)
         _keep(decision, drafts, dropped)
-    objects = tuple(_finish(k, draft, synced, frame, config) for k, draft in enumerate(drafts))
+    objects = tuple(_finish(k, draft, in_view, frame, config) for k, draft in enumerate(drafts))
     return FusionResult(frame.frame_id, objects, tuple(dropped))
 
 
@@ -209,11 +209,11 @@ def _keep(decision: Draft | Candidate, drafts: list[Draft], dropped: list[Candid
 
 
 def _finish(
-    object_id: int, draft: Draft, synced: SyncedPoints, frame: Frame, config: FusionConfig
+    object_id: int, draft: Draft, in_view: PointsInView, frame: Frame, config: FusionConfig
 ) -> FusedObject:
     """The fused object of a draft: refined, with alpha and its 2D box."""
     if config.refinement.enabled:
-        box7, refinement = refine_box(draft.box7, synced.object_points, config.refinement)
+        box7, refinement = refine_box(draft.box7, in_view.object_points, config.refinement)
     else:
         box7, refinement = draft.box7, Refinement(False, "refinement is disabled")
     box2d = draft.box2d

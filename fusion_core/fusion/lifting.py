@@ -20,8 +20,8 @@ import numpy as np
 
 from fusion_core.config import LiftingConfig
 from fusion_core.fusion.clustering import found_clusters
+from fusion_core.fusion.points_in_view import PointsInView
 from fusion_core.fusion.priors import ClassPrior
-from fusion_core.fusion.sync import SyncedPoints
 from fusion_core.model import Detections2D
 
 
@@ -85,12 +85,12 @@ def mask_pixels_of(detections: Detections2D, index: int, erosion_px: int) -> np.
 
 
 def points_in_detection(
-    synced: SyncedPoints, detections: Detections2D, index: int, erosion_px: int
+    in_view: PointsInView, detections: Detections2D, index: int, erosion_px: int
 ) -> np.ndarray:
-    """(K,) indices into ``synced`` of the above-ground points inside detection ``index``."""
+    """(K,) indices into ``in_view`` of the above-ground points inside detection ``index``."""
     x1, y1, x2, y2 = detections.xyxy[index]
-    column, row = synced.pixel[:, 0], synced.pixel[:, 1]
-    in_box = synced.above_ground & (column >= x1) & (column <= x2) & (row >= y1) & (row <= y2)
+    column, row = in_view.pixel[:, 0], in_view.pixel[:, 1]
+    in_box = in_view.above_ground & (column >= x1) & (column <= x2) & (row >= y1) & (row <= y2)
     candidates = np.flatnonzero(in_box)
     if detections.mask is None:
         return candidates
@@ -121,15 +121,15 @@ def center_correction_m(cluster_rect: np.ndarray, ray_xz: np.ndarray, prior: Cla
 
 
 def lift(
-    synced: SyncedPoints,
+    in_view: PointsInView,
     detections: Detections2D,
     index: int,
     prior: ClassPrior,
     config: LiftingConfig,
 ) -> LiftedObject:
     """The 3D support of detection ``index`` (class size ``prior``) among the frame's points."""
-    inside = points_in_detection(synced, detections, index, config.mask_erosion_px)
-    points = synced.points_rect[inside]
+    inside = points_in_detection(in_view, detections, index, config.mask_erosion_px)
+    points = in_view.points_rect[inside]
     members = dominant_cluster(points, config)
     cluster = points[members]
     if len(cluster) < config.min_points:

@@ -1,4 +1,4 @@
-"""Step 1, sync: the frame's points as the camera sees them, with the ground taken out.
+"""Step 1: the frame's points as the camera sees them, with the ground taken out.
 
 The scan is projected into image_2 once per frame (``frame.projected``, cached on the Frame):
 points in front of the camera whose pixel is inside the image. Here they get their integer
@@ -22,7 +22,7 @@ RANSAC_SAMPLE_POINTS = 2000
 
 
 @dataclass(frozen=True, slots=True, eq=False)
-class SyncedPoints:
+class PointsInView:
     """The points in view of one frame.
 
     ``pixel``: (M, 2) int64 (column, row) of each point's pixel in image_2.
@@ -67,11 +67,11 @@ def fit_ground(points_rect: np.ndarray, config: LiftingConfig) -> tuple[GroundPl
     return plane, not is_prior
 
 
-def synchronise(frame: Frame, config: LiftingConfig) -> SyncedPoints:
+def points_in_view(frame: Frame, config: LiftingConfig) -> PointsInView:
     """The frame's points in view, their pixels and which of them stand above the ground."""
     projected = frame.projected
     pixel = np.floor(projected.uv).astype(np.int64)
     points = projected.points_rect
     ground, fitted = fit_ground(points, config)
     above = ground.height(points) > config.ground_clearance_m
-    return SyncedPoints(pixel, points, above, points[above], ground, fitted)
+    return PointsInView(pixel, points, above, points[above], ground, fitted)
