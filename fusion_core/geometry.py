@@ -229,14 +229,13 @@ def points_in_boxes_rect(points_rect: np.ndarray, boxes: np.ndarray) -> np.ndarr
     )
 
 
-def project_boxes_to_image(
-    boxes: np.ndarray, P: np.ndarray, image_shape: tuple[int, int], min_depth: float = 0.1
-) -> np.ndarray:
-    """(N, 7) rect boxes -> (N, 4) image boxes (x1, y1, x2, y2) of their projections, pixels.
+def project_boxes_extent(boxes: np.ndarray, P: np.ndarray, min_depth: float = 0.1) -> np.ndarray:
+    """(N, 7) rect boxes -> (N, 4) image boxes (x1, y1, x2, y2) of their whole projections, pixels,
+    not clipped to any image.
 
     The box is first cut at the plane z = ``min_depth``, so boxes partly behind the camera get
-    the box of their visible part; the result is clipped to [0, W − 1] × [0, H − 1] for
-    ``image_shape`` = (H, W). Rows of boxes wholly behind that plane are NaN.
+    the box of their part in front of it (which grows without bound as ``min_depth`` → 0).
+    Rows of boxes wholly behind that plane are NaN.
     """
     corners = box_corners_rect(boxes)  # (N, 8, 3)
     start, end = corners[:, BOX_EDGES[:, 0]], corners[:, BOX_EDGES[:, 1]]  # (N, 12, 3)
@@ -251,13 +250,29 @@ def project_boxes_to_image(
     uv = np.where(keep.reshape(-1, 1), uv, np.nan).reshape(keep.shape + (2,))
     result = np.full((len(corners), 4), np.nan)
     visible = keep.any(axis=1)
-    height, width = image_shape
     uv = uv[visible]
-    result[visible, 0] = np.clip(np.nanmin(uv[..., 0], axis=1), 0, width - 1)
-    result[visible, 1] = np.clip(np.nanmin(uv[..., 1], axis=1), 0, height - 1)
-    result[visible, 2] = np.clip(np.nanmax(uv[..., 0], axis=1), 0, width - 1)
-    result[visible, 3] = np.clip(np.nanmax(uv[..., 1], axis=1), 0, height - 1)
+    result[visible, :2] = np.nanmin(uv, axis=1)
+    result[visible, 2:] = np.nanmax(uv, axis=1)
     return result
+
+
+def clip_boxes_to_image(box2d: np.ndarray, image_shape: tuple[int, int]) -> np.ndarray:
+    """(N, 4) image boxes (x1, y1, x2, y2) clipped to [0, W − 1] × [0, H − 1] for
+    ``image_shape`` = (H, W); NaN rows stay NaN."""
+    height, width = image_shape
+    box2d = np.asarray(box2d, np.float64).reshape(-1, 4)
+    return np.clip(box2d, 0, [width - 1, height - 1, width - 1, height - 1])
+
+
+def project_boxes_to_image(
+    boxes: np.ndarray, P: np.ndarray, image_shape: tuple[int, int], min_depth: float = 0.1
+) -> np.ndarray:
+    """(N, 7) rect boxes -> (N, 4) image boxes (x1, y1, x2, y2) of their projections, pixels.
+
+    :func:`project_boxes_extent` clipped to the image (:func:`clip_boxes_to_image`); rows of
+    boxes wholly behind the plane z = ``min_depth`` are NaN.
+    """
+    return clip_boxes_to_image(project_boxes_extent(boxes, P, min_depth), image_shape)
 
 
 def alpha_from_rotation_y(rotation_y: np.ndarray, location: np.ndarray) -> np.ndarray:
