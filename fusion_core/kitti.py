@@ -154,12 +154,16 @@ def read_label(path: str | Path) -> Boxes3D:
 
     DontCare rows are kept with class_name "DontCare".
     """
-    return _read_boxes(Path(path), score_required=False)
+    return _read_boxes(Path(path), uniform=False)
 
 
 def read_results(path: str | Path) -> Boxes3D:
-    """Read a KITTI result file: label_2 lines with the 16th field, score, required."""
-    return _read_boxes(Path(path), score_required=True)
+    """Read a KITTI result file: label_2 lines with the 16th field, score.
+
+    A file with no score column at all (a label_2 file, such as an exported label folder) reads
+    as results of score 1.0; one that mixes 15- and 16-field lines raises :class:`LabelError`.
+    """
+    return _read_boxes(Path(path), uniform=True)
 
 
 def format_kitti_lines(boxes: Boxes3D, with_score: bool) -> str:
@@ -333,16 +337,24 @@ class KittiDataset:
         return path
 
 
-def _read_boxes(path: Path, score_required: bool) -> Boxes3D:
-    counts = (16,) if score_required else (15, 16)
+def _read_boxes(path: Path, uniform: bool) -> Boxes3D:
+    """The boxes of a label_2 / result file; ``uniform``: every line has the first line's count."""
     names, numbers = [], []
+    first: tuple[int, int] | None = None  # (line number, field count) of the first line
     for number, line in enumerate(_read_lines(path, LabelError), start=1):
         parts = line.split()
         if not parts:
             continue
-        if len(parts) not in counts:
-            expected = " or ".join(map(str, counts))
-            raise LabelError(path, f"expected {expected} fields, got {len(parts)}", number)
+        if len(parts) not in (15, 16):
+            raise LabelError(path, f"expected 15 or 16 fields, got {len(parts)}", number)
+        first = first or (number, len(parts))
+        if uniform and len(parts) != first[1]:
+            raise LabelError(
+                path,
+                f"expected {first[1]} fields as on line {first[0]}, got {len(parts)} "
+                "(a result file has a score on every line or on none)",
+                number,
+            )
         row = [1.0] * 16
         for index, text in enumerate(parts[1:], start=1):
             try:

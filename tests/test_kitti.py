@@ -307,9 +307,19 @@ def test_label_non_number(training, tmp_path):
     assert message.startswith(f"{path}:2: ") and "field 13 (y)" in message and "'1.6o'" in message
 
 
-def test_result_without_score(training, tmp_path):
-    path = copy_of(training / "label_2" / "000000.txt", tmp_path)
-    with pytest.raises(LabelError, match=r"000000\.txt:1: expected 16 fields, got 15"):
+def test_results_without_score_column_read_as_score_one(training, tmp_path):
+    path = copy_of(training / "label_2" / "000008.txt", tmp_path)
+    boxes = read_results(path)
+    np.testing.assert_array_equal(boxes.score, 1.0)
+    np.testing.assert_array_equal(boxes.array7, read_label(path).array7)
+
+
+def test_results_mixing_scored_and_unscored_lines(training, tmp_path):
+    path = tmp_path / "000008.txt"
+    lines = (training / "label_2" / "000008.txt").read_text().splitlines()
+    lines[0] += " 0.9"
+    path.write_text("\n".join(lines))
+    with pytest.raises(LabelError, match=r"000008\.txt:2: expected 16 fields as on line 1, got 15"):
         read_results(path)
 
 
