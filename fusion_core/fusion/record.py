@@ -47,16 +47,33 @@ def result_from_dict(data: dict[str, Any], source: str = "fusion record") -> Fus
         raise InputFileError(source, f"not a fusion record ({type(exc).__name__}: {exc})") from None
 
 
+def provenance_to_dict(provenance: Provenance) -> dict[str, Any]:
+    """The provenance as a JSON-safe dict (``refinement`` a nested dict, or None)."""
+    data = _plain(Provenance, provenance)
+    data["rule"] = str(provenance.rule)
+    if provenance.refinement is not None:
+        data["refinement"] = _plain(Refinement, provenance.refinement)
+    return data
+
+
+def provenance_from_dict(data: dict[str, Any]) -> Provenance:
+    """The :class:`Provenance` of :func:`provenance_to_dict`'s output (absent keys take their
+    defaults); raises KeyError, TypeError or ValueError on a malformed dict."""
+    p = dict(data)
+    p["rule"] = Rule(p["rule"])
+    if p.get("lifted_center") is not None:
+        p["lifted_center"] = tuple(float(v) for v in p["lifted_center"])
+    if p.get("refinement") is not None:
+        p["refinement"] = Refinement(**p["refinement"])
+    return Provenance(**p)
+
+
 def _object_to_dict(obj: FusedObject) -> dict[str, Any]:
     box = obj.box
-    provenance = _plain(Provenance, obj.provenance)
-    provenance["rule"] = str(obj.provenance.rule)
-    if obj.provenance.refinement is not None:
-        provenance["refinement"] = _plain(Refinement, obj.provenance.refinement)
     return {
         "object_id": obj.object_id,
         "box": {f.name: _json_value(getattr(box, f.name)[0]) for f in fields(Boxes3D)},
-        "provenance": provenance,
+        "provenance": provenance_to_dict(obj.provenance),
     }
 
 
@@ -73,13 +90,7 @@ def _object_from_dict(data: dict[str, Any]) -> FusedObject:
         occluded=[b["occluded"]],
         alpha=[b["alpha"]],
     )
-    p = dict(data["provenance"])
-    p["rule"] = Rule(p["rule"])
-    if p.get("lifted_center") is not None:
-        p["lifted_center"] = tuple(float(v) for v in p["lifted_center"])
-    if p.get("refinement") is not None:
-        p["refinement"] = Refinement(**p["refinement"])
-    return FusedObject(int(data["object_id"]), box, Provenance(**p))
+    return FusedObject(int(data["object_id"]), box, provenance_from_dict(data["provenance"]))
 
 
 def _plain(cls, value) -> dict[str, Any]:
