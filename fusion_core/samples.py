@@ -164,15 +164,19 @@ def sample_root(fetch: Fetch = urllib_fetch) -> Path:
 
     ``fetch`` downloads one file when the cache must be filled (see :data:`Fetch`).
     """
+    return local_sample_root() or _filled_cache(cache_dir(), fetch)
+
+
+def local_sample_root() -> Path | None:
+    """The sample pack when it is on this machine (rules 1 and 2 of the module docstring),
+    without downloading anything; None when it is not."""
     if os.environ.get(DATA_ENV):
         root = Path(os.environ[DATA_ENV])
         if not root.is_dir():
             raise DatasetError(f"{root}: ${DATA_ENV} names no folder")
         return root
     shared = PROJECT_ROOT.parent / "shared"
-    if shared.is_dir():
-        return shared
-    return _filled_cache(cache_dir(), fetch)
+    return shared if shared.is_dir() else None
 
 
 @cache
