@@ -65,18 +65,24 @@ class RunFolder:
             detections_path(self.root / "camera", frame_id),
         ]
 
-    def read(self, frame: Frame, with_camera: bool = True) -> RunFrame:
-        """The frame's outputs (the camera detections only ``with_camera``); baseline and camera
-        files are optional, the others not."""
-        fused_path, baseline_path, result_path, camera_path = self.input_paths(frame.frame_id)
-        baseline = read_results(baseline_path) if baseline_path.is_file() else Boxes3D.empty()
+    def result(self, frame_id: str) -> FusionResult:
+        """The frame's fusion record (``frames/NNNNNN.json``), which every fused frame has."""
+        result_path = self.input_paths(frame_id)[2]
         if not result_path.is_file():
             raise InputFileError(result_path, "missing: every fused frame needs its record")
         result = result_from_dict(_read_json(result_path), source=str(result_path))
-        if result.frame_id != frame.frame_id:
+        if result.frame_id != frame_id:
             raise InputFileError(
-                result_path, f"frame_id {result.frame_id!r}: expected {frame.frame_id!r}"
+                result_path, f"frame_id {result.frame_id!r}: expected {frame_id!r}"
             )
+        return result
+
+    def read(self, frame: Frame, with_camera: bool = True) -> RunFrame:
+        """The frame's outputs (the camera detections only ``with_camera``); baseline and camera
+        files are optional, the others not."""
+        fused_path, baseline_path, _, camera_path = self.input_paths(frame.frame_id)
+        baseline = read_results(baseline_path) if baseline_path.is_file() else Boxes3D.empty()
+        result = self.result(frame.frame_id)
         camera = None
         if with_camera and camera_path.is_file():
             camera = read_detections(camera_path, frame.image_shape)
