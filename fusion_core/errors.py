@@ -48,6 +48,11 @@ class LabelError(InputFileError):
     """A label_2 / result line has the wrong number of fields or a non-number."""
 
 
+class OpenLabelError(InputFileError):
+    """An OpenLABEL file breaks the 1.0 schema, or refers to a coordinate system, stream, object
+    or frame it does not declare, or holds a value of the wrong length."""
+
+
 class ModelFileError(InputFileError):
     """A model file is not what its source expects (not ONNX, other inputs or outputs, a bad
     checkpoint)."""
