@@ -1,0 +1,99 @@
+"""``fusion-review export RUN --format kitti|openlabel --out DIR``: a run's labels as files.
+
+Exports the labels of every frame of a ``fusion-review run`` output folder (:func:`frame_labels`),
+all but the rejected ones, with the image fields KITTI derives from the 3D box:
+
+* ``kitti``: ``DIR/label_2/NNNNNN.txt``, one complete label_2 file a frame (15 fields, no
+  score); ``eval`` and ``compare`` read such a folder as results of score 1;
+* ``openlabel``: ``DIR/openlabel.json``, ASAM OpenLABEL 1.0 of all frames, checked and validated
+  against the sample pack's JSON schema (or ``--schema``).
+
+Calibration and image sizes come from the run's dataset (its ``run.json``) or ``--dataset``.
+Every file is written atomically.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Iterator
+from pathlib import Path
+
+from tqdm import tqdm
+
+from fusion_core.annotation.kitti_labels import write_kitti_labels
+from fusion_core.annotation.labels import Label, labels_from_result
+from fusion_core.annotation.openlabel import FrameLabels, sample_schema_path, write_openlabel
+from fusion_core.errors import DatasetError
+from fusion_core.kitti import KittiDataset
+from fusion_core.report.inputs import RunFolder
+
+FORMATS = ("kitti", "openlabel")
+
+
+def register(subparsers) -> None:
+    parser = subparsers.add_parser(
+        "export",
+        help="write a run's labels as KITTI label_2 files or ASAM OpenLABEL 1.0 JSON",
+        description="Export the labels of every frame of a `fusion-review run` output folder "
+        "(rejected ones left out) as complete KITTI label_2 files or one OpenLABEL 1.0 file.",
+    )
+    parser.add_argument("run", type=Path, help="output folder of `fusion-review run`")
+    parser.add_argument("--format", required=True, choices=FORMATS, help="file format")
+    parser.add_argument(
+        "--out", required=True, type=Path, help="folder for label_2/ or openlabel.json"
+    )
+    parser.add_argument(
+        "--dataset", help="KITTI root of the run's frames (default: the dataset in run.json)"
+    )
+    parser.add_argument(
+        "--schema",
+        type=Path,
+        help="OpenLABEL JSON schema to validate against (default: the sample pack's)",
+    )
+    parser.set_defaults(func=export)
+
+
+def frame_labels(run_root: str | Path, frame_id: str) -> tuple[Label, ...]:
+    """The labels of one frame of a run as they stand: one unreviewed label per fused object."""
+    return labels_from_result(RunFolder(run_root).result(frame_id))
+
+
+def export(args: argparse.Namespace) -> int:
+    run = RunFolder(args.run)
+    dataset_root = args.dataset or run.run_record().get("dataset")
+    if not dataset_root:
+        raise DatasetError(f"{args.run / 'run.json'}: names no dataset; give --dataset")
+    dataset = KittiDataset(dataset_root)
+    frame_ids = run.frame_ids()
+    counts = {"exported": 0, "rejected": 0}
+
+    def frames() -> Iterator[FrameLabels]:
+        for frame_id in tqdm(frame_ids, unit="frame", desc="export"):
+            frame = dataset.frame(frame_id)
+            labels = frame_labels(args.run, frame_id)
+            counts["exported"] += sum(label.exported for label in labels)
+            counts["rejected"] += sum(not label.exported for label in labels)
+            yield FrameLabels(frame, labels, run.read(frame).camera)
+
+    if args.format == "kitti":
+        target = args.out / "label_2"
+        for item in frames():
+            write_kitti_labels(
+                target / f"{item.frame.frame_id}.txt", item.labels, item.frame, item.camera
+            )
+    else:
+        target = args.out / "openlabel.json"
+        schema = args.schema or sample_schema_path()
+        if schema is None:
+            print(
+                "fusion-review: warning: no OpenLABEL schema found (give --schema); the file "
+                "is checked but not validated against the schema",
+                file=sys.stderr,
+            )
+        write_openlabel(target, frames(), schema)
+    print(
+        f"exported {counts['exported']} labels of {len(frame_ids)} frames to {target} "
+        f"({counts['rejected']} rejected left out)"
+    )
+    return 0
