@@ -1,13 +1,14 @@
-"""Decision-level camera–LiDAR fusion, one small module per step (see DESIGN.md's data flow).
+"""Decision-level camera–LiDAR fusion, one small module per step (see docs/architecture.md).
 
 :func:`fuse` (:mod:`.engine`) runs them all on one frame: :mod:`.sync` (points in view, ground
 removed), :mod:`.lifting` (a mask's points → a 3D centre, with :mod:`.clustering`'s DBSCAN),
 :mod:`.matching`, :mod:`.combination`, :mod:`.decisions` (rescue, judged by :mod:`.visibility`;
 override, with :mod:`.growth` and :mod:`.pseudo3d`; sizes from :mod:`.priors`), :mod:`.refine`;
+:class:`FrameFusion` decides single inputs the same way (for a review's corrections);
 :mod:`.record` turns the result into JSON and back.
 """
 
-from fusion_core.fusion.engine import fuse
+from fusion_core.fusion.engine import FrameFusion, fuse, unless_overlapping
 from fusion_core.fusion.record import result_from_dict, result_to_dict
 
-__all__ = ["fuse", "result_from_dict", "result_to_dict"]
+__all__ = ["FrameFusion", "fuse", "result_from_dict", "result_to_dict", "unless_overlapping"]

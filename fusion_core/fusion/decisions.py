@@ -137,9 +137,11 @@ def override(
     config: FusionConfig,
     unmatched_reason: str,
     scan: WholeScan | None = None,
+    forced: bool = False,
 ) -> Draft | Candidate:
     """An unmatched camera object: a 3D box from visual data when confident enough, else a
-    dropped candidate (``unmatched_reason`` says why no LiDAR box took it).
+    dropped candidate (``unmatched_reason`` says why no LiDAR box took it). ``forced``: an
+    annotator asks for the box, whatever the camera score and the ``override`` switch.
 
     ``scan``: the frame's whole scan, to grow the lifted cluster in
     (:func:`~fusion_core.fusion.growth.grow_cluster`); the cluster is fitted as lifted
@@ -147,7 +149,7 @@ def override(
     stays smaller than its class can show is skipped."""
     decisions = config.decisions
     name, score = str(detections.class_name[index]), float(detections.score[index])
-    if not decisions.override or score < decisions.override_min_score:
+    if not forced and (not decisions.override or score < decisions.override_min_score):
         why = (
             "override is disabled"
             if not decisions.override

@@ -40,65 +40,122 @@ def fuse(
 ) -> FusionResult:
     """Fuse one frame's camera detections with its LiDAR boxes (rect frame)."""
     config = config or FusionConfig()
-    priors = class_priors(config)
-    boxes3d = calibrated(boxes3d, config)
-    lidar_boxes7, lidar_centers = boxes3d.array7, boxes3d.center  # (M, 7), (M, 3) rect
-    synced = synchronise(frame, config.lifting)
-    dropped: list[Candidate] = []
-    camera_rows = _fused_rows("camera", dets2d.class_name, dets2d.score, config, dropped)
-    lidar_rows = _fused_rows("lidar", boxes3d.class_name, boxes3d.score, config, dropped)
-    lifted = {
-        i: lift(synced, dets2d, i, priors[str(dets2d.class_name[i])], config.lifting)
-        for i in camera_rows
-    }
-    supported = np.array([i for i in camera_rows if lifted[i].supported], np.int64)
+    fusion = FrameFusion(frame, dets2d, boxes3d, config)
+    dropped = list(fusion.unfused)
+    supported = np.array([i for i in fusion.camera_rows if fusion.lifted[i].supported], np.int64)
     matches, distances = match_objects(
         supported,
-        np.array([lifted[i].center for i in supported]).reshape(-1, 3),
+        np.array([fusion.lifted[i].center for i in supported]).reshape(-1, 3),
         dets2d.class_name[supported],
-        lidar_rows,
-        lidar_centers[lidar_rows],
-        boxes3d.class_name[lidar_rows],
+        fusion.lidar_rows,
+        fusion.boxes.center[fusion.lidar_rows],
+        fusion.boxes.class_name[fusion.lidar_rows],
         config.matching,
     )
-    drafts = [matched(m, dets2d, boxes3d, lifted[m.camera], config.decisions) for m in matches]
+    drafts = [fusion.matched(m) for m in matches]
     matched_lidar = {m.lidar for m in matches}
     matched_camera = {m.camera for m in matches}
-    occluders = _occluders(dets2d, lifted, matches, lidar_centers)
-    for j in lidar_rows:
+    occluders = fusion.occluders(matches)
+    for j in fusion.lidar_rows:
         if j not in matched_lidar:
-            seen = box_visibility(lidar_boxes7[j], occluders, frame.calib.P2, frame.image_shape)
-            _keep(rescue(int(j), boxes3d, config.decisions, seen), drafts, dropped)
-    scan = WholeScan(
-        frame.points_velo, frame.calib, synced.ground, config.lifting.ground_clearance_m
-    )
+            _keep(fusion.rescue(int(j), occluders), drafts, dropped)
     distance_row = {int(i): row for row, i in enumerate(supported)}
-    for i in camera_rows:
+    for i in fusion.camera_rows:
         if i in matched_camera:
             continue
-        lifted_i, prior = lifted[i], priors[str(dets2d.class_name[i])]
+        lifted_i = fusion.lifted[i]
         reason = (
             _unmatched_reason(distances[distance_row[int(i)]], config)
             if lifted_i.supported
             else lifted_i.reason
         )
-        decision = override(
-            int(i),
-            dets2d,
-            lifted_i,
-            prior,
-            synced,
+        decision = fusion.override(int(i), reason)
+        if isinstance(decision, Draft):
+            decision = unless_overlapping(
+                decision,
+                np.array([d.box7 for d in drafts]).reshape(-1, 7),
+                [f"{d.provenance.rule} {d.class_name}" for d in drafts],
+                config,
+            )
+        _keep(decision, drafts, dropped)
+    objects = tuple(fusion.finish(k, draft) for k, draft in enumerate(drafts))
+    return FusionResult(frame.frame_id, objects, tuple(dropped))
+
+
+class FrameFusion:
+    """One frame's inputs made ready for the decisions, and the decisions on single inputs.
+
+    ``boxes``: the LiDAR boxes (rect) with their scores calibrated; ``synced``: the points in
+    view; ``lifted``: every camera detection of a fused class (rows ``camera_rows``) lifted into
+    3D; ``lidar_rows``: the LiDAR boxes of a fused class; ``unfused``: the inputs of other
+    classes, as dropped candidates. :func:`fuse` decides every input with these methods; a
+    review re-decides single inputs (an annotator's unmatch, match or added box) with the same.
+    """
+
+    def __init__(self, frame: Frame, dets2d: Detections2D, boxes3d: Boxes3D, config: FusionConfig):
+        self.frame, self.detections, self.config = frame, dets2d, config
+        self.priors = class_priors(config)
+        self.boxes = calibrated(boxes3d, config)
+        self.synced = synchronise(frame, config.lifting)
+        unfused: list[Candidate] = []
+        self.camera_rows = _fused_rows("camera", dets2d.class_name, dets2d.score, config, unfused)
+        self.lidar_rows = _fused_rows(
+            "lidar", self.boxes.class_name, self.boxes.score, config, unfused
+        )
+        self.unfused = tuple(unfused)
+        self.lifted: dict[int, LiftedObject] = {
+            int(i): lift(
+                self.synced, dets2d, i, self.priors[str(dets2d.class_name[i])], config.lifting
+            )
+            for i in self.camera_rows
+        }
+        self.scan = WholeScan(
+            frame.points_velo, frame.calib, self.synced.ground, config.lifting.ground_clearance_m
+        )
+
+    def matched(self, match: Match) -> Draft:
+        """The draft of a matched pair (camera row, LiDAR row)."""
+        return matched(
+            match, self.detections, self.boxes, self.lifted[match.camera], self.config.decisions
+        )
+
+    def occluders(self, matches: list[Match]) -> list[Occluder]:
+        """What the camera saw, at its distance, given the frame's ``matches``."""
+        return _occluders(self.detections, self.lifted, matches, self.boxes.center)
+
+    def rescue(self, lidar: int, occluders: list[Occluder]) -> Draft | Candidate:
+        """LiDAR row ``lidar`` left unmatched: rescued by its score and how well the camera, whose
+        view ``occluders`` describe, could see it; or dropped."""
+        frame = self.frame
+        seen = box_visibility(
+            self.boxes.array7[lidar], occluders, frame.calib.P2, frame.image_shape
+        )
+        return rescue(lidar, self.boxes, self.config.decisions, seen)
+
+    def override(
+        self, camera: int, unmatched_reason: str, forced: bool = False
+    ) -> Draft | Candidate:
+        """Camera row ``camera`` left unmatched (``unmatched_reason`` says why): an override box
+        when confident enough (or ``forced``: an annotator's request), or dropped. Overlaps with
+        other objects are not checked here (:func:`unless_overlapping`)."""
+        frame = self.frame
+        return override(
+            camera,
+            self.detections,
+            self.lifted[camera],
+            self.priors[str(self.detections.class_name[camera])],
+            self.synced,
             frame.calib,
             frame.image_shape,
-            config,
-            reason,
-            scan,
+            self.config,
+            unmatched_reason,
+            self.scan,
+            forced,
         )
-        if isinstance(decision, Draft):
-            decision = _unless_overlapping(decision, drafts, config)
-        _keep(decision, drafts, dropped)
-    objects = tuple(_finish(k, draft, synced, frame, config) for k, draft in enumerate(drafts))
-    return FusionResult(frame.frame_id, objects, tuple(dropped))
+
+    def finish(self, object_id: int, draft: Draft) -> FusedObject:
+        """The fused object of a draft: refined, with alpha and its 2D box."""
+        return _finish(object_id, draft, self.synced, self.frame, self.config)
 
 
 def _occluders(
@@ -182,24 +239,25 @@ def _unmatched_reason(distances: np.ndarray, config: FusionConfig) -> str:
     )
 
 
-def _unless_overlapping(
-    draft: Draft, drafts: list[Draft], config: FusionConfig
+def unless_overlapping(
+    draft: Draft, others_box7: np.ndarray, other_names: list[str], config: FusionConfig
 ) -> Draft | Candidate:
-    """An override box overlapping a fused object is that object seen again: a candidate."""
+    """An override ``draft`` overlapping one of the frame's other objects ((K, 7) rect boxes,
+    named like "matched Car") by more than ``override_max_overlap_iou`` is that object seen
+    again: a candidate."""
     limit = config.decisions.override_max_overlap_iou
-    if not drafts:
+    if not len(others_box7):
         return draft
-    overlap = bev_iou(draft.box7[None], np.array([d.box7 for d in drafts]))[0]
+    overlap = bev_iou(draft.box7[None], others_box7)[0]
     worst = int(np.argmax(overlap))
     if overlap[worst] <= limit:
         return draft
-    other = drafts[worst].provenance
     return Candidate(
         "camera",
         draft.provenance.camera_index,
         draft.class_name,
         draft.score,
-        f"{draft.provenance.rule} box overlaps the {other.rule} {drafts[worst].class_name} "
+        f"{draft.provenance.rule} box overlaps the {other_names[worst]} "
         f"(BEV IoU {overlap[worst]:.2f} > override_max_overlap_iou {limit})",
     )
 

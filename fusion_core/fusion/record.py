@@ -48,21 +48,28 @@ def result_from_dict(data: dict[str, Any], source: str = "fusion record") -> Fus
 
 
 def _object_to_dict(obj: FusedObject) -> dict[str, Any]:
-    box = obj.box
-    provenance = _plain(Provenance, obj.provenance)
-    provenance["rule"] = str(obj.provenance.rule)
-    if obj.provenance.refinement is not None:
-        provenance["refinement"] = _plain(Refinement, obj.provenance.refinement)
     return {
         "object_id": obj.object_id,
-        "box": {f.name: _json_value(getattr(box, f.name)[0]) for f in fields(Boxes3D)},
-        "provenance": provenance,
+        "box": box_to_dict(obj.box),
+        "provenance": provenance_to_dict(obj.provenance),
     }
 
 
 def _object_from_dict(data: dict[str, Any]) -> FusedObject:
-    b = {k: _from_json(v) for k, v in data["box"].items()}
-    box = Boxes3D.create(
+    return FusedObject(
+        int(data["object_id"]), box_from_dict(data["box"]), provenance_from_dict(data["provenance"])
+    )
+
+
+def box_to_dict(box: Boxes3D) -> dict[str, Any]:
+    """A length-1 :class:`Boxes3D` as a dict of its fields (``objects[].box`` of the record)."""
+    return {f.name: _json_value(getattr(box, f.name)[0]) for f in fields(Boxes3D)}
+
+
+def box_from_dict(data: dict[str, Any]) -> Boxes3D:
+    """The length-1 :class:`Boxes3D` of :func:`box_to_dict`'s output."""
+    b = {k: _from_json(v) for k, v in data.items()}
+    return Boxes3D.create(
         [b["class_name"]],
         b["location"],
         b["dimensions"],
@@ -73,13 +80,26 @@ def _object_from_dict(data: dict[str, Any]) -> FusedObject:
         occluded=[b["occluded"]],
         alpha=[b["alpha"]],
     )
-    p = dict(data["provenance"])
+
+
+def provenance_to_dict(provenance: Provenance) -> dict[str, Any]:
+    """A :class:`Provenance` as JSON-safe dict (``objects[].provenance`` of the record)."""
+    data = _plain(Provenance, provenance)
+    data["rule"] = str(provenance.rule)
+    if provenance.refinement is not None:
+        data["refinement"] = _plain(Refinement, provenance.refinement)
+    return data
+
+
+def provenance_from_dict(data: dict[str, Any]) -> Provenance:
+    """The :class:`Provenance` of :func:`provenance_to_dict`'s output."""
+    p = dict(data)
     p["rule"] = Rule(p["rule"])
     if p.get("lifted_center") is not None:
         p["lifted_center"] = tuple(float(v) for v in p["lifted_center"])
     if p.get("refinement") is not None:
         p["refinement"] = Refinement(**p["refinement"])
-    return FusedObject(int(data["object_id"]), box, Provenance(**p))
+    return Provenance(**p)
 
 
 def _plain(cls, value) -> dict[str, Any]:
