@@ -67,3 +67,22 @@ class ConfigError(FusionReviewError):
 
 class ChecksumError(InputFileError):
     """A downloaded or cached sample file does not match its manifest checksum."""
+
+
+class ReviewFileError(InputFileError):
+    """A review file (``RUN/review/NNNNNN.json``) is corrupt, of an unknown schema, or its journal
+    does not replay."""
+
+
+class StaleReviewError(ReviewFileError):
+    """A review file was made from other inputs than its run folder now holds (the run was
+    redone); the message lists what differs."""
+
+
+class FrameLockedError(FusionReviewError):
+    """Another session holds the frame's review lock: this one may read it, not change it."""
+
+
+class OperationError(FusionReviewError):
+    """A correction that cannot be applied to the review as it stands (an unknown label, an
+    argument out of range); nothing was changed."""

@@ -1,0 +1,171 @@
+"""What one frame's corrections are computed from, read from a ``fusion-review run`` folder.
+
+:class:`ReviewInputs` holds the frame (calibration, scan), its fusion record, both input streams
+and the run's fusion config; :class:`MadeFrom` fingerprints them (source specs, a config hash,
+the sha256 of every file the frame's review depends on), so that a review made from other
+inputs (the run was redone) is recognised.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from dataclasses import dataclass
+from functools import cached_property
+from pathlib import Path
+
+import numpy as np
+
+from fusion_core.config import FusionConfig, config_from_dict
+from fusion_core.errors import ConfigError, InputFileError
+from fusion_core.fusion import FrameFusion
+from fusion_core.geometry import (
+    alpha_from_rotation_y,
+    points_in_boxes_rect,
+    project_boxes_to_image,
+    velo_to_rect,
+)
+from fusion_core.kitti import KittiDataset
+from fusion_core.model import Boxes3D, Detections2D, Frame, FusionResult
+from fusion_core.report.inputs import RunFolder
+
+
+@dataclass(frozen=True, slots=True)
+class MadeFrom:
+    """The fingerprint of a frame's review inputs.
+
+    ``camera``, ``lidar``: the run's source specs; ``config_sha256``: SHA-256 of the run's
+    config (``run.json`` ``config``, canonical JSON); ``files``: SHA-256 of each file the review
+    depends on (None for an optional file that is absent), keyed by its path relative to the
+    run folder (``frames/NNNNNN.json``, ``fused/``, ``baseline/``, ``camera/``) or to the
+    dataset's data folder (``calib/NNNNNN.txt``, ``velodyne/NNNNNN.bin``).
+    """
+
+    camera: str
+    lidar: str
+    config_sha256: str
+    files: dict[str, str | None]
+
+    def differences(self, current: MadeFrom) -> list[str]:
+        """What differs from ``current``, in words (empty when nothing does)."""
+        found = [
+            f"{name}: {getattr(self, name)!r} then, {getattr(current, name)!r} now"
+            for name in ("camera", "lidar")
+            if getattr(self, name) != getattr(current, name)
+        ]
+        if self.config_sha256 != current.config_sha256:
+            found.append("the run's config changed")
+        for name in sorted(self.files.keys() | current.files.keys()):
+            then, now = self.files.get(name, "not recorded"), current.files.get(name, "absent")
+            if then != now:
+                found.append(f"{name}: {_short(then)} then, {_short(now)} now")
+        return found
+
+
+def _short(digest: str | None) -> str:
+    if digest is None:
+        return "absent"
+    return f"sha256 {digest[:12]}" if len(digest) == 64 else digest
+
+
+@dataclass(frozen=True, eq=False)
+class ReviewInputs:
+    """One frame's inputs to its corrections.
+
+    ``result``: the frame's fusion record; ``camera``: the camera detections the run fused
+    (empty when it wrote none); ``lidar``: the LiDAR boxes as the run read them (``baseline/``,
+    rect frame, raw scores; ``lidar_index`` of a provenance indexes them); ``config``: the
+    run's fusion config. Derived data (fusion's per-frame state, the scan in rect) is computed
+    on first use and kept.
+    """
+
+    frame: Frame
+    result: FusionResult
+    camera: Detections2D
+    lidar: Boxes3D
+    config: FusionConfig
+
+    @cached_property
+    def fusion(self) -> FrameFusion:
+        """Fusion's decisions on this frame's inputs (calibrated scores, points in view, each
+        camera object lifted), the same as ``fuse`` made them."""
+        return FrameFusion(self.frame, self.camera, self.lidar, self.config)
+
+    @cached_property
+    def points_rect(self) -> np.ndarray:
+        """(N, 3) float64: the whole scan (``frame.points_velo`` rows) in the rect frame."""
+        return velo_to_rect(np.asarray(self.frame.points_velo[:, :3], np.float64), self.frame.calib)
+
+    def points_in_box(self, box7: np.ndarray) -> np.ndarray:
+        """(K,) rows of ``frame.points_velo`` inside the (7,) rect box ``[x, y, z, h, w, l, ry]``
+        (boundary included)."""
+        box7 = np.asarray(box7, np.float64)
+        points = self.points_rect
+        reach = np.hypot(box7[4], box7[5]) / 2
+        near = np.flatnonzero((np.abs(points[:, [0, 2]] - box7[[0, 2]]) <= reach).all(axis=1))
+        return near[points_in_boxes_rect(points[near], box7[None])[:, 0]]
+
+    def box(self, class_name: str, box7: np.ndarray, score: float) -> Boxes3D:
+        """A label's length-1 box from a (7,) rect box: its 2D box projected into image_2 and
+        its alpha computed from it."""
+        box7 = np.asarray(box7, np.float64)
+        frame = self.frame
+        return Boxes3D.create(
+            [class_name],
+            box7[:3],
+            box7[3:6],
+            box7[6:7],
+            score=[score],
+            box2d=project_boxes_to_image(box7[None], frame.calib.P2, frame.image_shape),
+            alpha=alpha_from_rotation_y(box7[6:7], box7[None, :3]),
+        )
+
+
+def load_inputs(
+    run_root: str | Path, frame_id: str, dataset_root: str | Path | None = None
+) -> tuple[ReviewInputs, MadeFrom]:
+    """The review inputs of frame ``frame_id`` of a run folder and their fingerprint.
+
+    The frame is read from the dataset the run recorded in ``run.json`` (``dataset_root``
+    replaces it, for a dataset that has moved).
+    """
+    run = RunFolder(run_root)
+    record = run.run_record()
+    record_path = run.root / "run.json"
+    missing = [key for key in ("dataset", "camera", "lidar", "config") if key not in record]
+    if missing:
+        raise InputFileError(record_path, f"no {missing[0]!r}: a review needs the run's record")
+    try:
+        config = config_from_dict(record["config"])
+    except ConfigError as error:
+        raise InputFileError(record_path, f"config: {error}") from None
+    dataset = KittiDataset(dataset_root if dataset_root is not None else record["dataset"])
+    frame = dataset.frame(frame_id)
+    outputs = run.read(frame)
+    camera = outputs.camera if outputs.camera is not None else Detections2D.empty()
+    inputs = ReviewInputs(frame, outputs.result, camera, outputs.baseline, config)
+    files = {path.relative_to(run.root).as_posix(): path for path in run.input_paths(frame_id)}
+    for path in (dataset.calib_path(frame_id), dataset.velodyne_path(frame_id)):
+        files[path.relative_to(dataset.data_dir).as_posix()] = path
+    made_from = MadeFrom(
+        str(record["camera"]),
+        str(record["lidar"]),
+        _sha256(json.dumps(record["config"], sort_keys=True, separators=(",", ":")).encode()),
+        {name: _file_sha256(path) for name, path in files.items()},
+    )
+    return inputs, made_from
+
+
+def _sha256(data: bytes) -> str:
+    return hashlib.sha256(data).hexdigest()
+
+
+def _file_sha256(path: Path) -> str | None:
+    """SHA-256 of a file's bytes, None when it does not exist."""
+    try:
+        with open(path, "rb") as handle:
+            return hashlib.file_digest(handle, "sha256").hexdigest()
+    except FileNotFoundError:
+        return None
+    except OSError as error:
+        raise InputFileError(path, f"cannot read it: {error.strerror or error}") from None
