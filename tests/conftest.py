@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import shutil
 from pathlib import Path
 
 import pytest
@@ -65,3 +66,37 @@ def frame134(reduced_dataset) -> Frame:
 def labels134(reduced_dataset) -> Boxes3D:
     """The ground truth of frame 000134, DontCare rows included."""
     return reduced_dataset.labels("000134")
+
+
+@pytest.fixture(scope="session")
+def review_run(tmp_path_factory, kitti_root, models_dir) -> Path:
+    """A ``fusion-review run`` folder of frames 000008 and 000010 (YOLOv8n-seg-640 live, the
+    clusters detector, ``clusters.toml``): matched pairs, an override-cluster and an
+    override-prior object to review. Read it only; ``run_copy`` is a copy to write reviews in."""
+    from fusion_core.cli import main
+
+    out = tmp_path_factory.mktemp("review-run") / "run"
+    status = main(
+        [
+            "run",
+            str(kitti_root),
+            "--frames",
+            "000008,000010",
+            "--camera",
+            f"yolo:{models_dir / 'yolov8n-seg-640.onnx'}",
+            "--lidar",
+            "clusters",
+            "--config",
+            str(PROJECT_ROOT / "resources" / "configs" / "clusters.toml"),
+            "--out",
+            str(out),
+        ]
+    )
+    assert status == 0
+    return out
+
+
+@pytest.fixture
+def run_copy(review_run, tmp_path) -> Path:
+    """A fresh copy of ``review_run`` for one test."""
+    return Path(shutil.copytree(review_run, tmp_path / "run"))
