@@ -100,7 +100,8 @@ def test_set_class_corrects_the_label(start8, inputs8):
         ops.SetClass(label.label_id, "Truck").apply(start8, inputs8)
 
 
-def test_moving_a_box_moves_its_points_count_and_its_image_box(start8, inputs8):
+def test_moving_a_box_moves_its_points_count_and_its_angles(start8, inputs8):
+    """The camera's 2D box no longer fits a moved box: it is dropped, to be projected."""
     label = _matched(start8, inputs8)[0]
     box7 = label.box.array7[0]
     held = len(inputs8.points_in_box(box7))
@@ -109,8 +110,9 @@ def test_moving_a_box_moves_its_points_count_and_its_image_box(start8, inputs8):
     in_the_air = lifted.apply(start8, inputs8).label(label.label_id)
     assert len(inputs8.points_in_box(in_the_air.box.array7[0])) == 0
     assert in_the_air.state is ReviewState.CORRECTED
-    behind = ops.SetBox(label.label_id, location=(box7[0], box7[1], -20.0)).apply(start8, inputs8)
-    assert np.isnan(behind.label(label.label_id).box.box2d).all()  # no image box behind us
+    assert np.isfinite(label.box.box2d).all() and np.isnan(in_the_air.box.box2d).all()
+    x, _, z = in_the_air.box.location[0]
+    assert in_the_air.box.alpha[0] == pytest.approx(wrap_angle(box7[6] - np.arctan2(x, z)))
     grown = ops.SetBox(label.label_id, dimensions=tuple(box7[3:6] * 1.5)).apply(start8, inputs8)
     assert len(inputs8.points_in_box(grown.label(label.label_id).box.array7[0])) >= held
     with pytest.raises(OperationError, match="would not change"):
@@ -271,7 +273,8 @@ def test_add_box_by_hand_and_delete(start8, inputs8):
     label = added.labels[-1]
     assert label.label_id == start8.next_label_id and added.next_label_id == label.label_id + 1
     assert label.provenance is None and label.box.score[0] == 1.0
-    assert np.isfinite(label.box.box2d).all()  # in front of the camera: projected
+    x, _, z = label.box.location[0]
+    assert label.box.alpha[0] == pytest.approx(wrap_angle(0.5 - np.arctan2(x, z)))
     gone = ops.Delete(label.label_id).apply(added, inputs8)
     assert [lb.label_id for lb in gone.labels] == [lb.label_id for lb in start8.labels]
     assert gone.next_label_id == added.next_label_id  # ids are never reused

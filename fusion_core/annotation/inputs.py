@@ -19,12 +19,7 @@ import numpy as np
 from fusion_core.config import FusionConfig, config_from_dict
 from fusion_core.errors import ConfigError, InputFileError
 from fusion_core.fusion import FrameFusion
-from fusion_core.geometry import (
-    alpha_from_rotation_y,
-    points_in_boxes_rect,
-    project_boxes_to_image,
-    velo_to_rect,
-)
+from fusion_core.geometry import points_in_boxes_rect, velo_to_rect
 from fusion_core.kitti import KittiDataset
 from fusion_core.model import Boxes3D, Detections2D, Frame, FusionResult
 from fusion_core.report.inputs import RunFolder
@@ -104,21 +99,6 @@ class ReviewInputs:
         reach = np.hypot(box7[4], box7[5]) / 2
         near = np.flatnonzero((np.abs(points[:, [0, 2]] - box7[[0, 2]]) <= reach).all(axis=1))
         return near[points_in_boxes_rect(points[near], box7[None])[:, 0]]
-
-    def box(self, class_name: str, box7: np.ndarray, score: float) -> Boxes3D:
-        """A label's length-1 box from a (7,) rect box: its 2D box projected into image_2 and
-        its alpha computed from it."""
-        box7 = np.asarray(box7, np.float64)
-        frame = self.frame
-        return Boxes3D.create(
-            [class_name],
-            box7[:3],
-            box7[3:6],
-            box7[6:7],
-            score=[score],
-            box2d=project_boxes_to_image(box7[None], frame.calib.P2, frame.image_shape),
-            alpha=alpha_from_rotation_y(box7[6:7], box7[None, :3]),
-        )
 
 
 def load_inputs(

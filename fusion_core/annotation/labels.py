@@ -11,6 +11,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 from enum import StrEnum
 
+import numpy as np
+
+from fusion_core.geometry import alpha_from_rotation_y
 from fusion_core.model import Boxes3D, FusionResult, Provenance
 
 
@@ -59,3 +62,18 @@ def labels_from_result(result: FusionResult) -> tuple[Label, ...]:
 def exported_boxes(labels: tuple[Label, ...] | list[Label]) -> Boxes3D:
     """The boxes of the labels that are exported, in label order."""
     return Boxes3D.concatenate([label.box for label in labels if label.exported])
+
+
+def annotated_box(class_name: str, box7: np.ndarray, score: float) -> Boxes3D:
+    """The length-1 box of a label an annotator drew or reshaped, from its (7,) rect
+    ``[x, y, z, h, w, l, ry]``: alpha follows from it; the 2D box is unknown (NaN: a 3D box's
+    image box is its projection, made where one is needed, e.g. on export)."""
+    box7 = np.asarray(box7, np.float64)
+    return Boxes3D.create(
+        [class_name],
+        box7[:3],
+        box7[3:6],
+        box7[6:7],
+        score=[score],
+        alpha=alpha_from_rotation_y(box7[6:7], box7[None, :3]),
+    )

@@ -14,6 +14,7 @@ provenance of a fused pair; fit to points is fusion's refinement. Boxes are in t
 
 from __future__ import annotations
 
+import functools
 import math
 import types
 import typing
@@ -23,7 +24,7 @@ from typing import Any, ClassVar
 import numpy as np
 
 from fusion_core.annotation.inputs import ReviewInputs
-from fusion_core.annotation.labels import Label, ReviewState
+from fusion_core.annotation.labels import Label, ReviewState, annotated_box
 from fusion_core.annotation.review import FrameReview, FrameState
 from fusion_core.errors import OperationError
 from fusion_core.fusion import unless_overlapping
@@ -277,7 +278,7 @@ class SetClass(Operation):
 class SetBox(Operation):
     """Move, resize or rotate a label's box: the given fields of its rect geometry replaced
     (``location`` the bottom centre, ``dimensions`` (h, w, l), metres; ``rotation_y``, radians,
-    wrapped into [-π, π)). Its 2D box is projected anew."""
+    wrapped into [-π, π)). Its 2D box becomes unknown (:func:`~.labels.annotated_box`)."""
 
     name: ClassVar[str] = "set_box"
     label_id: int
@@ -360,7 +361,7 @@ class FitToPoints(Operation):
 def _reshaped(label: Label, box7: np.ndarray, inputs: ReviewInputs) -> Label:
     if np.array_equal(box7, label.box.array7[0]):
         raise OperationError(f"label {label.label_id}: the box would not change")
-    return _corrected(label, inputs.box(label.class_name, box7, float(label.box.score[0])))
+    return _corrected(label, annotated_box(label.class_name, box7, float(label.box.score[0])))
 
 
 def _corrected(label: Label, box) -> Label:
@@ -621,7 +622,7 @@ def _add_cluster(
     """The review with a hand-made label of ``class_name`` fitted to (K, 3) rect points."""
     fusion = inputs.fusion
     box7, _ = cluster_box(points_rect, fusion.priors[class_name], fusion.synced, inputs.config)
-    box = inputs.box(class_name, box7, 1.0)
+    box = annotated_box(class_name, box7, 1.0)
     return review.with_labels(Label(review.next_label_id, box, ReviewState.ADDED, None))
 
 
@@ -642,7 +643,7 @@ class AddBox(Operation):
     def _apply(self, review, inputs):
         _check_class(self.class_name, inputs)
         box7 = np.array([*self.location, *self.dimensions, wrap_angle(self.rotation_y)])
-        box = inputs.box(self.class_name, box7, 1.0)
+        box = annotated_box(self.class_name, box7, 1.0)
         return review.with_labels(Label(review.next_label_id, box, ReviewState.ADDED, None))
 
     def describe(self):
@@ -675,10 +676,15 @@ def _plain(value):
     return value.item() if isinstance(value, np.generic) else value
 
 
+@functools.cache
+def _type_hints(cls) -> dict[str, Any]:
+    return typing.get_type_hints(cls)
+
+
 def _dataclass_from_dict(cls, data: Any, where: str):
     if not isinstance(data, dict):
         raise OperationError(f"{where.rstrip(': ')}: expected an object, got {data!r}")
-    hints = typing.get_type_hints(cls)
+    hints = _type_hints(cls)
     known = {f.name: f for f in fields(cls)}
     unknown = sorted(set(data) - set(known))
     if unknown:
