@@ -14,16 +14,14 @@ provenance of a fused pair; fit to points is fusion's refinement. Boxes are in t
 
 from __future__ import annotations
 
-import functools
-import math
-import types
-import typing
-from dataclasses import MISSING, dataclass, fields, is_dataclass, replace
+from dataclasses import dataclass, fields, replace
 from typing import Any, ClassVar
 
 import numpy as np
 
+from fusion_core.annotation.arguments import dataclass_from_dict, plain
 from fusion_core.annotation.inputs import ReviewInputs
+from fusion_core.annotation.label_filter import LabelFilter
 from fusion_core.annotation.labels import Label, ReviewState, annotated_box
 from fusion_core.annotation.review import FrameReview, FrameState
 from fusion_core.errors import OperationError
@@ -60,7 +58,7 @@ class Operation:
         """Its journal form: ``{"op": NAME, "args": {FIELD: VALUE}}``, JSON-safe."""
         return {
             "op": self.name,
-            "args": {f.name: _plain(getattr(self, f.name)) for f in fields(self)},
+            "args": {f.name: plain(getattr(self, f.name)) for f in fields(self)},
         }
 
 
@@ -85,72 +83,7 @@ def operation_from_dict(data: Any) -> Operation:
     unknown = sorted(set(data) - {"op", "args"})
     if unknown:
         raise OperationError(f"{data['op']}: unknown key {unknown[0]!r} (expected op, args)")
-    return _dataclass_from_dict(cls, data.get("args", {}), f"{cls.name}: ")
-
-
-@dataclass(frozen=True, slots=True)
-class LabelFilter:
-    """Which labels a bulk accept or reject takes: all conditions given must hold (an empty
-    filter takes every label). ``rules``: provenance rules (a hand-made label has none, so it
-    matches no rule); ``states``: review states; score and match distance (metres) ranges are
-    inclusive, and a label without a match distance fails a distance condition."""
-
-    classes: tuple[str, ...] = ()
-    rules: tuple[str, ...] = ()
-    states: tuple[str, ...] = ()
-    min_score: float | None = None
-    max_score: float | None = None
-    min_match_distance_m: float | None = None
-    max_match_distance_m: float | None = None
-
-    def __post_init__(self):
-        for key, allowed in (("rules", Rule), ("states", ReviewState)):
-            values = {str(v) for v in allowed}
-            wrong = [v for v in getattr(self, key) if v not in values]
-            if wrong:
-                raise OperationError(
-                    f"where.{key}: {wrong[0]!r} is not one of {', '.join(sorted(values))}"
-                )
-
-    def __call__(self, label: Label) -> bool:
-        provenance = label.provenance
-        score = float(label.box.score[0])
-        distance = None if provenance is None else provenance.match_distance_m
-        return (
-            (not self.classes or label.class_name in self.classes)
-            and (not self.rules or (provenance is not None and provenance.rule in self.rules))
-            and (not self.states or label.state in self.states)
-            and _within(score, self.min_score, self.max_score)
-            and (
-                (self.min_match_distance_m is None and self.max_match_distance_m is None)
-                or (
-                    distance is not None
-                    and _within(distance, self.min_match_distance_m, self.max_match_distance_m)
-                )
-            )
-        )
-
-    def describe(self) -> str:
-        parts = [
-            f"{key} {' or '.join(getattr(self, key))}"
-            for key in ("classes", "rules", "states")
-            if getattr(self, key)
-        ]
-        for what, low, high in (
-            ("score", self.min_score, self.max_score),
-            ("match distance", self.min_match_distance_m, self.max_match_distance_m),
-        ):
-            if low is not None or high is not None:
-                parts.append(f"{what} {'' if low is None else f'{low:g} '}..{_g(high)}")
-        return ", ".join(parts) or "all"
-
-
-def _within(value: float, low: float | None, high: float | None) -> bool:
-    return (low is None or value >= low) and (high is None or value <= high)
-
-
-def _g(value: float | None) -> str:
-    return "" if value is None else f" {value:g}"
+    return dataclass_from_dict(cls, data.get("args", {}), f"{cls.name}: ")
 
 
 # --- review states -------------------------------------------------------------------------
@@ -662,70 +595,3 @@ class Delete(Operation):
 
     def describe(self):
         return f"delete label {self.label_id}"
-
-
-# --- arguments from JSON -------------------------------------------------------------------
-
-
-def _plain(value):
-    """A JSON-safe copy of an argument: tuples → lists, dataclasses → dicts, numpy → Python."""
-    if is_dataclass(value):
-        return {f.name: _plain(getattr(value, f.name)) for f in fields(value)}
-    if isinstance(value, tuple | list):
-        return [_plain(v) for v in value]
-    return value.item() if isinstance(value, np.generic) else value
-
-
-@functools.cache
-def _type_hints(cls) -> dict[str, Any]:
-    return typing.get_type_hints(cls)
-
-
-def _dataclass_from_dict(cls, data: Any, where: str):
-    if not isinstance(data, dict):
-        raise OperationError(f"{where.rstrip(': ')}: expected an object, got {data!r}")
-    hints = _type_hints(cls)
-    known = {f.name: f for f in fields(cls)}
-    unknown = sorted(set(data) - set(known))
-    if unknown:
-        raise OperationError(
-            f"{where}unknown argument {unknown[0]!r}; expected {', '.join(known) or 'none'}"
-        )
-    missing = [
-        name
-        for name, f in known.items()
-        if name not in data and f.default is MISSING and f.default_factory is MISSING
-    ]
-    if missing:
-        raise OperationError(f"{where}missing argument {missing[0]!r}")
-    values = {name: _parse(value, hints[name], f"{where}{name}") for name, value in data.items()}
-    return cls(**values)
-
-
-def _parse(value: Any, kind, key: str):
-    """``value`` read from JSON as the type ``kind`` of an operation's field."""
-    if isinstance(kind, types.UnionType):  # X | None
-        (inner,) = [a for a in typing.get_args(kind) if a is not type(None)]
-        return None if value is None else _parse(value, inner, key)
-    if typing.get_origin(kind) is tuple:
-        args = typing.get_args(kind)
-        if not isinstance(value, list):
-            raise OperationError(f"{key}: expected an array, got {value!r}")
-        if len(args) == 2 and args[1] is Ellipsis:
-            args = (args[0],) * len(value)
-        elif len(value) != len(args):
-            raise OperationError(f"{key}: expected {len(args)} values, got {len(value)}")
-        return tuple(
-            _parse(v, a, f"{key}[{i}]") for i, (v, a) in enumerate(zip(value, args, strict=True))
-        )
-    if is_dataclass(kind):
-        return _dataclass_from_dict(kind, value, f"{key}.")
-    number = isinstance(value, int | float) and not isinstance(value, bool)
-    if kind is int and number and isinstance(value, int):
-        return value
-    if kind is float and number and math.isfinite(value):
-        return float(value)
-    if kind is str and isinstance(value, str):
-        return value
-    expected = {int: "an integer", float: "a finite number", str: "a string"}[kind]
-    raise OperationError(f"{key}: expected {expected}, got {value!r}")
