@@ -11,6 +11,7 @@ import functools
 import math
 import types
 import typing
+from collections.abc import Callable
 from dataclasses import MISSING, fields, is_dataclass
 from typing import Any
 
@@ -28,58 +29,77 @@ def plain(value):
     return value.item() if isinstance(value, np.generic) else value
 
 
-@functools.cache
-def _type_hints(cls) -> dict[str, Any]:
-    return typing.get_type_hints(cls)
-
-
 def dataclass_from_dict(cls, data: Any, where: str):
     """An instance of dataclass ``cls`` from the JSON object ``data``; ``where`` prefixes the
     argument names in errors (e.g. ``"set_box: "``)."""
     if not isinstance(data, dict):
         raise OperationError(f"{where.rstrip(': ')}: expected an object, got {data!r}")
-    hints = _type_hints(cls)
-    known = {f.name: f for f in fields(cls)}
-    unknown = sorted(set(data) - set(known))
+    readers, required = _fields(cls)
+    unknown = [name for name in data if name not in readers]
     if unknown:
-        raise OperationError(
-            f"{where}unknown argument {unknown[0]!r}; expected {', '.join(known) or 'none'}"
-        )
-    missing = [
-        name
-        for name, f in known.items()
-        if name not in data and f.default is MISSING and f.default_factory is MISSING
-    ]
+        expected = ", ".join(readers) or "none"
+        raise OperationError(f"{where}unknown argument {unknown[0]!r}; expected {expected}")
+    missing = [name for name in required if name not in data]
     if missing:
         raise OperationError(f"{where}missing argument {missing[0]!r}")
-    values = {name: _parse(value, hints[name], f"{where}{name}") for name, value in data.items()}
-    return cls(**values)
+    return cls(**{name: readers[name](value, f"{where}{name}") for name, value in data.items()})
 
 
-def _parse(value: Any, kind, key: str):
-    """``value`` read from JSON as the type ``kind`` of an operation's field."""
+Reader = Callable[[Any, str], Any]
+
+
+@functools.cache
+def _fields(cls) -> tuple[dict[str, Reader], tuple[str, ...]]:
+    """A reader per field of dataclass ``cls`` (built once per class), and the required ones."""
+    hints = typing.get_type_hints(cls)
+    readers = {f.name: _reader(hints[f.name]) for f in fields(cls)}
+    required = tuple(
+        f.name for f in fields(cls) if f.default is MISSING and f.default_factory is MISSING
+    )
+    return readers, required
+
+
+@functools.cache
+def _reader(kind) -> Reader:
+    """``read(value, key)``: a JSON value as the field type ``kind``, or an OperationError
+    naming ``key``."""
     if isinstance(kind, types.UnionType):  # X | None
         (inner,) = [a for a in typing.get_args(kind) if a is not type(None)]
-        return None if value is None else _parse(value, inner, key)
+        read_inner = _reader(inner)
+        return lambda value, key: None if value is None else read_inner(value, key)
     if typing.get_origin(kind) is tuple:
-        args = typing.get_args(kind)
+        return _tuple_reader(typing.get_args(kind))
+    if is_dataclass(kind):
+        return lambda value, key: dataclass_from_dict(kind, value, f"{key}.")
+    accepts, expected = {
+        int: (lambda v: isinstance(v, int) and not isinstance(v, bool), "an integer"),
+        float: (_is_finite_number, "a finite number"),
+        str: (lambda v: isinstance(v, str), "a string"),
+    }[kind]
+
+    def read(value, key):
+        if not accepts(value):
+            raise OperationError(f"{key}: expected {expected}, got {value!r}")
+        return kind(value)
+
+    return read
+
+
+def _tuple_reader(args: tuple) -> Reader:
+    """The reader of ``tuple[X, ...]`` (``args`` (X, Ellipsis)) or of a fixed-length tuple."""
+    variadic = len(args) == 2 and args[1] is Ellipsis
+    readers = [_reader(a) for a in (args[:1] if variadic else args)]
+
+    def read(value, key):
         if not isinstance(value, list):
             raise OperationError(f"{key}: expected an array, got {value!r}")
-        if len(args) == 2 and args[1] is Ellipsis:
-            args = (args[0],) * len(value)
-        elif len(value) != len(args):
-            raise OperationError(f"{key}: expected {len(args)} values, got {len(value)}")
-        return tuple(
-            _parse(v, a, f"{key}[{i}]") for i, (v, a) in enumerate(zip(value, args, strict=True))
-        )
-    if is_dataclass(kind):
-        return dataclass_from_dict(kind, value, f"{key}.")
-    number = isinstance(value, int | float) and not isinstance(value, bool)
-    if kind is int and number and isinstance(value, int):
-        return value
-    if kind is float and number and math.isfinite(value):
-        return float(value)
-    if kind is str and isinstance(value, str):
-        return value
-    expected = {int: "an integer", float: "a finite number", str: "a string"}[kind]
-    raise OperationError(f"{key}: expected {expected}, got {value!r}")
+        if not variadic and len(value) != len(readers):
+            raise OperationError(f"{key}: expected {len(readers)} values, got {len(value)}")
+        items = readers * len(value) if variadic else readers
+        return tuple(r(v, f"{key}[{i}]") for i, (r, v) in enumerate(zip(items, value, strict=True)))
+
+    return read
+
+
+def _is_finite_number(value: Any) -> bool:
+    return isinstance(value, int | float) and not isinstance(value, bool) and math.isfinite(value)

@@ -14,6 +14,7 @@ provenance of a fused pair; fit to points is fusion's refinement. Boxes are in t
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, fields, replace
 from typing import Any, ClassVar
 
@@ -45,7 +46,12 @@ class Operation:
 
     def apply(self, review: FrameReview, inputs: ReviewInputs) -> FrameReview:
         """The review after this correction (the frame is then in progress)."""
-        return replace(self._apply(review, inputs), state=FrameState.IN_PROGRESS)
+        after = self._apply(review, inputs)
+        return (
+            after
+            if after.state is FrameState.IN_PROGRESS
+            else replace(after, state=FrameState.IN_PROGRESS)
+        )
 
     def _apply(self, review: FrameReview, inputs: ReviewInputs) -> FrameReview:
         raise NotImplementedError
@@ -226,14 +232,15 @@ class SetBox(Operation):
 
     def _apply(self, review, inputs):
         label = review.label(self.label_id)
-        box7 = label.box.array7[0].copy()
+        before = label.box.array7[0]
+        box7 = before.copy()
         if self.location is not None:
             box7[:3] = self.location
         if self.dimensions is not None:
             box7[3:6] = self.dimensions
         if self.rotation_y is not None:
             box7[6] = wrap_angle(self.rotation_y)
-        return review.with_labels(_reshaped(label, box7, inputs))
+        return review.with_labels(_reshaped(label, box7, before))
 
     def describe(self):
         what = [
@@ -257,9 +264,10 @@ class FlipHeading(Operation):
 
     def _apply(self, review, inputs):
         label = review.label(self.label_id)
-        box7 = label.box.array7[0].copy()
+        before = label.box.array7[0]
+        box7 = before.copy()
         box7[6] = wrap_angle(box7[6] + np.pi)
-        return review.with_labels(_reshaped(label, box7, inputs))
+        return review.with_labels(_reshaped(label, box7, before))
 
     def describe(self):
         return f"flip the heading of label {self.label_id}"
@@ -276,23 +284,24 @@ class FitToPoints(Operation):
 
     def _apply(self, review, inputs):
         label = review.label(self.label_id)
-        fusion = inputs.fusion
+        before = label.box.array7[0]
         box7, refinement = refine_box(
-            label.box.array7[0], fusion.synced.object_points, inputs.config.refinement
+            before, inputs.fusion.synced.object_points, inputs.config.refinement
         )
         if not refinement.applied:
             raise OperationError(
                 f"label {self.label_id}: fitting to the points changes nothing "
                 f"({refinement.reason})"
             )
-        return review.with_labels(_reshaped(label, box7, inputs))
+        return review.with_labels(_reshaped(label, box7, before))
 
     def describe(self):
         return f"fit label {self.label_id} to its points"
 
 
-def _reshaped(label: Label, box7: np.ndarray, inputs: ReviewInputs) -> Label:
-    if np.array_equal(box7, label.box.array7[0]):
+def _reshaped(label: Label, box7: np.ndarray, before: np.ndarray) -> Label:
+    """The label with its (7,) box ``before`` reshaped to ``box7``."""
+    if np.array_equal(box7, before):
         raise OperationError(f"label {label.label_id}: the box would not change")
     return _corrected(label, annotated_box(label.class_name, box7, float(label.box.score[0])))
 
@@ -300,14 +309,14 @@ def _reshaped(label: Label, box7: np.ndarray, inputs: ReviewInputs) -> Label:
 def _corrected(label: Label, box) -> Label:
     """The label with an annotator's new box or class: corrected (an added label stays added)."""
     state = ReviewState.ADDED if label.state is ReviewState.ADDED else ReviewState.CORRECTED
-    return replace(label, box=box, state=state)
+    return Label(label.label_id, box, state, label.provenance)
 
 
 def _check_geometry(operation: SetBox | AddBox) -> None:
     """Finite numbers, positive dimensions."""
     for key in ("location", "dimensions", "rotation_y"):
         value = getattr(operation, key)
-        if value is not None and not np.isfinite(value).all():
+        if value is not None and not all(map(math.isfinite, np.atleast_1d(value))):
             raise OperationError(f"{operation.name}: {key} must be finite, got {value}")
     if operation.dimensions is not None and min(operation.dimensions) <= 0:
         raise OperationError(

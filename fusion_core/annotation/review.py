@@ -56,11 +56,14 @@ class FrameReview:
 
     def with_labels(self, *labels: Label) -> FrameReview:
         """Labels replaced (same id) or appended (new id, taking the next id on from it)."""
-        by_id = {label.label_id: label for label in labels}
-        kept = tuple(by_id.pop(label.label_id, label) for label in self.labels)
-        added = tuple(by_id.values())
+        kept, ids, added = list(self.labels), [label.label_id for label in self.labels], []
+        for label in labels:
+            if label.label_id in ids:
+                kept[ids.index(label.label_id)] = label
+            else:
+                added.append(label)
         next_id = max([self.next_label_id, *(label.label_id + 1 for label in added)])
-        return replace(self, labels=kept + added, next_label_id=next_id)
+        return FrameReview(self.frame_id, (*kept, *added), self.dropped, self.state, next_id)
 
     def without(self, *label_ids: int) -> FrameReview:
         """The labels with these ids removed."""
