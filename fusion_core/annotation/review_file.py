@@ -100,7 +100,7 @@ def read_review(path: str | Path) -> ReviewFile:
     try:
         if version == 1:
             data = migrate_v1(data)
-        made_from = None if data["made_from"] is None else _made_from(data["made_from"])
+        made_from = None if version == 1 else _made_from(data["made_from"])
         review = review_from_dict(data)
         journal = tuple(_entry(entry, k) for k, entry in enumerate(data["journal"]))
     except KeyError as error:

@@ -308,7 +308,7 @@ class ReviewSession:
     def _load(self) -> None:
         """Read the review file, if there is one, and replay its journal."""
         self._history = History(FrameReview.start(self.inputs.result))
-        self._journal = []
+        self._journal, self.history_restored = [], True
         if not self.path.exists():
             return
         stored = read_review(self.path)
@@ -332,10 +332,8 @@ class ReviewSession:
         if self._history.in_group:  # the last session ended in the middle of a gesture
             self._history.end_group()
             self._append(END_GROUP, {})
-        if stored.version != VERSION and not self.read_only:
+        if stored.version != VERSION and not self.read_only:  # saved migrated, the original kept
             shutil.copy2(self.path, self.path.with_name(f"{self.frame_id}.v{stored.version}.json"))
-            self._unsaved = True
-        if stored.made_from is None:
             self._unsaved = True
         if not self.read_only:
             for leftover in self.path.parent.glob(f".{self.path.name}.*.tmp"):
