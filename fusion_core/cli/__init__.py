@@ -14,7 +14,16 @@ import sys
 
 from fusion_core.errors import FusionReviewError
 
-SUBCOMMANDS = ("info", "eval", "compare", "run", "convert-pointpillars", "report", "export")
+SUBCOMMANDS = (
+    "info",
+    "eval",
+    "compare",
+    "run",
+    "convert-pointpillars",
+    "report",
+    "export",
+    "apply",
+)
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -1,6 +1,6 @@
 """``fusion-review export RUN --format kitti|openlabel --out DIR``: a run's labels as files.
 
-Exports the labels of every frame of a ``fusion-review run`` output folder (:func:`frame_labels`),
+Exports the labels of every frame of a ``fusion-review run`` output folder (their reviews' labels where a frame has a review, else its fused objects),
 all but the rejected ones, with the image fields KITTI derives from the 3D box:
 
 * ``kitti``: ``DIR/label_2/NNNNNN.txt``, one complete label_2 file a frame (15 fields, no
@@ -22,8 +22,8 @@ from pathlib import Path
 from tqdm import tqdm
 
 from fusion_core.annotation.kitti_labels import write_kitti_labels
-from fusion_core.annotation.labels import Label, labels_from_result
 from fusion_core.annotation.openlabel import FrameLabels, sample_schema_path, write_openlabel
+from fusion_core.annotation.session import labels_as_they_stand
 from fusion_core.errors import DatasetError
 from fusion_core.kitti import KittiDataset
 from fusion_core.report.inputs import RunFolder
@@ -54,11 +54,6 @@ def register(subparsers) -> None:
     parser.set_defaults(func=export)
 
 
-def frame_labels(run_root: str | Path, frame_id: str) -> tuple[Label, ...]:
-    """The labels of one frame of a run as they stand: one unreviewed label per fused object."""
-    return labels_from_result(RunFolder(run_root).result(frame_id))
-
-
 def export(args: argparse.Namespace) -> int:
     run = RunFolder(args.run)
     dataset_root = args.dataset or run.run_record().get("dataset")
@@ -71,7 +66,7 @@ def export(args: argparse.Namespace) -> int:
     def frames() -> Iterator[FrameLabels]:
         for frame_id in tqdm(frame_ids, unit="frame", desc="export"):
             frame = dataset.frame(frame_id)
-            labels = frame_labels(args.run, frame_id)
+            labels = labels_as_they_stand(args.run, frame_id, dataset_root)
             counts["exported"] += sum(label.exported for label in labels)
             counts["rejected"] += sum(not label.exported for label in labels)
             yield FrameLabels(frame, labels, run.read(frame).camera)
