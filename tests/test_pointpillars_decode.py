@@ -26,15 +26,18 @@ CONFIG = PointPillarsConfig()
 def reference_pillars(points: np.ndarray, config: PointPillarsConfig):
     """Pillars by a plain loop over the points, in scan order (hard voxelisation)."""
     x0, y0, z0, x1, y1, z1 = config.point_range_m
-    rows, cols = config.grid_shape
     pillars: dict[tuple[int, int], list[np.ndarray]] = {}
     for point in points:
         x, y, z = (float(v) for v in point[:3])
         if not (x0 < x < x1 and y0 < y < y1 and z0 < z < z1):
             continue
-        col = int(np.floor((np.float32(x) - np.float32(x0)) / np.float32(0.16)))
-        row = int(np.floor((np.float32(y) - np.float32(y0)) / np.float32(0.16)))
-        if 0 <= col < cols and 0 <= row < rows:
+        # float32 voxel index on each axis, as the voxeliser computes it
+        index = [
+            int(np.floor((np.float32(value) - np.float32(low)) / np.float32(size)))
+            for value, low, size in zip(point[:3], (x0, y0, z0), config.voxel_size_m, strict=True)
+        ]
+        if all(0 <= i < n for i, n in zip(index, config.voxel_counts, strict=True)):
+            col, row, _ = index
             pillars.setdefault((row, col), []).append(point)
     return pillars
 
@@ -86,6 +89,39 @@ def test_max_pillars_keeps_the_first_pillars_to_appear(kitti_root):
     assert len(capped) == 1000
     np.testing.assert_array_equal(capped.coords, full.coords[:1000])
     np.testing.assert_array_equal(capped.features, full.features[:1000])
+
+
+def test_a_point_that_rounds_into_the_voxel_past_the_top_is_dropped(kitti_root):
+    """z just below the range's top can give (z − z0) / size = nz in float32: the voxeliser
+    drops that point, and keeps the highest z whose index is still inside the grid."""
+    z0, z1 = (np.float32(CONFIG.point_range_m[k]) for k in (2, 5))
+    size_z, levels = np.float32(CONFIG.voxel_size_m[2]), CONFIG.voxel_counts[2]
+
+    def level(z: np.float32) -> int:
+        return int(np.floor((z - z0) / size_z))
+
+    past_top, z = None, z1
+    while level(z := np.nextafter(z, z0)) >= levels:
+        past_top = z
+    highest_inside = z
+    assert past_top is not None and z0 < past_top < z1 and level(past_top) == levels
+
+    scan = read_velodyne(kitti_root / "training" / "velodyne" / "000008.bin")
+    base = pillarise(scan, CONFIG)
+    x, y = np.float32(60.05), np.float32(35.05)  # a cell no point of the scan falls in
+    (x0, y0), (size_x, size_y) = CONFIG.point_range_m[:2], CONFIG.voxel_size_m[:2]
+    cell = [int((y - y0) // size_y), int((x - x0) // size_x)]  # (row, column)
+    assert cell not in base.coords.tolist()
+
+    def with_point(z: np.float32):
+        return pillarise(np.vstack([scan, np.array([[x, y, z, 0.5]], np.float32)]), CONFIG)
+
+    dropped = with_point(past_top)
+    np.testing.assert_array_equal(dropped.coords, base.coords)
+    np.testing.assert_array_equal(dropped.features, base.features)
+    kept = with_point(highest_inside)
+    assert len(kept) == len(base) + 1 and kept.coords[-1].tolist() == cell
+    assert kept.num_points[-1] == 1 and kept.features[-1, 0, 2] == highest_inside
 
 
 def test_anchor_grid_covers_the_range_with_the_class_sizes():

@@ -63,10 +63,17 @@ class PointPillarsConfig:
     keep_only_in_image: bool = True
 
     @property
+    def voxel_counts(self) -> tuple[int, int, int]:
+        """(nx, ny, nz) voxels of the point range along velo x, y, z: (432, 496, 1)."""
+        x0, y0, z0, x1, y1, z1 = self.point_range_m
+        size_x, size_y, size_z = self.voxel_size_m
+        return round((x1 - x0) / size_x), round((y1 - y0) / size_y), round((z1 - z0) / size_z)
+
+    @property
     def grid_shape(self) -> tuple[int, int]:
         """(rows, columns) = (ny, nx) of the pillar grid / BEV canvas: (496, 432)."""
-        x0, y0, _, x1, y1, _ = self.point_range_m
-        return round((y1 - y0) / self.voxel_size_m[1]), round((x1 - x0) / self.voxel_size_m[0])
+        nx, ny, _ = self.voxel_counts
+        return ny, nx
 
     @property
     def head_shape(self) -> tuple[int, int]:

@@ -79,13 +79,17 @@ def pillarise(
     """(N, 4) float32 velo points (x, y, z, reflectance) -> the scan's :class:`Pillars`.
 
     Points outside ``config.point_range_m`` are dropped first (the crop of zhulf0804's test.py).
+    Then, as the hard voxeliser does, each point's voxel index along x, y and z is
+    floor((p − range min) / voxel size) in float32, and a point whose index falls outside the
+    grid on any axis is dropped: float32 rounding can put a point just inside the range's top
+    in the voxel past the grid.
     """
     points = crop_to_range(np.asarray(points_velo, np.float32), config.point_range_m)
-    rows, cols = config.grid_shape
-    origin = np.asarray(config.point_range_m[:2], np.float32)
-    size = np.asarray(config.voxel_size_m[:2], np.float32)
-    cell = np.floor((points[:, :2] - origin) / size).astype(np.int64)  # (N, 2) (x, y) indices
-    inside = (cell[:, 0] >= 0) & (cell[:, 0] < cols) & (cell[:, 1] >= 0) & (cell[:, 1] < rows)
+    origin = np.asarray(config.point_range_m[:3], np.float32)
+    size = np.asarray(config.voxel_size_m, np.float32)
+    cell = np.floor((points[:, :3] - origin) / size).astype(np.int64)  # (N, 3) (x, y, z) indices
+    grid = config.voxel_counts  # (nx, ny, nz)
+    inside = np.all((cell >= 0) & (cell < grid), axis=1)
     points, cell = points[inside], cell[inside]
     if len(points) == 0:
         shape = (0, config.max_points_per_pillar, len(feature_names))
@@ -94,7 +98,7 @@ def pillarise(
         )
 
     # group the points by cell, scan order inside each group
-    key = cell[:, 1] * cols + cell[:, 0]
+    key = cell[:, 1] * grid[0] + cell[:, 0]
     order = np.argsort(key, kind="stable")
     sorted_key = key[order]
     starts = np.flatnonzero(np.concatenate([[True], sorted_key[1:] != sorted_key[:-1]]))
