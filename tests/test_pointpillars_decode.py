@@ -5,7 +5,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from fusion_core.geometry import bev_iou, boxes_lidar_bottom_to_rect, iou_3d
+from fusion_core.geometry import (
+    bev_iou,
+    box_corners_rect,
+    boxes_lidar_bottom_to_rect,
+    iou_3d,
+    project_boxes_to_image,
+)
 from fusion_core.kitti import read_calib, read_label, read_velodyne
 from fusion_core.sources.pointpillars import PointPillarsConfig, detections_to_rect
 from fusion_core.sources.pointpillars.anchors import anchor_grid
@@ -303,6 +309,32 @@ def test_real_detections_land_on_the_kitti_labels_in_the_rect_frame(shared_root)
     # rotated boxes too: heading, not only the axis, agrees for the well-placed cyclists
     cyclist_iou, cyclist_heading = matches("Cyclist")
     assert np.sum((cyclist_iou > 0.6) & (cyclist_heading < 0.15)) >= 3
+
+
+def test_the_image_filter_keeps_a_box_straddling_the_camera_plane(kitti_dataset):
+    """zhulf0804's filter projects all 8 corners at any depth. A car beside the camera at velo
+    (0.77, 9.50, −1.74) on 000008 has corners behind the camera, and their projections reach
+    into the image though its part in front is out of view to the left; it is kept. A box out
+    of view in front and one behind the camera to the side are dropped."""
+    frame = kitti_dataset.frame("000008")
+    car = (1.6, 3.9, 1.56, 0.0)
+    detections = LidarDetections(
+        np.array([[0.77, 9.50, -1.74, *car], [10.0, 30.0, -1.7, *car], [-10.0, 30.0, -1.7, *car]]),
+        np.array([0.9, 0.8, 0.7]),
+        np.array([2, 2, 2]),
+    )
+    rect = boxes_lidar_bottom_to_rect(detections.boxes, frame.calib)
+    depth = box_corners_rect(rect)[:, :, 2]
+    assert depth[0].min() < 0 < depth[0].max() and np.all(depth[2] < 0)
+    visible = project_boxes_to_image(rect[:1], frame.calib.P2, frame.image_shape)[0]
+    assert visible[0] == visible[2] == 0  # the part in front projects left of the image
+
+    kept = detections_to_rect(detections, frame.calib, frame.image_shape, CONFIG)
+    assert len(kept) == 1
+    np.testing.assert_array_equal(kept.array7, rect[:1])
+    np.testing.assert_array_equal(kept.box2d[0], visible)
+    unfiltered = PointPillarsConfig(keep_only_in_image=False)
+    assert len(detections_to_rect(detections, frame.calib, frame.image_shape, unfiltered)) == 3
 
 
 @pytest.mark.parametrize("threshold", [0.5, 0.9])

@@ -16,11 +16,15 @@ import onnxruntime as ort
 import pytest
 
 from fusion_core.errors import ConfigError, ModelFileError
-from fusion_core.geometry import boxes_rect_to_lidar_bottom
+from fusion_core.geometry import boxes_lidar_bottom_to_rect, boxes_rect_to_lidar_bottom
 from fusion_core.kitti import KittiDataset, read_velodyne
 from fusion_core.model import Frame
 from fusion_core.sources import lidar_source
-from fusion_core.sources.pointpillars import PointPillarsConfig, PointPillarsSource
+from fusion_core.sources.pointpillars import (
+    PointPillarsConfig,
+    PointPillarsSource,
+    corners_reach_image,
+)
 from fusion_core.sources.pointpillars.checkpoint import read_state_dict
 from fusion_core.sources.pointpillars.config import INPUTS, OUTPUTS
 from fusion_core.sources.pointpillars.onnx_export import convert_checkpoint
@@ -288,8 +292,10 @@ def test_source_returns_rect_boxes_of_the_lidar_detections(onnx_path, kitti_root
     nearest = distance.argmin(axis=1)
     assert np.all(distance.min(axis=1) < 1e-6)
     np.testing.assert_allclose(back[:, 3:], lidar.boxes[nearest, 3:], atol=1e-9)
-    # in front of the camera and inside the image, with 2D boxes
-    assert np.all(boxes.location[:, 2] > 0) and np.all(np.isfinite(boxes.box2d))
+    # exactly the detections the image filter keeps
+    rect = boxes_lidar_bottom_to_rect(lidar.boxes, frame.calib)
+    seen = corners_reach_image(rect, frame.calib.P2, frame.image_shape)
+    np.testing.assert_array_equal(boxes.array7, rect[seen])
 
 
 def test_a_scan_with_no_point_in_range_gives_no_boxes(onnx_path, kitti_root):

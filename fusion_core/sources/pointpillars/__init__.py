@@ -16,8 +16,10 @@ import numpy as np
 from fusion_core.errors import ConfigError, ModelFileError
 from fusion_core.geometry import (
     alpha_from_rotation_y,
+    box_corners_rect,
     boxes_lidar_bottom_to_rect,
     project_boxes_to_image,
+    rect_to_image,
 )
 from fusion_core.model import Boxes3D, Calibration, Frame
 from fusion_core.sources import register
@@ -26,7 +28,13 @@ from fusion_core.sources.pointpillars.config import FORMATS, INPUTS, OUTPUTS, Po
 from fusion_core.sources.pointpillars.decode import LidarDetections, decode_head
 from fusion_core.sources.pointpillars.pillars import FEATURE_SETS, FEATURES_9, pillarise
 
-__all__ = ["PointPillarsConfig", "PointPillarsSource", "LidarDetections", "detections_to_rect"]
+__all__ = [
+    "PointPillarsConfig",
+    "PointPillarsSource",
+    "LidarDetections",
+    "detections_to_rect",
+    "corners_reach_image",
+]
 
 _LAYOUT = (
     f"inputs {', '.join(INPUTS)} and outputs {', '.join(OUTPUTS)} "
@@ -114,14 +122,15 @@ def detections_to_rect(
 ) -> Boxes3D:
     """LiDAR detections -> rect-frame :class:`Boxes3D` with their image_2 boxes and alpha.
 
-    With ``config.keep_only_in_image``, boxes whose projection misses the image are dropped.
+    With ``config.keep_only_in_image``, boxes are kept by :func:`corners_reach_image`. The
+    image box is that of the part in front of the camera
+    (:func:`~fusion_core.geometry.project_boxes_to_image`), NaN for a box with no such part.
     """
     rect = boxes_lidar_bottom_to_rect(detections.boxes, calib)
-    box2d = project_boxes_to_image(rect, calib.P2, image_shape)
     if config.keep_only_in_image:
-        with np.errstate(invalid="ignore"):
-            seen = (box2d[:, 2] > box2d[:, 0]) & (box2d[:, 3] > box2d[:, 1])
-        rect, box2d, detections = rect[seen], box2d[seen], detections[seen]
+        seen = corners_reach_image(rect, calib.P2, image_shape)
+        rect, detections = rect[seen], detections[seen]
+    box2d = project_boxes_to_image(rect, calib.P2, image_shape)
     names = np.asarray(config.class_names)[detections.label]
     return Boxes3D.create(
         names,
@@ -132,6 +141,26 @@ def detections_to_rect(
         box2d=box2d,
         alpha=alpha_from_rotation_y(rect[:, 6], rect[:, :3]),
     )
+
+
+def corners_reach_image(
+    boxes_rect: np.ndarray, P: np.ndarray, image_shape: tuple[int, int]
+) -> np.ndarray:
+    """(N, 7) rect boxes -> (N,) bool: zhulf0804's test-time image filter.
+
+    The 8 corners are projected through the (3, 4) ``P`` and divided by their depth whatever
+    its sign, so a corner behind the camera lands where its reflection through the camera
+    centre would. A box is kept when the bounding box of its 8 pixels overlaps the open image
+    (0, W) × (0, H) for ``image_shape`` = (H, W). A box that straddles the camera plane is thus
+    kept when its reflected corners reach into the image, even if its part in front of the
+    camera is out of view.
+    """
+    corners = box_corners_rect(boxes_rect)  # (N, 8, 3)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        uv = rect_to_image(corners.reshape(-1, 3), P)[0].reshape(-1, 8, 2)
+        low, high = uv.min(axis=1), uv.max(axis=1)  # a NaN pixel (0 / 0) drops its box
+        height, width = image_shape
+        return (low[:, 0] < width) & (low[:, 1] < height) & (high[:, 0] > 0) & (high[:, 1] > 0)
 
 
 def _source(argument: str | None) -> PointPillarsSource:

@@ -59,7 +59,7 @@ class PointPillarsConfig:
     #: boxes whose bottom centre lies outside this (x_min, y_min, z_min, x_max, y_max, z_max)
     #: are dropped (zhulf0804's ``pcd_limit_range``)
     output_range_m: tuple[float, ...] = (0.0, -40.0, -3.0, 70.4, 40.0, 0.0)
-    #: drop boxes whose projection misses image_2 (zhulf0804's test-time filter)
+    #: apply zhulf0804's test-time image_2 filter (``corners_reach_image``)
     keep_only_in_image: bool = True
 
     @property
