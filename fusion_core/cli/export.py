@@ -1,7 +1,8 @@
 """``fusion-review export RUN --format kitti|openlabel --out DIR``: a run's labels as files.
 
-Exports the labels of every frame of a ``fusion-review run`` output folder (their reviews' labels where a frame has a review, else its fused objects),
-all but the rejected ones, with the image fields KITTI derives from the 3D box:
+Exports the labels of every frame of a ``fusion-review run`` output folder as they stand (a
+frame's review where it has one, else its fused objects), all but the rejected ones, with the
+image fields KITTI derives from the 3D box:
 
 * ``kitti``: ``DIR/label_2/NNNNNN.txt``, one complete label_2 file a frame (15 fields, no
   score); ``eval`` and ``compare`` read such a folder as results of score 1;

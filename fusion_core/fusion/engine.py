@@ -19,9 +19,9 @@ from fusion_core.fusion.decisions import Draft, matched, override, rescue
 from fusion_core.fusion.growth import WholeScan
 from fusion_core.fusion.lifting import LiftedObject, lift
 from fusion_core.fusion.matching import Match, match_objects
+from fusion_core.fusion.points_in_view import PointsInView, points_in_view
 from fusion_core.fusion.priors import ClassPrior, load_class_priors
 from fusion_core.fusion.refine import refine_box
-from fusion_core.fusion.points_in_view import PointsInView, points_in_view
 from fusion_core.fusion.visibility import Occluder, box_visibility
 from fusion_core.geometry import alpha_from_rotation_y, bev_iou, project_boxes_to_image
 from fusion_core.model import (
