@@ -72,3 +72,42 @@ def test_a_malformed_script_is_refused_before_anything_is_opened(run_copy, tmp_p
         assert main(["apply", str(run_copy), _script(tmp_path, operations)]) == 2
         assert problem in capsys.readouterr().err
     assert not (run_copy / "review").exists()
+
+
+def test_export_writes_the_labels_as_reviewed(run_copy, tmp_path, capsys):
+    """Corrections reach the annotation files: a rejected label is left out, a changed class is
+    written, and a review made from other inputs is refused rather than exported."""
+    from fusion_core.kitti import read_label
+
+    before = tmp_path / "before"
+    assert main(["export", str(run_copy), "--format", "kitti", "--out", str(before)]) == 0
+    fused = read_label(before / "label_2" / "000008.txt")
+    script = _script(
+        tmp_path,
+        [
+            {"frame_id": "000008", "op": "reject", "args": {"label_id": 0}},
+            {
+                "frame_id": "000008",
+                "op": "set_class",
+                "args": {"label_id": 1, "class_name": "Cyclist"},
+            },
+        ],
+    )
+    assert main(["apply", str(run_copy), script]) == 0
+    after = tmp_path / "after"
+    assert main(["export", str(run_copy), "--format", "kitti", "--out", str(after)]) == 0
+    reviewed = read_label(after / "label_2" / "000008.txt")
+    assert len(reviewed) == len(fused) - 1
+    assert list(reviewed.class_name) == ["Cyclist", *fused.class_name[2:]]
+    assert (after / "label_2" / "000010.txt").read_bytes() == (
+        before / "label_2" / "000010.txt"
+    ).read_bytes()
+
+    record = run_copy / "frames" / "000008.json"
+    record.write_text(record.read_text().replace('"fused_score"', '"fused_score" ', 1))
+    capsys.readouterr()
+    stale = tmp_path / "stale"
+    assert main(["export", str(run_copy), "--format", "kitti", "--out", str(stale)]) == 2
+    error = capsys.readouterr().err
+    assert "review/000008.json: made from other inputs" in error
+    assert "frames/000008.json" in error
