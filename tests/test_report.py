@@ -26,12 +26,12 @@ import pytest
 
 from fusion_core.cli import main
 from fusion_core.evaluation import frame_overlaps
+from fusion_core.evaluation.findings import Kind, frame_findings
 from fusion_core.evaluation.rules import EVALUATED_CLASSES
 from fusion_core.fusion.record import result_to_dict
 from fusion_core.kitti import KittiDataset, write_results
 from fusion_core.model import Boxes3D, Detections2D, FusedObject, FusionResult, Provenance, Rule
 from fusion_core.report import build_report, frame_job
-from fusion_core.report.findings import Kind, frame_findings
 from fusion_core.report.metrics import criterion_named, precision_recall, within_range
 from fusion_core.sources.coco_json import write_detections
 

@@ -28,6 +28,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from fusion_core.classes import class_is
 from fusion_core.evaluation.overlaps import FrameOverlaps
 from fusion_core.evaluation.rules import (
     DIFFICULTIES,
@@ -35,7 +36,6 @@ from fusion_core.evaluation.rules import (
     MIN_HEIGHT_PX,
     MIN_OVERLAP,
     box_height_px,
-    class_is,
     neighbour_of,
     too_hard,
 )

@@ -10,13 +10,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from fusion_core.evaluation.rules import (
-    DONTCARE,
-    EVALUATED_CLASSES,
-    NEIGHBOUR_CLASS,
-    class_is,
-    dontcare_fraction,
-)
+from fusion_core.classes import DONTCARE, class_in, class_is
+from fusion_core.evaluation.rules import EVALUATED_CLASSES, NEIGHBOUR_CLASS, dontcare_fraction
 from fusion_core.geometry import bev_iou, iou_2d, iou_3d
 from fusion_core.model import Boxes3D
 
@@ -52,7 +47,7 @@ def frame_overlaps(frame_id: str, labels: Boxes3D, detections: Boxes3D) -> Frame
     ``labels``: the frame's label_2 boxes (DontCare rows included); ``detections``: its results.
     """
     gt_classes = [*EVALUATED_CLASSES, *NEIGHBOUR_CLASS.values()]
-    gt = labels[_any_class(labels.class_name, gt_classes)]
+    gt = labels[class_in(labels.class_name, gt_classes)]
     det = detections
     regions = labels.box2d[class_is(labels.class_name, DONTCARE)]
     return FrameOverlaps(
@@ -64,10 +59,3 @@ def frame_overlaps(frame_id: str, labels: Boxes3D, detections: Boxes3D) -> Frame
         iou_3d=iou_3d(gt.array7, det.array7),
         dontcare_fraction=dontcare_fraction(det.box2d, regions),
     )
-
-
-def _any_class(names: np.ndarray, classes) -> np.ndarray:
-    selected = np.zeros(len(names), bool)
-    for name in classes:
-        selected |= class_is(names, name)
-    return selected

@@ -25,15 +25,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from fusion_core.classes import class_is
 from fusion_core.evaluation.matching import greedy_match
 from fusion_core.evaluation.overlaps import FrameOverlaps
-from fusion_core.evaluation.rules import (
-    EVALUATED_CLASSES,
-    MIN_OVERLAP,
-    class_is,
-    neighbour_of,
-    too_hard,
-)
+from fusion_core.evaluation.rules import EVALUATED_CLASSES, MIN_OVERLAP, neighbour_of, too_hard
 from fusion_core.model import Boxes3D
 
 HARD = 2

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from fusion_core.classes import class_is
 from fusion_core.model import KITTI_CLASSES, Boxes3D
 
 DIFFICULTIES = ("easy", "moderate", "hard")
@@ -24,13 +25,7 @@ MAX_OCCLUSION = (0, 1, 2)
 MAX_TRUNCATION = (0.15, 0.3, 0.5)
 MIN_OVERLAP = {"Car": 0.7, "Pedestrian": 0.5, "Cyclist": 0.5}
 NEIGHBOUR_CLASS = {"Car": "Van", "Pedestrian": "Person_sitting"}
-DONTCARE = "DontCare"
 EVALUATED_CLASSES = KITTI_CLASSES
-
-
-def class_is(names: np.ndarray, class_name: str) -> np.ndarray:
-    """(N,) bool: names equal to ``class_name``, ignoring case as the devkit does."""
-    return np.char.lower(np.asarray(names, str)) == class_name.lower()
 
 
 def neighbour_of(names: np.ndarray, class_name: str) -> np.ndarray:

@@ -7,7 +7,7 @@ from functools import cached_property
 
 import numpy as np
 
-from fusion_core.evaluation.rules import DONTCARE, class_is
+from fusion_core.classes import DONTCARE, class_is
 from fusion_core.geometry import velo_to_rect
 from fusion_core.model import Boxes3D, Detections2D, Frame, FusionResult
 from fusion_core.render.style import FUSED_STYLE, GROUND_TRUTH_STYLE, LIDAR_STYLE, BoxStyle

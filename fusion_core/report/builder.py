@@ -23,12 +23,12 @@ from tqdm import tqdm
 from fusion_core.errors import ConfigError, DatasetError
 from fusion_core.evaluation import Criterion, FrameOverlaps, evaluate_frames
 from fusion_core.evaluation.evaluate import resolve_labels_dir
+from fusion_core.evaluation.findings import Finding, Kind
 from fusion_core.evaluation.report import comparison, write_json
 from fusion_core.evaluation.tables import evaluation_markdown
 from fusion_core.io_utils import atomic_write_text
 from fusion_core.kitti import KittiDataset
 from fusion_core.report import layout
-from fusion_core.report.findings import Finding, Kind
 from fusion_core.report.frame_job import (
     FrameJob,
     FrameSummary,

@@ -17,8 +17,9 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from fusion_core.classes import DONTCARE, class_is
 from fusion_core.evaluation import FrameOverlaps, frame_overlaps
-from fusion_core.evaluation.rules import DONTCARE, class_is
+from fusion_core.evaluation.findings import Finding, frame_findings
 from fusion_core.io_utils import atomic_write_bytes, atomic_write_text
 from fusion_core.kitti import KittiDataset, read_label
 from fusion_core.model import Boxes3D
@@ -32,7 +33,6 @@ from fusion_core.render import (
 )
 from fusion_core.render.crop import bev_region, camera_region, crop
 from fusion_core.report import layout
-from fusion_core.report.findings import Finding, frame_findings
 from fusion_core.report.inputs import RunFolder
 from fusion_core.report.pages import frame_page
 

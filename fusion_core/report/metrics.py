@@ -13,15 +13,10 @@ import numpy as np
 
 from fusion_core.errors import ConfigError
 from fusion_core.evaluation import CRITERIA, Criterion, FrameOverlaps, paper_metrics
+from fusion_core.evaluation.findings import bev_range_m
 from fusion_core.evaluation.rules import EVALUATED_CLASSES
-from fusion_core.model import Boxes3D
 
 RANGE_BANDS_M = ((0.0, 10.0), (10.0, 20.0), (20.0, 30.0), (30.0, 40.0), (40.0, 50.0), (50.0, 80.0))
-
-
-def bev_range_m(boxes: Boxes3D) -> np.ndarray:
-    """(N,) bird's-eye distance of each box's location from the camera: hypot(rect x, rect z)."""
-    return np.hypot(boxes.location[:, 0], boxes.location[:, 2])
 
 
 def criterion_named(name: str) -> Criterion:

@@ -4,10 +4,10 @@ from __future__ import annotations
 
 from collections.abc import Callable, Mapping, Sequence
 
+from fusion_core.evaluation.findings import Finding
 from fusion_core.model import FusionResult
 from fusion_core.render.style import CLASS_COLOURS, GROUND_TRUTH_COLOUR, Colour
 from fusion_core.report import layout
-from fusion_core.report.findings import Finding
 from fusion_core.report.html import Raw, image, link, page, table, text
 
 

@@ -10,9 +10,10 @@ bird's-eye footprints overlap or their centres are within :data:`ASSOCIATION_DIS
 * a pair of different classes (KITTI's neighbours, Van for Car, excepted) is a *class confusion*;
 * a pair of the same class with 3D IoU under KITTI's threshold (0.7 / 0.5 / 0.5) is *low IoU*.
 
-Severity orders the gallery: the kind's rank (in that order, then rescued, then overridden)
-plus a badness in [0, 1): nearer for misses, more confident for false positives and confusions,
-lower IoU, and less confident for rescued and overridden objects.
+Severity orders them for review (the report's failure gallery, the reviewer's list): the kind's
+rank (in that order, then rescued, then overridden) plus a badness in [0, 1): nearer for misses,
+more confident for false positives and confusions, lower IoU, and less confident for rescued and
+overridden objects.
 """
 
 from __future__ import annotations
@@ -22,20 +23,18 @@ from enum import StrEnum
 
 import numpy as np
 
+from fusion_core.classes import DONTCARE, class_in, class_is
 from fusion_core.evaluation.matching import greedy_match
 from fusion_core.evaluation.paper_metrics import HARD, in_camera_view
 from fusion_core.evaluation.rules import (
-    DONTCARE,
     EVALUATED_CLASSES,
     MIN_OVERLAP,
-    class_is,
     dontcare_fraction,
     neighbour_of,
     too_hard,
 )
 from fusion_core.geometry import bev_iou, iou_3d
 from fusion_core.model import Boxes3D, FusionResult, Rule
-from fusion_core.report.metrics import bev_range_m
 
 ASSOCIATION_DISTANCE_M = 2.0
 MAX_RANGE_M = 80.0  # misses nearer than this rank by distance
@@ -71,6 +70,11 @@ class Finding:
     object_id: int | None = None
 
 
+def bev_range_m(boxes: Boxes3D) -> np.ndarray:
+    """(N,) bird's-eye distance of each box's location from the camera: hypot(rect x, rect z)."""
+    return np.hypot(boxes.location[:, 0], boxes.location[:, 2])
+
+
 def frame_findings(result: FusionResult, labels: Boxes3D | None) -> list[Finding]:
     """The frame's findings (unsorted); without ``labels`` only rescued and overridden ones."""
     fused = result.boxes()
@@ -102,10 +106,7 @@ def _against_labels(
     names = labels.class_name
     regions = labels.box2d[class_is(names, DONTCARE)]
     gt = labels[~class_is(names, DONTCARE) & in_camera_view(labels)]
-    counted = np.zeros(len(gt), bool)
-    for class_name in EVALUATED_CLASSES:
-        counted |= class_is(gt.class_name, class_name)
-    counted &= ~too_hard(gt, HARD)
+    counted = class_in(gt.class_name, EVALUATED_CLASSES) & ~too_hard(gt, HARD)
     det_rows = np.flatnonzero(in_camera_view(fused))
     det = fused[det_rows]
     overlap_bev = bev_iou(det.array7, gt.array7)  # (D, G)
