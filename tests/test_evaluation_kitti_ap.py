@@ -38,20 +38,21 @@ def test_pointgnn_car_val_reproduces_the_devkit(shared_root, labels_dir):
         split=shared_root / "kitti" / "ImageSets" / "val.txt",
         workers=2,
     )
-    car = evaluation["kitti_ap"]["Car"]
-    print("Point-GNN Car val AP:", {k: v for k, v in car.items()})
-    assert car["3d"]["R11"] == pytest.approx([87.89, 78.34, 77.38], abs=0.1)
+    car = evaluation.kitti_ap.of("Car")
+    print("Point-GNN Car val AP:", car)
+    assert list(car.ap_3d.r11) == pytest.approx([87.89, 78.34, 77.38], abs=0.1)
     # Sanity of the other metrics: BEV above 3D, 2D above BEV at easy, every AP falls with
     # difficulty for 3D, and R40 close to R11.
-    for points in ("R11", "R40"):
-        assert all(b >= t for b, t in zip(car["bev"][points], car["3d"][points], strict=True))
-        assert car["2d"][points][0] >= car["bev"][points][0]
-        assert car["3d"][points] == sorted(car["3d"][points], reverse=True)
-        assert np.allclose(car["3d"]["R40"], car["3d"]["R11"], atol=5)
-    assert 85 < car["2d"]["R11"][1] < 95 and 85 < car["bev"]["R11"][1] < 95
+    for grid in ("R11", "R40"):
+        bev, box_3d = car.ap_bev.on_grid(grid), car.ap_3d.on_grid(grid)
+        assert all(b >= t for b, t in zip(bev, box_3d, strict=True))
+        assert car.ap_2d.on_grid(grid).easy >= bev.easy
+        assert list(box_3d) == sorted(box_3d, reverse=True)
+        assert np.allclose(list(car.ap_3d.r40), list(car.ap_3d.r11), atol=5)
+    assert 85 < car.ap_2d.r11.moderate < 95 and 85 < car.ap_bev.r11.moderate < 95
     # These files carry alpha = 0 for every box: AOS is about half of the 2D AP, never above it.
-    assert all(0.3 * b < a < b for a, b in zip(car["aos"]["R11"], car["2d"]["R11"], strict=True))
-    assert evaluation["kitti_ap"]["Pedestrian"]["3d"]["R11"] == [0.0, 0.0, 0.0]
+    assert all(0.3 * b < a < b for a, b in zip(car.aos.r11, car.ap_2d.r11, strict=True))
+    assert list(evaluation.kitti_ap.of("Pedestrian").ap_3d.r11) == [0.0, 0.0, 0.0]
 
 
 def test_perfect_detections_give_ap_100_and_flipped_heading_aos_0(labels_dir, val_ids):
@@ -65,11 +66,12 @@ def test_perfect_detections_give_ap_100_and_flipped_heading_aos_0(labels_dir, va
     ap = kitti_ap(frames)
     ap_flipped = kitti_ap(flipped)
     for class_name in ("Car", "Pedestrian", "Cyclist"):
-        for metric in ("2d", "bev", "3d", "aos"):
-            for points in ("R11", "R40"):
-                assert ap[class_name][metric][points] == pytest.approx([100.0] * 3)
-        assert ap_flipped[class_name]["2d"]["R40"] == pytest.approx([100.0] * 3)
-        assert ap_flipped[class_name]["aos"]["R40"] == pytest.approx([0.0] * 3, abs=1e-9)
+        for _, per_metric in ap.of(class_name).by_metric():
+            for grid in (per_metric.r11, per_metric.r40):
+                assert list(grid) == pytest.approx([100.0] * 3)
+        flipped_ap = ap_flipped.of(class_name)
+        assert list(flipped_ap.ap_2d.r40) == pytest.approx([100.0] * 3)
+        assert list(flipped_ap.aos.r40) == pytest.approx([0.0] * 3, abs=1e-9)
 
 
 def test_score_thresholds_follow_the_recall_steps():
@@ -91,16 +93,21 @@ def test_matches_a_plain_statement_of_the_devkit(labels_dir, val_ids):
         frames.append(frame_overlaps(frame_id, labels, _noisy_detections(labels, rng)))
     ap = kitti_ap(frames)
     for class_name in ("Car", "Pedestrian", "Cyclist"):
-        for metric in ("2d", "bev", "3d"):
+        per_class = ap.of(class_name)
+        for metric, per_metric in (
+            ("2d", per_class.ap_2d),
+            ("bev", per_class.ap_bev),
+            ("3d", per_class.ap_3d),
+        ):
             expected, expected_aos = _reference_curves(frames, class_name, metric)
-            for points, indices in (("R11", slice(0, None, 4)), ("R40", slice(1, None))):
-                divisor = 11 if points == "R11" else 40
+            for grid, indices in (("R11", slice(0, None, 4)), ("R40", slice(1, None))):
+                divisor = 11 if grid == "R11" else 40
                 want = expected[:, indices].sum(axis=1) / divisor * 100
-                assert ap[class_name][metric][points] == pytest.approx(want, abs=1e-9)
+                assert list(per_metric.on_grid(grid)) == pytest.approx(want, abs=1e-9)
                 if metric == "2d":
                     want_aos = expected_aos[:, indices].sum(axis=1) / divisor * 100
-                    assert ap[class_name]["aos"][points] == pytest.approx(want_aos, abs=1e-9)
-        assert 10 < ap[class_name]["3d"]["R40"][1] < 95  # the case is not degenerate
+                    assert list(per_class.aos.on_grid(grid)) == pytest.approx(want_aos, abs=1e-9)
+        assert 10 < per_class.ap_3d.r40.moderate < 95  # the case is not degenerate
 
 
 def test_missing_result_file_for_a_split_frame_is_an_error(tmp_path, labels_dir):

@@ -191,8 +191,8 @@ def test_metrics_curves_agree_with_the_paper_metrics(dataset):
     frames = [frame_overlaps("000010", labels, dets)]
     curves = precision_recall(frames, criterion_named("iou_strict"))
     car = curves["Car"]
-    assert car["precision"][0] == pytest.approx(1.0)  # every detection is its label
-    assert car["recall"] == sorted(car["recall"], reverse=True)  # fewer kept, less recall
+    assert car.precision[0] == pytest.approx(1.0)  # every detection is its label
+    assert list(car.recall) == sorted(car.recall, reverse=True)  # fewer kept, less recall
     near = within_range(frames[0], 0.0, 20.0)
     ranges = np.hypot(*_evaluated(labels).location[:, [0, 2]].T)
     assert len(near.gt) == int((ranges < 20).sum())

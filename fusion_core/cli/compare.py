@@ -12,7 +12,7 @@ from pathlib import Path
 from fusion_core.cli.eval import add_common_arguments, evaluate_results
 from fusion_core.errors import DatasetError
 from fusion_core.evaluation.evaluate import evaluation_frame_ids
-from fusion_core.evaluation.report import comparison, write_json
+from fusion_core.evaluation.results import Comparison, write_json
 from fusion_core.evaluation.tables import evaluation_markdown
 from fusion_core.io_utils import atomic_write_text
 
@@ -40,14 +40,13 @@ def run(args: argparse.Namespace) -> int:
             f"{baseline_dir} and {fused_dir} hold results for different frames "
             f"({len(only)} in only one, first: {only[0]}); pass --split to choose the frames"
         )
-    evaluations = {
-        "Baseline": evaluate_results(args, baseline_dir),
-        "Fusion": evaluate_results(args, fused_dir),
-    }
-    markdown = evaluation_markdown(evaluations)
+    comparison = Comparison(
+        baseline=evaluate_results(args, baseline_dir), fused=evaluate_results(args, fused_dir)
+    )
+    markdown = evaluation_markdown({"Baseline": comparison.baseline, "Fusion": comparison.fused})
     print(markdown, end="")
     if args.markdown:
         atomic_write_text(args.markdown, markdown)
     if args.json:
-        write_json(args.json, comparison(evaluations["Baseline"], evaluations["Fusion"]))
+        write_json(args.json, comparison)
     return 0

@@ -11,7 +11,7 @@ import argparse
 from pathlib import Path
 
 from fusion_core.evaluation.evaluate import evaluate_folder
-from fusion_core.evaluation.report import write_json
+from fusion_core.evaluation.results import Evaluation, write_json
 from fusion_core.evaluation.rules import EVALUATED_CLASSES
 from fusion_core.evaluation.tables import evaluation_markdown
 
@@ -59,8 +59,8 @@ def add_common_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--workers", type=int, default=1, metavar="N", help="processes (default 1)")
 
 
-def evaluate_results(args: argparse.Namespace, results_dir: str | Path) -> dict:
-    """The evaluation JSON of one results folder under the shared options."""
+def evaluate_results(args: argparse.Namespace, results_dir: str | Path) -> Evaluation:
+    """The evaluation of one results folder under the shared options."""
     return evaluate_folder(
         results_dir,
         args.gt,

@@ -16,6 +16,7 @@ from fusion_core.errors import ConfigError, DatasetError
 from fusion_core.evaluation.kitti_ap import kitti_ap
 from fusion_core.evaluation.overlaps import FrameOverlaps, frame_overlaps
 from fusion_core.evaluation.paper_metrics import paper_metrics
+from fusion_core.evaluation.results import Evaluation
 from fusion_core.evaluation.rules import EVALUATED_CLASSES
 from fusion_core.kitti import read_label, read_results, read_split
 
@@ -26,18 +27,17 @@ def evaluate_frames(
     frames: Sequence[FrameOverlaps],
     min_score: float = 0.0,
     classes: Sequence[str] = EVALUATED_CLASSES,
-) -> dict:
-    """The evaluation JSON object (see docs/formats.md, "Evaluation JSON") of ``frames``.
+) -> Evaluation:
+    """The KITTI AP and the paper's metrics of ``frames``.
 
     ``min_score``: detections scoring below it take no part in the paper's metrics (the KITTI
     AP always uses every detection). ``classes``: a subset of Car, Pedestrian, Cyclist.
     """
     check_classes(classes)
-    return {
-        "kitti_ap": kitti_ap(frames, classes),
-        "paper_metrics": paper_metrics(frames, classes=classes, min_score=min_score),
-        "paper_metrics_min_score": min_score,
-    }
+    return Evaluation(
+        kitti_ap=kitti_ap(frames, classes),
+        paper_metrics=paper_metrics(frames, classes=classes, min_score=min_score),
+    )
 
 
 def evaluate_folder(
@@ -48,7 +48,7 @@ def evaluate_folder(
     progress: bool = False,
     min_score: float = 0.0,
     classes: Sequence[str] = EVALUATED_CLASSES,
-) -> dict:
+) -> Evaluation:
     """Evaluate ``results_dir/NNNNNN.txt`` against ``labels_dir/NNNNNN.txt``.
 
     The frames are those of the ``split`` file, else every result file in ``results_dir``.

@@ -30,6 +30,7 @@ import numpy as np
 
 from fusion_core.classes import class_is
 from fusion_core.evaluation.overlaps import FrameOverlaps
+from fusion_core.evaluation.results import AveragePrecision, ByDifficulty, ClassAP, KittiAP
 from fusion_core.evaluation.rules import (
     DIFFICULTIES,
     EVALUATED_CLASSES,
@@ -48,37 +49,44 @@ UNKNOWN_ALPHA = -10.0
 
 def kitti_ap(
     frames: Sequence[FrameOverlaps], classes: Sequence[str] = EVALUATED_CLASSES
-) -> dict[str, dict[str, dict[str, list[float] | None]]]:
-    """``{class: {"2d"|"bev"|"3d"|"aos": {"R11"|"R40": [easy, moderate, hard]}}}``, AP in percent.
+) -> KittiAP:
+    """The AP of each of ``classes``, percent, in that order.
 
     AOS is None when the detections carry no observation angle (alpha −10 or NaN, checked on the
     first detection as the devkit does). A class without counted ground truth at a difficulty
     gets AP 0 there.
     """
     with_aos = _detections_have_alpha(frames)
-    result = {}
+    per_class = []
     for class_name in classes:
         table = _ClassTable.build(frames, class_name)
-        per_class = {}
-        for metric in METRICS:
-            precision, orientation = np.zeros((2, len(DIFFICULTIES), N_SAMPLE_POINTS))
-            layout = _CandidateLayout.build(table, metric)
-            for difficulty in range(len(DIFFICULTIES)):
-                precision[difficulty], orientation[difficulty] = _precision_curve(
-                    table, layout, metric, difficulty, with_aos and metric == "2d"
-                )
-            per_class[metric] = _average(precision)
-            if metric == "2d":
-                per_class["aos"] = _average(orientation) if with_aos else None
-        result[class_name] = {key: per_class[key] for key in ("2d", "bev", "3d", "aos")}
-    return result
+        ap_2d, aos = _metric_ap(table, "2d", with_aos)
+        ap_bev, _ = _metric_ap(table, "bev", False)
+        ap_3d, _ = _metric_ap(table, "3d", False)
+        per_class.append(ClassAP(class_name, ap_2d, ap_bev, ap_3d, aos))
+    return KittiAP(tuple(per_class))
 
 
-def _average(curves: np.ndarray) -> dict[str, list[float]]:
-    """(3, 41) interpolated curves -> {"R11": [..], "R40": [..]} in percent."""
+def _metric_ap(
+    table: _ClassTable, metric: str, with_aos: bool
+) -> tuple[AveragePrecision, AveragePrecision | None]:
+    """The class's AP under ``metric`` "2d", "bev" or "3d", and its AOS if ``with_aos``."""
+    precision, orientation = np.zeros((2, len(DIFFICULTIES), N_SAMPLE_POINTS))
+    layout = _CandidateLayout.build(table, metric)
+    for difficulty in range(len(DIFFICULTIES)):
+        precision[difficulty], orientation[difficulty] = _precision_curve(
+            table, layout, metric, difficulty, with_aos
+        )
+    return _average(precision), (_average(orientation) if with_aos else None)
+
+
+def _average(curves: np.ndarray) -> AveragePrecision:
+    """(3, 41) interpolated curves (easy, moderate, hard) -> their AP in percent."""
     r11 = curves[:, 0::4].sum(axis=1) / 11 * 100
     r40 = curves[:, 1:].sum(axis=1) / 40 * 100
-    return {"R11": [float(v) for v in r11], "R40": [float(v) for v in r40]}
+    return AveragePrecision(
+        ByDifficulty(*(float(v) for v in r11)), ByDifficulty(*(float(v) for v in r40))
+    )
 
 
 def _detections_have_alpha(frames: Sequence[FrameOverlaps]) -> bool:

@@ -28,6 +28,7 @@ import numpy as np
 from fusion_core.classes import class_is
 from fusion_core.evaluation.matching import greedy_match
 from fusion_core.evaluation.overlaps import FrameOverlaps
+from fusion_core.evaluation.results import Counts, PaperMetrics
 from fusion_core.evaluation.rules import EVALUATED_CLASSES, MIN_OVERLAP, neighbour_of, too_hard
 from fusion_core.model import Boxes3D
 
@@ -70,55 +71,27 @@ CRITERIA = (
 )
 
 
-@dataclass(frozen=True, slots=True)
-class Counts:
-    """True positives, false positives, false negatives and the summed IoU of the TP pairs."""
-
-    tp: int = 0
-    fp: int = 0
-    fn: int = 0
-    iou_sum: float = 0.0
-
-    def __add__(self, other: Counts) -> Counts:
-        return Counts(
-            self.tp + other.tp, self.fp + other.fp, self.fn + other.fn, self.iou_sum + other.iou_sum
-        )
-
-    def as_dict(self) -> dict[str, float | int]:
-        """``{"precision", "recall", "f1", "miou", "tp", "fp", "fn"}``; 0 where undefined."""
-        precision = self.tp / (self.tp + self.fp) if self.tp + self.fp else 0.0
-        recall = self.tp / (self.tp + self.fn) if self.tp + self.fn else 0.0
-        f1 = 2 * precision * recall / (precision + recall) if precision + recall else 0.0
-        miou = self.iou_sum / self.tp if self.tp else 0.0
-        return {
-            "precision": precision,
-            "recall": recall,
-            "f1": f1,
-            "miou": miou,
-            "tp": self.tp,
-            "fp": self.fp,
-            "fn": self.fn,
-        }
-
-
 def paper_metrics(
     frames: Sequence[FrameOverlaps],
     criteria: Sequence[Criterion] = CRITERIA,
     classes: Sequence[str] = EVALUATED_CLASSES,
     min_score: float = 0.0,
-) -> dict[str, dict[str, dict[str, float | int]]]:
-    """``{criterion name: {class: Counts.as_dict()}}`` summed over ``frames``.
+) -> PaperMetrics:
+    """The counts of each of ``classes`` under each of ``criteria``, summed over ``frames``.
 
     Detections scoring below ``min_score`` take no part.
     """
-    totals = {(c.name, name): Counts() for c in criteria for name in classes}
+    totals = [[Counts() for _ in classes] for _ in criteria]
     for frame in frames:
-        for class_name in classes:
-            for criterion, counts in zip(
-                criteria, frame_counts(frame, class_name, criteria, min_score), strict=True
-            ):
-                totals[criterion.name, class_name] += counts
-    return {c.name: {name: totals[c.name, name].as_dict() for name in classes} for c in criteria}
+        for column, class_name in enumerate(classes):
+            for row, counts in enumerate(frame_counts(frame, class_name, criteria, min_score)):
+                totals[row][column] += counts
+    return PaperMetrics(
+        criteria=tuple(c.name for c in criteria),
+        classes=tuple(classes),
+        counts=tuple(tuple(row) for row in totals),
+        min_score=min_score,
+    )
 
 
 def frame_counts(

@@ -1,61 +1,57 @@
 """Markdown tables of evaluation results: the paper's Table 1 layout and the KITTI AP table.
 
-Each function takes ``{method name: <eval json>}`` (see docs/formats.md, "Evaluation JSON").
+Each function takes ``{method name: Evaluation}``, one row group per method in that order.
 """
 
 from __future__ import annotations
 
-from fusion_core.evaluation.kitti_ap import METRICS
 from fusion_core.evaluation.paper_metrics import CRITERIA
+from fusion_core.evaluation.results import AP_METRICS, Evaluation
 
-AP_COLUMNS = (*METRICS, "aos")
 AP_TITLES = {"2d": "2D", "bev": "BEV", "3d": "3D", "aos": "AOS"}
 
 
-def paper_table(evaluations: dict[str, dict], criterion: str) -> str:
+def paper_table(evaluations: dict[str, Evaluation], criterion: str) -> str:
     """Table 1: method × class rows, precision / recall / F1 / mean IoU (and the counts)."""
     header = ["Method", "Class", "P", "R", "F1", "mIoU", "TP", "FP", "FN"]
     rows = []
     for method, evaluation in evaluations.items():
-        for class_name, m in evaluation["paper_metrics"][criterion].items():
+        for class_name, m in evaluation.paper_metrics.per_class(criterion):
             rows.append(
                 [method, class_name]
-                + [f"{m[key]:.3f}" for key in ("precision", "recall", "f1", "miou")]
-                + [str(m[key]) for key in ("tp", "fp", "fn")]
+                + [f"{value:.3f}" for value in (m.precision, m.recall, m.f1, m.miou)]
+                + [str(count) for count in (m.tp, m.fp, m.fn)]
             )
     return _markdown(header, rows)
 
 
-def ap_table(evaluations: dict[str, dict], recall_points: str) -> str:
-    """KITTI AP (%) at ``recall_points`` "R11" or "R40": method × class rows, easy / moderate /
-    hard per metric."""
-    header = ["Method", "Class"] + [f"{AP_TITLES[m]} E / M / H" for m in AP_COLUMNS]
+def ap_table(evaluations: dict[str, Evaluation], grid: str) -> str:
+    """KITTI AP (%) on the recall grid ``grid`` "R11" or "R40": method × class rows,
+    easy / moderate / hard per metric."""
+    header = ["Method", "Class"] + [f"{AP_TITLES[metric]} E / M / H" for metric in AP_METRICS]
     rows = []
     for method, evaluation in evaluations.items():
-        for class_name, per_metric in evaluation["kitti_ap"].items():
-            cells = []
-            for metric in AP_COLUMNS:
-                values = per_metric[metric]
-                cells.append(
-                    "n/a"
-                    if values is None
-                    else " / ".join(f"{v:.2f}" for v in values[recall_points])
-                )
-            rows.append([method, class_name, *cells])
+        for per_class in evaluation.kitti_ap.classes:
+            cells = [
+                "n/a" if ap is None else " / ".join(f"{v:.2f}" for v in ap.on_grid(grid))
+                for _, ap in per_class.by_metric()
+            ]
+            rows.append([method, per_class.class_name, *cells])
     return _markdown(header, rows)
 
 
-def evaluation_markdown(evaluations: dict[str, dict]) -> str:
+def evaluation_markdown(evaluations: dict[str, Evaluation]) -> str:
     """All tables: Table 1 under each matching criterion, then the AP at 11 and 40 points."""
     sections = []
+    evaluated = next(iter(evaluations.values())).paper_metrics.criteria
     for criterion in CRITERIA:
-        if criterion.name in next(iter(evaluations.values()))["paper_metrics"]:
+        if criterion.name in evaluated:
             sections.append(
                 f"### Paper metrics, `{criterion.name}` ({criterion.description})\n\n"
                 + paper_table(evaluations, criterion.name)
             )
-    for points, words in (("R11", "11 recall points"), ("R40", "40 recall points")):
-        sections.append(f"### KITTI AP (%), {words}\n\n" + ap_table(evaluations, points))
+    for grid, words in (("R11", "11 recall points"), ("R40", "40 recall points")):
+        sections.append(f"### KITTI AP (%), {words}\n\n" + ap_table(evaluations, grid))
     return "\n\n".join(sections) + "\n"
 
 

@@ -24,7 +24,7 @@ from fusion_core.errors import ConfigError, DatasetError
 from fusion_core.evaluation import Criterion, FrameOverlaps, evaluate_frames
 from fusion_core.evaluation.evaluate import resolve_labels_dir
 from fusion_core.evaluation.findings import Finding, Kind
-from fusion_core.evaluation.report import comparison, write_json
+from fusion_core.evaluation.results import Comparison, write_json
 from fusion_core.evaluation.tables import evaluation_markdown
 from fusion_core.io_utils import atomic_write_text
 from fusion_core.kitti import KittiDataset
@@ -145,12 +145,12 @@ def build_report(
         for summary in _summaries(setup, jobs, workers):
             totals.add(summary)
             bar.update()
-    evaluations = _write_summary(out, totals, chosen)
+    comparison = _write_summary(out, totals, chosen)
     entries = totals.gallery_entries()
     counts = {kind.value: totals.kinds[kind] for kind in Kind if totals.kinds[kind]}
     atomic_write_text(out / layout.GALLERY, gallery_page(entries, sum(counts.values()), counts))
     index = out / layout.INDEX
-    atomic_write_text(index, _index(setup, run, totals, evaluations, counts, chosen))
+    atomic_write_text(index, _index(setup, run, totals, comparison, counts, chosen))
     return index
 
 
@@ -179,14 +179,17 @@ def _summaries(setup: ReportSetup, jobs: list[FrameJob], workers: int) -> Iterat
         yield from pool.map(process_frame, todo)
 
 
-def _write_summary(out: Path, totals: _Totals, criterion: Criterion) -> dict | None:
+def _write_summary(out: Path, totals: _Totals, criterion: Criterion) -> Comparison | None:
     """The compare JSON and the plots; None when no frame had labels."""
     scores = {m: _scores_by_class(totals.overlaps[m]) for m in METHODS}
     plot_score_histograms(scores, totals.rule_scores, out / layout.plot("scores"))
     if not totals.overlaps["fused"]:
         return None
-    evaluations = {m: evaluate_frames(totals.overlaps[m]) for m in METHODS}
-    write_json(out / layout.SUMMARY, comparison(evaluations["baseline"], evaluations["fused"]))
+    comparison = Comparison(
+        baseline=evaluate_frames(totals.overlaps["baseline"]),
+        fused=evaluate_frames(totals.overlaps["fused"]),
+    )
+    write_json(out / layout.SUMMARY, comparison)
     title = f"{criterion.name}: {criterion.description}"
     plot_precision_recall(
         {m: precision_recall(totals.overlaps[m], criterion) for m in METHODS},
@@ -198,7 +201,7 @@ def _write_summary(out: Path, totals: _Totals, criterion: Criterion) -> dict | N
         title,
         out / layout.plot("f1_by_range"),
     )
-    return evaluations
+    return comparison
 
 
 def _scores_by_class(frames: list[FrameOverlaps]) -> dict[str, list[float]]:
@@ -222,7 +225,7 @@ def _index(
     setup: ReportSetup,
     run: RunFolder,
     totals: _Totals,
-    evaluations: dict | None,
+    comparison: Comparison | None,
     counts: dict[str, int],
     criterion: Criterion,
 ) -> str:
@@ -250,15 +253,13 @@ def _index(
         table(["setting", "value"], setup_rows),
     ]
     body.append("<h2>Baseline (LiDAR stream) against fusion</h2>")
-    if evaluations is None:
+    if comparison is None:
         body.append("<p>No frame has labels: no evaluation.</p>")
     else:
         body.append(f"<p>Also as JSON: {link(layout.SUMMARY, layout.SUMMARY).markup}.</p>")
         body.append(
             markdown_to_html(
-                evaluation_markdown(
-                    {"baseline": evaluations["baseline"], "fused": evaluations["fused"]}
-                )
+                evaluation_markdown({"baseline": comparison.baseline, "fused": comparison.fused})
             )
         )
     classes = sorted({c for _, c in totals.rules})
@@ -284,7 +285,7 @@ def _index(
         f"({text(criterion.description)}).</p>",
         '<div class="plots">',
     ]
-    names = ["precision_recall", "scores", "f1_by_range"] if evaluations else ["scores"]
+    names = ["precision_recall", "scores", "f1_by_range"] if comparison else ["scores"]
     body += [image(layout.plot(n), n.replace("_", " ")).markup for n in names]
     body += [
         "</div>",

@@ -8,6 +8,7 @@ band (bird's-eye distance from the camera), labels and detections alike, then ev
 from __future__ import annotations
 
 from collections.abc import Sequence
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -28,22 +29,42 @@ def criterion_named(name: str) -> Criterion:
     raise ConfigError(f"matching criterion {name!r}: expected one of {names}")
 
 
+@dataclass(frozen=True, slots=True)
+class PrecisionRecall:
+    """One class's precision and recall with the detections scoring below each of ``threshold``
+    left out (parallel tuples, thresholds ascending)."""
+
+    threshold: tuple[float, ...]
+    precision: tuple[float, ...]
+    recall: tuple[float, ...]
+
+
+@dataclass(frozen=True, slots=True)
+class F1ByRange:
+    """One class's F1 in each range band (NaN where neither labels nor detections counted:
+    nothing to score) and the counted labels in each (parallel to the bands)."""
+
+    f1: tuple[float, ...]
+    labels: tuple[int, ...]
+
+
 def precision_recall(
     frames: Sequence[FrameOverlaps], criterion: Criterion, points: int = 15
-) -> dict[str, dict[str, list[float]]]:
-    """``{class: {"threshold", "precision", "recall"}}``, at up to ``points`` score thresholds
-    (quantiles of all detection scores, so that each step drops a similar number of them)."""
+) -> dict[str, PrecisionRecall]:
+    """Each class's curve at up to ``points`` score thresholds (quantiles of all detection
+    scores, so that each step drops a similar number of them); empty without detections."""
     scores = np.concatenate([f.det.score for f in frames]) if frames else np.zeros(0)
     if len(scores) == 0:
         return {}
-    thresholds = np.unique(np.quantile(scores, np.linspace(0.0, 1.0, points)))
-    curves = {c: {"threshold": [], "precision": [], "recall": []} for c in EVALUATED_CLASSES}
-    for threshold in thresholds:
-        metrics = paper_metrics(frames, [criterion], min_score=float(threshold))[criterion.name]
-        for class_name, m in metrics.items():
-            curves[class_name]["threshold"].append(float(threshold))
-            curves[class_name]["precision"].append(m["precision"])
-            curves[class_name]["recall"].append(m["recall"])
+    quantiles = np.unique(np.quantile(scores, np.linspace(0.0, 1.0, points)))
+    thresholds = tuple(float(t) for t in quantiles)
+    per_threshold = [paper_metrics(frames, [criterion], min_score=t) for t in thresholds]
+    curves = {}
+    for class_name in EVALUATED_CLASSES:
+        counts = [metrics.of(criterion.name, class_name) for metrics in per_threshold]
+        curves[class_name] = PrecisionRecall(
+            thresholds, tuple(c.precision for c in counts), tuple(c.recall for c in counts)
+        )
     return curves
 
 
@@ -51,17 +72,20 @@ def f1_by_range(
     frames: Sequence[FrameOverlaps],
     criterion: Criterion,
     bands: Sequence[tuple[float, float]] = RANGE_BANDS_M,
-) -> dict[str, dict[str, list[float]]]:
-    """``{class: {"f1": [per band], "labels": [counted labels per band]}}``; F1 is NaN in a band
-    with neither labels nor detections counted (nothing to score)."""
-    result = {c: {"f1": [], "labels": []} for c in EVALUATED_CLASSES}
-    for near, far in bands:
-        cut = [within_range(f, near, far) for f in frames]
-        metrics = paper_metrics(cut, [criterion])[criterion.name]
-        for class_name, m in metrics.items():
-            counted = m["tp"] + m["fn"] + m["fp"]
-            result[class_name]["f1"].append(m["f1"] if counted else float("nan"))
-            result[class_name]["labels"].append(m["tp"] + m["fn"])
+) -> dict[str, F1ByRange]:
+    """Each class's F1 in each of ``bands``: the frames cut to the band (:func:`within_range`),
+    then evaluated."""
+    per_band = [
+        paper_metrics([within_range(f, near, far) for f in frames], [criterion])
+        for near, far in bands
+    ]
+    result = {}
+    for class_name in EVALUATED_CLASSES:
+        counts = [metrics.of(criterion.name, class_name) for metrics in per_band]
+        result[class_name] = F1ByRange(
+            f1=tuple(c.f1 if c.tp + c.fn + c.fp else float("nan") for c in counts),
+            labels=tuple(c.tp + c.fn for c in counts),
+        )
     return result
 
 

@@ -11,7 +11,7 @@ from matplotlib.figure import Figure
 
 from fusion_core.evaluation.rules import EVALUATED_CLASSES
 from fusion_core.io_utils import atomic_write_bytes
-from fusion_core.report.metrics import RANGE_BANDS_M
+from fusion_core.report.metrics import RANGE_BANDS_M, F1ByRange, PrecisionRecall
 
 METHOD_COLOURS = {"baseline": "#7f7f7f", "fused": "#1f77b4"}
 RULE_COLOURS = {
@@ -22,16 +22,18 @@ RULE_COLOURS = {
 }
 
 
-def plot_precision_recall(curves: Mapping[str, Mapping], title: str, path: Path) -> Path:
+def plot_precision_recall(
+    curves: Mapping[str, Mapping[str, PrecisionRecall]], title: str, path: Path
+) -> Path:
     """``curves``: ``{method: metrics.precision_recall(...)}``; one panel per class."""
     figure, axes = _figure(len(EVALUATED_CLASSES))
     for ax, class_name in zip(axes, EVALUATED_CLASSES, strict=True):
         for method, per_class in curves.items():
             curve = per_class.get(class_name)
-            if curve and curve["recall"]:
+            if curve and curve.recall:
                 ax.plot(
-                    curve["recall"],
-                    curve["precision"],
+                    curve.recall,
+                    curve.precision,
                     marker=".",
                     label=method,
                     color=METHOD_COLOURS.get(method),
@@ -83,7 +85,9 @@ def plot_score_histograms(
     return _save(figure, path)
 
 
-def plot_f1_by_range(results: Mapping[str, Mapping], title: str, path: Path) -> Path:
+def plot_f1_by_range(
+    results: Mapping[str, Mapping[str, F1ByRange]], title: str, path: Path
+) -> Path:
     """``results``: ``{method: metrics.f1_by_range(...)}``; one panel per class."""
     figure, axes = _figure(len(EVALUATED_CLASSES))
     centres = [(near + far) / 2 for near, far in RANGE_BANDS_M]
@@ -94,12 +98,12 @@ def plot_f1_by_range(results: Mapping[str, Mapping], title: str, path: Path) -> 
             if class_name in per_class:
                 ax.plot(
                     centres,
-                    per_class[class_name]["f1"],
+                    per_class[class_name].f1,
                     marker="o",
                     label=method,
                     color=METHOD_COLOURS.get(method),
                 )
-                labels = per_class[class_name]["labels"]
+                labels = per_class[class_name].labels
         if labels is not None:
             for x, n in zip(centres, labels, strict=True):
                 ax.annotate(f"n={n}", (x, 0.02), ha="center", fontsize=7, color="#555555")
