@@ -12,7 +12,6 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from fusion_core.annotation.kitti_labels import (
-    DONTCARE,
     complete_boxes,
     occluded_fractions,
     occlusion_levels,
@@ -29,10 +28,11 @@ from fusion_core.annotation.openlabel import (
     read_openlabel,
     write_openlabel,
 )
+from fusion_core.classes import DONTCARE, class_is
 from fusion_core.cli import main
 from fusion_core.errors import LabelError, OpenLabelError, OutputFileError
 from fusion_core.evaluation.evaluate import evaluate_folder
-from fusion_core.evaluation.rules import DIFFICULTIES, EVALUATED_CLASSES, class_is, too_hard
+from fusion_core.evaluation.rules import DIFFICULTIES, EVALUATED_CLASSES, too_hard
 from fusion_core.geometry import iou_2d
 from fusion_core.kitti import read_results
 from fusion_core.model import Boxes3D, Frame
@@ -134,16 +134,17 @@ def test_kitti_export_of_ground_truth_has_ap_100_against_itself(kitti_dataset, t
     exported = Boxes3D.concatenate([read_results(path) for path in sorted(tmp_path.glob("*.txt"))])
     full_marks = 0
     for class_name in EVALUATED_CLASSES:
-        ap = evaluation["kitti_ap"][class_name]
+        ap = evaluation.kitti_ap.of(class_name)
         for difficulty in range(len(DIFFICULTIES)):
             counted = class_is(exported.class_name, class_name) & ~too_hard(exported, difficulty)
             ceiling = 100 * min(max(int(counted.sum()) - 1, 0), 40) / 40
             full_marks += ceiling == 100
-            for metric in ("2d", "bev", "3d", "aos"):
-                assert ap[metric]["R40"][difficulty] == pytest.approx(ceiling), (class_name, metric)
-        for criterion in evaluation["paper_metrics"].values():
-            figures = criterion[class_name]
-            assert figures["tp"] > 0 and figures["fp"] == figures["fn"] == 0, class_name
+            for metric, precision in ap.by_metric():
+                r40 = list(precision.r40)[difficulty]
+                assert r40 == pytest.approx(ceiling), (class_name, metric)
+        for criterion in evaluation.paper_metrics.criteria:
+            figures = evaluation.paper_metrics.of(criterion, class_name)
+            assert figures.tp > 0 and figures.fp == figures.fn == 0, (criterion, class_name)
     assert full_marks >= 2  # Car moderate and hard
 
 

@@ -49,7 +49,6 @@ LAYERS: dict[str, set[str]] = {
 #: helpers (they move to classes.py). Empty this set once those branches are merged; the test
 #: below fails for an entry that is no longer drawn.
 KNOWN_UPWARD_ARROWS: set[tuple[str, str]] = {
-    ("fusion_core.render", "fusion_core.evaluation"),
 }
 
 #: (importer, imported) parts that must never meet whatever LAYERS says

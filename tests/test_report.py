@@ -26,12 +26,12 @@ import pytest
 
 from fusion_core.cli import main
 from fusion_core.evaluation import frame_overlaps
+from fusion_core.evaluation.findings import Kind, frame_findings
 from fusion_core.evaluation.rules import EVALUATED_CLASSES
 from fusion_core.fusion.record import result_to_dict
 from fusion_core.kitti import KittiDataset, write_results
 from fusion_core.model import Boxes3D, Detections2D, FusedObject, FusionResult, Provenance, Rule
 from fusion_core.report import build_report, frame_job
-from fusion_core.report.findings import Kind, frame_findings
 from fusion_core.report.metrics import criterion_named, precision_recall, within_range
 from fusion_core.sources.coco_json import write_detections
 
@@ -191,8 +191,8 @@ def test_metrics_curves_agree_with_the_paper_metrics(dataset):
     frames = [frame_overlaps("000010", labels, dets)]
     curves = precision_recall(frames, criterion_named("iou_strict"))
     car = curves["Car"]
-    assert car["precision"][0] == pytest.approx(1.0)  # every detection is its label
-    assert car["recall"] == sorted(car["recall"], reverse=True)  # fewer kept, less recall
+    assert car.precision[0] == pytest.approx(1.0)  # every detection is its label
+    assert list(car.recall) == sorted(car.recall, reverse=True)  # fewer kept, less recall
     near = within_range(frames[0], 0.0, 20.0)
     ranges = np.hypot(*_evaluated(labels).location[:, [0, 2]].T)
     assert len(near.gt) == int((ranges < 20).sum())

@@ -28,6 +28,7 @@ from pathlib import Path
 import numpy as np
 
 from fusion_core.annotation.labels import Label, ReviewState, exported_boxes
+from fusion_core.classes import DONTCARE, class_is
 from fusion_core.errors import OutputFileError
 from fusion_core.geometry import (
     alpha_from_rotation_y,
@@ -40,8 +41,6 @@ from fusion_core.model import Boxes3D, Detections2D, Frame
 
 #: Decimals of the label_2 geometry (KITTI's own files have 2).
 LABEL_DECIMALS = 2
-#: Class of the label_2 rows that mark image regions without labelled objects.
-DONTCARE = "DontCare"
 #: Occluded fractions from which a label is partly (1) and largely (2) occluded. An occluder
 #: without a mask is its whole 2D box, which covers about a fifth more than its silhouette
 #: (the box's corners are empty): 0.15 keeps a label that only such a corner touches fully
@@ -67,7 +66,7 @@ def complete_boxes(
     DontCare rows keep their fields, their 2D box rounded to ``decimals``.
     """
     boxes = exported_boxes(labels)
-    regions = boxes.class_name == DONTCARE
+    regions = class_is(boxes.class_name, DONTCARE)
     boxes = replace(
         boxes,
         location=np.round(boxes.location, decimals),
