@@ -2,11 +2,13 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import cv2
 import numpy as np
 import pytest
 
-from fusion_core.geometry import box_corners_rect, rect_to_image
+from fusion_core.geometry import box_corners_rect, points_in_boxes_rect, rect_to_image
 from fusion_core.kitti import KittiDataset
 from fusion_core.model import Boxes3D, Detections2D, FusedObject, FusionResult, Provenance, Rule
 from fusion_core.render import (
@@ -16,6 +18,7 @@ from fusion_core.render import (
     SceneOptions,
     ViewData,
     Viewpoint,
+    build_scene3d,
     render_bev,
     render_camera,
     render_scene3d,
@@ -23,7 +26,14 @@ from fusion_core.render import (
     scene3d,
 )
 from fusion_core.render.crop import bev_region, camera_region, crop
-from fusion_core.render.style import GROUND_TRUTH_COLOUR, RULE_COLOURS, class_colour
+from fusion_core.render.style import (
+    GROUND_TRUTH_COLOUR,
+    RULE_COLOURS,
+    SELECTED_COLOUR,
+    UNUSED_MASK_COLOUR,
+    class_colour,
+    cluster_colour,
+)
 
 FRAME_ID = "000008"  # six labelled cars at 5–35 m
 ONLY_GROUND_TRUTH = CameraOptions(masks=False, points=False, lidar=False, fused=False, tags=False)
@@ -225,3 +235,99 @@ def test_each_fused_object_is_tagged_above_its_box_in_its_rule_colour(frame, cle
     assert len(rows) > 200  # a plate behind the text "Car rescued 0.61"
     assert y1 - 25 <= rows.min() and rows.max() <= y1 + 2
     assert x1 - 2 <= cols.min() <= x1 + 2
+
+
+def _fused_cars(cars) -> FusionResult:
+    """Every labelled car as a fused object (ids 10, 11, ...), camera detection k for car k."""
+    objects = tuple(
+        FusedObject(10 + k, cars[k], Provenance(Rule.MATCHED, 0.9, camera_index=k))
+        for k in range(len(cars))
+    )
+    return FusionResult(FRAME_ID, objects, ())
+
+
+def test_points_in_fused_boxes_are_those_inside_each_box(frame, cars):
+    data = ViewData(frame, result=_fused_cars(cars))
+    expected = points_in_boxes_rect(data.points_rect, cars.array7)
+    assert np.array_equal(data.points_in_fused, expected)
+    assert expected.sum(axis=0).min() > 0  # every car holds points
+    assert data.row_of(12) == 2 and data.row_of(99) is None and data.row_of(None) is None
+
+
+def test_selected_object_is_highlighted_in_the_bird_s_eye_view(frame, cars, clear_car):
+    result = _fused_cars(cars)
+    row = int(np.flatnonzero(np.all(cars.location == clear_car.location, axis=1))[0])
+    data, view = ViewData(frame, result=result), BevView()
+    options = BevOptions(grid=False, lidar=False, matches=False)
+    plain = render_bev(data, view, options)
+    selected = render_bev(data, view, replace(options, selected=10 + row))
+    changed = np.any(plain != selected, axis=-1)
+    # Every point in the selected box turns the selection colour ...
+    in_box = data.points_rect[data.points_in_fused[:, row]][:, [0, 2]]
+    cols, rows = np.rint(view.to_pixel(in_box)).astype(int).T
+    assert _is_colour(selected, SELECTED_COLOUR)[rows, cols].mean() > 0.9
+    # ... and nothing changes away from it (the halo hugs the outline).
+    far = np.hypot(
+        *(
+            np.indices(changed.shape)[::-1]
+            - view.to_pixel(clear_car.location[:, [0, 2]]).reshape(2, 1, 1)
+        )
+    )
+    reach_px = (np.hypot(*clear_car.dimensions[0, 1:]) / 2) / view.metres_per_pixel + 6
+    assert changed.any() and not changed[far > reach_px].any()
+
+
+def test_selected_object_is_highlighted_in_the_camera_view(frame, cars, clear_car):
+    row = int(np.flatnonzero(np.all(cars.location == clear_car.location, axis=1))[0])
+    data = ViewData(frame, result=_fused_cars(cars))
+    options = CameraOptions(masks=False, lidar=False, ground_truth=False, tags=False)
+    plain = render_camera(data, options)
+    selected = render_camera(data, replace(options, selected=10 + row))
+    changed = np.any(plain != selected, axis=-1)
+    x1, y1, x2, y2 = camera_region(clear_car, frame.calib.P2, frame.image_shape)
+    rows, cols = np.nonzero(changed)
+    assert len(rows) > 100
+    assert x1 - 5 <= cols.min() and cols.max() <= x2 + 5
+    assert y1 - 5 <= rows.min() and rows.max() <= y2 + 5
+
+
+def test_masks_take_the_colour_of_the_object_made_from_them(frame, cars):
+    height, width = frame.image_shape
+    masks = np.zeros((2, height, width), bool)
+    masks[0, 200:240, 100:160] = True  # became fused object row 1
+    masks[1, 200:240, 600:660] = True  # dropped
+    detections = Detections2D(
+        np.array(["Car", "Car"]), np.array([0.9, 0.8]), np.zeros((2, 4)), masks
+    )
+    objects = (
+        FusedObject(0, cars[0], Provenance(Rule.RESCUED, 0.7)),
+        FusedObject(1, cars[1], Provenance(Rule.MATCHED, 0.9, camera_index=0)),
+    )
+    data = ViewData(frame, detections, FusionResult(FRAME_ID, objects, ()))
+    options = CameraOptions(
+        points=False,
+        fused=False,
+        lidar=False,
+        ground_truth=False,
+        tags=False,
+        mask_colours="object",
+        mask_opacity=1.0,
+    )
+    image = render_camera(data, options)
+    assert _is_colour(image[210:230, 110:150], cluster_colour(1)).all()
+    assert _is_colour(image[210:230, 610:650], UNUSED_MASK_COLOUR).all()
+
+
+def test_a_scene_renders_from_new_viewpoints_until_the_next_is_built(frame, cars):
+    options = SceneOptions(width_px=320, height_px=200, coarse_points=2_000)
+    data = ViewData(frame, ground_truth=cars)
+    scene = build_scene3d(data, options)
+    full, coarse = scene.render(Viewpoint()), scene.render(Viewpoint(), coarse=True)
+    background = np.array(full[0, 0])
+    drawn_full = np.any(full != background, axis=-1).sum()
+    drawn_coarse = np.any(coarse != background, axis=-1).sum()
+    assert 0 < drawn_coarse < 0.5 * drawn_full
+    assert np.array_equal(scene.render(Viewpoint()), full)
+    build_scene3d(data, options)
+    with pytest.raises(RuntimeError):
+        scene.render(Viewpoint())

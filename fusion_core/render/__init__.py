@@ -3,7 +3,8 @@
 * :func:`~fusion_core.render.camera.render_camera`: image_2 with masks, points and boxes;
 * :func:`~fusion_core.render.bev.render_bev`: the bird's-eye view (:class:`BevView` maps pixels);
 * :func:`~fusion_core.render.scene3d.render_scene3d`: the Open3D offscreen 3D scene
-  (:func:`~fusion_core.render.scene3d.render_scene3d_views`: several viewpoints of one scene);
+  (:func:`~fusion_core.render.scene3d.render_scene3d_views`: several viewpoints of one scene;
+  :func:`~fusion_core.render.scene3d.build_scene3d`: a scene kept for an interactive view);
 * :mod:`~fusion_core.render.crop`: crops of any of them around one object.
 
 Styles (class colours, box styles, depth colormap) live in :mod:`~fusion_core.render.style`;
@@ -14,8 +15,10 @@ the layer switches every view shares (:class:`Layers`) and its inputs in
 from fusion_core.render.bev import BevOptions, BevView, render_bev
 from fusion_core.render.camera import CameraOptions, render_camera
 from fusion_core.render.scene3d import (
+    Scene3D,
     SceneOptions,
     Viewpoint,
+    build_scene3d,
     render_scene3d,
     render_scene3d_views,
 )
@@ -26,9 +29,11 @@ __all__ = [
     "BevView",
     "CameraOptions",
     "Layers",
+    "Scene3D",
     "SceneOptions",
     "ViewData",
     "Viewpoint",
+    "build_scene3d",
     "render_bev",
     "render_camera",
     "render_scene3d",

@@ -7,13 +7,16 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from fusion_core.geometry import bev_corners, points_in_boxes_rect
+from fusion_core.geometry import bev_corners
 from fusion_core.model import Boxes3D
 from fusion_core.render.draw import draw_polygons, draw_segments, draw_tag, splat_points
 from fusion_core.render.style import (
     BACKGROUND_COLOUR,
+    FUSED_STYLE,
     GRID_COLOUR,
     MATCH_LINE_COLOUR,
+    SELECTED_COLOUR,
+    SELECTED_HALO_STYLE,
     TEXT_COLOUR,
     BoxStyle,
     class_colour,
@@ -79,7 +82,8 @@ def render_bev(
 
     Drawn bottom to top: grid, points (those inside a fused box in that object's cluster colour),
     ground truth, LiDAR proposals, fused boxes with heading marks, match lines from each lifted
-    camera centre to its LiDAR box centre labelled with the distance.
+    camera centre to its LiDAR box centre labelled with the distance. The selected object's box
+    is drawn over a halo of the selection colour, its points larger in that colour on top.
     """
     image = np.full((view.height_px, view.width_px, 3), BACKGROUND_COLOUR, np.uint8)
     if options.grid:
@@ -88,6 +92,15 @@ def render_bev(
         _draw_points(image, data, view, options)
     for _, boxes, style in options.box_layers(data):
         draw_bev_boxes(image, boxes, view, style, options.heading_mark_fraction)
+    selected = data.row_of(options.selected)
+    if selected is not None and options.fused:
+        box, fraction = data.fused[selected], options.heading_mark_fraction
+        draw_bev_boxes(image, box, view, SELECTED_HALO_STYLE, fraction)
+        draw_bev_boxes(image, box, view, FUSED_STYLE, fraction)
+    if selected is not None and options.points:  # on top of the outline they are judged by
+        in_box = data.points_rect[data.points_in_fused[:, selected]][:, [0, 2]]
+        colours = np.full((len(in_box), 3), SELECTED_COLOUR, np.uint8)
+        splat_points(image, view.to_pixel(in_box), colours, options.point_radius_px + 1)
     if options.matches:
         _draw_matches(image, data, view)
     _draw_ego(image, view)
@@ -115,26 +128,25 @@ def draw_bev_boxes(
 
 def _draw_points(image: np.ndarray, data: ViewData, view: BevView, options: BevOptions) -> None:
     """The points in view, grey by reflectance; those inside a fused box in its cluster colour."""
-    points, rect = data.frame.points_velo, data.points_rect
-    xz = rect[:, [0, 2]]
+    xz = data.points_rect[:, [0, 2]]
     inside = (
         (xz[:, 0] >= view.x_range_m[0])
         & (xz[:, 0] < view.x_range_m[1])
         & (xz[:, 1] >= view.z_range_m[0])
         & (xz[:, 1] < view.z_range_m[1])
     )
-    rect, xz, reflectance = rect[inside], xz[inside], points[inside, 3]
+    xz, reflectance = xz[inside], data.frame.points_velo[inside, 3]
     grey = (110 + 120 * np.clip(reflectance, 0, 1)).astype(np.uint8)
     colours = np.repeat(grey[:, None], 3, axis=1)
-    fused = data.fused
+    pixels, fused = view.to_pixel(xz), data.fused
+    in_any = np.zeros(len(xz), bool)
     if options.clusters and len(fused):
-        owner = points_in_boxes_rect(rect, fused.array7)  # (N, M)
+        owner = data.points_in_fused[inside]  # (N, M)
         in_any = owner.any(axis=1)
         palette = np.array([cluster_colour(i) for i in range(len(fused))], np.uint8)
         colours[in_any] = palette[owner[in_any].argmax(axis=1)]
-        order = np.argsort(in_any, kind="stable")  # cluster points last, on top
-        xz, colours = xz[order], colours[order]
-    splat_points(image, view.to_pixel(xz), colours, options.point_radius_px)
+    for drawn in (~in_any, in_any):  # cluster points last, on top
+        splat_points(image, pixels[drawn], colours[drawn], options.point_radius_px)
 
 
 def _draw_matches(image: np.ndarray, data: ViewData, view: BevView) -> None:

@@ -10,7 +10,18 @@ import numpy as np
 from fusion_core.geometry import BOX_EDGES, box_corners_rect, rect_to_image
 from fusion_core.model import Boxes3D, Detections2D
 from fusion_core.render.draw import draw_segments, draw_tag, splat_points
-from fusion_core.render.style import RULE_COLOURS, BoxStyle, class_colour, depth_colours
+from fusion_core.render.style import (
+    FUSED_STYLE,
+    RULE_COLOURS,
+    SELECTED_COLOUR,
+    SELECTED_HALO_STYLE,
+    UNUSED_MASK_COLOUR,
+    BoxStyle,
+    Colour,
+    class_colour,
+    cluster_colour,
+    depth_colours,
+)
 from fusion_core.render.view_data import Layers, ViewData
 
 
@@ -18,10 +29,13 @@ from fusion_core.render.view_data import Layers, ViewData
 class CameraOptions(Layers):
     """Which layers the camera view draws (:class:`Layers`, the masks, the tags), and how;
     points farther than ``max_depth_m`` share the far colour, box edges are cut at rect
-    z = ``near_m``."""
+    z = ``near_m``. ``mask_colours``: "class" tints each mask in its class colour, "object" in
+    the cluster colour of the fused object made from it (the colour of its points in the
+    bird's-eye view), grey where no fused object was."""
 
     masks: bool = True
     tags: bool = True
+    mask_colours: str = "class"
     mask_opacity: float = 0.45
     point_radius_px: int = 1
     max_depth_m: float = 60.0
@@ -32,19 +46,31 @@ def render_camera(data: ViewData, options: CameraOptions = CameraOptions()) -> n
     """(H, W, 3) uint8 BGR: the frame's image_2 with the layers of ``options`` drawn on a copy.
 
     Drawn bottom to top: masks, points (coloured by depth, rect z), ground truth, LiDAR
-    proposals, fused boxes, tags (class, rule, score above each fused box's projection).
+    proposals, fused boxes, tags (class, rule, score above each fused box's projection). The
+    selected object's mask is outlined, its points and its box drawn in the selection colour.
     """
     image = data.frame.image.copy()
     P = data.frame.calib.P2
+    selected = data.row_of(options.selected)
     if options.masks and data.detections is not None:
-        tint_masks(image, data.detections, options.mask_opacity)
+        colours = _mask_colours(data, options.mask_colours)
+        tint_masks(image, data.detections, options.mask_opacity, colours)
+        camera_index = None if selected is None else _camera_index(data, selected)
+        if camera_index is not None and data.detections.mask is not None:
+            _outline(image, data.detections.mask[camera_index], SELECTED_COLOUR, 2)
     if options.points:
         projected = data.frame.projected
         order = np.argsort(-projected.depth)  # far first, so near points stay on top
         colours = depth_colours(projected.depth[order], options.max_depth_m)
+        if selected is not None:
+            colours[data.points_in_fused[projected.index[order], selected]] = SELECTED_COLOUR
         splat_points(image, projected.uv[order], colours, options.point_radius_px)
     for _, boxes, style in options.box_layers(data):
         draw_wireframes(image, boxes, P, style, options.near_m)
+    if selected is not None and options.fused:
+        box = data.fused[selected]
+        draw_wireframes(image, box, P, SELECTED_HALO_STYLE, options.near_m)
+        draw_wireframes(image, box, P, FUSED_STYLE, options.near_m)
     if options.tags and data.result is not None:
         starts, ends, owner = project_wireframes(data.fused.array7, P, options.near_m)
         for i, obj in enumerate(data.result.objects):
@@ -57,19 +83,70 @@ def render_camera(data: ViewData, options: CameraOptions = CameraOptions()) -> n
     return image
 
 
-def tint_masks(image: np.ndarray, detections: Detections2D, opacity: float) -> None:
+def tint_masks(
+    image: np.ndarray,
+    detections: Detections2D,
+    opacity: float,
+    colours: list[Colour] | None = None,
+) -> None:
     """Blend each (H, W) instance mask of ``detections`` into the (H, W, 3) BGR ``image`` in
-    place, ``opacity`` of its class colour; outline it."""
+    place, ``opacity`` of its colour (``colours[k]``; default its class colour); outline it.
+    Only the mask's bounding window of the image is touched."""
     if detections.mask is None:
         return
-    for mask, class_name in zip(detections.mask, detections.class_name, strict=True):
-        colour = np.array(class_colour(str(class_name)), np.float64)
-        pixels = image[mask].astype(np.float64)
-        image[mask] = np.rint((1 - opacity) * pixels + opacity * colour).astype(np.uint8)
-        contours, _ = cv2.findContours(
-            mask.astype(np.uint8), cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE
-        )
-        cv2.drawContours(image, contours, -1, class_colour(str(class_name)), 1, cv2.LINE_8)
+    if colours is None:
+        colours = [class_colour(str(c)) for c in detections.class_name]
+    for mask, colour in zip(detections.mask, colours, strict=True):
+        window = _bounding_window(mask)
+        if window is None:
+            continue
+        inside, pixels = mask[window], image[window]
+        tinted = np.rint((1 - opacity) * pixels[inside] + opacity * np.array(colour, np.float64))
+        pixels[inside] = tinted.astype(np.uint8)
+        _outline(image, mask, colour, 1)
+
+
+def _bounding_window(mask: np.ndarray) -> tuple[slice, slice] | None:
+    """(rows, cols) slices of the smallest window holding every pixel of (H, W) ``mask``."""
+    rows, cols = np.flatnonzero(mask.any(axis=1)), np.flatnonzero(mask.any(axis=0))
+    if len(rows) == 0:
+        return None
+    return slice(rows[0], rows[-1] + 1), slice(cols[0], cols[-1] + 1)
+
+
+def _outline(image: np.ndarray, mask: np.ndarray, colour: Colour, thickness_px: int) -> None:
+    """Draw the outer contours of (H, W) ``mask`` on ``image`` in place."""
+    window = _bounding_window(mask)
+    if window is None:
+        return
+    rows, cols = window
+    contours, _ = cv2.findContours(
+        mask[window].astype(np.uint8),
+        cv2.RETR_EXTERNAL,
+        cv2.CHAIN_APPROX_SIMPLE,
+        offset=(int(cols.start), int(rows.start)),
+    )
+    cv2.drawContours(image, contours, -1, colour, thickness_px, cv2.LINE_8)
+
+
+def _camera_index(data: ViewData, row: int) -> int | None:
+    """The camera detection fused object ``row`` was made from (None: none)."""
+    return data.result.objects[row].provenance.camera_index
+
+
+def _mask_colours(data: ViewData, scheme: str) -> list[Colour]:
+    """The tint of each camera detection's mask under ``scheme`` ("class" or "object")."""
+    detections = data.detections
+    if scheme == "class":
+        return [class_colour(str(c)) for c in detections.class_name]
+    if scheme != "object":
+        raise ValueError(f"mask_colours: expected 'class' or 'object', got {scheme!r}")
+    colours = [UNUSED_MASK_COLOUR] * len(detections)
+    for row, obj in enumerate(() if data.result is None else data.result.objects):
+        index = obj.provenance.camera_index
+        if index is not None and index < len(colours):
+            colours[index] = cluster_colour(row)
+    return colours
 
 
 def project_wireframes(

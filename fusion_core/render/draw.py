@@ -28,26 +28,33 @@ def draw_segments(
     rect = (0, 0, width, height)
     starts = np.clip(np.asarray(starts, np.float64), -_COORD_LIMIT, _COORD_LIMIT)
     ends = np.clip(np.asarray(ends, np.float64), -_COORD_LIMIT, _COORD_LIMIT)
+    visible = []
     for start, end in zip(np.rint(starts).astype(int), np.rint(ends).astype(int), strict=True):
-        visible, p, q = cv2.clipLine(rect, tuple(map(int, start)), tuple(map(int, end)))
-        if not visible:
-            continue
-        if dash_px is None:
-            cv2.line(image, p, q, colour, thickness_px, cv2.LINE_8)
-            continue
-        p, q = np.array(p, np.float64), np.array(q, np.float64)
-        length = float(np.hypot(*(q - p)))
-        for t0 in np.arange(0.0, max(length, 1.0), 2 * dash_px) / max(length, 1.0):
-            t1 = min(t0 + dash_px / max(length, 1.0), 1.0)
-            a, b = p + t0 * (q - p), p + t1 * (q - p)
-            cv2.line(
-                image,
-                tuple(np.rint(a).astype(int)),
-                tuple(np.rint(b).astype(int)),
-                colour,
-                thickness_px,
-                cv2.LINE_8,
-            )
+        inside, p, q = cv2.clipLine(rect, tuple(map(int, start)), tuple(map(int, end)))
+        if inside:
+            visible.append((p, q))
+    if not visible:
+        return
+    pieces = np.array(visible, np.float64)  # (K, 2 ends, 2)
+    if dash_px is not None:
+        pieces = _dashes(pieces[:, 0], pieces[:, 1], dash_px)
+    # One call for every segment: a 2-point open polyline draws exactly as cv2.line does.
+    cv2.polylines(image, list(np.rint(pieces).astype(np.int32)), False, colour, thickness_px)
+
+
+def _dashes(p: np.ndarray, q: np.ndarray, dash_px: int) -> np.ndarray:
+    """(D, 2, 2) dashes of ``dash_px`` with gaps of the same length along the K segments
+    ``p[k] → q[k]`` ((K, 2) pixels), each starting with a dash at ``p[k]``."""
+    length = np.maximum(np.hypot(*(q - p).T), 1.0)
+    count = np.ceil(length / (2 * dash_px)).astype(np.intp)
+    segment = np.repeat(np.arange(len(p)), count)
+    k = np.arange(count.sum()) - np.repeat(np.cumsum(count) - count, count)
+    t0 = 2 * dash_px * k / length[segment]
+    t1 = np.minimum(t0 + dash_px / length[segment], 1.0)
+    direction = q[segment] - p[segment]
+    a = p[segment] + t0[:, None] * direction
+    b = p[segment] + t1[:, None] * direction
+    return np.stack([a, b], axis=1)
 
 
 def draw_polygons(

@@ -2,7 +2,9 @@
 
 Rendering runs headless (Filament on Vulkan; on machines without a GPU, Mesa's llvmpipe).
 Creating a renderer costs about half a second, so each process keeps ONE, created lazily on
-first use and reused; it is replaced only when another image size is asked for.
+first use and reused; it is replaced only when another image size is asked for. A scene built
+into it (:func:`build_scene3d`) can be rendered from many viewpoints, with its full or its
+decimated cloud, without being built again (:class:`Scene3D`: an orbit in the reviewer).
 """
 
 from __future__ import annotations
@@ -18,11 +20,21 @@ import numpy as np
 
 from fusion_core.geometry import BOX_EDGES, box_corners_rect
 from fusion_core.model import Boxes3D
-from fusion_core.render.style import BACKGROUND_COLOUR, BoxStyle, depth_colours
+from fusion_core.render.style import (
+    BACKGROUND_COLOUR,
+    FUSED_STYLE,
+    SELECTED_COLOUR,
+    BoxStyle,
+    depth_colours,
+)
 from fusion_core.render.view_data import Layers, ViewData
 
 _RENDERER = None  # the process's open3d OffscreenRenderer
 _RENDERER_SIZE: tuple[int, int] | None = None
+_GENERATION = [0]  # counts the scenes built into it (Scene3D.render checks it)
+_FULL_CLOUD, _COARSE_CLOUD = "points", "points_coarse"
+# In 3D the selected box is drawn in the selection colour itself: a halo would coincide with it.
+_SELECTED_STYLE = BoxStyle(FUSED_STYLE.thickness_px + 1, SELECTED_COLOUR)
 _UP_RECT = (0.0, -1.0, 0.0)  # rect y points down
 
 
@@ -46,13 +58,15 @@ class Viewpoint:
 @dataclass(frozen=True, slots=True)
 class SceneOptions(Layers):
     """Which layers the 3D view draws (:class:`Layers`), the image size, the point size, the
-    depth of the far colour and the dash length of dashed box edges (metres)."""
+    depth of the far colour, the dash length of dashed box edges (metres) and the most points
+    of the coarse cloud that :meth:`Scene3D.render` shows while a view follows the mouse."""
 
     width_px: int = 640
     height_px: int = 400
     point_size_px: float = 2.0
     max_depth_m: float = 60.0
     dash_m: float = 0.25
+    coarse_points: int = 20_000
 
 
 def render_scene3d(
@@ -62,7 +76,8 @@ def render_scene3d(
     frame) seen from ``viewpoint``.
 
     Points are coloured by depth (rect z, as in the camera view); boxes are line sets styled as
-    in the other views (fused thick, LiDAR proposals dashed, ground truth in its fixed colour).
+    in the other views (fused thick, LiDAR proposals dashed, ground truth in its fixed colour);
+    the selected object's box and points are in the selection colour.
     """
     return render_scene3d_views(data, [viewpoint], options)[0]
 
@@ -71,39 +86,73 @@ def render_scene3d_views(
     data: ViewData, viewpoints: Sequence[Viewpoint], options: SceneOptions = SceneOptions()
 ) -> list[np.ndarray]:
     """:func:`render_scene3d` from each of ``viewpoints``, the scene built once for them all."""
+    scene = build_scene3d(data, options)
+    return [scene.render(viewpoint) for viewpoint in viewpoints]
+
+
+@dataclass(frozen=True, slots=True)
+class Scene3D:
+    """A frame's 3D scene built in the process's renderer (:func:`build_scene3d`), to be seen
+    from any viewpoint without being built again: an orbit only renders. It is valid until the
+    next scene is built; rendering it after that raises ``RuntimeError``."""
+
+    generation: int
+
+    def render(self, viewpoint: Viewpoint, coarse: bool = False) -> np.ndarray:
+        """(H, W, 3) uint8 BGR image of the scene from ``viewpoint``; ``coarse`` shows the
+        decimated cloud instead of the full one."""
+        if self.generation != _GENERATION[0] or _RENDERER is None:
+            raise RuntimeError("this 3D scene was replaced by a newer one")
+        scene = _RENDERER.scene
+        if scene.has_geometry(_FULL_CLOUD):
+            scene.show_geometry(_FULL_CLOUD, not coarse)
+            scene.show_geometry(_COARSE_CLOUD, coarse)
+        _RENDERER.setup_camera(
+            viewpoint.vertical_fov_deg,
+            list(viewpoint.target_m),
+            list(viewpoint.eye_m),
+            list(_UP_RECT),
+        )
+        rgb = np.asarray(_RENDERER.render_to_image())
+        return np.ascontiguousarray(rgb[:, :, ::-1])
+
+
+def build_scene3d(data: ViewData, options: SceneOptions = SceneOptions()) -> Scene3D:
+    """Build the frame's scene (points full and decimated to ``options.coarse_points``, box
+    line sets) into the process's renderer, replacing the scene it held."""
     import open3d as o3d
     from open3d.visualization import rendering
 
     renderer = _renderer(options.width_px, options.height_px)
     scene = renderer.scene
     scene.clear_geometry()
+    _GENERATION[0] += 1
     if options.points:
         rect = data.points_rect
-        cloud = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(rect))
         bgr = depth_colours(rect[:, 2], options.max_depth_m)
-        cloud.colors = o3d.utility.Vector3dVector(bgr[:, ::-1] / 255.0)
+        selected = data.row_of(options.selected)
+        if selected is not None:
+            bgr[data.points_in_fused[:, selected]] = SELECTED_COLOUR
         material = rendering.MaterialRecord()
         material.shader = "defaultUnlit"
         material.point_size = options.point_size_px
-        scene.add_geometry("points", cloud, material)
-    for name, boxes, style in options.box_layers(data):
+        step = max(1, -(-len(rect) // max(options.coarse_points, 1)))
+        for name, rows in ((_FULL_CLOUD, slice(None)), (_COARSE_CLOUD, slice(None, None, step))):
+            cloud = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(rect[rows]))
+            cloud.colors = o3d.utility.Vector3dVector(bgr[rows, ::-1] / 255.0)
+            scene.add_geometry(name, cloud, material)
+    layers = options.box_layers(data)
+    selected = data.row_of(options.selected)
+    if selected is not None and options.fused:
+        layers.append(("selected", data.fused[selected], _SELECTED_STYLE))
+    for name, boxes, style in layers:
         if len(boxes):
             line_set = box_line_set(boxes, style, options.dash_m)
             material = rendering.MaterialRecord()
             material.shader = "unlitLine"
             material.line_width = 2.0 * style.thickness_px
             scene.add_geometry(name, line_set, material)
-    images = []
-    for viewpoint in viewpoints:
-        renderer.setup_camera(
-            viewpoint.vertical_fov_deg,
-            list(viewpoint.target_m),
-            list(viewpoint.eye_m),
-            list(_UP_RECT),
-        )
-        rgb = np.asarray(renderer.render_to_image())
-        images.append(np.ascontiguousarray(rgb[:, :, ::-1]))
-    return images
+    return Scene3D(_GENERATION[0])
 
 
 def box_line_set(boxes: Boxes3D, style: BoxStyle, dash_m: float):

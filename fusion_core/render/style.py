@@ -5,6 +5,9 @@ The three kinds of box are styled apart the same way in every view:
 * *fused* objects: solid, thick, in their class colour;
 * *LiDAR proposals* (the LiDAR stream's input boxes): dashed, thin, in their class colour;
 * *ground truth*: solid, thin, in one fixed colour (:data:`GROUND_TRUTH_COLOUR`).
+
+The *selected* object (the reviewer's selection) is drawn over a halo of
+:data:`SELECTED_COLOUR`, and the points inside its box take that colour.
 """
 
 from __future__ import annotations
@@ -35,6 +38,8 @@ BACKGROUND_COLOUR: Colour = (28, 24, 24)
 GRID_COLOUR: Colour = (70, 66, 66)
 TEXT_COLOUR: Colour = (255, 255, 255)
 MATCH_LINE_COLOUR: Colour = (255, 255, 255)
+SELECTED_COLOUR: Colour = (255, 255, 255)
+UNUSED_MASK_COLOUR: Colour = (150, 150, 150)  # a camera detection no fused object came from
 RULE_COLOURS: dict[Rule, Colour] = {
     Rule.MATCHED: (80, 200, 80),
     Rule.RESCUED: (0, 165, 255),
@@ -72,6 +77,7 @@ class BoxStyle:
 FUSED_STYLE = BoxStyle(thickness_px=2)
 LIDAR_STYLE = BoxStyle(thickness_px=1, dash_px=6)
 GROUND_TRUTH_STYLE = BoxStyle(thickness_px=1, colour=GROUND_TRUTH_COLOUR)
+SELECTED_HALO_STYLE = BoxStyle(thickness_px=FUSED_STYLE.thickness_px + 2, colour=SELECTED_COLOUR)
 
 
 def class_colour(class_name: str) -> Colour:

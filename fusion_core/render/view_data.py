@@ -8,7 +8,7 @@ from functools import cached_property
 import numpy as np
 
 from fusion_core.evaluation.rules import DONTCARE, class_is
-from fusion_core.geometry import velo_to_rect
+from fusion_core.geometry import points_in_boxes_rect, velo_to_rect
 from fusion_core.model import Boxes3D, Detections2D, Frame, FusionResult
 from fusion_core.render.style import FUSED_STYLE, GROUND_TRUTH_STYLE, LIDAR_STYLE, BoxStyle
 
@@ -52,15 +52,45 @@ class ViewData:
         """(N, 3) float64 the frame's LiDAR points in rect, row n = ``frame.points_velo[n]``."""
         return velo_to_rect(self.frame.points_velo[:, :3], self.frame.calib)
 
+    @cached_property
+    def points_in_fused(self) -> np.ndarray:
+        """(N, M) bool: whether point n (of :attr:`points_rect`) lies in fused box m.
+
+        Each box tests only the points whose rect x is within its bird's-eye radius (a slab of
+        the scan sorted by x), not the whole scan."""
+        rect, boxes = self.points_rect, self.fused.array7
+        inside = np.zeros((len(rect), len(boxes)), bool)
+        order = np.argsort(rect[:, 0])
+        sorted_x = rect[order, 0]
+        radius = np.hypot(boxes[:, 4], boxes[:, 5]) / 2
+        for m, box in enumerate(boxes):
+            lo = np.searchsorted(sorted_x, box[0] - radius[m], "left")
+            hi = np.searchsorted(sorted_x, box[0] + radius[m], "right")
+            rows = order[lo:hi]
+            inside[rows, m] = points_in_boxes_rect(rect[rows], box[None])[:, 0]
+        return inside
+
+    def row_of(self, object_id: int | None) -> int | None:
+        """The row (in ``result.objects``, :attr:`fused`) of the fused object ``object_id``;
+        None when there is no such object."""
+        if object_id is None or self.result is None:
+            return None
+        rows = [row for row, o in enumerate(self.result.objects) if o.object_id == object_id]
+        return rows[0] if rows else None
+
 
 @dataclass(frozen=True, slots=True)
 class Layers:
-    """The layers every view can draw; each view's options add their own to these."""
+    """The layers every view can draw; each view's options add their own to these.
+
+    ``selected``: the ``object_id`` of the fused object drawn highlighted (None: none).
+    """
 
     points: bool = True
     fused: bool = True
     lidar: bool = True
     ground_truth: bool = True
+    selected: int | None = None
 
     def box_layers(self, data: ViewData) -> list[tuple[str, Boxes3D, BoxStyle]]:
         """(name, rect boxes, style) of the box layers switched on, in drawing order: ground
