@@ -331,3 +331,17 @@ def test_a_scene_renders_from_new_viewpoints_until_the_next_is_built(frame, cars
     build_scene3d(data, options)
     with pytest.raises(RuntimeError):
         scene.render(Viewpoint())
+
+
+def test_viewpoint_projects_a_box_where_the_renderer_draws_it(frame, clear_car):
+    boxes_only = SceneOptions(points=False, fused=False, lidar=False, width_px=320, height_px=200)
+    viewpoint = Viewpoint(eye_m=(6.0, -8.0, -2.0), target_m=(0.0, 0.0, 20.0))
+    image = render_scene3d(ViewData(frame, ground_truth=clear_car), viewpoint, boxes_only)
+    rows, cols = np.nonzero(_is_colour(image, GROUND_TRUTH_COLOUR))
+    corners = box_corners_rect(clear_car.array7).reshape(-1, 3)
+    projected = viewpoint.project(corners, 320, 200)
+    assert len(rows) > 100
+    drawn = [cols.min(), rows.min(), cols.max(), rows.max()]
+    expected = [*projected.min(axis=0), *projected.max(axis=0)]
+    assert drawn == pytest.approx(expected, abs=3)  # line width and rasterisation
+    assert np.isnan(viewpoint.project(np.array([[6.0, -8.0, -10.0]]), 320, 200)).all()

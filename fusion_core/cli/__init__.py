@@ -14,7 +14,7 @@ import sys
 
 from fusion_core.errors import FusionReviewError
 
-SUBCOMMANDS = ("info", "eval", "compare", "run", "convert-pointpillars", "report")
+SUBCOMMANDS = ("info", "eval", "compare", "run", "convert-pointpillars", "report", "review")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -41,5 +41,3 @@ def main(argv: list[str] | None = None) -> int:
         # the reader of our output went away (`fusion-review info | head`): stop quietly
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 1
-
-

@@ -54,6 +54,26 @@ class Viewpoint:
         x, y, z = (float(v) for v in target_m)
         return cls((x, y - height_m, z - distance_m), (x, y, z), 50.0)
 
+    def project(self, points_rect: np.ndarray, width_px: int, height_px: int) -> np.ndarray:
+        """(N, 3) rect points → (N, 2) float pixel (col, row) in a render of ``width_px`` ×
+        ``height_px`` from this viewpoint (a pinhole looking from ``eye_m`` at ``target_m``,
+        rect −y up, as the renderer sets it up); NaN for points behind the eye."""
+        eye = np.asarray(self.eye_m, np.float64)
+        forward = np.asarray(self.target_m, np.float64) - eye
+        forward /= np.linalg.norm(forward)
+        right = np.cross(forward, _UP_RECT)
+        right /= np.linalg.norm(right)
+        up = np.cross(right, forward)
+        offset = np.asarray(points_rect, np.float64).reshape(-1, 3) - eye
+        depth = offset @ forward
+        focal = (height_px / 2) / np.tan(np.radians(self.vertical_fov_deg) / 2)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            col = width_px / 2 + focal * (offset @ right) / depth
+            row = height_px / 2 - focal * (offset @ up) / depth
+        pixels = np.column_stack([col, row])
+        pixels[depth <= 0] = np.nan
+        return pixels
+
 
 @dataclass(frozen=True, slots=True)
 class SceneOptions(Layers):
@@ -191,6 +211,14 @@ def _dashes(starts, ends, owner, dash_m):
         starts[segment] + t1[:, None] * direction,
         owner[segment],
     )
+
+
+def release_renderer() -> None:
+    """Drop the process's renderer now. A program that renders on a thread of its own calls
+    this on that thread before it ends: Filament refuses to shut down from another one."""
+    global _RENDERER, _RENDERER_SIZE
+    _RENDERER, _RENDERER_SIZE = None, None
+    _GENERATION[0] += 1
 
 
 def _renderer(width_px: int, height_px: int):

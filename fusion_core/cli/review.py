@@ -1,0 +1,48 @@
+"""``fusion-review review DATASET --results RUN``: the desktop reviewer (PySide6).
+
+Qt is imported only when this subcommand runs, so the rest of the command line and every
+``fusion_core`` module stay usable without it.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+
+def register(subparsers) -> None:
+    parser = subparsers.add_parser(
+        "review",
+        help="open the desktop reviewer on a run (camera, bird's-eye and 3D views, provenance)",
+        description="Open a run's frames in the reviewer window: the camera view, the "
+        "bird's-eye editor and the Open3D 3D view on one selection, the object table, the "
+        "decision panel that explains each fused object, the findings against the labels. "
+        "With --screenshot, draw the state asked for (offscreen where there is no display), "
+        "save a PNG of the whole window and exit.",
+    )
+    parser.add_argument("dataset", help="KITTI root the run was fused from")
+    parser.add_argument(
+        "--results", required=True, type=Path, help="output folder of `fusion-review run`"
+    )
+    parser.add_argument(
+        "--gt", type=Path, help="label_2 folder (default: the dataset's own labels)"
+    )
+    parser.add_argument("--frame", help="frame id to open (default: the first)")
+    parser.add_argument("--select", type=int, metavar="OBJECT_ID", help="object to select")
+    parser.add_argument(
+        "--screenshot", type=Path, metavar="PNG", help="save the window as PNG and exit"
+    )
+    parser.set_defaults(func=review)
+
+
+def review(args: argparse.Namespace) -> int:
+    from reviewer.app import run_review
+
+    return run_review(
+        args.dataset,
+        args.results,
+        labels_dir=args.gt,
+        frame_id=args.frame,
+        select=args.select,
+        screenshot=args.screenshot,
+    )

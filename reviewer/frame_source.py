@@ -1,0 +1,166 @@
+"""Where the reviewer reads a frame from: the dataset, the run folder and the labels (Qt-free).
+
+This module is the reviewer's one reader of a ``fusion-review run`` folder and of the
+report's findings; everything the window shows of a frame comes from :meth:`FrameSource.load`,
+which runs on a worker thread.
+"""
+
+from __future__ import annotations
+
+from collections import Counter
+from dataclasses import dataclass
+from functools import cached_property
+from pathlib import Path
+
+from fusion_core.annotation.labels import Label, labels_from_result
+from fusion_core.config import FusionConfig, config_from_dict
+from fusion_core.evaluation.evaluate import resolve_labels_dir
+from fusion_core.kitti import KittiDataset
+from fusion_core.model import Boxes3D, Candidate
+from fusion_core.render import ViewData
+from fusion_core.report.findings import Finding, Kind, frame_findings
+from fusion_core.report.inputs import RunFolder
+
+#: the kinds of finding that are failures against the labels (flagged in the navigator)
+FAILURE_KINDS = (Kind.MISSED, Kind.FALSE_POSITIVE, Kind.CONFUSION, Kind.LOW_IOU)
+
+
+@dataclass(frozen=True, slots=True)
+class ObjectRow:
+    """One line of the object table: a label of the frame and what fusion knew of it.
+
+    ``match_distance_m``: the matched pair's centre distance (None unless matched);
+    ``lifted_points``: LiDAR points inside its camera mask; ``points_in_box``: scan points
+    inside its box as it stands; ``state``: its review state.
+    """
+
+    object_id: int
+    class_name: str
+    score: float
+    rule: str
+    match_distance_m: float | None
+    lifted_points: int
+    points_in_box: int
+    state: str
+
+
+@dataclass(frozen=True, eq=False)
+class LoadedFrame:
+    """Everything the window shows of one frame.
+
+    ``data``: the renderers' inputs (ground truth None without labels); ``labels``: the labels
+    under review, in the order of ``data.result.objects``; ``findings``: most severe first
+    (rescued and overridden objects only, without labels); ``config``: the run's fusion setup.
+    """
+
+    frame_id: str
+    data: ViewData
+    labels: tuple[Label, ...]
+    findings: tuple[Finding, ...]
+    config: FusionConfig
+
+    @property
+    def has_ground_truth(self) -> bool:
+        return self.data.ground_truth is not None
+
+    @property
+    def dropped(self) -> tuple[Candidate, ...]:
+        return self.data.result.dropped
+
+    @cached_property
+    def rows(self) -> tuple[ObjectRow, ...]:
+        """One :class:`ObjectRow` per label."""
+        counts = self.data.points_in_fused.sum(axis=0)
+        rows = []
+        for k, label in enumerate(self.labels):
+            p = label.provenance
+            rows.append(
+                ObjectRow(
+                    object_id=label.label_id,
+                    class_name=label.class_name,
+                    score=float(label.box.score[0]),
+                    rule="by hand" if p is None else p.rule.value,
+                    match_distance_m=None if p is None else p.match_distance_m,
+                    lifted_points=0 if p is None else p.lifted_points,
+                    points_in_box=int(counts[k]),
+                    state=label.state.value,
+                )
+            )
+        return tuple(rows)
+
+    def label(self, object_id: int | None) -> Label | None:
+        """The label with this id, None if there is none."""
+        return next((lab for lab in self.labels if lab.label_id == object_id), None)
+
+
+@dataclass(frozen=True, slots=True)
+class FrameFlags:
+    """What the navigator says of a frame before it is opened: its failures against the
+    labels by kind (None: the frame has no labels), or why it could not be read."""
+
+    frame_id: str
+    failures: dict[str, int] | None
+    error: str | None = None
+
+    @property
+    def failure_count(self) -> int:
+        return sum((self.failures or {}).values())
+
+
+class FrameSource:
+    """The frames of one run: the dataset they were fused from, the run folder, the labels.
+
+    ``labels_dir`` None: the dataset's own ``label_2`` where it has one. Raises a
+    :class:`~fusion_core.errors.FusionReviewError` naming the folder or file that is wrong.
+    """
+
+    def __init__(
+        self, dataset_root: str | Path, results: str | Path, labels_dir: str | Path | None = None
+    ):
+        labels = None if labels_dir is None else resolve_labels_dir(labels_dir)
+        self.dataset = KittiDataset(dataset_root, labels_dir=labels)
+        self.run = RunFolder(results)
+        self.results = Path(results)
+        self.frame_ids = self.run.frame_ids()
+        record = self.run.run_record()
+        self.config = config_from_dict(record["config"]) if "config" in record else FusionConfig()
+
+    def ground_truth(self, frame_id: str) -> Boxes3D | None:
+        """The frame's labels (DontCare rows included), None where it has none."""
+        return self.dataset.labels(frame_id) if self.dataset.has_labels(frame_id) else None
+
+    def load(self, frame_id: str, labels: tuple[Label, ...] | None = None) -> LoadedFrame:
+        """Read one frame (image, scan, fusion outputs, labels) and derive what the window
+        shows; ``labels`` replace the fusion's own (a review in progress)."""
+        frame = self.dataset.frame(frame_id)
+        outputs = self.run.read(frame)
+        ground_truth = self.ground_truth(frame_id)
+        data = ViewData(frame, outputs.camera, outputs.result, outputs.baseline, ground_truth)
+        findings = sorted(frame_findings(outputs.result, ground_truth), key=lambda f: -f.severity)
+        loaded = LoadedFrame(
+            frame_id,
+            data,
+            labels_from_result(outputs.result) if labels is None else labels,
+            tuple(findings),
+            self.config,
+        )
+        _derive_now(data)
+        return loaded
+
+    def flags(self, frame_id: str) -> FrameFlags:
+        """The frame's failures against its labels, from its fusion record alone (no scan)."""
+        ground_truth = self.ground_truth(frame_id)
+        if ground_truth is None:
+            return FrameFlags(frame_id, None)
+        result = self.run.read(self.dataset.frame(frame_id), with_camera=False).result
+        kinds = Counter(f.kind for f in frame_findings(result, ground_truth))
+        return FrameFlags(frame_id, {k.value: kinds[k] for k in FAILURE_KINDS if kinds[k]})
+
+
+def _derive_now(data: ViewData) -> None:
+    """Decode the image and compute what every view of the frame shares now, on the calling
+    (worker) thread, so that no view does it on the GUI thread."""
+    for name in ("image", "projected"):
+        getattr(data.frame, name)
+    for name in ("points_rect", "points_in_fused"):
+        getattr(data, name)

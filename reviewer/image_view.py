@@ -1,0 +1,103 @@
+"""A widget that shows one BGR image scaled to fit, and maps the mouse back to image pixels."""
+
+from __future__ import annotations
+
+import numpy as np
+from PySide6.QtCore import QPointF, QRectF, Qt, Signal
+from PySide6.QtGui import QImage, QMouseEvent, QPainter, QPaintEvent, QPixmap
+from PySide6.QtWidgets import QSizePolicy, QWidget
+
+
+def pixmap_of(bgr: np.ndarray) -> QPixmap:
+    """A QPixmap of an (H, W, 3) uint8 BGR image (copied)."""
+    bgr = np.ascontiguousarray(bgr)
+    height, width = bgr.shape[:2]
+    image = QImage(bgr.data, width, height, 3 * width, QImage.Format.Format_BGR888)
+    return QPixmap.fromImage(image.copy())
+
+
+class ImageView(QWidget):
+    """Paints its pixmap as large as fits, centred, keeping the aspect; says ``placeholder``
+    while there is none. Mouse events are reported in image pixel coordinates (col, row)."""
+
+    clicked = Signal(float, float)  # col, row of a click that did not drag
+    dragged = Signal(object, float, float)  # buttons, d col, d row since the last move
+    released = Signal()
+    wheeled = Signal(float)  # wheel steps, + away from the user
+
+    def __init__(self, placeholder: str = "", parent: QWidget | None = None):
+        super().__init__(parent)
+        self.setSizePolicy(QSizePolicy.Policy.Expanding, QSizePolicy.Policy.Expanding)
+        self.setMinimumSize(160, 100)
+        self._pixmap: QPixmap | None = None
+        self._placeholder = placeholder
+        self._press: QPointF | None = None
+        self._last: QPointF | None = None
+        self._moved = False
+
+    def set_image(self, bgr: np.ndarray | None, placeholder: str = "") -> None:
+        self._pixmap = None if bgr is None else pixmap_of(bgr)
+        self._placeholder = placeholder
+        self.update()
+
+    def has_image(self) -> bool:
+        return self._pixmap is not None
+
+    def image_rect(self) -> QRectF:
+        """Where the image is painted, widget coordinates."""
+        if self._pixmap is None:
+            return QRectF()
+        size = self._pixmap.size().scaled(self.size(), Qt.AspectRatioMode.KeepAspectRatio)
+        left = (self.width() - size.width()) / 2
+        top = (self.height() - size.height()) / 2
+        return QRectF(left, top, size.width(), size.height())
+
+    def to_image(self, point: QPointF) -> tuple[float, float]:
+        """Widget point → image pixel (col, row), pixel centres at integers."""
+        rect = self.image_rect()
+        scale = self._pixmap.width() / rect.width()
+        return (point.x() - rect.left()) * scale - 0.5, (point.y() - rect.top()) * scale - 0.5
+
+    def paintEvent(self, event: QPaintEvent) -> None:
+        painter = QPainter(self)
+        painter.fillRect(self.rect(), self.palette().window())
+        if self._pixmap is None:
+            painter.drawText(
+                self.rect(),
+                Qt.AlignmentFlag.AlignCenter | Qt.TextFlag.TextWordWrap,
+                self._placeholder,
+            )
+            return
+        painter.setRenderHint(QPainter.RenderHint.SmoothPixmapTransform)
+        painter.drawPixmap(self.image_rect(), self._pixmap, QRectF(self._pixmap.rect()))
+
+    def mousePressEvent(self, event: QMouseEvent) -> None:
+        self._press = self._last = event.position()
+        self._moved = False
+
+    def mouseMoveEvent(self, event: QMouseEvent) -> None:
+        if self._last is None or self._pixmap is None:
+            return
+        delta = event.position() - self._last
+        self._last = event.position()
+        if (event.position() - self._press).manhattanLength() > 3:
+            self._moved = True
+        if self._moved:
+            scale = self._pixmap.width() / self.image_rect().width()
+            self.dragged.emit(event.buttons(), delta.x() * scale, delta.y() * scale)
+
+    def mouseReleaseEvent(self, event: QMouseEvent) -> None:
+        if self._press is None:
+            return
+        if (
+            not self._moved
+            and self._pixmap is not None
+            and self.image_rect().contains(event.position())
+        ):
+            self.clicked.emit(*self.to_image(event.position()))
+        elif self._moved:
+            self.released.emit()
+        self._press = self._last = None
+
+    def wheelEvent(self, event) -> None:
+        self.wheeled.emit(event.angleDelta().y() / 120)

@@ -1,0 +1,265 @@
+"""Everything slow happens here, off the GUI thread: reading frames, rendering the camera and
+bird's-eye views (a thread pool), and the Open3D 3D view (one thread of its own, as Open3D's
+renderer belongs to the thread that made it).
+
+Requests are answered by signals on the GUI thread. The newest request wins: an answer to a
+frame or a render that was asked for before a newer one of its kind is dropped, not shown.
+:attr:`FrameLoader.idle` is emitted whenever no work is left (the screenshot mode waits on it).
+"""
+
+from __future__ import annotations
+
+import traceback
+from collections.abc import Callable
+from dataclasses import dataclass
+
+from PySide6.QtCore import QObject, QRunnable, Qt, QThread, QThreadPool, Signal, Slot
+
+from fusion_core.errors import FusionReviewError
+from fusion_core.render import (
+    BevOptions,
+    BevView,
+    CameraOptions,
+    SceneOptions,
+    Viewpoint,
+    build_scene3d,
+    render_bev,
+    render_camera,
+)
+from fusion_core.render.scene3d import release_renderer
+from reviewer.frame_source import FrameFlags, FrameSource, LoadedFrame
+
+FLAG_BATCH = 16  # frames per flag-scanning job
+LOW_PRIORITY = -1
+
+
+@dataclass(frozen=True, slots=True)
+class ViewRequest:
+    """What the camera and bird's-eye views are asked to draw: a frame, its selection, and
+    which layers; ``generation`` orders requests (the newest wins)."""
+
+    frame: LoadedFrame
+    selected: int | None
+    ground_truth: bool = True
+    proposals: bool = True
+    generation: int = 0
+
+
+def error_text(error: BaseException) -> str:
+    """What the window says of an error: a FusionReviewError's message names the file; anything
+    else is a bug, shown with where it happened."""
+    if isinstance(error, FusionReviewError):
+        return str(error)
+    where = traceback.extract_tb(error.__traceback__)[-1]
+    return f"{type(error).__name__}: {error} ({where.filename}:{where.lineno})"
+
+
+class _Relay(QObject):
+    """Carries a job's outcome to the GUI thread (it lives there; its signals are queued)."""
+
+    done = Signal(object, object)  # callback, result
+    failed = Signal(object, str)  # callback, message
+
+
+class _Job(QRunnable):
+    def __init__(self, work: Callable, on_done: Callable, on_error: Callable, relay: _Relay):
+        super().__init__()
+        self._work, self._on_done, self._on_error, self._relay = work, on_done, on_error, relay
+
+    def run(self) -> None:
+        try:
+            result = self._work()
+        except Exception as error:  # shown in the window, never lost on a worker thread
+            self._relay.failed.emit(self._on_error, error_text(error))
+        else:
+            self._relay.done.emit(self._on_done, result)
+
+
+class _SceneWorker(QObject):
+    """Builds and renders 3D scenes on its own thread."""
+
+    rendered = Signal(object, object)  # key, (H, W, 3) uint8 BGR
+    failed = Signal(object, str)  # key, message
+
+    def __init__(self):
+        super().__init__()
+        self._scene = None
+
+    @Slot(object, object)
+    def build(self, frame: LoadedFrame, options: SceneOptions) -> None:
+        try:
+            self._scene = build_scene3d(frame.data, options)
+        except Exception as error:
+            self._scene = None
+            self.failed.emit(None, error_text(error))
+
+    @Slot()
+    def release(self) -> None:
+        self._scene = None
+        release_renderer()
+
+    @Slot(object, object, bool)
+    def render(self, key: object, viewpoint: Viewpoint, coarse: bool) -> None:
+        if self._scene is None:
+            self.failed.emit(key, "no 3D scene to render")
+            return
+        try:
+            self.rendered.emit(key, self._scene.render(viewpoint, coarse))
+        except Exception as error:
+            self.failed.emit(key, error_text(error))
+
+
+class FrameLoader(QObject):
+    """The window's worker: frames, flags, views and the 3D scene of one :class:`FrameSource`."""
+
+    frame_loaded = Signal(object)  # LoadedFrame
+    frame_failed = Signal(str, str)  # frame id, message
+    flags_ready = Signal(object)  # FrameFlags
+    camera_rendered = Signal(int, object)  # generation, (H, W, 3) uint8 BGR
+    bev_rendered = Signal(int, object)
+    render_failed = Signal(str)  # message
+    scene_rendered = Signal(object, object)  # key, image
+    scene_failed = Signal(str)
+    idle = Signal()
+
+    _scene_build = Signal(object, object)
+    _scene_render = Signal(object, object, bool)
+    _scene_release = Signal()
+
+    def __init__(self, source: FrameSource, bev_view: BevView, parent: QObject | None = None):
+        super().__init__(parent)
+        self.source = source
+        self.bev_view = bev_view
+        self._pool = QThreadPool(self)
+        self._pool.setMaxThreadCount(2)
+        self._relay = _Relay(self)
+        self._relay.done.connect(self._finish)
+        self._relay.failed.connect(self._finish)
+        self._pending = 0
+        self._wanted_frame: str | None = None
+        self._generation = 0
+        self._scene_thread = QThread(self)
+        self._scene_worker = _SceneWorker()
+        self._scene_worker.moveToThread(self._scene_thread)
+        self._scene_build.connect(self._scene_worker.build)
+        self._scene_render.connect(self._scene_worker.render)
+        self._scene_release.connect(
+            self._scene_worker.release, Qt.ConnectionType.BlockingQueuedConnection
+        )
+        self._scene_worker.rendered.connect(self._scene_done)
+        self._scene_worker.failed.connect(self._scene_error)
+        self._scene_thread.start()
+
+    # -- frames -------------------------------------------------------------------------------
+
+    def load(self, frame_id: str, labels=None) -> None:
+        """Read frame ``frame_id`` (with these review ``labels``, else the fusion's)."""
+        self._wanted_frame = frame_id
+
+        def done(frame: LoadedFrame) -> None:
+            if frame.frame_id == self._wanted_frame:
+                self.frame_loaded.emit(frame)
+
+        def failed(message: str) -> None:
+            if frame_id == self._wanted_frame:
+                self.frame_failed.emit(frame_id, message)
+
+        self._submit(lambda: self.source.load(frame_id, labels), done, failed)
+
+    def scan_flags(self, frame_ids: list[str]) -> None:
+        """The navigator's flags of every frame, in batches behind the frames and views."""
+        for start in range(0, len(frame_ids), FLAG_BATCH):
+            batch = frame_ids[start : start + FLAG_BATCH]
+            self._submit(
+                lambda batch=batch: [self._flags(i) for i in batch],
+                lambda flags: [self.flags_ready.emit(f) for f in flags],
+                self.render_failed.emit,
+                LOW_PRIORITY,
+            )
+
+    def _flags(self, frame_id: str) -> FrameFlags:
+        try:
+            return self.source.flags(frame_id)
+        except Exception as error:
+            return FrameFlags(frame_id, None, error_text(error))
+
+    # -- camera and bird's-eye views -----------------------------------------------------------
+
+    def render_views(self, request: ViewRequest) -> int:
+        """Render the camera and bird's-eye views of ``request`` (two jobs side by side);
+        returns the request's generation, which the answers carry."""
+        self._generation += 1
+        generation = self._generation
+        data, selected = request.frame.data, request.selected
+        layers = dict(selected=selected, ground_truth=request.ground_truth, lidar=request.proposals)
+        camera_options = CameraOptions(mask_colours="object", **layers)
+        bev_options = BevOptions(**layers)
+
+        def answer(signal):
+            def emit(image):
+                if generation == self._generation:
+                    signal.emit(generation, image)
+
+            return emit
+
+        self._submit(
+            lambda: render_camera(data, camera_options),
+            answer(self.camera_rendered),
+            self.render_failed.emit,
+        )
+        self._submit(
+            lambda: render_bev(data, self.bev_view, bev_options),
+            answer(self.bev_rendered),
+            self.render_failed.emit,
+        )
+        return generation
+
+    # -- 3D -----------------------------------------------------------------------------------
+
+    def build_scene(self, frame: LoadedFrame, options: SceneOptions) -> None:
+        """Build ``frame``'s 3D scene (then :meth:`render_scene` it from any viewpoint)."""
+        self._scene_build.emit(frame, options)
+
+    def render_scene(self, key: object, viewpoint: Viewpoint, coarse: bool) -> None:
+        """Render the scene last built; answered by :attr:`scene_rendered` with ``key``."""
+        self._pending += 1
+        self._scene_render.emit(key, viewpoint, coarse)
+
+    def _scene_done(self, key: object, image) -> None:
+        self.scene_rendered.emit(key, image)
+        self._settle()
+
+    def _scene_error(self, key: object, message: str) -> None:
+        self.scene_failed.emit(message)
+        if key is not None:
+            self._settle()
+
+    # -- bookkeeping --------------------------------------------------------------------------
+
+    def busy(self) -> bool:
+        return self._pending > 0
+
+    def shutdown(self) -> None:
+        """Drop queued work, wait for running jobs, release the 3D renderer on its thread and
+        stop that thread."""
+        self._pool.clear()
+        self._pool.waitForDone()
+        if self._scene_thread.isRunning():
+            self._scene_release.emit()
+            self._scene_thread.quit()
+            self._scene_thread.wait()
+
+    def _submit(self, work: Callable, on_done: Callable, on_error: Callable, priority=0) -> None:
+        self._pending += 1
+        self._pool.start(_Job(work, on_done, on_error, self._relay), priority)
+
+    def _finish(self, callback: Callable, result) -> None:
+        try:
+            callback(result)
+        finally:
+            self._settle()
+
+    def _settle(self) -> None:
+        self._pending -= 1
+        if self._pending == 0:
+            self.idle.emit()

@@ -1,0 +1,425 @@
+"""The reviewer's main window: it lays the panels out, keeps them on one frame and one selection,
+and turns commands (menus, toolbar, keys) into requests; it holds no fusion logic itself.
+
+Errors stay in the window: a folder or frame that cannot be read is named in the message bar
+and in the panels, and the window goes on with the others.
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+from pathlib import Path
+
+from PySide6.QtCore import Qt, QTimer, Signal
+from PySide6.QtGui import QAction, QCloseEvent, QKeySequence
+from PySide6.QtWidgets import (
+    QDialog,
+    QHBoxLayout,
+    QInputDialog,
+    QLabel,
+    QMainWindow,
+    QPushButton,
+    QSplitter,
+    QTabWidget,
+    QTextBrowser,
+    QVBoxLayout,
+    QWidget,
+)
+
+from fusion_core.errors import FusionReviewError
+from fusion_core.model import Candidate
+from fusion_core.render import BevView, Layers
+from fusion_core.report.findings import Finding
+from reviewer import explain, shortcuts
+from reviewer.bev_editor import BevEditor
+from reviewer.camera_panel import CameraPanel
+from reviewer.decision_panel import DecisionPanel
+from reviewer.frame_lists import DroppedList, FindingsList
+from reviewer.frame_source import FrameFlags, FrameSource, LoadedFrame
+from reviewer.loader import FrameLoader, ViewRequest
+from reviewer.navigator import FrameNavigator
+from reviewer.object_table import ObjectTable
+from reviewer.open3d_viewer import open_viewer
+from reviewer.scene3d_panel import Scene3DPanel
+from reviewer.selection import Selection
+
+WINDOW_SIZE_PX = (1600, 1000)
+
+
+class MessageBar(QWidget):
+    """A strip above the panels with the latest error; it stays until closed or replaced."""
+
+    def __init__(self, parent: QWidget | None = None):
+        super().__init__(parent)
+        self.label = QLabel()
+        self.label.setWordWrap(True)
+        self.label.setTextInteractionFlags(Qt.TextInteractionFlag.TextSelectableByMouse)
+        close = QPushButton("×")
+        close.setFixedWidth(28)
+        close.clicked.connect(self.hide)
+        layout = QHBoxLayout(self)
+        layout.setContentsMargins(8, 4, 4, 4)
+        layout.addWidget(self.label, 1)
+        layout.addWidget(close)
+        self.setStyleSheet("MessageBar { background: #f8d7da; } QLabel { color: #58151c; }")
+        self.setAttribute(Qt.WidgetAttribute.WA_StyledBackground)
+        self.hide()
+
+    def show_message(self, text: str) -> None:
+        self.label.setText(text)
+        self.show()
+
+    def text(self) -> str:
+        return self.label.text() if self.isVisible() else ""
+
+
+class MainWindow(QMainWindow):
+    """The window over one run: ``dataset`` the KITTI root it was fused from, ``results`` the
+    run folder, ``labels_dir`` the ground truth (None: the dataset's own); it opens
+    ``frame_id`` (default the first) with ``select`` selected."""
+
+    settled = Signal()  # nothing is loading or rendering any more
+
+    def __init__(
+        self,
+        dataset: str | Path,
+        results: str | Path,
+        labels_dir: str | Path | None = None,
+        frame_id: str | None = None,
+        select: int | None = None,
+    ):
+        super().__init__()
+        self.setWindowTitle(f"fusion-review — {results}")
+        self.resize(*WINDOW_SIZE_PX)
+        self.frame: LoadedFrame | None = None
+        self.errors: list[str] = []  # every error shown, oldest first
+        self.layers = Layers()
+        self._pending_select = select
+        self._generation = 0
+        self.source: FrameSource | None = None
+        startup_error = None
+        try:
+            self.source = FrameSource(dataset, results, labels_dir)
+        except FusionReviewError as error:
+            startup_error = str(error)
+        self.selection = Selection(self)
+        self.loader = FrameLoader(self.source, BevView(), self)
+        self._settle_check = QTimer(self, singleShot=True, interval=0)
+        self._settle_check.timeout.connect(self._check_settled)
+        self._build_panels()
+        self._build_commands()
+        self._connect()
+        if self.source is None:
+            self.report_error(startup_error)
+            self.camera.show_frame(None, f"nothing to show:\n{startup_error}")
+            self.scene3d.show_frame(None, None, "nothing to show")
+            self.statusBar().showMessage("no run open")
+        else:
+            self.navigator.set_frames(self.source.frame_ids)
+            self.loader.scan_flags(self.source.frame_ids)
+            self.open_frame(self._first_frame(frame_id))
+
+    # -- layout -------------------------------------------------------------------------------
+
+    def _build_panels(self) -> None:
+        self.message_bar = MessageBar()
+        self.navigator = FrameNavigator()
+        self.camera = CameraPanel()
+        self.bev = BevEditor(self.loader.bev_view)
+        self.scene3d = Scene3DPanel(self.loader)
+        self.table = ObjectTable()
+        self.findings = FindingsList()
+        self.dropped = DroppedList()
+        self.decision = DecisionPanel()
+        self.tabs = QTabWidget()
+        self.tabs.addTab(self.table, "Objects")
+        self.tabs.addTab(self.findings, "Findings")
+        self.tabs.addTab(self.dropped, "Dropped")
+        bev_box = QWidget()
+        bev_layout = QVBoxLayout(bev_box)
+        bev_layout.setContentsMargins(0, 0, 0, 0)
+        bev_layout.setSpacing(2)
+        self.bev_title = QLabel("Bird's-eye view (camera x → right, z ↑ forward)")
+        bev_layout.addWidget(self.bev_title)
+        bev_layout.addWidget(self.bev, 1)
+        views = QSplitter(Qt.Orientation.Horizontal)
+        views.addWidget(bev_box)
+        views.addWidget(self.scene3d)
+        centre = QSplitter(Qt.Orientation.Vertical)
+        centre.addWidget(self.camera)
+        centre.addWidget(views)
+        right = QSplitter(Qt.Orientation.Vertical)
+        right.addWidget(self.tabs)
+        right.addWidget(self.decision)
+        main = QSplitter(Qt.Orientation.Horizontal)
+        main.addWidget(self.navigator)
+        main.addWidget(centre)
+        main.addWidget(right)
+        main.setStretchFactor(1, 1)
+        self._splitters = [
+            (main, [180, 950, 470]),
+            (centre, [320, 600]),
+            (right, [420, 500]),
+            (views, [450, 500]),
+        ]
+        body = QWidget()
+        layout = QVBoxLayout(body)
+        layout.setContentsMargins(4, 4, 4, 4)
+        layout.addWidget(self.message_bar)
+        layout.addWidget(main, 1)
+        self.setCentralWidget(body)
+        self.statusBar().showMessage("loading…")
+
+    def _build_commands(self) -> None:
+        handlers = {
+            "previous_frame": lambda: self.navigator.step(-1),
+            "next_frame": lambda: self.navigator.step(1),
+            "previous_unreviewed": lambda: self.navigator.step(-1, unreviewed=True),
+            "next_unreviewed": lambda: self.navigator.step(1, unreviewed=True),
+            "jump_to_frame": self._ask_frame,
+            "next_object": lambda: self._step_object(1),
+            "previous_object": lambda: self._step_object(-1),
+            "next_finding": lambda: self._step_finding(1),
+            "previous_finding": lambda: self._step_finding(-1),
+            "quit": self.close,
+            "reset_view": self.scene3d.reset_view,
+            "open3d_viewer": self._open_viewer,
+            "toggle_ground_truth": lambda: self._toggle_layer("ground_truth"),
+            "toggle_proposals": lambda: self._toggle_layer("lidar"),
+            "shortcuts": self.show_shortcuts,
+        }
+        self.actions: dict[str, QAction] = {}
+        menus = {}
+        toolbar = self.addToolBar("Commands")
+        toolbar.setObjectName("commands")
+        for command in shortcuts.COMMANDS:
+            action = QAction(command.text, self)
+            action.setShortcuts([QKeySequence(k) for k in command.keys])
+            action.setToolTip(f"{command.text} ({command.keys[0]}): {command.help}")
+            action.setStatusTip(command.help)
+            handler = handlers.get(command.name)
+            if handler is None:  # a correction: it needs a review session
+                action.setEnabled(False)
+            else:
+                action.triggered.connect(handler)
+            if command.name in ("toggle_ground_truth", "toggle_proposals"):
+                action.setCheckable(True)
+                action.setChecked(True)
+            if command.menu not in menus:
+                menus[command.menu] = self.menuBar().addMenu(f"&{command.menu}")
+            menus[command.menu].addAction(action)
+            if command.toolbar:
+                toolbar.addAction(action)
+            self.actions[command.name] = action
+        self.actions["open3d_viewer"].setEnabled(self.scene3d.viewer_button.isEnabled())
+
+    def _connect(self) -> None:
+        self.navigator.frame_requested.connect(self.open_frame)
+        self.navigator.message.connect(lambda text: self.statusBar().showMessage(text, 5000))
+        self.loader.frame_loaded.connect(self._frame_loaded)
+        self.loader.frame_failed.connect(self._frame_failed)
+        self.loader.flags_ready.connect(self._flags_ready)
+        self.loader.camera_rendered.connect(self._camera_rendered)
+        self.loader.bev_rendered.connect(self._bev_rendered)
+        self.loader.render_failed.connect(self.report_error)
+        self.loader.scene_failed.connect(self.report_error)
+        self.loader.idle.connect(self._settle_check.start)
+        self.selection.changed.connect(self._selection_changed)
+        for panel in (self.table, self.camera, self.bev, self.scene3d):
+            panel.picked.connect(self.selection.select)
+        self.findings.chosen.connect(self._finding_chosen)
+        self.dropped.chosen.connect(self._candidate_chosen)
+        self.scene3d.viewer_requested.connect(self._open_viewer)
+
+    # -- frames -------------------------------------------------------------------------------
+
+    def open_frame(self, frame_id: str) -> None:
+        """Load ``frame_id``; the panels keep the current frame until it arrives."""
+        self.navigator.set_current(frame_id)
+        self.statusBar().showMessage(f"loading frame {frame_id}…")
+        self.loader.load(frame_id)
+
+    def _first_frame(self, frame_id: str | None) -> str:
+        ids = self.source.frame_ids
+        if frame_id is None:
+            return ids[0]
+        wanted = f"{int(frame_id):06d}" if frame_id.isdigit() else frame_id
+        if wanted not in ids:
+            self.report_error(f"{self.source.results}: no frame {frame_id} in this run")
+            return ids[0]
+        return wanted
+
+    def _frame_loaded(self, frame: LoadedFrame) -> None:
+        self.frame = frame
+        selected = self._pending_select
+        self._pending_select = None
+        if selected is not None and frame.label(selected) is None:
+            self.report_error(f"frame {frame.frame_id}: no object {selected}")
+            selected = None
+        self.selection.blockSignals(True)
+        self.selection.select(selected)
+        self.selection.blockSignals(False)
+        threshold = frame.config.matching.match_distance_m
+        self.table.set_rows(frame.rows, threshold)
+        self.findings.set_findings(frame.findings, frame.has_ground_truth)
+        self.dropped.set_candidates(frame.dropped)
+        self.tabs.setTabText(1, f"Findings ({len(frame.findings)})")
+        self.tabs.setTabText(2, f"Dropped ({len(frame.dropped)})")
+        self.camera.show_frame(frame)
+        self.bev.show_frame(frame)
+        labels = "ground truth in green" if frame.has_ground_truth else "no ground truth"
+        self.bev_title.setText(f"Bird's-eye view — frame {frame.frame_id} ({labels})")
+        self._show_selection(selected)
+        self.statusBar().showMessage(
+            f"frame {frame.frame_id}: {len(frame.labels)} objects, {len(frame.findings)} "
+            f"findings, {len(frame.dropped)} dropped candidates"
+        )
+
+    def _frame_failed(self, frame_id: str, message: str) -> None:
+        self.frame = None
+        self.report_error(message)
+        self.navigator.set_failed(frame_id, message)
+        text = f"frame {frame_id} could not be loaded:\n{message}"
+        self.camera.show_frame(None, text)
+        self.bev.show_frame(None)
+        self.scene3d.show_frame(None, None, text)
+        self.table.set_rows((), 0.0)
+        self.findings.set_findings((), False)
+        self.dropped.set_candidates(())
+        self.decision.show_hint(text)
+
+    def _flags_ready(self, flags: FrameFlags) -> None:
+        self.navigator.set_flags(flags)
+
+    # -- selection and views ------------------------------------------------------------------
+
+    def _selection_changed(self, object_id: int | None) -> None:
+        self._show_selection(object_id)
+
+    def _show_selection(self, object_id: int | None) -> None:
+        """Every panel on ``object_id``; the views re-rendered with it highlighted."""
+        frame = self.frame
+        if frame is None:
+            return
+        self.table.select(object_id)
+        self.bev.set_selected(object_id)
+        label = frame.label(object_id)
+        if label is not None:
+            self.decision.show_sections(explain.explain_label(frame, label))
+        else:
+            self.decision.show_hint("Select an object to see why fusion made it.")
+        self._render_views()
+        self.scene3d.show_frame(frame, object_id)
+
+    def _render_views(self) -> None:
+        request = ViewRequest(
+            self.frame,
+            self.selection.object_id,
+            ground_truth=self.layers.ground_truth,
+            proposals=self.layers.lidar,
+        )
+        self._generation = self.loader.render_views(request)
+
+    def _camera_rendered(self, generation: int, image) -> None:
+        if generation == self._generation and self.frame is not None:
+            self.camera.show_image(image)
+
+    def _bev_rendered(self, generation: int, image) -> None:
+        if generation == self._generation and self.frame is not None:
+            self.bev.show_image(image)
+
+    def _toggle_layer(self, name: str) -> None:
+        self.layers = replace(self.layers, **{name: not getattr(self.layers, name)})
+        if self.frame is not None:
+            self._render_views()
+
+    def _finding_chosen(self, finding: Finding) -> None:
+        if finding.object_id is not None:
+            self.selection.select(finding.object_id)
+        self.bev.center_on_metres((finding.box[0], finding.box[2]))
+        self.decision.show_sections(explain.explain_finding(finding))
+
+    def _candidate_chosen(self, candidate: Candidate) -> None:
+        if self.frame is not None:
+            self.decision.show_sections(explain.explain_candidate(self.frame, candidate))
+
+    def _step_object(self, delta: int) -> None:
+        self.selection.select(self.table.neighbour(self.selection.object_id, delta))
+
+    def _step_finding(self, delta: int) -> None:
+        self.tabs.setCurrentWidget(self.findings)
+        self.findings.step(delta)
+
+    def _ask_frame(self) -> None:
+        text, ok = QInputDialog.getText(self, "Go to frame", "Frame id:")
+        if ok and text.strip():
+            self.navigator.jump.setText(text)
+            self.navigator.jump.returnPressed.emit()
+
+    def _open_viewer(self) -> None:
+        if self.frame is not None:
+            open_viewer(self.frame, self.layers)
+
+    # -- messages, shortcuts, closing -----------------------------------------------------------
+
+    def report_error(self, message: str) -> None:
+        """Show ``message`` (which names the file) in the message bar; the window goes on."""
+        self.errors.append(message)
+        self.message_bar.show_message(message)
+
+    def show_shortcuts(self) -> None:
+        dialog = QDialog(self)
+        dialog.setWindowTitle("Keyboard shortcuts")
+        browser = QTextBrowser()
+        browser.setHtml(shortcut_sheet_html())
+        layout = QVBoxLayout(dialog)
+        layout.addWidget(browser)
+        dialog.resize(620, 640)
+        dialog.show()
+
+    def is_settled(self) -> bool:
+        """Nothing is loading or rendering, and the frame asked for (if any) is shown."""
+        if self.loader.busy() or self.scene3d.busy():
+            return False
+        if self.frame is None:
+            return True
+        return self.camera.view.has_image() and self.bev.has_image() and self.scene3d.has_image()
+
+    def _check_settled(self) -> None:
+        if self.is_settled():
+            self.settled.emit()
+
+    def showEvent(self, event) -> None:
+        super().showEvent(event)
+        for splitter, sizes in self._splitters:  # once laid out, the panels' starting shares
+            splitter.setSizes(sizes)
+        self._splitters = []
+
+    def closeEvent(self, event: QCloseEvent) -> None:
+        self.loader.shutdown()
+        super().closeEvent(event)
+
+
+def shortcut_sheet_html() -> str:
+    """The Help → Keyboard shortcuts sheet, from :mod:`reviewer.shortcuts`."""
+    parts = [
+        "<h3>Keyboard-only path through a frame</h3>",
+        "<p>J next object · A accept · X reject · U unmatch · F fit · H flip · "
+        "Page Down next frame</p>",
+    ]
+    menus: dict[str, list[shortcuts.Command]] = {}
+    for command in shortcuts.COMMANDS:
+        menus.setdefault(command.menu, []).append(command)
+    for menu, commands in menus.items():
+        rows = "".join(
+            f"<tr><td><b>{' / '.join(c.keys)}</b></td><td>{c.text}</td><td>{c.help}</td></tr>"
+            for c in commands
+        )
+        parts.append(f"<h4>{menu}</h4><table cellspacing=4>{rows}</table>")
+    for title, keys in (
+        ("Bird's-eye editor (when it has the focus)", shortcuts.BEV_EDITOR_KEYS),
+        ("3D view", shortcuts.SCENE_KEYS),
+    ):
+        rows = "".join(f"<tr><td><b>{k}</b></td><td>{what}</td></tr>" for k, what in keys)
+        parts.append(f"<h4>{title}</h4><table cellspacing=4>{rows}</table>")
+    return "".join(parts)

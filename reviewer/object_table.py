@@ -1,0 +1,251 @@
+"""The object table: one row per label of the frame, sortable, filtered by class, rule, score
+and review state (a :class:`QSortFilterProxyModel` over a table model of
+:class:`~reviewer.frame_source.ObjectRow`)."""
+
+from __future__ import annotations
+
+from PySide6.QtCore import (
+    QAbstractTableModel,
+    QItemSelectionModel,
+    QModelIndex,
+    QSortFilterProxyModel,
+    Qt,
+    Signal,
+)
+from PySide6.QtGui import QBrush, QColor
+from PySide6.QtWidgets import (
+    QAbstractItemView,
+    QComboBox,
+    QDoubleSpinBox,
+    QHBoxLayout,
+    QHeaderView,
+    QLabel,
+    QTableView,
+    QVBoxLayout,
+    QWidget,
+)
+
+from reviewer.frame_source import ObjectRow
+
+ANY = "any"
+SORT_ROLE = Qt.ItemDataRole.UserRole
+ID_ROLE = Qt.ItemDataRole.UserRole + 1
+HEADERS = ("id", "class", "score", "rule", "match m", "lifted", "in box", "review")
+HEADER_TIPS = {
+    "match m": "camera–LiDAR centre distance / match_distance_m ({} m)",
+    "lifted": "LiDAR points inside the camera mask",
+    "in box": "scan points inside the box as it stands",
+}
+NEAR_THRESHOLD = 0.8  # a match distance above this fraction of the threshold is shown amber
+
+
+class ObjectTableModel(QAbstractTableModel):
+    """The rows of one frame; the match distance column reads ``distance / threshold``."""
+
+    def __init__(self, parent=None):
+        super().__init__(parent)
+        self._rows: tuple[ObjectRow, ...] = ()
+        self._threshold_m = 0.0
+
+    def set_rows(self, rows: tuple[ObjectRow, ...], match_threshold_m: float) -> None:
+        self.beginResetModel()
+        self._rows, self._threshold_m = rows, match_threshold_m
+        self.endResetModel()
+
+    def row_data(self, row: int) -> ObjectRow:
+        return self._rows[row]
+
+    def rowCount(self, parent: QModelIndex | None = None) -> int:
+        return 0 if parent is not None and parent.isValid() else len(self._rows)
+
+    def columnCount(self, parent: QModelIndex | None = None) -> int:
+        return len(HEADERS)
+
+    def headerData(self, section, orientation, role=Qt.ItemDataRole.DisplayRole):
+        if role == Qt.ItemDataRole.DisplayRole and orientation == Qt.Orientation.Horizontal:
+            return HEADERS[section]
+        if role == Qt.ItemDataRole.ToolTipRole and orientation == Qt.Orientation.Horizontal:
+            return HEADER_TIPS.get(HEADERS[section], "").format(self._threshold_m)
+        return None
+
+    def data(self, index: QModelIndex, role=Qt.ItemDataRole.DisplayRole):
+        row = self._rows[index.row()]
+        column = HEADERS[index.column()]
+        if role == ID_ROLE:
+            return row.object_id
+        if role == SORT_ROLE:
+            return self._sort_key(row, column)
+        if role == Qt.ItemDataRole.DisplayRole:
+            return self._text(row, column)
+        if role == Qt.ItemDataRole.ForegroundRole and column == "match m":
+            distance = row.match_distance_m
+            if distance is not None and distance > NEAR_THRESHOLD * self._threshold_m:
+                return QBrush(QColor(200, 120, 0))
+        if role == Qt.ItemDataRole.TextAlignmentRole and column not in ("class", "rule", "review"):
+            return int(Qt.AlignmentFlag.AlignRight | Qt.AlignmentFlag.AlignVCenter)
+        return None
+
+    def _text(self, row: ObjectRow, column: str) -> str:
+        if column == "match m":
+            if row.match_distance_m is None:
+                return "—"
+            return f"{row.match_distance_m:.2f} / {self._threshold_m:.1f}"
+        if column == "score":
+            return f"{row.score:.2f}"
+        return str(self._sort_key(row, column))
+
+    @staticmethod
+    def _sort_key(row: ObjectRow, column: str):
+        return {
+            "id": row.object_id,
+            "class": row.class_name,
+            "score": row.score,
+            "rule": row.rule,
+            "match m": float("inf") if row.match_distance_m is None else row.match_distance_m,
+            "lifted": row.lifted_points,
+            "in box": row.points_in_box,
+            "review": row.state,
+        }[column]
+
+
+class ObjectFilter(QSortFilterProxyModel):
+    """Rows of the chosen class, rule and review state (:data:`ANY`: all) scored at least
+    ``min_score``."""
+
+    def __init__(self, parent=None):
+        super().__init__(parent)
+        self.class_name = self.rule = self.state = ANY
+        self.min_score = 0.0
+        self.setSortRole(SORT_ROLE)
+
+    def set_filter(self, class_name: str, rule: str, state: str, min_score: float) -> None:
+        self.class_name, self.rule, self.state, self.min_score = class_name, rule, state, min_score
+        self.invalidateFilter()
+
+    def filterAcceptsRow(self, source_row: int, source_parent: QModelIndex) -> bool:
+        row = self.sourceModel().row_data(source_row)
+        return (
+            self.class_name in (ANY, row.class_name)
+            and self.rule in (ANY, row.rule)
+            and self.state in (ANY, row.state)
+            and row.score >= self.min_score
+        )
+
+
+class ObjectTable(QWidget):
+    """The filter bar over the sortable table; emits :attr:`picked` with the object id."""
+
+    picked = Signal(object)  # object id | None
+
+    def __init__(self, parent: QWidget | None = None):
+        super().__init__(parent)
+        self.model = ObjectTableModel(self)
+        self.proxy = ObjectFilter(self)
+        self.proxy.setSourceModel(self.model)
+        self.view = QTableView()
+        self.view.setModel(self.proxy)
+        self.view.setSortingEnabled(True)
+        self.view.sortByColumn(0, Qt.SortOrder.AscendingOrder)
+        self.view.setSelectionBehavior(QAbstractItemView.SelectionBehavior.SelectRows)
+        self.view.setSelectionMode(QAbstractItemView.SelectionMode.SingleSelection)
+        self.view.setEditTriggers(QAbstractItemView.EditTrigger.NoEditTriggers)
+        self.view.verticalHeader().hide()
+        self.view.verticalHeader().setDefaultSectionSize(20)
+        header = self.view.horizontalHeader()
+        header.setSectionResizeMode(QHeaderView.ResizeMode.ResizeToContents)
+        header.setStretchLastSection(True)
+        self.class_box, self.rule_box, self.state_box = QComboBox(), QComboBox(), QComboBox()
+        self.min_score = QDoubleSpinBox()
+        self.min_score.setRange(0.0, 1.0)
+        self.min_score.setSingleStep(0.05)
+        self.min_score.setPrefix("score ≥ ")
+        bar = QHBoxLayout()
+        bar.setContentsMargins(0, 0, 0, 0)
+        bar.addWidget(QLabel("Filter:"))
+        for box in (self.class_box, self.rule_box, self.state_box):
+            box.setSizeAdjustPolicy(QComboBox.SizeAdjustPolicy.AdjustToContents)
+            bar.addWidget(box)
+            box.currentTextChanged.connect(self._filter_changed)
+        bar.addWidget(self.min_score)
+        bar.addStretch(1)
+        self.min_score.valueChanged.connect(self._filter_changed)
+        layout = QVBoxLayout(self)
+        layout.setContentsMargins(0, 0, 0, 0)
+        layout.addLayout(bar)
+        layout.addWidget(self.view, 1)
+        self.view.selectionModel().currentRowChanged.connect(self._current_changed)
+        self._set_choices(())
+
+    def set_rows(self, rows: tuple[ObjectRow, ...], match_threshold_m: float) -> None:
+        self.view.selectionModel().blockSignals(True)
+        self.model.set_rows(rows, match_threshold_m)
+        self.view.selectionModel().blockSignals(False)
+        self._set_choices(rows)
+
+    def select(self, object_id: int | None) -> None:
+        """Show ``object_id`` selected (no signal back)."""
+        selection = self.view.selectionModel()
+        selection.blockSignals(True)
+        index = self._proxy_index(object_id)
+        if index is None:
+            selection.clearSelection()
+            selection.setCurrentIndex(QModelIndex(), QItemSelectionModel.SelectionFlag.Clear)
+        else:
+            flags = (
+                QItemSelectionModel.SelectionFlag.ClearAndSelect
+                | QItemSelectionModel.SelectionFlag.Rows
+            )
+            selection.setCurrentIndex(index, flags)
+            self.view.scrollTo(index)
+        selection.blockSignals(False)
+        self.view.viewport().update()
+
+    def selected_id(self) -> int | None:
+        index = self.view.selectionModel().currentIndex()
+        return index.data(ID_ROLE) if index.isValid() else None
+
+    def neighbour(self, object_id: int | None, delta: int) -> int | None:
+        """The id ``delta`` rows after ``object_id`` in the table as sorted and filtered
+        (wrapping around); the first row when ``object_id`` is not shown."""
+        count = self.proxy.rowCount()
+        if count == 0:
+            return None
+        index = self._proxy_index(object_id)
+        row = 0 if index is None else (index.row() + delta) % count
+        return self.proxy.index(row, 0).data(ID_ROLE)
+
+    def _proxy_index(self, object_id: int | None) -> QModelIndex | None:
+        for row in range(self.proxy.rowCount()):
+            index = self.proxy.index(row, 0)
+            if index.data(ID_ROLE) == object_id:
+                return index
+        return None
+
+    def _set_choices(self, rows: tuple[ObjectRow, ...]) -> None:
+        choices = (
+            (self.class_box, "class", sorted({r.class_name for r in rows})),
+            (self.rule_box, "rule", sorted({r.rule for r in rows})),
+            (self.state_box, "review", sorted({r.state for r in rows})),
+        )
+        for box, name, values in choices:
+            current = box.currentData()
+            box.blockSignals(True)
+            box.clear()
+            box.addItem(f"{name}: {ANY}", ANY)
+            for value in values:
+                box.addItem(value, value)
+            position = box.findData(current)
+            box.setCurrentIndex(max(position, 0))
+            box.blockSignals(False)
+        self._filter_changed()
+
+    def _filter_changed(self, *_args) -> None:
+        self.proxy.set_filter(
+            self.class_box.currentData() or ANY,
+            self.rule_box.currentData() or ANY,
+            self.state_box.currentData() or ANY,
+            self.min_score.value(),
+        )
+
+    def _current_changed(self, current: QModelIndex, _previous: QModelIndex) -> None:
+        self.picked.emit(current.data(ID_ROLE) if current.isValid() else None)

@@ -1,0 +1,172 @@
+"""The 3D view: an Open3D offscreen render of the frame (:func:`fusion_core.render.build_scene3d`,
+on the loader's 3D thread) shown as an image; the mouse orbits, pans and zooms it.
+
+While the mouse moves, the view is re-rendered with the decimated cloud, one render at a time
+(the newest camera waits while one is in flight); on release, with the full cloud. A button
+opens the frame in Open3D's own viewer where there is a display.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+
+import numpy as np
+from PySide6.QtCore import Qt, QTimer, Signal
+from PySide6.QtGui import QGuiApplication
+from PySide6.QtWidgets import QHBoxLayout, QLabel, QPushButton, QVBoxLayout, QWidget
+
+from fusion_core.render import SceneOptions, Viewpoint
+from reviewer.frame_source import LoadedFrame
+from reviewer.image_view import ImageView
+from reviewer.loader import FrameLoader
+from reviewer.orbit import OrbitCamera
+from reviewer.picking import pick_in_scene
+
+MAX_RENDER_PIXELS = 400_000  # the render follows the panel's size up to this many pixels
+RESIZE_SETTLE_MS = 300  # a new render size (a new Open3D renderer) once resizing pauses
+ORBIT_RAD_PER_PX = 0.01
+ZOOM_PER_STEP = 0.85
+SETTLE_MS = 250  # after the last wheel step, the full cloud
+
+
+def has_display() -> bool:
+    """Whether Open3D's own viewer can open a window here."""
+    on_screen = QGuiApplication.platformName() not in ("offscreen", "minimal")
+    return on_screen and bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
+
+
+class Scene3DPanel(QWidget):
+    picked = Signal(object)  # object id | None
+    viewer_requested = Signal()
+
+    def __init__(self, loader: FrameLoader, parent: QWidget | None = None):
+        super().__init__(parent)
+        self._loader = loader
+        self.title = QLabel("3D")
+        self.view = ImageView("no frame")
+        reset = QPushButton("Reset view")
+        reset.clicked.connect(self.reset_view)
+        self.viewer_button = QPushButton("Open in Open3D viewer")
+        self.viewer_button.clicked.connect(self.viewer_requested)
+        self.viewer_button.setEnabled(has_display())
+        if not has_display():
+            self.viewer_button.setToolTip("needs a display (DISPLAY is not set)")
+        top = QHBoxLayout()
+        top.setContentsMargins(0, 0, 0, 0)
+        top.addWidget(self.title, 1)
+        top.addWidget(reset)
+        top.addWidget(self.viewer_button)
+        layout = QVBoxLayout(self)
+        layout.setContentsMargins(0, 0, 0, 0)
+        layout.setSpacing(2)
+        layout.addLayout(top)
+        layout.addWidget(self.view, 1)
+        self.camera = OrbitCamera.from_viewpoint(Viewpoint())
+        self.update_ms: list[float] = []  # time of each coarse update while dragging
+        self._frame: LoadedFrame | None = None
+        self._scene_id = 0
+        self._in_flight: tuple | None = None  # (scene id, coarse, sent at)
+        self._wanted: bool | None = None  # coarse? of the render to send next
+        self.view.dragged.connect(self._dragged)
+        self.view.released.connect(lambda: self._request(coarse=False))
+        self.view.wheeled.connect(self._wheeled)
+        self._settle = QTimer(self, singleShot=True, interval=SETTLE_MS)
+        self._settle.timeout.connect(lambda: self._request(coarse=False))
+        self._resized = QTimer(self, singleShot=True, interval=RESIZE_SETTLE_MS)
+        self._resized.timeout.connect(self._fit_render_size)
+        self.render_size_px = (640, 400)
+        self._selected: int | None = None
+        self.view.clicked.connect(self._clicked)
+        loader.scene_rendered.connect(self._rendered)
+        loader.scene_failed.connect(self._failed)
+
+    def show_frame(self, frame: LoadedFrame | None, selected: int | None, message: str = ""):
+        """Build the frame's scene with ``selected`` highlighted and render it."""
+        self._frame, self._selected = frame, selected
+        self._scene_id += 1
+        if frame is None:
+            self.view.set_image(None, message)
+            self.title.setText("3D")
+            return
+        self.title.setText(f"3D — frame {frame.frame_id}")
+        width, height = self.render_size_px
+        options = SceneOptions(selected=selected, width_px=width, height_px=height)
+        self._loader.build_scene(frame, options)
+        self._in_flight = None  # answers about the old scene are ignored
+        self._request(coarse=False)
+
+    def reset_view(self) -> None:
+        self.camera = OrbitCamera.from_viewpoint(Viewpoint())
+        self._request(coarse=False)
+
+    def has_image(self) -> bool:
+        return self.view.has_image()
+
+    def busy(self) -> bool:
+        waiting = self._in_flight is not None or self._wanted is not None
+        return waiting or self._resized.isActive()
+
+    def resizeEvent(self, event) -> None:
+        super().resizeEvent(event)
+        self._resized.start()
+
+    def _fit_render_size(self) -> None:
+        """Render at the panel's size (within :data:`MAX_RENDER_PIXELS`), rebuilding the scene
+        when that changed."""
+        size = render_size_for(self.view.width(), self.view.height())
+        if size != self.render_size_px:
+            self.render_size_px = size
+            if self._frame is not None:
+                self.show_frame(self._frame, self._selected)
+
+    def _request(self, coarse: bool) -> None:
+        if self._frame is None:
+            return
+        if self._in_flight is not None:
+            self._wanted = coarse if self._wanted is None else (self._wanted and coarse)
+            return
+        self._wanted = None
+        self._in_flight = (self._scene_id, coarse, time.perf_counter())
+        self._loader.render_scene(self._in_flight, self.camera.viewpoint(), coarse)
+
+    def _rendered(self, key: tuple, image: np.ndarray) -> None:
+        if key != self._in_flight:
+            return  # an answer about a scene since replaced
+        scene_id, coarse, sent = key
+        if coarse:
+            self.update_ms.append(1e3 * (time.perf_counter() - sent))
+        self.view.set_image(image)
+        self._in_flight = None
+        if self._wanted is not None:
+            self._request(self._wanted)
+
+    def _failed(self, message: str) -> None:
+        self._in_flight = self._wanted = None
+        self.view.set_image(None, f"3D view unavailable: {message}")
+
+    def _dragged(self, buttons, d_col: float, d_row: float) -> None:
+        if buttons & Qt.MouseButton.LeftButton:
+            self.camera = self.camera.orbited(-ORBIT_RAD_PER_PX * d_col, ORBIT_RAD_PER_PX * d_row)
+        else:
+            height = self.render_size_px[1]
+            self.camera = self.camera.panned(-d_col / height, d_row / height)
+        self._request(coarse=True)
+
+    def _wheeled(self, steps: float) -> None:
+        self.camera = self.camera.zoomed(ZOOM_PER_STEP**steps)
+        self._request(coarse=True)
+        self._settle.start()
+
+    def _clicked(self, col: float, row: float) -> None:
+        if self._frame is not None:
+            viewpoint = self.camera.viewpoint()
+            hit = pick_in_scene(self._frame.data, viewpoint, self.render_size_px, (col, row))
+            self.picked.emit(hit)
+
+
+def render_size_for(width_px: int, height_px: int) -> tuple[int, int]:
+    """The 3D render size for a panel of this size: as large, scaled down to at most
+    :data:`MAX_RENDER_PIXELS`, sides multiples of 16 and at least 160."""
+    scale = min(1.0, (MAX_RENDER_PIXELS / max(width_px * height_px, 1)) ** 0.5)
+    return tuple(max(160, int(side * scale) // 16 * 16) for side in (width_px, height_px))
