@@ -32,7 +32,7 @@ from fusion_core.render import BevView
 from fusion_core.render.style import BACKGROUND_COLOUR
 from reviewer import box_edit
 from reviewer.frame_source import LoadedFrame
-from reviewer.image_view import pixmap_of
+from reviewer.image_view import bgr_of, pixmap_of
 from reviewer.picking import footprint_distance_m, pick_in_bev
 
 HANDLE_PX = 5  # half the side of a corner handle, screen pixels
@@ -140,6 +140,14 @@ class BevEditor(QGraphicsView):
 
     def has_image(self) -> bool:
         return not self._pixmap.pixmap().isNull()
+
+    def shown_image(self) -> np.ndarray | None:
+        """The (H, W, 3) uint8 BGR bird's-eye image shown, None when there is none."""
+        return bgr_of(self._pixmap.pixmap()) if self.has_image() else None
+
+    def scene_to_widget(self, xz_m: tuple[float, float]) -> QPointF:
+        """Where rect (x, z) metres are in the widget (its viewport), pixels."""
+        return QPointF(self.mapFromScene(QPointF(*self.to_scene(np.array([xz_m]))[0])))
 
     def set_selected(self, object_id: int | None) -> None:
         self._selected, self._gesture, self._live = object_id, None, None

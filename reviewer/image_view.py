@@ -16,6 +16,14 @@ def pixmap_of(bgr: np.ndarray) -> QPixmap:
     return QPixmap.fromImage(image.copy())
 
 
+def bgr_of(pixmap: QPixmap) -> np.ndarray:
+    """The (H, W, 3) uint8 BGR pixels of a pixmap (the inverse of :func:`pixmap_of`)."""
+    image = pixmap.toImage().convertToFormat(QImage.Format.Format_BGR888)
+    height, width = image.height(), image.width()
+    rows = np.frombuffer(image.constBits(), np.uint8).reshape(height, image.bytesPerLine())
+    return rows[:, : 3 * width].reshape(height, width, 3).copy()
+
+
 class ImageView(QWidget):
     """Paints its pixmap as large as fits, centred, keeping the aspect; says ``placeholder``
     while there is none. Mouse events are reported in image pixel coordinates (col, row)."""
@@ -42,6 +50,10 @@ class ImageView(QWidget):
 
     def has_image(self) -> bool:
         return self._pixmap is not None
+
+    def shown_image(self) -> np.ndarray | None:
+        """The (H, W, 3) uint8 BGR image shown, None when there is none."""
+        return None if self._pixmap is None else bgr_of(self._pixmap)
 
     def image_rect(self) -> QRectF:
         """Where the image is painted, widget coordinates."""

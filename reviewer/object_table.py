@@ -119,8 +119,9 @@ class ObjectFilter(QSortFilterProxyModel):
         self.setSortRole(SORT_ROLE)
 
     def set_filter(self, class_name: str, rule: str, state: str, min_score: float) -> None:
+        self.beginFilterChange()
         self.class_name, self.rule, self.state, self.min_score = class_name, rule, state, min_score
-        self.invalidateFilter()
+        self.endFilterChange(QSortFilterProxyModel.Direction.Rows)
 
     def filterAcceptsRow(self, source_row: int, source_parent: QModelIndex) -> bool:
         row = self.sourceModel().row_data(source_row)

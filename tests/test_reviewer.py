@@ -1,0 +1,238 @@
+"""The reviewer window driven as a user would, offscreen, on a run made here from two shared
+frames (YOLOv8n-seg 320 int8 live + the clusters detector): one selection everywhere, the
+decision panel's explanation, picking in each view, the keyboard path, errors in the window,
+the screenshot mode."""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+from PySide6.QtCore import QPointF, Qt
+
+from fusion_core.cli import main
+from fusion_core.geometry import rect_to_image
+from fusion_core.model import Rule
+from fusion_core.render import BevOptions, CameraOptions, render_bev, render_camera
+from reviewer.main_window import MainWindow
+
+PROJECT_ROOT = Path(__file__).resolve().parents[1]
+FRAMES = ("000008", "000010")
+SETTLE_MS = 120_000
+
+
+@pytest.fixture(scope="module")
+def run_dir(tmp_path_factory, kitti_root, models_dir) -> Path:
+    out = tmp_path_factory.mktemp("reviewer") / "run"
+    status = main(
+        [
+            "run",
+            str(kitti_root),
+            "--frames",
+            ",".join(FRAMES),
+            "--camera",
+            f"yolo:{models_dir / 'yolov8n-seg-320-int8.onnx'}",
+            "--lidar",
+            "clusters",
+            "--config",
+            str(PROJECT_ROOT / "resources" / "configs" / "clusters.toml"),
+            "--out",
+            str(out),
+        ]
+    )
+    assert status == 0
+    return out
+
+
+def _open(qtbot, kitti_root, results, **kwargs) -> MainWindow:
+    window = MainWindow(kitti_root, results, **kwargs)
+    qtbot.addWidget(window)
+    window.show()
+    qtbot.waitUntil(window.is_settled, timeout=SETTLE_MS)
+    return window
+
+
+def _settle(qtbot, window: MainWindow) -> None:
+    qtbot.wait(10)  # let the requests just made be queued
+    qtbot.waitUntil(window.is_settled, timeout=SETTLE_MS)
+
+
+def _matched(window: MainWindow):
+    """A matched object of the open frame (its row) with its provenance."""
+    rows = [r for r in window.frame.rows if r.rule == Rule.MATCHED.value]
+    assert rows, "the scenario needs a matched pair"
+    return rows[len(rows) // 2]
+
+
+def _click_table_row(qtbot, window: MainWindow, object_id: int) -> None:
+    view = window.table.view
+    for row in range(window.table.proxy.rowCount()):
+        index = window.table.proxy.index(row, 0)
+        if index.data(Qt.ItemDataRole.UserRole + 1) == object_id:
+            qtbot.mouseClick(
+                view.viewport(), Qt.MouseButton.LeftButton, pos=view.visualRect(index).center()
+            )
+            return
+    raise AssertionError(f"object {object_id} is not in the table")
+
+
+def test_a_table_selection_is_shown_in_every_view_and_explained(qtbot, kitti_root, run_dir):
+    window = _open(qtbot, kitti_root, run_dir, frame_id="000008")
+    row = _matched(window)
+    _click_table_row(qtbot, window, row.object_id)
+    _settle(qtbot, window)
+    assert window.selection.object_id == row.object_id
+    frame = window.frame
+    data = frame.data
+    # The camera and bird's-eye panels show the renderers' pictures with it highlighted.
+    camera = render_camera(data, CameraOptions(mask_colours="object", selected=row.object_id))
+    assert np.array_equal(window.camera.view.shown_image(), camera)
+    bev = render_bev(data, window.loader.bev_view, BevOptions(selected=row.object_id))
+    assert np.array_equal(window.bev.shown_image(), bev)
+    plain = render_bev(data, window.loader.bev_view, BevOptions())
+    assert not np.array_equal(bev, plain)
+    label = frame.label(row.object_id)
+    assert np.array_equal(window.bev.selected_box(), label.box.array7[0])
+    assert window.scene3d.has_image()
+    # The decision panel explains it: its inputs, the distance against the run's threshold.
+    text = window.decision.text_shown()
+    p = label.provenance
+    threshold = json.loads((run_dir / "run.json").read_text())["config"]["matching"][
+        "match_distance_m"
+    ]
+    assert f"Object {row.object_id}: {label.class_name}" in text
+    assert f"#{p.camera_index}: {p.camera_class}, score {p.camera_score:.2f}" in text
+    assert f"#{p.lidar_index}: score {p.lidar_score:.2f}" in text
+    assert (
+        f"centre distance {p.match_distance_m:.2f} m ≤ match_distance_m {threshold:.2f} m" in text
+    )
+    assert "Rule: matched" in text and p.detail in text
+
+
+def test_a_click_in_any_view_selects_the_object_there(qtbot, kitti_root, run_dir):
+    window = _open(qtbot, kitti_root, run_dir, frame_id="000008")
+    data = window.frame.data
+    row = _matched(window)
+    k = data.row_of(row.object_id)
+    centre = data.fused.center[k]
+    # bird's-eye view: a click on the box's centre
+    where = window.bev.scene_to_widget((centre[0], centre[2]))
+    qtbot.mouseClick(window.bev.viewport(), Qt.MouseButton.LeftButton, pos=where.toPoint())
+    assert window.selection.object_id == row.object_id
+    assert window.table.selected_id() == row.object_id
+    # camera view: a click on nothing clears it, a click on the box's projected centre picks it
+    view = window.camera.view
+    qtbot.mouseClick(
+        view,
+        Qt.MouseButton.LeftButton,
+        pos=view.image_rect().topLeft().toPoint() + QPointF(2, 2).toPoint(),
+    )
+    assert window.selection.object_id is None
+    (uv,), _ = rect_to_image(centre[None], data.frame.calib.P2)
+    rect = view.image_rect()
+    scale = rect.width() / data.frame.image_shape[1]
+    point = QPointF(rect.left() + (uv[0] + 0.5) * scale, rect.top() + (uv[1] + 0.5) * scale)
+    qtbot.mouseClick(view, Qt.MouseButton.LeftButton, pos=point.toPoint())
+    assert window.selection.object_id == row.object_id
+    # 3D view: a click on the box's projected centre
+    window.selection.select(None)
+    _settle(qtbot, window)
+    scene = window.scene3d
+    width, height = scene.render_size_px
+    col, row_px = scene.camera.viewpoint().project(centre[None], width, height)[0]
+    rect = scene.view.image_rect()
+    point = QPointF(
+        rect.left() + (col + 0.5) * rect.width() / width,
+        rect.top() + (row_px + 0.5) * rect.height() / height,
+    )
+    qtbot.mouseClick(scene.view, Qt.MouseButton.LeftButton, pos=point.toPoint())
+    assert window.selection.object_id == row.object_id
+
+
+def test_the_keyboard_walks_objects_and_frames(qtbot, kitti_root, run_dir):
+    window = _open(qtbot, kitti_root, run_dir, frame_id="000008")
+    window.table.view.sortByColumn(0, Qt.SortOrder.AscendingOrder)
+    ids = sorted(r.object_id for r in window.frame.rows)
+    window.activateWindow()
+    qtbot.keyClick(window, Qt.Key.Key_J)
+    assert window.selection.object_id == ids[0]
+    qtbot.keyClick(window, Qt.Key.Key_J)
+    assert window.selection.object_id == ids[1]
+    qtbot.keyClick(window, Qt.Key.Key_K)
+    assert window.selection.object_id == ids[0]
+    qtbot.keyClick(window, Qt.Key.Key_PageDown)
+    _settle(qtbot, window)
+    assert window.frame.frame_id == "000010"
+    assert window.navigator.current() == "000010"
+    assert window.selection.object_id is None
+
+
+def test_the_table_filters_by_rule_and_score(qtbot, kitti_root, run_dir):
+    window = _open(qtbot, kitti_root, run_dir, frame_id="000008")
+    table = window.table
+    rows = window.frame.rows
+    table.rule_box.setCurrentIndex(table.rule_box.findData(Rule.MATCHED.value))
+    assert table.proxy.rowCount() == sum(r.rule == Rule.MATCHED.value for r in rows)
+    threshold = float(np.median([r.score for r in rows]))
+    table.min_score.setValue(threshold)
+    expected = sum(r.rule == Rule.MATCHED.value and r.score >= round(threshold, 2) for r in rows)
+    assert table.proxy.rowCount() == expected
+
+
+def test_a_frame_that_fails_to_load_is_reported_and_the_others_open(
+    qtbot, kitti_root, run_dir, tmp_path
+):
+    broken = tmp_path / "run"
+    shutil.copytree(run_dir, broken)
+    record = broken / "frames" / "000010.json"
+    record.write_text("{ not json", encoding="utf-8")
+    window = _open(qtbot, kitti_root, broken, frame_id="000008")
+    window.open_frame("000010")
+    _settle(qtbot, window)
+    assert window.frame is None
+    assert str(record) in window.message_bar.text()
+    assert "000010" in window.camera.view._placeholder
+    window.open_frame("000008")
+    _settle(qtbot, window)
+    assert window.frame.frame_id == "000008" and window.camera.view.has_image()
+
+
+def test_a_bad_results_folder_is_reported_in_the_window(qtbot, kitti_root, tmp_path):
+    window = _open(qtbot, kitti_root, tmp_path)
+    assert window.frame is None
+    assert str(tmp_path) in window.message_bar.text()
+    assert "fused/" in window.message_bar.text()
+
+
+def test_screenshot_mode_saves_the_window_and_exits(kitti_root, run_dir, tmp_path):
+    png = tmp_path / "shot.png"
+    env = {**os.environ, "PYTHONPATH": str(PROJECT_ROOT)}
+    env.pop("DISPLAY", None)
+    env.pop("QT_QPA_PLATFORM", None)  # it must choose offscreen itself
+    command = [
+        sys.executable,
+        "-m",
+        "fusion_core.cli",
+        "review",
+        str(kitti_root),
+        "--results",
+        str(run_dir),
+        "--frame",
+        "8",
+        "--select",
+        "0",
+        "--screenshot",
+        str(png),
+    ]
+    done = subprocess.run(command, env=env, capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    image = cv2.imread(str(png))
+    assert image is not None and image.shape[0] >= 600 and image.shape[1] >= 1000
+    assert len(np.unique(image.reshape(-1, 3), axis=0)) > 1000  # views drawn, not a blank
