@@ -1,6 +1,6 @@
 """Everything slow happens here, off the GUI thread: reading frames, rendering the camera and
-bird's-eye views (a thread pool), and the Open3D 3D view (one thread of its own, as Open3D's
-renderer belongs to the thread that made it).
+bird's-eye views (a thread pool), and the Open3D 3D view (a process of its own,
+:mod:`reviewer.scene_server`, talked to from one thread).
 
 Requests are answered by signals on the GUI thread. The newest request wins: an answer to a
 frame or a render that was asked for before a newer one of its kind is dropped, not shown.
@@ -22,12 +22,11 @@ from fusion_core.render import (
     CameraOptions,
     SceneOptions,
     Viewpoint,
-    build_scene3d,
     render_bev,
     render_camera,
 )
-from fusion_core.render.scene3d import release_renderer
 from reviewer.frame_source import FrameFlags, FrameSource, LoadedFrame
+from reviewer.scene_server import SceneServer
 
 FLAG_BATCH = 16  # frames per flag-scanning job
 LOW_PRIORITY = -1
@@ -76,35 +75,37 @@ class _Job(QRunnable):
 
 
 class _SceneWorker(QObject):
-    """Builds and renders 3D scenes on its own thread."""
+    """Talks to the 3D rendering process from a thread of its own (waiting on it releases the
+    GIL, so the window stays live while it renders)."""
 
     rendered = Signal(object, object)  # key, (H, W, 3) uint8 BGR
-    failed = Signal(object, str)  # key, message
+    failed = Signal(object, str)  # key (None for a build), message
 
     def __init__(self):
         super().__init__()
-        self._scene = None
+        self._server = SceneServer()
+        self._built = False
 
     @Slot(object, object)
     def build(self, frame: LoadedFrame, options: SceneOptions) -> None:
         try:
-            self._scene = build_scene3d(frame.data, options)
+            self._server.build(frame.data, options)
+            self._built = True
         except Exception as error:
-            self._scene = None
+            self._built = False
             self.failed.emit(None, error_text(error))
 
     @Slot()
-    def release(self) -> None:
-        self._scene = None
-        release_renderer()
+    def close(self) -> None:
+        self._server.close()
 
     @Slot(object, object, bool)
     def render(self, key: object, viewpoint: Viewpoint, coarse: bool) -> None:
-        if self._scene is None:
+        if not self._built:
             self.failed.emit(key, "no 3D scene to render")
             return
         try:
-            self.rendered.emit(key, self._scene.render(viewpoint, coarse))
+            self.rendered.emit(key, self._server.render(viewpoint, coarse))
         except Exception as error:
             self.failed.emit(key, error_text(error))
 
@@ -124,7 +125,7 @@ class FrameLoader(QObject):
 
     _scene_build = Signal(object, object)
     _scene_render = Signal(object, object, bool)
-    _scene_release = Signal()
+    _scene_close = Signal()
 
     def __init__(self, source: FrameSource, bev_view: BevView, parent: QObject | None = None):
         super().__init__(parent)
@@ -143,8 +144,8 @@ class FrameLoader(QObject):
         self._scene_worker.moveToThread(self._scene_thread)
         self._scene_build.connect(self._scene_worker.build)
         self._scene_render.connect(self._scene_worker.render)
-        self._scene_release.connect(
-            self._scene_worker.release, Qt.ConnectionType.BlockingQueuedConnection
+        self._scene_close.connect(
+            self._scene_worker.close, Qt.ConnectionType.BlockingQueuedConnection
         )
         self._scene_worker.rendered.connect(self._scene_done)
         self._scene_worker.failed.connect(self._scene_error)
@@ -240,12 +241,11 @@ class FrameLoader(QObject):
         return self._pending > 0
 
     def shutdown(self) -> None:
-        """Drop queued work, wait for running jobs, release the 3D renderer on its thread and
-        stop that thread."""
+        """Drop queued work, wait for running jobs, end the 3D process and its thread."""
         self._pool.clear()
         self._pool.waitForDone()
         if self._scene_thread.isRunning():
-            self._scene_release.emit()
+            self._scene_close.emit()
             self._scene_thread.quit()
             self._scene_thread.wait()
 

@@ -79,6 +79,7 @@ class MainWindow(QMainWindow):
     ``frame_id`` (default the first) with ``select`` selected."""
 
     settled = Signal()  # nothing is loading or rendering any more
+    views_shown = Signal(str)  # frame id: its camera and bird's-eye views are drawn
 
     def __init__(
         self,
@@ -96,6 +97,8 @@ class MainWindow(QMainWindow):
         self.layers = Layers()
         self._pending_select = select
         self._generation = 0
+        self._views_due: set[str] = set()
+        self._scene_due = False
         self.source: FrameSource | None = None
         startup_error = None
         try:
@@ -112,7 +115,7 @@ class MainWindow(QMainWindow):
         if self.source is None:
             self.report_error(startup_error)
             self.camera.show_frame(None, f"nothing to show:\n{startup_error}")
-            self.scene3d.show_frame(None, None, "nothing to show")
+            self.scene3d.show_frame(None, message="nothing to show")
             self.statusBar().showMessage("no run open")
         else:
             self.navigator.set_frames(self.source.frame_ids)
@@ -157,7 +160,7 @@ class MainWindow(QMainWindow):
         main.addWidget(right)
         main.setStretchFactor(1, 1)
         self._splitters = [
-            (main, [180, 950, 470]),
+            (main, [190, 870, 540]),
             (centre, [320, 600]),
             (right, [420, 500]),
             (views, [450, 500]),
@@ -221,7 +224,7 @@ class MainWindow(QMainWindow):
         self.loader.flags_ready.connect(self._flags_ready)
         self.loader.camera_rendered.connect(self._camera_rendered)
         self.loader.bev_rendered.connect(self._bev_rendered)
-        self.loader.render_failed.connect(self.report_error)
+        self.loader.render_failed.connect(self._render_failed)
         self.loader.scene_failed.connect(self.report_error)
         self.loader.idle.connect(self._settle_check.start)
         self.selection.changed.connect(self._selection_changed)
@@ -282,7 +285,7 @@ class MainWindow(QMainWindow):
         text = f"frame {frame_id} could not be loaded:\n{message}"
         self.camera.show_frame(None, text)
         self.bev.show_frame(None)
-        self.scene3d.show_frame(None, None, text)
+        self.scene3d.show_frame(None, message=text)
         self.table.set_rows((), 0.0)
         self.findings.set_findings((), False)
         self.dropped.set_candidates(())
@@ -308,10 +311,11 @@ class MainWindow(QMainWindow):
             self.decision.show_sections(explain.explain_label(frame, label))
         else:
             self.decision.show_hint("Select an object to see why fusion made it.")
-        self._render_views()
-        self.scene3d.show_frame(frame, object_id)
+        self._render_views(with_scene=True)
 
-    def _render_views(self) -> None:
+    def _render_views(self, with_scene: bool = False) -> None:
+        """Ask for the camera and bird's-eye views (and, once they are shown, the 3D scene:
+        the two views a frame switch waits for go first)."""
         request = ViewRequest(
             self.frame,
             self.selection.object_id,
@@ -319,19 +323,36 @@ class MainWindow(QMainWindow):
             proposals=self.layers.lidar,
         )
         self._generation = self.loader.render_views(request)
+        self._views_due = {"camera", "bev"}
+        self._scene_due = with_scene
 
     def _camera_rendered(self, generation: int, image) -> None:
         if generation == self._generation and self.frame is not None:
             self.camera.show_image(image)
+            self._view_shown("camera")
 
     def _bev_rendered(self, generation: int, image) -> None:
         if generation == self._generation and self.frame is not None:
             self.bev.show_image(image)
+            self._view_shown("bev")
+
+    def _render_failed(self, message: str) -> None:
+        self._scene_due = False
+        self.report_error(message)
+
+    def _view_shown(self, view: str) -> None:
+        self._views_due.discard(view)
+        if self._views_due:
+            return
+        self.views_shown.emit(self.frame.frame_id)
+        if self._scene_due:
+            self._scene_due = False
+            self.scene3d.show_frame(self.frame, self.selection.object_id, self.layers)
 
     def _toggle_layer(self, name: str) -> None:
         self.layers = replace(self.layers, **{name: not getattr(self.layers, name)})
         if self.frame is not None:
-            self._render_views()
+            self._render_views(with_scene=True)
 
     def _finding_chosen(self, finding: Finding) -> None:
         if finding.object_id is not None:
@@ -379,7 +400,7 @@ class MainWindow(QMainWindow):
 
     def is_settled(self) -> bool:
         """Nothing is loading or rendering, and the frame asked for (if any) is shown."""
-        if self.loader.busy() or self.scene3d.busy():
+        if self.loader.busy() or self.scene3d.busy() or self._scene_due:
             return False
         if self.frame is None:
             return True

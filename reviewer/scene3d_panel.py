@@ -16,7 +16,7 @@ from PySide6.QtCore import Qt, QTimer, Signal
 from PySide6.QtGui import QGuiApplication
 from PySide6.QtWidgets import QHBoxLayout, QLabel, QPushButton, QVBoxLayout, QWidget
 
-from fusion_core.render import SceneOptions, Viewpoint
+from fusion_core.render import Layers, SceneOptions, Viewpoint
 from reviewer.frame_source import LoadedFrame
 from reviewer.image_view import ImageView
 from reviewer.loader import FrameLoader
@@ -28,6 +28,7 @@ RESIZE_SETTLE_MS = 300  # a new render size (a new Open3D renderer) once resizin
 ORBIT_RAD_PER_PX = 0.01
 ZOOM_PER_STEP = 0.85
 SETTLE_MS = 250  # after the last wheel step, the full cloud
+ALL_LAYERS = Layers()
 
 
 def has_display() -> bool:
@@ -77,13 +78,21 @@ class Scene3DPanel(QWidget):
         self._resized.timeout.connect(self._fit_render_size)
         self.render_size_px = (640, 400)
         self._selected: int | None = None
+        self._layers = ALL_LAYERS
         self.view.clicked.connect(self._clicked)
         loader.scene_rendered.connect(self._rendered)
         loader.scene_failed.connect(self._failed)
 
-    def show_frame(self, frame: LoadedFrame | None, selected: int | None, message: str = ""):
-        """Build the frame's scene with ``selected`` highlighted and render it."""
-        self._frame, self._selected = frame, selected
+    def show_frame(
+        self,
+        frame: LoadedFrame | None,
+        selected: int | None = None,
+        layers: Layers = ALL_LAYERS,
+        message: str = "",
+    ) -> None:
+        """Build the frame's scene (the box ``layers`` on, ``selected`` highlighted) and
+        render it; None: show ``message`` instead."""
+        self._frame, self._selected, self._layers = frame, selected, layers
         self._scene_id += 1
         if frame is None:
             self.view.set_image(None, message)
@@ -91,7 +100,13 @@ class Scene3DPanel(QWidget):
             return
         self.title.setText(f"3D — frame {frame.frame_id}")
         width, height = self.render_size_px
-        options = SceneOptions(selected=selected, width_px=width, height_px=height)
+        options = SceneOptions(
+            ground_truth=layers.ground_truth,
+            lidar=layers.lidar,
+            selected=selected,
+            width_px=width,
+            height_px=height,
+        )
         self._loader.build_scene(frame, options)
         self._in_flight = None  # answers about the old scene are ignored
         self._request(coarse=False)
@@ -118,7 +133,7 @@ class Scene3DPanel(QWidget):
         if size != self.render_size_px:
             self.render_size_px = size
             if self._frame is not None:
-                self.show_frame(self._frame, self._selected)
+                self.show_frame(self._frame, self._selected, self._layers)
 
     def _request(self, coarse: bool) -> None:
         if self._frame is None:

@@ -213,14 +213,6 @@ def _dashes(starts, ends, owner, dash_m):
     )
 
 
-def release_renderer() -> None:
-    """Drop the process's renderer now. A program that renders on a thread of its own calls
-    this on that thread before it ends: Filament refuses to shut down from another one."""
-    global _RENDERER, _RENDERER_SIZE
-    _RENDERER, _RENDERER_SIZE = None, None
-    _GENERATION[0] += 1
-
-
 def _renderer(width_px: int, height_px: int):
     """The process's one OffscreenRenderer, created on first use (or when the size changes)."""
     global _RENDERER, _RENDERER_SIZE

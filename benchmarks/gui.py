@@ -1,0 +1,162 @@
+"""The reviewer's responsiveness, offscreen, on real scans: frame switch and 3D orbit.
+
+Prints, each on its own line:
+
+* the median frame switch: from asking for the next frame to its camera and bird's-eye views
+  drawn in the window (reading the frame, deriving what the views share, both renders; the
+  target is ≤ 300 ms), wall and this process's CPU time;
+* the median 3D update while orbiting: a left-drag on the 3D view, one mouse move every 16 ms,
+  from a render's request (decimated cloud) to its image in the view;
+* the median full 3D render when the drag ends.
+
+The run is made once with ``fusion-review run`` (YOLOv8n-seg 320 int8 live + the clusters
+detector) on the first ``--frames`` shared frames, in a temporary folder (``--run DIR``: reuse
+or make it there).
+
+    .venv/bin/python benchmarks/gui.py [--frames 8] [--switches 16] [--run DIR]
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import statistics
+import tempfile
+import time
+from pathlib import Path
+
+os.environ.setdefault("QT_QPA_PLATFORM", "offscreen")
+
+from PySide6.QtCore import QEventLoop, QPointF, Qt, QTimer  # noqa: E402
+from PySide6.QtGui import QMouseEvent  # noqa: E402
+from PySide6.QtWidgets import QApplication  # noqa: E402
+
+from fusion_core.cli import main as cli  # noqa: E402
+from fusion_core.kitti import KittiDataset  # noqa: E402
+from fusion_core.samples import sample_root  # noqa: E402
+from reviewer.main_window import MainWindow  # noqa: E402
+
+PROJECT_ROOT = Path(__file__).resolve().parents[1]
+DRAG_STEP_MS, DRAG_MOVES, DRAG_STEP_PX = 16, 120, 4
+
+
+def make_run(kitti: Path, out: Path, frames: int) -> None:
+    if (out / "run.json").is_file():
+        return
+    ids = KittiDataset(kitti).frame_ids[:frames]
+    model = sample_root() / "models" / "yolov8n-seg-320-int8.onnx"
+    config = PROJECT_ROOT / "resources" / "configs" / "clusters.toml"
+    status = cli(
+        [
+            "run",
+            str(kitti),
+            "--frames",
+            ",".join(ids),
+            "--camera",
+            f"yolo:{model}",
+            "--lidar",
+            "clusters",
+            "--config",
+            str(config),
+            "--out",
+            str(out),
+        ]
+    )
+    if status != 0:
+        raise SystemExit(f"fusion-review run failed ({status})")
+
+
+def wait_for(signal, timeout_ms: int = 120_000) -> None:
+    loop = QEventLoop()
+    signal.connect(loop.quit)
+    QTimer.singleShot(timeout_ms, loop.quit)
+    loop.exec()
+    signal.disconnect(loop.quit)
+
+
+def settle(window: MainWindow) -> None:
+    while not window.is_settled():
+        wait_for(window.settled)
+
+
+def frame_switches(window: MainWindow, frame_ids: list[str], switches: int) -> tuple[list, list]:
+    """Wall and CPU ms of each switch to the next frame (each after the last has settled)."""
+    wall, cpu = [], []
+    for k in range(switches):
+        frame_id = frame_ids[(k + 1) % len(frame_ids)]
+        shown: list[str] = []
+        window.views_shown.connect(shown.append)
+        start, start_cpu = time.perf_counter(), time.process_time()
+        window.open_frame(frame_id)
+        while frame_id not in shown:
+            QApplication.processEvents(QEventLoop.ProcessEventsFlag.WaitForMoreEvents)
+        wall.append(1e3 * (time.perf_counter() - start))
+        cpu.append(1e3 * (time.process_time() - start_cpu))
+        window.views_shown.disconnect(shown.append)
+        settle(window)
+    return wall, cpu
+
+
+def orbit(window: MainWindow) -> tuple[list[float], float]:
+    """A left-drag across the 3D view: the ms of each decimated update, then of the full
+    render on release."""
+    view = window.scene3d.view
+    window.scene3d.update_ms.clear()
+    centre = QPointF(view.width() / 2, view.height() / 2)
+
+    def send(kind, point, buttons):
+        event = QMouseEvent(
+            kind, point, point, Qt.MouseButton.LeftButton, buttons, Qt.KeyboardModifier.NoModifier
+        )
+        QApplication.sendEvent(view, event)
+
+    left = Qt.MouseButton.LeftButton
+    send(QMouseEvent.Type.MouseButtonPress, centre, left)
+    for k in range(1, DRAG_MOVES + 1):
+        send(QMouseEvent.Type.MouseMove, centre + QPointF(DRAG_STEP_PX * k, 0), left)
+        deadline = time.perf_counter() + DRAG_STEP_MS / 1e3
+        while time.perf_counter() < deadline:
+            QApplication.processEvents(QEventLoop.ProcessEventsFlag.AllEvents, DRAG_STEP_MS)
+    coarse = list(window.scene3d.update_ms)
+    start = time.perf_counter()
+    send(
+        QMouseEvent.Type.MouseButtonRelease,
+        centre + QPointF(DRAG_STEP_PX * DRAG_MOVES, 0),
+        Qt.MouseButton.NoButton,
+    )
+    settle(window)
+    return coarse, 1e3 * (time.perf_counter() - start)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--frames", type=int, default=8)
+    parser.add_argument("--switches", type=int, default=16)
+    parser.add_argument("--run", type=Path, help="run folder to reuse or make")
+    args = parser.parse_args()
+    kitti = sample_root() / "kitti"
+    with tempfile.TemporaryDirectory(prefix="gui-bench-") as scratch:
+        run = args.run or Path(scratch) / "run"
+        make_run(kitti, run, args.frames)
+        app = QApplication.instance() or QApplication([])
+        window = MainWindow(kitti, run)
+        window.show()
+        settle(window)
+        frame_ids = window.source.frame_ids
+        wall, cpu = frame_switches(window, frame_ids, args.switches)
+        print(
+            f"frame switch, camera + bird's-eye drawn (median of {len(wall)}): "
+            f"{statistics.median(wall):.0f} ms wall, {statistics.median(cpu):.0f} ms CPU"
+        )
+        coarse, full_ms = orbit(window)
+        print(
+            f"3D update while orbiting, decimated cloud (median of {len(coarse)}): "
+            f"{statistics.median(coarse):.0f} ms"
+        )
+        print(f"3D full render on release: {full_ms:.0f} ms")
+        window.close()
+        app.processEvents()
+
+
+if __name__ == "__main__":
+    main()
