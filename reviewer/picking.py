@@ -27,7 +27,9 @@ def pick_in_camera(data: ViewData, uv: tuple[float, float]) -> int | None:
         hits = [
             (int(masks[o.provenance.camera_index].sum()), o.object_id)
             for o in objects
-            if o.provenance.camera_index is not None and masks[o.provenance.camera_index, row, col]
+            if o.provenance is not None
+            and o.provenance.camera_index is not None
+            and masks[o.provenance.camera_index, row, col]
         ]
         if hits:
             return min(hits)[1]

@@ -27,7 +27,9 @@ from fusion_core.render import (
 )
 from fusion_core.render.crop import bev_region, camera_region, crop
 from fusion_core.render.style import (
+    DIMMED_COLOUR,
     GROUND_TRUTH_COLOUR,
+    HAND_MADE_TAG_COLOUR,
     RULE_COLOURS,
     SELECTED_COLOUR,
     UNUSED_MASK_COLOUR,
@@ -345,3 +347,24 @@ def test_viewpoint_projects_a_box_where_the_renderer_draws_it(frame, clear_car):
     expected = [*projected.min(axis=0), *projected.max(axis=0)]
     assert drawn == pytest.approx(expected, abs=3)  # line width and rasterisation
     assert np.isnan(viewpoint.project(np.array([[6.0, -8.0, -10.0]]), 320, 200)).all()
+
+
+def test_dimmed_objects_are_grey_and_untagged_and_hand_made_ones_tagged(frame, cars, clear_car):
+    row = int(np.flatnonzero(np.all(cars.location == clear_car.location, axis=1))[0])
+    result = _fused_cars(cars)
+    data = ViewData(frame, result=result)
+    options = CameraOptions(masks=False, points=False, lidar=False, ground_truth=False)
+    plain = render_camera(data, options)
+    dimmed = render_camera(data, replace(options, dimmed=frozenset({10 + row})))
+    x1, y1, x2, y2 = camera_region(clear_car, frame.calib.P2, frame.image_shape)
+    inside = (slice(int(y1) - 30, int(y2) + 3), slice(int(x1) - 3, int(x2) + 3))
+    tag = RULE_COLOURS[Rule.MATCHED]
+    untagged = _is_colour(plain, tag).sum() - _is_colour(dimmed, tag).sum()
+    assert untagged > 100  # its tag's plate is gone
+    assert _is_colour(dimmed[inside], DIMMED_COLOUR).sum() > 20
+    bev = render_bev(data, BevView(), BevOptions(dimmed=frozenset({10 + row})))
+    assert _is_colour(bev, DIMMED_COLOUR).sum() > 20
+    by_hand = replace(result.objects[row], provenance=None)
+    objects = result.objects[:row] + (by_hand,) + result.objects[row + 1 :]
+    hand_made = render_camera(ViewData(frame, result=replace(result, objects=objects)), options)
+    assert _is_colour(hand_made[inside], HAND_MADE_TAG_COLOUR).sum() > 100

@@ -102,7 +102,7 @@ def render_bev(
         colours = np.full((len(in_box), 3), SELECTED_COLOUR, np.uint8)
         splat_points(image, view.to_pixel(in_box), colours, options.point_radius_px + 1)
     if options.matches:
-        _draw_matches(image, data, view)
+        _draw_matches(image, data, view, options.dimmed)
     _draw_ego(image, view)
     return image
 
@@ -141,7 +141,7 @@ def _draw_points(image: np.ndarray, data: ViewData, view: BevView, options: BevO
     pixels, fused = view.to_pixel(xz), data.fused
     in_any = np.zeros(len(xz), bool)
     if options.clusters and len(fused):
-        owner = data.points_in_fused[inside]  # (N, M)
+        owner = data.points_in_fused[inside] & ~data.rows_of(options.dimmed)  # (N, M)
         in_any = owner.any(axis=1)
         palette = np.array([cluster_colour(i) for i in range(len(fused))], np.uint8)
         colours[in_any] = palette[owner[in_any].argmax(axis=1)]
@@ -149,13 +149,14 @@ def _draw_points(image: np.ndarray, data: ViewData, view: BevView, options: BevO
         splat_points(image, pixels[drawn], colours[drawn], options.point_radius_px)
 
 
-def _draw_matches(image: np.ndarray, data: ViewData, view: BevView) -> None:
-    """A dot at each lifted camera centre (rect x, z), a line to its LiDAR box's centre."""
+def _draw_matches(image: np.ndarray, data: ViewData, view: BevView, dimmed: frozenset[int]) -> None:
+    """A dot at each lifted camera centre (rect x, z), a line to its LiDAR box's centre (not for
+    dimmed objects)."""
     if data.result is None:
         return
     for obj in data.result.objects:
         prov = obj.provenance
-        if prov.lifted_center is None:
+        if prov is None or prov.lifted_center is None or obj.object_id in dimmed:
             continue
         lifted = view.to_pixel(np.array(prov.lifted_center)[[0, 2]])
         if prov.lidar_index is not None and data.lidar is not None:

@@ -12,6 +12,7 @@ from fusion_core.model import Boxes3D, Detections2D
 from fusion_core.render.draw import draw_segments, draw_tag, splat_points
 from fusion_core.render.style import (
     FUSED_STYLE,
+    HAND_MADE_TAG_COLOUR,
     RULE_COLOURS,
     SELECTED_COLOUR,
     SELECTED_HALO_STYLE,
@@ -53,7 +54,7 @@ def render_camera(data: ViewData, options: CameraOptions = CameraOptions()) -> n
     P = data.frame.calib.P2
     selected = data.row_of(options.selected)
     if options.masks and data.detections is not None:
-        colours = _mask_colours(data, options.mask_colours)
+        colours = _mask_colours(data, options)
         tint_masks(image, data.detections, options.mask_opacity, colours)
         camera_index = None if selected is None else _camera_index(data, selected)
         if camera_index is not None and data.detections.mask is not None:
@@ -75,11 +76,13 @@ def render_camera(data: ViewData, options: CameraOptions = CameraOptions()) -> n
         starts, ends, owner = project_wireframes(data.fused.array7, P, options.near_m)
         for i, obj in enumerate(data.result.objects):
             ends_of_box = np.concatenate([starts[owner == i], ends[owner == i]])
-            if len(ends_of_box) == 0:
+            if len(ends_of_box) == 0 or obj.object_id in options.dimmed:
                 continue
             u, v = ends_of_box[:, 0].min(), ends_of_box[:, 1].min()
-            text = f"{obj.class_name} {obj.provenance.rule.value} {obj.score:.2f}"
-            draw_tag(image, text, (u, v - 2), RULE_COLOURS[obj.provenance.rule])
+            rule = None if obj.provenance is None else obj.provenance.rule
+            made = "by hand" if rule is None else rule.value
+            colour = HAND_MADE_TAG_COLOUR if rule is None else RULE_COLOURS[rule]
+            draw_tag(image, f"{obj.class_name} {made} {obj.score:.2f}", (u, v - 2), colour)
     return image
 
 
@@ -131,20 +134,22 @@ def _outline(image: np.ndarray, mask: np.ndarray, colour: Colour, thickness_px: 
 
 def _camera_index(data: ViewData, row: int) -> int | None:
     """The camera detection fused object ``row`` was made from (None: none)."""
-    return data.result.objects[row].provenance.camera_index
+    provenance = data.result.objects[row].provenance
+    return None if provenance is None else provenance.camera_index
 
 
-def _mask_colours(data: ViewData, scheme: str) -> list[Colour]:
-    """The tint of each camera detection's mask under ``scheme`` ("class" or "object")."""
-    detections = data.detections
+def _mask_colours(data: ViewData, options: CameraOptions) -> list[Colour]:
+    """The tint of each camera detection's mask under ``options.mask_colours`` ("class" or
+    "object"; a dimmed object's mask is tinted as if no object came from it)."""
+    detections, scheme = data.detections, options.mask_colours
     if scheme == "class":
         return [class_colour(str(c)) for c in detections.class_name]
     if scheme != "object":
         raise ValueError(f"mask_colours: expected 'class' or 'object', got {scheme!r}")
     colours = [UNUSED_MASK_COLOUR] * len(detections)
     for row, obj in enumerate(() if data.result is None else data.result.objects):
-        index = obj.provenance.camera_index
-        if index is not None and index < len(colours):
+        index = _camera_index(data, row)
+        if index is not None and index < len(colours) and obj.object_id not in options.dimmed:
             colours[index] = cluster_colour(row)
     return colours
 

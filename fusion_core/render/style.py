@@ -7,7 +7,8 @@ The three kinds of box are styled apart the same way in every view:
 * *ground truth*: solid, thin, in one fixed colour (:data:`GROUND_TRUTH_COLOUR`).
 
 The *selected* object (the reviewer's selection) is drawn over a halo of
-:data:`SELECTED_COLOUR`, and the points inside its box take that colour.
+:data:`SELECTED_COLOUR`, and the points inside its box take that colour; *dimmed* objects (a
+review's rejected labels) are thin, dotted and grey, without tag or cluster colour.
 """
 
 from __future__ import annotations
@@ -40,6 +41,8 @@ TEXT_COLOUR: Colour = (255, 255, 255)
 MATCH_LINE_COLOUR: Colour = (255, 255, 255)
 SELECTED_COLOUR: Colour = (255, 255, 255)
 UNUSED_MASK_COLOUR: Colour = (150, 150, 150)  # a camera detection no fused object came from
+DIMMED_COLOUR: Colour = (140, 140, 140)
+HAND_MADE_TAG_COLOUR: Colour = (200, 200, 200)  # the tag of a review label drawn by hand
 RULE_COLOURS: dict[Rule, Colour] = {
     Rule.MATCHED: (80, 200, 80),
     Rule.RESCUED: (0, 165, 255),
@@ -77,6 +80,7 @@ class BoxStyle:
 FUSED_STYLE = BoxStyle(thickness_px=2)
 LIDAR_STYLE = BoxStyle(thickness_px=1, dash_px=6)
 GROUND_TRUTH_STYLE = BoxStyle(thickness_px=1, colour=GROUND_TRUTH_COLOUR)
+DIMMED_STYLE = BoxStyle(thickness_px=1, colour=DIMMED_COLOUR, dash_px=3)
 SELECTED_HALO_STYLE = BoxStyle(thickness_px=FUSED_STYLE.thickness_px + 2, colour=SELECTED_COLOUR)
 
 

@@ -10,7 +10,13 @@ import numpy as np
 from fusion_core.evaluation.rules import DONTCARE, class_is
 from fusion_core.geometry import points_in_boxes_rect, velo_to_rect
 from fusion_core.model import Boxes3D, Detections2D, Frame, FusionResult
-from fusion_core.render.style import FUSED_STYLE, GROUND_TRUTH_STYLE, LIDAR_STYLE, BoxStyle
+from fusion_core.render.style import (
+    DIMMED_STYLE,
+    FUSED_STYLE,
+    GROUND_TRUTH_STYLE,
+    LIDAR_STYLE,
+    BoxStyle,
+)
 
 
 @dataclass(frozen=True, eq=False)
@@ -19,7 +25,8 @@ class ViewData:
 
     ``detections``: the camera stream (masks drawn in the camera view); ``lidar``: the LiDAR
     stream's proposals (the boxes ``Provenance.lidar_index`` refers to); ``result``: the fused
-    objects; ``ground_truth``: label boxes (DontCare rows are never drawn). All boxes rect frame.
+    objects, or a review's labels shown as such (a label drawn by hand has no provenance:
+    None); ``ground_truth``: label boxes (DontCare rows are never drawn). All boxes rect frame.
     What is derived from them (the fused boxes, the points in rect) is computed once and shared
     by every view of the frame.
     """
@@ -70,6 +77,11 @@ class ViewData:
             inside[rows, m] = points_in_boxes_rect(rect[rows], box[None])[:, 0]
         return inside
 
+    def rows_of(self, object_ids: frozenset[int]) -> np.ndarray:
+        """(M,) bool over :attr:`fused`: which rows are the objects ``object_ids``."""
+        objects = () if self.result is None else self.result.objects
+        return np.array([o.object_id in object_ids for o in objects], bool)
+
     def row_of(self, object_id: int | None) -> int | None:
         """The row (in ``result.objects``, :attr:`fused`) of the fused object ``object_id``;
         None when there is no such object."""
@@ -83,7 +95,8 @@ class ViewData:
 class Layers:
     """The layers every view can draw; each view's options add their own to these.
 
-    ``selected``: the ``object_id`` of the fused object drawn highlighted (None: none).
+    ``selected``: the ``object_id`` of the fused object drawn highlighted (None: none);
+    ``dimmed``: those of the fused objects drawn dimmed (a review's rejected labels).
     """
 
     points: bool = True
@@ -91,13 +104,16 @@ class Layers:
     lidar: bool = True
     ground_truth: bool = True
     selected: int | None = None
+    dimmed: frozenset[int] = frozenset()
 
     def box_layers(self, data: ViewData) -> list[tuple[str, Boxes3D, BoxStyle]]:
         """(name, rect boxes, style) of the box layers switched on, in drawing order: ground
-        truth, LiDAR proposals, fused boxes (on top)."""
+        truth, LiDAR proposals, dimmed fused boxes, fused boxes (on top)."""
+        dimmed = data.rows_of(self.dimmed)
         layers = [
             ("ground_truth", self.ground_truth, data.labels, GROUND_TRUTH_STYLE),
             ("lidar", self.lidar, data.proposals, LIDAR_STYLE),
-            ("fused", self.fused, data.fused, FUSED_STYLE),
+            ("dimmed", self.fused, data.fused[dimmed], DIMMED_STYLE),
+            ("fused", self.fused, data.fused[~dimmed], FUSED_STYLE),
         ]
         return [(name, boxes, style) for name, enabled, boxes, style in layers if enabled]
