@@ -36,6 +36,7 @@ def run_review(
     frame_id: str | None = None,
     select: int | None = None,
     screenshot: str | Path | None = None,
+    annotator: str | None = None,
 ) -> int:
     """Open the window on the run; with ``screenshot``, draw the state asked for, save the
     whole window as that PNG and return instead of waiting for the user. Returns the exit
@@ -46,7 +47,7 @@ def run_review(
         raise ConfigError("review: no display (DISPLAY is not set); use --screenshot PNG")
     qInstallMessageHandler(_print_qt_message)
     app = QApplication.instance() or QApplication([sys.argv[0]])
-    window = MainWindow(dataset, results, labels_dir, frame_id, select)
+    window = MainWindow(dataset, results, labels_dir, frame_id, select, annotator)
     window.show()
     if screenshot is None:
         return app.exec()

@@ -101,6 +101,7 @@ class _Handles(QGraphicsItem):
 class BevEditor(QGraphicsView):
     picked = Signal(object)  # object id | None
     geometry_edited = Signal(int, object)  # object id, (7,) rect box asked for
+    point_chosen = Signal(float, float)  # rect x, z of a click in seed mode
 
     def __init__(self, view: BevView, parent: QWidget | None = None):
         super().__init__(parent)
@@ -124,6 +125,7 @@ class BevEditor(QGraphicsView):
         self._live: np.ndarray | None = None
         self._pan_from: QPointF | None = None
         self._user_moved = False  # zoomed or panned: new frames keep the user's view
+        self._seed_mode = False  # the next click chooses a point, not an object
 
     # -- what it shows ------------------------------------------------------------------------
 
@@ -161,6 +163,18 @@ class BevEditor(QGraphicsView):
     def set_editable(self, editable: bool) -> None:
         self.editable = editable
         self._handles.update()
+
+    def set_seed_mode(self, on: bool) -> None:
+        """Take the next left click as a point of the scan (a cross cursor says so)."""
+        self._seed_mode = on
+        shape = Qt.CursorShape.CrossCursor if on else Qt.CursorShape.ArrowCursor
+        self.viewport().setCursor(shape)
+
+    def view_centre_m(self) -> tuple[float, float]:
+        """Rect (x, z) metres at the centre of what the view shows."""
+        centre = self.mapToScene(self.viewport().rect().center())
+        x, z = self.to_metres(centre)
+        return float(x), float(z)
 
     def fit(self) -> None:
         """Show the region of the frame's boxes (fused and labelled) and the camera, with a
@@ -223,6 +237,10 @@ class BevEditor(QGraphicsView):
         self.setFocus()
         point = self.mapToScene(event.position().toPoint())
         xz = self.to_metres(point)
+        if self._seed_mode:
+            self.set_seed_mode(False)
+            self.point_chosen.emit(float(xz[0]), float(xz[1]))
+            return
         gesture = self._gesture_at(point, xz) if self.editable else None
         if gesture is None:
             self.picked.emit(pick_in_bev(self._frame.data, tuple(xz)))

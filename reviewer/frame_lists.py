@@ -65,6 +65,11 @@ class DroppedList(_ItemList):
     def __init__(self, parent: QWidget | None = None):
         super().__init__("nothing dropped", parent)
 
+    def current_candidate(self) -> Candidate | None:
+        """The candidate chosen in the list, None when none is."""
+        item = self.currentItem()
+        return None if item is None else item.data(Qt.ItemDataRole.UserRole)
+
     def set_candidates(self, candidates: tuple[Candidate, ...]) -> None:
         self.set_items(
             [

@@ -8,7 +8,7 @@ which runs on a worker thread.
 from __future__ import annotations
 
 from collections import Counter
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from functools import cached_property
 from pathlib import Path
 
@@ -16,7 +16,7 @@ from fusion_core.annotation.labels import Label, labels_from_result
 from fusion_core.config import FusionConfig, config_from_dict
 from fusion_core.evaluation.evaluate import resolve_labels_dir
 from fusion_core.kitti import KittiDataset
-from fusion_core.model import Boxes3D, Candidate
+from fusion_core.model import Boxes3D, Candidate, Detections2D, Frame, FusedObject, FusionResult
 from fusion_core.render import ViewData
 from fusion_core.report.findings import Finding, Kind, frame_findings
 from fusion_core.report.inputs import RunFolder
@@ -48,8 +48,9 @@ class ObjectRow:
 class LoadedFrame:
     """Everything the window shows of one frame.
 
-    ``data``: the renderers' inputs (ground truth None without labels); ``labels``: the labels
-    under review, in the order of ``data.result.objects``; ``findings``: most severe first
+    ``data``: the renderers' inputs, its ``result`` the labels as fused objects (ground truth
+    None without labels); ``labels``: the labels under review, in the order of
+    ``data.result.objects``; ``findings``: those of the exported labels, most severe first
     (rescued and overridden objects only, without labels); ``config``: the run's fusion setup.
     """
 
@@ -88,6 +89,11 @@ class LoadedFrame:
             )
         return tuple(rows)
 
+    @property
+    def rejected_ids(self) -> frozenset[int]:
+        """The labels rejected (drawn dimmed)."""
+        return frozenset(lab.label_id for lab in self.labels if not lab.exported)
+
     def label(self, object_id: int | None) -> Label | None:
         """The label with this id, None if there is none."""
         return next((lab for lab in self.labels if lab.label_id == object_id), None)
@@ -96,11 +102,13 @@ class LoadedFrame:
 @dataclass(frozen=True, slots=True)
 class FrameFlags:
     """What the navigator says of a frame before it is opened: its failures against the
-    labels by kind (None: the frame has no labels), or why it could not be read."""
+    labels by kind (None: the frame has no labels), or why it could not be read, and the state
+    of its review."""
 
     frame_id: str
     failures: dict[str, int] | None
     error: str | None = None
+    review: str = "unreviewed"
 
     @property
     def failure_count(self) -> int:
@@ -129,23 +137,55 @@ class FrameSource:
         """The frame's labels (DontCare rows included), None where it has none."""
         return self.dataset.labels(frame_id) if self.dataset.has_labels(frame_id) else None
 
-    def load(self, frame_id: str, labels: tuple[Label, ...] | None = None) -> LoadedFrame:
+    def load(self, frame_id: str) -> LoadedFrame:
         """Read one frame (image, scan, fusion outputs, labels) and derive what the window
-        shows; ``labels`` replace the fusion's own (a review in progress)."""
+        shows, with the fusion's objects as the labels (no review)."""
         frame = self.dataset.frame(frame_id)
         outputs = self.run.read(frame)
-        ground_truth = self.ground_truth(frame_id)
-        data = ViewData(frame, outputs.camera, outputs.result, outputs.baseline, ground_truth)
-        findings = sorted(frame_findings(outputs.result, ground_truth), key=lambda f: -f.severity)
-        loaded = LoadedFrame(
-            frame_id,
-            data,
-            labels_from_result(outputs.result) if labels is None else labels,
-            tuple(findings),
-            self.config,
+        result = outputs.result
+        return self.assemble(
+            frame,
+            outputs.camera,
+            result,
+            outputs.baseline,
+            labels_from_result(result),
+            result.dropped,
         )
+
+    def assemble(
+        self,
+        frame: Frame,
+        camera: Detections2D | None,
+        result: FusionResult,
+        lidar: Boxes3D,
+        labels: tuple[Label, ...],
+        dropped: tuple[Candidate, ...],
+    ) -> LoadedFrame:
+        """What the window shows of a frame already read, with ``labels`` (a review's, or the
+        fusion's own) and the inputs ``dropped``; the views' shared data derived now."""
+        shown = FusionResult(
+            result.frame_id,
+            tuple(FusedObject(lab.label_id, lab.box, lab.provenance) for lab in labels),
+            dropped,
+        )
+        ground_truth = self.ground_truth(frame.frame_id)
+        data = ViewData(frame, camera, shown, lidar, ground_truth)
+        exported = replace(
+            shown,
+            objects=tuple(o for o, lab in zip(shown.objects, labels, strict=True) if lab.exported),
+        )
+        findings = sorted(frame_findings(exported, ground_truth), key=lambda f: -f.severity)
         _derive_now(data)
-        return loaded
+        return LoadedFrame(frame.frame_id, data, labels, tuple(findings), self.config)
+
+    def relabel(
+        self, loaded: LoadedFrame, labels: tuple[Label, ...], dropped: tuple[Candidate, ...]
+    ) -> LoadedFrame:
+        """``loaded`` with its labels changed (a correction): the frame is not read again."""
+        data = loaded.data
+        return self.assemble(
+            data.frame, data.detections, data.result, data.proposals, labels, dropped
+        )
 
     def flags(self, frame_id: str) -> FrameFlags:
         """The frame's failures against its labels, from its fusion record alone (no scan)."""

@@ -11,7 +11,8 @@ from __future__ import annotations
 
 import traceback
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
+from pathlib import Path
 
 from PySide6.QtCore import QObject, QRunnable, Qt, QThread, QThreadPool, Signal, Slot
 
@@ -27,21 +28,32 @@ from fusion_core.render import (
 )
 from reviewer.frame_source import FrameFlags, FrameSource, LoadedFrame
 from reviewer.scene_server import SceneServer
+from reviewer.session_bridge import ReviewBridge, frame_review_state, open_review
 
 FLAG_BATCH = 16  # frames per flag-scanning job
 LOW_PRIORITY = -1
 
 
 @dataclass(frozen=True, slots=True)
+class FrameOpened:
+    """A frame read for the window: what it shows, and its review (None: view only, with
+    ``problem`` saying why, naming the file; ``review_file``: an unusable review file)."""
+
+    frame: LoadedFrame
+    review: ReviewBridge | None
+    problem: str | None = None
+    review_file: Path | None = None
+
+
+@dataclass(frozen=True, slots=True)
 class ViewRequest:
     """What the camera and bird's-eye views are asked to draw: a frame, its selection, and
-    which layers; ``generation`` orders requests (the newest wins)."""
+    which layers (its rejected labels are drawn dimmed)."""
 
     frame: LoadedFrame
     selected: int | None
     ground_truth: bool = True
     proposals: bool = True
-    generation: int = 0
 
 
 def error_text(error: BaseException) -> str:
@@ -113,7 +125,8 @@ class _SceneWorker(QObject):
 class FrameLoader(QObject):
     """The window's worker: frames, flags, views and the 3D scene of one :class:`FrameSource`."""
 
-    frame_loaded = Signal(object)  # LoadedFrame
+    frame_loaded = Signal(object)  # FrameOpened
+    frame_relabelled = Signal(object)  # LoadedFrame
     frame_failed = Signal(str, str)  # frame id, message
     flags_ready = Signal(object)  # FrameFlags
     camera_rendered = Signal(int, object)  # generation, (H, W, 3) uint8 BGR
@@ -127,9 +140,17 @@ class FrameLoader(QObject):
     _scene_render = Signal(object, object, bool)
     _scene_close = Signal()
 
-    def __init__(self, source: FrameSource, bev_view: BevView, parent: QObject | None = None):
+    def __init__(
+        self,
+        source: FrameSource | None,
+        bev_view: BevView,
+        annotator: str | None = None,
+        parent: QObject | None = None,
+    ):
         super().__init__(parent)
         self.source = source
+        self.annotator = annotator
+        self._relabels = 0
         self.bev_view = bev_view
         self._pool = QThreadPool(self)
         self._pool.setMaxThreadCount(2)
@@ -153,19 +174,51 @@ class FrameLoader(QObject):
 
     # -- frames -------------------------------------------------------------------------------
 
-    def load(self, frame_id: str, labels=None) -> None:
-        """Read frame ``frame_id`` (with these review ``labels``, else the fusion's)."""
+    def load(self, frame_id: str) -> None:
+        """Read frame ``frame_id`` and open its review; answered by :attr:`frame_loaded`
+        (a :class:`FrameOpened`) or :attr:`frame_failed`. A review opened for a frame no longer
+        wanted is closed at once (its lock given back)."""
         self._wanted_frame = frame_id
 
-        def done(frame: LoadedFrame) -> None:
-            if frame.frame_id == self._wanted_frame:
-                self.frame_loaded.emit(frame)
+        def done(opened: FrameOpened) -> None:
+            if opened.frame.frame_id == self._wanted_frame:
+                self.frame_loaded.emit(opened)
+            elif opened.review is not None:
+                opened.review.close()
 
         def failed(message: str) -> None:
             if frame_id == self._wanted_frame:
                 self.frame_failed.emit(frame_id, message)
 
-        self._submit(lambda: self.source.load(frame_id, labels), done, failed)
+        self._submit(lambda: self._open(frame_id), done, failed)
+
+    def _open(self, frame_id: str) -> FrameOpened:
+        source = self.source
+        opened = open_review(source.results, frame_id, source.dataset.root, self.annotator)
+        if opened.session is None:
+            return FrameOpened(source.load(frame_id), None, opened.problem, opened.review_file)
+        review = ReviewBridge(opened.session)
+        try:
+            frame = source.assemble(*review.frame_inputs(), review.labels, review.dropped)
+        except BaseException:
+            review.close()
+            raise
+        return FrameOpened(frame, review)
+
+    def relabel(self, frame: LoadedFrame, review: ReviewBridge) -> None:
+        """``frame`` with the review's labels as they stand now (after a correction); answered
+        by :attr:`frame_relabelled`, the newest request only."""
+        self._relabels += 1
+        wanted = self._relabels
+        labels, dropped = review.labels, review.dropped
+
+        def done(relabelled: LoadedFrame) -> None:
+            if wanted == self._relabels:
+                self.frame_relabelled.emit(relabelled)
+
+        self._submit(
+            lambda: self.source.relabel(frame, labels, dropped), done, self.render_failed.emit
+        )
 
     def scan_flags(self, frame_ids: list[str]) -> None:
         """The navigator's flags of every frame, in batches behind the frames and views."""
@@ -179,10 +232,11 @@ class FrameLoader(QObject):
             )
 
     def _flags(self, frame_id: str) -> FrameFlags:
+        review = frame_review_state(self.source.results, frame_id)
         try:
-            return self.source.flags(frame_id)
+            return replace(self.source.flags(frame_id), review=review)
         except Exception as error:
-            return FrameFlags(frame_id, None, error_text(error))
+            return FrameFlags(frame_id, None, error_text(error), review)
 
     # -- camera and bird's-eye views -----------------------------------------------------------
 
@@ -192,7 +246,12 @@ class FrameLoader(QObject):
         self._generation += 1
         generation = self._generation
         data, selected = request.frame.data, request.selected
-        layers = dict(selected=selected, ground_truth=request.ground_truth, lidar=request.proposals)
+        layers = dict(
+            selected=selected,
+            dimmed=request.frame.rejected_ids,
+            ground_truth=request.ground_truth,
+            lidar=request.proposals,
+        )
         camera_options = CameraOptions(mask_colours="object", **layers)
         bev_options = BevOptions(**layers)
 

@@ -36,12 +36,15 @@ from reviewer.camera_panel import CameraPanel
 from reviewer.decision_panel import DecisionPanel
 from reviewer.frame_lists import DroppedList, FindingsList
 from reviewer.frame_source import FrameFlags, FrameSource, LoadedFrame
-from reviewer.loader import FrameLoader, ViewRequest
+from reviewer.loader import FrameLoader, FrameOpened, ViewRequest
 from reviewer.navigator import FrameNavigator
 from reviewer.object_table import ObjectTable
 from reviewer.open3d_viewer import open_viewer
+from reviewer.picking import nearest_point
+from reviewer.review_actions import ReviewActions
 from reviewer.scene3d_panel import Scene3DPanel
 from reviewer.selection import Selection
+from reviewer.session_bridge import ReviewBridge
 
 WINDOW_SIZE_PX = (1600, 1000)
 
@@ -76,7 +79,8 @@ class MessageBar(QWidget):
 class MainWindow(QMainWindow):
     """The window over one run: ``dataset`` the KITTI root it was fused from, ``results`` the
     run folder, ``labels_dir`` the ground truth (None: the dataset's own); it opens
-    ``frame_id`` (default the first) with ``select`` selected."""
+    ``frame_id`` (default the first) with ``select`` selected. Corrections are journalled as
+    ``annotator`` (default ``$USER``)."""
 
     settled = Signal()  # nothing is loading or rendering any more
     views_shown = Signal(str)  # frame id: its camera and bird's-eye views are drawn
@@ -88,6 +92,7 @@ class MainWindow(QMainWindow):
         labels_dir: str | Path | None = None,
         frame_id: str | None = None,
         select: int | None = None,
+        annotator: str | None = None,
     ):
         super().__init__()
         self.setWindowTitle(f"fusion-review — {results}")
@@ -99,6 +104,7 @@ class MainWindow(QMainWindow):
         self._generation = 0
         self._views_due: set[str] = set()
         self._scene_due = False
+        self._changed_ids: frozenset[int] = frozenset()
         self.source: FrameSource | None = None
         startup_error = None
         try:
@@ -106,7 +112,8 @@ class MainWindow(QMainWindow):
         except FusionReviewError as error:
             startup_error = str(error)
         self.selection = Selection(self)
-        self.loader = FrameLoader(self.source, BevView(), self)
+        self.loader = FrameLoader(self.source, BevView(), annotator, self)
+        self.review: ReviewBridge | None = None
         self._settle_check = QTimer(self, singleShot=True, interval=0)
         self._settle_check.timeout.connect(self._check_settled)
         self._build_panels()
@@ -134,6 +141,13 @@ class MainWindow(QMainWindow):
         self.findings = FindingsList()
         self.dropped = DroppedList()
         self.decision = DecisionPanel()
+        self.review_actions = ReviewActions(
+            self,
+            self.selection,
+            self.dropped.current_candidate,
+            self.table.current_filter,
+            self.bev.view_centre_m,
+        )
         self.tabs = QTabWidget()
         self.tabs.addTab(self.table, "Objects")
         self.tabs.addTab(self.findings, "Findings")
@@ -175,6 +189,7 @@ class MainWindow(QMainWindow):
 
     def _build_commands(self) -> None:
         handlers = {
+            **self.review_actions.handlers(),
             "previous_frame": lambda: self.navigator.step(-1),
             "next_frame": lambda: self.navigator.step(1),
             "previous_unreviewed": lambda: self.navigator.step(-1, unreviewed=True),
@@ -184,6 +199,7 @@ class MainWindow(QMainWindow):
             "previous_object": lambda: self._step_object(-1),
             "next_finding": lambda: self._step_finding(1),
             "previous_finding": lambda: self._step_finding(-1),
+            "set_aside": self._set_review_aside,
             "quit": self.close,
             "reset_view": self.scene3d.reset_view,
             "open3d_viewer": self._open_viewer,
@@ -192,34 +208,32 @@ class MainWindow(QMainWindow):
             "shortcuts": self.show_shortcuts,
         }
         self.actions: dict[str, QAction] = {}
-        menus = {}
-        toolbar = self.addToolBar("Commands")
-        toolbar.setObjectName("commands")
+        menus = {name: self.menuBar().addMenu(f"&{name}") for name in shortcuts.MENUS}
+        toolbars = {}
+        for menu in ("Go", "Edit"):
+            toolbars[menu] = self.addToolBar(menu)
+            toolbars[menu].setObjectName(menu.lower())
         for command in shortcuts.COMMANDS:
             action = QAction(command.text, self)
             action.setShortcuts([QKeySequence(k) for k in command.keys])
             action.setToolTip(f"{command.text} ({command.keys[0]}): {command.help}")
             action.setStatusTip(command.help)
-            handler = handlers.get(command.name)
-            if handler is None:  # a correction: it needs a review session
-                action.setEnabled(False)
-            else:
-                action.triggered.connect(handler)
+            action.triggered.connect(lambda _checked=False, run=handlers[command.name]: run())
             if command.name in ("toggle_ground_truth", "toggle_proposals"):
                 action.setCheckable(True)
                 action.setChecked(True)
-            if command.menu not in menus:
-                menus[command.menu] = self.menuBar().addMenu(f"&{command.menu}")
             menus[command.menu].addAction(action)
             if command.toolbar:
-                toolbar.addAction(action)
+                toolbars[command.menu].addAction(action)
             self.actions[command.name] = action
         self.actions["open3d_viewer"].setEnabled(self.scene3d.viewer_button.isEnabled())
+        self.review_actions.update_actions(self.actions)
 
     def _connect(self) -> None:
         self.navigator.frame_requested.connect(self.open_frame)
         self.navigator.message.connect(lambda text: self.statusBar().showMessage(text, 5000))
         self.loader.frame_loaded.connect(self._frame_loaded)
+        self.loader.frame_relabelled.connect(self._frame_relabelled)
         self.loader.frame_failed.connect(self._frame_failed)
         self.loader.flags_ready.connect(self._flags_ready)
         self.loader.camera_rendered.connect(self._camera_rendered)
@@ -233,11 +247,17 @@ class MainWindow(QMainWindow):
         self.findings.chosen.connect(self._finding_chosen)
         self.dropped.chosen.connect(self._candidate_chosen)
         self.scene3d.viewer_requested.connect(self._open_viewer)
+        self.bev.geometry_edited.connect(self.review_actions.set_box)
+        self.bev.point_chosen.connect(self._seed_point_chosen)
+        self.review_actions.seed_wanted.connect(self.bev.set_seed_mode)
+        self.review_actions.refused.connect(self._refused)
 
     # -- frames -------------------------------------------------------------------------------
 
     def open_frame(self, frame_id: str) -> None:
-        """Load ``frame_id``; the panels keep the current frame until it arrives."""
+        """Load ``frame_id`` and open its review (the current frame's is saved and closed);
+        the panels keep the current frame until the new one arrives."""
+        self._close_review()
         self.navigator.set_current(frame_id)
         self.statusBar().showMessage(f"loading frame {frame_id}…")
         self.loader.load(frame_id)
@@ -252,34 +272,108 @@ class MainWindow(QMainWindow):
             return ids[0]
         return wanted
 
-    def _frame_loaded(self, frame: LoadedFrame) -> None:
-        self.frame = frame
+    def _frame_loaded(self, opened: FrameOpened) -> None:
+        frame, review = opened.frame, opened.review
+        self.review = review
+        self.review_actions.review, self.review_actions.review_file = review, opened.review_file
+        if opened.problem is not None:
+            self.report_error(
+                f"{opened.problem} — frame {frame.frame_id} is shown without its review (view only)"
+            )
+        if review is not None:
+            review.on_change(self._review_changed)
+            if review.read_only:
+                self.report_error(
+                    f"frame {frame.frame_id} is held by {review.holder}: this window may only "
+                    "read it (File → Take over the frame to edit)"
+                )
+        self.navigator.set_review_state(frame.frame_id, self._review_state())
+        self.bev.set_editable(review is not None and not review.read_only)
         selected = self._pending_select
         self._pending_select = None
         if selected is not None and frame.label(selected) is None:
             self.report_error(f"frame {frame.frame_id}: no object {selected}")
             selected = None
-        self.selection.blockSignals(True)
-        self.selection.select(selected)
-        self.selection.blockSignals(False)
-        threshold = frame.config.matching.match_distance_m
-        self.table.set_rows(frame.rows, threshold)
-        self.findings.set_findings(frame.findings, frame.has_ground_truth)
-        self.dropped.set_candidates(frame.dropped)
-        self.tabs.setTabText(1, f"Findings ({len(frame.findings)})")
-        self.tabs.setTabText(2, f"Dropped ({len(frame.dropped)})")
-        self.camera.show_frame(frame)
-        self.bev.show_frame(frame)
+        self._show_frame(frame, selected)
         labels = "ground truth in green" if frame.has_ground_truth else "no ground truth"
         self.bev_title.setText(f"Bird's-eye view — frame {frame.frame_id} ({labels})")
-        self._show_selection(selected)
+        self.camera.show_frame(frame)
         self.statusBar().showMessage(
             f"frame {frame.frame_id}: {len(frame.labels)} objects, {len(frame.findings)} "
             f"findings, {len(frame.dropped)} dropped candidates"
         )
 
+    def _show_frame(self, frame: LoadedFrame, selected: int | None) -> None:
+        """Every panel on ``frame`` (its labels as they stand) with ``selected`` selected."""
+        self.frame = frame
+        self.review_actions.frame = frame
+        self.selection.blockSignals(True)
+        self.selection.select(selected)
+        self.selection.blockSignals(False)
+        self.table.set_rows(frame.rows, frame.config.matching.match_distance_m)
+        self.findings.set_findings(frame.findings, frame.has_ground_truth)
+        self.dropped.set_candidates(frame.dropped)
+        self.tabs.setTabText(1, f"Findings ({len(frame.findings)})")
+        self.tabs.setTabText(2, f"Dropped ({len(frame.dropped)})")
+        self.bev.show_frame(frame)
+        self._show_selection(selected)
+
+    def _review_changed(self, event) -> None:
+        """The session changed (a correction, undo, redo, a take-over): show its labels."""
+        self.statusBar().showMessage(event.text, 8000)
+        if event.kind == "read-only":
+            self.report_error(
+                f"frame {self.review.frame_id}: {event.text}; this window may only read it now"
+            )
+            self.bev.set_editable(False)
+        elif event.kind == "reloaded":
+            self.bev.set_editable(True)
+        self._changed_ids = event.label_ids
+        self.loader.relabel(self.frame, self.review)
+        self.navigator.set_review_state(self.review.frame_id, self._review_state())
+        self.review_actions.update_actions(self.actions)
+
+    def _frame_relabelled(self, frame: LoadedFrame) -> None:
+        if self.frame is None or frame.frame_id != self.frame.frame_id:
+            return
+        selected = self.selection.object_id
+        if frame.label(selected) is None:  # gone (unmatched, deleted): a label it became
+            made = sorted(i for i in self._changed_ids if frame.label(i) is not None)
+            selected = made[0] if made else None
+        self._show_frame(frame, selected)
+
+    def _review_state(self) -> str:
+        return "view only" if self.review is None else self.review.state
+
+    def _close_review(self) -> None:
+        """Save and close the open review (its lock given back)."""
+        review, self.review = self.review, None
+        self.review_actions.review = None
+        if review is None:
+            return
+        try:
+            review.close()
+        except FusionReviewError as error:
+            self.report_error(str(error))
+
+    def _set_review_aside(self) -> None:
+        moved = self.review_actions.set_aside()
+        if moved is not None and self.frame is not None:
+            self.statusBar().showMessage(f"review file set aside as {moved}", 8000)
+            self.open_frame(self.frame.frame_id)
+
+    def _seed_point_chosen(self, x_m: float, z_m: float) -> None:
+        if self.frame is not None:
+            self.review_actions.add_from_seed(nearest_point(self.frame.data, (x_m, z_m)))
+
+    def _refused(self, message: str) -> None:
+        self.statusBar().showMessage(message, 10_000)
+        self.message_bar.show_message(message)
+
     def _frame_failed(self, frame_id: str, message: str) -> None:
         self.frame = None
+        self.review_actions.frame = None
+        self.review_actions.update_actions(self.actions)
         self.report_error(message)
         self.navigator.set_failed(frame_id, message)
         text = f"frame {frame_id} could not be loaded:\n{message}"
@@ -293,6 +387,8 @@ class MainWindow(QMainWindow):
 
     def _flags_ready(self, flags: FrameFlags) -> None:
         self.navigator.set_flags(flags)
+        if self.review is None or flags.frame_id != self.review.frame_id:
+            self.navigator.set_review_state(flags.frame_id, flags.review)
 
     # -- selection and views ------------------------------------------------------------------
 
@@ -306,6 +402,7 @@ class MainWindow(QMainWindow):
             return
         self.table.select(object_id)
         self.bev.set_selected(object_id)
+        self.review_actions.update_actions(self.actions)
         label = frame.label(object_id)
         if label is not None:
             self.decision.show_sections(explain.explain_label(frame, label))
@@ -417,6 +514,8 @@ class MainWindow(QMainWindow):
         self._splitters = []
 
     def closeEvent(self, event: QCloseEvent) -> None:
+        """The review is saved and its lock given back; background work stops."""
+        self._close_review()
         self.loader.shutdown()
         super().closeEvent(event)
 
@@ -428,10 +527,8 @@ def shortcut_sheet_html() -> str:
         "<p>J next object · A accept · X reject · U unmatch · F fit · H flip · "
         "Page Down next frame</p>",
     ]
-    menus: dict[str, list[shortcuts.Command]] = {}
-    for command in shortcuts.COMMANDS:
-        menus.setdefault(command.menu, []).append(command)
-    for menu, commands in menus.items():
+    for menu in shortcuts.MENUS:
+        commands = [c for c in shortcuts.COMMANDS if c.menu == menu]
         rows = "".join(
             f"<tr><td><b>{' / '.join(c.keys)}</b></td><td>{c.text}</td><td>{c.help}</td></tr>"
             for c in commands

@@ -183,6 +183,11 @@ class ObjectTable(QWidget):
         self.view.selectionModel().blockSignals(False)
         self._set_choices(rows)
 
+    def current_filter(self) -> tuple[str, str, str, float]:
+        """(class, rule, review state, least score) the table shows (:data:`ANY`: all)."""
+        proxy = self.proxy
+        return proxy.class_name, proxy.rule, proxy.state, proxy.min_score
+
     def select(self, object_id: int | None) -> None:
         """Show ``object_id`` selected (no signal back)."""
         selection = self.view.selectionModel()

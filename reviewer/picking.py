@@ -10,6 +10,8 @@ from fusion_core.render import ViewData, Viewpoint
 
 #: a click farther than this from every box (bird's-eye, metres) selects nothing
 BEV_REACH_M = 1.0
+#: a seed click farther than this from every scan point (bird's-eye, metres) hits none
+POINT_REACH_M = 0.5
 #: a 3D click farther than this from every projected box centre selects nothing, pixels
 SCENE_REACH_PX = 40.0
 
@@ -83,3 +85,11 @@ def pick_in_scene(
     distance = np.where(np.isnan(distance), np.inf, distance)
     best = int(np.argmin(distance))
     return data.result.objects[best].object_id if distance[best] <= SCENE_REACH_PX else None
+
+
+def nearest_point(data: ViewData, xz: tuple[float, float]) -> int | None:
+    """The row of the scan point (``frame.points_velo``) nearest to rect (x, z) ``xz`` in the
+    bird's-eye plane, within :data:`POINT_REACH_M`; None when none is."""
+    distance = np.hypot(*(data.points_rect[:, [0, 2]] - np.asarray(xz, np.float64)).T)
+    best = int(np.argmin(distance)) if len(distance) else None
+    return best if best is not None and distance[best] <= POINT_REACH_M else None

@@ -104,6 +104,7 @@ class Scene3DPanel(QWidget):
             ground_truth=layers.ground_truth,
             lidar=layers.lidar,
             selected=selected,
+            dimmed=frame.rejected_ids,
             width_px=width,
             height_px=height,
         )

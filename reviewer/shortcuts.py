@@ -9,6 +9,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+MENUS = ("File", "Edit", "Go", "View", "Help")
+
 
 @dataclass(frozen=True, slots=True)
 class Command:
@@ -47,25 +49,99 @@ COMMANDS: tuple[Command, ...] = (
     Command("next_finding", "Next finding", (".",), "Go", "show the next finding of the frame"),
     Command("previous_finding", "Previous finding", (",",), "Go", "show the finding before"),
     Command("accept", "Accept", ("A",), "Edit", "the selected label is right as it is", True),
-    Command(
-        "reject", "Reject", ("X", "Del"), "Edit", "the selected label is a false positive", True
-    ),
+    Command("reject", "Reject", ("X",), "Edit", "the selected label is a false positive", True),
     Command(
         "unmatch",
         "Unmatch",
         ("U",),
         "Edit",
-        "split a false camera–LiDAR match into its camera object and its LiDAR box",
+        "split a false camera–LiDAR match into its camera object and its LiDAR box, each "
+        "decided again by fusion's rescue and override rules",
         True,
     ),
     Command(
-        "fit", "Fit to points", ("F",), "Edit", "refit the box to the points in and around it", True
+        "match",
+        "Match…",
+        ("M",),
+        "Edit",
+        "pair a camera object with a LiDAR box as fusion pairs them",
+        True,
+    ),
+    Command(
+        "fit",
+        "Fit to points",
+        ("F",),
+        "Edit",
+        "refit the box to the points in and around it",
+        True,
     ),
     Command("flip", "Flip heading", ("H",), "Edit", "turn the box by 180°", True),
-    Command("change_class", "Change class…", ("C",), "Edit", "give the label another class"),
+    Command("change_class", "Change class…", ("C",), "Edit", "give the label another class", True),
+    Command(
+        "add_from_camera",
+        "Add from camera object…",
+        ("Shift+C",),
+        "Edit",
+        "the box fusion's override makes of a camera detection (the one chosen under Dropped)",
+        True,
+    ),
+    Command(
+        "add_from_seed",
+        "Add grown from a point",
+        ("Shift+G",),
+        "Edit",
+        "then click a point of the object in the bird's-eye view: a box fitted to the cluster "
+        "grown from it",
+        True,
+    ),
+    Command(
+        "add_box",
+        "Add box by hand…",
+        ("Shift+B",),
+        "Edit",
+        "a box of the class's usual size at the centre of the bird's-eye view, to drag in place",
+        True,
+    ),
+    Command("delete", "Delete", ("Shift+Del",), "Edit", "remove the label (reject keeps it)"),
+    Command(
+        "accept_shown",
+        "Accept all shown",
+        ("Ctrl+Shift+A",),
+        "Edit",
+        "accept every unreviewed label the table's filter shows",
+    ),
+    Command(
+        "reject_shown",
+        "Reject all shown",
+        ("Ctrl+Shift+X",),
+        "Edit",
+        "reject every label the table's filter shows",
+    ),
+    Command(
+        "finish",
+        "Mark frame reviewed",
+        ("Ctrl+Return",),
+        "Edit",
+        "every label decided: the frame is done",
+        True,
+    ),
     Command("undo", "Undo", ("Ctrl+Z",), "Edit", "undo the last correction", True),
     Command("redo", "Redo", ("Ctrl+Shift+Z", "Ctrl+Y"), "Edit", "redo what was undone", True),
     Command("save", "Save", ("Ctrl+S",), "File", "write the review now (it autosaves anyway)"),
+    Command(
+        "take_over",
+        "Take over the frame",
+        ("Ctrl+Shift+T",),
+        "File",
+        "edit a frame another session holds (that session becomes read-only)",
+    ),
+    Command(
+        "set_aside",
+        "Set the review file aside",
+        ("Ctrl+Shift+R",),
+        "File",
+        "rename an unusable (corrupt or stale) review file and start the frame's review afresh",
+    ),
     Command("quit", "Quit", ("Ctrl+Q",), "File", "close the window; the review is saved"),
     Command("reset_view", "Reset 3D view", ("R",), "View", "the 3D view's starting camera"),
     Command(
@@ -85,7 +161,7 @@ BEV_EDITOR_KEYS: tuple[tuple[str, str], ...] = (
     ("drag inside the box", "move it"),
     ("drag a corner", "resize it, the opposite corner held"),
     ("drag the round handle", "rotate it"),
-    ("click", "select the box under the cursor"),
+    ("click", "select the box under the cursor (after Add grown from a point: the seed point)"),
     ("wheel / right-drag", "zoom / pan"),
     ("double-click", "back to the frame's objects"),
     ("Arrows (Shift: ×5)", "move the selected box 0.1 m"),

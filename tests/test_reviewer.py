@@ -16,78 +16,30 @@ import cv2
 import numpy as np
 import pytest
 from PySide6.QtCore import QPointF, Qt
+from reviewer_window import (
+    PROJECT_ROOT,
+    click_table_row,
+    make_run,
+    matched_row,
+    open_window,
+    settle,
+)
 
-from fusion_core.cli import main
 from fusion_core.geometry import rect_to_image
 from fusion_core.model import Rule
 from fusion_core.render import BevOptions, CameraOptions, render_bev, render_camera
-from reviewer.main_window import MainWindow
-
-PROJECT_ROOT = Path(__file__).resolve().parents[1]
-FRAMES = ("000008", "000010")
-SETTLE_MS = 120_000
 
 
 @pytest.fixture(scope="module")
 def run_dir(tmp_path_factory, kitti_root, models_dir) -> Path:
-    out = tmp_path_factory.mktemp("reviewer") / "run"
-    status = main(
-        [
-            "run",
-            str(kitti_root),
-            "--frames",
-            ",".join(FRAMES),
-            "--camera",
-            f"yolo:{models_dir / 'yolov8n-seg-320-int8.onnx'}",
-            "--lidar",
-            "clusters",
-            "--config",
-            str(PROJECT_ROOT / "resources" / "configs" / "clusters.toml"),
-            "--out",
-            str(out),
-        ]
-    )
-    assert status == 0
-    return out
-
-
-def _open(qtbot, kitti_root, results, **kwargs) -> MainWindow:
-    window = MainWindow(kitti_root, results, **kwargs)
-    qtbot.addWidget(window)
-    window.show()
-    qtbot.waitUntil(window.is_settled, timeout=SETTLE_MS)
-    return window
-
-
-def _settle(qtbot, window: MainWindow) -> None:
-    qtbot.wait(10)  # let the requests just made be queued
-    qtbot.waitUntil(window.is_settled, timeout=SETTLE_MS)
-
-
-def _matched(window: MainWindow):
-    """A matched object of the open frame (its row) with its provenance."""
-    rows = [r for r in window.frame.rows if r.rule == Rule.MATCHED.value]
-    assert rows, "the scenario needs a matched pair"
-    return rows[len(rows) // 2]
-
-
-def _click_table_row(qtbot, window: MainWindow, object_id: int) -> None:
-    view = window.table.view
-    for row in range(window.table.proxy.rowCount()):
-        index = window.table.proxy.index(row, 0)
-        if index.data(Qt.ItemDataRole.UserRole + 1) == object_id:
-            qtbot.mouseClick(
-                view.viewport(), Qt.MouseButton.LeftButton, pos=view.visualRect(index).center()
-            )
-            return
-    raise AssertionError(f"object {object_id} is not in the table")
+    return make_run(kitti_root, models_dir, tmp_path_factory.mktemp("reviewer") / "run")
 
 
 def test_a_table_selection_is_shown_in_every_view_and_explained(qtbot, kitti_root, run_dir):
-    window = _open(qtbot, kitti_root, run_dir, frame_id="000008")
-    row = _matched(window)
-    _click_table_row(qtbot, window, row.object_id)
-    _settle(qtbot, window)
+    window = open_window(qtbot, kitti_root, run_dir, frame_id="000008")
+    row = matched_row(window)
+    click_table_row(qtbot, window, row.object_id)
+    settle(qtbot, window)
     assert window.selection.object_id == row.object_id
     frame = window.frame
     data = frame.data
@@ -117,9 +69,9 @@ def test_a_table_selection_is_shown_in_every_view_and_explained(qtbot, kitti_roo
 
 
 def test_a_click_in_any_view_selects_the_object_there(qtbot, kitti_root, run_dir):
-    window = _open(qtbot, kitti_root, run_dir, frame_id="000008")
+    window = open_window(qtbot, kitti_root, run_dir, frame_id="000008")
     data = window.frame.data
-    row = _matched(window)
+    row = matched_row(window)
     k = data.row_of(row.object_id)
     centre = data.fused.center[k]
     # bird's-eye view: a click on the box's centre
@@ -143,7 +95,7 @@ def test_a_click_in_any_view_selects_the_object_there(qtbot, kitti_root, run_dir
     assert window.selection.object_id == row.object_id
     # 3D view: a click on the box's projected centre
     window.selection.select(None)
-    _settle(qtbot, window)
+    settle(qtbot, window)
     scene = window.scene3d
     width, height = scene.render_size_px
     col, row_px = scene.camera.viewpoint().project(centre[None], width, height)[0]
@@ -157,7 +109,7 @@ def test_a_click_in_any_view_selects_the_object_there(qtbot, kitti_root, run_dir
 
 
 def test_the_keyboard_walks_objects_and_frames(qtbot, kitti_root, run_dir):
-    window = _open(qtbot, kitti_root, run_dir, frame_id="000008")
+    window = open_window(qtbot, kitti_root, run_dir, frame_id="000008")
     window.table.view.sortByColumn(0, Qt.SortOrder.AscendingOrder)
     ids = sorted(r.object_id for r in window.frame.rows)
     window.activateWindow()
@@ -168,14 +120,14 @@ def test_the_keyboard_walks_objects_and_frames(qtbot, kitti_root, run_dir):
     qtbot.keyClick(window, Qt.Key.Key_K)
     assert window.selection.object_id == ids[0]
     qtbot.keyClick(window, Qt.Key.Key_PageDown)
-    _settle(qtbot, window)
+    settle(qtbot, window)
     assert window.frame.frame_id == "000010"
     assert window.navigator.current() == "000010"
     assert window.selection.object_id is None
 
 
 def test_the_table_filters_by_rule_and_score(qtbot, kitti_root, run_dir):
-    window = _open(qtbot, kitti_root, run_dir, frame_id="000008")
+    window = open_window(qtbot, kitti_root, run_dir, frame_id="000008")
     table = window.table
     rows = window.frame.rows
     table.rule_box.setCurrentIndex(table.rule_box.findData(Rule.MATCHED.value))
@@ -193,19 +145,19 @@ def test_a_frame_that_fails_to_load_is_reported_and_the_others_open(
     shutil.copytree(run_dir, broken)
     record = broken / "frames" / "000010.json"
     record.write_text("{ not json", encoding="utf-8")
-    window = _open(qtbot, kitti_root, broken, frame_id="000008")
+    window = open_window(qtbot, kitti_root, broken, frame_id="000008")
     window.open_frame("000010")
-    _settle(qtbot, window)
+    settle(qtbot, window)
     assert window.frame is None
     assert str(record) in window.message_bar.text()
     assert "000010" in window.camera.view._placeholder
     window.open_frame("000008")
-    _settle(qtbot, window)
+    settle(qtbot, window)
     assert window.frame.frame_id == "000008" and window.camera.view.has_image()
 
 
 def test_a_bad_results_folder_is_reported_in_the_window(qtbot, kitti_root, tmp_path):
-    window = _open(qtbot, kitti_root, tmp_path)
+    window = open_window(qtbot, kitti_root, tmp_path)
     assert window.frame is None
     assert str(tmp_path) in window.message_bar.text()
     assert "fused/" in window.message_bar.text()

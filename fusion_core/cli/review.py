@@ -32,6 +32,9 @@ def register(subparsers) -> None:
     parser.add_argument(
         "--screenshot", type=Path, metavar="PNG", help="save the window as PNG and exit"
     )
+    parser.add_argument(
+        "--annotator", help="who the corrections are journalled as (default: $USER)"
+    )
     parser.set_defaults(func=review)
 
 
@@ -45,4 +48,5 @@ def review(args: argparse.Namespace) -> int:
         frame_id=args.frame,
         select=args.select,
         screenshot=args.screenshot,
+        annotator=args.annotator,
     )

@@ -12,7 +12,6 @@ from fusion_core.model import Boxes3D
 from fusion_core.render.draw import draw_polygons, draw_segments, draw_tag, splat_points
 from fusion_core.render.style import (
     BACKGROUND_COLOUR,
-    FUSED_STYLE,
     GRID_COLOUR,
     MATCH_LINE_COLOUR,
     SELECTED_COLOUR,
@@ -96,7 +95,7 @@ def render_bev(
     if selected is not None and options.fused:
         box, fraction = data.fused[selected], options.heading_mark_fraction
         draw_bev_boxes(image, box, view, SELECTED_HALO_STYLE, fraction)
-        draw_bev_boxes(image, box, view, FUSED_STYLE, fraction)
+        draw_bev_boxes(image, box, view, options.style_of(options.selected), fraction)
     if selected is not None and options.points:  # on top of the outline they are judged by
         in_box = data.points_rect[data.points_in_fused[:, selected]][:, [0, 2]]
         colours = np.full((len(in_box), 3), SELECTED_COLOUR, np.uint8)

@@ -11,7 +11,6 @@ from fusion_core.geometry import BOX_EDGES, box_corners_rect, rect_to_image
 from fusion_core.model import Boxes3D, Detections2D
 from fusion_core.render.draw import draw_segments, draw_tag, splat_points
 from fusion_core.render.style import (
-    FUSED_STYLE,
     HAND_MADE_TAG_COLOUR,
     RULE_COLOURS,
     SELECTED_COLOUR,
@@ -71,7 +70,7 @@ def render_camera(data: ViewData, options: CameraOptions = CameraOptions()) -> n
     if selected is not None and options.fused:
         box = data.fused[selected]
         draw_wireframes(image, box, P, SELECTED_HALO_STYLE, options.near_m)
-        draw_wireframes(image, box, P, FUSED_STYLE, options.near_m)
+        draw_wireframes(image, box, P, options.style_of(options.selected), options.near_m)
     if options.tags and data.result is not None:
         starts, ends, owner = project_wireframes(data.fused.array7, P, options.near_m)
         for i, obj in enumerate(data.result.objects):

@@ -106,6 +106,10 @@ class Layers:
     selected: int | None = None
     dimmed: frozenset[int] = frozenset()
 
+    def style_of(self, object_id: int) -> BoxStyle:
+        """The style of fused object ``object_id``'s box: dimmed or fused."""
+        return DIMMED_STYLE if object_id in self.dimmed else FUSED_STYLE
+
     def box_layers(self, data: ViewData) -> list[tuple[str, Boxes3D, BoxStyle]]:
         """(name, rect boxes, style) of the box layers switched on, in drawing order: ground
         truth, LiDAR proposals, dimmed fused boxes, fused boxes (on top)."""

@@ -1,0 +1,185 @@
+"""Corrections in the reviewer window, through the review session, on a run made here from two
+shared frames: reject, undo, redo; unmatch; a drag in the bird's-eye editor; save, close and
+reopen; a corrupt review file; a second window on a frame another holds.
+
+The run matches up to 8 m apart with rescue on, so that it makes false matches (a camera car
+paired with its neighbour's LiDAR box) whose halves, unmatched, both stand as labels again."""
+
+from __future__ import annotations
+
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+from PySide6.QtCore import QPoint, Qt
+from reviewer_window import click_table_row, make_run, matched_row, open_window, settle
+
+from fusion_core.annotation.labels import ReviewState
+from fusion_core.annotation.review_file import read_review, review_path
+from fusion_core.model import Rule
+from fusion_core.render import BevOptions, render_bev
+from reviewer.main_window import MainWindow
+
+
+@pytest.fixture(scope="module")
+def made_run(tmp_path_factory, kitti_root, models_dir) -> Path:
+    out = tmp_path_factory.mktemp("reviewer-review") / "run"
+    loose = ("--set", "decisions.rescue=true", "--set", "matching.match_distance_m=8")
+    return make_run(kitti_root, models_dir, out, *loose)
+
+
+@pytest.fixture
+def run_dir(made_run, tmp_path) -> Path:
+    """A copy of the run for one test: reviews are written into it."""
+    return Path(shutil.copytree(made_run, tmp_path / "run"))
+
+
+def _state_of(window: MainWindow, label_id: int) -> ReviewState:
+    return window.review.session.label(label_id).state
+
+
+def _stored(run_dir: Path, frame_id: str):
+    return read_review(review_path(run_dir, frame_id)).review
+
+
+def _press(qtbot, window: MainWindow, key, modifiers=Qt.KeyboardModifier.NoModifier) -> None:
+    qtbot.keyClick(window, key, modifiers)
+    settle(qtbot, window)
+
+
+def test_reject_undo_redo_from_the_keyboard(qtbot, kitti_root, run_dir):
+    window = open_window(qtbot, kitti_root, run_dir, frame_id="000008")
+    row = matched_row(window)
+    click_table_row(qtbot, window, row.object_id)
+    settle(qtbot, window)
+    before = window.bev.shown_image()
+    _press(qtbot, window, Qt.Key.Key_X)
+    assert _state_of(window, row.object_id) is ReviewState.REJECTED
+    assert _stored(run_dir, "000008").label(row.object_id).state is ReviewState.REJECTED
+    shown = {r.object_id: r.state for r in window.frame.rows}
+    assert shown[row.object_id] == "rejected"
+    assert row.object_id in window.frame.rejected_ids
+    assert not np.array_equal(window.bev.shown_image(), before)  # drawn dimmed now
+    assert window.actions["undo"].isEnabled() and "reject" in window.actions["undo"].text()
+    _press(qtbot, window, Qt.Key.Key_Z, Qt.KeyboardModifier.ControlModifier)
+    assert _state_of(window, row.object_id) is ReviewState.UNREVIEWED
+    assert {r.object_id: r.state for r in window.frame.rows}[row.object_id] == "unreviewed"
+    assert np.array_equal(window.bev.shown_image(), before)
+    redo = Qt.KeyboardModifier.ControlModifier | Qt.KeyboardModifier.ShiftModifier
+    _press(qtbot, window, Qt.Key.Key_Z, redo)
+    assert _state_of(window, row.object_id) is ReviewState.REJECTED
+    assert _stored(run_dir, "000008").label(row.object_id).state is ReviewState.REJECTED
+
+
+def test_unmatch_gives_back_both_halves_with_their_provenance(qtbot, kitti_root, run_dir):
+    window = open_window(qtbot, kitti_root, run_dir, frame_id="000008")
+    pairs = [lab for lab in window.frame.labels if lab.provenance.rule is Rule.MATCHED]
+    pair = max(pairs, key=lambda lab: lab.provenance.match_distance_m)  # the falsest match
+    assert pair.provenance.match_distance_m > 4.0  # no car is that long: two objects
+    camera, lidar = pair.provenance.camera_index, pair.provenance.lidar_index
+    known = {lab.label_id for lab in window.frame.labels}
+    window.selection.select(pair.label_id)
+    settle(qtbot, window)
+    _press(qtbot, window, Qt.Key.Key_U)
+    labels = {lab.label_id: lab for lab in window.frame.labels}
+    assert pair.label_id not in labels
+    halves = {lab.provenance.rule: lab for i, lab in labels.items() if i not in known}
+    assert set(halves) in (
+        {Rule.RESCUED, Rule.OVERRIDE_CLUSTER},
+        {Rule.RESCUED, Rule.OVERRIDE_PRIOR},
+    )
+    assert halves[Rule.RESCUED].provenance.lidar_index == lidar
+    override = next(lab for rule, lab in halves.items() if rule is not Rule.RESCUED)
+    assert override.provenance.camera_index == camera
+    assert all(lab.state is ReviewState.UNREVIEWED for lab in halves.values())
+    assert {r.object_id for r in window.frame.rows} == set(labels)
+    # The window selected one of them and explains its new provenance.
+    selected = labels[window.selection.object_id]
+    assert selected in halves.values()
+    assert f"Rule: {selected.provenance.rule.value}" in window.decision.text_shown()
+    # Undo puts the pair back.
+    _press(qtbot, window, Qt.Key.Key_Z, Qt.KeyboardModifier.ControlModifier)
+    assert {lab.label_id for lab in window.frame.labels} == known
+
+
+def test_a_drag_in_the_bird_s_eye_editor_moves_the_box_in_the_session(qtbot, kitti_root, run_dir):
+    window = open_window(qtbot, kitti_root, run_dir, frame_id="000008")
+    row = matched_row(window)
+    window.selection.select(row.object_id)
+    settle(qtbot, window)
+    before = window.review.session.label(row.object_id).box.array7[0]
+    bev = window.bev
+    start = bev.scene_to_widget((before[0], before[2])).toPoint()
+    end = bev.scene_to_widget((before[0] + 1.0, before[2] + 0.5)).toPoint()
+    viewport = bev.viewport()
+    qtbot.mousePress(viewport, Qt.MouseButton.LeftButton, pos=start)
+    for t in np.linspace(0, 1, 6)[1:]:
+        qtbot.mouseMove(
+            viewport, start + QPoint(round(t * (end - start).x()), round(t * (end - start).y()))
+        )
+    qtbot.mouseRelease(viewport, Qt.MouseButton.LeftButton, pos=end)
+    settle(qtbot, window)
+    label = window.review.session.label(row.object_id)
+    after = label.box.array7[0]
+    metres_per_px = bev.bev_view.metres_per_pixel / bev.transform().m11()
+    assert after[[0, 2]] - before[[0, 2]] == pytest.approx([1.0, 0.5], abs=2 * metres_per_px)
+    assert np.array_equal(after[[1, 3, 4, 5, 6]], before[[1, 3, 4, 5, 6]])
+    assert label.state is ReviewState.CORRECTED
+    assert np.array_equal(window.bev.selected_box(), after)
+    expected = render_bev(window.frame.data, bev.bev_view, BevOptions(selected=row.object_id))
+    assert np.array_equal(window.bev.shown_image(), expected)
+    assert _stored(run_dir, "000008").label(row.object_id).box.array7[0] == pytest.approx(after)
+    counts = {r.object_id: r.points_in_box for r in window.frame.rows}
+    assert counts[row.object_id] == window.review.session.point_count(row.object_id)
+
+
+def test_corrections_survive_closing_and_reopening(qtbot, kitti_root, run_dir):
+    window = open_window(qtbot, kitti_root, run_dir, frame_id="000010")
+    first, second = [lab.label_id for lab in window.frame.labels][:2]
+    window.selection.select(first)
+    _press(qtbot, window, Qt.Key.Key_X)
+    window.selection.select(second)
+    _press(qtbot, window, Qt.Key.Key_H)  # flip heading
+    flipped = window.review.session.label(second).box.array7[0]
+    window.close()
+    assert not review_path(run_dir, "000010").with_suffix(".lock").exists()
+    again = open_window(qtbot, kitti_root, run_dir, frame_id="000010")
+    assert again.review is not None and not again.review.read_only
+    assert again.review.session.label(first).state is ReviewState.REJECTED
+    assert again.review.session.label(second).box.array7[0] == pytest.approx(flipped)
+    assert {r.object_id: r.state for r in again.frame.rows}[first] == "rejected"
+    assert again.actions["undo"].isEnabled()  # the history came back with the journal
+    again.actions["undo"].trigger()
+    settle(qtbot, again)
+    assert again.review.session.label(second).state is ReviewState.UNREVIEWED
+
+
+def test_a_corrupt_review_file_is_reported_and_kept(qtbot, kitti_root, run_dir):
+    path = review_path(run_dir, "000010")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text('{"schema": "fusion-review/review", "version": 2, "labels": [', "utf-8")
+    window = open_window(qtbot, kitti_root, run_dir, frame_id="000010")
+    assert str(path) in window.message_bar.text()
+    assert window.review is None and window.frame is not None  # shown, view only
+    assert window.camera.view.has_image()
+    assert not window.actions["reject"].isEnabled()
+    assert path.read_text("utf-8").endswith('"labels": [')  # never overwritten
+    window.actions["set_aside"].trigger()
+    settle(qtbot, window)
+    kept = [p for p in path.parent.glob("000010.*.json")]
+    assert len(kept) == 1 and kept[0].read_text("utf-8").endswith('"labels": [')
+    assert window.review is not None and not window.review.read_only
+
+
+def test_a_second_window_on_a_held_frame_says_who_holds_it(qtbot, kitti_root, run_dir):
+    first = open_window(qtbot, kitti_root, run_dir, frame_id="000008")
+    second = open_window(qtbot, kitti_root, run_dir, frame_id="000008")
+    assert second.review.read_only
+    holder = second.review.holder
+    assert holder and "pid" in holder and holder in second.message_bar.text()
+    assert not second.actions["accept"].isEnabled() and not second.bev.editable
+    assert second.actions["take_over"].isEnabled()
+    assert not first.review.read_only
+    second.close()
+    assert first.review.session.holder is None  # the reader's close leaves the lock alone
