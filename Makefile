@@ -6,6 +6,8 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 SYSTEM_PACKAGES := libusb-1.0-0 libgl1 libegl1 libgomp1 libvulkan1 mesa-vulkan-drivers libxkbcommon0 libdbus-1-3 libfontconfig1 chromium
+# the reviewer's window on an X server (Qt's xcb platform), and Xvfb for its screenshots
+SYSTEM_PACKAGES += xvfb xauth libx11-xcb1 libxkbcommon-x11-0 libxcb-cursor0 libxcb-icccm4 libxcb-keysyms1 libxcb-image0 libxcb-randr0 libxcb-render-util0 libxcb-shape0 libxcb-xkb1
 
 export QT_QPA_PLATFORM ?= offscreen
 
@@ -16,7 +18,8 @@ DATA ?= $(or $(FUSION_REVIEW_DATA),../shared)
 DEMO_OUT ?= demo-out
 
 # Fusion of YOLOv8n-seg (live) with the weight-free LiDAR detector on the shared frames,
-# baseline vs fusion evaluation, and the offline HTML report. Reruns skip finished frames.
+# baseline vs fusion evaluation, and the offline HTML report; then the command that opens the
+# reviewer on the run. Reruns skip finished frames.
 demo: system-deps $(STAMP)
 	$(BIN)/fusion-review info $(DATA)/kitti
 	$(BIN)/fusion-review run $(DATA)/kitti --camera yolo:$(DATA)/models/yolov8n-seg-640.onnx \
@@ -24,6 +27,7 @@ demo: system-deps $(STAMP)
 	$(BIN)/fusion-review compare $(DEMO_OUT)/run/baseline $(DEMO_OUT)/run/fused \
 	    --gt $(DATA)/kitti/training --markdown $(DEMO_OUT)/compare.md
 	$(BIN)/fusion-review report $(DATA)/kitti --results $(DEMO_OUT)/run --out $(DEMO_OUT)/report --workers 2
+	@echo "open the reviewer on this run: $(BIN)/fusion-review review $(DATA)/kitti --results $(DEMO_OUT)/run"
 
 test: system-deps $(STAMP)
 	$(BIN)/python -m pytest -n 2 -q

@@ -7,7 +7,8 @@ Prints, each on its own line:
   target is ≤ 300 ms), wall and this process's CPU time;
 * the median 3D update while orbiting: a left-drag on the 3D view, one mouse move every 16 ms,
   from a render's request (decimated cloud) to its image in the view;
-* the median full 3D render when the drag ends.
+* the full 3D render when the drag ends;
+* the machine's load average, as other jobs share its cores.
 
 The run is made once with ``fusion-review run`` (YOLOv8n-seg 320 int8 live + the clusters
 detector) on the first ``--frames`` shared frames, in a temporary folder (``--run DIR``: reuse
@@ -154,6 +155,7 @@ def main() -> None:
             f"{statistics.median(coarse):.0f} ms"
         )
         print(f"3D full render on release: {full_ms:.0f} ms")
+        print(f"load average of the machine (1 min) at the end: {os.getloadavg()[0]:.1f}")
         window.close()
         app.processEvents()
 

@@ -39,7 +39,8 @@ HANDLE_PX = 5  # half the side of a corner handle, screen pixels
 KNOB_OFFSET_PX = 22  # the rotation handle's distance in front of the box, screen pixels
 NUDGE_M, NUDGE_DEG, COARSE = 0.1, 1.0, 5.0  # keyboard steps; Shift multiplies by COARSE
 ZOOM_STEP, MIN_SCALE, MAX_SCALE = 1.25, 0.2, 40.0
-FIT_MARGIN_M, FIT_MIN_SIDE_M = 4.0, 30.0  # the region a new frame is shown at
+# the region a new frame is shown at: its boxes within FIT_MAX_RANGE_M, a margin, a least side
+FIT_MAX_RANGE_M, FIT_MARGIN_M, FIT_MIN_SIDE_M = 45.0, 4.0, 30.0
 HANDLE_COLOUR = QColor(255, 255, 255)
 LIVE_COLOUR = QColor(255, 220, 0)
 
@@ -177,16 +178,16 @@ class BevEditor(QGraphicsView):
         return float(x), float(z)
 
     def fit(self) -> None:
-        """Show the region of the frame's boxes (fused and labelled) and the camera, with a
-        margin, at least :data:`FIT_MIN_SIDE_M` across; forget the user's zoom and pan."""
+        """Show the region of the frame's boxes (fused and labelled) nearer than
+        :data:`FIT_MAX_RANGE_M` and the camera, with a margin, at least :data:`FIT_MIN_SIDE_M`
+        across; forget the user's zoom and pan."""
         self._user_moved = False
         xz = [np.zeros((1, 2))]
         if self._frame is not None:
             data = self._frame.data
-            for boxes in (data.fused, data.labels):
-                if len(boxes):
-                    xz.append(boxes.location[:, [0, 2]])
+            xz += [boxes.location[:, [0, 2]] for boxes in (data.fused, data.labels)]
         xz = np.concatenate(xz)
+        xz = xz[np.hypot(xz[:, 0], xz[:, 1]) <= FIT_MAX_RANGE_M]
         low, high = xz.min(axis=0) - FIT_MARGIN_M, xz.max(axis=0) + FIT_MARGIN_M
         grow = np.maximum(FIT_MIN_SIDE_M - (high - low), 0) / 2
         (c0, r0), (c1, r1) = self.to_scene(np.array([low - grow, high + grow]))

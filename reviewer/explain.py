@@ -13,7 +13,7 @@ import numpy as np
 from fusion_core.annotation.labels import Label
 from fusion_core.model import Boxes3D, Candidate, Provenance, Rule
 from fusion_core.report.findings import Finding
-from reviewer.frame_source import LoadedFrame
+from reviewer.frame_source import FAILURE_KINDS, LoadedFrame
 
 RULE_WHY = {
     Rule.MATCHED: "both streams saw it: the camera object's lifted centre lies within "
@@ -59,7 +59,7 @@ def explain_label(frame: LoadedFrame, label: Label) -> list[Section]:
     sections.append(Section("Box now", box_lines))
     findings = [f for f in frame.findings if f.object_id == label.label_id]
     if findings:
-        sections.append(Section("Findings", tuple(f"{f.kind.value}: {f.note}" for f in findings)))
+        sections.append(Section("Findings", tuple(_finding_line(f) for f in findings)))
     return sections
 
 
@@ -92,6 +92,14 @@ def explain_finding(finding: Finding) -> list[Section]:
         )
         lines += ["no fused object was associated with this label", *_box_lines(box)]
     return [Section(title, tuple(lines))]
+
+
+def _finding_line(finding: Finding) -> str:
+    """A failure's kind and note; a rescued or overridden object's note (it starts with the
+    rule) says how it fares against the labels."""
+    if finding.kind in FAILURE_KINDS:
+        return f"{finding.kind.value}: {finding.note}"
+    return finding.note
 
 
 def _camera_lines(frame: LoadedFrame, p: Provenance) -> tuple[str, ...]:

@@ -65,6 +65,10 @@ def error_text(error: BaseException) -> str:
     return f"{type(error).__name__}: {error} ({where.filename}:{where.lineno})"
 
 
+def _ignore(_result) -> None:
+    pass
+
+
 class _Relay(QObject):
     """Carries a job's outcome to the GUI thread (it lives there; its signals are queued)."""
 
@@ -154,11 +158,14 @@ class FrameLoader(QObject):
         self.bev_view = bev_view
         self._pool = QThreadPool(self)
         self._pool.setMaxThreadCount(2)
+        self._open_pool = QThreadPool(self)  # frame loads, one at a time (each takes a lock)
+        self._open_pool.setMaxThreadCount(1)
+        self._loads = 0
+        self._closing = False
         self._relay = _Relay(self)
         self._relay.done.connect(self._finish)
         self._relay.failed.connect(self._finish)
         self._pending = 0
-        self._wanted_frame: str | None = None
         self._generation = 0
         self._scene_thread = QThread(self)
         self._scene_worker = _SceneWorker()
@@ -176,23 +183,32 @@ class FrameLoader(QObject):
 
     def load(self, frame_id: str) -> None:
         """Read frame ``frame_id`` and open its review; answered by :attr:`frame_loaded`
-        (a :class:`FrameOpened`) or :attr:`frame_failed`. A review opened for a frame no longer
-        wanted is closed at once (its lock given back)."""
-        self._wanted_frame = frame_id
+        (a :class:`FrameOpened`) or :attr:`frame_failed`, for the newest load only. Loads run
+        one at a time, and a review opened for a load no longer wanted is closed at once on the
+        worker: a frame asked for again never meets its own earlier lock."""
+        self._loads += 1
+        token = self._loads
 
-        def done(opened: FrameOpened) -> None:
-            if opened.frame.frame_id == self._wanted_frame:
+        def done(opened: FrameOpened | None) -> None:
+            if opened is not None and token == self._loads:
                 self.frame_loaded.emit(opened)
-            elif opened.review is not None:
-                opened.review.close()
+                if opened.review is not None:  # after the views it asked for
+                    self._submit(
+                        opened.review.prepare, _ignore, self.render_failed.emit, LOW_PRIORITY
+                    )
+            elif opened is not None and opened.review is not None:
+                opened.review.close()  # superseded while its answer travelled
 
         def failed(message: str) -> None:
-            if frame_id == self._wanted_frame:
+            if token == self._loads:
                 self.frame_failed.emit(frame_id, message)
 
-        self._submit(lambda: self._open(frame_id), done, failed)
+        self._submit(lambda: self._open(frame_id, token), done, failed, pool=self._open_pool)
 
-    def _open(self, frame_id: str) -> FrameOpened:
+    def _open(self, frame_id: str, token: int) -> FrameOpened | None:
+        """The frame and its review (None when the load was superseded or the window closes)."""
+        if not self._wanted(token):
+            return None
         source = self.source
         opened = open_review(source.results, frame_id, source.dataset.root, self.annotator)
         if opened.session is None:
@@ -203,7 +219,13 @@ class FrameLoader(QObject):
         except BaseException:
             review.close()
             raise
+        if not self._wanted(token):
+            review.close()
+            return None
         return FrameOpened(frame, review)
+
+    def _wanted(self, token: int) -> bool:
+        return token == self._loads and not self._closing
 
     def relabel(self, frame: LoadedFrame, review: ReviewBridge) -> None:
         """``frame`` with the review's labels as they stand now (after a correction); answered
@@ -301,16 +323,25 @@ class FrameLoader(QObject):
 
     def shutdown(self) -> None:
         """Drop queued work, wait for running jobs, end the 3D process and its thread."""
-        self._pool.clear()
-        self._pool.waitForDone()
+        self._closing = True
+        for pool in (self._open_pool, self._pool):
+            pool.clear()
+            pool.waitForDone()
         if self._scene_thread.isRunning():
             self._scene_close.emit()
             self._scene_thread.quit()
             self._scene_thread.wait()
 
-    def _submit(self, work: Callable, on_done: Callable, on_error: Callable, priority=0) -> None:
+    def _submit(
+        self,
+        work: Callable,
+        on_done: Callable,
+        on_error: Callable,
+        priority: int = 0,
+        pool: QThreadPool | None = None,
+    ) -> None:
         self._pending += 1
-        self._pool.start(_Job(work, on_done, on_error, self._relay), priority)
+        (pool or self._pool).start(_Job(work, on_done, on_error, self._relay), priority)
 
     def _finish(self, callback: Callable, result) -> None:
         try:

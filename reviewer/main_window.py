@@ -174,7 +174,7 @@ class MainWindow(QMainWindow):
         main.addWidget(right)
         main.setStretchFactor(1, 1)
         self._splitters = [
-            (main, [190, 870, 540]),
+            (main, [175, 845, 580]),
             (centre, [320, 600]),
             (right, [420, 500]),
             (views, [450, 500]),
@@ -349,6 +349,7 @@ class MainWindow(QMainWindow):
         """Save and close the open review (its lock given back)."""
         review, self.review = self.review, None
         self.review_actions.review = None
+        self.review_actions.update_actions(self.actions)
         if review is None:
             return
         try:

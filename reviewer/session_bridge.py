@@ -60,15 +60,13 @@ class OpenedReview:
 def open_review(
     run_root: Path, frame_id: str, dataset_root: Path, annotator: str | None
 ) -> OpenedReview:
-    """Open frame ``frame_id``'s review (read-only when another session holds it); read what
-    the corrections will need now, as this runs on a worker thread."""
+    """Open frame ``frame_id``'s review (read-only when another session holds it)."""
     try:
         session = ReviewSession.open(run_root, frame_id, annotator, dataset_root)
     except ReviewFileError as error:
         return OpenedReview(None, str(error), error.path)
     except FusionReviewError as error:
         return OpenedReview(None, str(error))
-    session.inputs.fusion  # noqa: B018 - fusion's per-frame state, computed off the GUI thread
     return OpenedReview(session)
 
 
@@ -164,6 +162,11 @@ class ReviewBridge:
 
     def redo_text(self) -> str | None:
         return self.session.redo_text if self.session.can_redo else None
+
+    def prepare(self) -> None:
+        """Compute what unmatch, match, fit and add will need (fusion's per-frame state), so
+        that a worker thread does it rather than the first correction."""
+        self.session.inputs.fusion  # noqa: B018 - a cached property, computed here
 
     def on_change(self, callback: Callable[[ReviewEvent], None]) -> None:
         self.session.changed.connect(callback)

@@ -368,3 +368,23 @@ def test_dimmed_objects_are_grey_and_untagged_and_hand_made_ones_tagged(frame, c
     objects = result.objects[:row] + (by_hand,) + result.objects[row + 1 :]
     hand_made = render_camera(ViewData(frame, result=replace(result, objects=objects)), options)
     assert _is_colour(hand_made[inside], HAND_MADE_TAG_COLOUR).sum() > 100
+
+
+def test_selected_object_is_drawn_in_the_selection_colour_in_3d(frame, cars, clear_car):
+    row = int(np.flatnonzero(np.all(cars.location == clear_car.location, axis=1))[0])
+    data = ViewData(frame, result=_fused_cars(cars))
+    options = SceneOptions(
+        points=False, lidar=False, ground_truth=False, width_px=320, height_px=200
+    )
+    chase = Viewpoint.chase(clear_car.center[0])
+    plain = render_scene3d(data, chase, options)
+    selected = render_scene3d(data, chase, replace(options, selected=10 + row))
+    assert _is_colour(plain, SELECTED_COLOUR).sum() == 0
+    white = _is_colour(selected, SELECTED_COLOUR)
+    rows, cols = np.nonzero(white)
+    assert len(rows) > 200 and abs(rows.mean() - 100) < 30 and abs(cols.mean() - 160) < 30
+    # drawn instead of its fused box, not under it
+    assert (
+        _is_colour(selected, class_colour("Car")).sum()
+        < _is_colour(plain, class_colour("Car")).sum()
+    )

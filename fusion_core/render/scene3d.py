@@ -161,7 +161,7 @@ def build_scene3d(data: ViewData, options: SceneOptions = SceneOptions()) -> Sce
             cloud = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(rect[rows]))
             cloud.colors = o3d.utility.Vector3dVector(bgr[rows, ::-1] / 255.0)
             scene.add_geometry(name, cloud, material)
-    layers = options.box_layers(data)
+    layers = options.box_layers(data, without_selected=True)
     selected = data.row_of(options.selected)
     if selected is not None and options.fused:
         layers.append(("selected", data.fused[selected], _SELECTED_STYLE))

@@ -110,14 +110,20 @@ class Layers:
         """The style of fused object ``object_id``'s box: dimmed or fused."""
         return DIMMED_STYLE if object_id in self.dimmed else FUSED_STYLE
 
-    def box_layers(self, data: ViewData) -> list[tuple[str, Boxes3D, BoxStyle]]:
+    def box_layers(
+        self, data: ViewData, without_selected: bool = False
+    ) -> list[tuple[str, Boxes3D, BoxStyle]]:
         """(name, rect boxes, style) of the box layers switched on, in drawing order: ground
-        truth, LiDAR proposals, dimmed fused boxes, fused boxes (on top)."""
+        truth, LiDAR proposals, dimmed fused boxes, fused boxes (on top); ``without_selected``
+        leaves the selected object out (a view that draws it in a style of its own instead)."""
         dimmed = data.rows_of(self.dimmed)
+        kept = np.ones(len(dimmed), bool)
+        if without_selected:
+            kept &= ~data.rows_of(frozenset({self.selected}))
         layers = [
             ("ground_truth", self.ground_truth, data.labels, GROUND_TRUTH_STYLE),
             ("lidar", self.lidar, data.proposals, LIDAR_STYLE),
-            ("dimmed", self.fused, data.fused[dimmed], DIMMED_STYLE),
-            ("fused", self.fused, data.fused[~dimmed], FUSED_STYLE),
+            ("dimmed", self.fused, data.fused[dimmed & kept], DIMMED_STYLE),
+            ("fused", self.fused, data.fused[~dimmed & kept], FUSED_STYLE),
         ]
         return [(name, boxes, style) for name, enabled, boxes, style in layers if enabled]

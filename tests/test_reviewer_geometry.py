@@ -1,0 +1,75 @@
+"""The reviewer's Qt-free geometry: the bird's-eye gestures on a box, the orbit camera, picking
+by footprint."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from fusion_core.geometry import bev_corners
+from fusion_core.render import Viewpoint
+from reviewer import box_edit
+from reviewer.orbit import OrbitCamera
+from reviewer.picking import footprint_distance_m
+
+BOX = np.array([2.0, 1.6, 15.0, 1.5, 1.6, 4.0, 0.6])  # rect bottom centre, h, w, l, ry
+
+
+def test_corners_are_the_box_footprint():
+    assert {tuple(np.round(c, 9)) for c in box_edit.corners(BOX)} == {
+        tuple(np.round(c, 9)) for c in bev_corners(BOX[None])[0]
+    }
+
+
+@pytest.mark.parametrize("corner", range(4))
+def test_a_dragged_corner_resizes_about_the_opposite_one(corner):
+    corners = box_edit.corners(BOX)
+    target = corners[corner] + np.array([0.7, -0.4])
+    resized = box_edit.resized(BOX, corner, target)
+    after = box_edit.corners(resized)
+    assert after[(corner + 2) % 4] == pytest.approx(corners[(corner + 2) % 4])
+    assert resized[6] == BOX[6] and resized[1] == BOX[1] and resized[3] == BOX[3]
+    # the dragged corner lands on the target's projection onto the box's own axes
+    length_axis, width_axis = box_edit.axes(BOX[6])
+    offset = target - corners[(corner + 2) % 4]
+    signs = box_edit.CORNER_SIGNS[corner]
+    assert resized[5] == pytest.approx(signs[0] * offset @ length_axis)
+    assert resized[4] == pytest.approx(signs[1] * offset @ width_axis)
+
+
+def test_a_corner_dragged_past_the_opposite_one_leaves_the_least_side():
+    resized = box_edit.resized(BOX, 0, box_edit.corners(BOX)[2] - 1.0)
+    assert resized[4] == box_edit.MIN_SIDE_M and resized[5] == box_edit.MIN_SIDE_M
+
+
+def test_rotating_towards_a_point_faces_the_box_front_to_it():
+    target = BOX[[0, 2]] + np.array([-3.0, 4.0])
+    turned = box_edit.rotated_towards(BOX, target)
+    length_axis, _ = box_edit.axes(turned[6])
+    assert length_axis == pytest.approx(np.array([-3.0, 4.0]) / 5.0)
+    assert box_edit.rotated(BOX, 2 * np.pi)[6] == pytest.approx(BOX[6])
+    assert box_edit.moved(BOX, 1.0, -2.0)[[0, 2]] == pytest.approx(BOX[[0, 2]] + [1.0, -2.0])
+
+
+def test_the_orbit_camera_starts_where_the_viewpoint_is_and_keeps_its_distance():
+    viewpoint = Viewpoint()
+    camera = OrbitCamera.from_viewpoint(viewpoint)
+    assert camera.viewpoint().eye_m == pytest.approx(viewpoint.eye_m)
+    turned = camera.orbited(0.8, 0.3).viewpoint()
+    assert np.linalg.norm(np.subtract(turned.eye_m, turned.target_m)) == pytest.approx(
+        camera.distance_m
+    )
+    assert camera.orbited(0.0, 10.0).elevation_rad < np.pi / 2  # never over the top
+    panned = camera.panned(0.5, 0.0)
+    assert np.linalg.norm(np.subtract(panned.target_m, camera.target_m)) > 0
+    assert camera.zoomed(0.5).distance_m == pytest.approx(camera.distance_m / 2)
+
+
+def test_footprint_distance_is_zero_inside_and_to_the_nearest_edge_outside():
+    centre = BOX[[0, 2]]
+    length_axis, width_axis = box_edit.axes(BOX[6])
+    inside = centre + 1.5 * length_axis
+    outside = centre + (BOX[4] / 2 + 0.3) * width_axis
+    distance = footprint_distance_m(np.stack([BOX, BOX]), inside)
+    assert distance == pytest.approx([0.0, 0.0])
+    assert footprint_distance_m(BOX[None], outside)[0] == pytest.approx(0.3)
