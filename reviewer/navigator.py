@@ -16,9 +16,9 @@ from PySide6.QtWidgets import (
 )
 
 from reviewer.frame_source import FrameFlags
+from reviewer.session_bridge import REVIEWED, UNREVIEWED
 
 COLUMNS = ("frame", "fails", "review")
-REVIEWED = "reviewed"
 FAILED_COLOUR = QColor(190, 40, 40)
 
 
@@ -65,7 +65,7 @@ class FrameNavigator(QWidget):
         self.tree.clear()
         self._items = {}
         for frame_id in frame_ids:
-            item = QTreeWidgetItem([frame_id, "…", "unreviewed"])
+            item = QTreeWidgetItem([frame_id, "…", UNREVIEWED])
             self.tree.addTopLevelItem(item)
             self._items[frame_id] = item
 

@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
+from fusion_core.annotation.label_filter import LabelFilter
 from fusion_core.annotation.labels import Label
 from fusion_core.annotation.operations import (
     Accept,
@@ -24,7 +25,6 @@ from fusion_core.annotation.operations import (
     Finish,
     FitToPoints,
     FlipHeading,
-    LabelFilter,
     Match,
     Operation,
     Reject,
