@@ -8,9 +8,15 @@ from functools import cached_property
 import numpy as np
 
 from fusion_core.classes import DONTCARE, class_is
-from fusion_core.geometry import velo_to_rect
+from fusion_core.geometry import points_in_boxes_rect, velo_to_rect
 from fusion_core.model import Boxes3D, Detections2D, Frame, FusionResult
-from fusion_core.render.style import FUSED_STYLE, GROUND_TRUTH_STYLE, LIDAR_STYLE, BoxStyle
+from fusion_core.render.style import (
+    DIMMED_STYLE,
+    FUSED_STYLE,
+    GROUND_TRUTH_STYLE,
+    LIDAR_STYLE,
+    BoxStyle,
+)
 
 
 @dataclass(frozen=True, eq=False)
@@ -19,7 +25,8 @@ class ViewData:
 
     ``detections``: the camera stream (masks drawn in the camera view); ``lidar``: the LiDAR
     stream's proposals (the boxes ``Provenance.lidar_index`` refers to); ``result``: the fused
-    objects; ``ground_truth``: label boxes (DontCare rows are never drawn). All boxes rect frame.
+    objects, or a review's labels shown as such (a label drawn by hand has no provenance:
+    None); ``ground_truth``: label boxes (DontCare rows are never drawn). All boxes rect frame.
     What is derived from them (the fused boxes, the points in rect) is computed once and shared
     by every view of the frame.
     """
@@ -52,22 +59,71 @@ class ViewData:
         """(N, 3) float64 the frame's LiDAR points in rect, row n = ``frame.points_velo[n]``."""
         return velo_to_rect(self.frame.points_velo[:, :3], self.frame.calib)
 
+    @cached_property
+    def points_in_fused(self) -> np.ndarray:
+        """(N, M) bool: whether point n (of :attr:`points_rect`) lies in fused box m.
+
+        Each box tests only the points whose rect x is within its bird's-eye radius (a slab of
+        the scan sorted by x), not the whole scan."""
+        rect, boxes = self.points_rect, self.fused.array7
+        inside = np.zeros((len(rect), len(boxes)), bool)
+        order = np.argsort(rect[:, 0])
+        sorted_x = rect[order, 0]
+        radius = np.hypot(boxes[:, 4], boxes[:, 5]) / 2
+        for m, box in enumerate(boxes):
+            lo = np.searchsorted(sorted_x, box[0] - radius[m], "left")
+            hi = np.searchsorted(sorted_x, box[0] + radius[m], "right")
+            rows = order[lo:hi]
+            inside[rows, m] = points_in_boxes_rect(rect[rows], box[None])[:, 0]
+        return inside
+
+    def rows_of(self, object_ids: frozenset[int]) -> np.ndarray:
+        """(M,) bool over :attr:`fused`: which rows are the objects ``object_ids``."""
+        objects = () if self.result is None else self.result.objects
+        return np.array([o.object_id in object_ids for o in objects], bool)
+
+    def row_of(self, object_id: int | None) -> int | None:
+        """The row (in ``result.objects``, :attr:`fused`) of the fused object ``object_id``;
+        None when there is no such object."""
+        if object_id is None or self.result is None:
+            return None
+        rows = [row for row, o in enumerate(self.result.objects) if o.object_id == object_id]
+        return rows[0] if rows else None
+
 
 @dataclass(frozen=True, slots=True)
 class Layers:
-    """The layers every view can draw; each view's options add their own to these."""
+    """The layers every view can draw; each view's options add their own to these.
+
+    ``selected``: the ``object_id`` of the fused object drawn highlighted (None: none);
+    ``dimmed``: those of the fused objects drawn dimmed (a review's rejected labels).
+    """
 
     points: bool = True
     fused: bool = True
     lidar: bool = True
     ground_truth: bool = True
+    selected: int | None = None
+    dimmed: frozenset[int] = frozenset()
 
-    def box_layers(self, data: ViewData) -> list[tuple[str, Boxes3D, BoxStyle]]:
+    def style_of(self, object_id: int) -> BoxStyle:
+        """The style of fused object ``object_id``'s box: dimmed or fused."""
+        return DIMMED_STYLE if object_id in self.dimmed else FUSED_STYLE
+
+    def box_layers(
+        self, data: ViewData, without_selected: bool = False
+    ) -> list[tuple[str, Boxes3D, BoxStyle]]:
         """(name, rect boxes, style) of the box layers switched on, in drawing order: ground
-        truth, LiDAR proposals, fused boxes (on top)."""
+        truth, LiDAR proposals, dimmed fused boxes, fused boxes (on top); ``without_selected``
+        leaves the selected object out (a view that draws it in a style of its own instead)."""
+        dimmed = data.rows_of(self.dimmed)
+        kept = np.ones(len(dimmed), bool)
+        if without_selected:
+            kept &= ~data.rows_of(frozenset({self.selected}))
         layers = [
             ("ground_truth", self.ground_truth, data.labels, GROUND_TRUTH_STYLE),
             ("lidar", self.lidar, data.proposals, LIDAR_STYLE),
-            ("fused", self.fused, data.fused, FUSED_STYLE),
+            ("dimmed", self.fused, data.fused[dimmed & kept], DIMMED_STYLE),
+            ("fused", self.fused, data.fused[~dimmed & kept], FUSED_STYLE),
         ]
         return [(name, boxes, style) for name, enabled, boxes, style in layers if enabled]

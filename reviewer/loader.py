@@ -1,0 +1,355 @@
+"""Everything slow happens here, off the GUI thread: reading frames, rendering the camera and
+bird's-eye views (a thread pool), and the Open3D 3D view (a process of its own,
+:mod:`reviewer.scene_server`, talked to from one thread).
+
+Requests are answered by signals on the GUI thread. The newest request wins: an answer to a
+frame or a render that was asked for before a newer one of its kind is dropped, not shown.
+:attr:`FrameLoader.idle` is emitted whenever no work is left (the screenshot mode waits on it).
+"""
+
+from __future__ import annotations
+
+import traceback
+from collections.abc import Callable
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+from PySide6.QtCore import QObject, QRunnable, Qt, QThread, QThreadPool, Signal, Slot
+
+from fusion_core.errors import FusionReviewError
+from fusion_core.render import (
+    BevOptions,
+    BevView,
+    CameraOptions,
+    SceneOptions,
+    Viewpoint,
+    render_bev,
+    render_camera,
+)
+from reviewer.frame_source import FrameFlags, FrameSource, LoadedFrame
+from reviewer.scene_server import SceneServer
+from reviewer.session_bridge import ReviewBridge, frame_review_state, open_review
+
+FLAG_BATCH = 16  # frames per flag-scanning job
+LOW_PRIORITY = -1
+
+
+@dataclass(frozen=True, slots=True)
+class FrameOpened:
+    """A frame read for the window: what it shows, and its review (None: view only, with
+    ``problem`` saying why, naming the file; ``review_file``: an unusable review file)."""
+
+    frame: LoadedFrame
+    review: ReviewBridge | None
+    problem: str | None = None
+    review_file: Path | None = None
+
+
+@dataclass(frozen=True, slots=True)
+class ViewRequest:
+    """What the camera and bird's-eye views are asked to draw: a frame, its selection, and
+    which layers (its rejected labels are drawn dimmed)."""
+
+    frame: LoadedFrame
+    selected: int | None
+    ground_truth: bool = True
+    proposals: bool = True
+
+
+def error_text(error: BaseException) -> str:
+    """What the window says of an error: a FusionReviewError's message names the file; anything
+    else is a bug, shown with where it happened."""
+    if isinstance(error, FusionReviewError):
+        return str(error)
+    where = traceback.extract_tb(error.__traceback__)[-1]
+    return f"{type(error).__name__}: {error} ({where.filename}:{where.lineno})"
+
+
+def _ignore(_result) -> None:
+    pass
+
+
+class _Relay(QObject):
+    """Carries a job's outcome to the GUI thread (it lives there; its signals are queued)."""
+
+    done = Signal(object, object)  # callback, result
+    failed = Signal(object, str)  # callback, message
+
+
+class _Job(QRunnable):
+    def __init__(self, work: Callable, on_done: Callable, on_error: Callable, relay: _Relay):
+        super().__init__()
+        self._work, self._on_done, self._on_error, self._relay = work, on_done, on_error, relay
+
+    def run(self) -> None:
+        try:
+            result = self._work()
+        except Exception as error:  # shown in the window, never lost on a worker thread
+            self._relay.failed.emit(self._on_error, error_text(error))
+        else:
+            self._relay.done.emit(self._on_done, result)
+
+
+class _SceneWorker(QObject):
+    """Talks to the 3D rendering process from a thread of its own (waiting on it releases the
+    GIL, so the window stays live while it renders)."""
+
+    rendered = Signal(object, object)  # key, (H, W, 3) uint8 BGR
+    failed = Signal(object, str)  # key (None for a build), message
+
+    def __init__(self):
+        super().__init__()
+        self._server = SceneServer()
+        self._built = False
+
+    @Slot(object, object)
+    def build(self, frame: LoadedFrame, options: SceneOptions) -> None:
+        try:
+            self._server.build(frame.data, options)
+            self._built = True
+        except Exception as error:
+            self._built = False
+            self.failed.emit(None, error_text(error))
+
+    @Slot()
+    def close(self) -> None:
+        self._server.close()
+
+    @Slot(object, object, bool)
+    def render(self, key: object, viewpoint: Viewpoint, coarse: bool) -> None:
+        if not self._built:
+            self.failed.emit(key, "no 3D scene to render")
+            return
+        try:
+            self.rendered.emit(key, self._server.render(viewpoint, coarse))
+        except Exception as error:
+            self.failed.emit(key, error_text(error))
+
+
+class FrameLoader(QObject):
+    """The window's worker: frames, flags, views and the 3D scene of one :class:`FrameSource`."""
+
+    frame_loaded = Signal(object)  # FrameOpened
+    frame_relabelled = Signal(object)  # LoadedFrame
+    frame_failed = Signal(str, str)  # frame id, message
+    flags_ready = Signal(object)  # FrameFlags
+    camera_rendered = Signal(int, object)  # generation, (H, W, 3) uint8 BGR
+    bev_rendered = Signal(int, object)
+    render_failed = Signal(str)  # message
+    scene_rendered = Signal(object, object)  # key, image
+    scene_failed = Signal(str)
+    idle = Signal()
+
+    _scene_build = Signal(object, object)
+    _scene_render = Signal(object, object, bool)
+    _scene_close = Signal()
+
+    def __init__(
+        self,
+        source: FrameSource | None,
+        bev_view: BevView,
+        annotator: str | None = None,
+        parent: QObject | None = None,
+    ):
+        super().__init__(parent)
+        self.source = source
+        self.annotator = annotator
+        self._relabels = 0
+        self.bev_view = bev_view
+        self._pool = QThreadPool(self)
+        self._pool.setMaxThreadCount(2)
+        self._open_pool = QThreadPool(self)  # frame loads, one at a time (each takes a lock)
+        self._open_pool.setMaxThreadCount(1)
+        self._loads = 0
+        self._closing = False
+        self._relay = _Relay(self)
+        self._relay.done.connect(self._finish)
+        self._relay.failed.connect(self._finish)
+        self._pending = 0
+        self._generation = 0
+        self._scene_thread = QThread(self)
+        self._scene_worker = _SceneWorker()
+        self._scene_worker.moveToThread(self._scene_thread)
+        self._scene_build.connect(self._scene_worker.build)
+        self._scene_render.connect(self._scene_worker.render)
+        self._scene_close.connect(
+            self._scene_worker.close, Qt.ConnectionType.BlockingQueuedConnection
+        )
+        self._scene_worker.rendered.connect(self._scene_done)
+        self._scene_worker.failed.connect(self._scene_error)
+        self._scene_thread.start()
+
+    # -- frames -------------------------------------------------------------------------------
+
+    def load(self, frame_id: str) -> None:
+        """Read frame ``frame_id`` and open its review; answered by :attr:`frame_loaded`
+        (a :class:`FrameOpened`) or :attr:`frame_failed`, for the newest load only. Loads run
+        one at a time, and a review opened for a load no longer wanted is closed at once on the
+        worker: a frame asked for again never meets its own earlier lock."""
+        self._loads += 1
+        token = self._loads
+
+        def done(opened: FrameOpened | None) -> None:
+            if opened is not None and token == self._loads:
+                self.frame_loaded.emit(opened)
+                if opened.review is not None:  # after the views it asked for
+                    self._submit(
+                        opened.review.prepare, _ignore, self.render_failed.emit, LOW_PRIORITY
+                    )
+            elif opened is not None and opened.review is not None:
+                opened.review.close()  # superseded while its answer travelled
+
+        def failed(message: str) -> None:
+            if token == self._loads:
+                self.frame_failed.emit(frame_id, message)
+
+        self._submit(lambda: self._open(frame_id, token), done, failed, pool=self._open_pool)
+
+    def _open(self, frame_id: str, token: int) -> FrameOpened | None:
+        """The frame and its review (None when the load was superseded or the window closes)."""
+        if not self._wanted(token):
+            return None
+        source = self.source
+        opened = open_review(source.results, frame_id, source.dataset.root, self.annotator)
+        if opened.session is None:
+            return FrameOpened(source.load(frame_id), None, opened.problem, opened.review_file)
+        review = ReviewBridge(opened.session)
+        try:
+            frame = source.assemble(*review.frame_inputs(), review.labels, review.dropped)
+        except BaseException:
+            review.close()
+            raise
+        if not self._wanted(token):
+            review.close()
+            return None
+        return FrameOpened(frame, review)
+
+    def _wanted(self, token: int) -> bool:
+        return token == self._loads and not self._closing
+
+    def relabel(self, frame: LoadedFrame, review: ReviewBridge) -> None:
+        """``frame`` with the review's labels as they stand now (after a correction); answered
+        by :attr:`frame_relabelled`, the newest request only."""
+        self._relabels += 1
+        wanted = self._relabels
+        labels, dropped = review.labels, review.dropped
+
+        def done(relabelled: LoadedFrame) -> None:
+            if wanted == self._relabels:
+                self.frame_relabelled.emit(relabelled)
+
+        self._submit(
+            lambda: self.source.relabel(frame, labels, dropped), done, self.render_failed.emit
+        )
+
+    def scan_flags(self, frame_ids: list[str]) -> None:
+        """The navigator's flags of every frame, in batches behind the frames and views."""
+        for start in range(0, len(frame_ids), FLAG_BATCH):
+            batch = frame_ids[start : start + FLAG_BATCH]
+            self._submit(
+                lambda batch=batch: [self._flags(i) for i in batch],
+                lambda flags: [self.flags_ready.emit(f) for f in flags],
+                self.render_failed.emit,
+                LOW_PRIORITY,
+            )
+
+    def _flags(self, frame_id: str) -> FrameFlags:
+        review = frame_review_state(self.source.results, frame_id)
+        try:
+            return replace(self.source.flags(frame_id), review=review)
+        except Exception as error:
+            return FrameFlags(frame_id, None, error_text(error), review)
+
+    # -- camera and bird's-eye views -----------------------------------------------------------
+
+    def render_views(self, request: ViewRequest) -> int:
+        """Render the camera and bird's-eye views of ``request`` (two jobs side by side);
+        returns the request's generation, which the answers carry."""
+        self._generation += 1
+        generation = self._generation
+        data, selected = request.frame.data, request.selected
+        layers = dict(
+            selected=selected,
+            dimmed=request.frame.rejected_ids,
+            ground_truth=request.ground_truth,
+            lidar=request.proposals,
+        )
+        camera_options = CameraOptions(mask_colours="object", **layers)
+        bev_options = BevOptions(**layers)
+
+        def answer(signal):
+            def emit(image):
+                if generation == self._generation:
+                    signal.emit(generation, image)
+
+            return emit
+
+        self._submit(
+            lambda: render_camera(data, camera_options),
+            answer(self.camera_rendered),
+            self.render_failed.emit,
+        )
+        self._submit(
+            lambda: render_bev(data, self.bev_view, bev_options),
+            answer(self.bev_rendered),
+            self.render_failed.emit,
+        )
+        return generation
+
+    # -- 3D -----------------------------------------------------------------------------------
+
+    def build_scene(self, frame: LoadedFrame, options: SceneOptions) -> None:
+        """Build ``frame``'s 3D scene (then :meth:`render_scene` it from any viewpoint)."""
+        self._scene_build.emit(frame, options)
+
+    def render_scene(self, key: object, viewpoint: Viewpoint, coarse: bool) -> None:
+        """Render the scene last built; answered by :attr:`scene_rendered` with ``key``."""
+        self._pending += 1
+        self._scene_render.emit(key, viewpoint, coarse)
+
+    def _scene_done(self, key: object, image) -> None:
+        self.scene_rendered.emit(key, image)
+        self._settle()
+
+    def _scene_error(self, key: object, message: str) -> None:
+        self.scene_failed.emit(message)
+        if key is not None:
+            self._settle()
+
+    # -- bookkeeping --------------------------------------------------------------------------
+
+    def busy(self) -> bool:
+        return self._pending > 0
+
+    def shutdown(self) -> None:
+        """Drop queued work, wait for running jobs, end the 3D process and its thread."""
+        self._closing = True
+        for pool in (self._open_pool, self._pool):
+            pool.clear()
+            pool.waitForDone()
+        if self._scene_thread.isRunning():
+            self._scene_close.emit()
+            self._scene_thread.quit()
+            self._scene_thread.wait()
+
+    def _submit(
+        self,
+        work: Callable,
+        on_done: Callable,
+        on_error: Callable,
+        priority: int = 0,
+        pool: QThreadPool | None = None,
+    ) -> None:
+        self._pending += 1
+        (pool or self._pool).start(_Job(work, on_done, on_error, self._relay), priority)
+
+    def _finish(self, callback: Callable, result) -> None:
+        try:
+            callback(result)
+        finally:
+            self._settle()
+
+    def _settle(self) -> None:
+        self._pending -= 1
+        if self._pending == 0:
+            self.idle.emit()

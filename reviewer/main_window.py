@@ -1,0 +1,544 @@
+"""The reviewer's main window: it lays the panels out, keeps them on one frame and one selection,
+and turns commands (menus, toolbar, keys) into requests; it holds no fusion logic itself.
+
+Errors stay in the window: a folder or frame that cannot be read is named in the message bar
+and in the panels, and the window goes on with the others.
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+from pathlib import Path
+
+from PySide6.QtCore import Qt, QTimer, Signal
+from PySide6.QtGui import QAction, QCloseEvent, QKeySequence
+from PySide6.QtWidgets import (
+    QDialog,
+    QHBoxLayout,
+    QInputDialog,
+    QLabel,
+    QMainWindow,
+    QPushButton,
+    QSplitter,
+    QTabWidget,
+    QTextBrowser,
+    QVBoxLayout,
+    QWidget,
+)
+
+from fusion_core.errors import FusionReviewError
+from fusion_core.evaluation.findings import Finding
+from fusion_core.model import Candidate
+from fusion_core.render import BevView, Layers
+from reviewer import explain, shortcuts
+from reviewer.bev_editor import BevEditor
+from reviewer.camera_panel import CameraPanel
+from reviewer.decision_panel import DecisionPanel
+from reviewer.frame_lists import DroppedList, FindingsList
+from reviewer.frame_source import FrameFlags, FrameSource, LoadedFrame
+from reviewer.loader import FrameLoader, FrameOpened, ViewRequest
+from reviewer.navigator import FrameNavigator
+from reviewer.object_table import ObjectTable
+from reviewer.open3d_viewer import open_viewer
+from reviewer.picking import nearest_point
+from reviewer.review_actions import ReviewActions
+from reviewer.scene3d_panel import Scene3DPanel
+from reviewer.selection import Selection
+from reviewer.session_bridge import ReviewBridge
+
+WINDOW_SIZE_PX = (1600, 1000)
+
+
+class MessageBar(QWidget):
+    """A strip above the panels with the latest error; it stays until closed or replaced."""
+
+    def __init__(self, parent: QWidget | None = None):
+        super().__init__(parent)
+        self.label = QLabel()
+        self.label.setWordWrap(True)
+        self.label.setTextInteractionFlags(Qt.TextInteractionFlag.TextSelectableByMouse)
+        close = QPushButton("×")
+        close.setFixedWidth(28)
+        close.clicked.connect(self.hide)
+        layout = QHBoxLayout(self)
+        layout.setContentsMargins(8, 4, 4, 4)
+        layout.addWidget(self.label, 1)
+        layout.addWidget(close)
+        self.setStyleSheet("MessageBar { background: #f8d7da; } QLabel { color: #58151c; }")
+        self.setAttribute(Qt.WidgetAttribute.WA_StyledBackground)
+        self.hide()
+
+    def show_message(self, text: str) -> None:
+        self.label.setText(text)
+        self.show()
+
+    def text(self) -> str:
+        return self.label.text() if self.isVisible() else ""
+
+
+class MainWindow(QMainWindow):
+    """The window over one run: ``dataset`` the KITTI root it was fused from, ``results`` the
+    run folder, ``labels_dir`` the ground truth (None: the dataset's own); it opens
+    ``frame_id`` (default the first) with ``select`` selected. Corrections are journalled as
+    ``annotator`` (default ``$USER``)."""
+
+    settled = Signal()  # nothing is loading or rendering any more
+    views_shown = Signal(str)  # frame id: its camera and bird's-eye views are drawn
+
+    def __init__(
+        self,
+        dataset: str | Path,
+        results: str | Path,
+        labels_dir: str | Path | None = None,
+        frame_id: str | None = None,
+        select: int | None = None,
+        annotator: str | None = None,
+    ):
+        super().__init__()
+        self.setWindowTitle(f"fusion-review — {results}")
+        self.resize(*WINDOW_SIZE_PX)
+        self.frame: LoadedFrame | None = None
+        self.errors: list[str] = []  # every error shown, oldest first
+        self.layers = Layers()
+        self._pending_select = select
+        self._generation = 0
+        self._views_due: set[str] = set()
+        self._scene_due = False
+        self._changed_ids: frozenset[int] = frozenset()
+        self.source: FrameSource | None = None
+        startup_error = None
+        try:
+            self.source = FrameSource(dataset, results, labels_dir)
+        except FusionReviewError as error:
+            startup_error = str(error)
+        self.selection = Selection(self)
+        self.loader = FrameLoader(self.source, BevView(), annotator, self)
+        self.review: ReviewBridge | None = None
+        self._settle_check = QTimer(self, singleShot=True, interval=0)
+        self._settle_check.timeout.connect(self._check_settled)
+        self._build_panels()
+        self._build_commands()
+        self._connect()
+        if self.source is None:
+            self.report_error(startup_error)
+            self.camera.show_frame(None, f"nothing to show:\n{startup_error}")
+            self.scene3d.show_frame(None, message="nothing to show")
+            self.statusBar().showMessage("no run open")
+        else:
+            self.navigator.set_frames(self.source.frame_ids)
+            self.loader.scan_flags(self.source.frame_ids)
+            self.open_frame(self._first_frame(frame_id))
+
+    # -- layout -------------------------------------------------------------------------------
+
+    def _build_panels(self) -> None:
+        self.message_bar = MessageBar()
+        self.navigator = FrameNavigator()
+        self.camera = CameraPanel()
+        self.bev = BevEditor(self.loader.bev_view)
+        self.scene3d = Scene3DPanel(self.loader)
+        self.table = ObjectTable()
+        self.findings = FindingsList()
+        self.dropped = DroppedList()
+        self.decision = DecisionPanel()
+        self.review_actions = ReviewActions(
+            self,
+            self.selection,
+            self.dropped.current_candidate,
+            self.table.current_filter,
+            self.bev.view_centre_m,
+        )
+        self.tabs = QTabWidget()
+        self.tabs.addTab(self.table, "Objects")
+        self.tabs.addTab(self.findings, "Findings")
+        self.tabs.addTab(self.dropped, "Dropped")
+        bev_box = QWidget()
+        bev_layout = QVBoxLayout(bev_box)
+        bev_layout.setContentsMargins(0, 0, 0, 0)
+        bev_layout.setSpacing(2)
+        self.bev_title = QLabel("Bird's-eye view (camera x → right, z ↑ forward)")
+        bev_layout.addWidget(self.bev_title)
+        bev_layout.addWidget(self.bev, 1)
+        views = QSplitter(Qt.Orientation.Horizontal)
+        views.addWidget(bev_box)
+        views.addWidget(self.scene3d)
+        centre = QSplitter(Qt.Orientation.Vertical)
+        centre.addWidget(self.camera)
+        centre.addWidget(views)
+        right = QSplitter(Qt.Orientation.Vertical)
+        right.addWidget(self.tabs)
+        right.addWidget(self.decision)
+        main = QSplitter(Qt.Orientation.Horizontal)
+        main.addWidget(self.navigator)
+        main.addWidget(centre)
+        main.addWidget(right)
+        main.setStretchFactor(1, 1)
+        self._splitters = [
+            (main, [175, 845, 580]),
+            (centre, [320, 600]),
+            (right, [420, 500]),
+            (views, [450, 500]),
+        ]
+        body = QWidget()
+        layout = QVBoxLayout(body)
+        layout.setContentsMargins(4, 4, 4, 4)
+        layout.addWidget(self.message_bar)
+        layout.addWidget(main, 1)
+        self.setCentralWidget(body)
+        self.statusBar().showMessage("loading…")
+
+    def _build_commands(self) -> None:
+        handlers = {
+            **self.review_actions.handlers(),
+            "previous_frame": lambda: self.navigator.step(-1),
+            "next_frame": lambda: self.navigator.step(1),
+            "previous_unreviewed": lambda: self.navigator.step(-1, unreviewed=True),
+            "next_unreviewed": lambda: self.navigator.step(1, unreviewed=True),
+            "jump_to_frame": self._ask_frame,
+            "next_object": lambda: self._step_object(1),
+            "previous_object": lambda: self._step_object(-1),
+            "next_finding": lambda: self._step_finding(1),
+            "previous_finding": lambda: self._step_finding(-1),
+            "set_aside": self._set_review_aside,
+            "quit": self.close,
+            "reset_view": self.scene3d.reset_view,
+            "open3d_viewer": self._open_viewer,
+            "toggle_ground_truth": lambda: self._toggle_layer("ground_truth"),
+            "toggle_proposals": lambda: self._toggle_layer("lidar"),
+            "shortcuts": self.show_shortcuts,
+        }
+        self.actions: dict[str, QAction] = {}
+        menus = {name: self.menuBar().addMenu(f"&{name}") for name in shortcuts.MENUS}
+        toolbars = {}
+        for menu in ("Go", "Edit"):
+            toolbars[menu] = self.addToolBar(menu)
+            toolbars[menu].setObjectName(menu.lower())
+        for command in shortcuts.COMMANDS:
+            action = QAction(command.text, self)
+            action.setShortcuts([QKeySequence(k) for k in command.keys])
+            action.setToolTip(f"{command.text} ({command.keys[0]}): {command.help}")
+            action.setStatusTip(command.help)
+            action.triggered.connect(lambda _checked=False, run=handlers[command.name]: run())
+            if command.name in ("toggle_ground_truth", "toggle_proposals"):
+                action.setCheckable(True)
+                action.setChecked(True)
+            menus[command.menu].addAction(action)
+            if command.toolbar:
+                toolbars[command.menu].addAction(action)
+            self.actions[command.name] = action
+        self.actions["open3d_viewer"].setEnabled(self.scene3d.viewer_button.isEnabled())
+        self.review_actions.update_actions(self.actions)
+
+    def _connect(self) -> None:
+        self.navigator.frame_requested.connect(self.open_frame)
+        self.navigator.message.connect(lambda text: self.statusBar().showMessage(text, 5000))
+        self.loader.frame_loaded.connect(self._frame_loaded)
+        self.loader.frame_relabelled.connect(self._frame_relabelled)
+        self.loader.frame_failed.connect(self._frame_failed)
+        self.loader.flags_ready.connect(self._flags_ready)
+        self.loader.camera_rendered.connect(self._camera_rendered)
+        self.loader.bev_rendered.connect(self._bev_rendered)
+        self.loader.render_failed.connect(self._render_failed)
+        self.loader.scene_failed.connect(self.report_error)
+        self.loader.idle.connect(self._settle_check.start)
+        self.selection.changed.connect(self._selection_changed)
+        for panel in (self.table, self.camera, self.bev, self.scene3d):
+            panel.picked.connect(self.selection.select)
+        self.findings.chosen.connect(self._finding_chosen)
+        self.dropped.chosen.connect(self._candidate_chosen)
+        self.scene3d.viewer_requested.connect(self._open_viewer)
+        self.bev.geometry_edited.connect(self.review_actions.set_box)
+        self.bev.point_chosen.connect(self._seed_point_chosen)
+        self.review_actions.seed_wanted.connect(self.bev.set_seed_mode)
+        self.review_actions.refused.connect(self._refused)
+
+    # -- frames -------------------------------------------------------------------------------
+
+    def open_frame(self, frame_id: str) -> None:
+        """Load ``frame_id`` and open its review (the current frame's is saved and closed);
+        the panels keep the current frame until the new one arrives."""
+        self._close_review()
+        self.navigator.set_current(frame_id)
+        self.statusBar().showMessage(f"loading frame {frame_id}…")
+        self.loader.load(frame_id)
+
+    def _first_frame(self, frame_id: str | None) -> str:
+        ids = self.source.frame_ids
+        if frame_id is None:
+            return ids[0]
+        wanted = f"{int(frame_id):06d}" if frame_id.isdigit() else frame_id
+        if wanted not in ids:
+            self.report_error(f"{self.source.results}: no frame {frame_id} in this run")
+            return ids[0]
+        return wanted
+
+    def _frame_loaded(self, opened: FrameOpened) -> None:
+        frame, review = opened.frame, opened.review
+        self.review = review
+        self.review_actions.review, self.review_actions.review_file = review, opened.review_file
+        if opened.problem is not None:
+            self.report_error(
+                f"{opened.problem} — frame {frame.frame_id} is shown without its review (view only)"
+            )
+        if review is not None:
+            review.on_change(self._review_changed)
+            if review.read_only:
+                self.report_error(
+                    f"frame {frame.frame_id} is held by {review.holder}: this window may only "
+                    "read it (File → Take over the frame to edit)"
+                )
+        self.navigator.set_review_state(frame.frame_id, self._review_state())
+        self.bev.set_editable(review is not None and not review.read_only)
+        selected = self._pending_select
+        self._pending_select = None
+        if selected is not None and frame.label(selected) is None:
+            self.report_error(f"frame {frame.frame_id}: no object {selected}")
+            selected = None
+        self._show_frame(frame, selected)
+        labels = "ground truth in green" if frame.has_ground_truth else "no ground truth"
+        self.bev_title.setText(f"Bird's-eye view — frame {frame.frame_id} ({labels})")
+        self.camera.show_frame(frame)
+        self.statusBar().showMessage(
+            f"frame {frame.frame_id}: {len(frame.labels)} objects, {len(frame.findings)} "
+            f"findings, {len(frame.dropped)} dropped candidates"
+        )
+
+    def _show_frame(self, frame: LoadedFrame, selected: int | None) -> None:
+        """Every panel on ``frame`` (its labels as they stand) with ``selected`` selected."""
+        self.frame = frame
+        self.review_actions.frame = frame
+        self.selection.blockSignals(True)
+        self.selection.select(selected)
+        self.selection.blockSignals(False)
+        self.table.set_rows(frame.rows, frame.config.matching.match_distance_m)
+        self.findings.set_findings(frame.findings, frame.has_ground_truth)
+        self.dropped.set_candidates(frame.dropped)
+        self.tabs.setTabText(1, f"Findings ({len(frame.findings)})")
+        self.tabs.setTabText(2, f"Dropped ({len(frame.dropped)})")
+        self.bev.show_frame(frame)
+        self._show_selection(selected)
+
+    def _review_changed(self, event) -> None:
+        """The session changed (a correction, undo, redo, a take-over): show its labels."""
+        self.statusBar().showMessage(event.text, 8000)
+        if event.kind == "read-only":
+            self.report_error(
+                f"frame {self.review.frame_id}: {event.text}; this window may only read it now"
+            )
+            self.bev.set_editable(False)
+        elif event.kind == "reloaded":
+            self.bev.set_editable(True)
+        self._changed_ids = event.label_ids
+        self.loader.relabel(self.frame, self.review)
+        self.navigator.set_review_state(self.review.frame_id, self._review_state())
+        self.review_actions.update_actions(self.actions)
+
+    def _frame_relabelled(self, frame: LoadedFrame) -> None:
+        if self.frame is None or frame.frame_id != self.frame.frame_id:
+            return
+        selected = self.selection.object_id
+        if frame.label(selected) is None:  # gone (unmatched, deleted): a label it became
+            made = sorted(i for i in self._changed_ids if frame.label(i) is not None)
+            selected = made[0] if made else None
+        self._show_frame(frame, selected)
+
+    def _review_state(self) -> str:
+        return "view only" if self.review is None else self.review.state
+
+    def _close_review(self) -> None:
+        """Save and close the open review (its lock given back)."""
+        review, self.review = self.review, None
+        self.review_actions.review = None
+        self.review_actions.update_actions(self.actions)
+        if review is None:
+            return
+        try:
+            review.close()
+        except FusionReviewError as error:
+            self.report_error(str(error))
+
+    def _set_review_aside(self) -> None:
+        moved = self.review_actions.set_aside()
+        if moved is not None and self.frame is not None:
+            self.statusBar().showMessage(f"review file set aside as {moved}", 8000)
+            self.open_frame(self.frame.frame_id)
+
+    def _seed_point_chosen(self, x_m: float, z_m: float) -> None:
+        if self.frame is not None:
+            self.review_actions.add_from_seed(nearest_point(self.frame.data, (x_m, z_m)))
+
+    def _refused(self, message: str) -> None:
+        self.statusBar().showMessage(message, 10_000)
+        self.message_bar.show_message(message)
+
+    def _frame_failed(self, frame_id: str, message: str) -> None:
+        self.frame = None
+        self.review_actions.frame = None
+        self.review_actions.update_actions(self.actions)
+        self.report_error(message)
+        self.navigator.set_failed(frame_id, message)
+        text = f"frame {frame_id} could not be loaded:\n{message}"
+        self.camera.show_frame(None, text)
+        self.bev.show_frame(None)
+        self.scene3d.show_frame(None, message=text)
+        self.table.set_rows((), 0.0)
+        self.findings.set_findings((), False)
+        self.dropped.set_candidates(())
+        self.decision.show_hint(text)
+
+    def _flags_ready(self, flags: FrameFlags) -> None:
+        self.navigator.set_flags(flags)
+        if self.review is None or flags.frame_id != self.review.frame_id:
+            self.navigator.set_review_state(flags.frame_id, flags.review)
+
+    # -- selection and views ------------------------------------------------------------------
+
+    def _selection_changed(self, object_id: int | None) -> None:
+        self._show_selection(object_id)
+
+    def _show_selection(self, object_id: int | None) -> None:
+        """Every panel on ``object_id``; the views re-rendered with it highlighted."""
+        frame = self.frame
+        if frame is None:
+            return
+        self.table.select(object_id)
+        self.bev.set_selected(object_id)
+        self.review_actions.update_actions(self.actions)
+        label = frame.label(object_id)
+        if label is not None:
+            self.decision.show_sections(explain.explain_label(frame, label))
+        else:
+            self.decision.show_hint("Select an object to see why fusion made it.")
+        self._render_views(with_scene=True)
+
+    def _render_views(self, with_scene: bool = False) -> None:
+        """Ask for the camera and bird's-eye views (and, once they are shown, the 3D scene:
+        the two views a frame switch waits for go first)."""
+        request = ViewRequest(
+            self.frame,
+            self.selection.object_id,
+            ground_truth=self.layers.ground_truth,
+            proposals=self.layers.lidar,
+        )
+        self._generation = self.loader.render_views(request)
+        self._views_due = {"camera", "bev"}
+        self._scene_due = with_scene
+
+    def _camera_rendered(self, generation: int, image) -> None:
+        if generation == self._generation and self.frame is not None:
+            self.camera.show_image(image)
+            self._view_shown("camera")
+
+    def _bev_rendered(self, generation: int, image) -> None:
+        if generation == self._generation and self.frame is not None:
+            self.bev.show_image(image)
+            self._view_shown("bev")
+
+    def _render_failed(self, message: str) -> None:
+        self._scene_due = False
+        self.report_error(message)
+
+    def _view_shown(self, view: str) -> None:
+        self._views_due.discard(view)
+        if self._views_due:
+            return
+        self.views_shown.emit(self.frame.frame_id)
+        if self._scene_due:
+            self._scene_due = False
+            self.scene3d.show_frame(self.frame, self.selection.object_id, self.layers)
+
+    def _toggle_layer(self, name: str) -> None:
+        self.layers = replace(self.layers, **{name: not getattr(self.layers, name)})
+        if self.frame is not None:
+            self._render_views(with_scene=True)
+
+    def _finding_chosen(self, finding: Finding) -> None:
+        if finding.object_id is not None:
+            self.selection.select(finding.object_id)
+        self.bev.center_on_metres((finding.box[0], finding.box[2]))
+        self.decision.show_sections(explain.explain_finding(finding))
+
+    def _candidate_chosen(self, candidate: Candidate) -> None:
+        if self.frame is not None:
+            self.decision.show_sections(explain.explain_candidate(self.frame, candidate))
+
+    def _step_object(self, delta: int) -> None:
+        self.selection.select(self.table.neighbour(self.selection.object_id, delta))
+
+    def _step_finding(self, delta: int) -> None:
+        self.tabs.setCurrentWidget(self.findings)
+        self.findings.step(delta)
+
+    def _ask_frame(self) -> None:
+        text, ok = QInputDialog.getText(self, "Go to frame", "Frame id:")
+        if ok and text.strip():
+            self.navigator.jump.setText(text)
+            self.navigator.jump.returnPressed.emit()
+
+    def _open_viewer(self) -> None:
+        if self.frame is not None:
+            open_viewer(self.frame, self.layers)
+
+    # -- messages, shortcuts, closing -----------------------------------------------------------
+
+    def report_error(self, message: str) -> None:
+        """Show ``message`` (which names the file) in the message bar; the window goes on."""
+        self.errors.append(message)
+        self.message_bar.show_message(message)
+
+    def show_shortcuts(self) -> None:
+        dialog = QDialog(self)
+        dialog.setWindowTitle("Keyboard shortcuts")
+        browser = QTextBrowser()
+        browser.setHtml(shortcut_sheet_html())
+        layout = QVBoxLayout(dialog)
+        layout.addWidget(browser)
+        dialog.resize(620, 640)
+        dialog.show()
+
+    def is_settled(self) -> bool:
+        """Nothing is loading or rendering, and the frame asked for (if any) is shown."""
+        if self.loader.busy() or self.scene3d.busy() or self._scene_due:
+            return False
+        if self.frame is None:
+            return True
+        return self.camera.view.has_image() and self.bev.has_image() and self.scene3d.has_image()
+
+    def _check_settled(self) -> None:
+        if self.is_settled():
+            self.settled.emit()
+
+    def showEvent(self, event) -> None:
+        super().showEvent(event)
+        for splitter, sizes in self._splitters:  # once laid out, the panels' starting shares
+            splitter.setSizes(sizes)
+        self._splitters = []
+
+    def closeEvent(self, event: QCloseEvent) -> None:
+        """The review is saved and its lock given back; background work stops."""
+        self._close_review()
+        self.loader.shutdown()
+        super().closeEvent(event)
+
+
+def shortcut_sheet_html() -> str:
+    """The Help → Keyboard shortcuts sheet, from :mod:`reviewer.shortcuts`."""
+    parts = [
+        "<h3>Keyboard-only path through a frame</h3>",
+        "<p>J next object · A accept · X reject · U unmatch · F fit · H flip · "
+        "Page Down next frame</p>",
+    ]
+    for menu in shortcuts.MENUS:
+        commands = [c for c in shortcuts.COMMANDS if c.menu == menu]
+        rows = "".join(
+            f"<tr><td><b>{' / '.join(c.keys)}</b></td><td>{c.text}</td><td>{c.help}</td></tr>"
+            for c in commands
+        )
+        parts.append(f"<h4>{menu}</h4><table cellspacing=4>{rows}</table>")
+    for title, keys in (
+        ("Bird's-eye editor (when it has the focus)", shortcuts.BEV_EDITOR_KEYS),
+        ("3D view", shortcuts.SCENE_KEYS),
+    ):
+        rows = "".join(f"<tr><td><b>{k}</b></td><td>{what}</td></tr>" for k, what in keys)
+        parts.append(f"<h4>{title}</h4><table cellspacing=4>{rows}</table>")
+    return "".join(parts)

@@ -1,0 +1,183 @@
+"""Every command of the window with its menu, its keys and its help: one table that the menus,
+the toolbar and the shortcut sheet (Help → Keyboard shortcuts) are all made from.
+
+The keyboard-only path through a frame: ``J`` next object, ``A`` accept, ``X`` reject, ``U``
+unmatch, ``F`` fit to points, ``H`` flip heading, ``Page Down`` next frame.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+MENUS = ("File", "Edit", "Go", "View", "Help")
+
+
+@dataclass(frozen=True, slots=True)
+class Command:
+    """A window command: ``name`` (the handler's key), menu ``text``, ``keys`` (Qt key sequence
+    strings, the first shown in menus), ``menu``, ``toolbar``: also a toolbar button, ``help``."""
+
+    name: str
+    text: str
+    keys: tuple[str, ...]
+    menu: str
+    help: str
+    toolbar: bool = False
+
+
+COMMANDS: tuple[Command, ...] = (
+    Command("previous_frame", "Previous frame", ("PgUp",), "Go", "open the frame before", True),
+    Command("next_frame", "Next frame", ("PgDown",), "Go", "open the frame after", True),
+    Command(
+        "previous_unreviewed",
+        "Previous unreviewed frame",
+        ("Shift+PgUp",),
+        "Go",
+        "the nearest frame before with labels left unreviewed",
+    ),
+    Command(
+        "next_unreviewed",
+        "Next unreviewed frame",
+        ("Shift+PgDown",),
+        "Go",
+        "the nearest frame after with labels left unreviewed",
+        True,
+    ),
+    Command("jump_to_frame", "Go to frame…", ("Ctrl+G",), "Go", "open a frame by its id"),
+    Command("next_object", "Next object", ("J",), "Go", "select the next object of the table"),
+    Command("previous_object", "Previous object", ("K",), "Go", "select the object before"),
+    Command("next_finding", "Next finding", (".",), "Go", "show the next finding of the frame"),
+    Command("previous_finding", "Previous finding", (",",), "Go", "show the finding before"),
+    Command("accept", "Accept", ("A",), "Edit", "the selected label is right as it is", True),
+    Command("reject", "Reject", ("X",), "Edit", "the selected label is a false positive", True),
+    Command(
+        "unmatch",
+        "Unmatch",
+        ("U",),
+        "Edit",
+        "split a false camera–LiDAR match into its camera object and its LiDAR box, each "
+        "decided again by fusion's rescue and override rules",
+        True,
+    ),
+    Command(
+        "match",
+        "Match…",
+        ("M",),
+        "Edit",
+        "pair a camera object with a LiDAR box as fusion pairs them",
+        True,
+    ),
+    Command(
+        "fit",
+        "Fit to points",
+        ("F",),
+        "Edit",
+        "refit the box to the points in and around it",
+        True,
+    ),
+    Command("flip", "Flip heading", ("H",), "Edit", "turn the box by 180°", True),
+    Command("change_class", "Change class…", ("C",), "Edit", "give the label another class", True),
+    Command(
+        "add_from_camera",
+        "Add from camera object…",
+        ("Shift+C",),
+        "Edit",
+        "the box fusion's override makes of a camera detection (the one chosen under Dropped)",
+        True,
+    ),
+    Command(
+        "add_from_seed",
+        "Add grown from a point",
+        ("Shift+G",),
+        "Edit",
+        "then click a point of the object in the bird's-eye view: a box fitted to the cluster "
+        "grown from it",
+        True,
+    ),
+    Command(
+        "add_box",
+        "Add box by hand…",
+        ("Shift+B",),
+        "Edit",
+        "a box of the class's usual size at the centre of the bird's-eye view, to drag in place",
+        True,
+    ),
+    Command("delete", "Delete", ("Shift+Del",), "Edit", "remove the label (reject keeps it)"),
+    Command(
+        "accept_shown",
+        "Accept all shown",
+        ("Ctrl+Shift+A",),
+        "Edit",
+        "accept every unreviewed label the table's filter shows",
+    ),
+    Command(
+        "reject_shown",
+        "Reject all shown",
+        ("Ctrl+Shift+X",),
+        "Edit",
+        "reject every label the table's filter shows",
+    ),
+    Command(
+        "finish",
+        "Mark frame reviewed",
+        ("Ctrl+Return",),
+        "Edit",
+        "every label decided: the frame is done",
+        True,
+    ),
+    Command("undo", "Undo", ("Ctrl+Z",), "Edit", "undo the last correction", True),
+    Command("redo", "Redo", ("Ctrl+Shift+Z", "Ctrl+Y"), "Edit", "redo what was undone", True),
+    Command("save", "Save", ("Ctrl+S",), "File", "write the review now (it autosaves anyway)"),
+    Command(
+        "take_over",
+        "Take over the frame",
+        ("Ctrl+Shift+T",),
+        "File",
+        "edit a frame another session holds (that session becomes read-only)",
+    ),
+    Command(
+        "set_aside",
+        "Set the review file aside",
+        ("Ctrl+Shift+R",),
+        "File",
+        "rename an unusable (corrupt or stale) review file and start the frame's review afresh",
+    ),
+    Command("quit", "Quit", ("Ctrl+Q",), "File", "close the window; the review is saved"),
+    Command("reset_view", "Reset 3D view", ("R",), "View", "the 3D view's starting camera"),
+    Command(
+        "open3d_viewer",
+        "Open in Open3D viewer",
+        ("Ctrl+O",),
+        "View",
+        "the frame in Open3D's own window (needs a display)",
+    ),
+    Command("toggle_ground_truth", "Ground truth", ("G",), "View", "show or hide the labels"),
+    Command("toggle_proposals", "LiDAR proposals", ("L",), "View", "show or hide the LiDAR boxes"),
+    Command("shortcuts", "Keyboard shortcuts", ("F1",), "Help", "this sheet"),
+)
+
+#: keys of the bird's-eye editor while it has the focus (not window commands)
+BEV_EDITOR_KEYS: tuple[tuple[str, str], ...] = (
+    ("drag inside the box", "move it"),
+    ("drag a corner", "resize it, the opposite corner held"),
+    ("drag the round handle", "rotate it"),
+    ("click", "select the box under the cursor (after Add grown from a point: the seed point)"),
+    ("wheel / right-drag", "zoom / pan"),
+    ("double-click", "back to the frame's objects"),
+    ("Arrows (Shift: ×5)", "move the selected box 0.1 m"),
+    ("[ and ] (Shift: ×5)", "rotate it 1°"),
+    ("Ctrl+Arrows", "lengthen / shorten (up, down) or widen / narrow (right, left) it 0.1 m"),
+)
+
+#: mouse gestures of the 3D view
+SCENE_KEYS: tuple[tuple[str, str], ...] = (
+    ("left-drag", "orbit"),
+    ("right- or middle-drag", "pan"),
+    ("wheel", "zoom"),
+    ("click", "select the box whose centre is nearest"),
+)
+
+
+def command(name: str) -> Command:
+    """The command called ``name``."""
+    return next(c for c in COMMANDS if c.name == name)
