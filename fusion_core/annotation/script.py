@@ -16,6 +16,7 @@ from pathlib import Path
 from fusion_core.annotation.operations import Operation, operation_from_dict
 from fusion_core.annotation.session import ReviewSession
 from fusion_core.errors import FrameLockedError, InputFileError, OperationError
+from fusion_core.io_utils import atomic_write_text
 from fusion_core.report.inputs import RunFolder
 
 
@@ -54,6 +55,14 @@ def read_script(path: str | Path) -> list[ScriptStep]:
         except OperationError as error:
             raise InputFileError(path, f"{where}: {error}") from None
     return steps
+
+
+def write_script(path: str | Path, steps: list[ScriptStep]) -> Path:
+    """Write the steps as a corrections script (one operation a line), atomically."""
+    lines = [
+        f"  {json.dumps({'frame_id': step.frame_id, **step.operation.to_dict()})}" for step in steps
+    ]
+    return atomic_write_text(path, '{"operations": [\n' + ",\n".join(lines) + "\n]}\n")
 
 
 def apply_script(
