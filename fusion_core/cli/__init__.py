@@ -23,6 +23,7 @@ SUBCOMMANDS = (
     "report",
     "export",
     "apply",
+    "effort",
 )
 
 
