@@ -213,7 +213,7 @@ def correct_frame(
                 operations.append(operation)
             seen = _agreement(session, ground_truth, classes)
         for label, agrees in zip(_exported(session), seen.agrees, strict=True):
-            if agrees and label.state is ReviewState.UNREVIEWED:
+            if agrees and label.state is ReviewState.UNREVIEWED and label.class_name in classes:
                 operations.append(Accept(label.label_id))
                 session.apply(operations[-1])
         if operations:
