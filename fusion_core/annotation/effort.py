@@ -4,11 +4,12 @@ ground truth, applied through review sessions, and counted frame by frame.
 Per frame, the labels as they stand (as ``fusion-review export`` writes them: 2D box from the
 projection, every label score 1, in label order) are matched to the ground truth as ``eval``
 matches them (:mod:`.agreement`). A label the evaluation counts the same way under every
-criterion is accepted as it is: a true positive of one object under each, or neither true nor
+criterion is right as it is: a true positive of one object under each, or neither true nor
 false positive under any (matched to an ignored object — the neighbour class, e.g. a Van for
-Car, or beyond KITTI's hard limits —, in a DontCare region, or of a class outside those under
-review). The other labels and the objects no accepted label takes are paired at least cost
-(``scipy.optimize.linear_sum_assignment``), within reach of some criterion:
+Car, or beyond KITTI's hard limits —, in a DontCare region, outside the camera's view, or of a
+class outside those under review, which is left unreviewed). The other labels and the objects
+no right label takes are paired at least cost (``scipy.optimize.linear_sum_assignment``),
+within reach of some criterion:
 
 * a label paired with an object: ``set_class`` where its class is not the object's (for an
   ignored neighbour-class object: the class it neighbours), and, where its box does not meet
@@ -22,9 +23,10 @@ The pairing takes the fewest corrections, then the most labels kept (fixing a la
 replacing it where both cost the same), then the nearest pairs. The script is applied in a
 :class:`~.session.ReviewSession` (validated and journalled as every correction) and the
 labels matched again; the few labels greedy matching still counts otherwise are set to their
-object's box, at most :data:`MAX_ROUNDS` times. Accepting the labels left as they are ends
-it (``accept``, not a correction). The LiDAR-only baseline is measured the same way on a run
-folder whose fused objects are the run's LiDAR boxes (:func:`write_baseline_run`).
+object's box, at most :data:`MAX_ROUNDS` times. Accepting the right labels of the classes
+under review ends it (``accept``, not a correction). The LiDAR-only baseline is measured the
+same way on a run folder whose fused objects are the run's LiDAR boxes
+(:func:`write_baseline_run`).
 """
 
 from __future__ import annotations
