@@ -53,6 +53,8 @@ def effort_run(review_run, gt_dir, tmp_path_factory) -> dict[str, Path]:
             str(paths["baseline_script"]),
             "--json",
             str(paths["json"]),
+            "--workers",
+            "2",
         ]
     )
     assert status == 0
