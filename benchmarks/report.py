@@ -26,10 +26,10 @@ from pathlib import Path
 
 from fusion_core.cli import main as cli
 from fusion_core.report import build_report
+from fusion_core.runs import RunFolder
 from fusion_core.samples import sample_root
 
 KITTI_PARTS = (("image_2", ".png"), ("velodyne", ".bin"), ("calib", ".txt"), ("label_2", ".txt"))
-RUN_PARTS = (("fused", ".txt"), ("baseline", ".txt"), ("camera", ".json"), ("frames", ".json"))
 
 
 def repeated_dataset(source: Path, run: Path, root: Path, count: int) -> tuple[Path, Path]:
@@ -38,18 +38,18 @@ def repeated_dataset(source: Path, run: Path, root: Path, count: int) -> tuple[P
     kitti, results = root / "kitti", root / "run"
     for folder, _ in KITTI_PARTS:
         (kitti / "training" / folder).mkdir(parents=True)
-    for folder, _ in RUN_PARTS:
-        (results / folder).mkdir(parents=True)
+    run, copy = RunFolder(run), RunFolder.create(results)
     for k in range(count):
         old, new = ids[k % len(ids)], f"{k:06d}"
         for folder, suffix in KITTI_PARTS:
             target = source / "training" / folder / f"{old}{suffix}"
             os.symlink(target, kitti / "training" / folder / f"{new}{suffix}")
-        for folder, suffix in RUN_PARTS:
-            text = (run / folder / f"{old}{suffix}").read_text()
-            if suffix == ".json":
+        for path, target in zip(run.input_paths(old), copy.input_paths(new), strict=True):
+            text = path.read_text()
+            if path.suffix == ".json":
                 text = _renamed(json.loads(text), old, new)
-            (results / folder / f"{new}{suffix}").write_text(text)
+            target.parent.mkdir(parents=True, exist_ok=True)
+            target.write_text(text)
     return kitti, results
 
 

@@ -1,14 +1,19 @@
-"""``fusion-review run``: the output contract, resuming, --force and refusing mixed setups."""
+"""``fusion-review run``: the output contract, resuming, --force, refusing mixed setups, and
+going on past a frame that cannot be read."""
 
 from __future__ import annotations
 
 import json
+import shutil
 
+import numpy as np
 import pytest
 
 from fusion_core.cli import main
-from fusion_core.fusion import result_from_dict
-from fusion_core.kitti import read_results
+from fusion_core.kitti import KittiDataset, read_results
+from fusion_core.model import Detections2D
+from fusion_core.runs import RunFolder
+from fusion_core.sources.coco_json import write_detections
 
 
 @pytest.fixture(scope="module")
@@ -46,20 +51,34 @@ def run_dir(specs, tmp_path_factory):
 
 
 def test_run_writes_the_output_contract(run_dir, specs):
-    fused = read_results(run_dir / "fused" / "000134.txt")
-    baseline = read_results(run_dir / "baseline" / "000134.txt")
-    record = result_from_dict(json.loads((run_dir / "frames" / "000134.json").read_text()))
-    assert len(fused) == len(record.objects) > 0
-    assert list(fused.class_name) == [o.class_name for o in record.objects]
-    assert len(baseline) == 18  # the PointPillars file's boxes, all of them
-    assert (run_dir / "camera" / "000134.json").is_file()
-    run = json.loads((run_dir / "run.json").read_text())
-    assert run["frame_ids"] == ["000134"] and run["lidar"] == specs["lidar"]
-    assert run["config"]["matching"]["match_distance_m"] == 2.5
+    run = RunFolder(run_dir)
+    fused = read_results(run.export_path("fused", "000134"))
+    baseline = read_results(run.export_path("baseline", "000134"))
+    record = run.read_record("000134")
+    assert len(fused) == len(record.result.objects) > 0
+    assert list(fused.class_name) == [o.class_name for o in record.result.objects]
+    assert len(baseline) == len(record.lidar) == 18  # the PointPillars file's boxes, all of them
+    assert run.camera_path("000134").is_file()
+    manifest = json.loads(run.manifest_path.read_text())
+    assert manifest["frame_ids"] == ["000134"] and manifest["lidar"] == specs["lidar"]
+    assert manifest["config"]["matching"]["match_distance_m"] == 2.5
+    assert "failed" not in manifest
+
+
+def test_the_kitti_files_are_the_records_rounded(run_dir):
+    run = RunFolder(run_dir)
+    record = run.read_record("000134")
+    for export, boxes in (("fused", record.result.boxes()), ("baseline", record.lidar)):
+        exported = read_results(run.export_path(export, "000134"))
+        assert list(exported.class_name) == list(boxes.class_name)
+        # KITTI files hold 2 decimals (the score 4): within half a unit of the last place
+        np.testing.assert_allclose(exported.array7, boxes.array7, rtol=0, atol=0.005 + 1e-9)
+        np.testing.assert_allclose(exported.score, boxes.score, rtol=0, atol=0.00005 + 1e-12)
+        np.testing.assert_array_equal(run.exported_boxes("000134", export).array7, boxes.array7)
 
 
 def test_rerun_skips_done_frames_and_force_redoes_them(run_dir, specs, capsys):
-    fused = run_dir / "fused" / "000134.txt"
+    fused = RunFolder(run_dir).export_path("fused", "000134")
     before = fused.stat().st_mtime_ns
     assert _run(specs, run_dir) == 0
     assert fused.stat().st_mtime_ns == before
@@ -70,10 +89,11 @@ def test_rerun_skips_done_frames_and_force_redoes_them(run_dir, specs, capsys):
 
 def test_camera_json_reads_back_as_the_same_fusion(run_dir, specs, tmp_path):
     again = tmp_path / "again"
-    assert _run(specs, again, camera=f"file2d:{run_dir / 'camera'}") == 0
-    assert (again / "fused" / "000134.txt").read_text() == (
-        run_dir / "fused" / "000134.txt"
-    ).read_text()
+    assert _run(specs, again, camera=f"file2d:{RunFolder(run_dir).camera_dir}") == 0
+    assert (
+        RunFolder(again).record_path("000134").read_text()
+        == RunFolder(run_dir).record_path("000134").read_text()
+    )
 
 
 def test_another_setup_in_the_same_folder_is_refused(run_dir, specs, tmp_path, capsys):
@@ -92,10 +112,10 @@ def test_bad_spec_fails_before_writing(specs, tmp_path, capsys):
 
 def test_set_overrides_one_config_value(run_dir, specs, tmp_path, capsys):
     out = tmp_path / "set"
-    camera = f"file2d:{run_dir / 'camera'}"
+    camera = f"file2d:{RunFolder(run_dir).camera_dir}"
     assert _run(specs, out, "--set", "matching.match_distance_m=1.5", camera=camera) == 0
-    run = json.loads((out / "run.json").read_text())
-    assert run["config"]["matching"]["match_distance_m"] == 1.5
+    manifest = RunFolder(out).manifest()
+    assert manifest["config"]["matching"]["match_distance_m"] == 1.5
     assert _run(specs, tmp_path / "bad", "--set", "decisions.rescue=1", camera=camera) == 2
     assert "--set: decisions.rescue: expected a boolean, got 1" in capsys.readouterr().err
 
@@ -127,8 +147,8 @@ def test_two_workers_write_what_one_does(kitti_root, models_dir, tmp_path):
         }
     assert len(outputs[1]) == 4 * 3  # fused, baseline, camera, frames for each frame
     assert outputs[2] == outputs[1]
-    fused = [read_results(tmp_path / "w1" / "fused" / f"{i}.txt") for i in frames.split(",")]
-    assert sum(len(f) for f in fused) > 0
+    run = RunFolder(tmp_path / "w1")
+    assert sum(len(run.read_record(i).result.objects) for i in frames.split(",")) > 0
 
 
 @pytest.mark.parametrize(
@@ -170,7 +190,73 @@ def test_a_broken_run_record_is_named(run_dir, specs, tmp_path, capsys, text):
     out = tmp_path / "broken"
     out.mkdir()
     (out / "run.json").write_text(text)
-    assert _run(specs, out, camera=f"file2d:{run_dir / 'camera'}") == 2
+    assert _run(specs, out, camera=f"file2d:{RunFolder(run_dir).camera_dir}") == 2
     error = capsys.readouterr().err
-    assert error.count("\n") == 1 and f"{out / 'run.json'}: not a run record" in error
-    assert not (out / "fused").exists()
+    assert error.count("\n") == 1 and f"{out / 'run.json'}: not a run manifest" in error
+    assert "use --force" in error
+    assert [p.name for p in out.iterdir()] == ["run.json"]
+
+
+@pytest.fixture
+def linked_dataset(kitti_root, tmp_path):
+    """The 33 shared frames as symbolic links under tmp_path (any one replaceable by a copy),
+    with a ``file2d`` folder of empty camera detections: the cheapest whole run."""
+    root = tmp_path / "kitti"
+    for folder in ("image_2", "velodyne", "calib"):
+        (root / folder).mkdir(parents=True)
+        for path in (kitti_root / "training" / folder).iterdir():
+            (root / folder / path.name).symlink_to(path)
+    camera = tmp_path / "camera"
+    for frame in KittiDataset(root):
+        shape = frame.image_shape
+        write_detections(camera / f"{frame.frame_id}.json", Detections2D.empty(shape), shape)
+    return root, camera
+
+
+def test_a_truncated_scan_fails_its_frame_alone_and_a_rerun_does_only_it(
+    linked_dataset, tmp_path, capsys
+):
+    root, camera = linked_dataset
+    scan = root / "velodyne" / "000005.bin"
+    original = scan.resolve()
+    scan.unlink()
+    scan.write_bytes(original.read_bytes()[:1000])  # 62.5 points
+    out = tmp_path / "out"
+    args = ["run", str(root), "--camera", f"file2d:{camera}", "--lidar", "clusters"]
+    args += ["--out", str(out), "--workers", "2"]
+
+    assert main(args) == 1
+    captured = capsys.readouterr()
+    assert "fused 32 frames" in captured.out
+    failures = [line for line in captured.err.splitlines() if "failed" in line]
+    assert failures == [line for line in captured.err.splitlines() if str(scan) in line]
+    assert len(failures) == 1 and failures[0].startswith("fusion-review: frame 000005 failed: ")
+    run = RunFolder(out)
+    others = [i for i in KittiDataset(root).frame_ids if i != "000005"]
+    assert run.frame_ids() == others and all(run.frame_done(i) for i in others)
+    assert not any(path.exists() for path in run.input_paths("000005"))
+    [failed] = run.manifest()["failed"]
+    assert failed["frame_id"] == "000005" and failed["file"] == str(scan)
+    assert failed["message"].startswith(f"{scan}: ")
+
+    shutil.copyfile(original, scan)
+    written = {i: run.record_path(i).stat().st_mtime_ns for i in others}
+    assert main(args) == 0
+    assert "fused 1 frames" in capsys.readouterr().out
+    assert {i: run.record_path(i).stat().st_mtime_ns for i in others} == written
+    assert run.frame_done("000005") and "failed" not in run.manifest()
+
+
+def test_fail_fast_stops_at_the_bad_frame(linked_dataset, tmp_path, capsys):
+    root, camera = linked_dataset
+    scan = root / "velodyne" / "000001.bin"
+    original = scan.resolve()
+    scan.unlink()
+    scan.write_bytes(original.read_bytes()[:1000])
+    out = tmp_path / "out"
+    args = ["run", str(root), "--camera", f"file2d:{camera}", "--lidar", "clusters"]
+    assert main([*args, "--out", str(out), "--frames", "0,1,2", "--fail-fast"]) == 2
+    errors = [line for line in capsys.readouterr().err.splitlines() if "error" in line]
+    assert len(errors) == 1 and errors[0].startswith(f"fusion-review: error: {scan}: ")
+    run = RunFolder(out)
+    assert run.frame_done("000000") and not run.frame_done("000002")

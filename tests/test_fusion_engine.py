@@ -7,9 +7,11 @@ import json
 import numpy as np
 import pytest
 
-from fusion_core.fusion import fuse, result_from_dict, result_to_dict
+from fusion_core.errors import InputFileError
+from fusion_core.fusion import fuse
 from fusion_core.kitti import KittiDataset
 from fusion_core.model import Rule
+from fusion_core.runs import FrameRecord
 from fusion_core.sources import camera_source, lidar_source
 
 
@@ -65,19 +67,28 @@ def test_pedestrians_are_confirmed_by_both_sensors(result):
     assert rules.count(Rule.MATCHED) >= 3
 
 
-def test_record_round_trip_is_json_safe_and_exact(result):
-    text = json.dumps(result_to_dict(result), allow_nan=False)
-    back = result_from_dict(json.loads(text))
-    assert back.frame_id == result.frame_id and back.dropped == result.dropped
-    assert [o.provenance for o in back.objects] == [o.provenance for o in result.objects]
-    np.testing.assert_array_equal(back.boxes().array7, result.boxes().array7)
-    np.testing.assert_array_equal(back.boxes().box2d, result.boxes().box2d)
-    assert list(back.boxes().class_name) == list(result.boxes().class_name)
-    assert result_to_dict(back) == result_to_dict(result)
+def test_record_round_trip_is_json_safe_and_exact(frame_134, result):
+    lidar = frame_134[2]
+    text = json.dumps(FrameRecord(result, lidar).to_dict(), allow_nan=False)
+    back = FrameRecord.from_dict(json.loads(text))
+    assert back.result.frame_id == result.frame_id and back.result.dropped == result.dropped
+    assert [o.provenance for o in back.result.objects] == [o.provenance for o in result.objects]
+    for boxes, original in ((back.result.boxes(), result.boxes()), (back.lidar, lidar)):
+        np.testing.assert_array_equal(boxes.array7, original.array7)
+        np.testing.assert_array_equal(boxes.box2d, original.box2d)
+        np.testing.assert_array_equal(boxes.score, original.score)
+        assert list(boxes.class_name) == list(original.class_name)
+    assert back.to_dict() == FrameRecord(result, lidar).to_dict()
+
+
+def test_a_version_1_record_reads_without_lidar_boxes(result):
+    old = FrameRecord(result, None).to_dict()
+    assert old["format_version"] == 1 and "lidar" not in old
+    assert FrameRecord.from_dict(old).lidar is None
 
 
 def test_bad_record_names_its_source():
-    from fusion_core.errors import InputFileError
-
-    with pytest.raises(InputFileError, match="frames/000001.json: not a fusion record"):
-        result_from_dict({"frame_id": "000001"}, "frames/000001.json")
+    with pytest.raises(InputFileError, match="frames/000001.json: not a frame record"):
+        FrameRecord.from_dict({"frame_id": "000001"}, "frames/000001.json")
+    with pytest.raises(InputFileError, match=r"format_version 3, expected one of \(1, 2\)"):
+        FrameRecord.from_dict({"format_version": 3}, "frames/000001.json")

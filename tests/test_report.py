@@ -27,13 +27,12 @@ import pytest
 from fusion_core.cli import main
 from fusion_core.evaluation import frame_overlaps
 from fusion_core.evaluation.rules import EVALUATED_CLASSES
-from fusion_core.fusion.record import result_to_dict
-from fusion_core.kitti import KittiDataset, write_results
+from fusion_core.kitti import KittiDataset
 from fusion_core.model import Boxes3D, Detections2D, FusedObject, FusionResult, Provenance, Rule
 from fusion_core.report import build_report, frame_job
 from fusion_core.report.findings import Kind, frame_findings
 from fusion_core.report.metrics import criterion_named, precision_recall, within_range
-from fusion_core.sources.coco_json import write_detections
+from fusion_core.runs import RunFolder
 
 FRAMES = ("000001", "000008", "000010")
 CHROMIUM_FLAGS = [
@@ -78,6 +77,7 @@ def _fused_objects(frame_id: str, labels: Boxes3D) -> list[tuple[Boxes3D, Rule, 
 
 def write_run(dataset: KittiDataset, out: Path) -> None:
     """A `fusion-review run` output folder for FRAMES (see the module docstring)."""
+    run = RunFolder.create(out)
     for frame_id in FRAMES:
         frame, labels = dataset.frame(frame_id), dataset.labels(frame_id)
         lidar = replace(_evaluated(labels), score=np.full(len(_evaluated(labels)), 0.8))
@@ -104,16 +104,8 @@ def write_run(dataset: KittiDataset, out: Path) -> None:
                 )
             )
         result = FusionResult(frame_id, tuple(objects), ())
-        write_results(out / "fused" / f"{frame_id}.txt", result.boxes())
-        write_results(out / "baseline" / f"{frame_id}.txt", lidar)
-        (out / "frames").mkdir(parents=True, exist_ok=True)
-        (out / "frames" / f"{frame_id}.json").write_text(json.dumps(result_to_dict(result)))
-        write_detections(
-            out / "camera" / f"{frame_id}.json", _masks(frame, lidar), frame.image_shape
-        )
-    (out / "run.json").write_text(
-        json.dumps({"camera": "test masks", "lidar": "test labels", "frame_ids": list(FRAMES)})
-    )
+        run.write_frame(frame, _masks(frame, lidar), lidar, result)
+    run.write_manifest({"camera": "test masks", "lidar": "test labels", "frame_ids": list(FRAMES)})
 
 
 def _masks(frame, boxes: Boxes3D) -> Detections2D:
@@ -134,8 +126,9 @@ def report(dataset, tmp_path_factory):
     """(run folder, report folder, index path), the report built once, 3D view included."""
     root = tmp_path_factory.mktemp("report")
     write_run(dataset, root / "run")
-    index = build_report(dataset.root, root / "run", root / "out", workers=1, progress=False)
-    return root / "run", root / "out", index
+    report = build_report(dataset.root, root / "run", root / "out", workers=1, progress=False)
+    assert report.failed == ()
+    return root / "run", root / "out", report.index
 
 
 def test_findings_name_each_kind_of_failure(dataset):
@@ -353,13 +346,13 @@ def test_chromium_check_catches_a_missing_image(report, tmp_path):
 
 
 def _corrupt_record(run: Path) -> Path:
-    path = run / "frames" / "000008.json"
+    path = RunFolder(run).record_path("000008")
     path.write_text('{"frame_id": "000008", "objects": [')
     return path
 
 
 def _box_not_an_object(run: Path) -> Path:
-    path = run / "frames" / "000008.json"
+    path = RunFolder(run).record_path("000008")
     record = json.loads(path.read_text())
     record["objects"][0]["box"] = [1.0, 2.0]
     path.write_text(json.dumps(record))
@@ -367,7 +360,7 @@ def _box_not_an_object(run: Path) -> Path:
 
 
 def _no_frames_folder(run: Path) -> Path:
-    shutil.rmtree(run / "frames")
+    shutil.rmtree(RunFolder(run).record_path("000008").parent)
     return run
 
 
@@ -375,11 +368,11 @@ def _no_frames_folder(run: Path) -> Path:
     ("damage", "workers", "problem"),
     [
         (_corrupt_record, "2", ":1: not JSON"),  # raised in a worker process
-        (_box_not_an_object, "1", ": not a fusion record"),
+        (_box_not_an_object, "1", ": not a frame record"),
         (_no_frames_folder, "1", ": not a `fusion-review run` output folder"),
     ],
 )
-def test_report_cli_names_the_bad_file_in_one_line(
+def test_report_cli_fail_fast_names_the_bad_file_in_one_line(
     dataset, report, tmp_path, capsys, damage, workers, problem
 ):
     run = tmp_path / "run"
@@ -387,13 +380,39 @@ def test_report_cli_names_the_bad_file_in_one_line(
     path = damage(run)
     code = main(
         ["report", str(dataset.root), "--results", str(run), "--out", str(tmp_path / "r")]
-        + ["--no-3d", "--workers", workers]
+        + ["--no-3d", "--workers", workers, "--fail-fast"]
     )
     err = capsys.readouterr().err
     assert code == 2 and "Traceback" not in err
     assert err.splitlines()[-1].startswith(f"fusion-review: error: {path}{problem}")
     if damage is _no_frames_folder:
         assert "no frames/" in err
+
+
+REASON = "Expecting value"  # json's message for the cut-off record of _corrupt_record
+
+
+def test_report_goes_on_past_a_bad_frame_and_retries_it(dataset, report, tmp_path, capsys):
+    run, out = tmp_path / "run", tmp_path / "r"
+    shutil.copytree(report[0], run)
+    record = RunFolder(run).record_path("000008")
+    good = record.read_text()
+    _corrupt_record(run)
+    args = ["report", str(dataset.root), "--results", str(run), "--out", str(out), "--no-3d"]
+    assert main(args) == 1
+    failures = [line for line in capsys.readouterr().err.splitlines() if "failed" in line]
+    assert failures == [f"fusion-review: frame 000008 failed: {record}:1: not JSON: {REASON}"]
+    index = (out / "index.html").read_text()
+    assert "Frames that failed" in index and f"{record}:1: not JSON" in index
+    for frame_id in ("000001", "000010"):
+        assert (out / "frames" / f"{frame_id}.json").is_file()  # rendered, stamped
+    assert "could not be read" in (out / "frames" / "000008.html").read_text()
+    assert not (out / "frames" / "000008.json").exists()
+
+    record.write_text(good)  # fixed: the next report renders it
+    assert main(args) == 0
+    assert (out / "frames" / "000008.json").is_file()
+    assert "Frames that failed" not in (out / "index.html").read_text()
 
 
 def test_report_names_no_absolute_path_and_works_when_moved(report, dataset, tmp_path):

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 
 from fusion_core.evaluation import CRITERIA
@@ -27,6 +28,12 @@ def register(subparsers) -> None:
     parser.add_argument("--workers", type=int, default=1, help="processes (default 1)")
     parser.add_argument("--force", action="store_true", help="render frames already rendered")
     parser.add_argument(
+        "--fail-fast",
+        action="store_true",
+        help="stop at the first frame that cannot be read or rendered (default: report it, go "
+        "on, exit with status 1)",
+    )
+    parser.add_argument(
         "--no-3d",
         dest="scene3d",
         action="store_false",
@@ -50,7 +57,7 @@ def register(subparsers) -> None:
 def report(args: argparse.Namespace) -> int:
     from fusion_core.report import build_report
 
-    index = build_report(
+    written = build_report(
         args.dataset,
         args.results,
         args.out,
@@ -60,6 +67,9 @@ def report(args: argparse.Namespace) -> int:
         scene3d=args.scene3d,
         criterion=args.criterion,
         gallery_limit=args.gallery_limit,
+        fail_fast=args.fail_fast,
     )
-    print(f"report: {index}")
-    return 0
+    print(f"report: {written.index}")
+    for failure in written.failed:
+        print(f"fusion-review: {failure.line()}", file=sys.stderr)
+    return 1 if written.failed else 0

@@ -1,47 +1,32 @@
 """``fusion-review run DATASET --camera SPEC --lidar SPEC --out DIR``: fuse a dataset's frames.
 
-Per frame NNNNNN it writes, each file atomically:
+It writes a run folder (:mod:`fusion_core.runs.folder`): per frame NNNNNN the frame record
+``frames/NNNNNN.json`` (the FusionResult with provenance and dropped candidates, the LiDAR
+boxes), its KITTI exports ``fused/NNNNNN.txt`` and ``baseline/NNNNNN.txt`` and the camera
+detections ``camera/NNNNNN.json`` (the spec ``file2d:DIR/camera`` reads them back), each file
+atomically; and the run manifest ``run.json``: the config (``--config``, default
+``resources/configs/paper.toml``, with any ``--set SECTION.KEY=VALUE`` applied), the source
+specs, the frame ids and the frames that failed.
 
-* ``DIR/fused/NNNNNN.txt``: the fused objects, a KITTI result file;
-* ``DIR/baseline/NNNNNN.txt``: the LiDAR stream alone, a KITTI result file;
-* ``DIR/camera/NNNNNN.json``: the camera detections (COCO-style JSON, RLE masks; the spec
-  ``file2d:DIR/camera`` reads them back);
-* ``DIR/frames/NNNNNN.json``: the FusionResult with provenance and dropped candidates
-  (:func:`fusion_core.fusion.record.result_to_dict`);
-
-and ``DIR/run.json``: the config (``--config``, default ``resources/configs/paper.toml``, with
-any ``--set SECTION.KEY=VALUE`` applied), the source specs and the frame ids. A rerun skips the
-frames whose four files all exist (``--force`` redoes them); it refuses an output folder made
-with another config or other sources, which would mix two setups in one result set.
+A rerun skips the frames whose files all exist and tries the failed ones again (``--force``
+redoes all); it refuses an output folder made with another config or other sources, which would
+mix two setups in one result set. A frame that cannot be read or processed is reported and the
+run goes on, ending with exit status 1; ``--fail-fast`` stops at it (exit status 2).
 """
 
 from __future__ import annotations
 
 import argparse
-import json
-import multiprocessing
+import sys
 import tomllib
-from concurrent.futures import ProcessPoolExecutor
-from dataclasses import dataclass, fields, is_dataclass
+from dataclasses import fields, is_dataclass
 from pathlib import Path
 
-from tqdm import tqdm
-
-from fusion_core.config import (
-    PAPER_CONFIG,
-    FusionConfig,
-    config_to_dict,
-    load_config,
-    with_overrides,
-)
-from fusion_core.errors import ConfigError, DatasetError, InputFileError
-from fusion_core.fusion import fuse, result_to_dict
+from fusion_core.config import PAPER_CONFIG, FusionConfig, load_config, with_overrides
+from fusion_core.errors import ConfigError, DatasetError
 from fusion_core.fusion.engine import class_priors
-from fusion_core.io_utils import atomic_write_text
-from fusion_core.kitti import KittiDataset, write_results
-from fusion_core.sources import camera_source, coco_json, lidar_source
-
-OUTPUTS = (("fused", ".txt"), ("baseline", ".txt"), ("camera", ".json"), ("frames", ".json"))
+from fusion_core.kitti import KittiDataset
+from fusion_core.runs import RunSetup, fuse_frames
 
 
 def register(subparsers) -> None:
@@ -70,50 +55,26 @@ def register(subparsers) -> None:
     parser.add_argument("--out", required=True, type=Path, help="output folder")
     parser.add_argument("--workers", type=int, default=1, help="processes (default 1)")
     parser.add_argument("--force", action="store_true", help="redo frames already written")
+    parser.add_argument(
+        "--fail-fast",
+        action="store_true",
+        help="stop at the first frame that cannot be read or processed (default: record it in "
+        "run.json, go on, exit with status 1)",
+    )
     parser.set_defaults(func=run)
-
-
-@dataclass(frozen=True, slots=True)
-class RunSetup:
-    """What one run fuses: the dataset, the two source specs and the config."""
-
-    dataset_root: str
-    split: str | None
-    camera: str
-    lidar: str
-    config: FusionConfig
-    out: Path
 
 
 def run(args: argparse.Namespace) -> int:
     config = with_settings(load_config(args.config or PAPER_CONFIG), args.set)
     class_priors(config)  # a missing or incomplete priors file fails before anything is written
-    if args.workers < 1:
-        raise ConfigError(f"--workers: expected a positive number, got {args.workers}")
     dataset = KittiDataset(args.dataset, split=args.split)
     frame_ids = _selected_ids(dataset, args.frames)
     setup = RunSetup(str(dataset.root), args.split, args.camera, args.lidar, config, args.out)
-    _start_worker(setup)  # builds both sources: a bad spec fails before anything is written
-    _write_run_record(setup, frame_ids, args.force)
-    todo = [i for i in frame_ids if args.force or not frame_done(args.out, i)]
-    skipped = len(frame_ids) - len(todo)
-    with tqdm(total=len(todo), unit="frame", desc="fusion") as progress:
-        if args.workers == 1 or len(todo) <= 1:
-            for frame_id in todo:
-                _process(frame_id)
-                progress.update()
-        else:
-            # spawn, not fork: a forked child inherits ONNX Runtime's thread pool locked
-            with ProcessPoolExecutor(
-                args.workers,
-                mp_context=multiprocessing.get_context("spawn"),
-                initializer=_start_worker,
-                initargs=(setup,),
-            ) as pool:
-                for _ in pool.map(_process, todo):
-                    progress.update()
-    print(f"fused {len(todo)} frames into {args.out} ({skipped} already done)")
-    return 0
+    outcome = fuse_frames(setup, frame_ids, args.workers, args.force, args.fail_fast)
+    print(f"fused {outcome.fused} frames into {args.out} ({outcome.skipped} already done)")
+    for failure in outcome.failed:
+        print(f"fusion-review: {failure.line()}", file=sys.stderr)
+    return 1 if outcome.failed else 0
 
 
 def with_settings(config: FusionConfig, settings: list[str]) -> FusionConfig:
@@ -139,17 +100,6 @@ def with_settings(config: FusionConfig, settings: list[str]) -> FusionConfig:
         raise ConfigError(f"--set: {exc}") from None
 
 
-def output_path(out: Path, folder: str, frame_id: str) -> Path:
-    """``out/FOLDER/NNNNNN.txt|.json``: one of a frame's files of :data:`OUTPUTS`."""
-    suffix = dict(OUTPUTS)[folder]
-    return Path(out) / folder / f"{frame_id}{suffix}"
-
-
-def frame_done(out: Path, frame_id: str) -> bool:
-    """Whether all of a frame's output files exist."""
-    return all(output_path(out, folder, frame_id).is_file() for folder, _ in OUTPUTS)
-
-
 def _selected_ids(dataset: KittiDataset, frames: str | None) -> list[str]:
     if frames is None:
         return list(dataset.frame_ids)
@@ -166,68 +116,3 @@ def _selected_ids(dataset: KittiDataset, frames: str | None) -> list[str]:
     if not ids:
         raise ConfigError(f"--frames: expected comma-separated frame ids, got {frames!r}")
     return ids
-
-
-def _write_run_record(setup: RunSetup, frame_ids: list[str], force: bool) -> None:
-    record = {
-        "dataset": setup.dataset_root,
-        "split": setup.split,
-        "camera": setup.camera,
-        "lidar": setup.lidar,
-        "config": config_to_dict(setup.config),
-        "frame_ids": frame_ids,
-    }
-    path = setup.out / "run.json"
-    if path.is_file() and not force:
-        previous = _read_run_record(path)
-        for key in ("camera", "lidar", "config"):
-            if previous.get(key) != record[key]:
-                raise ConfigError(
-                    f"{path}: this folder holds a run with another {key}; use --force to "
-                    "redo it with the new setup, or another --out"
-                )
-        record["frame_ids"] = sorted(set(previous.get("frame_ids", [])) | set(frame_ids))
-    atomic_write_text(path, json.dumps(record, indent=2) + "\n")
-
-
-def _read_run_record(path: Path) -> dict:
-    """The ``run.json`` of an earlier run in the same output folder."""
-    hint = "use --force to redo the run, or another --out"
-    try:
-        record = json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise InputFileError(path, f"not a run record ({exc}); {hint}") from None
-    if not isinstance(record, dict):
-        raise InputFileError(path, f"not a run record (expected a JSON object); {hint}")
-    return record
-
-
-_WORKER: dict = {}
-
-
-def _start_worker(setup: RunSetup) -> None:
-    """Per process: the dataset and both sources, built once."""
-    _WORKER.update(
-        setup=setup,
-        dataset=KittiDataset(setup.dataset_root, split=setup.split),
-        camera=camera_source(setup.camera),
-        lidar=lidar_source(setup.lidar),
-    )
-
-
-def _process(frame_id: str) -> str:
-    setup: RunSetup = _WORKER["setup"]
-    frame = _WORKER["dataset"].frame(frame_id)
-    detections = _WORKER["camera"](frame)
-    boxes = _WORKER["lidar"](frame)
-    result = fuse(frame, detections, boxes, setup.config)
-    out = setup.out
-    write_results(output_path(out, "fused", frame_id), result.boxes())
-    write_results(output_path(out, "baseline", frame_id), boxes)
-    coco_json.write_detections(
-        output_path(out, "camera", frame_id), detections, frame.image_shape, frame_id
-    )
-    atomic_write_text(
-        output_path(out, "frames", frame_id), json.dumps(result_to_dict(result), indent=1) + "\n"
-    )
-    return frame_id

@@ -3,11 +3,9 @@
 :func:`fuse` (:mod:`.engine`) runs them all on one frame: :mod:`.sync` (points in view, ground
 removed), :mod:`.lifting` (a mask's points → a 3D centre, with :mod:`.clustering`'s DBSCAN),
 :mod:`.matching`, :mod:`.combination`, :mod:`.decisions` (rescue, judged by :mod:`.visibility`;
-override, with :mod:`.growth` and :mod:`.pseudo3d`; sizes from :mod:`.priors`), :mod:`.refine`;
-:mod:`.record` turns the result into JSON and back.
+override, with :mod:`.growth` and :mod:`.pseudo3d`; sizes from :mod:`.priors`), :mod:`.refine`.
 """
 
 from fusion_core.fusion.engine import fuse
-from fusion_core.fusion.record import result_from_dict, result_to_dict
 
-__all__ = ["fuse", "result_from_dict", "result_to_dict"]
+__all__ = ["fuse"]

@@ -3,6 +3,6 @@
 :func:`build_report` is what ``fusion-review report`` runs; see :mod:`.layout` for the files.
 """
 
-from fusion_core.report.builder import build_report
+from fusion_core.report.builder import Report, build_report
 
-__all__ = ["build_report"]
+__all__ = ["Report", "build_report"]

@@ -1,21 +1,23 @@
 """``build_report``: every frame of a run rendered and written as it goes, then the summary.
 
-Frames are processed in ``workers`` processes (each with its own Open3D renderer); only each
-frame's small :class:`~fusion_core.report.frame_job.FrameSummary` comes back, so memory stays
-flat however many frames there are. The gallery keeps the ``gallery_limit`` most severe
-findings; the per-frame pages have all of them.
+Frames are processed in ``workers`` processes (each with its own Open3D renderer; the pool of
+:func:`fusion_core.runs.map_frames`); only each frame's small
+:class:`~fusion_core.report.frame_job.FrameSummary` comes back, so memory stays flat however
+many frames there are. The gallery keeps the ``gallery_limit`` most severe findings; the
+per-frame pages have all of them. A frame that cannot be read or rendered gets a page saying
+why, is listed on the index, and is tried again by the next report.
 """
 
 from __future__ import annotations
 
 import heapq
-import multiprocessing
 import os
 from collections import Counter, defaultdict
 from collections.abc import Iterator
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
 from datetime import UTC, datetime
+from functools import partial
+from operator import attrgetter
 from pathlib import Path
 
 from tqdm import tqdm
@@ -32,18 +34,26 @@ from fusion_core.report.findings import Finding, Kind
 from fusion_core.report.frame_job import (
     FrameJob,
     FrameSummary,
+    ReportContext,
     ReportSetup,
     current_stamp,
     process_frame,
-    start_worker,
 )
 from fusion_core.report.html import STYLESHEET, image, link, markdown_to_html, page, table, text
-from fusion_core.report.inputs import RunFolder
 from fusion_core.report.metrics import criterion_named, f1_by_range, precision_recall
-from fusion_core.report.pages import gallery_page
+from fusion_core.report.pages import failed_frame_page, gallery_page
 from fusion_core.report.plots import plot_f1_by_range, plot_precision_recall, plot_score_histograms
+from fusion_core.runs import FrameFailure, RunFolder, map_frames
 
 METHODS = ("baseline", "fused")
+
+
+@dataclass(frozen=True, slots=True)
+class Report:
+    """A written report: its index page, and the frames that could not be read or rendered."""
+
+    index: Path
+    failed: tuple[FrameFailure, ...]
 
 
 @dataclass
@@ -59,6 +69,7 @@ class _Totals:
     rules: Counter = field(default_factory=Counter)  # (rule, class) -> objects
     rule_scores: dict[str, list[float]] = field(default_factory=lambda: defaultdict(list))
     frames: list[tuple] = field(default_factory=list)
+    failed: list[FrameFailure] = field(default_factory=list)
     rendered: int = 0
 
     def add(self, summary: FrameSummary) -> None:
@@ -101,12 +112,15 @@ def build_report(
     criterion: str = "iou_loose",
     gallery_limit: int = 400,
     progress: bool = True,
-) -> Path:
-    """Write the report of the run in ``results`` over ``dataset_root`` into ``out``; return the
-    index page's path. ``labels_dir`` None: the dataset's own labels, where it has them.
+    fail_fast: bool = False,
+) -> Report:
+    """Write the report of the run in ``results`` over ``dataset_root`` into ``out``.
+    ``labels_dir`` None: the dataset's own labels, where it has them.
 
-    Bad input (a folder that is no run, a malformed frame record, frames the dataset lacks)
-    raises a :class:`~fusion_core.errors.FusionReviewError` naming the file.
+    Bad input (a folder that is no run, frames the dataset lacks) raises a
+    :class:`~fusion_core.errors.FusionReviewError` naming the file; so does a frame that cannot
+    be read or rendered (a malformed frame record) when ``fail_fast``, else it is reported in
+    :attr:`Report.failed` and the other frames go on.
     """
     if workers < 1:
         raise ConfigError(f"--workers: expected a positive number, got {workers}")
@@ -141,9 +155,14 @@ def build_report(
         for i, frame_id in enumerate(frame_ids)
     ]
     totals = _Totals(gallery_limit)
+    neighbours = {job.frame_id: job for job in jobs}
     with tqdm(total=len(jobs), unit="frame", desc="report", disable=not progress) as bar:
-        for summary in _summaries(setup, jobs, workers):
-            totals.add(summary)
+        for outcome in _summaries(setup, jobs, workers, fail_fast):
+            if isinstance(outcome, FrameFailure):
+                _write_failed_page(out, outcome, neighbours[outcome.frame_id])
+                totals.failed.append(outcome)
+            else:
+                totals.add(outcome)
             bar.update()
     evaluations = _write_summary(out, totals, chosen)
     entries = totals.gallery_entries()
@@ -151,32 +170,30 @@ def build_report(
     atomic_write_text(out / layout.GALLERY, gallery_page(entries, sum(counts.values()), counts))
     index = out / layout.INDEX
     atomic_write_text(index, _index(setup, run, totals, evaluations, counts, chosen))
-    return index
+    return Report(index, tuple(totals.failed))
 
 
-def _summaries(setup: ReportSetup, jobs: list[FrameJob], workers: int) -> Iterator[FrameSummary]:
-    """Each frame's summary: up-to-date frames here (no rendering), the others in workers."""
-    start_worker(setup)
-    todo = []
-    for job in jobs:
-        stamp = current_stamp(job)
-        if stamp is None:
-            todo.append(job)
-        else:
-            yield process_frame(job, stamp)
-    if not todo:
-        return
-    if workers == 1:
-        yield from map(process_frame, todo)
-        return
-    # spawn: each worker starts clean, with no OpenGL/Vulkan state inherited through fork
-    with ProcessPoolExecutor(
-        min(workers, len(todo)),
-        mp_context=multiprocessing.get_context("spawn"),
-        initializer=start_worker,
-        initargs=(setup,),
-    ) as pool:
-        yield from pool.map(process_frame, todo)
+def _summaries(
+    setup: ReportSetup, jobs: list[FrameJob], workers: int, fail_fast: bool
+) -> Iterator[FrameSummary | FrameFailure]:
+    """Each frame's summary or failure: up-to-date frames here (no rendering), the others in
+    workers."""
+    context = ReportContext.open(setup)
+    here = partial(process_frame, context)
+    stamped = {job.frame_id for job in jobs if current_stamp(context, job) is not None}
+    fresh = [job for job in jobs if job.frame_id in stamped]
+    todo = [job for job in jobs if job.frame_id not in stamped]
+    name = attrgetter("frame_id")
+    yield from map_frames(setup, fresh, 1, fail_fast, frame_id=name, task=here)
+    yield from map_frames(setup, todo, workers, fail_fast, frame_id=name, task=here)
+
+
+def _write_failed_page(out: Path, failure: FrameFailure, job: FrameJob) -> None:
+    """The page of a frame that failed, in place of its own (so its neighbours' links hold);
+    without a stamp, the next report tries the frame again."""
+    (out / layout.frame_stamp(failure.frame_id)).unlink(missing_ok=True)
+    page_text = failed_frame_page(failure.frame_id, failure.message, job.previous_id, job.next_id)
+    atomic_write_text(out / layout.frame_page(failure.frame_id), page_text)
 
 
 def _write_summary(out: Path, totals: _Totals, criterion: Criterion) -> dict | None:
@@ -294,6 +311,16 @@ def _index(
             [(link(layout.frame_page(f), f), n, g, k) for f, n, g, k in totals.frame_rows()],
         ),
     ]
+    failed = totals.failed
+    if failed:
+        body += [
+            "<h2>Frames that failed</h2>",
+            "<p>Not read or rendered, and left out above; the next report tries them again.</p>",
+            table(
+                ["frame", "error"],
+                [(link(layout.frame_page(f.frame_id), f.frame_id), f.message) for f in failed],
+            ),
+        ]
     return page(
         "Fusion review report",
         "\n".join(body),

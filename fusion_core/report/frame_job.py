@@ -1,10 +1,11 @@
 """One frame of a report, as a worker process does it: read, evaluate, render, write.
 
-A frame whose page and images are up to date (same inputs, same options; recorded in its
-``frames/NNNNNN.json`` stamp, :func:`current_stamp`) is not rendered again unless forced; its
-small summary is still recomputed, which is cheap. Nothing but that summary goes back to the
-parent process. Every file is written atomically, the stamp last: a frame cut off half-way has
-no stamp that matches it and is rendered again on the next run.
+:class:`ReportSetup` is the plan of :func:`fusion_core.runs.map_frames`; each process opens its
+:class:`ReportContext` once. A frame whose page and images are up to date (same inputs, same
+options; recorded in its ``frames/NNNNNN.json`` stamp, :func:`current_stamp`) is not rendered
+again unless forced; its small summary is still recomputed, which is cheap. Nothing but that
+summary goes back to the parent process. Every file is written atomically, the stamp last: a
+frame cut off half-way has no stamp that matches it and is rendered again on the next run.
 """
 
 from __future__ import annotations
@@ -12,6 +13,7 @@ from __future__ import annotations
 import hashlib
 import json
 from dataclasses import asdict, dataclass
+from functools import partial
 from pathlib import Path
 
 import cv2
@@ -33,8 +35,8 @@ from fusion_core.render import (
 from fusion_core.render.crop import bev_region, camera_region, crop
 from fusion_core.report import layout
 from fusion_core.report.findings import Finding, frame_findings
-from fusion_core.report.inputs import RunFolder
 from fusion_core.report.pages import frame_page
+from fusion_core.runs import RunFolder
 
 STAMP_VERSION = 1
 JPEG_QUALITY = 88
@@ -56,6 +58,23 @@ class ReportSetup:
     scene3d: bool = True
     force: bool = False
     thumb_px: tuple[int, int] = (240, 150)
+
+    def start(self) -> partial[FrameSummary]:
+        """The task of one process: :func:`process_frame` with this setup's context."""
+        return partial(process_frame, ReportContext.open(self))
+
+
+@dataclass(frozen=True, slots=True)
+class ReportContext:
+    """What one process reports frames with: the setup, the dataset and the run folder."""
+
+    setup: ReportSetup
+    dataset: KittiDataset
+    run: RunFolder
+
+    @classmethod
+    def open(cls, setup: ReportSetup) -> ReportContext:
+        return cls(setup, KittiDataset(setup.dataset_root), RunFolder(setup.results))
 
 
 @dataclass(frozen=True, slots=True)
@@ -87,35 +106,23 @@ class FrameSummary:
     rendered: bool
 
 
-_STATE: dict = {}
-
-
-def start_worker(setup: ReportSetup) -> None:
-    """Per process: the dataset and the run folder, opened once."""
-    _STATE.update(
-        setup=setup, dataset=KittiDataset(setup.dataset_root), run=RunFolder(setup.results)
-    )
-
-
-def current_stamp(job: FrameJob) -> dict | None:
+def current_stamp(context: ReportContext, job: FrameJob) -> dict | None:
     """The frame's stamp if its page and images were rendered from the same inputs and options
-    and are all still there (and rendering is not forced), else None; needs
-    :func:`start_worker` first."""
-    setup: ReportSetup = _STATE["setup"]
+    and are all still there (and rendering is not forced), else None."""
+    setup = context.setup
     if setup.force:
         return None
     stamp = _read_stamp(setup.out / layout.frame_stamp(job.frame_id))
-    if stamp.get("signature") != _signature(job):
+    if stamp.get("signature") != _signature(context, job):
         return None
     return stamp if _outputs_exist(setup.out, job.frame_id, stamp) else None
 
 
-def process_frame(job: FrameJob, stamp: dict | None = None) -> FrameSummary:
-    """Summarise one frame; render its page, views and crops unless ``stamp``, the frame's
-    :func:`current_stamp`, says they are up to date."""
-    setup: ReportSetup = _STATE["setup"]
-    dataset: KittiDataset = _STATE["dataset"]
-    run: RunFolder = _STATE["run"]
+def process_frame(context: ReportContext, job: FrameJob) -> FrameSummary:
+    """Summarise one frame; render its page, views and crops unless its
+    :func:`current_stamp` says they are up to date."""
+    setup, dataset, run = context.setup, context.dataset, context.run
+    stamp = current_stamp(context, job)
     frame = dataset.frame(job.frame_id)
     rendered = stamp is None
     outputs = run.read(frame, with_camera=rendered)  # masks are only drawn
@@ -139,7 +146,7 @@ def process_frame(job: FrameJob, stamp: dict | None = None) -> FrameSummary:
         )
         stamp = {
             "version": STAMP_VERSION,
-            "signature": _signature(job),
+            "signature": _signature(context, job),
             "views": views,
             "finding_views": finding_views,
         }
@@ -206,11 +213,11 @@ def _labels(setup: ReportSetup, dataset: KittiDataset, frame_id: str) -> Boxes3D
     return read_label(path) if path.is_file() else None
 
 
-def _signature(job: FrameJob) -> str:
+def _signature(context: ReportContext, job: FrameJob) -> str:
     """A digest of everything the frame's page depends on: options, neighbours, input files."""
-    setup: ReportSetup = _STATE["setup"]
-    label_path = _label_path(setup, _STATE["dataset"], job.frame_id)
-    inputs = [*_STATE["run"].input_paths(job.frame_id), label_path]
+    setup = context.setup
+    label_path = _label_path(setup, context.dataset, job.frame_id)
+    inputs = [*context.run.input_paths(job.frame_id), label_path]
     files = [(str(p), p.stat().st_mtime_ns, p.stat().st_size) for p in inputs if p.is_file()]
     options = {k: v for k, v in asdict(setup).items() if k not in ("force", "out")}
     document = json.dumps([STAMP_VERSION, options, asdict(job), files], default=str)

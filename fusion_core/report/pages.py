@@ -24,11 +24,6 @@ def frame_page(
     candidates and its findings with their crops. Links are relative to ``frames/``."""
     frame_id = result.frame_id
     up = layout.from_frame_page
-    nav = [link(up(layout.INDEX), "index"), link(up(layout.GALLERY), "gallery")]
-    if previous_id:
-        nav.append(link(f"{previous_id}.html", f"← {previous_id}"))
-    if next_id:
-        nav.append(link(f"{next_id}.html", f"{next_id} →"))
     images = "\n".join(
         image(up(layout.view_image(frame_id, v)), layout.VIEW_TITLES[v], f"view view-{v}").markup
         for v in views
@@ -54,7 +49,29 @@ def frame_page(
         ),
         "</div>",
     ]
+    nav = _frame_nav(previous_id, next_id)
     return page(f"Frame {frame_id}", "\n".join(body), up(layout.STYLESHEET), nav)
+
+
+def failed_frame_page(
+    frame_id: str, message: str, previous_id: str | None, next_id: str | None
+) -> str:
+    """The page of a frame that could not be read or rendered: the error, in place of its own."""
+    body = f"<p>This frame could not be read or rendered:</p>\n<p><code>{text(message)}</code></p>"
+    stylesheet = layout.from_frame_page(layout.STYLESHEET)
+    return page(f"Frame {frame_id}", body, stylesheet, _frame_nav(previous_id, next_id))
+
+
+def _frame_nav(previous_id: str | None, next_id: str | None) -> list[Raw]:
+    """A frame page's links: index, gallery, the previous and next frames (relative to
+    ``frames/``)."""
+    up = layout.from_frame_page
+    nav = [link(up(layout.INDEX), "index"), link(up(layout.GALLERY), "gallery")]
+    if previous_id:
+        nav.append(link(f"{previous_id}.html", f"← {previous_id}"))
+    if next_id:
+        nav.append(link(f"{next_id}.html", f"{next_id} →"))
+    return nav
 
 
 def objects_table(result: FusionResult) -> str:

@@ -1,0 +1,238 @@
+"""A run folder: what ``fusion-review run --out DIR`` writes and what every reader of a run reads.
+
+::
+
+    DIR/
+      run.json             the run manifest: setup, frame ids, the frames that failed
+      frames/NNNNNN.json   the frame record (:mod:`.frame_record`), the source of truth
+      fused/NNNNNN.txt     KITTI result file: export of the record's fused boxes
+      baseline/NNNNNN.txt  KITTI result file: export of the record's LiDAR boxes
+      camera/NNNNNN.json   the camera detections (COCO JSON; the camera spec ``file2d:DIR/camera``)
+      review/NNNNNN.json   the frame's review, kept by the annotation tools
+
+:class:`RunFolder` names every one of these paths; no other module builds them.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Callable
+from dataclasses import dataclass
+from functools import partial
+from pathlib import Path
+
+from fusion_core.errors import InputFileError
+from fusion_core.io_utils import atomic_write_text
+from fusion_core.kitti import read_results, write_results
+from fusion_core.model import Boxes3D, Detections2D, Frame, FusionResult
+from fusion_core.runs.frame_record import FrameRecord
+from fusion_core.runs.pool import FrameFailure
+from fusion_core.sources.coco_json import detections_path, read_detections, write_detections
+
+MANIFEST = "run.json"
+FUSED, BASELINE, CAMERA, FRAMES, REVIEW = "fused", "baseline", "camera", "frames", "review"
+#: the folders of KITTI result files, exports of the frame records
+EXPORTS = (FUSED, BASELINE)
+
+
+@dataclass(frozen=True, slots=True)
+class RunFrame:
+    """One frame's fusion outputs: the fused and baseline (LiDAR stream) boxes (rect, from the
+    frame record at full precision), the FusionResult whose ``lidar_index`` values index
+    ``baseline``, the camera detections (None when not read or not written)."""
+
+    fused: Boxes3D
+    baseline: Boxes3D
+    result: FusionResult
+    camera: Detections2D | None
+
+
+class RunFolder:
+    """The run folder at ``root``. ``RunFolder(root)`` opens an existing one (it must have
+    ``fused/`` and ``frames/``); :meth:`create` one to write into. Every reader raises
+    :class:`InputFileError` naming the file that is missing or malformed."""
+
+    __slots__ = ("root",)
+
+    def __init__(self, root: str | Path):
+        self.root = Path(root)
+        missing = [name for name in (FUSED, FRAMES) if not (self.root / name).is_dir()]
+        if missing:
+            raise InputFileError(
+                self.root,
+                "not a `fusion-review run` output folder: expected fused/ and frames/, "
+                f"no {' or '.join(f'{name}/' for name in missing)}",
+            )
+
+    @classmethod
+    def create(cls, root: str | Path) -> RunFolder:
+        """The run folder to be written at ``root``; nothing is made before the first write."""
+        folder = cls.__new__(cls)
+        folder.root = Path(root)
+        return folder
+
+    @classmethod
+    def of_export(cls, folder: str | Path) -> tuple[RunFolder, str] | None:
+        """(run folder, ``FUSED`` or ``BASELINE``) when ``folder`` is a run folder's export of
+        KITTI result files, else None (any other folder of result files)."""
+        folder = Path(folder)
+        run = folder.parent
+        if folder.name in EXPORTS and (run / FRAMES).is_dir() and (run / MANIFEST).is_file():
+            return cls(run), folder.name
+        return None
+
+    # -- paths -------------------------------------------------------------------------------
+
+    @property
+    def manifest_path(self) -> Path:
+        return self.root / MANIFEST
+
+    @property
+    def camera_dir(self) -> Path:
+        """The camera detections' folder (a ``file2d:`` source reads it back)."""
+        return self.root / CAMERA
+
+    def record_path(self, frame_id: str) -> Path:
+        return self.root / FRAMES / f"{frame_id}.json"
+
+    def export_path(self, export: str, frame_id: str) -> Path:
+        """``fused/NNNNNN.txt`` or ``baseline/NNNNNN.txt`` (``export`` one of :data:`EXPORTS`)."""
+        if export not in EXPORTS:
+            raise ValueError(f"export {export!r}: expected one of {EXPORTS}")
+        return self.root / export / f"{frame_id}.txt"
+
+    def camera_path(self, frame_id: str) -> Path:
+        return detections_path(self.camera_dir, frame_id)
+
+    def review_path(self, frame_id: str) -> Path:
+        """Where the annotation tools keep the frame's review."""
+        return self.root / REVIEW / f"{frame_id}.json"
+
+    def input_paths(self, frame_id: str) -> list[Path]:
+        """The files a run writes for one frame, which its readers depend on (for staleness
+        checks): fused and baseline exports, frame record, camera detections."""
+        return [
+            self.export_path(FUSED, frame_id),
+            self.export_path(BASELINE, frame_id),
+            self.record_path(frame_id),
+            self.camera_path(frame_id),
+        ]
+
+    # -- frames ------------------------------------------------------------------------------
+
+    def frame_ids(self) -> list[str]:
+        """The ids of the frames with a fused result file, sorted."""
+        ids = sorted(path.stem for path in (self.root / FUSED).glob("*.txt"))
+        if not ids:
+            raise InputFileError(self.root / FUSED, "no result files (NNNNNN.txt) in it")
+        return ids
+
+    def frame_done(self, frame_id: str) -> bool:
+        """Whether all of a frame's files exist."""
+        return all(path.is_file() for path in self.input_paths(frame_id))
+
+    def write_frame(
+        self, frame: Frame, detections: Detections2D, lidar: Boxes3D, result: FusionResult
+    ) -> None:
+        """Write one frame's files, each atomically: the exports and camera detections, then
+        the record. A redone frame loses its old record first, so that a frame cut off
+        half-way is never done."""
+        frame_id = frame.frame_id
+        self.record_path(frame_id).unlink(missing_ok=True)
+        write_results(self.export_path(FUSED, frame_id), result.boxes())
+        write_results(self.export_path(BASELINE, frame_id), lidar)
+        write_detections(self.camera_path(frame_id), detections, frame.image_shape, frame_id)
+        atomic_write_text(self.record_path(frame_id), FrameRecord(result, lidar).to_json())
+
+    def discard_frame(self, frame_id: str) -> None:
+        """Remove a frame's files (a frame that failed: none of an earlier run's are left)."""
+        for path in self.input_paths(frame_id):
+            path.unlink(missing_ok=True)
+
+    def read_record(self, frame_id: str) -> FrameRecord:
+        """The frame's record; its ``frame_id`` must be the file's."""
+        path = self.record_path(frame_id)
+        if not path.is_file():
+            raise InputFileError(path, "missing: every fused frame needs its record")
+        record = FrameRecord.from_dict(_read_json(path), source=str(path))
+        if record.result.frame_id != frame_id:
+            raise InputFileError(
+                path, f"frame_id {record.result.frame_id!r}: expected {frame_id!r}"
+            )
+        return record
+
+    def exported_boxes(self, frame_id: str, export: str) -> Boxes3D:
+        """The boxes of the frame's ``export`` file, at the record's full precision.
+
+        A version-1 record holds no LiDAR boxes: its baseline export is then read (empty
+        when absent).
+        """
+        record = self.read_record(frame_id)
+        if export == FUSED:
+            return record.result.boxes()
+        return self._baseline(record)
+
+    def read(self, frame: Frame, with_camera: bool = True) -> RunFrame:
+        """The frame's outputs (the camera detections only ``with_camera``, and when written)."""
+        record = self.read_record(frame.frame_id)
+        camera = None
+        camera_path = self.camera_path(frame.frame_id)
+        if with_camera and camera_path.is_file():
+            camera = read_detections(camera_path, frame.image_shape)
+        return RunFrame(record.result.boxes(), self._baseline(record), record.result, camera)
+
+    def _baseline(self, record: FrameRecord) -> Boxes3D:
+        if record.lidar is not None:
+            return record.lidar
+        path = self.export_path(BASELINE, record.result.frame_id)
+        return read_results(path) if path.is_file() else Boxes3D.empty()
+
+    # -- the run manifest --------------------------------------------------------------------
+
+    def manifest(self) -> dict:
+        """The run manifest ``run.json`` (setup, frame ids, failed frames); empty if absent."""
+        path = self.manifest_path
+        if not path.is_file():
+            return {}
+        try:
+            return _read_json(path)
+        except InputFileError as error:
+            raise InputFileError(path, f"not a run manifest ({error.problem})") from None
+
+    #: the name the first readers used; the same as :meth:`manifest`
+    run_record = manifest
+
+    def write_manifest(self, manifest: dict) -> None:
+        atomic_write_text(self.manifest_path, json.dumps(manifest, indent=2) + "\n")
+
+    def failed_frames(self) -> list[FrameFailure]:
+        """The frames the manifest lists as failed, in its order."""
+        try:
+            return [FrameFailure.from_dict(f) for f in self.manifest().get("failed", [])]
+        except (AttributeError, KeyError, TypeError) as exc:
+            raise InputFileError(
+                self.manifest_path, f"failed: expected a list of failed frames ({exc})"
+            ) from None
+
+
+def recorded_boxes(results_dir: str | Path) -> Callable[[str], Boxes3D] | None:
+    """A frame's boxes from the frame records (picklable) when ``results_dir`` is a run folder's
+    ``fused/`` or ``baseline/``, else None: the KITTI files are all there is."""
+    export = RunFolder.of_export(results_dir)
+    if export is None:
+        return None
+    run, name = export
+    return partial(run.exported_boxes, export=name)
+
+
+def _read_json(path: Path) -> dict:
+    """The JSON object in ``path``; :class:`InputFileError` naming it when it holds none."""
+    try:
+        document = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError) as error:
+        raise InputFileError(path, f"cannot read it: {error}") from None
+    except json.JSONDecodeError as error:
+        raise InputFileError(path, f"not JSON: {error.msg}", line=error.lineno) from None
+    if not isinstance(document, dict):
+        raise InputFileError(path, f"expected a JSON object, found a {type(document).__name__}")
+    return document

@@ -1,0 +1,156 @@
+"""The frame record (``frames/NNNNNN.json`` of a run folder) ⇄ :class:`FrameRecord`.
+
+The record is the one source of truth of a frame's fusion: the fused boxes and the LiDAR boxes at
+full precision, the provenance and the dropped candidates. The KITTI files ``fused/NNNNNN.txt``
+and ``baseline/NNNNNN.txt`` are exports of it, rounded as KITTI files are. Floats stay floats,
+NaN becomes null, enums their values; :meth:`FrameRecord.from_dict` restores an equal record.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass, fields
+from typing import Any
+
+import numpy as np
+
+from fusion_core.errors import InputFileError
+from fusion_core.model import (
+    Boxes3D,
+    Candidate,
+    FusedObject,
+    FusionResult,
+    Provenance,
+    Refinement,
+    Rule,
+)
+
+#: 2 added ``lidar``, the LiDAR boxes; a version-1 record has the rest of the same layout.
+FORMAT_VERSION = 2
+READ_VERSIONS = (1, 2)
+
+
+@dataclass(frozen=True, slots=True)
+class FrameRecord:
+    """One frame's fusion: its result and the LiDAR boxes it fused (rect frame, as the LiDAR
+    source gave them, before score calibration; ``provenance.lidar_index`` indexes them).
+
+    ``lidar`` is None in a version-1 record, which did not keep them.
+    """
+
+    result: FusionResult
+    lidar: Boxes3D | None
+
+    def to_dict(self) -> dict[str, Any]:
+        """The record as nested dicts, lists, strings, numbers and None (``json.dumps``-ready)."""
+        record = _result_to_dict(self.result)
+        if self.lidar is None:
+            record["format_version"] = 1  # as read: a version-1 record stays one
+        else:
+            record["lidar"] = [_box_to_dict(self.lidar[i]) for i in range(len(self.lidar))]
+        return record
+
+    def to_json(self) -> str:
+        """The text of a ``frames/NNNNNN.json`` file."""
+        return json.dumps(self.to_dict(), indent=1) + "\n"
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any], source: str = "frame record") -> FrameRecord:
+        """The record of :meth:`to_dict`'s output; ``source`` names the file in errors."""
+        try:
+            version = data.get("format_version")
+            if version not in READ_VERSIONS:
+                raise ValueError(f"format_version {version!r}, expected one of {READ_VERSIONS}")
+            lidar = None
+            if version >= 2:
+                lidar = Boxes3D.concatenate([_box_from_dict(b) for b in data["lidar"]])
+            return cls(_result_from_dict(data, source), lidar)
+        except (AttributeError, KeyError, TypeError, ValueError) as exc:
+            raise _not_a_record(source, exc) from None
+
+
+def _result_to_dict(result: FusionResult) -> dict[str, Any]:
+    return {
+        "format_version": FORMAT_VERSION,
+        "frame_id": result.frame_id,
+        "objects": [_object_to_dict(o) for o in result.objects],
+        "dropped": [_plain(Candidate, c) for c in result.dropped],
+    }
+
+
+def _result_from_dict(data: dict[str, Any], source: str) -> FusionResult:
+    try:
+        objects = tuple(_object_from_dict(o) for o in data["objects"])
+        dropped = tuple(Candidate(**c) for c in data["dropped"])
+        return FusionResult(str(data["frame_id"]), objects, dropped)
+    except (AttributeError, KeyError, TypeError, ValueError) as exc:
+        raise _not_a_record(source, exc) from None
+
+
+def _not_a_record(source: str, exc: Exception) -> InputFileError:
+    return InputFileError(source, f"not a frame record ({type(exc).__name__}: {exc})")
+
+
+def _object_to_dict(obj: FusedObject) -> dict[str, Any]:
+    provenance = _plain(Provenance, obj.provenance)
+    provenance["rule"] = str(obj.provenance.rule)
+    if obj.provenance.refinement is not None:
+        provenance["refinement"] = _plain(Refinement, obj.provenance.refinement)
+    return {
+        "object_id": obj.object_id,
+        "box": _box_to_dict(obj.box),
+        "provenance": provenance,
+    }
+
+
+def _object_from_dict(data: dict[str, Any]) -> FusedObject:
+    p = dict(data["provenance"])
+    p["rule"] = Rule(p["rule"])
+    if p.get("lifted_center") is not None:
+        p["lifted_center"] = tuple(float(v) for v in p["lifted_center"])
+    if p.get("refinement") is not None:
+        p["refinement"] = Refinement(**p["refinement"])
+    return FusedObject(int(data["object_id"]), _box_from_dict(data["box"]), Provenance(**p))
+
+
+def _box_to_dict(box: Boxes3D) -> dict[str, Any]:
+    """One box (a length-1 :class:`Boxes3D`) as a dict of its fields."""
+    return {f.name: _json_value(getattr(box, f.name)[0]) for f in fields(Boxes3D)}
+
+
+def _box_from_dict(data: dict[str, Any]) -> Boxes3D:
+    b = {k: _from_json(v) for k, v in data.items()}
+    return Boxes3D.create(
+        [b["class_name"]],
+        b["location"],
+        b["dimensions"],
+        [b["rotation_y"]],
+        score=[b["score"]],
+        box2d=np.asarray(b["box2d"], np.float64).reshape(1, 4),
+        truncated=[b["truncated"]],
+        occluded=[b["occluded"]],
+        alpha=[b["alpha"]],
+    )
+
+
+def _plain(cls, value) -> dict[str, Any]:
+    return {f.name: _json_value(getattr(value, f.name)) for f in fields(cls)}
+
+
+def _json_value(value):
+    """A JSON-safe copy: arrays and tuples → lists, numpy scalars → Python, NaN → None."""
+    if isinstance(value, np.ndarray | list | tuple):
+        return [_json_value(v) for v in value]
+    if isinstance(value, np.generic):
+        value = value.item()
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value
+
+
+def _from_json(value):
+    """Lists of numbers with None back to float arrays with NaN; other values unchanged."""
+    if isinstance(value, list):
+        return np.array([np.nan if v is None else v for v in value], np.float64)
+    return np.nan if value is None else value

@@ -1,0 +1,145 @@
+"""A run's per-frame pipeline: read the frame, run both sources, fuse, write the frame's files.
+
+:func:`fuse_frames` runs it over a dataset's frames into a run folder, resuming: frames already
+done are skipped, frames that failed before are tried again. A frame that cannot be read or
+processed is recorded in the manifest's ``failed`` list and the others go on (unless
+``fail_fast``); a frame that succeeds leaves that list.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+from tqdm import tqdm
+
+from fusion_core.config import FusionConfig, config_to_dict
+from fusion_core.errors import ConfigError, InputFileError
+from fusion_core.fusion import fuse
+from fusion_core.kitti import KittiDataset
+from fusion_core.runs.folder import RunFolder
+from fusion_core.runs.pool import FrameFailure, map_frames
+from fusion_core.sources import camera_source, lidar_source
+
+#: the manifest keys a resumed run must share with the run that made the folder
+SETUP_KEYS = ("camera", "lidar", "config")
+
+
+@dataclass(frozen=True, slots=True)
+class RunSetup:
+    """What one run fuses, and where: the dataset, the two source specs, the config, the
+    output folder. A :class:`~fusion_core.runs.pool.FramePlan`."""
+
+    dataset_root: str
+    split: str | None
+    camera: str
+    lidar: str
+    config: FusionConfig
+    out: Path
+
+    def start(self) -> FrameFuser:
+        return FrameFuser(self)
+
+
+class FrameFuser:
+    """One process's fusion of frames: the dataset, both sources and the run folder, built once
+    (a bad source spec raises here)."""
+
+    def __init__(self, setup: RunSetup):
+        self.setup = setup
+        self.dataset = KittiDataset(setup.dataset_root, split=setup.split)
+        self.camera = camera_source(setup.camera)
+        self.lidar = lidar_source(setup.lidar)
+        self.folder = RunFolder.create(setup.out)
+
+    def __call__(self, frame_id: str) -> str:
+        """Fuse one frame and write its files; its id back."""
+        frame = self.dataset.frame(frame_id)
+        detections = self.camera(frame)
+        boxes = self.lidar(frame)
+        result = fuse(frame, detections, boxes, self.setup.config)
+        self.folder.write_frame(frame, detections, boxes, result)
+        return frame_id
+
+
+@dataclass(frozen=True, slots=True)
+class RunOutcome:
+    """What :func:`fuse_frames` did: frames fused, frames skipped as done, frames that failed."""
+
+    fused: int
+    skipped: int
+    failed: tuple[FrameFailure, ...]
+
+
+def fuse_frames(
+    setup: RunSetup,
+    frame_ids: list[str],
+    workers: int = 1,
+    force: bool = False,
+    fail_fast: bool = False,
+    progress: bool = True,
+) -> RunOutcome:
+    """Fuse ``frame_ids`` into ``setup.out`` in ``workers`` processes.
+
+    The sources are built before anything is written; a folder holding a run of another setup
+    is refused (:class:`ConfigError`) unless ``force``, which also redoes done frames.
+    """
+    if workers < 1:
+        raise ConfigError(f"--workers: expected a positive number, got {workers}")
+    fuser = setup.start()  # a bad spec fails before anything is written
+    folder = fuser.folder
+    manifest, failed_before = _begin(setup, folder, frame_ids, force)
+    retried = {f.frame_id for f in failed_before}
+    todo = [i for i in frame_ids if force or i in retried or not folder.frame_done(i)]
+    failures: list[FrameFailure] = []
+    with tqdm(total=len(todo), unit="frame", desc="fusion", disable=not progress) as bar:
+        for outcome in map_frames(setup, todo, workers, fail_fast, task=fuser):
+            if isinstance(outcome, FrameFailure):
+                folder.discard_frame(outcome.frame_id)
+                failures.append(outcome)
+            bar.update()
+    done = set(todo)
+    failed = [f for f in failed_before if f.frame_id not in done] + failures
+    _write_manifest(folder, manifest, failed)
+    return RunOutcome(len(todo) - len(failures), len(frame_ids) - len(todo), tuple(failures))
+
+
+def _begin(
+    setup: RunSetup, folder: RunFolder, frame_ids: list[str], force: bool
+) -> tuple[dict, list[FrameFailure]]:
+    """The manifest of this run, written before any frame (the setup and the frame ids, with
+    those of the earlier runs into the folder unless ``force``), and the frames that failed in
+    those runs."""
+    manifest = {
+        "dataset": setup.dataset_root,
+        "split": setup.split,
+        "camera": setup.camera,
+        "lidar": setup.lidar,
+        "config": config_to_dict(setup.config),
+        "frame_ids": frame_ids,
+    }
+    failed: list[FrameFailure] = []
+    if not force and folder.manifest_path.is_file():
+        try:
+            previous = folder.manifest()
+            failed = folder.failed_frames()
+        except InputFileError as error:
+            hint = "use --force to redo the run, or another --out"
+            raise InputFileError(error.path, f"{error.problem}; {hint}") from None
+        for key in SETUP_KEYS:
+            if previous.get(key) != manifest[key]:
+                raise ConfigError(
+                    f"{folder.manifest_path}: this folder holds a run with another {key}; use "
+                    "--force to redo it with the new setup, or another --out"
+                )
+        manifest["frame_ids"] = sorted(set(previous.get("frame_ids", [])) | set(frame_ids))
+    _write_manifest(folder, manifest, failed)
+    return manifest, failed
+
+
+def _write_manifest(folder: RunFolder, manifest: dict, failed: list[FrameFailure]) -> None:
+    """``manifest`` with its ``failed`` list (left out when no frame failed)."""
+    if failed:
+        failed = sorted(failed, key=lambda f: f.frame_id)
+        manifest = {**manifest, "failed": [f.to_dict() for f in failed]}
+    folder.write_manifest(manifest)
