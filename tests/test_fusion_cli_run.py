@@ -77,6 +77,29 @@ def test_the_kitti_files_are_the_records_rounded(run_dir):
         np.testing.assert_array_equal(run.exported_boxes("000134", export).array7, boxes.array7)
 
 
+def test_eval_of_a_run_export_reads_the_frame_records(run_dir, kitti_root, tmp_path):
+    """The KITTI files of a run are exports: emptied, the run is still evaluated on its
+    records, while the same files outside a run folder are all there is."""
+    labels = str(kitti_root / "reduced" / "training" / "label_2")
+    copy = tmp_path / "run"
+    shutil.copytree(run_dir, copy)
+    for export in ("fused", "baseline"):
+        RunFolder(copy).export_path(export, "000134").write_text("")
+    plain = tmp_path / "plain"
+    shutil.copytree(RunFolder(copy).export_path("fused", "000134").parent, plain)
+    figures = {}
+    for name, folder in (
+        ("run", RunFolder(run_dir).export_path("fused", "000134").parent),
+        ("emptied run", RunFolder(copy).export_path("fused", "000134").parent),
+        ("plain", plain),
+    ):
+        assert main(["eval", str(folder), "--gt", labels, "--json", str(tmp_path / "e.json")]) == 0
+        car = json.loads((tmp_path / "e.json").read_text())["paper_metrics"]["iou_loose"]["Car"]
+        figures[name] = car
+    assert figures["emptied run"] == figures["run"] and figures["run"]["tp"] > 0
+    assert figures["plain"]["tp"] == 0
+
+
 def test_rerun_skips_done_frames_and_force_redoes_them(run_dir, specs, capsys):
     fused = RunFolder(run_dir).export_path("fused", "000134")
     before = fused.stat().st_mtime_ns

@@ -14,6 +14,7 @@ from fusion_core.evaluation.evaluate import evaluate_folder
 from fusion_core.evaluation.report import write_json
 from fusion_core.evaluation.rules import EVALUATED_CLASSES
 from fusion_core.evaluation.tables import evaluation_markdown
+from fusion_core.runs import recorded_boxes
 
 
 def register(subparsers) -> None:
@@ -60,7 +61,8 @@ def add_common_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def evaluate_results(args: argparse.Namespace, results_dir: str | Path) -> dict:
-    """The evaluation JSON of one results folder under the shared options."""
+    """The evaluation JSON of one results folder under the shared options; a run folder's
+    ``fused/`` or ``baseline/`` is evaluated on its frame records' full-precision boxes."""
     return evaluate_folder(
         results_dir,
         args.gt,
@@ -69,6 +71,7 @@ def evaluate_results(args: argparse.Namespace, results_dir: str | Path) -> dict:
         progress=True,
         min_score=args.min_score,
         classes=args.classes,
+        read_detections=recorded_boxes(results_dir),
     )
 
 

@@ -6,8 +6,9 @@ AP and the paper's metrics are then computed from all frames at once.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from concurrent.futures import ProcessPoolExecutor
+from functools import partial
 from pathlib import Path
 
 from tqdm import tqdm
@@ -18,6 +19,10 @@ from fusion_core.evaluation.overlaps import FrameOverlaps, frame_overlaps
 from fusion_core.evaluation.paper_metrics import paper_metrics
 from fusion_core.evaluation.rules import EVALUATED_CLASSES
 from fusion_core.kitti import read_label, read_results, read_split
+from fusion_core.model import Boxes3D
+
+#: a frame's detections by frame id (picklable: frames are read in worker processes)
+DetectionsReader = Callable[[str], Boxes3D]
 
 CHUNK_FRAMES = 200
 
@@ -48,15 +53,20 @@ def evaluate_folder(
     progress: bool = False,
     min_score: float = 0.0,
     classes: Sequence[str] = EVALUATED_CLASSES,
+    read_detections: DetectionsReader | None = None,
 ) -> dict:
     """Evaluate ``results_dir/NNNNNN.txt`` against ``labels_dir/NNNNNN.txt``.
 
     The frames are those of the ``split`` file, else every result file in ``results_dir``.
+    ``read_detections``: where a frame's detections come from instead of its result file (the
+    same boxes at a higher precision, such as a run's frame records).
     """
     check_classes(classes)
     results_dir, labels_dir = Path(results_dir), resolve_labels_dir(labels_dir)
     frame_ids = evaluation_frame_ids(results_dir, split)
-    frames = load_frame_overlaps(results_dir, labels_dir, frame_ids, workers, progress)
+    frames = load_frame_overlaps(
+        results_dir, labels_dir, frame_ids, workers, progress, read_detections
+    )
     return evaluate_frames(frames, min_score, classes)
 
 
@@ -105,10 +115,13 @@ def load_frame_overlaps(
     frame_ids: Sequence[str],
     workers: int = 1,
     progress: bool = False,
+    read_detections: DetectionsReader | None = None,
 ) -> list[FrameOverlaps]:
-    """Each frame's labels and results read and paired (:func:`frame_overlaps`), in order."""
+    """Each frame's labels and results read and paired (:func:`frame_overlaps`), in order; the
+    results from ``results_dir/NNNNNN.txt`` unless ``read_detections``."""
+    read = read_detections or partial(_read_result_file, results_dir)
     chunks = [
-        (results_dir, labels_dir, list(frame_ids[start : start + CHUNK_FRAMES]))
+        (read, labels_dir, list(frame_ids[start : start + CHUNK_FRAMES]))
         for start in range(0, len(frame_ids), CHUNK_FRAMES)
     ]
     bar = tqdm(total=len(frame_ids), unit="frame", desc="evaluate", disable=not progress)
@@ -129,13 +142,15 @@ def load_frame_overlaps(
     return frames
 
 
-def _load_chunk(chunk: tuple[Path, Path, list[str]]) -> list[FrameOverlaps]:
-    results_dir, labels_dir, frame_ids = chunk
+def _load_chunk(chunk: tuple[DetectionsReader, Path, list[str]]) -> list[FrameOverlaps]:
+    read_detections, labels_dir, frame_ids = chunk
     return [
         frame_overlaps(
-            frame_id,
-            read_label(labels_dir / f"{frame_id}.txt"),
-            read_results(results_dir / f"{frame_id}.txt"),
+            frame_id, read_label(labels_dir / f"{frame_id}.txt"), read_detections(frame_id)
         )
         for frame_id in frame_ids
     ]
+
+
+def _read_result_file(results_dir: Path, frame_id: str) -> Boxes3D:
+    return read_results(results_dir / f"{frame_id}.txt")
