@@ -19,7 +19,7 @@ from fusion_core.evaluation.findings import Finding, Kind, frame_findings
 from fusion_core.kitti import KittiDataset
 from fusion_core.model import Boxes3D, Candidate, Detections2D, Frame, FusedObject, FusionResult
 from fusion_core.render import ViewData
-from fusion_core.report.inputs import RunFolder
+from fusion_core.runs import RunFolder
 
 #: the kinds of finding that are failures against the labels (flagged in the navigator)
 FAILURE_KINDS = (Kind.MISSED, Kind.FALSE_POSITIVE, Kind.CONFUSION, Kind.LOW_IOU)
@@ -130,7 +130,7 @@ class FrameSource:
         self.run = RunFolder(results)
         self.results = Path(results)
         self.frame_ids = self.run.frame_ids()
-        record = self.run.run_record()
+        record = self.run.manifest()
         self.config = config_from_dict(record["config"]) if "config" in record else FusionConfig()
 
     def ground_truth(self, frame_id: str) -> Boxes3D | None:

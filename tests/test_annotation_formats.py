@@ -36,7 +36,7 @@ from fusion_core.evaluation.rules import DIFFICULTIES, EVALUATED_CLASSES, too_ha
 from fusion_core.geometry import iou_2d
 from fusion_core.kitti import read_results
 from fusion_core.model import Boxes3D, Frame
-from fusion_core.report.inputs import RunFolder
+from fusion_core.runs import RunFolder
 
 PROJECT_ROOT = Path(__file__).resolve().parents[1]
 RUN_FRAMES = ("000008", "000010", "000016")
@@ -86,7 +86,7 @@ def reviewed_frames(run_dir, kitti_dataset) -> list[FrameLabels]:
     frames = []
     for frame_id in RUN_FRAMES:
         frame = kitti_dataset.frame(frame_id)
-        labels = labels_from_result(run.result(frame_id))
+        labels = labels_from_result(run.read_record(frame_id).result)
         labels = tuple(
             replace(label, state=states[(i + 3) % len(states)]) for i, label in enumerate(labels)
         )
@@ -457,7 +457,7 @@ def test_export_command_writes_what_eval_and_compare_read(run_dir, kitti_root, t
     run = RunFolder(run_dir)
     for frame_id in RUN_FRAMES:
         exported = read_results(out / "label_2" / f"{frame_id}.txt")
-        fused = run.result(frame_id).boxes()
+        fused = run.read_record(frame_id).result.boxes()
         assert list(exported.class_name) == list(fused.class_name)
         np.testing.assert_allclose(exported.location, fused.location, atol=0.005)
         np.testing.assert_array_equal(exported.score, 1.0)
@@ -468,7 +468,7 @@ def test_export_command_writes_what_eval_and_compare_read(run_dir, kitti_root, t
     assert "exported" in capsys.readouterr().out
     imported = read_openlabel(out / "openlabel.json")
     assert {frame_id: len(labels) for frame_id, labels in imported.frames.items()} == {
-        frame_id: len(run.result(frame_id).objects) for frame_id in RUN_FRAMES
+        frame_id: len(run.read_record(frame_id).result.objects) for frame_id in RUN_FRAMES
     }
 
 

@@ -1,7 +1,7 @@
 """A :class:`FrameReview` ⇄ JSON-safe dicts, at full float precision (NaN as null).
 
 Boxes and provenance have the layout of the fusion record's objects
-(:mod:`fusion_core.fusion.record`); a value read back writes the same JSON again, byte for byte.
+(:mod:`fusion_core.runs.frame_record`); a value read back writes the same JSON again, byte for byte.
 """
 
 from __future__ import annotations
@@ -11,13 +11,13 @@ from typing import Any
 
 from fusion_core.annotation.labels import Label, ReviewState
 from fusion_core.annotation.review import FrameReview, FrameState
-from fusion_core.fusion.record import (
+from fusion_core.model import Candidate
+from fusion_core.runs.frame_record import (
     box_from_dict,
     box_to_dict,
     provenance_from_dict,
     provenance_to_dict,
 )
-from fusion_core.model import Candidate
 
 
 def label_to_dict(label: Label) -> dict[str, Any]:

@@ -31,7 +31,6 @@ same way on a run folder whose fused objects are the run's LiDAR boxes
 
 from __future__ import annotations
 
-import json
 import shutil
 from collections.abc import Sequence
 from concurrent.futures import ProcessPoolExecutor
@@ -59,11 +58,9 @@ from fusion_core.annotation.script import ScriptStep
 from fusion_core.annotation.session import ReviewSession
 from fusion_core.config import FusionConfig
 from fusion_core.errors import ConfigError, FrameLockedError, OperationError, OutputFileError
-from fusion_core.fusion.record import result_to_dict
-from fusion_core.io_utils import atomic_write_text
-from fusion_core.kitti import read_label, read_results, write_results
+from fusion_core.kitti import read_label
 from fusion_core.model import KITTI_CLASSES, Boxes3D, FusedObject, FusionResult, Provenance, Rule
-from fusion_core.report.inputs import RunFolder
+from fusion_core.runs import RunFolder
 
 #: who the effort's corrections are journalled under, unless told otherwise
 EFFORT_ANNOTATOR = "effort"
@@ -331,13 +328,9 @@ def write_baseline_run(run_root: str | Path, out: str | Path) -> Path:
     """Write ``out``: a run folder whose fused objects are the LiDAR boxes of the run folder
     ``run_root`` (its ``baseline/`` files), every one as it is, each a ``rescued`` object; no
     camera detections. Its review is the labelling of the LiDAR stream alone."""
-    run, out = RunFolder(run_root), Path(out)
-    for folder in ("fused", "baseline", "frames"):
-        (out / folder).mkdir(parents=True, exist_ok=True)
-    baseline_run = RunFolder(out)
+    run, baseline_run = RunFolder(run_root), RunFolder.create(out)
     for frame_id in run.frame_ids():
-        source = run.input_paths(frame_id)[1]
-        boxes = read_results(source) if source.is_file() else Boxes3D.empty()
+        boxes = run.exported_boxes(frame_id, "baseline")
         objects = tuple(
             FusedObject(
                 i,
@@ -352,14 +345,9 @@ def write_baseline_run(run_root: str | Path, out: str | Path) -> Path:
             )
             for i in range(len(boxes))
         )
-        result = FusionResult(frame_id, objects, ())
-        fused_path, baseline_path, record_path, _ = baseline_run.input_paths(frame_id)
-        write_results(fused_path, result.boxes())
-        write_results(baseline_path, boxes)
-        atomic_write_text(record_path, json.dumps(result_to_dict(result), indent=1) + "\n")
-    record = {**run.run_record(), "camera": BASELINE_CAMERA}
-    atomic_write_text(out / "run.json", json.dumps(record, indent=2) + "\n")
-    return out
+        baseline_run.write_fusion(FusionResult(frame_id, objects, ()), boxes)
+    baseline_run.write_manifest({**run.manifest(), "camera": BASELINE_CAMERA})
+    return Path(out)
 
 
 def measure_effort(

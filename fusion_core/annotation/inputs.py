@@ -22,7 +22,7 @@ from fusion_core.fusion import FrameFusion
 from fusion_core.geometry import points_in_boxes_rect, velo_to_rect
 from fusion_core.kitti import KittiDataset
 from fusion_core.model import Boxes3D, Detections2D, Frame, FusionResult
-from fusion_core.report.inputs import RunFolder
+from fusion_core.runs import RunFolder
 
 
 @dataclass(frozen=True, slots=True)
@@ -110,7 +110,7 @@ def load_inputs(
     replaces it, for a dataset that has moved).
     """
     run = RunFolder(run_root)
-    record = run.run_record()
+    record = run.manifest()
     record_path = run.root / "run.json"
     missing = [key for key in ("dataset", "camera", "lidar", "config") if key not in record]
     if missing:

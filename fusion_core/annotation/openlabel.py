@@ -38,9 +38,9 @@ from jsonschema.exceptions import best_match
 from fusion_core.annotation.kitti_labels import complete_boxes
 from fusion_core.annotation.labels import Label, ReviewState
 from fusion_core.errors import InputFileError, OpenLabelError
-from fusion_core.fusion.record import provenance_from_dict, provenance_to_dict
 from fusion_core.io_utils import atomic_write_text
 from fusion_core.model import Boxes3D, Detections2D, Frame, Provenance
+from fusion_core.runs.frame_record import provenance_from_dict, provenance_to_dict
 from fusion_core.samples import local_sample_root
 
 SCHEMA_VERSION = "1.0.0"

@@ -23,6 +23,7 @@ from fusion_core.annotation.journal import JournalEntry
 from fusion_core.annotation.review import FrameReview, FrameState
 from fusion_core.errors import ReviewFileError
 from fusion_core.io_utils import atomic_write_text
+from fusion_core.runs import RunFolder
 
 SCHEMA = "fusion-review/review"
 VERSION = 2
@@ -30,7 +31,7 @@ VERSION = 2
 
 def review_path(run_root: str | Path, frame_id: str) -> Path:
     """Where a run folder keeps the review of frame ``frame_id``."""
-    return Path(run_root) / "review" / f"{frame_id}.json"
+    return RunFolder.create(run_root).review_path(frame_id)
 
 
 def lock_path(review_file: Path) -> Path:

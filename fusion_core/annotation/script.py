@@ -17,7 +17,7 @@ from fusion_core.annotation.operations import Operation, operation_from_dict
 from fusion_core.annotation.session import ReviewSession
 from fusion_core.errors import FrameLockedError, InputFileError, OperationError
 from fusion_core.io_utils import atomic_write_text
-from fusion_core.report.inputs import RunFolder
+from fusion_core.runs import RunFolder
 
 
 @dataclass(frozen=True, slots=True)

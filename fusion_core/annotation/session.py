@@ -52,7 +52,7 @@ from fusion_core.annotation.review_file import (
 )
 from fusion_core.errors import FrameLockedError, OperationError, StaleReviewError
 from fusion_core.model import Candidate
-from fusion_core.report.inputs import RunFolder
+from fusion_core.runs import RunFolder
 
 
 def default_annotator() -> str:
@@ -348,7 +348,7 @@ def labels_as_they_stand(
     holds now raises :class:`~fusion_core.errors.StaleReviewError`."""
     path = review_path(run_root, frame_id)
     if not path.exists():
-        return FrameReview.start(RunFolder(run_root).result(frame_id)).labels
+        return FrameReview.start(RunFolder(run_root).read_record(frame_id).result).labels
     stored = read_review(path)
     if stored.made_from is not None:
         _check_made_from(stored, load_inputs(run_root, frame_id, dataset_root)[1])

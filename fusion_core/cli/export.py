@@ -27,7 +27,7 @@ from fusion_core.annotation.openlabel import FrameLabels, sample_schema_path, wr
 from fusion_core.annotation.session import labels_as_they_stand
 from fusion_core.errors import DatasetError
 from fusion_core.kitti import KittiDataset
-from fusion_core.report.inputs import RunFolder
+from fusion_core.runs import RunFolder
 
 FORMATS = ("kitti", "openlabel")
 
@@ -57,7 +57,7 @@ def register(subparsers) -> None:
 
 def export(args: argparse.Namespace) -> int:
     run = RunFolder(args.run)
-    dataset_root = args.dataset or run.run_record().get("dataset")
+    dataset_root = args.dataset or run.manifest().get("dataset")
     if not dataset_root:
         raise DatasetError(f"{args.run / 'run.json'}: names no dataset; give --dataset")
     dataset = KittiDataset(dataset_root)
