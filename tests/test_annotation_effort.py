@@ -16,8 +16,9 @@ from fusion_core.annotation.effort import KIND_OF, measure_effort, write_baselin
 from fusion_core.annotation.review_file import read_review, review_path
 from fusion_core.annotation.session import labels_as_they_stand
 from fusion_core.cli import main
-from fusion_core.kitti import read_label, read_results, write_results
+from fusion_core.kitti import read_label, read_results
 from fusion_core.model import KITTI_CLASSES, Boxes3D, Rule
+from fusion_core.runs import RunFolder
 
 FRAMES = ("000008", "000010")
 
@@ -183,7 +184,8 @@ def test_each_kind_of_error_gets_its_one_correction(review_run, kitti_dataset, g
             extra,
         ]
     )
-    write_results(run / "baseline" / "000010.txt", lidar)
+    folder = RunFolder(run)
+    folder.write_fusion(folder.read_record("000010").result, lidar)
     effort = measure_effort(run, gt_dir, tmp_path / "out")
     frame = next(f for f in effort.baseline if f.frame_id == "000010")
     moved, relabelled, far = kept.index(1), kept.index(3), len(kept)
@@ -202,7 +204,7 @@ def test_each_kind_of_error_gets_its_one_correction(review_run, kitti_dataset, g
 def test_the_baseline_run_holds_the_lidar_boxes_as_labels(review_run, tmp_path):
     baseline = write_baseline_run(review_run, tmp_path / "baseline")
     for frame_id in FRAMES:
-        boxes = read_results(review_run / "baseline" / f"{frame_id}.txt")
+        boxes = RunFolder(review_run).exported_boxes(frame_id, "baseline")  # full precision
         labels = labels_as_they_stand(baseline, frame_id)
         assert len(labels) == len(boxes) > 0
         assert [lb.provenance.lidar_index for lb in labels] == list(range(len(boxes)))

@@ -8,6 +8,7 @@ the package imports only the parts :data:`LAYERS` puts below it.
 
 from __future__ import annotations
 
+import ast
 from collections.abc import Mapping
 from pathlib import Path
 
@@ -41,14 +42,6 @@ LAYERS: dict[str, set[str]] = {
     "fusion_core.geometry": {"fusion_core.calibration"},
     "fusion_core.calibration": set(),
     "fusion_core.errors": set(),
-}
-
-#: Arrows the architecture forbids that today's code still draws, each being removed on another
-#: branch: fusion's steps import the clusters detector's ground plane and box fitting (they move
-#: to the point-cloud layer), and render's view data imports evaluation's DontCare and class
-#: helpers (they move to classes.py). Empty this set once those branches are merged; the test
-#: below fails for an entry that is no longer drawn.
-KNOWN_UPWARD_ARROWS: set[tuple[str, str]] = {
 }
 
 #: (importer, imported) parts that must never meet whatever LAYERS says
@@ -89,8 +82,25 @@ def test_every_module_has_its_place_in_the_layers(graph):
     assert set().union(*LAYERS.values()) <= set(LAYERS)
 
 
+#: the one door from fusion_core to the reviewer: the ``review`` subcommand, which imports the
+#: application (and so Qt) inside the function that runs it, never at module level
+REVIEWER_ENTRY = "fusion_core.cli.review"
+
+
 def test_fusion_core_imports_no_qt_and_not_the_reviewer(graph):
-    assert {m: sorted(t & QT_MODULES) for m, t in graph.items() if t & QT_MODULES} == {}
+    reaching = {m: sorted(t & QT_MODULES) for m, t in graph.items() if t & QT_MODULES}
+    assert reaching == {REVIEWER_ENTRY: ["reviewer"]}
+    module = ast.parse((PACKAGE_DIR / "cli" / "review.py").read_text(encoding="utf-8"))
+    top_level = [
+        node
+        for node in module.body
+        if isinstance(node, ast.Import | ast.ImportFrom)
+        and any(
+            (getattr(node, "module", None) or alias.name).split(".")[0] in QT_MODULES
+            for alias in node.names
+        )
+    ]
+    assert top_level == []
 
 
 def test_nothing_imports_the_cli_but_the_cli(graph):
@@ -107,12 +117,7 @@ def test_no_import_cycle(graph):
 
 def test_no_arrow_points_upward(graph):
     arrows = upward_arrows(graph, LAYERS, FORBIDDEN)
-    assert {a: m for a, m in arrows.items() if a not in KNOWN_UPWARD_ARROWS} == {}
-
-
-def test_the_known_upward_arrows_are_still_drawn(graph):
-    """An arrow fixed elsewhere must leave KNOWN_UPWARD_ARROWS, so that it cannot come back."""
-    assert KNOWN_UPWARD_ARROWS <= set(upward_arrows(graph, LAYERS, FORBIDDEN))
+    assert arrows == {}
 
 
 def test_the_architecture_doc_draws_the_imports_as_they_are():
