@@ -3,7 +3,7 @@
 Every import statement counts, at module level or inside a function (a lazy import is still an
 arrow). ``python scripts/import_graph.py`` prints the arrows between the parts of
 ``fusion_core`` that ``docs/architecture.md`` draws (one line per part: what it imports);
-``tests/test_architecture.py`` checks the same graph against the architecture's rules.
+``tests/core/test_architecture.py`` checks the same graph against the architecture's rules.
 """
 
 from __future__ import annotations

@@ -19,7 +19,7 @@ from fusion_core.annotation.session import ReviewSession
 from fusion_core.cli import main
 from fusion_core.errors import FrameLockedError
 
-PROJECT_ROOT = Path(__file__).resolve().parents[1]
+PROJECT_ROOT = Path(__file__).resolve().parents[2]
 
 FRAME = "000008"
 

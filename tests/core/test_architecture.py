@@ -15,7 +15,7 @@ from pathlib import Path
 import pytest
 from import_graph import dependency_lines, find_cycle, import_graph, part_of, reachable
 
-PROJECT_ROOT = Path(__file__).resolve().parents[1]
+PROJECT_ROOT = Path(__file__).resolve().parents[2]
 PACKAGE_DIR = PROJECT_ROOT / "fusion_core"
 
 #: part → the parts directly below it; a part may import what it reaches through them. This is

@@ -38,7 +38,7 @@ from fusion_core.kitti import read_results
 from fusion_core.model import Boxes3D, Frame
 from fusion_core.runs import RunFolder
 
-PROJECT_ROOT = Path(__file__).resolve().parents[1]
+PROJECT_ROOT = Path(__file__).resolve().parents[2]
 RUN_FRAMES = ("000008", "000010", "000016")
 EXAMPLES = ("openlabel100_kitti_tracking_0003.json", "openlabel100_test_cuboids.json")
 
