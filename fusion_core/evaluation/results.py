@@ -182,13 +182,16 @@ class Evaluation:
 
 @dataclass(frozen=True, slots=True)
 class Comparison:
-    """A baseline's and the fusion's evaluations on the same frames."""
+    """A baseline's and the fusion's evaluations on the same frames, and that of the reviewed
+    labels where there are reviews (its JSON key only then)."""
 
     baseline: Evaluation
     fused: Evaluation
+    reviewed: Evaluation | None = None
 
     def to_json(self) -> dict[str, dict]:
-        return {"baseline": self.baseline.to_json(), "fused": self.fused.to_json()}
+        methods = {"baseline": self.baseline, "fused": self.fused, "reviewed": self.reviewed}
+        return {name: e.to_json() for name, e in methods.items() if e is not None}
 
 
 def write_json(path: str | Path, result: Evaluation | Comparison) -> Path:

@@ -4,8 +4,10 @@ Frames are processed in ``workers`` processes (each with its own Open3D renderer
 :func:`fusion_core.runs.map_frames`); only each frame's small
 :class:`~fusion_core.report.frame_job.FrameSummary` comes back, so memory stays flat however
 many frames there are. The gallery keeps the ``gallery_limit`` most severe findings; the
-per-frame pages have all of them. A frame that cannot be read or rendered gets a page saying
-why, is listed on the index, and is tried again by the next report.
+per-frame pages have all of them. A frame that cannot be read or rendered (or whose review file
+is corrupt or stale) gets a page saying why, is listed on the index, and is tried again by the
+next report. Where any frame of the run has a review, the index shows the review progress and
+the reviewed labels are evaluated beside the baseline and the fusion.
 """
 
 from __future__ import annotations
@@ -43,9 +45,12 @@ from fusion_core.report.html import REPORT_CSS, image, link, markdown_to_html, p
 from fusion_core.report.metrics import criterion_named, f1_by_range, precision_recall
 from fusion_core.report.pages import failed_frame_page, gallery_page
 from fusion_core.report.plots import plot_f1_by_range, plot_precision_recall, plot_score_histograms
+from fusion_core.report.reviews import ReviewProgress, run_has_reviews
 from fusion_core.runs import FrameFailure, RunFolder, map_frames
 
 METHODS = ("baseline", "fused")
+#: The method of the reviewed labels, evaluated where the run has reviews.
+REVIEWED = "reviewed"
 
 
 @dataclass(frozen=True, slots=True)
@@ -58,12 +63,13 @@ class Report:
 
 @dataclass
 class _Totals:
-    """What the report aggregates over frames: small records only."""
+    """What the report aggregates over frames: small records only. ``review`` None: the run
+    has no reviews."""
 
     gallery_limit: int
-    overlaps: dict[str, list[FrameOverlaps]] = field(
-        default_factory=lambda: {m: [] for m in METHODS}
-    )
+    review: ReviewProgress | None = None
+    overlaps: dict[str, list[FrameOverlaps]] = field(default_factory=lambda: defaultdict(list))
+    review_states: dict[str, str] = field(default_factory=dict)  # frame id -> frame state
     gallery: list = field(default_factory=list)  # heap of (severity, order, entry)
     kinds: Counter = field(default_factory=Counter)
     rules: Counter = field(default_factory=Counter)  # (rule, class) -> objects
@@ -73,10 +79,13 @@ class _Totals:
     rendered: int = 0
 
     def add(self, summary: FrameSummary) -> None:
-        for method in METHODS:
+        for method in (*METHODS, REVIEWED):
             overlaps = getattr(summary, method)
             if overlaps is not None:
                 self.overlaps[method].append(overlaps)
+        if self.review is not None and summary.review is not None:
+            self.review.add(summary.review)
+            self.review_states[summary.frame_id] = summary.review.frame_state.value
         for k, (finding, views) in enumerate(
             zip(summary.findings, summary.finding_views, strict=True)
         ):
@@ -93,6 +102,10 @@ class _Totals:
             (summary.frame_id, summary.fused_count, summary.label_count, len(summary.findings))
         )
         self.rendered += summary.rendered
+
+    @property
+    def methods(self) -> tuple[str, ...]:
+        return METHODS if self.review is None else (*METHODS, REVIEWED)
 
     def frame_rows(self) -> list[tuple]:
         return sorted(self.frames)
@@ -137,6 +150,7 @@ def build_report(
             f"(first: {unknown[0]})"
         )
     out = Path(out)
+    reviews = run_has_reviews(run, frame_ids)
     setup = ReportSetup(
         dataset.root,
         run.root,
@@ -144,6 +158,7 @@ def build_report(
         out,
         scene3d,
         force,
+        reviews=reviews,
     )
     atomic_write_text(out / layout.STYLESHEET, REPORT_CSS)
     jobs = [
@@ -154,7 +169,7 @@ def build_report(
         )
         for i, frame_id in enumerate(frame_ids)
     ]
-    totals = _Totals(gallery_limit)
+    totals = _Totals(gallery_limit, ReviewProgress() if reviews else None)
     neighbours = {job.frame_id: job for job in jobs}
     with tqdm(total=len(jobs), unit="frame", desc="report", disable=not progress) as bar:
         for outcome in _summaries(setup, jobs, workers, fail_fast):
@@ -198,23 +213,25 @@ def _write_failed_page(out: Path, failure: FrameFailure, job: FrameJob) -> None:
 
 def _write_summary(out: Path, totals: _Totals, criterion: Criterion) -> Comparison | None:
     """The compare JSON and the plots; None when no frame had labels."""
-    scores = {m: _scores_by_class(totals.overlaps[m]) for m in METHODS}
+    methods = totals.methods
+    scores = {m: _scores_by_class(totals.overlaps[m]) for m in methods}
     plot_score_histograms(scores, totals.rule_scores, out / layout.plot("scores"))
     if not totals.overlaps["fused"]:
         return None
     comparison = Comparison(
         baseline=evaluate_frames(totals.overlaps["baseline"]),
         fused=evaluate_frames(totals.overlaps["fused"]),
+        reviewed=evaluate_frames(totals.overlaps[REVIEWED]) if REVIEWED in methods else None,
     )
     write_json(out / layout.SUMMARY, comparison)
     title = f"{criterion.name}: {criterion.description}"
     plot_precision_recall(
-        {m: precision_recall(totals.overlaps[m], criterion) for m in METHODS},
+        {m: precision_recall(totals.overlaps[m], criterion) for m in methods},
         title,
         out / layout.plot("precision_recall"),
     )
     plot_f1_by_range(
-        {m: f1_by_range(totals.overlaps[m], criterion) for m in METHODS},
+        {m: f1_by_range(totals.overlaps[m], criterion) for m in methods},
         title,
         out / layout.plot("f1_by_range"),
     )
@@ -236,6 +253,34 @@ def _relative(path: str | Path, report_dir: Path) -> str:
         return os.path.relpath(Path(path).resolve(), report_dir.resolve())
     except ValueError:  # on another drive (Windows): no relative path exists
         return str(path)
+
+
+def _review_progress(progress: ReviewProgress, frames: int) -> list[str]:
+    """The index's review section: frames by state, labels by state, corrections, annotators."""
+    rest = ""
+    if progress.reviewed_frames < frames:
+        rest = "; the rest stand unreviewed, their labels the fused objects"
+    return [
+        "<h2>Review</h2>",
+        f"<p>{progress.reviewed_frames} of {frames} frames have a review{rest}. Corrections are "
+        "the review journals' entries, by operation.</p>",
+        '<div class="tables">',
+        table(["frame state", "frames"], sorted(progress.frame_states.items())),
+        table(["label state", "labels"], sorted(progress.label_states.items())),
+        table(["correction", "count"], progress.operations.most_common()),
+        table(["annotator", "operations"], progress.annotators.most_common()),
+        "</div>",
+    ]
+
+
+def _frames_table(totals: _Totals) -> str:
+    """The index's frames, with each one's review state where the run has reviews."""
+    header = ["frame", "fused objects", "labelled objects", "findings"]
+    rows = [(link(layout.frame_page(f), f), n, g, k) for f, n, g, k in totals.frame_rows()]
+    if totals.review is None:
+        return table(header, rows)
+    states = [totals.review_states[f] for f, *_ in totals.frame_rows()]
+    return table([*header, "review"], [(*row, s) for row, s in zip(rows, states, strict=True)])
 
 
 def _index(
@@ -269,16 +314,26 @@ def _index(
         "<p>Folders are given relative to this report's folder.</p>",
         table(["setting", "value"], setup_rows),
     ]
-    body.append("<h2>Baseline (LiDAR stream) against fusion</h2>")
+    if totals.review is not None:
+        body += _review_progress(totals.review, len(totals.frames))
+    if totals.review is None:
+        body.append("<h2>Baseline (LiDAR stream) against fusion</h2>")
+    else:
+        body.append("<h2>Baseline (LiDAR stream), fusion and reviewed labels</h2>")
     if comparison is None:
         body.append("<p>No frame has labels: no evaluation.</p>")
     else:
         body.append(f"<p>Also as JSON: {link(layout.SUMMARY, layout.SUMMARY).markup}.</p>")
-        body.append(
-            markdown_to_html(
-                evaluation_markdown({"baseline": comparison.baseline, "fused": comparison.fused})
+        if comparison.reviewed is not None:
+            body.append(
+                "<p>The reviewed labels are those <code>fusion-review export --format kitti"
+                "</code> writes, evaluated over every frame: a frame without a review counts "
+                "with its fused objects as they stand.</p>"
             )
-        )
+        methods = {"baseline": comparison.baseline, "fused": comparison.fused}
+        if comparison.reviewed is not None:
+            methods[REVIEWED] = comparison.reviewed
+        body.append(markdown_to_html(evaluation_markdown(methods)))
     classes = sorted({c for _, c in totals.rules})
     rules = sorted({r for r, _ in totals.rules})
     body += [
@@ -307,10 +362,7 @@ def _index(
     body += [
         "</div>",
         "<h2>Frames</h2>",
-        table(
-            ["frame", "fused objects", "labelled objects", "findings"],
-            [(link(layout.frame_page(f), f), n, g, k) for f, n, g, k in totals.frame_rows()],
-        ),
+        _frames_table(totals),
     ]
     failed = totals.failed
     if failed:

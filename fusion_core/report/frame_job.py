@@ -2,10 +2,11 @@
 
 :class:`ReportSetup` is the plan of :func:`fusion_core.runs.map_frames`; each process opens its
 :class:`ReportContext` once. A frame whose page and images are up to date (same inputs, same
-options; recorded in its ``frames/NNNNNN.json`` stamp, :func:`current_stamp`) is not rendered
-again unless forced; its small summary is still recomputed, which is cheap. Nothing but that
-summary goes back to the parent process. Every file is written atomically, the stamp last: a
-frame cut off half-way has no stamp that matches it and is rendered again on the next run.
+options, same review file; recorded in its ``frames/NNNNNN.json`` stamp, :func:`current_stamp`)
+is not rendered again unless forced; its small summary is still recomputed, which is cheap.
+Nothing but that summary goes back to the parent process. Every file is written atomically,
+the stamp last: a frame cut off half-way has no stamp that matches it and is rendered again on
+the next run.
 """
 
 from __future__ import annotations
@@ -36,6 +37,7 @@ from fusion_core.render import (
 from fusion_core.render.crop import bev_region, camera_region, crop
 from fusion_core.report import layout
 from fusion_core.report.pages import frame_page
+from fusion_core.report.reviews import FrameReviewSummary, frame_review
 from fusion_core.runs import RunFolder
 
 STAMP_VERSION = 1
@@ -48,7 +50,8 @@ class ReportSetup:
 
     ``labels_dir`` None: the dataset's own labels. ``scene3d``: render the 3D view (and 3D
     crops). ``force``: render frames that are up to date too. ``thumb_px``: (width, height) of a
-    gallery crop, pixels.
+    gallery crop, pixels. ``reviews``: the run has reviews; evaluate the reviewed labels of
+    every frame too.
     """
 
     dataset_root: Path
@@ -58,6 +61,7 @@ class ReportSetup:
     scene3d: bool = True
     force: bool = False
     thumb_px: tuple[int, int] = (240, 150)
+    reviews: bool = False
 
     def start(self) -> partial[FrameSummary]:
         """The task of one process: :func:`process_frame` with this setup's context."""
@@ -90,7 +94,9 @@ class FrameJob:
 class FrameSummary:
     """The small record of one frame that the report aggregates.
 
-    ``fused`` / ``baseline``: the evaluation's overlaps (None without labels). ``findings``:
+    ``fused`` / ``baseline`` / ``reviewed``: the evaluation's overlaps (None without labels;
+    ``reviewed`` None too where the run has no reviews). ``review``: where the frame stands in
+    its review (None where the run has no reviews). ``findings``:
     most severe first, with ``finding_views[k]`` the crops written for ``findings[k]``.
     ``rule_scores``: (rule, class, fused score) per fused object. ``rendered``: False when skipped.
     """
@@ -98,6 +104,8 @@ class FrameSummary:
     frame_id: str
     fused: FrameOverlaps | None
     baseline: FrameOverlaps | None
+    reviewed: FrameOverlaps | None
+    review: FrameReviewSummary | None
     findings: tuple[Finding, ...]
     finding_views: tuple[tuple[str, ...], ...]
     rule_scores: tuple[tuple[str, str, float], ...]
@@ -125,8 +133,12 @@ def process_frame(context: ReportContext, job: FrameJob) -> FrameSummary:
     stamp = current_stamp(context, job)
     frame = dataset.frame(job.frame_id)
     rendered = stamp is None
-    outputs = run.read(frame, with_camera=rendered)  # masks are only drawn
+    # masks are drawn, and lend reviewed labels their occlusion
+    outputs = run.read(frame, with_camera=rendered or setup.reviews)
     labels = _labels(setup, dataset, job.frame_id)
+    review, reviewed = None, None
+    if setup.reviews:
+        review, reviewed = frame_review(run, frame, outputs.camera, setup.dataset_root)
     label_count = None if labels is None else int((~class_is(labels.class_name, DONTCARE)).sum())
     findings = sorted(frame_findings(outputs.result, labels), key=lambda f: -f.severity)
     if rendered:
@@ -140,6 +152,7 @@ def process_frame(context: ReportContext, job: FrameJob) -> FrameSummary:
                 views,
                 findings,
                 finding_views,
+                review,
                 job.previous_id,
                 job.next_id,
             ),
@@ -157,6 +170,12 @@ def process_frame(context: ReportContext, job: FrameJob) -> FrameSummary:
         frame_id=job.frame_id,
         fused=None if labels is None else frame_overlaps(job.frame_id, labels, outputs.fused),
         baseline=None if labels is None else frame_overlaps(job.frame_id, labels, outputs.baseline),
+        reviewed=(
+            None
+            if labels is None or reviewed is None
+            else frame_overlaps(job.frame_id, labels, reviewed)
+        ),
+        review=review,
         findings=tuple(findings),
         finding_views=tuple(tuple(v) for v in stamp["finding_views"]),
         rule_scores=tuple(
@@ -214,12 +233,15 @@ def _labels(setup: ReportSetup, dataset: KittiDataset, frame_id: str) -> Boxes3D
 
 
 def _signature(context: ReportContext, job: FrameJob) -> str:
-    """A digest of everything the frame's page depends on: options, neighbours, input files."""
-    setup = context.setup
+    """A digest of everything the frame's page depends on: options, neighbours, input files
+    (its review file among them, where it has one)."""
+    setup, run = context.setup, context.run
     label_path = _label_path(setup, context.dataset, job.frame_id)
-    inputs = [*context.run.input_paths(job.frame_id), label_path]
+    inputs = [*run.input_paths(job.frame_id), label_path, run.review_path(job.frame_id)]
     files = [(str(p), p.stat().st_mtime_ns, p.stat().st_size) for p in inputs if p.is_file()]
-    options = {k: v for k, v in asdict(setup).items() if k not in ("force", "out")}
+    # whether the run has reviews changes the summary only, not a frame's page
+    ignored = ("force", "out", "reviews")
+    options = {k: v for k, v in asdict(setup).items() if k not in ignored}
     document = json.dumps([STAMP_VERSION, options, asdict(job), files], default=str)
     return hashlib.sha256(document.encode()).hexdigest()
 

@@ -126,6 +126,7 @@ th { background: #f0f0f0; } td:first-child, th:first-child { text-align: left; }
 img.view { max-width: 100%; border: 1px solid #999; }
 img.view-bev { height: 640px; } img.view-scene3d { width: 640px; }
 .views { display: flex; flex-wrap: wrap; gap: 8px; align-items: flex-start; }
+.tables { display: flex; flex-wrap: wrap; gap: 24px; align-items: flex-start; }
 .gallery { display: flex; flex-wrap: wrap; gap: 10px; }
 .card { border: 1px solid #bbb; border-radius: 4px; padding: 6px; width: 740px; }
 .card img { width: 240px; height: 150px; margin-right: 2px; border: 1px solid #999; }

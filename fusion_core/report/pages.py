@@ -9,6 +9,7 @@ from fusion_core.model import FusionResult
 from fusion_core.render.style import CLASS_COLOURS, GROUND_TRUTH_COLOUR, Colour
 from fusion_core.report import layout
 from fusion_core.report.html import Raw, image, link, page, table, text
+from fusion_core.report.reviews import FrameReviewSummary
 
 
 def frame_page(
@@ -17,11 +18,13 @@ def frame_page(
     views: Sequence[str],
     findings: Sequence[Finding],
     finding_views: Sequence[Sequence[str]],
+    review: FrameReviewSummary | None,
     previous_id: str | None,
     next_id: str | None,
 ) -> str:
     """The page of one frame: its views, its fused objects with their provenance, the dropped
-    candidates and its findings with their crops. Links are relative to ``frames/``."""
+    candidates, its review (where it has a review file) and its findings with their crops. Links
+    are relative to ``frames/``."""
     frame_id = result.frame_id
     up = layout.from_frame_page
     images = "\n".join(
@@ -41,6 +44,7 @@ def frame_page(
             ["stream", "input", "class", "score", "reason"],
             [(c.stream, c.index, c.class_name, c.score, c.reason) for c in result.dropped],
         ),
+        *(review_section(review) if review is not None and review.has_file else []),
         "<h2>Findings</h2>",
         '<div class="gallery">',
         *(
@@ -51,6 +55,21 @@ def frame_page(
     ]
     nav = _frame_nav(previous_id, next_id)
     return page(f"Frame {frame_id}", "\n".join(body), up(layout.STYLESHEET), nav)
+
+
+def review_section(review: FrameReviewSummary) -> list[str]:
+    """A frame page's review: the frame's state, its labels' states, the corrections by whom."""
+    operations = ", ".join(f"{n} {op}" for op, n in review.operations) or "none"
+    annotators = ", ".join(f"{who} ({n})" for who, n in review.annotators) or "nobody"
+    return [
+        "<h2>Review</h2>",
+        f"<p>Review state: {text(review.frame_state.value)}; journal: {text(operations)}, by "
+        f"{text(annotators)}. Rejected labels are not exported.</p>",
+        table(
+            ["label", "class", "state"],
+            [(label_id, class_name, state.value) for label_id, class_name, state in review.labels],
+        ),
+    ]
 
 
 def failed_frame_page(

@@ -13,7 +13,7 @@ from fusion_core.evaluation.rules import EVALUATED_CLASSES
 from fusion_core.io_utils import atomic_write_bytes
 from fusion_core.report.metrics import RANGE_BANDS_M, F1ByRange, PrecisionRecall
 
-METHOD_COLOURS = {"baseline": "#7f7f7f", "fused": "#1f77b4"}
+METHOD_COLOURS = {"baseline": "#7f7f7f", "fused": "#1f77b4", "reviewed": "#2ca02c"}
 RULE_COLOURS = {
     "matched": "#2ca02c",
     "rescued": "#ff7f0e",
