@@ -1,12 +1,14 @@
-"""Atomic file writes: a temp file in the target's folder, then ``os.replace``."""
+"""Atomic file writes (a temp file in the target's folder, then ``os.replace``), and reading
+the JSON object files we write."""
 
 from __future__ import annotations
 
+import json
 import os
 import tempfile
 from pathlib import Path
 
-from fusion_core.errors import OutputFileError
+from fusion_core.errors import InputFileError, OutputFileError
 
 
 def atomic_write_bytes(path: str | Path, data: bytes) -> Path:
@@ -46,3 +48,18 @@ def atomic_write_text(path: str | Path, text: str) -> Path:
 
 def _write_error(path: Path, error: OSError) -> OutputFileError:
     return OutputFileError(path, f"cannot write the file ({error.strerror or error})")
+
+
+def read_json_object(path: str | Path, error: type[InputFileError] = InputFileError) -> dict:
+    """The JSON object in the file ``path``; ``error`` (an :class:`InputFileError`) naming the
+    file, and the line for bad JSON, when it cannot be read or holds no object."""
+    path = Path(path)
+    try:
+        document = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError) as reason:
+        raise error(path, f"cannot read it: {reason}") from None
+    except json.JSONDecodeError as reason:
+        raise error(path, f"not JSON: {reason.msg}", line=reason.lineno) from None
+    if not isinstance(document, dict):
+        raise error(path, f"expected a JSON object, found a {type(document).__name__}")
+    return document

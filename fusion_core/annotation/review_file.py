@@ -22,7 +22,7 @@ from fusion_core.annotation.inputs import MadeFrom
 from fusion_core.annotation.journal import JournalEntry
 from fusion_core.annotation.review import FrameReview, FrameState
 from fusion_core.errors import ReviewFileError
-from fusion_core.io_utils import atomic_write_text
+from fusion_core.io_utils import atomic_write_text, read_json_object
 from fusion_core.runs import RunFolder
 
 SCHEMA = "fusion-review/review"
@@ -83,14 +83,7 @@ def write_review(
 def read_review(path: str | Path) -> ReviewFile:
     """The review file at ``path``, migrated to the current schema."""
     path = Path(path)
-    try:
-        data = json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError) as error:
-        raise ReviewFileError(path, f"cannot read it ({error})") from None
-    except json.JSONDecodeError as error:
-        raise ReviewFileError(path, f"not JSON: {error.msg}", line=error.lineno) from None
-    if not isinstance(data, dict):
-        raise ReviewFileError(path, f"expected a JSON object, found {type(data).__name__}")
+    data = read_json_object(path, ReviewFileError)
     version = data.get("version")
     if version != 1 and (version != VERSION or data.get("schema") != SCHEMA):
         raise ReviewFileError(

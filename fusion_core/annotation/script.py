@@ -16,7 +16,7 @@ from pathlib import Path
 from fusion_core.annotation.operations import Operation, operation_from_dict
 from fusion_core.annotation.session import ReviewSession
 from fusion_core.errors import FrameLockedError, InputFileError, OperationError
-from fusion_core.io_utils import atomic_write_text
+from fusion_core.io_utils import atomic_write_text, read_json_object
 from fusion_core.runs import RunFolder
 
 
@@ -33,13 +33,8 @@ def read_script(path: str | Path) -> list[ScriptStep]:
     """The steps of a corrections script; :class:`InputFileError` naming the file and the
     operation's index when one is malformed."""
     path = Path(path)
-    try:
-        data = json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError) as error:
-        raise InputFileError(path, f"cannot read it ({error})") from None
-    except json.JSONDecodeError as error:
-        raise InputFileError(path, f"not JSON: {error.msg}", line=error.lineno) from None
-    if not isinstance(data, dict) or not isinstance(data.get("operations"), list):
+    data = read_json_object(path)
+    if not isinstance(data.get("operations"), list):
         raise InputFileError(path, 'expected {"operations": [...]}')
     steps = []
     for index, item in enumerate(data["operations"]):

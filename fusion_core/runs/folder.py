@@ -22,7 +22,7 @@ from functools import partial
 from pathlib import Path
 
 from fusion_core.errors import InputFileError
-from fusion_core.io_utils import atomic_write_text
+from fusion_core.io_utils import atomic_write_text, read_json_object
 from fusion_core.kitti import read_results, write_results
 from fusion_core.model import Boxes3D, Detections2D, Frame, FusionResult
 from fusion_core.runs.frame_record import FrameRecord
@@ -159,7 +159,7 @@ class RunFolder:
         path = self.record_path(frame_id)
         if not path.is_file():
             raise InputFileError(path, "missing: every fused frame needs its record")
-        record = FrameRecord.from_dict(_read_json(path), source=str(path))
+        record = FrameRecord.from_dict(read_json_object(path), source=str(path))
         if record.result.frame_id != frame_id:
             raise InputFileError(
                 path, f"frame_id {record.result.frame_id!r}: expected {frame_id!r}"
@@ -200,7 +200,7 @@ class RunFolder:
         if not path.is_file():
             return {}
         try:
-            return _read_json(path)
+            return read_json_object(path)
         except InputFileError as error:
             raise InputFileError(path, f"not a run manifest ({error.problem})") from None
 
@@ -225,16 +225,3 @@ def recorded_boxes(results_dir: str | Path) -> Callable[[str], Boxes3D] | None:
         return None
     run, name = export
     return partial(run.exported_boxes, export=name)
-
-
-def _read_json(path: Path) -> dict:
-    """The JSON object in ``path``; :class:`InputFileError` naming it when it holds none."""
-    try:
-        document = json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError) as error:
-        raise InputFileError(path, f"cannot read it: {error}") from None
-    except json.JSONDecodeError as error:
-        raise InputFileError(path, f"not JSON: {error.msg}", line=error.lineno) from None
-    if not isinstance(document, dict):
-        raise InputFileError(path, f"expected a JSON object, found a {type(document).__name__}")
-    return document
