@@ -163,11 +163,17 @@ def test_two_workers_write_what_one_does(kitti_root, models_dir, tmp_path):
             str(workers),
         ]
         assert main(args) == 0
+        run = RunFolder(out)
         outputs[workers] = {
             p.relative_to(out).as_posix(): p.read_bytes()
-            for p in sorted(out.rglob("*"))
-            if p.is_file() and p.name != "run.json"
+            for i in frames.split(",")
+            for p in run.input_paths(i)
         }
+        assert sorted(outputs[workers]) == sorted(
+            p.relative_to(out).as_posix()
+            for p in out.rglob("*")
+            if p.is_file() and p != run.manifest_path
+        )  # a frame's files are all there is, with the manifest
     assert len(outputs[1]) == 4 * 3  # fused, baseline, camera, frames for each frame
     assert outputs[2] == outputs[1]
     run = RunFolder(tmp_path / "w1")
@@ -209,15 +215,16 @@ def test_bad_input_is_one_line_and_exit_code_2(kitti_root, tmp_path, capsys, ext
 
 
 @pytest.mark.parametrize("text", ["{not json", "[1, 2]"])
-def test_a_broken_run_record_is_named(run_dir, specs, tmp_path, capsys, text):
+def test_a_broken_run_manifest_is_named(run_dir, specs, tmp_path, capsys, text):
     out = tmp_path / "broken"
+    manifest = RunFolder.create(out).manifest_path
     out.mkdir()
-    (out / "run.json").write_text(text)
+    manifest.write_text(text)
     assert _run(specs, out, camera=f"file2d:{RunFolder(run_dir).camera_dir}") == 2
     error = capsys.readouterr().err
-    assert error.count("\n") == 1 and f"{out / 'run.json'}: not a run manifest" in error
+    assert error.count("\n") == 1 and f"{manifest}: not a run manifest" in error
     assert "use --force" in error
-    assert [p.name for p in out.iterdir()] == ["run.json"]
+    assert list(out.iterdir()) == [manifest]
 
 
 @pytest.fixture
