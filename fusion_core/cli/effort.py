@@ -24,6 +24,7 @@ from fusion_core.annotation.effort import (
     total,
 )
 from fusion_core.annotation.script import apply_script, write_script
+from fusion_core.cli.eval import class_list
 from fusion_core.evaluation.evaluate import resolve_labels_dir
 from fusion_core.io_utils import atomic_write_text
 
@@ -44,7 +45,7 @@ def register(subparsers) -> None:
     )
     parser.add_argument(
         "--classes",
-        type=lambda text: tuple(name.strip() for name in text.split(",") if name.strip()),
+        type=class_list,
         metavar="LIST",
         help="comma-separated classes to correct (default: those of Car,Pedestrian,Cyclist "
         "the run fuses)",

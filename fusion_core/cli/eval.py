@@ -28,6 +28,11 @@ def register(subparsers) -> None:
     parser.set_defaults(func=run)
 
 
+def class_list(text: str) -> tuple[str, ...]:
+    """The class names of a ``--classes`` value: comma-separated, blanks dropped."""
+    return tuple(name.strip() for name in text.split(",") if name.strip())
+
+
 def add_common_arguments(parser: argparse.ArgumentParser) -> None:
     """The options ``eval`` and ``compare`` share."""
     parser.add_argument(
@@ -52,7 +57,7 @@ def add_common_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument(
         "--classes",
-        type=lambda text: tuple(name.strip() for name in text.split(",") if name.strip()),
+        type=class_list,
         default=EVALUATED_CLASSES,
         metavar="LIST",
         help="comma-separated classes to evaluate (default: Car,Pedestrian,Cyclist)",
