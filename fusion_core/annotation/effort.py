@@ -33,7 +33,6 @@ from __future__ import annotations
 
 import shutil
 from collections.abc import Sequence
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, replace
 from pathlib import Path
 
@@ -61,6 +60,7 @@ from fusion_core.errors import ConfigError, FrameLockedError, OperationError, Ou
 from fusion_core.kitti import read_label
 from fusion_core.model import KITTI_CLASSES, Boxes3D, FusedObject, FusionResult, Provenance, Rule
 from fusion_core.runs import RunFolder
+from fusion_core.runs.pool import map_frames
 
 #: who the effort's corrections are journalled under, unless told otherwise
 EFFORT_ANNOTATOR = "effort"
@@ -379,25 +379,33 @@ def measure_effort(
     write_baseline_run(run_root, roots["baseline"])
     config = load_inputs(roots["fused"], frame_ids[0], dataset_root)[0].config
     classes = review_classes(config, classes)
-    jobs = [
-        (side, root, frame_id, labels_dir, classes, annotator, dataset_root)
-        for side, root in roots.items()
-        for frame_id in frame_ids
-    ]
+    plan = _EffortPlan(labels_dir, tuple(classes), annotator, dataset_root)
+    jobs = [(side, root, frame_id) for side, root in roots.items() for frame_id in frame_ids]
     efforts: dict[str, list[FrameEffort]] = {side: [] for side in roots}
-    pool = ProcessPoolExecutor(max_workers=workers) if workers > 1 else None
-    try:
-        done = pool.map(_correct_job, jobs) if pool else map(_correct_job, jobs)
-        bar = tqdm(done, total=len(jobs), unit="frame", desc="effort", disable=not progress)
-        for side, effort in bar:
-            efforts[side].append(effort)
-    finally:
-        if pool:
-            pool.shutdown(cancel_futures=True)
+    done = map_frames(plan, jobs, workers, fail_fast=True, frame_id=lambda job: job[2])
+    for side, effort in tqdm(
+        done, total=len(jobs), unit="frame", desc="effort", disable=not progress
+    ):
+        efforts[side].append(effort)
     return RunEffort(classes, tuple(efforts["baseline"]), tuple(efforts["fused"]))
 
 
-def _correct_job(job: tuple) -> tuple[str, FrameEffort]:
-    side, root, frame_id, labels_dir, classes, annotator, dataset_root = job
-    ground_truth = read_label(labels_dir / f"{frame_id}.txt")
-    return side, correct_frame(root, frame_id, ground_truth, classes, annotator, dataset_root)
+@dataclass(frozen=True, slots=True)
+class _EffortPlan:
+    """The effort of one (side, run folder, frame id) job, in any process of the pool."""
+
+    labels_dir: Path
+    classes: tuple[str, ...]
+    annotator: str
+    dataset_root: str | Path | None
+
+    def start(self):
+        return self.correct
+
+    def correct(self, job: tuple[str, Path, str]) -> tuple[str, FrameEffort]:
+        side, root, frame_id = job
+        ground_truth = read_label(self.labels_dir / f"{frame_id}.txt")
+        effort = correct_frame(
+            root, frame_id, ground_truth, self.classes, self.annotator, self.dataset_root
+        )
+        return side, effort
