@@ -6,7 +6,10 @@ File formats as read here are described in docs/formats.md. Every reader raises 
 
 from __future__ import annotations
 
+import logging
+import math
 import os
+import stat
 import struct
 from collections.abc import Iterator
 from functools import partial
@@ -24,6 +27,8 @@ from fusion_core.errors import (
 )
 from fusion_core.io_utils import atomic_write_text
 from fusion_core.model import Boxes3D, Calibration, Frame
+
+logger = logging.getLogger(__name__)
 
 #: Calibration keys and the number of values each holds (row-major matrices).
 CALIB_SIZES = {
@@ -74,7 +79,8 @@ def read_calib(path: str | Path) -> Calibration:
     """Read a KITTI calib file (``KEY: v1 v2 ...`` lines) into a :class:`Calibration`.
 
     Accepts CRLF line ends, blank lines and the aliases in :data:`CALIB_ALIASES`; extra keys are
-    ignored. Raises :class:`CalibrationError` for a missing key, a wrong count or a non-number.
+    ignored. Raises :class:`CalibrationError` for a missing key, a wrong count, a non-number or a
+    non-finite value (NaN, inf).
     """
     path = Path(path)
     values: dict[str, np.ndarray] = {}
@@ -93,6 +99,9 @@ def read_calib(path: str | Path) -> Calibration:
             raise CalibrationError(
                 path, f"{key}: expected {CALIB_SIZES[key]} values, got {row.size}", number
             )
+        if not np.isfinite(row).all():
+            bad = texts[int(np.flatnonzero(~np.isfinite(row))[0])]
+            raise CalibrationError(path, f"{key}: expected finite numbers, got {bad!r}", number)
         values[key] = row
     for key, size in CALIB_SIZES.items():
         if key not in values:
@@ -103,11 +112,25 @@ def read_calib(path: str | Path) -> Calibration:
 
 
 def read_velodyne(path: str | Path) -> np.ndarray:
-    """Memory-map a velodyne ``.bin`` scan: (N, 4) float32 (x, y, z, reflectance), velo frame."""
+    """Memory-map a velodyne ``.bin`` scan: (N, 4) float32 (x, y, z, reflectance), velo frame.
+
+    Points with a non-finite value (NaN, inf) are left out, with a warning naming the file and
+    how many; the scan is then a copy in memory.
+    """
     path = Path(path)
     if velodyne_point_count(path) == 0:
         return np.zeros((0, 4), np.float32)
-    return np.memmap(path, dtype=np.float32, mode="r").reshape(-1, 4)
+    points = np.memmap(path, dtype=np.float32, mode="r").reshape(-1, 4)
+    finite = np.isfinite(points).all(axis=1)
+    if finite.all():
+        return points
+    logger.warning(
+        "%s: %d of %d points have a non-finite value (NaN or inf); they are left out",
+        path,
+        len(points) - np.count_nonzero(finite),
+        len(points),
+    )
+    return np.ascontiguousarray(points[finite])
 
 
 def velodyne_point_count(path: str | Path) -> int:
@@ -360,11 +383,14 @@ def _read_boxes(path: Path, uniform: bool) -> Boxes3D:
             try:
                 row[index] = float(text)
             except ValueError:
+                row[index] = math.nan
+            if not math.isfinite(row[index]):
                 raise LabelError(
                     path,
-                    f"field {index + 1} ({LABEL_FIELDS[index]}): expected a number, got {text!r}",
+                    f"field {index + 1} ({LABEL_FIELDS[index]}): expected a finite number, "
+                    f"got {text!r}",
                     number,
-                ) from None
+                )
         if not row[2].is_integer():
             raise LabelError(
                 path, f"field 3 (occluded): expected an integer, got {parts[2]!r}", number
@@ -408,11 +434,15 @@ def _read_lines(path: Path, error: type[Exception]) -> list[str]:
 
 def _file_size(path: Path, error: type[Exception]) -> int:
     try:
-        return path.stat().st_size
+        status = path.stat()
     except FileNotFoundError:
         raise _error(error, path, "no such file") from None
     except OSError as exc:
         raise _error(error, path, f"cannot read the file ({exc})") from None
+    if not stat.S_ISREG(status.st_mode):
+        kind = "a directory" if stat.S_ISDIR(status.st_mode) else "not a regular file"
+        raise _error(error, path, f"{kind}, expected a file")
+    return status.st_size
 
 
 def _error(error: type[Exception], path: Path, problem: str) -> Exception:

@@ -26,6 +26,7 @@ as a warning so that a partial run does not pass unnoticed.
 from __future__ import annotations
 
 import logging
+import math
 from collections.abc import Callable
 from dataclasses import replace
 from pathlib import Path
@@ -77,18 +78,32 @@ def read_lidar_boxes(path: str | Path, box_format: str, calib: Calibration) -> B
                 f"expected {LIDAR_FIELDS} fields ({_field_names(box_format)}), got {len(parts)}",
                 number,
             )
-        try:
-            rows.append([float(text) for text in parts[:8]])
-        except ValueError:
-            raise LabelError(
-                path, f"expected numbers in the first 8 fields, got {line.strip()!r}", number
-            ) from None
+        rows.append(_finite_numbers(parts[:8], box_format, path, number))
         names.append(_class_name(parts[8], label_names, path, number))
     if not rows:
         return Boxes3D.empty()
     table = np.asarray(rows, np.float64)
     boxes = to_rect(table[:, :7], calib)
     return Boxes3D.create(names, boxes[:, :3], boxes[:, 3:6], boxes[:, 6], score=table[:, 7])
+
+
+def _finite_numbers(texts: list[str], box_format: str, path: Path, number: int) -> list[float]:
+    """The first fields of a LiDAR box line as floats; :class:`LabelError` naming the field
+    that is not a finite number."""
+    names, values = _field_names(box_format).split(), []
+    for index, text in enumerate(texts):
+        try:
+            value = float(text)
+        except ValueError:
+            value = math.nan
+        if not math.isfinite(value):
+            raise LabelError(
+                path,
+                f"field {index + 1} ({names[index]}): expected a finite number, got {text!r}",
+                number,
+            )
+        values.append(value)
+    return values
 
 
 def _field_names(box_format: str) -> str:

@@ -24,6 +24,7 @@ from fusion_core.kitti import (
     read_label,
     read_results,
     read_velodyne,
+    velodyne_point_count,
     write_label,
     write_results,
 )
@@ -306,6 +307,62 @@ def test_label_non_number(training, tmp_path):
         read_label(path)
     message = str(error.value)
     assert message.startswith(f"{path}:2: ") and "field 13 (y)" in message and "'1.6o'" in message
+
+
+@pytest.mark.parametrize(
+    ("reader", "field", "text"),
+    [(read_label, 12, "nan"), (read_label, 9, "inf"), (read_results, 16, "-inf")],
+)
+def test_label_and_result_non_finite_values_name_line_and_field(
+    training, tmp_path, reader, field, text
+):
+    path = tmp_path / "000008.txt"
+    lines = (training / "label_2" / "000008.txt").read_text().splitlines()
+    rows = [line.split() + ["0.9"] for line in lines]
+    rows[1][field - 1] = text
+    path.write_text("\n".join(" ".join(row) for row in rows))
+    with pytest.raises(LabelError) as error:
+        reader(path)
+    assert str(error.value).startswith(f"{path}:2: field {field} (")
+    assert str(error.value).endswith(f"): expected a finite number, got {text!r}")
+
+
+def test_calib_non_finite_value_names_line_and_key(training, tmp_path):
+    path = tmp_path / "000000.txt"
+    lines = (training / "calib" / "000000.txt").read_text().splitlines()
+    number = next(i for i, line in enumerate(lines) if line.startswith("Tr_velo_to_cam"))
+    lines[number] = lines[number].replace(lines[number].split()[4], "nan", 1)
+    path.write_text("\n".join(lines))
+    with pytest.raises(CalibrationError) as error:
+        read_calib(path)
+    assert str(error.value) == (
+        f"{path}:{number + 1}: Tr_velo_to_cam: expected finite numbers, got 'nan'"
+    )
+
+
+def test_non_finite_scan_points_are_left_out_with_a_warning(training, tmp_path, caplog):
+    points = read_velodyne(training / "velodyne" / "000008.bin")
+    broken = np.array(points)
+    broken[::1000, 0] = np.nan
+    broken[5, 3] = np.inf
+    path = tmp_path / "000008.bin"
+    broken.tofile(path)
+    with caplog.at_level("WARNING", logger="fusion_core.kitti"):
+        read = read_velodyne(path)
+    bad = len(range(0, len(points), 1000)) + 1
+    np.testing.assert_array_equal(read, np.delete(points, [*range(0, len(points), 1000), 5], 0))
+    assert caplog.messages == [
+        f"{path}: {bad} of {len(points)} points have a non-finite value (NaN or inf); "
+        "they are left out"
+    ]
+
+
+def test_a_directory_named_like_a_scan_is_not_a_scan(tmp_path):
+    path = tmp_path / "000001.bin"
+    path.mkdir()
+    for reader in (read_velodyne, velodyne_point_count):
+        with pytest.raises(PointCloudError, match=r"000001\.bin: a directory, expected a file"):
+            reader(path)
 
 
 def test_results_without_score_column_read_as_score_one(training, tmp_path):

@@ -415,6 +415,38 @@ def test_report_goes_on_past_a_bad_frame_and_retries_it(dataset, report, tmp_pat
     assert "Frames that failed" not in (out / "index.html").read_text()
 
 
+def test_report_names_a_non_finite_label_in_one_line_and_leaves_out_non_finite_points(
+    report, kitti_root, tmp_path, capsys, caplog
+):
+    data = tmp_path / "kitti" / "training"
+    for folder, suffix in (("image_2", "png"), ("velodyne", "bin"), ("calib", "txt")):
+        (data / folder).mkdir(parents=True)
+        for frame_id in FRAMES:
+            name = f"{frame_id}.{suffix}"
+            shutil.copyfile(kitti_root / "training" / folder / name, data / folder / name)
+    shutil.copytree(kitti_root / "training" / "label_2", data / "label_2")
+    label = data / "label_2" / "000008.txt"
+    lines = label.read_text().splitlines()
+    lines[0] = " ".join([*lines[0].split()[:11], "nan", *lines[0].split()[12:]])
+    label.write_text("\n".join(lines) + "\n")
+    scan = data / "velodyne" / "000010.bin"
+    points = np.fromfile(scan, np.float32).reshape(-1, 4)
+    points[::500, 2] = np.inf
+    points.tofile(scan)
+
+    out = tmp_path / "r"
+    code = main(["report", str(data.parent), "--results", str(report[0]), "--out", str(out)])
+    err = capsys.readouterr().err
+    assert code == 1 and "Traceback" not in err
+    assert (
+        f"fusion-review: frame 000008 failed: {label}:1: field 12 (x): "
+        "expected a finite number, got 'nan'"
+    ) in err.splitlines()
+    bad = len(range(0, len(points), 500))
+    assert any(m.startswith(f"{scan}: {bad} of {len(points)} points") for m in caplog.messages)
+    assert (out / "frames" / "000010.json").is_file()
+
+
 def test_report_names_no_absolute_path_and_works_when_moved(report, dataset, tmp_path):
     run, out, index = report
     pages = [index, out / "gallery.html", *sorted((out / "frames").glob("*.html"))]

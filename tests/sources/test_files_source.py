@@ -101,7 +101,9 @@ def test_lidar_label_may_be_a_class_name(tmp_path, kitti_dataset):
     ("line", "problem"),
     [
         ("1 2 3 4 5 6 7 0.5", "expected 9 fields"),
-        ("1 2 3 4 5 6 x 0.5 2", "expected numbers"),
+        ("1 2 3 4 5 6 x 0.5 2", r"field 7 \(yaw\): expected a finite number, got 'x'"),
+        ("1 2 3 nan 5 6 7 0.5 2", r"field 4 \(w\): expected a finite number, got 'nan'"),
+        ("1 2 3 4 5 6 7 inf 2", r"field 8 \(score\): expected a finite number, got 'inf'"),
         ("1 2 3 4 5 6 7 0.5 7", "label '7'"),
     ],
 )
