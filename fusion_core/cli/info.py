@@ -1,8 +1,10 @@
-"""``fusion-review info [DATASET] [--split NAME|FILE]``: what a KITTI dataset holds.
+"""``fusion-review info [DATASET] [--split NAME|FILE] [--deep]``: what a KITTI dataset holds.
 
 Prints frames, the ImageSets splits' counts among those frames, ground-truth objects per class,
 image sizes (from the PNG headers) and points per scan (min / median / max, from the velodyne
-file sizes alone). Every calib file is read, so a malformed one is reported like any bad label.
+file sizes alone). Every calib and label file is read, so a malformed one is reported as one
+line; images and scans are only checked by their headers and sizes unless ``--deep``, which
+decodes every image and reads every scan in full.
 """
 
 from __future__ import annotations
@@ -12,7 +14,17 @@ from collections import Counter
 
 import numpy as np
 
-from fusion_core.kitti import KittiDataset, read_split, velodyne_point_count
+from fusion_core.kitti import (
+    KittiDataset,
+    read_image,
+    read_split,
+    read_velodyne,
+    velodyne_point_count,
+)
+
+#: the ``checked`` row: what was read to check the files
+HEADER_CHECK = "calib and label files; images by PNG header, scans by size (--deep: all in full)"
+DEEP_CHECK = "calib, label, image and scan files, all read in full"
 
 
 def register(subparsers) -> None:
@@ -27,6 +39,12 @@ def register(subparsers) -> None:
         help="KITTI root with training/ and ImageSets/, or a folder with calib/ velodyne/ ...",
     )
     parser.add_argument("--split", help="restrict to a split: a name in ImageSets/ or a file")
+    parser.add_argument(
+        "--deep",
+        action="store_true",
+        help="also decode every image and read every scan in full (by default only the image "
+        "headers and the scan sizes are checked)",
+    )
     parser.set_defaults(func=run)
 
 
@@ -37,12 +55,13 @@ def run(args: argparse.Namespace) -> int:
         dataset = sample_dataset(args.split)
     else:
         dataset = KittiDataset(args.dataset, split=args.split)
-    print(format_table(info_rows(dataset)))
+    print(format_table(info_rows(dataset, args.deep)))
     return 0
 
 
-def info_rows(dataset: KittiDataset) -> list[tuple[str, str]]:
-    """(label, value) rows describing the dataset's selected frames."""
+def info_rows(dataset: KittiDataset, deep: bool = False) -> list[tuple[str, str]]:
+    """(label, value) rows describing the dataset's selected frames; ``deep``: every image
+    decoded and every scan read (a file that fails raises its reader's error)."""
     frames = set(dataset.frame_ids)
     rows = [("dataset", str(dataset.root))]
     if dataset.split_path is not None:
@@ -79,6 +98,14 @@ def info_rows(dataset: KittiDataset) -> list[tuple[str, str]]:
                 f"min {min(counts)}, median {int(np.median(counts))}, max {max(counts)}",
             )
         )
+    if deep:
+        images, scans = ((dataset.data_dir / folder).is_dir() for folder in ("image_2", "velodyne"))
+        for frame_id in dataset.frame_ids:
+            if images:
+                read_image(dataset.image_path(frame_id))
+            if scans:
+                read_velodyne(dataset.velodyne_path(frame_id))
+    rows.append(("checked", DEEP_CHECK if deep else HEADER_CHECK))
     return rows
 
 

@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 from fusion_core.cli import main
+from fusion_core.cli.info import DEEP_CHECK, HEADER_CHECK
 
 RUN_CLI = "import sys; from fusion_core.cli import main; sys.exit(main())"
 
@@ -67,6 +68,20 @@ def drop_last_value(path, prefix):
     path.write_text("\n".join(lines) + "\n")
 
 
+def replace_first_value(path, prefix, text):
+    """Put ``text`` in place of the first value of the line starting with ``prefix``."""
+    lines = path.read_text().splitlines()
+    number = next(i for i, line in enumerate(lines) if line.startswith(prefix))
+    key, *values = lines[number].split(" ")
+    lines[number] = " ".join([key, text, *values[1:]])
+    path.write_text("\n".join(lines) + "\n")
+
+
+def directory_in_place(path):
+    path.unlink()
+    path.mkdir()
+
+
 # how to break frame 000001 of a copy, and the file the error must name
 BREAKAGES = {
     "truncated scan": ("velodyne/000001.bin", lambda p: p.write_bytes(p.read_bytes()[:-4])),
@@ -77,6 +92,8 @@ BREAKAGES = {
         ),
     ),
     "calib short of a value": ("calib/000001.txt", lambda p: drop_last_value(p, "P2:")),
+    "calib with a NaN": ("calib/000001.txt", lambda p: replace_first_value(p, "P2:", "nan")),
+    "a directory named like a scan": ("velodyne/000001.bin", directory_in_place),
     "label short of a field": ("label_2/000001.txt", lambda p: drop_last_value(p, "")),
     "missing image": ("image_2/000001.png", lambda p: p.unlink()),
     "undecodable image": ("image_2/000001.png", lambda p: p.write_bytes(b"not an image")),
@@ -86,6 +103,14 @@ BREAKAGES = {
 @pytest.fixture(params=sorted(BREAKAGES))
 def broken_dataset(request, kitti_root, tmp_path):
     """A copy of two frames' files with frame 000001 broken one way: (folder, broken file)."""
+    copy_two_frames(kitti_root, tmp_path)
+    name, breakage = BREAKAGES[request.param]
+    breakage(tmp_path / name)
+    return tmp_path, tmp_path / name
+
+
+def copy_two_frames(kitti_root, tmp_path):
+    """Frames 000000 and 000001's files copied into ``tmp_path``, writable."""
     training = kitti_root / "training"
     for folder, suffix in (
         ("calib", "txt"),
@@ -97,9 +122,6 @@ def broken_dataset(request, kitti_root, tmp_path):
         for frame_id in ("000000", "000001"):
             shutil.copy(training / folder / f"{frame_id}.{suffix}", tmp_path / folder)
             (tmp_path / folder / f"{frame_id}.{suffix}").chmod(0o644)
-    name, breakage = BREAKAGES[request.param]
-    breakage(tmp_path / name)
-    return tmp_path, tmp_path / name
 
 
 def test_bad_input_is_one_line_and_a_nonzero_exit(broken_dataset):
@@ -115,6 +137,27 @@ def test_bad_input_is_one_line_and_a_nonzero_exit(broken_dataset):
     assert len(result.stderr.splitlines()) == 1
     assert "Traceback" not in result.stderr
     assert result.stderr.startswith(f"fusion-review: error: {broken}")
+
+
+def test_a_truncated_image_passes_the_header_check_and_fails_deep(kitti_root, tmp_path, capsys):
+    copy_two_frames(kitti_root, tmp_path)
+    image = tmp_path / "image_2" / "000001.png"
+    image.write_bytes(image.read_bytes()[: image.stat().st_size // 2])
+    code, out, _ = info(capsys, str(tmp_path))
+    assert code == 0 and table(out)["checked"].strip() == HEADER_CHECK
+    assert "PNG header" in HEADER_CHECK and "--deep" in HEADER_CHECK
+    code, out, err = info(capsys, str(tmp_path), "--deep")
+    assert code == 2 and out == ""
+    assert (
+        err
+        == f"fusion-review: error: {image}: cannot decode the image (expected a PNG or JPEG file)\n"
+    )
+
+
+def test_deep_info_reads_every_file_of_the_sample_frames(kitti_root, capsys):
+    code, out, err = info(capsys, str(kitti_root), "--deep")
+    assert code == 0 and err == ""
+    assert table(out)["checked"].strip() == DEEP_CHECK
 
 
 @pytest.mark.parametrize(
