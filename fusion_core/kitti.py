@@ -228,18 +228,35 @@ def write_results(path: str | Path, boxes: Boxes3D) -> Path:
     return atomic_write_text(path, format_kitti_lines(boxes, with_score=True))
 
 
+def is_frame_id(text: str) -> bool:
+    """Whether ``text`` is a frame id: ASCII digits (``000134``)."""
+    return text.isascii() and text.isdigit()
+
+
+def frame_ids_in(folder: str | Path, suffix: str) -> list[str]:
+    """The sorted ids of the frame files ``folder/NNNNNN{suffix}`` (``suffix`` such as ".txt");
+    other files, such as a ``readme.txt``, are not frames."""
+    return sorted(p.stem for p in Path(folder).glob(f"*{suffix}") if is_frame_id(p.stem))
+
+
 def read_split(path: str | Path) -> list[str]:
-    """The frame ids listed in an ImageSets split file, one per line."""
+    """The frame ids listed in an ImageSets split file, one per line; :class:`DatasetError`
+    naming the line for one that is not a frame id or that repeats an earlier one."""
     path = Path(path)
-    ids = []
+    lines: dict[str, int] = {}  # frame id -> its line
     for number, line in enumerate(_read_lines(path, DatasetError), start=1):
         frame_id = line.strip()
         if not frame_id:
             continue
-        if not frame_id.isdigit():
+        if not is_frame_id(frame_id):
             raise DatasetError(f"{path}:{number}: expected a frame id (digits), got {frame_id!r}")
-        ids.append(frame_id)
-    return ids
+        if frame_id in lines:
+            raise DatasetError(
+                f"{path}:{number}: frame {frame_id} is listed again (first on line "
+                f"{lines[frame_id]})"
+            )
+        lines[frame_id] = number
+    return list(lines)
 
 
 class KittiDataset:
@@ -336,8 +353,8 @@ class KittiDataset:
     def _scan_ids(self) -> list[str]:
         velodyne = self.data_dir / "velodyne"
         if velodyne.is_dir():
-            return sorted(p.stem for p in velodyne.glob("*.bin"))
-        return sorted(p.stem for p in (self.data_dir / "calib").glob("*.txt"))
+            return frame_ids_in(velodyne, ".bin")
+        return frame_ids_in(self.data_dir / "calib", ".txt")
 
     def _imagesets_dir(self) -> Path | None:
         for folder in (self.root / "ImageSets", self.data_dir.parent / "ImageSets"):
@@ -422,9 +439,10 @@ def _is_number(text: str) -> bool:
 
 
 def _read_lines(path: Path, error: type[Exception]) -> list[str]:
-    """The file's lines without line ends (LF or CRLF); ``error`` if it cannot be read."""
+    """The file's lines without line ends (LF or CRLF) or a UTF-8 byte order mark; ``error`` if
+    it cannot be read."""
     try:
-        text = path.read_text(encoding="utf-8")
+        text = path.read_text(encoding="utf-8-sig")
     except FileNotFoundError:
         raise _error(error, path, "no such file") from None
     except (OSError, UnicodeDecodeError) as exc:

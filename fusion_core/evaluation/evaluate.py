@@ -19,7 +19,7 @@ from fusion_core.evaluation.overlaps import FrameOverlaps, frame_overlaps
 from fusion_core.evaluation.paper_metrics import paper_metrics
 from fusion_core.evaluation.results import Evaluation
 from fusion_core.evaluation.rules import EVALUATED_CLASSES
-from fusion_core.kitti import read_label, read_results, read_split
+from fusion_core.kitti import frame_ids_in, read_label, read_results, read_split
 from fusion_core.model import Boxes3D
 
 #: a frame's detections by frame id (picklable: frames are read in worker processes)
@@ -91,16 +91,20 @@ def resolve_labels_dir(labels_dir: str | Path) -> Path:
 
 
 def evaluation_frame_ids(results_dir: Path, split: str | Path | None) -> list[str]:
-    """The split's frame ids (each must have a result file), else the result files' ids."""
+    """The split's frame ids (each must have a result file), else the result files' ids (files
+    named otherwise, such as a ``readme.txt``, are not frames)."""
     if not results_dir.is_dir():
         raise DatasetError(f"{results_dir}: no such results folder")
-    present = {path.stem for path in results_dir.glob("*.txt")}
+    present = frame_ids_in(results_dir, ".txt")
     if split is None:
         if not present:
             raise DatasetError(f"{results_dir}: no result files (NNNNNN.txt) in it")
-        return sorted(present)
+        return present
     frame_ids = read_split(split)
-    missing = [frame_id for frame_id in frame_ids if frame_id not in present]
+    if not frame_ids:
+        raise DatasetError(f"{split}: the split lists no frames")
+    available = set(present)
+    missing = [frame_id for frame_id in frame_ids if frame_id not in available]
     if missing:
         raise DatasetError(
             f"{results_dir}: no result file for {len(missing)} of the {len(frame_ids)} frames of "

@@ -16,7 +16,7 @@ In both LiDAR formats the label may also be a class name (``Car``). Boxes come o
 frame; where a file lacks them, ``box2d`` is the box of the projected corners and ``alpha`` follows
 from rotation_y and the location.
 
-Missing files: the folder must exist and hold at least one ``*.txt`` file, else the spec is
+Missing files: the folder must exist and hold at least one ``NNNNNN.txt`` file, else the spec is
 refused when the source is built (a mistyped path would otherwise read as "no detections
 anywhere"). A frame whose file is absent then counts as having no detections, as KITTI result
 folders of many detectors leave out frames where nothing was found; each such frame is logged
@@ -40,7 +40,7 @@ from fusion_core.geometry import (
     boxes_lidar_center_to_rect,
     project_boxes_to_image,
 )
-from fusion_core.kitti import read_results
+from fusion_core.kitti import frame_ids_in, read_results
 from fusion_core.model import Boxes3D, Calibration, Frame
 
 logger = logging.getLogger(__name__)
@@ -64,7 +64,7 @@ def read_lidar_boxes(path: str | Path, box_format: str, calib: Calibration) -> B
     path = Path(path)
     to_rect, label_names = _LIDAR_FORMATS[box_format]
     try:
-        lines = path.read_text(encoding="utf-8").splitlines()
+        lines = path.read_text(encoding="utf-8-sig").splitlines()
     except (OSError, UnicodeDecodeError) as error:
         raise LabelError(path, f"cannot read the file ({error})") from None
     names, rows = [], []
@@ -136,7 +136,7 @@ class FileBoxesSource:
             )
         if not folder.is_dir():
             raise InputFileError(folder, "no such detections folder")
-        if next(folder.glob("*.txt"), None) is None:
+        if not frame_ids_in(folder, ".txt"):
             raise InputFileError(folder, "no detection files (NNNNNN.txt) in the folder")
         self.folder = folder
         self.box_format = box_format

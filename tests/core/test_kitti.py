@@ -23,6 +23,7 @@ from fusion_core.kitti import (
     read_image,
     read_label,
     read_results,
+    read_split,
     read_velodyne,
     velodyne_point_count,
     write_label,
@@ -363,6 +364,33 @@ def test_a_directory_named_like_a_scan_is_not_a_scan(tmp_path):
     for reader in (read_velodyne, velodyne_point_count):
         with pytest.raises(PointCloudError, match=r"000001\.bin: a directory, expected a file"):
             reader(path)
+
+
+def test_a_byte_order_mark_is_not_part_of_the_first_class_name(training, tmp_path):
+    text = (training / "label_2" / "000008.txt").read_text()
+    path = tmp_path / "000008.txt"
+    path.write_text("\ufeff" + text, encoding="utf-8")
+    boxes = read_label(path)
+    assert boxes.class_name[0] == "Car"
+    np.testing.assert_array_equal(
+        boxes.class_name, read_label(training / "label_2" / "000008.txt").class_name
+    )
+
+
+def test_a_split_listing_a_frame_twice_names_the_line(tmp_path):
+    path = tmp_path / "val.txt"
+    path.write_text("000001\n000002\n\n000001\n")
+    with pytest.raises(DatasetError) as error:
+        read_split(path)
+    assert str(error.value) == f"{path}:4: frame 000001 is listed again (first on line 1)"
+
+
+def test_files_not_named_by_a_frame_id_are_no_frames(training, tmp_path):
+    root = tmp_path / "training"
+    shutil.copytree(training / "calib", root / "calib")
+    (root / "calib" / "readme.txt").write_text("KITTI calibration\n")
+    (root / "calib" / "000001 (copy).txt").write_text("")
+    assert KittiDataset(root).frame_ids == sorted(p.stem for p in (training / "calib").glob("*"))
 
 
 def test_results_without_score_column_read_as_score_one(training, tmp_path):

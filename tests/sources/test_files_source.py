@@ -128,6 +128,22 @@ def test_malformed_kitti_result_line_names_file_and_line(tmp_path, kitti_dataset
     assert raised.value.path == path and raised.value.line == 2
 
 
+def test_a_folder_without_frame_files_is_refused(tmp_path):
+    (tmp_path / "readme.txt").write_text("PointPillars outputs, val frames\n")
+    with pytest.raises(InputFileError, match="no detection files"):
+        lidar_source(f"file3d:{tmp_path}")
+
+
+def test_a_byte_order_mark_is_not_part_of_the_first_field(tmp_path, kitti_dataset):
+    frame = kitti_dataset.frame("000008")
+    labels = kitti_dataset.labels("000008")[:2]
+    row = boxes_rect_to_lidar_bottom(labels.array7, frame.calib)
+    lines = [" ".join(map(str, values)) + " 0.7 2" for values in row]
+    (tmp_path / "000008.txt").write_text("\ufeff" + "\n".join(lines) + "\n", encoding="utf-8")
+    boxes = lidar_source(f"file3d:zhulf0804={tmp_path}")(frame)
+    np.testing.assert_allclose(boxes.array7, labels.array7, atol=1e-6)
+
+
 def test_missing_frame_file_is_no_detections_with_a_warning(tmp_path, kitti_dataset, caplog):
     (tmp_path / "000001.txt").write_text("")
     source = lidar_source(f"file3d:{tmp_path}")
