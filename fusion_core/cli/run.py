@@ -25,7 +25,7 @@ from pathlib import Path
 from fusion_core.config import PAPER_CONFIG, FusionConfig, load_config, with_overrides
 from fusion_core.errors import ConfigError, DatasetError
 from fusion_core.fusion.engine import class_priors
-from fusion_core.kitti import KittiDataset
+from fusion_core.kitti import KittiDataset, is_frame_id
 from fusion_core.runs import RunSetup, fuse_frames
 
 
@@ -101,17 +101,28 @@ def with_settings(config: FusionConfig, settings: list[str]) -> FusionConfig:
 
 
 def _selected_ids(dataset: KittiDataset, frames: str | None) -> list[str]:
+    """The frames to fuse: those of ``--frames``, each once, else the dataset's (its split's);
+    :class:`DatasetError` when that is none."""
     if frames is None:
+        if dataset.split_path is not None and not dataset.frame_ids:
+            raise DatasetError(
+                f"{dataset.split_path}: lists {len(dataset.missing_ids)} frames, none of them "
+                f"in {dataset.root}: no frames to fuse"
+            )
+        if not dataset.frame_ids:
+            raise DatasetError(f"{dataset.root}: no frames (velodyne/NNNNNN.bin) to fuse")
         return list(dataset.frame_ids)
     ids = []
     for text in frames.replace(" ", ",").split(","):
         if not text:
             continue
-        if not text.isdigit():
+        if not is_frame_id(text):
             raise ConfigError(f"--frames: expected frame ids (digits), got {text!r}")
         frame_id = f"{int(text):06d}"
         if frame_id not in dataset:
             raise DatasetError(f"--frames: frame {frame_id} is not in {dataset.root}")
+        if frame_id in ids:
+            raise ConfigError(f"--frames: frame {frame_id} is given twice")
         ids.append(frame_id)
     if not ids:
         raise ConfigError(f"--frames: expected comma-separated frame ids, got {frames!r}")

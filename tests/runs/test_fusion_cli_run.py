@@ -194,12 +194,17 @@ def test_two_workers_write_what_one_does(kitti_root, models_dir, tmp_path):
         (["--frames", "999999"], "--frames: frame 999999 is not in"),
         (["--frames", "12a"], "--frames: expected frame ids (digits), got '12a'"),
         (["--frames", " , "], "--frames: expected comma-separated frame ids, got ' , '"),
+        (["--frames", "8,000010,000008"], "--frames: frame 000008 is given twice"),
+        (["--split", "{tmp}/twice.txt"], "twice.txt:3: frame 000008 is listed again (first on"),
+        (["--split", "{tmp}/elsewhere.txt"], "elsewhere.txt: lists 2 frames, none of them in"),
         (["--dataset", "{tmp}/nowhere"], "nowhere: not a KITTI dataset"),
     ],
 )
 def test_bad_input_is_one_line_and_exit_code_2(kitti_root, tmp_path, capsys, extra, message):
     (tmp_path / "bad.toml").write_text("[lifting\n")
     (tmp_path / "unknown.toml").write_text("[matching]\nmatch_distance = 2.5\n")
+    (tmp_path / "twice.txt").write_text("000008\n000010\n000008\n")
+    (tmp_path / "elsewhere.txt").write_text("007000\n007001\n")
     extra = [e.format(tmp=tmp_path) for e in extra]
     dataset = str(kitti_root / "training")
     if extra[0] == "--dataset":
