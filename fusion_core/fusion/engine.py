@@ -219,7 +219,7 @@ def _fused_rows(
                     i,
                     str(name),
                     float(score[i]),
-                    f"class {name!r} is not fused ({', '.join(classes)})",
+                    f"class {str(name)!r} is not fused ({', '.join(classes)})",
                 )
             )
     return np.array(rows, np.int64)

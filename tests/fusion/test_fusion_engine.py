@@ -7,6 +7,7 @@ import json
 import numpy as np
 import pytest
 
+from fusion_core.config import FusionConfig, with_overrides
 from fusion_core.errors import InputFileError
 from fusion_core.fusion import fuse
 from fusion_core.kitti import KittiDataset
@@ -46,6 +47,16 @@ def test_near_car_is_matched_and_sits_on_its_ground_truth(frame_134, result):
     assert p.match_distance_m < 2.5 and p.lifted_points > 100
     assert best.score == pytest.approx(1 - (1 - p.camera_score) * (1 - p.lidar_score))
     np.testing.assert_allclose(best.box.box2d[0], detections.xyxy[p.camera_index])
+
+
+def test_a_class_fusion_leaves_out_is_named_as_written(frame_134):
+    frame, detections, boxes, _ = frame_134
+    cars_only = with_overrides(FusionConfig(), decisions={"classes": ("Car",)})
+    result = fuse(frame, detections, boxes, cars_only)
+    unfused = [c for c in result.dropped if "is not fused" in c.reason]
+    assert {c.class_name for c in unfused} >= {"Pedestrian", "Cyclist"}
+    for candidate in unfused:
+        assert candidate.reason == f"class '{candidate.class_name}' is not fused (Car)"
 
 
 def test_every_input_is_an_object_or_a_dropped_candidate_once(frame_134, result):
