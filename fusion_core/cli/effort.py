@@ -24,7 +24,7 @@ from fusion_core.annotation.effort import (
     total,
 )
 from fusion_core.annotation.script import apply_script, write_script
-from fusion_core.cli.eval import class_list
+from fusion_core.cli.eval import class_list, positive_int
 from fusion_core.evaluation.evaluate import resolve_labels_dir
 from fusion_core.io_utils import atomic_write_text
 
@@ -83,7 +83,9 @@ def register(subparsers) -> None:
     parser.add_argument(
         "--dataset", type=Path, help="the run's KITTI dataset, where it has moved since the run"
     )
-    parser.add_argument("--workers", type=int, default=1, metavar="N", help="processes (default 1)")
+    parser.add_argument(
+        "--workers", type=positive_int, default=1, metavar="N", help="processes (default 1)"
+    )
     parser.set_defaults(func=run)
 
 

@@ -8,6 +8,7 @@ precision, recall, F1 and mean IoU under each matching criterion. Prints Markdow
 from __future__ import annotations
 
 import argparse
+import math
 from pathlib import Path
 
 from fusion_core.evaluation.evaluate import evaluate_folder
@@ -29,8 +30,33 @@ def register(subparsers) -> None:
 
 
 def class_list(text: str) -> tuple[str, ...]:
-    """The class names of a ``--classes`` value: comma-separated, blanks dropped."""
-    return tuple(name.strip() for name in text.split(",") if name.strip())
+    """The class names of a ``--classes`` value: comma-separated, blanks dropped, at least one."""
+    names = tuple(name.strip() for name in text.split(",") if name.strip())
+    if not names:
+        raise argparse.ArgumentTypeError(f"expected comma-separated class names, got {text!r}")
+    return names
+
+
+def positive_int(text: str) -> int:
+    """A ``--workers`` value: an integer >= 1."""
+    try:
+        value = int(text)
+    except ValueError:
+        value = 0
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 1, got {text!r}")
+    return value
+
+
+def probability(text: str) -> float:
+    """A score threshold such as ``--min-score``: a number in [0, 1]."""
+    try:
+        value = float(text)
+    except ValueError:
+        value = math.nan
+    if not 0.0 <= value <= 1.0:  # NaN fails too
+        raise argparse.ArgumentTypeError(f"expected a number in [0, 1], got {text!r}")
+    return value
 
 
 def add_common_arguments(parser: argparse.ArgumentParser) -> None:
@@ -49,7 +75,7 @@ def add_common_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--json", metavar="PATH", help="also write the figures as JSON here")
     parser.add_argument(
         "--min-score",
-        type=float,
+        type=probability,
         default=0.0,
         metavar="S",
         help="leave detections scoring below S out of the paper's metrics (default 0: all; "
@@ -62,7 +88,9 @@ def add_common_arguments(parser: argparse.ArgumentParser) -> None:
         metavar="LIST",
         help="comma-separated classes to evaluate (default: Car,Pedestrian,Cyclist)",
     )
-    parser.add_argument("--workers", type=int, default=1, metavar="N", help="processes (default 1)")
+    parser.add_argument(
+        "--workers", type=positive_int, default=1, metavar="N", help="processes (default 1)"
+    )
 
 
 def evaluate_results(args: argparse.Namespace, results_dir: str | Path) -> Evaluation:

@@ -135,3 +135,47 @@ def test_folders_that_do_not_fit_are_named(shared_root, tmp_path, capsys):
     assert main(["eval", str(baseline), "--gt", labels, "--split", str(split)]) == 2
     error = capsys.readouterr().err
     assert "no result file for 1 of the 2 frames" in error and "(first: 000003.txt)" in error
+
+
+def test_a_stray_file_in_a_results_folder_is_no_frame(shared_root, small_split, tmp_path):
+    detections = shared_root / "kitti" / "detections" / "pointgnn_car_val"
+    results = tmp_path / "results"
+    results.mkdir()
+    for frame_id in read_split(small_split):
+        (results / f"{frame_id}.txt").write_bytes((detections / f"{frame_id}.txt").read_bytes())
+    labels = str(shared_root / "kitti" / "labels_full")
+    args = ["eval", str(results), "--gt", labels, "--classes", "Car", "--json"]
+    assert main([*args, str(tmp_path / "clean.json")]) == 0
+    (results / "readme.txt").write_text("Point-GNN Car detections, val frames\n")
+    assert main([*args, str(tmp_path / "stray.json")]) == 0
+    assert (tmp_path / "stray.json").read_text() == (tmp_path / "clean.json").read_text()
+
+
+@pytest.mark.parametrize(
+    ("option", "value", "expected"),
+    [
+        ("--workers", "0", "expected an integer >= 1, got '0'"),
+        ("--min-score", "nan", "expected a number in [0, 1], got 'nan'"),
+        ("--min-score", "2", "expected a number in [0, 1], got '2'"),
+        ("--classes", ",", "expected comma-separated class names, got ','"),
+    ],
+)
+def test_out_of_range_options_are_refused(shared_root, capsys, option, value, expected):
+    results = shared_root / "kitti" / "detections" / "pointgnn_car_val"
+    labels = shared_root / "kitti" / "labels_full"
+    with pytest.raises(SystemExit) as exit_:
+        main(["eval", str(results), "--gt", str(labels), option, value])
+    error = capsys.readouterr().err
+    assert exit_.value.code == 2
+    assert error.splitlines()[-1] == f"fusion-review eval: error: argument {option}: {expected}"
+
+
+def test_a_split_of_no_frames_is_an_error(shared_root, tmp_path, capsys):
+    split = tmp_path / "empty.txt"
+    split.write_text("\n")
+    results = shared_root / "kitti" / "detections" / "pointgnn_car_val"
+    labels = shared_root / "kitti" / "labels_full"
+    assert main(["eval", str(results), "--gt", str(labels), "--split", str(split)]) == 2
+    assert capsys.readouterr().err == (
+        f"fusion-review: error: {split}: the split lists no frames\n"
+    )
