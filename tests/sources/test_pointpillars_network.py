@@ -462,7 +462,7 @@ def test_cli_reports_an_output_path_it_cannot_write(checkpoint, tmp_path, capsys
 
     (tmp_path / "a_file").write_text("")
     for out, problem in (
-        (tmp_path, "cannot write the file (Is a directory)"),
+        (tmp_path, "is a directory, not a file: it is not replaced"),
         (tmp_path / "a_file" / "x.onnx", f"cannot create its folder {tmp_path / 'a_file'}"),
     ):
         assert main(["convert-pointpillars", str(checkpoint), str(out)]) == 2
