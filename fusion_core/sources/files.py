@@ -16,7 +16,7 @@ In both LiDAR formats the label may also be a class name (``Car``). Boxes come o
 frame; where a file lacks them, ``box2d`` is the box of the projected corners and ``alpha`` follows
 from rotation_y and the location.
 
-Missing files: the folder must exist and hold at least one ``*.txt`` file, else the spec is
+Missing files: the folder must exist and hold at least one ``NNNNNN.txt`` file, else the spec is
 refused when the source is built (a mistyped path would otherwise read as "no detections
 anywhere"). A frame whose file is absent then counts as having no detections, as KITTI result
 folders of many detectors leave out frames where nothing was found; each such frame is logged
@@ -26,6 +26,7 @@ as a warning so that a partial run does not pass unnoticed.
 from __future__ import annotations
 
 import logging
+import math
 from collections.abc import Callable
 from dataclasses import replace
 from pathlib import Path
@@ -39,7 +40,7 @@ from fusion_core.geometry import (
     boxes_lidar_center_to_rect,
     project_boxes_to_image,
 )
-from fusion_core.kitti import read_results
+from fusion_core.kitti import frame_ids_in, read_results
 from fusion_core.model import Boxes3D, Calibration, Frame
 
 logger = logging.getLogger(__name__)
@@ -63,7 +64,7 @@ def read_lidar_boxes(path: str | Path, box_format: str, calib: Calibration) -> B
     path = Path(path)
     to_rect, label_names = _LIDAR_FORMATS[box_format]
     try:
-        lines = path.read_text(encoding="utf-8").splitlines()
+        lines = path.read_text(encoding="utf-8-sig").splitlines()
     except (OSError, UnicodeDecodeError) as error:
         raise LabelError(path, f"cannot read the file ({error})") from None
     names, rows = [], []
@@ -77,18 +78,32 @@ def read_lidar_boxes(path: str | Path, box_format: str, calib: Calibration) -> B
                 f"expected {LIDAR_FIELDS} fields ({_field_names(box_format)}), got {len(parts)}",
                 number,
             )
-        try:
-            rows.append([float(text) for text in parts[:8]])
-        except ValueError:
-            raise LabelError(
-                path, f"expected numbers in the first 8 fields, got {line.strip()!r}", number
-            ) from None
+        rows.append(_finite_numbers(parts[:8], box_format, path, number))
         names.append(_class_name(parts[8], label_names, path, number))
     if not rows:
         return Boxes3D.empty()
     table = np.asarray(rows, np.float64)
     boxes = to_rect(table[:, :7], calib)
     return Boxes3D.create(names, boxes[:, :3], boxes[:, 3:6], boxes[:, 6], score=table[:, 7])
+
+
+def _finite_numbers(texts: list[str], box_format: str, path: Path, number: int) -> list[float]:
+    """The first fields of a LiDAR box line as floats; :class:`LabelError` naming the field
+    that is not a finite number."""
+    names, values = _field_names(box_format).split(), []
+    for index, text in enumerate(texts):
+        try:
+            value = float(text)
+        except ValueError:
+            value = math.nan
+        if not math.isfinite(value):
+            raise LabelError(
+                path,
+                f"field {index + 1} ({names[index]}): expected a finite number, got {text!r}",
+                number,
+            )
+        values.append(value)
+    return values
 
 
 def _field_names(box_format: str) -> str:
@@ -121,7 +136,7 @@ class FileBoxesSource:
             )
         if not folder.is_dir():
             raise InputFileError(folder, "no such detections folder")
-        if next(folder.glob("*.txt"), None) is None:
+        if not frame_ids_in(folder, ".txt"):
             raise InputFileError(folder, "no detection files (NNNNNN.txt) in the folder")
         self.folder = folder
         self.box_format = box_format
