@@ -19,17 +19,20 @@ PROJECT_ROOT = Path(__file__).resolve().parents[2]
 PACKAGE_DIR = PROJECT_ROOT / "fusion_core"
 
 #: part → the parts directly below it; a part may import what it reaches through them. This is
-#: docs/architecture.md's arrow: cli on top; report (which reads the reviews); annotation; runs
+#: docs/architecture.md's arrow: cli on top; report (which reads the reviews and the lint);
+#: annotation and lint (which reads a run and its scans); runs
 #: (a run folder: sources → fuse → write); evaluation and render; fusion and sources side by
 #: side over the point-cloud layer; kitti, config and the data model; errors at the bottom.
 LAYERS: dict[str, set[str]] = {
     "fusion_core.cli": {"fusion_core.report", "fusion_core.annotation"},
     "fusion_core.report": {
         "fusion_core.annotation",
+        "fusion_core.lint",
         "fusion_core.runs",
         "fusion_core.evaluation",
         "fusion_core.render",
     },
+    "fusion_core.lint": {"fusion_core.runs", "fusion_core.evaluation"},
     "fusion_core.annotation": {"fusion_core.runs", "fusion_core.evaluation"},
     "fusion_core.runs": {"fusion_core.fusion", "fusion_core.sources", "fusion_core.samples"},
     "fusion_core.evaluation": {"fusion_core.classes", "fusion_core.kitti"},
