@@ -24,6 +24,7 @@ SUBCOMMANDS = (
     "export",
     "apply",
     "effort",
+    "lint",
     "review",
 )
 

@@ -37,7 +37,9 @@ def local_ground_m(scene: FrameScene, box7: np.ndarray, t: LintThresholds) -> tu
     ring holds fewer than ``t.ring_min_points`` returns within ``t.ground_band_m`` of the
     plane), and how many returns there are."""
     heights = scene.heights_m
-    candidates = np.flatnonzero(np.abs(heights) < t.ground_band_m)
+    reach_m = np.hypot(box7[4], box7[5]) / 2 + t.ring_outer_m
+    candidates = scene.near(box7[0], box7[2], reach_m)
+    candidates = candidates[np.abs(heights[candidates]) < t.ground_band_m]
     points = scene.points_rect[candidates]
     outer = footprint_column(box7, t.ring_outer_m)
     inner = footprint_column(box7, t.ring_inner_m)

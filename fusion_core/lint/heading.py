@@ -31,9 +31,9 @@ def object_cluster(scene: FrameScene, box7: np.ndarray, t: LintThresholds) -> np
     any of the box's points."""
     x, y, z, h, w, length, _ = np.asarray(box7, np.float64)
     radius = np.hypot(length, w) / 2 + t.ring_inner_m
-    points, heights = scene.points_rect, scene.heights_m
-    near = (np.abs(points[:, 0] - x) <= radius) & (np.abs(points[:, 2] - z) <= radius)
-    near &= np.hypot(points[:, 0] - x, points[:, 2] - z) <= radius
+    rows = scene.near(x, z, radius)
+    points, heights = scene.points_rect[rows], scene.heights_m[rows]
+    near = np.hypot(points[:, 0] - x, points[:, 2] - z) <= radius
     near &= (heights > t.clearance_m) & (points[:, 1] >= y - h - t.ring_inner_m)
     near &= points[:, 1] <= y + t.ring_inner_m
     around = points[near]

@@ -92,6 +92,19 @@ class FrameScene:
         return angles_of(np.asarray(self.frame.points_velo[:, :3], np.float64))
 
     @cached_property
+    def _by_x(self) -> tuple[np.ndarray, np.ndarray]:
+        order = np.argsort(self.points_rect[:, 0], kind="stable")
+        return order, self.points_rect[order, 0]
+
+    def near(self, x: float, z: float, half_side_m: float) -> np.ndarray:
+        """(K,) indices of the points whose rect (x, z) lies in the square of half side
+        ``half_side_m`` around (x, z), metres: the cheap first cut of a neighbourhood."""
+        order, sorted_x = self._by_x
+        low, high = np.searchsorted(sorted_x, [x - half_side_m, x + half_side_m + 1e-9])
+        rows = order[low:high]
+        return rows[np.abs(self.points_rect[rows, 2] - z) <= half_side_m]
+
+    @cached_property
     def heights_m(self) -> np.ndarray:
         """(N,) each point's height above the fitted ground plane, metres."""
         return self.in_view.ground.height(self.points_rect)
