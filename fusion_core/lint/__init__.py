@@ -12,9 +12,10 @@ from fusion_core.lint.batch import LintReport, lint_labels, lint_run, run_frame_
 from fusion_core.lint.checks import FUSED, LABEL, lint_boxes
 from fusion_core.lint.findings import LintFinding, LintRule, Severity, most_severe_first
 from fusion_core.lint.scene import FrameScene, LintBox, fused_boxes, label_boxes
-from fusion_core.lint.thresholds import LintThresholds
+from fusion_core.lint.thresholds import DEFAULT_THRESHOLDS, LintThresholds
 
 __all__ = [
+    "DEFAULT_THRESHOLDS",
     "FUSED",
     "LABEL",
     "FrameScene",

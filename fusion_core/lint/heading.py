@@ -15,6 +15,8 @@ tilts the principal axis by at most about 12° for a car's proportions.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from fusion_core.fusion.clustering import found_clusters
@@ -56,37 +58,58 @@ def footprint_cells(points_rect: np.ndarray, cell_m: float) -> np.ndarray:
     return (cells + 0.5) * cell_m
 
 
-def heading_flag(scene: FrameScene, box: LintBox, t: LintThresholds) -> Flag | None:
-    """``heading`` when the angle between the box's length axis and its well-observed
-    object's principal axis exceeds ``t.heading_warning_deg``."""
-    prior = scene.priors.get(box.class_name)
+@dataclass(frozen=True, slots=True)
+class ObservedAxis:
+    """The principal axis of a well-observed object: ``axis`` (2,) unit rect (x, z), the
+    cluster's ``points``, its footprint's extents along the axis and across it, metres."""
+
+    axis: np.ndarray
+    points: int
+    extent_m: float
+    across_m: float
+
+
+def observed_axis(
+    scene: FrameScene, box7: np.ndarray, class_name: str, t: LintThresholds
+) -> ObservedAxis | None:
+    """The principal axis of the object a (7,) rect box of ``class_name`` stands on, where it
+    is well observed and the class is elongated enough to have one; else None."""
+    prior = scene.priors.get(class_name)
     if prior is None:
         return None
     _, prior_w, prior_l = prior.hwl_m
     if prior_l < t.heading_min_aspect * prior_w:
         return None
-    cluster = object_cluster(scene, box.box7, t)
+    cluster = object_cluster(scene, box7, t)
     if cluster is None or len(cluster) < t.heading_min_points:
         return None
     axes, extents = fit_axes_pca(footprint_cells(cluster, t.heading_cell_m))
     extent_m, across_m = (float(high - low) for low, high in extents)
     if extent_m < t.heading_min_extent * prior_l or extent_m < t.heading_min_elongation * across_m:
         return None
+    return ObservedAxis(axes[0], len(cluster), extent_m, across_m)
+
+
+def heading_flag(scene: FrameScene, box: LintBox, t: LintThresholds) -> Flag | None:
+    """``heading`` when the angle between the box's length axis and its well-observed
+    object's principal axis exceeds ``t.heading_warning_deg``."""
+    observed = observed_axis(scene, box.box7, box.class_name, t)
+    if observed is None:
+        return None
     rotation_y = float(box.box7[6])
     length_axis = np.array([np.cos(rotation_y), -np.sin(rotation_y)])
-    angle_deg = float(np.degrees(np.arccos(np.clip(abs(axes[0] @ length_axis), 0.0, 1.0))))
+    angle_deg = float(np.degrees(np.arccos(np.clip(abs(observed.axis @ length_axis), 0.0, 1.0))))
     if angle_deg <= t.heading_warning_deg:
         return None
     severity = Severity.ERROR if angle_deg > t.heading_error_deg else Severity.WARNING
     message = (
-        f"length axis {angle_deg:.0f}° off the principal axis of its {len(cluster)} points "
-        f"({extent_m:.1f} m long)"
+        f"length axis {angle_deg:.0f}° off the principal axis of its {observed.points} points "
+        f"({observed.extent_m:.1f} m long)"
     )
     values = (
         ("angle_deg", round(angle_deg, 1)),
-        ("cluster_points", len(cluster)),
-        ("axis_extent_m", round(extent_m, 2)),
-        ("across_extent_m", round(across_m, 2)),
-        ("prior_length_m", prior_l),
+        ("cluster_points", observed.points),
+        ("axis_extent_m", round(observed.extent_m, 2)),
+        ("across_extent_m", round(observed.across_m, 2)),
     )
     return Flag(LintRule.HEADING, severity, message, values)
