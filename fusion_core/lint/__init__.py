@@ -8,7 +8,13 @@ which rules lint which boxes, :mod:`.batch` a run or a label folder, :mod:`.thre
 threshold. Lint on ground truth is label QA.
 """
 
-from fusion_core.lint.batch import LintReport, lint_labels, lint_run, run_frame_findings
+from fusion_core.lint.batch import (
+    LintReport,
+    lint_labels,
+    lint_run,
+    run_config,
+    run_frame_findings,
+)
 from fusion_core.lint.checks import FUSED, LABEL, lint_boxes
 from fusion_core.lint.findings import LintFinding, LintRule, Severity, most_severe_first
 from fusion_core.lint.scene import FrameScene, LintBox, fused_boxes, label_boxes
@@ -31,5 +37,6 @@ __all__ = [
     "lint_labels",
     "lint_run",
     "most_severe_first",
+    "run_config",
     "run_frame_findings",
 ]

@@ -78,6 +78,12 @@ class LintReport:
         atomic_write_text(path, json.dumps(self.to_dict(), indent=1) + "\n")
 
 
+def run_config(run: RunFolder) -> FusionConfig:
+    """The fusion config a run was made with (its manifest's; the paper's where it has none)."""
+    manifest = run.manifest()
+    return config_from_dict(manifest["config"]) if "config" in manifest else FusionConfig()
+
+
 def run_frame_findings(
     frame: Frame,
     outputs: RunFrame,
@@ -107,9 +113,8 @@ def lint_run(
     (frames without a label file are linted for their fused objects alone). ``dataset_root``:
     the run's dataset where it has moved since the run (default: the manifest's)."""
     run = RunFolder(run_root)
-    manifest = run.manifest()
-    config = config_from_dict(manifest["config"]) if "config" in manifest else FusionConfig()
-    root = dataset_root or manifest.get("dataset")
+    config = run_config(run)
+    root = dataset_root or run.manifest().get("dataset")
     if root is None:
         raise DatasetError(f"{run.manifest_path}: names no dataset; give the run's dataset")
     dataset = KittiDataset(root)

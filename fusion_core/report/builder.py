@@ -32,6 +32,7 @@ from fusion_core.evaluation.results import Comparison, write_json
 from fusion_core.evaluation.tables import evaluation_markdown
 from fusion_core.io_utils import atomic_write_text
 from fusion_core.kitti import KittiDataset
+from fusion_core.lint import LintFinding
 from fusion_core.report import layout
 from fusion_core.report.frame_job import (
     FrameJob,
@@ -42,6 +43,7 @@ from fusion_core.report.frame_job import (
     process_frame,
 )
 from fusion_core.report.html import REPORT_CSS, image, link, markdown_to_html, page, table, text
+from fusion_core.report.lint import lint_section
 from fusion_core.report.metrics import criterion_named, f1_by_range, precision_recall
 from fusion_core.report.pages import failed_frame_page, gallery_page
 from fusion_core.report.plots import plot_f1_by_range, plot_precision_recall, plot_score_histograms
@@ -77,6 +79,7 @@ class _Totals:
     frames: list[tuple] = field(default_factory=list)
     failed: list[FrameFailure] = field(default_factory=list)
     rendered: int = 0
+    lint: list[LintFinding] = field(default_factory=list)
 
     def add(self, summary: FrameSummary) -> None:
         for method in (*METHODS, REVIEWED):
@@ -102,6 +105,7 @@ class _Totals:
             (summary.frame_id, summary.fused_count, summary.label_count, len(summary.findings))
         )
         self.rendered += summary.rendered
+        self.lint += summary.lint
 
     @property
     def methods(self) -> tuple[str, ...]:
@@ -352,6 +356,7 @@ def _index(
         "<h2>Findings</h2>",
         table(["kind", "count"], list(counts.items())),
         f"<p>{link(layout.GALLERY, 'Failure gallery').markup}: the most severe first.</p>",
+        *lint_section(totals.lint),
         "<h2>Plots</h2>",
         f"<p>Curves under the matching criterion {text(criterion.name)} "
         f"({text(criterion.description)}).</p>",

@@ -21,10 +21,12 @@ import cv2
 import numpy as np
 
 from fusion_core.classes import DONTCARE, class_is
+from fusion_core.config import FusionConfig
 from fusion_core.evaluation import FrameOverlaps, frame_overlaps
 from fusion_core.evaluation.findings import Finding, frame_findings
 from fusion_core.io_utils import atomic_write_bytes, atomic_write_text
 from fusion_core.kitti import KittiDataset, read_label
+from fusion_core.lint import LintFinding, run_config, run_frame_findings
 from fusion_core.model import Boxes3D
 from fusion_core.render import (
     BevView,
@@ -40,7 +42,7 @@ from fusion_core.report.pages import frame_page
 from fusion_core.report.reviews import FrameReviewSummary, frame_review
 from fusion_core.runs import RunFolder
 
-STAMP_VERSION = 1
+STAMP_VERSION = 2  # 2: the stamp keeps the frame's lint findings
 JPEG_QUALITY = 88
 
 
@@ -70,15 +72,18 @@ class ReportSetup:
 
 @dataclass(frozen=True, slots=True)
 class ReportContext:
-    """What one process reports frames with: the setup, the dataset and the run folder."""
+    """What one process reports frames with: the setup, the dataset, the run folder and its
+    fusion config (the lint's ground fit and clustering)."""
 
     setup: ReportSetup
     dataset: KittiDataset
     run: RunFolder
+    config: FusionConfig
 
     @classmethod
     def open(cls, setup: ReportSetup) -> ReportContext:
-        return cls(setup, KittiDataset(setup.dataset_root), RunFolder(setup.results))
+        run = RunFolder(setup.results)
+        return cls(setup, KittiDataset(setup.dataset_root), run, run_config(run))
 
 
 @dataclass(frozen=True, slots=True)
@@ -99,6 +104,7 @@ class FrameSummary:
     its review (None where the run has no reviews). ``findings``:
     most severe first, with ``finding_views[k]`` the crops written for ``findings[k]``.
     ``rule_scores``: (rule, class, fused score) per fused object. ``rendered``: False when skipped.
+    ``lint``: the lint findings of the fused objects and the labels.
     """
 
     frame_id: str
@@ -112,6 +118,7 @@ class FrameSummary:
     fused_count: int
     label_count: int | None
     rendered: bool
+    lint: tuple[LintFinding, ...] = ()
 
 
 def current_stamp(context: ReportContext, job: FrameJob) -> dict | None:
@@ -142,6 +149,7 @@ def process_frame(context: ReportContext, job: FrameJob) -> FrameSummary:
     label_count = None if labels is None else int((~class_is(labels.class_name, DONTCARE)).sum())
     findings = sorted(frame_findings(outputs.result, labels), key=lambda f: -f.severity)
     if rendered:
+        lint = run_frame_findings(frame, outputs, context.config, labels)
         data = ViewData(frame, outputs.camera, outputs.result, outputs.baseline, labels)
         views, finding_views = _render(setup, data, findings)
         atomic_write_text(
@@ -155,6 +163,7 @@ def process_frame(context: ReportContext, job: FrameJob) -> FrameSummary:
                 review,
                 job.previous_id,
                 job.next_id,
+                lint=lint,
             ),
         )
         stamp = {
@@ -162,6 +171,7 @@ def process_frame(context: ReportContext, job: FrameJob) -> FrameSummary:
             "signature": _signature(context, job),
             "views": views,
             "finding_views": finding_views,
+            "lint": [f.to_dict() for f in lint],
         }
         atomic_write_text(
             setup.out / layout.frame_stamp(job.frame_id), json.dumps(stamp, indent=1) + "\n"
@@ -184,6 +194,7 @@ def process_frame(context: ReportContext, job: FrameJob) -> FrameSummary:
         fused_count=len(outputs.result.objects),
         label_count=label_count,
         rendered=rendered,
+        lint=tuple(LintFinding.from_dict(f) for f in stamp["lint"]),
     )
 
 

@@ -5,10 +5,12 @@ from __future__ import annotations
 from collections.abc import Callable, Mapping, Sequence
 
 from fusion_core.evaluation.findings import Finding
+from fusion_core.lint import LintFinding
 from fusion_core.model import FusionResult
 from fusion_core.render.style import CLASS_COLOURS, GROUND_TRUTH_COLOUR, Colour
 from fusion_core.report import layout
 from fusion_core.report.html import Raw, image, link, page, table, text
+from fusion_core.report.lint import frame_lint_section
 from fusion_core.report.reviews import FrameReviewSummary
 
 
@@ -21,10 +23,11 @@ def frame_page(
     review: FrameReviewSummary | None,
     previous_id: str | None,
     next_id: str | None,
+    lint: Sequence[LintFinding] = (),
 ) -> str:
     """The page of one frame: its views, its fused objects with their provenance, the dropped
-    candidates, its review (where it has a review file) and its findings with their crops. Links
-    are relative to ``frames/``."""
+    candidates, its review (where it has a review file), its objects' ``lint`` findings and its
+    findings with their crops. Links are relative to ``frames/``."""
     frame_id = result.frame_id
     up = layout.from_frame_page
     images = "\n".join(
@@ -45,6 +48,7 @@ def frame_page(
             [(c.stream, c.index, c.class_name, c.score, c.reason) for c in result.dropped],
         ),
         *(review_section(review) if review is not None and review.has_file else []),
+        *frame_lint_section(lint),
         "<h2>Findings</h2>",
         '<div class="gallery">',
         *(

@@ -226,6 +226,29 @@ def test_report_writes_pages_views_and_gallery(report):
         assert cv2.imread(str(out / "plots" / f"{name}.png")) is not None
 
 
+def test_report_shows_each_objects_lint_findings(report):
+    """c2, fused as a Pedestrian on a car's box that the LiDAR stream calls a Car, is linted on
+    its frame page for its class and its size, and listed on the index, linked to that page.
+    The scenario's masks are their objects' whole 2D boxes, so they bleed onto the background
+    behind the objects: lint says so."""
+    _, out, index = report
+    lint = (out / "frames" / "000008.html").read_text().split("<h2>Lint</h2>")[1]
+    lint = lint.split("<h2>Findings</h2>")[0]
+    rows = {
+        (int(object_id), rule)
+        for object_id, rule in re.findall(
+            r'<tr><td>fused</td><td><a href="#object-(\d+)">\d+</a></td><td>[^<]*</td>'
+            r"<td>[^<]*</td><td>([a-z-]+)</td>",
+            lint,
+        )
+    }
+    assert {(1, "class-disagrees"), (1, "size-prior")} <= rows
+    assert "camera says Pedestrian (0.70), LiDAR says Car (0.80)" in lint
+    assert any(rule == "mask-depth" for _, rule in rows)
+    section = index.read_text().split("<h2>Lint findings</h2>")[1].split("<h2>Plots</h2>")[0]
+    assert 'href="frames/000008.html"' in section and "class-disagrees" in section
+
+
 def test_report_resumes_and_force_renders_again(report, dataset):
     run, out, _ = report
     page = out / "frames" / "000008.html"
