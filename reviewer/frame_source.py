@@ -1,8 +1,8 @@
 """Where the reviewer reads a frame from: the dataset, the run folder and the labels (Qt-free).
 
-This module is the reviewer's one reader of a ``fusion-review run`` folder and of the
-report's findings; everything the window shows of a frame comes from :meth:`FrameSource.load`,
-which runs on a worker thread.
+This module is the reviewer's one reader of a ``fusion-review run`` folder, of the report's
+findings and of the lint of the labels as they stand; everything the window shows of a frame
+comes from :meth:`FrameSource.load`, which runs on a worker thread.
 """
 
 from __future__ import annotations
@@ -17,9 +17,10 @@ from fusion_core.config import FusionConfig, config_from_dict
 from fusion_core.evaluation.evaluate import resolve_labels_dir
 from fusion_core.evaluation.findings import Finding, Kind, frame_findings
 from fusion_core.kitti import KittiDataset
+from fusion_core.lint import FUSED, LintFinding, Severity, most_severe_first, run_frame_findings
 from fusion_core.model import Boxes3D, Candidate, Detections2D, Frame, FusedObject, FusionResult
 from fusion_core.render import ViewData
-from fusion_core.runs import RunFolder
+from fusion_core.runs import RunFolder, RunFrame
 
 #: the kinds of finding that are failures against the labels (flagged in the navigator)
 FAILURE_KINDS = (Kind.MISSED, Kind.FALSE_POSITIVE, Kind.CONFUSION, Kind.LOW_IOU)
@@ -31,7 +32,8 @@ class ObjectRow:
 
     ``match_distance_m``: the matched pair's centre distance (None unless matched);
     ``lifted_points``: LiDAR points inside its camera mask; ``points_in_box``: scan points
-    inside its box as it stands; ``state``: its review state.
+    inside its box as it stands; ``state``: its review state; ``lint``: the lint findings of
+    its box as it stands, most severe first.
     """
 
     object_id: int
@@ -42,6 +44,27 @@ class ObjectRow:
     lifted_points: int
     points_in_box: int
     state: str
+    lint: tuple[LintFinding, ...] = ()
+
+    @property
+    def lint_severity(self) -> Severity | None:
+        """The worst severity of the object's lint warnings and errors (None without)."""
+        worst = self.lint[0].severity if self.lint else None
+        return worst if worst is not None and worst.rank >= Severity.WARNING.rank else None
+
+    @property
+    def lint_flag(self) -> str:
+        """The object's lint flag: its worst severity and the rules of its warnings and errors
+        ('' for none)."""
+        if self.lint_severity is None:
+            return ""
+        rules = [f.rule.value for f in self.lint if f.severity.rank >= Severity.WARNING.rank]
+        return f"{self.lint_severity.value}: {', '.join(rules)}"
+
+    @property
+    def lint_detail(self) -> str:
+        """Every lint finding of the object, one a line."""
+        return "\n".join(f"{f.severity.value} {f.rule.value}: {f.message}" for f in self.lint)
 
 
 @dataclass(frozen=True, eq=False)
@@ -51,7 +74,8 @@ class LoadedFrame:
     ``data``: the renderers' inputs, its ``result`` the labels as fused objects (ground truth
     None without labels); ``labels``: the labels under review, in the order of
     ``data.result.objects``; ``findings``: those of the exported labels, most severe first
-    (rescued and overridden objects only, without labels); ``config``: the run's fusion setup.
+    (rescued and overridden objects only, without labels); ``config``: the run's fusion setup;
+    ``lint``: the lint findings of the labels as they stand.
     """
 
     frame_id: str
@@ -59,6 +83,7 @@ class LoadedFrame:
     labels: tuple[Label, ...]
     findings: tuple[Finding, ...]
     config: FusionConfig
+    lint: tuple[LintFinding, ...] = ()
 
     @property
     def has_ground_truth(self) -> bool:
@@ -72,6 +97,9 @@ class LoadedFrame:
     def rows(self) -> tuple[ObjectRow, ...]:
         """One :class:`ObjectRow` per label."""
         counts = self.data.points_in_fused.sum(axis=0)
+        lint: dict[int, list[LintFinding]] = {}
+        for finding in most_severe_first(self.lint):
+            lint.setdefault(finding.object_id, []).append(finding)
         rows = []
         for k, label in enumerate(self.labels):
             p = label.provenance
@@ -85,6 +113,7 @@ class LoadedFrame:
                     lifted_points=0 if p is None else p.lifted_points,
                     points_in_box=int(counts[k]),
                     state=label.state.value,
+                    lint=tuple(lint.get(label.label_id, ())),
                 )
             )
         return tuple(rows)
@@ -175,8 +204,10 @@ class FrameSource:
             objects=tuple(o for o, lab in zip(shown.objects, labels, strict=True) if lab.exported),
         )
         findings = sorted(frame_findings(exported, ground_truth), key=lambda f: -f.severity)
+        outputs = RunFrame(shown.boxes(), lidar, shown, camera)
+        lint = [f for f in run_frame_findings(frame, outputs, self.config) if f.subject == FUSED]
         _derive_now(data)
-        return LoadedFrame(frame.frame_id, data, labels, tuple(findings), self.config)
+        return LoadedFrame(frame.frame_id, data, labels, tuple(findings), self.config, tuple(lint))
 
     def relabel(
         self, loaded: LoadedFrame, labels: tuple[Label, ...], dropped: tuple[Candidate, ...]

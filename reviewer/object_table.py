@@ -25,17 +25,23 @@ from PySide6.QtWidgets import (
     QWidget,
 )
 
+from fusion_core.lint import Severity
 from reviewer.frame_source import ObjectRow
 
 ANY = "any"
 SORT_ROLE = Qt.ItemDataRole.UserRole
 ID_ROLE = Qt.ItemDataRole.UserRole + 1
-HEADERS = ("id", "class", "score", "rule", "match m", "lifted", "in box", "review")
+HEADERS = ("id", "class", "score", "rule", "match m", "lifted", "in box", "review", "lint")
 HEADER_TIPS = {
     "match m": "camera–LiDAR centre distance / match_distance_m ({} m)",
     "lifted": "LiDAR points inside the camera mask",
     "in box": "scan points inside the box as it stands",
+    "lint": "what `fusion-review lint` finds wrong with the box as it stands (hover a row)",
 }
+#: the columns of words (left-aligned; the others are numbers)
+TEXT_COLUMNS = ("class", "rule", "review", "lint")
+#: the colour of a lint flag by its worst severity
+LINT_COLOURS = {Severity.ERROR: QColor(200, 30, 30), Severity.WARNING: QColor(200, 120, 0)}
 NEAR_THRESHOLD = 0.8  # a match distance above this fraction of the threshold is shown amber
 
 
@@ -77,11 +83,15 @@ class ObjectTableModel(QAbstractTableModel):
             return self._sort_key(row, column)
         if role == Qt.ItemDataRole.DisplayRole:
             return self._text(row, column)
+        if role == Qt.ItemDataRole.ToolTipRole and column == "lint":
+            return row.lint_detail or None
+        if role == Qt.ItemDataRole.ForegroundRole and column == "lint" and row.lint_severity:
+            return QBrush(LINT_COLOURS[row.lint_severity])
         if role == Qt.ItemDataRole.ForegroundRole and column == "match m":
             distance = row.match_distance_m
             if distance is not None and distance > NEAR_THRESHOLD * self._threshold_m:
                 return QBrush(QColor(200, 120, 0))
-        if role == Qt.ItemDataRole.TextAlignmentRole and column not in ("class", "rule", "review"):
+        if role == Qt.ItemDataRole.TextAlignmentRole and column not in TEXT_COLUMNS:
             return int(Qt.AlignmentFlag.AlignRight | Qt.AlignmentFlag.AlignVCenter)
         return None
 
@@ -92,6 +102,8 @@ class ObjectTableModel(QAbstractTableModel):
             return f"{row.match_distance_m:.2f} / {self._threshold_m:.1f}"
         if column == "score":
             return f"{row.score:.2f}"
+        if column == "lint":
+            return row.lint_flag
         return str(self._sort_key(row, column))
 
     @staticmethod
@@ -105,6 +117,7 @@ class ObjectTableModel(QAbstractTableModel):
             "lifted": row.lifted_points,
             "in box": row.points_in_box,
             "review": row.state,
+            "lint": (-row.lint_severity.rank if row.lint_severity else 1, row.lint_flag),
         }[column]
 
 

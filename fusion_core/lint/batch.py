@@ -91,8 +91,9 @@ def run_frame_findings(
     labels: Boxes3D | None = None,
     thresholds: LintThresholds = DEFAULT_THRESHOLDS,
 ) -> list[LintFinding]:
-    """One run frame's findings: its fused objects, and ``labels`` (where given) against the
-    run's camera detections."""
+    """One run frame's findings: its fused objects (``outputs.result``, whose ``lidar_index``
+    values index ``outputs.baseline``), and ``labels`` (where given) against the run's camera
+    detections (``outputs.camera``, None without)."""
     priors = load_class_priors(config.class_priors)
     scene = FrameScene(frame, outputs.camera, config.lifting, priors)
     findings = lint_boxes(scene, fused_boxes(outputs.result, outputs.baseline), FUSED, thresholds)

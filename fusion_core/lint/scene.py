@@ -112,10 +112,14 @@ class FrameScene:
 
 def fused_boxes(result: FusionResult, lidar: Boxes3D) -> list[LintBox]:
     """A run frame's fused objects as boxes to lint; a matched pair is named by the camera and
-    the LiDAR box it matched (``lidar`` the frame's LiDAR boxes, which ``lidar_index`` indexes)."""
+    the LiDAR box it matched (``lidar`` the frame's LiDAR boxes, which ``lidar_index`` indexes).
+    An object without provenance (a box a reviewer drew) is linted on its box alone."""
     boxes = []
     for obj in result.objects:
         p = obj.provenance
+        if p is None:
+            boxes.append(LintBox(obj.object_id, obj.class_name, obj.box.array7[0]))
+            continue
         namings: tuple[Naming, ...] = ()
         if p.rule is Rule.MATCHED and p.camera_class is not None and p.lidar_index is not None:
             lidar_class = str(lidar.class_name[p.lidar_index])

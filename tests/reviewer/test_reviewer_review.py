@@ -20,6 +20,7 @@ from fusion_core.annotation.review_file import read_review, review_path
 from fusion_core.model import Rule
 from fusion_core.render import BevOptions, render_bev
 from reviewer.main_window import MainWindow
+from reviewer.object_table import HEADERS
 
 
 @pytest.fixture(scope="module")
@@ -195,3 +196,32 @@ def test_a_second_window_on_a_held_frame_says_who_holds_it(qtbot, kitti_root, ru
     assert not first.review.read_only
     second.close()
     assert first.review.session.holder is None  # the reader's close leaves the lock alone
+
+
+def test_a_box_lifted_off_the_ground_is_flagged_by_lint_in_the_object_table(
+    qtbot, kitti_root, run_dir
+):
+    """Lint follows the labels as they stand: a matched box raised 1 m (an edit through the
+    review session) gets an off-ground flag in the table's lint column, with its finding's
+    numbers in the tooltip; undo clears it."""
+    window = open_window(qtbot, kitti_root, run_dir, frame_id="000008")
+    row = matched_row(window)
+    assert "off-ground" not in row.lint_flag
+    raised = window.review.session.label(row.object_id).box.array7[0].copy()
+    raised[1] -= 1.0  # rect y points down
+    window.review_actions.set_box(row.object_id, raised)
+    settle(qtbot, window)
+    flagged = {r.object_id: r for r in window.frame.rows}[row.object_id]
+    assert "off-ground" in flagged.lint_flag
+    lint_column = HEADERS.index("lint")
+    model = window.table.model
+    shown = next(
+        model.index(k, lint_column)
+        for k in range(model.rowCount())
+        if model.row_data(k).object_id == row.object_id
+    )
+    assert "off-ground" in shown.data(Qt.ItemDataRole.DisplayRole)
+    assert "above the ground" in shown.data(Qt.ItemDataRole.ToolTipRole)
+    _press(qtbot, window, Qt.Key.Key_Z, Qt.KeyboardModifier.ControlModifier)
+    again = {r.object_id: r for r in window.frame.rows}[row.object_id]
+    assert "off-ground" not in again.lint_flag
