@@ -38,7 +38,8 @@ SILHOUETTE_FILL = {"Pedestrian": 0.45, "Person_sitting": 0.45, "Cyclist": 0.3}
 class Support:
     """What the sensor saw of one box: ``expected_rays`` of the model meet it (above its bottom
     slab); of the scan's returns on rays through it, ``occluded`` lie before it, ``inside`` in it
-    and ``beyond`` behind it; ``points_in_box`` counts every point in the whole box;
+    and ``beyond`` behind it; ``points_in_box`` counts every point in the box above its bottom
+    slab (ground returns in a box's bottom face are no sign of an object);
     ``range_m`` is the box centre's range from the sensor."""
 
     expected_rays: int
@@ -84,7 +85,7 @@ def box_support(
     near &= np.abs(relative_az) <= (high_az - low_az) / 2 + 0.5
     candidates = np.flatnonzero(near)
     points = scene.points_rect[candidates]
-    in_box = int(points_in_boxes_rect(points, box7[None]).sum())
+    in_box = int(points_in_boxes_rect(points, upper[None]).sum())
 
     to_rect = scene.frame.calib.velo_to_rect[:3, :3]
     shots = model.rays_in(*upper_window)
@@ -130,8 +131,9 @@ def support_flag(scene: FrameScene, box: LintBox, t: LintThresholds) -> Flag | N
     if support.points_in_box == 0:
         if seen:
             message = (
-                f"no LiDAR point in the box, though {support.visible_rays} of the sensor's "
-                f"rays reach it unobstructed at {support.range_m:.0f} m"
+                f"no LiDAR point in the box above its bottom slab, though "
+                f"{support.visible_rays} of the sensor's rays reach it unobstructed at "
+                f"{support.range_m:.0f} m"
             )
             return Flag(LintRule.NO_POINTS, Severity.ERROR, message, values)
         message = (

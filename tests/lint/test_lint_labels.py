@@ -106,7 +106,7 @@ def test_untouched_ground_truth_raises_few_alarms(kitti_root):
     (they are not flawless: docs/lint.md lists what is found), and the report says what it
     linted."""
     report = lint_labels(kitti_root, kitti_root / "training" / "label_2")
-    (subject, count), = report.linted
+    ((subject, count),) = report.linted
     assert subject == "label" and count > 100
     assert len(report.frame_ids) == 33
     alarmed = {(f.frame_id, f.object_id) for f in report.findings if f.severity.rank >= 1}
