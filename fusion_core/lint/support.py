@@ -137,8 +137,8 @@ def support_flag(scene: FrameScene, box: LintBox, t: LintThresholds) -> Flag | N
             )
             return Flag(LintRule.NO_POINTS, Severity.ERROR, message, values)
         message = (
-            f"no LiDAR point in the box ({support.visible_rays} unobstructed rays at "
-            f"{support.range_m:.0f} m: the sensor can hardly see it)"
+            f"no LiDAR point in the box above its bottom slab ({support.visible_rays} "
+            f"unobstructed rays at {support.range_m:.0f} m: the sensor can hardly see it)"
         )
         return Flag(LintRule.NO_POINTS, Severity.INFO, message, values)
     fill = SILHOUETTE_FILL.get(box.class_name, 1.0)
