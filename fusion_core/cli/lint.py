@@ -13,7 +13,7 @@ import argparse
 from pathlib import Path
 
 from fusion_core.errors import DatasetError
-from fusion_core.lint import LintReport, Severity, lint_labels, lint_run
+from fusion_core.lint import LintFinding, LintReport, Severity, lint_labels, lint_run
 
 SEVERITIES = [s.value for s in Severity]
 #: the longest message the table prints whole
@@ -75,12 +75,7 @@ def run(args: argparse.Namespace) -> int:
 
 def findings_table(report: LintReport, at_least: Severity) -> str:
     """The findings of ``at_least`` that severity as an aligned text table ('' for none)."""
-    shown = [f for f in report.findings if f.severity.rank >= at_least.rank]
-    rows = [
-        (f.frame_id, f.subject, str(f.object_id), f.class_name, f.severity.value, f.rule.value)
-        + (_shortened(f.message),)
-        for f in shown
-    ]
+    rows = [_row(f) for f in report.findings if f.severity.rank >= at_least.rank]
     if not rows:
         return ""
     header = ("frame", "subject", "id", "class", "severity", "rule", "what")
@@ -101,5 +96,14 @@ def summary(report: LintReport) -> str:
     return f"lint: {linted} in {len(report.frame_ids)} frames: {by_severity}"
 
 
-def _shortened(message: str) -> str:
-    return message if len(message) <= MESSAGE_WIDTH else message[: MESSAGE_WIDTH - 1] + "…"
+def _row(f: LintFinding) -> tuple[str, ...]:
+    message = f.message if len(f.message) <= MESSAGE_WIDTH else f.message[: MESSAGE_WIDTH - 1] + "…"
+    return (
+        f.frame_id,
+        f.subject,
+        str(f.object_id),
+        f.class_name,
+        f.severity.value,
+        f.rule.value,
+        message,
+    )

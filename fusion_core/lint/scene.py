@@ -38,7 +38,7 @@ class Naming:
     score: float
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(frozen=True, slots=True, eq=False)
 class LintBox:
     """One box to lint: ``box7`` (7,) rect ``[x, y, z, h, w, l, rotation_y]`` (bottom centre);
     ``camera_index`` its detection in the frame's camera detections (None without one);
@@ -93,6 +93,7 @@ class FrameScene:
 
     @cached_property
     def _by_x(self) -> tuple[np.ndarray, np.ndarray]:
+        """The points' order by rect x and their sorted x, for :meth:`near`."""
         order = np.argsort(self.points_rect[:, 0], kind="stable")
         return order, self.points_rect[order, 0]
 

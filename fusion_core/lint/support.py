@@ -34,6 +34,11 @@ from fusion_core.lint.thresholds import LintThresholds
 SILHOUETTE_FILL = {"Pedestrian": 0.45, "Person_sitting": 0.45, "Cyclist": 0.3}
 
 
+#: the scan's points are taken from the box's angular window widened by this, degrees (its
+#: elevations are sampled along the edges, so a grazing ray may lie just outside it)
+_MARGIN_DEG = 0.5
+
+
 @dataclass(frozen=True, slots=True)
 class Support:
     """What the sensor saw of one box: ``expected_rays`` of the model meet it (above its bottom
@@ -73,22 +78,21 @@ def box_support(
     upper = box7.copy()
     upper[1] -= clearance_m  # the bottom slab left out
     upper[3] -= clearance_m
-    window = angular_window(box7, scene.frame.calib)
-    upper_window = angular_window(upper, scene.frame.calib)
-    if window is None or upper_window is None or upper[3] <= 0:
+    window = angular_window(upper, scene.frame.calib)
+    if window is None or upper[3] <= 0:
         return None
     elevation, azimuth = scene.angles_deg
     (low_el, high_el), (low_az, high_az) = window
     centre_az = (low_az + high_az) / 2
     relative_az = (azimuth - centre_az + 180.0) % 360.0 - 180.0
-    near = (elevation >= low_el - 0.5) & (elevation <= high_el + 0.5)
-    near &= np.abs(relative_az) <= (high_az - low_az) / 2 + 0.5
+    near = (elevation >= low_el - _MARGIN_DEG) & (elevation <= high_el + _MARGIN_DEG)
+    near &= np.abs(relative_az) <= (high_az - low_az) / 2 + _MARGIN_DEG
     candidates = np.flatnonzero(near)
     points = scene.points_rect[candidates]
     in_box = int(points_in_boxes_rect(points, upper[None]).sum())
 
     to_rect = scene.frame.calib.velo_to_rect[:3, :3]
-    shots = model.rays_in(*upper_window)
+    shots = model.rays_in(*window)
     entry, exit_ = ray_box_intervals(
         scene.sensor_rect, ray_directions(shots[:, 0], shots[:, 1]) @ to_rect.T, upper
     )
