@@ -147,15 +147,10 @@ def override(
     (:func:`~fusion_core.fusion.growth.grow_cluster`); the cluster is fitted as lifted
     without it. An object cut by the image border whose cluster
     stays smaller than its class can show is skipped."""
-    decisions = config.decisions
+    refusal = override_refusal(index, detections, config.decisions, unmatched_reason, forced)
+    if refusal is not None:
+        return refusal
     name, score = str(detections.class_name[index]), float(detections.score[index])
-    if not forced and (not decisions.override or score < decisions.override_min_score):
-        why = (
-            "override is disabled"
-            if not decisions.override
-            else f"camera score {score:.2f} < override_min_score {decisions.override_min_score:.2f}"
-        )
-        return Candidate("camera", index, name, score, f"{unmatched_reason}; {why}")
     if lifted.supported:
         grown = _grown_cluster(index, detections, lifted, prior, image_shape, config, scan)
         if isinstance(grown, str):
@@ -182,6 +177,27 @@ def override(
         detail=detail,
     )
     return Draft(name, score, box7, detections.xyxy[index], True, provenance)
+
+
+def override_refusal(
+    index: int,
+    detections: Detections2D,
+    config: DecisionConfig,
+    unmatched_reason: str,
+    forced: bool = False,
+) -> Candidate | None:
+    """The dropped candidate of unmatched camera row ``index`` when no override box is to be
+    made for it (override disabled, or its score below ``override_min_score``; never when
+    ``forced``), else None."""
+    name, score = str(detections.class_name[index]), float(detections.score[index])
+    if forced or (config.override and score >= config.override_min_score):
+        return None
+    why = (
+        "override is disabled"
+        if not config.override
+        else f"camera score {score:.2f} < override_min_score {config.override_min_score:.2f}"
+    )
+    return Candidate("camera", index, name, score, f"{unmatched_reason}; {why}")
 
 
 def _grown_cluster(

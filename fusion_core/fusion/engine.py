@@ -19,10 +19,10 @@ from fusion_core.fusion.decisions import Draft, matched, override, rescue
 from fusion_core.fusion.growth import WholeScan
 from fusion_core.fusion.lifting import LiftedObject, lift
 from fusion_core.fusion.matching import Match, match_objects
-from fusion_core.fusion.points_in_view import PointsInView, points_in_view
+from fusion_core.fusion.points_in_view import points_in_view
 from fusion_core.fusion.priors import ClassPrior, load_class_priors
 from fusion_core.fusion.refine import refine_box
-from fusion_core.fusion.visibility import Occluder, box_visibility
+from fusion_core.fusion.visibility import Occluder, Visibility, box_visibility
 from fusion_core.geometry import alpha_from_rotation_y, bev_iou, project_boxes_to_image
 from fusion_core.model import (
     Boxes3D,
@@ -39,8 +39,14 @@ def fuse(
     frame: Frame, dets2d: Detections2D, boxes3d: Boxes3D, config: FusionConfig | None = None
 ) -> FusionResult:
     """Fuse one frame's camera detections with its LiDAR boxes (rect frame)."""
-    config = config or FusionConfig()
-    fusion = FrameFusion(frame, dets2d, boxes3d, config)
+    return decide(FrameFusion(frame, dets2d, boxes3d, config or FusionConfig()))
+
+
+def decide(fusion: FrameFusion) -> FusionResult:
+    """Every decision of one frame, made with ``fusion``'s methods under ``fusion.config``: a
+    :class:`FrameFusion`, or an object with its attributes and methods that answers them from a
+    record (:mod:`~fusion_core.fusion.recorded`)."""
+    config, dets2d = fusion.config, fusion.detections
     dropped = list(fusion.unfused)
     supported = np.array([i for i in fusion.camera_rows if fusion.lifted[i].supported], np.int64)
     matches, distances = match_objects(
@@ -79,7 +85,7 @@ def fuse(
             )
         _keep(decision, drafts, dropped)
     objects = tuple(fusion.finish(k, draft) for k, draft in enumerate(drafts))
-    return FusionResult(frame.frame_id, objects, tuple(dropped))
+    return FusionResult(fusion.frame.frame_id, objects, tuple(dropped))
 
 
 class FrameFusion:
@@ -112,6 +118,7 @@ class FrameFusion:
         self.scan = WholeScan(
             frame.points_velo, frame.calib, self.in_view.ground, config.lifting.ground_clearance_m
         )
+        self._refined: dict[bytes, tuple[np.ndarray, Refinement]] = {}
 
     def matched(self, match: Match) -> Draft:
         """The draft of a matched pair (camera row, LiDAR row)."""
@@ -126,11 +133,15 @@ class FrameFusion:
     def rescue(self, lidar: int, occluders: list[Occluder]) -> Draft | Candidate:
         """LiDAR row ``lidar`` left unmatched: rescued by its score and how well the camera, whose
         view ``occluders`` describe, could see it; or dropped."""
+        return rescue(lidar, self.boxes, self.config.decisions, self.visibility(lidar, occluders))
+
+    def visibility(self, lidar: int, occluders: list[Occluder]) -> Visibility:
+        """How well the camera, whose view ``occluders`` describe, could see LiDAR row
+        ``lidar``."""
         frame = self.frame
-        seen = box_visibility(
+        return box_visibility(
             self.boxes.array7[lidar], occluders, frame.calib.P2, frame.image_shape
         )
-        return rescue(lidar, self.boxes, self.config.decisions, seen)
 
     def override(
         self, camera: int, unmatched_reason: str, forced: bool = False
@@ -155,7 +166,19 @@ class FrameFusion:
 
     def finish(self, object_id: int, draft: Draft) -> FusedObject:
         """The fused object of a draft: refined, with alpha and its 2D box."""
-        return _finish(object_id, draft, self.in_view, self.frame, self.config)
+        return _finish(object_id, draft, self.refined(draft.box7), self.frame, self.config)
+
+    def refined(self, box7: np.ndarray) -> tuple[np.ndarray, Refinement]:
+        """A (7,) rect draft box re-fitted to its points, and how (as it is when refinement is
+        disabled); computed once per box."""
+        key = np.asarray(box7, np.float64).tobytes()
+        if key not in self._refined:
+            refinement = self.config.refinement
+            if refinement.enabled:
+                self._refined[key] = refine_box(box7, self.in_view.object_points, refinement)
+            else:
+                self._refined[key] = (box7, Refinement(False, "refinement is disabled"))
+        return self._refined[key]
 
 
 def _occluders(
@@ -267,13 +290,14 @@ def _keep(decision: Draft | Candidate, drafts: list[Draft], dropped: list[Candid
 
 
 def _finish(
-    object_id: int, draft: Draft, in_view: PointsInView, frame: Frame, config: FusionConfig
+    object_id: int,
+    draft: Draft,
+    refined: tuple[np.ndarray, Refinement],
+    frame: Frame,
+    config: FusionConfig,
 ) -> FusedObject:
-    """The fused object of a draft: refined, with alpha and its 2D box."""
-    if config.refinement.enabled:
-        box7, refinement = refine_box(draft.box7, in_view.object_points, config.refinement)
-    else:
-        box7, refinement = draft.box7, Refinement(False, "refinement is disabled")
+    """The fused object of a draft, given its ``refined`` box: with alpha and its 2D box."""
+    box7, refinement = refined
     box2d = draft.box2d
     if not draft.keep_box2d and (refinement.applied or not np.isfinite(box2d).all()):
         box2d = project_boxes_to_image(box7[None], frame.calib.P2, frame.image_shape)[0]
