@@ -22,6 +22,7 @@ from functools import partial
 from pathlib import Path
 
 from fusion_core.errors import InputFileError
+from fusion_core.fusion.recorded import DecisionInputs
 from fusion_core.io_utils import atomic_write_text, read_json_object
 from fusion_core.kitti import read_results, write_results
 from fusion_core.model import Boxes3D, Detections2D, Frame, FusionResult
@@ -132,22 +133,34 @@ class RunFolder:
         return all(path.is_file() for path in self.input_paths(frame_id))
 
     def write_frame(
-        self, frame: Frame, detections: Detections2D, lidar: Boxes3D, result: FusionResult
+        self,
+        frame: Frame,
+        detections: Detections2D,
+        lidar: Boxes3D,
+        result: FusionResult,
+        decision_inputs: DecisionInputs | None = None,
     ) -> None:
         """Write one frame's files, each atomically: the exports and camera detections, then
-        the record. A redone frame loses its old record first, so that a frame cut off
-        half-way is never done."""
+        the record (with ``decision_inputs`` when given). A redone frame loses its old record
+        first, so that a frame cut off half-way is never done."""
         frame_id = frame.frame_id
         self.record_path(frame_id).unlink(missing_ok=True)
         write_detections(self.camera_path(frame_id), detections, frame.image_shape, frame_id)
-        self.write_fusion(result, lidar)
+        self.write_fusion(result, lidar, decision_inputs)
 
-    def write_fusion(self, result: FusionResult, lidar: Boxes3D) -> None:
+    def write_fusion(
+        self, result: FusionResult, lidar: Boxes3D, decision_inputs: DecisionInputs | None = None
+    ) -> None:
         """Write a frame's fusion without camera detections: its exports, then its record."""
         frame_id = result.frame_id
         write_results(self.export_path(FUSED, frame_id), result.boxes())
         write_results(self.export_path(BASELINE, frame_id), lidar)
-        atomic_write_text(self.record_path(frame_id), FrameRecord(result, lidar).to_json())
+        record = FrameRecord(result, lidar, decision_inputs)
+        atomic_write_text(self.record_path(frame_id), record.to_json())
+
+    def read_camera(self, frame: Frame) -> Detections2D:
+        """The frame's camera detections (with their masks) as the run wrote them."""
+        return read_detections(self.camera_path(frame.frame_id), frame.image_shape)
 
     def discard_frame(self, frame_id: str) -> None:
         """Remove a frame's files (a frame that failed: none of an earlier run's are left)."""

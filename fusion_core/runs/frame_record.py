@@ -16,6 +16,8 @@ from typing import Any
 import numpy as np
 
 from fusion_core.errors import InputFileError
+from fusion_core.fusion.decisions import Draft
+from fusion_core.fusion.recorded import DecisionInputs, LiftSummary, RefinedBox
 from fusion_core.model import (
     Boxes3D,
     Candidate,
@@ -26,9 +28,10 @@ from fusion_core.model import (
     Rule,
 )
 
-#: 2 added ``lidar``, the LiDAR boxes; a version-1 record has the rest of the same layout.
-FORMAT_VERSION = 2
-READ_VERSIONS = (1, 2)
+#: 2 added ``lidar``, the LiDAR boxes; 3 added ``decision_inputs``, what deciding the frame
+#: again needs; an older record has the rest of the same layout.
+FORMAT_VERSION = 3
+READ_VERSIONS = (1, 2, 3)
 
 
 @dataclass(frozen=True, slots=True)
@@ -36,19 +39,26 @@ class FrameRecord:
     """One frame's fusion: its result and the LiDAR boxes it fused (rect frame, as the LiDAR
     source gave them, before score calibration; ``provenance.lidar_index`` indexes them).
 
-    ``lidar`` is None in a version-1 record, which did not keep them.
+    ``lidar`` is None in a version-1 record, which did not keep them; ``decision_inputs``
+    (what :mod:`~fusion_core.fusion.recorded` decides the frame again from) None in a record
+    of version 1 or 2.
     """
 
     result: FusionResult
     lidar: Boxes3D | None
+    decision_inputs: DecisionInputs | None = None
 
     def to_dict(self) -> dict[str, Any]:
         """The record as nested dicts, lists, strings, numbers and None (``json.dumps``-ready)."""
         record = _result_to_dict(self.result)
         if self.lidar is None:
             record["format_version"] = 1  # as read: a version-1 record stays one
+            return record
+        record["lidar"] = [box_to_dict(self.lidar[i]) for i in range(len(self.lidar))]
+        if self.decision_inputs is None:
+            record["format_version"] = 2
         else:
-            record["lidar"] = [box_to_dict(self.lidar[i]) for i in range(len(self.lidar))]
+            record["decision_inputs"] = decision_inputs_to_dict(self.decision_inputs)
         return record
 
     def to_json(self) -> str:
@@ -62,10 +72,12 @@ class FrameRecord:
             version = data.get("format_version")
             if version not in READ_VERSIONS:
                 raise ValueError(f"format_version {version!r}, expected one of {READ_VERSIONS}")
-            lidar = None
+            lidar, inputs = None, None
             if version >= 2:
                 lidar = Boxes3D.concatenate([box_from_dict(b) for b in data["lidar"]])
-            return cls(_result_from_dict(data, source), lidar)
+            if version >= 3:
+                inputs = decision_inputs_from_dict(data["decision_inputs"])
+            return cls(_result_from_dict(data, source), lidar, inputs)
         except (AttributeError, KeyError, TypeError, ValueError) as exc:
             raise _not_a_record(source, exc) from None
 
@@ -144,6 +156,92 @@ def box_from_dict(data: dict[str, Any]) -> Boxes3D:
         truncated=[b["truncated"]],
         occluded=[b["occluded"]],
         alpha=[b["alpha"]],
+    )
+
+
+def decision_inputs_to_dict(inputs: DecisionInputs) -> dict[str, Any]:
+    """The record's ``decision_inputs`` section (docs/formats.md)."""
+    return {
+        "camera": [
+            {"class_name": name, "score": float(score), "xyxy": _json_value(xyxy)}
+            for name, score, xyxy in zip(
+                inputs.camera_class, inputs.camera_score, inputs.camera_xyxy, strict=True
+            )
+        ],
+        "lifted": [
+            {"camera_index": i, **_plain(LiftSummary, lift)} for i, lift in inputs.lifted.items()
+        ],
+        "overrides": [
+            {"camera_index": i, **_override_to_dict(decision)}
+            for i, decision in inputs.overrides.items()
+        ],
+        "refined": [
+            {
+                "box7": _json_value(r.box7),
+                "refined_box7": _json_value(r.refined7),
+                "refinement": _plain(Refinement, r.refinement),
+            }
+            for r in inputs.refined
+        ],
+    }
+
+
+def decision_inputs_from_dict(data: dict[str, Any]) -> DecisionInputs:
+    """The :class:`DecisionInputs` of :func:`decision_inputs_to_dict`'s output; raises
+    KeyError, TypeError or ValueError on a malformed dict."""
+    camera = data["camera"]
+    lifted = {}
+    for item in data["lifted"]:
+        center, depth = item["center"], item["depth_range_m"]
+        lifted[int(item["camera_index"])] = LiftSummary(
+            None if center is None else np.array(center, np.float64),
+            int(item["point_count"]),
+            int(item["mask_points"]),
+            None if depth is None else (float(depth[0]), float(depth[1])),
+            float(item["correction_m"]),
+            str(item["reason"]),
+        )
+    return DecisionInputs(
+        tuple(str(c["class_name"]) for c in camera),
+        np.array([float(c["score"]) for c in camera], np.float64),
+        np.array([_from_json(c["xyxy"]) for c in camera], np.float64).reshape(-1, 4),
+        lifted,
+        {int(o["camera_index"]): _override_from_dict(o) for o in data["overrides"]},
+        tuple(
+            RefinedBox(
+                _from_json(r["box7"]), _from_json(r["refined_box7"]), Refinement(**r["refinement"])
+            )
+            for r in data["refined"]
+        ),
+    )
+
+
+def _override_to_dict(decision: Draft | Candidate) -> dict[str, Any]:
+    if isinstance(decision, Candidate):
+        return {"dropped": _plain(Candidate, decision)}
+    return {
+        "draft": {
+            "class_name": decision.class_name,
+            "score": decision.score,
+            "box7": _json_value(decision.box7),
+            "box2d": _json_value(decision.box2d),
+            "keep_box2d": decision.keep_box2d,
+            "provenance": provenance_to_dict(decision.provenance),
+        }
+    }
+
+
+def _override_from_dict(data: dict[str, Any]) -> Draft | Candidate:
+    if "dropped" in data:
+        return Candidate(**data["dropped"])
+    d = data["draft"]
+    return Draft(
+        str(d["class_name"]),
+        float(d["score"]),
+        _from_json(d["box7"]),
+        _from_json(d["box2d"]),
+        bool(d["keep_box2d"]),
+        provenance_from_dict(d["provenance"]),
     )
 
 

@@ -15,7 +15,8 @@ from tqdm import tqdm
 
 from fusion_core.config import FusionConfig, config_to_dict
 from fusion_core.errors import ConfigError, InputFileError
-from fusion_core.fusion import fuse
+from fusion_core.fusion.engine import FrameFusion, decide
+from fusion_core.fusion.recorded import capture
 from fusion_core.kitti import KittiDataset
 from fusion_core.runs.folder import RunFolder
 from fusion_core.runs.pool import FrameFailure, map_frames
@@ -57,8 +58,9 @@ class FrameFuser:
         frame = self.dataset.frame(frame_id)
         detections = self.camera(frame)
         boxes = self.lidar(frame)
-        result = fuse(frame, detections, boxes, self.setup.config)
-        self.folder.write_frame(frame, detections, boxes, result)
+        fusion = FrameFusion(frame, detections, boxes, self.setup.config)
+        result = decide(fusion)
+        self.folder.write_frame(frame, detections, boxes, result, capture(fusion))
         return frame_id
 
 
