@@ -12,10 +12,12 @@ spells out the paper's setup.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+import tomllib
+from dataclasses import dataclass, field, fields, is_dataclass
 from pathlib import Path
 from typing import Any
 
+from fusion_core.errors import ConfigError
 from fusion_core.settings import (
     COUNT,
     NON_NEGATIVE,
@@ -210,3 +212,26 @@ def with_overrides(config: FusionConfig, **sections: dict[str, Any]) -> FusionCo
     for section, values in sections.items():
         data[section].update(values)
     return config_from_dict(data)
+
+
+def with_settings(config: FusionConfig, settings: list[str]) -> FusionConfig:
+    """``config`` with ``SECTION.KEY=VALUE`` settings applied (VALUE in TOML syntax)."""
+    sections_of = {f.name for f in fields(config) if is_dataclass(getattr(config, f.name))}
+    sections: dict[str, dict] = {}
+    for assignment in settings:
+        key, equals, value = assignment.partition("=")
+        section, _, name = key.strip().partition(".")
+        if not (equals and name and value.strip() and section in sections_of):
+            raise ConfigError(
+                f"--set {assignment!r}: expected SECTION.KEY=VALUE with SECTION one of "
+                f"{', '.join(sorted(sections_of))}, e.g. matching.match_distance_m=1.5"
+            )
+        try:
+            parsed = tomllib.loads(f"value = {value.strip()}")["value"]
+        except tomllib.TOMLDecodeError:
+            raise ConfigError(f"--set {assignment!r}: VALUE must be a TOML value") from None
+        sections.setdefault(section, {})[name] = parsed
+    try:
+        return with_overrides(config, **sections)
+    except ConfigError as exc:
+        raise ConfigError(f"--set: {exc}") from None

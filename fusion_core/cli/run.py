@@ -18,11 +18,9 @@ from __future__ import annotations
 
 import argparse
 import sys
-import tomllib
-from dataclasses import fields, is_dataclass
 from pathlib import Path
 
-from fusion_core.config import PAPER_CONFIG, FusionConfig, load_config, with_overrides
+from fusion_core.config import PAPER_CONFIG, load_config, with_settings
 from fusion_core.errors import ConfigError, DatasetError
 from fusion_core.fusion.engine import class_priors
 from fusion_core.kitti import KittiDataset
@@ -75,29 +73,6 @@ def run(args: argparse.Namespace) -> int:
     for failure in outcome.failed:
         print(f"fusion-review: {failure.line()}", file=sys.stderr)
     return 1 if outcome.failed else 0
-
-
-def with_settings(config: FusionConfig, settings: list[str]) -> FusionConfig:
-    """``config`` with ``SECTION.KEY=VALUE`` settings applied (VALUE in TOML syntax)."""
-    sections_of = {f.name for f in fields(config) if is_dataclass(getattr(config, f.name))}
-    sections: dict[str, dict] = {}
-    for setting in settings:
-        key, equals, value = setting.partition("=")
-        section, _, name = key.strip().partition(".")
-        if not (equals and name and value.strip() and section in sections_of):
-            raise ConfigError(
-                f"--set {setting!r}: expected SECTION.KEY=VALUE with SECTION one of "
-                f"{', '.join(sorted(sections_of))}, e.g. matching.match_distance_m=1.5"
-            )
-        try:
-            parsed = tomllib.loads(f"value = {value.strip()}")["value"]
-        except tomllib.TOMLDecodeError:
-            raise ConfigError(f"--set {setting!r}: VALUE must be a TOML value") from None
-        sections.setdefault(section, {})[name] = parsed
-    try:
-        return with_overrides(config, **sections)
-    except ConfigError as exc:
-        raise ConfigError(f"--set: {exc}") from None
 
 
 def _selected_ids(dataset: KittiDataset, frames: str | None) -> list[str]:
