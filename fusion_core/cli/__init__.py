@@ -24,6 +24,8 @@ SUBCOMMANDS = (
     "export",
     "apply",
     "effort",
+    "whatif",
+    "queue",
     "review",
 )
 

@@ -97,14 +97,10 @@ def rescue(
     name, score = str(boxes.class_name[index]), float(boxes.score[index])
     if not config.rescue:
         return Candidate("lidar", index, name, score, "unmatched and rescue is disabled")
-    key, threshold, seen = "rescue_min_score", config.rescue_min_score, ""
+    key, threshold = rescue_threshold(config, visibility)
+    seen = ""
     if visibility is not None:
-        unseen = (
-            visibility.hidden_fraction >= config.hidden_min_fraction
-            or visibility.height_px < config.camera_min_height_px
-        )
-        if unseen:
-            key, threshold = "rescue_occluded_min_score", config.rescue_occluded_min_score
+        unseen = not camera_could_see(visibility, config)
         seen = (
             f"{'not ' if unseen else ''}seen by the camera: {visibility.describe()} "
             f"(hidden_min_fraction {config.hidden_min_fraction}, camera_min_height_px "
@@ -124,6 +120,25 @@ def rescue(
         Rule.RESCUED, score, lidar_index=index, lidar_score=score, detail=detail
     )
     return Draft(name, score, boxes.array7[index], boxes.box2d[index], False, provenance)
+
+
+def camera_could_see(visibility: Visibility, config: DecisionConfig) -> bool:
+    """Whether a box of this ``visibility`` was in the camera's view: hidden by less than
+    ``hidden_min_fraction`` and at least ``camera_min_height_px`` tall."""
+    return (
+        visibility.hidden_fraction < config.hidden_min_fraction
+        and visibility.height_px >= config.camera_min_height_px
+    )
+
+
+def rescue_threshold(
+    config: DecisionConfig, visibility: Visibility | None = None
+) -> tuple[str, float]:
+    """The (key, value) of the score an unmatched LiDAR box needs to be rescued:
+    ``rescue_occluded_min_score`` where the camera could not see it, else ``rescue_min_score``."""
+    if visibility is not None and not camera_could_see(visibility, config):
+        return "rescue_occluded_min_score", config.rescue_occluded_min_score
+    return "rescue_min_score", config.rescue_min_score
 
 
 def override(

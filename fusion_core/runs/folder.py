@@ -9,6 +9,7 @@
       baseline/NNNNNN.txt  KITTI result file: export of the record's LiDAR boxes
       camera/NNNNNN.json   the camera detections (COCO JSON; the camera spec ``file2d:DIR/camera``)
       review/NNNNNN.json   the frame's review, kept by the annotation tools
+      whatif/              what `fusion-review whatif` writes: whatif.json, heat maps
 
 :class:`RunFolder` names every one of these paths; no other module builds them.
 """
@@ -32,6 +33,7 @@ from fusion_core.sources.coco_json import detections_path, read_detections, writ
 
 MANIFEST = "run.json"
 FUSED, BASELINE, CAMERA, FRAMES, REVIEW = "fused", "baseline", "camera", "frames", "review"
+WHATIF = "whatif"
 #: the folders of KITTI result files, exports of the frame records
 EXPORTS = (FUSED, BASELINE)
 
@@ -92,6 +94,11 @@ class RunFolder:
     def camera_dir(self) -> Path:
         """The camera detections' folder (a ``file2d:`` source reads it back)."""
         return self.root / CAMERA
+
+    @property
+    def whatif_dir(self) -> Path:
+        """Where ``fusion-review whatif`` writes by default."""
+        return self.root / WHATIF
 
     def record_path(self, frame_id: str) -> Path:
         return self.root / FRAMES / f"{frame_id}.json"

@@ -90,5 +90,5 @@ def test_a_version_1_record_reads_without_lidar_boxes(result):
 def test_bad_record_names_its_source():
     with pytest.raises(InputFileError, match="frames/000001.json: not a frame record"):
         FrameRecord.from_dict({"frame_id": "000001"}, "frames/000001.json")
-    with pytest.raises(InputFileError, match=r"format_version 3, expected one of \(1, 2\)"):
-        FrameRecord.from_dict({"format_version": 3}, "frames/000001.json")
+    with pytest.raises(InputFileError, match=r"format_version 4, expected one of \(1, 2, 3\)"):
+        FrameRecord.from_dict({"format_version": 4}, "frames/000001.json")

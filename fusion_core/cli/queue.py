@@ -1,0 +1,44 @@
+"""``fusion-review queue RUN [--limit N] [--json PATH]``: a run's closest calls first.
+
+Every fused object and every dropped candidate of a fused class gets its decision margins: how
+far the quantity that decided it was from its threshold (centre distance against
+``match_distance_m``, score against the rescue or override threshold, hidden fraction against
+``hidden_min_fraction``), in the threshold's unit and as a fraction of it. The queue lists them
+by their closest margin, the calls a reviewer should check first.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+from fusion_core.io_utils import atomic_write_text
+from fusion_core.runs import RunFolder
+from fusion_core.whatif.margins import review_queue, run_calls
+from fusion_core.whatif.redecide import RecordedRun
+
+
+def register(subparsers) -> None:
+    parser = subparsers.add_parser(
+        "queue",
+        help="a run's objects and dropped candidates by decision margin, closest calls first",
+        description=" ".join(__doc__.split("\n\n")[1].split()),
+    )
+    parser.add_argument("run", type=Path, help="a `fusion-review run` output folder")
+    parser.add_argument("--limit", type=int, default=20, metavar="N", help="calls shown (20)")
+    parser.add_argument("--json", type=Path, metavar="PATH", help="write the whole queue here")
+    parser.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    queue = review_queue(run_calls(RecordedRun(RunFolder(args.run))))
+    print(f"{len(queue)} calls in {args.run}, closest first:")
+    for call in queue[: args.limit]:
+        print(
+            f"  {call.frame_id} {call.name} {call.class_name} {call.outcome}: "
+            f"{call.closest.describe()}"
+        )
+    if args.json:
+        atomic_write_text(args.json, json.dumps([c.to_json() for c in queue], indent=1) + "\n")
+    return 0
