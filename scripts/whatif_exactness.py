@@ -12,12 +12,12 @@ one line per setting checked and exits with status 1 when any differs.
 from __future__ import annotations
 
 import argparse
+import contextlib
+import io
 import json
 import sys
 import tempfile
 from pathlib import Path
-
-import numpy as np
 
 from fusion_core.cli import main
 from fusion_core.config import load_config
@@ -25,12 +25,22 @@ from fusion_core.evaluation.evaluate import evaluation_frame_ids, resolve_labels
 from fusion_core.runs import RunFolder
 from fusion_core.runs.folder import FUSED
 from fusion_core.whatif.redecide import run_config
-from fusion_core.whatif.sweep import Sweep, what_if
+from fusion_core.whatif.sweep import Sweep, WhatIf, what_if
 
 
-def spread(count: int, settings: int) -> list[int]:
-    """``count`` setting indices evenly spread over ``settings``, first and last included."""
-    return sorted({int(round(i)) for i in np.linspace(0, settings - 1, min(count, settings))})
+def spread(checks: int, result: WhatIf) -> list[int]:
+    """``checks`` settings spread over the grid: the k-th takes, of key i's n values, the one at
+    ``((k + i) mod checks) / (checks - 1)`` of the way, so that every key varies across them."""
+    sizes = [len({str(s.values[key]) for s in result.settings}) for key in result.keys]
+    chosen = []
+    for k in range(checks):
+        index = 0
+        for i, size in enumerate(sizes):
+            position = ((k + i) % checks) / max(checks - 1, 1)
+            index = index * size + round(position * (size - 1))
+        if index not in chosen:
+            chosen.append(index)
+    return chosen
 
 
 def main_(argv: list[str] | None = None) -> int:
@@ -52,21 +62,25 @@ def main_(argv: list[str] | None = None) -> int:
     print(f"{len(result.settings)} settings x {len(frame_ids)} frames of {args.run}")
     differing = 0
     with tempfile.TemporaryDirectory(prefix="whatif-exactness-") as tmp:
-        for index in spread(args.settings, len(result.settings)):
+        for index in spread(args.settings, result):
             setting = result.settings[index]
             out = Path(tmp) / str(index)
             sets = [item for s in setting.sets for item in ("--set", s)]
-            status = main(
-                ["run", manifest["dataset"], "--camera", manifest["camera"]]
-                + ["--lidar", manifest["lidar"], "--config", str(args.config), *sets]
-                + ["--frames", ",".join(frame_ids), "--out", str(out)]
-                + ["--workers", str(args.workers)]
-            )
             compare_json = out / "compare.json"
-            status |= main(
-                ["compare", str(out / "baseline"), str(out / FUSED), "--gt", args.gt]
-                + ["--json", str(compare_json)]
-            )
+            with (
+                contextlib.redirect_stdout(io.StringIO()),
+                contextlib.redirect_stderr(io.StringIO()),
+            ):
+                status = main(
+                    ["run", manifest["dataset"], "--camera", manifest["camera"]]
+                    + ["--lidar", manifest["lidar"], "--config", str(args.config), *sets]
+                    + ["--frames", ",".join(frame_ids), "--out", str(out)]
+                    + ["--workers", str(args.workers)]
+                )
+                status |= main(
+                    ["compare", str(out / "baseline"), str(out / FUSED), "--gt", args.gt]
+                    + ["--json", str(compare_json)]
+                )
             real = json.loads(compare_json.read_text())["fused"]["paper_metrics"]
             redecided = json.loads(json.dumps(result.metrics[index].to_json()))
             same = status == 0 and real == redecided

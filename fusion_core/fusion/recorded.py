@@ -22,6 +22,7 @@ from fusion_core.config import FusionConfig, config_to_dict
 from fusion_core.errors import ConfigError
 from fusion_core.fusion.decisions import Draft, override_refusal
 from fusion_core.fusion.engine import FrameFusion, _fused_rows, calibrated
+from fusion_core.fusion.matching import Match
 from fusion_core.fusion.visibility import Occluder, Visibility
 from fusion_core.model import Boxes3D, Candidate, Detections2D, Frame, Refinement
 
@@ -162,8 +163,9 @@ class RecordedFusion(FrameFusion):
 
     ``frame`` gives the calibration and image size; ``masks`` (N, H, W) bool the camera masks;
     ``lidar`` the LiDAR boxes as the source gave them (rect). Matching, the matched drafts,
-    the occluders, rescue and finish are the engine's; the visibility of a box is computed
-    once per set of occluders; the override boxes and refinements are the recorded ones.
+    the occluders, rescue and finish are the engine's; the occluders and the visibility of a
+    box are computed once per set of matches; the override boxes and refinements are the
+    recorded ones.
     """
 
     def __init__(
@@ -189,20 +191,32 @@ class RecordedFusion(FrameFusion):
         self.lifted = inputs.lifted
         self._overrides = inputs.overrides
         self._refined = {r.box7.tobytes(): (r.refined7, r.refinement) for r in inputs.refined}
-        self._seen: dict[tuple, Visibility] = {}
+        self._occluders: dict[tuple[Match, ...], list[Occluder]] = {}
+        self._seen: dict[tuple[int, tuple[Match, ...]], Visibility] = {}
 
     def with_config(self, config: FusionConfig) -> RecordedFusion:
         """The same frame under another config (:func:`check_redecidable`), sharing the
-        visibilities computed so far."""
+        occluders and visibilities computed so far."""
         other = copy.copy(self)
         other.config = config
         return other
 
+    def occluders(self, matches: list[Match]) -> list[Occluder]:
+        """The engine's occluders of ``matches``, made once per set of matches."""
+        key = tuple(matches)
+        if key not in self._occluders:
+            self._occluders[key] = FrameFusion.occluders(self, matches)
+        return self._occluders[key]
+
     def visibility(self, lidar: int, occluders: list[Occluder]) -> Visibility:
-        key = (lidar, tuple(_occluder_key(o) for o in occluders))
-        if key not in self._seen:
-            self._seen[key] = FrameFusion.visibility(self, lidar, occluders)
-        return self._seen[key]
+        """The engine's visibility, computed once per box and set of matches (``occluders``
+        made by :meth:`occluders`; any other list is not remembered)."""
+        matches = next((k for k, o in self._occluders.items() if o is occluders), None)
+        if matches is None:
+            return FrameFusion.visibility(self, lidar, occluders)
+        if (lidar, matches) not in self._seen:
+            self._seen[lidar, matches] = FrameFusion.visibility(self, lidar, occluders)
+        return self._seen[lidar, matches]
 
     def override(
         self, camera: int, unmatched_reason: str, forced: bool = False
@@ -221,13 +235,6 @@ class RecordedFusion(FrameFusion):
                 "(the record was made by another version of the engine: rerun the frame)"
             )
         return self._refined[key]
-
-
-def _occluder_key(occluder: Occluder) -> tuple:
-    """What tells one occluder from another: its range, its box and its mask, a view of one row
-    of the frame's mask array (its address names the row)."""
-    mask = 0 if occluder.mask is None else occluder.mask.__array_interface__["data"][0]
-    return occluder.range_m, occluder.xyxy.tobytes(), mask
 
 
 def _with_reason(decision: Draft | Candidate, unmatched_reason: str) -> Draft | Candidate:

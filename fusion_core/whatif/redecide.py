@@ -48,6 +48,7 @@ class RecordedRun:
         self.folder = folder
         self.config = run_config(folder)
         self.dataset = dataset or run_dataset(folder)
+        self._checked: set[FusionConfig] = set()
 
     def frame(self, frame_id: str) -> RecordedFusion:
         """Frame ``frame_id`` as the run decided it, under the run's config."""
@@ -70,9 +71,11 @@ class RecordedRun:
 
     def decide(self, frame_id: str, configs: Sequence[FusionConfig]) -> list[FusionResult]:
         """The frame's fusion under each config (each checked to be decidable again)."""
-        fusion = self.frame(frame_id)
         for config in configs:
-            check_redecidable(self.config, config)
+            if config not in self._checked:
+                check_redecidable(self.config, config)
+                self._checked.add(config)
+        fusion = self.frame(frame_id)
         return [decide(fusion.with_config(config)) for config in configs]
 
 
