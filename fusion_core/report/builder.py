@@ -24,7 +24,7 @@ from pathlib import Path
 
 from tqdm import tqdm
 
-from fusion_core.errors import ConfigError, DatasetError
+from fusion_core.errors import ConfigError, DatasetError, InputFileError
 from fusion_core.evaluation import Criterion, FrameOverlaps, evaluate_frames
 from fusion_core.evaluation.evaluate import resolve_labels_dir
 from fusion_core.evaluation.findings import Finding, Kind
@@ -47,6 +47,11 @@ from fusion_core.report.pages import failed_frame_page, gallery_page
 from fusion_core.report.plots import plot_f1_by_range, plot_precision_recall, plot_score_histograms
 from fusion_core.report.reviews import ReviewProgress, run_has_reviews
 from fusion_core.runs import FrameFailure, RunFolder, map_frames
+from fusion_core.whatif.margins import Call, review_queue
+from fusion_core.whatif.plots import plot_surface
+from fusion_core.whatif.redecide import run_config
+from fusion_core.whatif.surface import own_setting_sweeps
+from fusion_core.whatif.sweep import what_if
 
 METHODS = ("baseline", "fused")
 #: The method of the reviewed labels, evaluated where the run has reviews.
@@ -77,6 +82,7 @@ class _Totals:
     frames: list[tuple] = field(default_factory=list)
     failed: list[FrameFailure] = field(default_factory=list)
     rendered: int = 0
+    calls: list[Call] = field(default_factory=list)
 
     def add(self, summary: FrameSummary) -> None:
         for method in (*METHODS, REVIEWED):
@@ -102,6 +108,7 @@ class _Totals:
             (summary.frame_id, summary.fused_count, summary.label_count, len(summary.findings))
         )
         self.rendered += summary.rendered
+        self.calls.extend(summary.calls)
 
     @property
     def methods(self) -> tuple[str, ...]:
@@ -180,11 +187,12 @@ def build_report(
                 totals.add(outcome)
             bar.update()
     comparison = _write_summary(out, totals, chosen)
+    surface = _write_surface(setup, run, dataset, totals, workers) if comparison else []
     entries = totals.gallery_entries()
     counts = {kind.value: totals.kinds[kind] for kind in Kind if totals.kinds[kind]}
     atomic_write_text(out / layout.GALLERY, gallery_page(entries, sum(counts.values()), counts))
     index = out / layout.INDEX
-    atomic_write_text(index, _index(setup, run, totals, comparison, counts, chosen))
+    atomic_write_text(index, _index(setup, run, totals, comparison, counts, chosen, surface))
     return Report(index, tuple(totals.failed))
 
 
@@ -236,6 +244,56 @@ def _write_summary(out: Path, totals: _Totals, criterion: Criterion) -> Comparis
         out / layout.plot("f1_by_range"),
     )
     return comparison
+
+
+def _write_surface(
+    setup: ReportSetup, run: RunFolder, dataset: KittiDataset, totals: _Totals, workers: int
+) -> list[str]:
+    """The what-if surface of the run's own settings over the frames with labels: a plot per
+    decidable key (F1 along it), or why there is none; the index's section."""
+    frame_ids = [overlaps.frame_id for overlaps in totals.overlaps["fused"]]
+    labels_dir = setup.labels_dir or dataset.label_path(frame_ids[0]).parent
+    body = [
+        "<h2>What-if: the run's own settings</h2>",
+        f"<p>The run decided again over its {len(frame_ids)} frames with labels, one setting "
+        "moved at a time around the run's value (dotted), without the detectors "
+        "(<code>fusion-review whatif</code>): F1 per criterion and class.</p>",
+    ]
+    try:
+        config = run_config(run)
+        plots = []
+        for sweep in own_setting_sweeps(config):
+            result = what_if(run, labels_dir, [sweep], frame_ids, workers=workers)
+            name = f"whatif_{sweep.key}"
+            plot_surface(result, sweep.key, setup.out / layout.plot(name))
+            plots.append(image(layout.plot(name), sweep.key).markup)
+    except InputFileError as error:
+        return [*body[:1], f"<p>No what-if: {text(str(error))}.</p>"]
+    return [*body, '<div class="plots">', *plots, "</div>"]
+
+
+def _closest_calls(totals: _Totals, limit: int = 20) -> list[str]:
+    """The index's closest calls: the decisions nearest to their thresholds."""
+    queue = review_queue(totals.calls)
+    rows = [
+        (
+            link(f"{layout.frame_page(c.frame_id)}#object-{c.object_id}", c.frame_id)
+            if c.object_id is not None
+            else link(layout.frame_page(c.frame_id), c.frame_id),
+            c.name,
+            c.class_name,
+            c.outcome,
+            c.closest.describe(),
+        )
+        for c in queue[:limit]
+    ]
+    return [
+        "<h2>Closest calls</h2>",
+        f"<p>The {len(rows)} of {len(queue)} decisions nearest to their thresholds "
+        "(<code>fusion-review queue</code> lists them all): the quantity that decided each "
+        "against its threshold, and the margin as a fraction of the threshold.</p>",
+        table(["frame", "input", "class", "outcome", "closest margin"], rows),
+    ]
 
 
 def _scores_by_class(frames: list[FrameOverlaps]) -> dict[str, list[float]]:
@@ -290,8 +348,10 @@ def _index(
     comparison: Comparison | None,
     counts: dict[str, int],
     criterion: Criterion,
+    surface: list[str],
 ) -> str:
-    """The index page: setup, the compare tables, rule and finding counts, plots, frames."""
+    """The index page: setup, the compare tables, rule and finding counts, the closest calls,
+    plots, the what-if surface, frames."""
     record = run.manifest()
     labels = "the dataset's label_2"
     if setup.labels_dir is not None:
@@ -352,6 +412,7 @@ def _index(
         "<h2>Findings</h2>",
         table(["kind", "count"], list(counts.items())),
         f"<p>{link(layout.GALLERY, 'Failure gallery').markup}: the most severe first.</p>",
+        *_closest_calls(totals),
         "<h2>Plots</h2>",
         f"<p>Curves under the matching criterion {text(criterion.name)} "
         f"({text(criterion.description)}).</p>",
@@ -361,6 +422,7 @@ def _index(
     body += [image(layout.plot(n), n.replace("_", " ")).markup for n in names]
     body += [
         "</div>",
+        *surface,
         "<h2>Frames</h2>",
         _frames_table(totals),
     ]

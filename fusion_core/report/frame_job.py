@@ -39,6 +39,7 @@ from fusion_core.report import layout
 from fusion_core.report.pages import frame_page
 from fusion_core.report.reviews import FrameReviewSummary, frame_review
 from fusion_core.runs import RunFolder
+from fusion_core.whatif.margins import Call, run_frame_calls
 
 STAMP_VERSION = 1
 JPEG_QUALITY = 88
@@ -99,6 +100,7 @@ class FrameSummary:
     its review (None where the run has no reviews). ``findings``:
     most severe first, with ``finding_views[k]`` the crops written for ``findings[k]``.
     ``rule_scores``: (rule, class, fused score) per fused object. ``rendered``: False when skipped.
+    ``calls``: the decision margins of the frame's objects and dropped candidates.
     """
 
     frame_id: str
@@ -112,6 +114,7 @@ class FrameSummary:
     fused_count: int
     label_count: int | None
     rendered: bool
+    calls: tuple[Call, ...] = ()
 
 
 def current_stamp(context: ReportContext, job: FrameJob) -> dict | None:
@@ -141,6 +144,7 @@ def process_frame(context: ReportContext, job: FrameJob) -> FrameSummary:
         review, reviewed = frame_review(run, frame, outputs.camera, setup.dataset_root)
     label_count = None if labels is None else int((~class_is(labels.class_name, DONTCARE)).sum())
     findings = sorted(frame_findings(outputs.result, labels), key=lambda f: -f.severity)
+    calls = tuple(run_frame_calls(run, dataset, job.frame_id))
     if rendered:
         data = ViewData(frame, outputs.camera, outputs.result, outputs.baseline, labels)
         views, finding_views = _render(setup, data, findings)
@@ -155,6 +159,7 @@ def process_frame(context: ReportContext, job: FrameJob) -> FrameSummary:
                 review,
                 job.previous_id,
                 job.next_id,
+                calls,
             ),
         )
         stamp = {
@@ -184,6 +189,7 @@ def process_frame(context: ReportContext, job: FrameJob) -> FrameSummary:
         fused_count=len(outputs.result.objects),
         label_count=label_count,
         rendered=rendered,
+        calls=calls,
     )
 
 

@@ -10,6 +10,7 @@ from fusion_core.render.style import CLASS_COLOURS, GROUND_TRUTH_COLOUR, Colour
 from fusion_core.report import layout
 from fusion_core.report.html import Raw, image, link, page, table, text
 from fusion_core.report.reviews import FrameReviewSummary
+from fusion_core.whatif.margins import Call
 
 
 def frame_page(
@@ -21,12 +22,14 @@ def frame_page(
     review: FrameReviewSummary | None,
     previous_id: str | None,
     next_id: str | None,
+    calls: Sequence[Call] = (),
 ) -> str:
-    """The page of one frame: its views, its fused objects with their provenance, the dropped
-    candidates, its review (where it has a review file) and its findings with their crops. Links
-    are relative to ``frames/``."""
+    """The page of one frame: its views, its fused objects with their provenance and decision
+    margins (``calls``), the dropped candidates, its review (where it has a review file) and its
+    findings with their crops. Links are relative to ``frames/``."""
     frame_id = result.frame_id
     up = layout.from_frame_page
+    dropped_margins = {(c.stream, c.index): _closest(c) for c in calls if c.object_id is None}
     images = "\n".join(
         image(up(layout.view_image(frame_id, v)), layout.VIEW_TITLES[v], f"view view-{v}").markup
         for v in views
@@ -38,11 +41,21 @@ def frame_page(
         legend(),
         f'<div class="views">{images}</div>',
         "<h2>Fused objects</h2>",
-        objects_table(result),
+        objects_table(result, calls),
         "<h2>Dropped candidates</h2>",
         table(
-            ["stream", "input", "class", "score", "reason"],
-            [(c.stream, c.index, c.class_name, c.score, c.reason) for c in result.dropped],
+            ["stream", "input", "class", "score", "closest call", "reason"],
+            [
+                (
+                    c.stream,
+                    c.index,
+                    c.class_name,
+                    c.score,
+                    dropped_margins.get((c.stream, c.index)),
+                    c.reason,
+                )
+                for c in result.dropped
+            ],
         ),
         *(review_section(review) if review is not None and review.has_file else []),
         "<h2>Findings</h2>",
@@ -93,7 +106,15 @@ def _frame_nav(previous_id: str | None, next_id: str | None) -> list[Raw]:
     return nav
 
 
-def objects_table(result: FusionResult) -> str:
+def _closest(call: Call) -> str | None:
+    """A call's closest margin in words, None without margins."""
+    closest = call.closest
+    return None if closest is None else closest.describe()
+
+
+def objects_table(result: FusionResult, calls: Sequence[Call] = ()) -> str:
+    """The fused objects with their provenance and closest decision margin."""
+    margins = {c.object_id: _closest(c) for c in calls if c.object_id is not None}
     header = [
         "id",
         "class",
@@ -102,6 +123,7 @@ def objects_table(result: FusionResult) -> str:
         "camera",
         "LiDAR",
         "match m",
+        "closest call",
         "lifted pts",
         "refinement",
         "detail",
@@ -128,6 +150,7 @@ def objects_table(result: FusionResult) -> str:
                 camera,
                 p.lidar_score,
                 p.match_distance_m,
+                margins.get(obj.object_id),
                 p.lifted_points,
                 refinement,
                 p.detail or None,

@@ -29,7 +29,9 @@ from fusion_core.config import FusionConfig
 from fusion_core.fusion.decisions import rescue_threshold
 from fusion_core.fusion.matching import Match, center_distances
 from fusion_core.fusion.recorded import RecordedFusion
+from fusion_core.kitti import KittiDataset
 from fusion_core.model import FusionResult, Rule
+from fusion_core.runs import RunFolder
 from fusion_core.whatif.redecide import RecordedRun
 
 
@@ -158,12 +160,22 @@ def frame_calls(
 
 def run_calls(run: RecordedRun, frame_ids: list[str] | None = None) -> list[Call]:
     """The calls of a run's frames (default all), in frame order."""
-    calls = []
-    for frame_id in frame_ids or run.folder.frame_ids():
-        record = run.folder.read_record(frame_id)
-        recorded = None if record.decision_inputs is None else run.frame(frame_id)
-        calls += frame_calls(record.result, run.config, recorded)
-    return calls
+    return [call for f in frame_ids or run.folder.frame_ids() for call in recorded_calls(run, f)]
+
+
+def recorded_calls(run: RecordedRun, frame_id: str) -> list[Call]:
+    """The calls of one frame of a run, as its record has them."""
+    record = run.folder.read_record(frame_id)
+    recorded = None if record.decision_inputs is None else run.frame(frame_id)
+    return frame_calls(record.result, run.config, recorded)
+
+
+def run_frame_calls(folder: RunFolder, dataset: KittiDataset, frame_id: str) -> list[Call]:
+    """The calls of one frame of the run in ``folder`` over ``dataset``; none for a run without
+    a manifest config (not written by ``fusion-review run``)."""
+    if "config" not in folder.manifest():
+        return []
+    return recorded_calls(RecordedRun(folder, dataset), frame_id)
 
 
 def review_queue(calls: list[Call]) -> list[Call]:
@@ -280,3 +292,26 @@ class _Margins:
         if not len(finite) or not math.isfinite(float(finite.min())):
             return None
         return self._distance(float(finite.min()))
+
+
+def object_queue(calls: list[Call]) -> tuple[int, ...]:
+    """The ids of a frame's fused objects by their closest margin, closest first."""
+    return tuple(c.object_id for c in review_queue(calls) if c.object_id is not None)
+
+
+def review_order(queue: tuple[int, ...], ids: list[int]) -> tuple[int, ...]:
+    """``ids`` (a frame's labels) in the order a reviewer visits them: those of the ``queue``
+    first, in its order, then the others (labels added by hand) as given."""
+    present = set(ids)
+    queued = [i for i in queue if i in present]
+    return (*queued, *(i for i in ids if i not in set(queued)))
+
+
+def step(order: tuple[int, ...], current: int | None, delta: int) -> int | None:
+    """The id ``delta`` places after ``current`` in ``order``, wrapping around; the first when
+    ``current`` is not in it; None for an empty order."""
+    if not order:
+        return None
+    if current not in order:
+        return order[0]
+    return order[(order.index(current) + delta) % len(order)]

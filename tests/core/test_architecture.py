@@ -26,10 +26,12 @@ LAYERS: dict[str, set[str]] = {
     "fusion_core.cli": {"fusion_core.report", "fusion_core.annotation"},
     "fusion_core.report": {
         "fusion_core.annotation",
+        "fusion_core.whatif",
         "fusion_core.runs",
         "fusion_core.evaluation",
         "fusion_core.render",
     },
+    "fusion_core.whatif": {"fusion_core.runs", "fusion_core.evaluation"},
     "fusion_core.annotation": {"fusion_core.runs", "fusion_core.evaluation"},
     "fusion_core.runs": {"fusion_core.fusion", "fusion_core.sources", "fusion_core.samples"},
     "fusion_core.evaluation": {"fusion_core.classes", "fusion_core.kitti"},

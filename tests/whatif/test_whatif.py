@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import cv2
 import numpy as np
 import pytest
 
@@ -13,7 +14,9 @@ from fusion_core.cli import main
 from fusion_core.config import FusionConfig
 from fusion_core.errors import ConfigError, InputFileError
 from fusion_core.evaluation.evaluate import resolve_labels_dir
+from fusion_core.fusion.recorded import REDECIDABLE_KEYS
 from fusion_core.model import Boxes3D, FusedObject, FusionResult, Provenance, Rule
+from fusion_core.report import build_report
 from fusion_core.runs import FrameRecord, RunFolder
 from fusion_core.whatif.margins import frame_calls, review_queue, run_calls
 from fusion_core.whatif.redecide import RecordedRun
@@ -128,3 +131,18 @@ def test_the_run_queue_gives_every_fused_object_a_margin(review_run):
     queue = review_queue(calls)
     sizes = [c.closest.normalised for c in queue]
     assert sizes == sorted(sizes)
+
+
+def test_the_report_shows_the_closest_calls_the_margins_and_the_what_if_surface(
+    review_run, kitti_root, tmp_path
+):
+    out = tmp_path / "report"
+    report = build_report(kitti_root, review_run, out, scene3d=False, progress=False)
+    assert report.failed == ()
+    index = report.index.read_text()
+    closest = review_queue(run_calls(RecordedRun(RunFolder(review_run))))[0]
+    assert "<h2>Closest calls</h2>" in index and closest.closest.describe() in index
+    for key in REDECIDABLE_KEYS:
+        assert cv2.imread(str(out / "plots" / f"whatif_{key}.png")) is not None
+    page = (out / "frames" / f"{closest.frame_id}.html").read_text()
+    assert "closest call" in page and closest.closest.describe() in page
