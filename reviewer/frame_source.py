@@ -20,6 +20,7 @@ from fusion_core.kitti import KittiDataset
 from fusion_core.model import Boxes3D, Candidate, Detections2D, Frame, FusedObject, FusionResult
 from fusion_core.render import ViewData
 from fusion_core.runs import RunFolder
+from fusion_core.whatif.margins import object_queue, review_order, run_frame_calls
 
 #: the kinds of finding that are failures against the labels (flagged in the navigator)
 FAILURE_KINDS = (Kind.MISSED, Kind.FALSE_POSITIVE, Kind.CONFUSION, Kind.LOW_IOU)
@@ -59,6 +60,13 @@ class LoadedFrame:
     labels: tuple[Label, ...]
     findings: tuple[Finding, ...]
     config: FusionConfig
+    queue: tuple[int, ...] = ()
+
+    @property
+    def review_order(self) -> tuple[int, ...]:
+        """The label ids in the order "next object" visits them: the fused objects by their
+        closest decision margin (``queue``, the run's), then the labels added by hand."""
+        return review_order(self.queue, [lab.label_id for lab in self.labels])
 
     @property
     def has_ground_truth(self) -> bool:
@@ -160,9 +168,11 @@ class FrameSource:
         lidar: Boxes3D,
         labels: tuple[Label, ...],
         dropped: tuple[Candidate, ...],
+        queue: tuple[int, ...] | None = None,
     ) -> LoadedFrame:
         """What the window shows of a frame already read, with ``labels`` (a review's, or the
-        fusion's own) and the inputs ``dropped``; the views' shared data derived now."""
+        fusion's own) and the inputs ``dropped``; the views' shared data derived now.
+        ``queue``: the fused objects by decision margin (None: read from the run)."""
         shown = FusionResult(
             result.frame_id,
             tuple(FusedObject(lab.label_id, lab.box, lab.provenance) for lab in labels),
@@ -176,7 +186,9 @@ class FrameSource:
         )
         findings = sorted(frame_findings(exported, ground_truth), key=lambda f: -f.severity)
         _derive_now(data)
-        return LoadedFrame(frame.frame_id, data, labels, tuple(findings), self.config)
+        if queue is None:
+            queue = object_queue(run_frame_calls(self.run, self.dataset, frame.frame_id))
+        return LoadedFrame(frame.frame_id, data, labels, tuple(findings), self.config, queue)
 
     def relabel(
         self, loaded: LoadedFrame, labels: tuple[Label, ...], dropped: tuple[Candidate, ...]
@@ -184,7 +196,7 @@ class FrameSource:
         """``loaded`` with its labels changed (a correction): the frame is not read again."""
         data = loaded.data
         return self.assemble(
-            data.frame, data.detections, data.result, data.proposals, labels, dropped
+            data.frame, data.detections, data.result, data.proposals, labels, dropped, loaded.queue
         )
 
     def flags(self, frame_id: str) -> FrameFlags:

@@ -30,6 +30,7 @@ from fusion_core.errors import FusionReviewError
 from fusion_core.evaluation.findings import Finding
 from fusion_core.model import Candidate
 from fusion_core.render import BevView, Layers
+from fusion_core.whatif.margins import step
 from reviewer import explain, shortcuts
 from reviewer.bev_editor import BevEditor
 from reviewer.camera_panel import CameraPanel
@@ -463,7 +464,9 @@ class MainWindow(QMainWindow):
             self.decision.show_sections(explain.explain_candidate(self.frame, candidate))
 
     def _step_object(self, delta: int) -> None:
-        self.selection.select(self.table.neighbour(self.selection.object_id, delta))
+        """The next (previous) object of the frame's review queue: closest decision first."""
+        if self.frame is not None:
+            self.selection.select(step(self.frame.review_order, self.selection.object_id, delta))
 
     def _step_finding(self, delta: int) -> None:
         self.tabs.setCurrentWidget(self.findings)

@@ -210,16 +210,6 @@ class ObjectTable(QWidget):
         index = self.view.selectionModel().currentIndex()
         return index.data(ID_ROLE) if index.isValid() else None
 
-    def neighbour(self, object_id: int | None, delta: int) -> int | None:
-        """The id ``delta`` rows after ``object_id`` in the table as sorted and filtered
-        (wrapping around); the first row when ``object_id`` is not shown."""
-        count = self.proxy.rowCount()
-        if count == 0:
-            return None
-        index = self._proxy_index(object_id)
-        row = 0 if index is None else (index.row() + delta) % count
-        return self.proxy.index(row, 0).data(ID_ROLE)
-
     def _proxy_index(self, object_id: int | None) -> QModelIndex | None:
         for row in range(self.proxy.rowCount()):
             index = self.proxy.index(row, 0)

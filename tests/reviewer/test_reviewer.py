@@ -28,6 +28,9 @@ from reviewer_window import (
 from fusion_core.geometry import rect_to_image
 from fusion_core.model import Rule
 from fusion_core.render import BevOptions, CameraOptions, render_bev, render_camera
+from fusion_core.runs import RunFolder
+from fusion_core.whatif.margins import recorded_calls
+from fusion_core.whatif.redecide import RecordedRun
 
 
 @pytest.fixture(scope="module")
@@ -108,10 +111,18 @@ def test_a_click_in_any_view_selects_the_object_there(qtbot, kitti_root, run_dir
     assert window.selection.object_id == row.object_id
 
 
-def test_the_keyboard_walks_objects_and_frames(qtbot, kitti_root, run_dir):
+def test_the_keyboard_walks_objects_by_decision_margin_and_frames(qtbot, kitti_root, run_dir):
+    """J visits the closest decision first (the run's review queue), whatever the table's
+    sorting; K goes back."""
     window = open_window(qtbot, kitti_root, run_dir, frame_id="000008")
     window.table.view.sortByColumn(0, Qt.SortOrder.AscendingOrder)
-    ids = sorted(r.object_id for r in window.frame.rows)
+    calls = {c.object_id: c for c in recorded_calls(RecordedRun(RunFolder(run_dir)), "000008")}
+    ids = window.frame.review_order
+    assert sorted(ids) == sorted(r.object_id for r in window.frame.rows)
+    queued = [i for i in ids if calls[i].closest is not None]
+    assert len(queued) >= 2 and list(ids[: len(queued)]) == queued
+    closeness = [calls[i].closest.normalised for i in queued]
+    assert closeness == sorted(closeness)
     window.activateWindow()
     qtbot.keyClick(window, Qt.Key.Key_J)
     assert window.selection.object_id == ids[0]
