@@ -48,7 +48,7 @@ def main_(argv: list[str] | None = None) -> int:
     parser.add_argument("run", type=Path)
     parser.add_argument("--config", required=True, type=Path)
     parser.add_argument("--gt", required=True)
-    parser.add_argument("--sweep", action="append", required=True, type=Sweep.parse)
+    parser.add_argument("--sweep", action="append", required=True)
     parser.add_argument("--settings", type=int, default=5, help="settings to check (default 5)")
     parser.add_argument("--workers", type=int, default=1)
     args = parser.parse_args(argv)
@@ -58,7 +58,8 @@ def main_(argv: list[str] | None = None) -> int:
         parser.error(f"{args.config}: not the config {args.run} was made with")
     manifest = folder.manifest()
     frame_ids = evaluation_frame_ids(folder.root / FUSED, None)
-    result = what_if(folder, resolve_labels_dir(args.gt), args.sweep, frame_ids)
+    sweeps = [Sweep.parse(text) for text in args.sweep]
+    result = what_if(folder, resolve_labels_dir(args.gt), sweeps, frame_ids)
     print(f"{len(result.settings)} settings x {len(frame_ids)} frames of {args.run}")
     differing = 0
     with tempfile.TemporaryDirectory(prefix="whatif-exactness-") as tmp:

@@ -39,7 +39,6 @@ def register(subparsers) -> None:
         "--sweep",
         action="append",
         required=True,
-        type=Sweep.parse,
         metavar="KEY=SPEC",
         help="a:b:step or v1,v2,...; repeatable (a grid). KEY one of: "
         + ", ".join(REDECIDABLE_KEYS),
@@ -65,12 +64,13 @@ def register(subparsers) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    sweeps = [Sweep.parse(text) for text in args.sweep]
     folder = RunFolder(args.run)
     frame_ids = evaluation_frame_ids(folder.root / FUSED, args.split)
     result = what_if(
         folder,
         resolve_labels_dir(args.gt),
-        args.sweep,
+        sweeps,
         frame_ids,
         classes=args.classes,
         min_score=args.min_score,

@@ -146,3 +146,32 @@ def test_the_report_shows_the_closest_calls_the_margins_and_the_what_if_surface(
         assert cv2.imread(str(out / "plots" / f"whatif_{key}.png")) is not None
     page = (out / "frames" / f"{closest.frame_id}.html").read_text()
     assert "closest call" in page and closest.closest.describe() in page
+
+
+def test_the_cli_refuses_an_unsweepable_key_in_one_line(review_run, kitti_root, capsys):
+    status = main(
+        ["whatif", str(review_run), "--gt", str(kitti_root / "training")]
+        + ["--sweep", "refinement.min_points=5,10"]
+    )
+    assert status == 2
+    error = capsys.readouterr().err.strip()
+    assert len(error.splitlines()) == 1 and "refinement.min_points: cannot" in error
+    assert "decisions.override_min_score" in error
+
+
+def test_the_cli_writes_the_json_and_a_heat_map_per_pair_of_keys(review_run, kitti_root, tmp_path):
+    out = tmp_path / "whatif"
+    sweeps = ["matching.match_distance_m=1,2.5", "decisions.override=true,false"]
+    sweeps += ["decisions.score_rule=prob_or,max"]
+    arguments = [item for s in sweeps for item in ("--sweep", s)]
+    gt = ["--gt", str(kitti_root / "training")]
+    assert main(["whatif", str(review_run), *gt, *arguments, "--out", str(out)]) == 0
+    written = json.loads((out / "whatif.json").read_text())
+    assert len(written["settings"]) == 8 and written["own_setting"] == 4  # 2.5, true, prob_or
+    assert len(written["best"]) == 9
+    for a, b in (
+        ("matching.match_distance_m", "decisions.override"),
+        ("matching.match_distance_m", "decisions.score_rule"),
+        ("decisions.override", "decisions.score_rule"),
+    ):
+        assert cv2.imread(str(out / f"heatmap_{a}__{b}.png")) is not None
