@@ -193,6 +193,7 @@ class RecordedFusion(FrameFusion):
         self._refined = {r.box7.tobytes(): (r.refined7, r.refinement) for r in inputs.refined}
         self._occluders: dict[tuple[Match, ...], list[Occluder]] = {}
         self._seen: dict[tuple[int, tuple[Match, ...]], Visibility] = {}
+        self._reasoned: dict[tuple[int, str], Draft | Candidate] = {}
 
     def with_config(self, config: FusionConfig) -> RecordedFusion:
         """The same frame under another config (:func:`check_redecidable`), sharing the
@@ -225,7 +226,10 @@ class RecordedFusion(FrameFusion):
         refusal = override_refusal(camera, self.detections, decisions, unmatched_reason, forced)
         if refusal is not None:
             return refusal
-        return _with_reason(self._overrides[camera], unmatched_reason)
+        key = (camera, unmatched_reason)
+        if key not in self._reasoned:
+            self._reasoned[key] = _with_reason(self._overrides[camera], unmatched_reason)
+        return self._reasoned[key]
 
     def refined(self, box7: np.ndarray) -> tuple[np.ndarray, Refinement]:
         key = np.asarray(box7, np.float64).tobytes()
