@@ -2,9 +2,10 @@
 
 The record is the one source of truth of a frame's fusion: the fused boxes and the LiDAR boxes at
 full precision, the provenance and the dropped candidates, and (format 3) the decision inputs the
-frame can be decided again from (:mod:`fusion_core.fusion.recorded`). The KITTI files ``fused/NNNNNN.txt``
-and ``baseline/NNNNNN.txt`` are exports of it, rounded as KITTI files are. Floats stay floats,
-NaN becomes null, enums their values; :meth:`FrameRecord.from_dict` restores an equal record.
+frame can be decided again from (:mod:`fusion_core.fusion.recorded`). The KITTI files
+``fused/NNNNNN.txt`` and ``baseline/NNNNNN.txt`` are exports of it, rounded as KITTI files are.
+Floats stay floats, NaN becomes null, enums their values; :meth:`FrameRecord.from_dict` restores
+an equal record.
 """
 
 from __future__ import annotations
