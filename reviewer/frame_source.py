@@ -21,6 +21,7 @@ from fusion_core.lint import FUSED, LintFinding, Severity, most_severe_first, ru
 from fusion_core.model import Boxes3D, Candidate, Detections2D, Frame, FusedObject, FusionResult
 from fusion_core.render import ViewData
 from fusion_core.runs import RunFolder, RunFrame
+from fusion_core.whatif.margins import object_queue, review_order, run_frame_calls
 
 #: the kinds of finding that are failures against the labels (flagged in the navigator)
 FAILURE_KINDS = (Kind.MISSED, Kind.FALSE_POSITIVE, Kind.CONFUSION, Kind.LOW_IOU)
@@ -75,7 +76,8 @@ class LoadedFrame:
     None without labels); ``labels``: the labels under review, in the order of
     ``data.result.objects``; ``findings``: those of the exported labels, most severe first
     (rescued and overridden objects only, without labels); ``config``: the run's fusion setup;
-    ``lint``: the lint findings of the labels as they stand.
+    ``lint``: the lint findings of the labels as they stand; ``queue``: the fused objects'
+    ids by decision margin, closest first.
     """
 
     frame_id: str
@@ -84,6 +86,13 @@ class LoadedFrame:
     findings: tuple[Finding, ...]
     config: FusionConfig
     lint: tuple[LintFinding, ...] = ()
+    queue: tuple[int, ...] = ()
+
+    @property
+    def review_order(self) -> tuple[int, ...]:
+        """The label ids in the order "next object" visits them: the fused objects by their
+        closest decision margin (``queue``, the run's), then the labels added by hand."""
+        return review_order(self.queue, [lab.label_id for lab in self.labels])
 
     @property
     def has_ground_truth(self) -> bool:
@@ -189,9 +198,11 @@ class FrameSource:
         lidar: Boxes3D,
         labels: tuple[Label, ...],
         dropped: tuple[Candidate, ...],
+        queue: tuple[int, ...] | None = None,
     ) -> LoadedFrame:
         """What the window shows of a frame already read, with ``labels`` (a review's, or the
-        fusion's own) and the inputs ``dropped``; the views' shared data derived now."""
+        fusion's own) and the inputs ``dropped``; the views' shared data derived now.
+        ``queue``: the fused objects by decision margin (None: read from the run)."""
         shown = FusionResult(
             result.frame_id,
             tuple(FusedObject(lab.label_id, lab.box, lab.provenance) for lab in labels),
@@ -207,7 +218,11 @@ class FrameSource:
         outputs = RunFrame(shown.boxes(), lidar, shown, camera)
         lint = [f for f in run_frame_findings(frame, outputs, self.config) if f.subject == FUSED]
         _derive_now(data)
-        return LoadedFrame(frame.frame_id, data, labels, tuple(findings), self.config, tuple(lint))
+        if queue is None:
+            queue = object_queue(run_frame_calls(self.run, self.dataset, frame.frame_id))
+        return LoadedFrame(
+            frame.frame_id, data, labels, tuple(findings), self.config, tuple(lint), queue
+        )
 
     def relabel(
         self, loaded: LoadedFrame, labels: tuple[Label, ...], dropped: tuple[Candidate, ...]
@@ -215,7 +230,7 @@ class FrameSource:
         """``loaded`` with its labels changed (a correction): the frame is not read again."""
         data = loaded.data
         return self.assemble(
-            data.frame, data.detections, data.result, data.proposals, labels, dropped
+            data.frame, data.detections, data.result, data.proposals, labels, dropped, loaded.queue
         )
 
     def flags(self, frame_id: str) -> FrameFlags:

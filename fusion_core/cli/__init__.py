@@ -25,6 +25,8 @@ SUBCOMMANDS = (
     "apply",
     "effort",
     "lint",
+    "whatif",
+    "queue",
     "review",
 )
 

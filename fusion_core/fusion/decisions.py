@@ -97,14 +97,10 @@ def rescue(
     name, score = str(boxes.class_name[index]), float(boxes.score[index])
     if not config.rescue:
         return Candidate("lidar", index, name, score, "unmatched and rescue is disabled")
-    key, threshold, seen = "rescue_min_score", config.rescue_min_score, ""
+    key, threshold = rescue_threshold(config, visibility)
+    seen = ""
     if visibility is not None:
-        unseen = (
-            visibility.hidden_fraction >= config.hidden_min_fraction
-            or visibility.height_px < config.camera_min_height_px
-        )
-        if unseen:
-            key, threshold = "rescue_occluded_min_score", config.rescue_occluded_min_score
+        unseen = not camera_could_see(visibility, config)
         seen = (
             f"{'not ' if unseen else ''}seen by the camera: {visibility.describe()} "
             f"(hidden_min_fraction {config.hidden_min_fraction}, camera_min_height_px "
@@ -124,6 +120,25 @@ def rescue(
         Rule.RESCUED, score, lidar_index=index, lidar_score=score, detail=detail
     )
     return Draft(name, score, boxes.array7[index], boxes.box2d[index], False, provenance)
+
+
+def camera_could_see(visibility: Visibility, config: DecisionConfig) -> bool:
+    """Whether a box of this ``visibility`` was in the camera's view: hidden by less than
+    ``hidden_min_fraction`` and at least ``camera_min_height_px`` tall."""
+    return (
+        visibility.hidden_fraction < config.hidden_min_fraction
+        and visibility.height_px >= config.camera_min_height_px
+    )
+
+
+def rescue_threshold(
+    config: DecisionConfig, visibility: Visibility | None = None
+) -> tuple[str, float]:
+    """The (key, value) of the score an unmatched LiDAR box needs to be rescued:
+    ``rescue_occluded_min_score`` where the camera could not see it, else ``rescue_min_score``."""
+    if visibility is not None and not camera_could_see(visibility, config):
+        return "rescue_occluded_min_score", config.rescue_occluded_min_score
+    return "rescue_min_score", config.rescue_min_score
 
 
 def override(
@@ -147,15 +162,10 @@ def override(
     (:func:`~fusion_core.fusion.growth.grow_cluster`); the cluster is fitted as lifted
     without it. An object cut by the image border whose cluster
     stays smaller than its class can show is skipped."""
-    decisions = config.decisions
+    refusal = override_refusal(index, detections, config.decisions, unmatched_reason, forced)
+    if refusal is not None:
+        return refusal
     name, score = str(detections.class_name[index]), float(detections.score[index])
-    if not forced and (not decisions.override or score < decisions.override_min_score):
-        why = (
-            "override is disabled"
-            if not decisions.override
-            else f"camera score {score:.2f} < override_min_score {decisions.override_min_score:.2f}"
-        )
-        return Candidate("camera", index, name, score, f"{unmatched_reason}; {why}")
     if lifted.supported:
         grown = _grown_cluster(index, detections, lifted, prior, image_shape, config, scan)
         if isinstance(grown, str):
@@ -182,6 +192,27 @@ def override(
         detail=detail,
     )
     return Draft(name, score, box7, detections.xyxy[index], True, provenance)
+
+
+def override_refusal(
+    index: int,
+    detections: Detections2D,
+    config: DecisionConfig,
+    unmatched_reason: str,
+    forced: bool = False,
+) -> Candidate | None:
+    """The dropped candidate of unmatched camera row ``index`` when no override box is to be
+    made for it (override disabled, or its score below ``override_min_score``; never when
+    ``forced``), else None."""
+    name, score = str(detections.class_name[index]), float(detections.score[index])
+    if forced or (config.override and score >= config.override_min_score):
+        return None
+    why = (
+        "override is disabled"
+        if not config.override
+        else f"camera score {score:.2f} < override_min_score {config.override_min_score:.2f}"
+    )
+    return Candidate("camera", index, name, score, f"{unmatched_reason}; {why}")
 
 
 def _grown_cluster(

@@ -41,6 +41,7 @@ from fusion_core.report import layout
 from fusion_core.report.pages import frame_page
 from fusion_core.report.reviews import FrameReviewSummary, frame_review
 from fusion_core.runs import RunFolder
+from fusion_core.whatif.margins import Call, run_frame_calls
 
 STAMP_VERSION = 2  # 2: the stamp keeps the frame's lint findings
 JPEG_QUALITY = 88
@@ -105,6 +106,7 @@ class FrameSummary:
     most severe first, with ``finding_views[k]`` the crops written for ``findings[k]``.
     ``rule_scores``: (rule, class, fused score) per fused object. ``rendered``: False when skipped.
     ``lint``: the lint findings of the fused objects and the labels.
+    ``calls``: the decision margins of the frame's objects and dropped candidates.
     """
 
     frame_id: str
@@ -119,6 +121,7 @@ class FrameSummary:
     label_count: int | None
     rendered: bool
     lint: tuple[LintFinding, ...] = ()
+    calls: tuple[Call, ...] = ()
 
 
 def current_stamp(context: ReportContext, job: FrameJob) -> dict | None:
@@ -148,6 +151,7 @@ def process_frame(context: ReportContext, job: FrameJob) -> FrameSummary:
         review, reviewed = frame_review(run, frame, outputs.camera, setup.dataset_root)
     label_count = None if labels is None else int((~class_is(labels.class_name, DONTCARE)).sum())
     findings = sorted(frame_findings(outputs.result, labels), key=lambda f: -f.severity)
+    calls = tuple(run_frame_calls(run, dataset, job.frame_id))
     if rendered:
         lint = run_frame_findings(frame, outputs, context.config, labels)
         data = ViewData(frame, outputs.camera, outputs.result, outputs.baseline, labels)
@@ -163,6 +167,7 @@ def process_frame(context: ReportContext, job: FrameJob) -> FrameSummary:
                 review,
                 job.previous_id,
                 job.next_id,
+                calls=calls,
                 lint=lint,
             ),
         )
@@ -195,6 +200,7 @@ def process_frame(context: ReportContext, job: FrameJob) -> FrameSummary:
         label_count=label_count,
         rendered=rendered,
         lint=tuple(LintFinding.from_dict(f) for f in stamp["lint"]),
+        calls=calls,
     )
 
 
