@@ -1,7 +1,8 @@
 """Fusion configuration: dataclasses with the paper's setup as defaults, loaded from TOML.
 
 A config file has one table per step (``[lifting]``, ``[matching]``, ``[decisions]``,
-``[pseudo3d]``, ``[refinement]``) plus the top-level ``class_priors`` path; every key is
+``[pseudo3d]``, ``[refinement]``) plus the top-level paths ``class_priors``, ``camera_rates``
+and ``lidar_rates``; every key is
 optional and every threshold carries its unit in its name (``match_distance_m``). Each field
 declares its range beside its default (:func:`~fusion_core.settings.setting`); unknown keys,
 values of the wrong type and values out of range raise :class:`~fusion_core.errors.ConfigError`
@@ -31,6 +32,8 @@ from fusion_core.settings import (
 
 RESOURCES = Path(__file__).resolve().parents[1] / "resources"
 DEFAULT_CLASS_PRIORS = RESOURCES / "class_priors.toml"
+#: the rates at which YOLOv8n-seg-640, the project's camera stream, confirms LiDAR boxes
+DEFAULT_CAMERA_RATES = RESOURCES / "rates" / "camera_yolov8n-seg-640.toml"
 PAPER_CONFIG = RESOURCES / "configs" / "paper.toml"
 
 SCORE_RULES = ("prob_or", "max", "mean", "product")
@@ -119,6 +122,12 @@ class DecisionConfig:
     #: pixels: one cell of YOLOv8's finest stride (8 px at its 640 px input, which sees KITTI's
     #: 1242 px images at 0.52 x: 15.5 px)
     camera_min_height_px: float = setting(16.0, NON_NEGATIVE)
+    #: matched pairs of these classes (the camera seeing the same class) take the camera's 2D
+    #: box; every other object with a LiDAR box takes that box's: its source's, or where the
+    #: source gives none its projection clipped to the image. Measured on the train
+    #: frames (scripts/measure_box2d.py, docs/results.md): a car's projection fits its label
+    #: better than its mask box, a pedestrian's mask box (limbs, not a cuboid) as well or better
+    camera_box2d_classes: tuple[str, ...] = ("Pedestrian",)
     override: bool = True
     #: an unmatched camera object becomes a 3D box when its score is at least this
     override_min_score: float = setting(0.6, UNIT_INTERVAL)
@@ -182,14 +191,21 @@ class FusionConfig:
     #: TOML of per-class size priors (scripts/make_class_priors.py); relative paths are
     #: relative to the config file
     class_priors: Path = DEFAULT_CLASS_PRIORS
+    #: confirmation rates files (:mod:`~fusion_core.fusion.probability`): how often the camera
+    #: stream matches right and wrong LiDAR boxes, and the LiDAR stream right and wrong camera
+    #: objects (scripts/estimate_confirmation_rates.py); "": none, the other stream's silence
+    #: is not counted; relative paths are relative to the config file
+    camera_rates: str = str(DEFAULT_CAMERA_RATES)
+    lidar_rates: str = ""
 
 
 def load_config(path: str | Path) -> FusionConfig:
     """The :class:`FusionConfig` of a TOML file; missing keys keep their defaults."""
     path = Path(path)
     data = read_toml(path, "config file")
-    if isinstance(data.get("class_priors"), str):
-        data["class_priors"] = str((path.parent / data["class_priors"]).resolve())
+    for key in ("class_priors", "camera_rates", "lidar_rates"):
+        if isinstance(data.get(key), str) and data[key]:
+            data[key] = str((path.parent / data[key]).resolve())
     return from_dict(FusionConfig, data, source=path)
 
 

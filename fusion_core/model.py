@@ -296,13 +296,47 @@ class Candidate:
 
 
 @dataclass(frozen=True, slots=True)
+class RankedCandidate:
+    """One candidate object of a frame's ranking, with its fused probability.
+
+    ``box``: a length-1 :class:`Boxes3D` (rect) whose ``score`` is the fused probability; for a
+    kept object (``object_id`` set) the decision's box. ``camera_index`` / ``lidar_index``: its
+    inputs (None where that stream had no part). ``camera_view``: whether the camera could see
+    its LiDAR box (None without one); ``lidar_view``: whether its camera object had LiDAR
+    support (None without one).
+    """
+
+    box: Boxes3D
+    object_id: int | None
+    camera_index: int | None
+    lidar_index: int | None
+    camera_view: bool | None
+    lidar_view: bool | None
+
+    @property
+    def probability(self) -> float:
+        return float(self.box.score[0])
+
+
+@dataclass(frozen=True, slots=True)
 class FusionResult:
-    """The fused objects of one frame and the candidates fusion dropped."""
+    """The fused objects of one frame, the candidates fusion dropped, and the ranking of every
+    candidate object (kept or not) by fused probability. ``ranked`` is empty for a result not
+    made by the fusion engine (a review's, an older frame record's): its decisions are then its
+    ranking."""
 
     frame_id: str
     objects: tuple[FusedObject, ...]
     dropped: tuple[Candidate, ...]
+    ranked: tuple[RankedCandidate, ...] = ()
 
     def boxes(self) -> Boxes3D:
         """All fused boxes as one :class:`Boxes3D`, in ``objects`` order."""
         return Boxes3D.concatenate([o.box for o in self.objects])
+
+    def ranked_boxes(self) -> Boxes3D:
+        """Every ranked candidate's box, its score the fused probability; the fused boxes where
+        the result has no ranking."""
+        if not self.ranked:
+            return self.boxes()
+        return Boxes3D.concatenate([r.box for r in self.ranked])

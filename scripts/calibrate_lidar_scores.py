@@ -22,6 +22,7 @@ from sklearn.isotonic import IsotonicRegression
 
 from fusion_core.geometry import iou_2d, iou_3d
 from fusion_core.kitti import KittiDataset, read_label, read_results, read_split
+from fusion_core.model import Boxes3D
 from fusion_core.samples import sample_root
 
 RIGHT_IOU, IGNORE_IOU = 0.5, 0.5
@@ -43,18 +44,26 @@ def scored_outcomes(detections_dir: Path, class_name: str) -> tuple[np.ndarray, 
         if not len(found):
             continue
         labels = read_label(kitti / "labels_full" / "label_2" / f"{frame_id}.txt")
-        best = _best_iou(found, labels[labels.class_name == class_name])
-        van = _best_iou(found, labels[labels.class_name == "Van"])
-        dontcare = labels[labels.class_name == "DontCare"]
-        near_dontcare = (
-            iou_2d(found.box2d, dontcare.box2d).max(axis=1)
-            if len(dontcare)
-            else np.zeros(len(found))
-        )
-        counted = (best >= RIGHT_IOU) | ((van < IGNORE_IOU) & (near_dontcare < IGNORE_IOU))
+        counted, is_right = judged(found, labels, class_name)
         scores.append(found.score[counted])
-        right.append((best >= RIGHT_IOU)[counted])
+        right.append(is_right[counted])
     return np.concatenate(scores), np.concatenate(right).astype(float)
+
+
+def judged(
+    found: Boxes3D, labels: Boxes3D, class_name: str, right_iou: float = RIGHT_IOU
+) -> tuple[np.ndarray, np.ndarray]:
+    """(counted, right) (N,) bool of detections ``found`` of ``class_name`` against a frame's
+    ``labels``: right at 3D IoU ≥ ``right_iou`` with a label of the class; a wrong one on a Van
+    or a DontCare region is not counted."""
+    best = _best_iou(found, labels[labels.class_name == class_name])
+    van = _best_iou(found, labels[labels.class_name == "Van"])
+    dontcare = labels[labels.class_name == "DontCare"]
+    near_dontcare = (
+        iou_2d(found.box2d, dontcare.box2d).max(axis=1) if len(dontcare) else np.zeros(len(found))
+    )
+    right = best >= right_iou
+    return right | ((van < IGNORE_IOU) & (near_dontcare < IGNORE_IOU)), right
 
 
 def _best_iou(found, labels) -> np.ndarray:

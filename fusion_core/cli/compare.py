@@ -2,6 +2,8 @@
 
 Evaluates two folders of KITTI result files (e.g. a run's baseline/ and fused/) on the same
 frames and prints the paper's Table 1 (method × class × P, R, F1, mIoU) beside the KITTI AP.
+When FUSED is a run's fused/ (its decisions), the fusion's KITTI AP is that of the run's ranked/
+output beside it: every candidate scored by its fused probability.
 """
 
 from __future__ import annotations
@@ -15,6 +17,7 @@ from fusion_core.evaluation.evaluate import evaluation_frame_ids
 from fusion_core.evaluation.results import Comparison, write_json
 from fusion_core.evaluation.tables import evaluation_markdown
 from fusion_core.io_utils import atomic_write_text
+from fusion_core.runs.folder import FUSED, RANKED, RunFolder
 
 
 def register(subparsers) -> None:
@@ -40,13 +43,28 @@ def run(args: argparse.Namespace) -> int:
             f"{baseline_dir} and {fused_dir} hold results for different frames "
             f"({len(only)} in only one, first: {only[0]}); pass --split to choose the frames"
         )
+    ranked_dir = _ranked_dir(fused_dir)
     comparison = Comparison(
-        baseline=evaluate_results(args, baseline_dir), fused=evaluate_results(args, fused_dir)
+        baseline=evaluate_results(args, baseline_dir),
+        fused=evaluate_results(args, fused_dir),
+        ranked=None if ranked_dir is None else evaluate_results(args, ranked_dir),
     )
-    markdown = evaluation_markdown({"Baseline": comparison.baseline, "Fusion": comparison.fused})
+    markdown = evaluation_markdown(
+        {"Baseline": comparison.baseline, "Fusion": comparison.fused}, comparison.ap_methods()
+    )
     print(markdown, end="")
     if args.markdown:
         atomic_write_text(args.markdown, markdown)
     if args.json:
         write_json(args.json, comparison)
     return 0
+
+
+def _ranked_dir(fused_dir: Path) -> Path | None:
+    """The ranked output beside ``fused_dir`` when it is a run folder's decisions and the run
+    has one (runs made before rankings existed have none)."""
+    export = RunFolder.of_export(fused_dir)
+    if export is None or export[1] != FUSED:
+        return None
+    ranked = export[0].export_dir(RANKED)
+    return ranked if ranked.is_dir() else None

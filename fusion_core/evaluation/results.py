@@ -182,15 +182,35 @@ class Evaluation:
 
 @dataclass(frozen=True, slots=True)
 class Comparison:
-    """A baseline's and the fusion's evaluations on the same frames, and that of the reviewed
-    labels where there are reviews (its JSON key only then)."""
+    """A baseline's and the fusion's evaluations on the same frames; that of the fusion's ranked
+    output (every candidate scored by its fused probability: what the KITTI AP of the fusion is
+    read from) where the run has one, and that of the reviewed labels where there are reviews
+    (each JSON key only then)."""
 
     baseline: Evaluation
     fused: Evaluation
     reviewed: Evaluation | None = None
+    ranked: Evaluation | None = None
+
+    def ap_methods(self) -> dict[str, Evaluation]:
+        """The evaluations whose KITTI AP a table shows: the baseline and the fusion's ranked
+        output (the decisions where there is none), and the reviewed labels where there are."""
+        methods = {"Baseline": self.baseline}
+        if self.ranked is None:
+            methods["Fusion"] = self.fused
+        else:
+            methods["Fusion (ranked)"] = self.ranked
+        if self.reviewed is not None:
+            methods["Reviewed"] = self.reviewed
+        return methods
 
     def to_json(self) -> dict[str, dict]:
-        methods = {"baseline": self.baseline, "fused": self.fused, "reviewed": self.reviewed}
+        methods = {
+            "baseline": self.baseline,
+            "fused": self.fused,
+            "ranked": self.ranked,
+            "reviewed": self.reviewed,
+        }
         return {name: e.to_json() for name, e in methods.items() if e is not None}
 
 

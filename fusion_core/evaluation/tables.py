@@ -40,8 +40,11 @@ def ap_table(evaluations: dict[str, Evaluation], grid: str) -> str:
     return _markdown(header, rows)
 
 
-def evaluation_markdown(evaluations: dict[str, Evaluation]) -> str:
-    """All tables: Table 1 under each matching criterion, then the AP at 11 and 40 points."""
+def evaluation_markdown(
+    evaluations: dict[str, Evaluation], ap_evaluations: dict[str, Evaluation] | None = None
+) -> str:
+    """All tables: Table 1 under each matching criterion, then the AP at 11 and 40 points (of
+    ``ap_evaluations`` where given: a fusion's ranked output rather than its decisions)."""
     sections = []
     evaluated = next(iter(evaluations.values())).paper_metrics.criteria
     for criterion in CRITERIA:
@@ -51,7 +54,9 @@ def evaluation_markdown(evaluations: dict[str, Evaluation]) -> str:
                 + paper_table(evaluations, criterion.name)
             )
     for grid, words in (("R11", "11 recall points"), ("R40", "40 recall points")):
-        sections.append(f"### KITTI AP (%), {words}\n\n" + ap_table(evaluations, grid))
+        sections.append(
+            f"### KITTI AP (%), {words}\n\n" + ap_table(ap_evaluations or evaluations, grid)
+        )
     return "\n\n".join(sections) + "\n"
 
 

@@ -1,6 +1,8 @@
 """Step 4, decisions: what each matched pair and each unmatched input becomes.
 
-* matched pair → the LiDAR box (its geometry and class), the combined score, the camera's 2D box;
+* matched pair → the LiDAR box (its geometry and class), the combined score, and the 2D box of
+  the LiDAR box (its projection) or, for the classes of ``camera_box2d_classes`` seen as such by
+  the camera, the camera's box;
 * unmatched LiDAR box → *rescued* when ``s_lidar ≥ rescue_min_score`` (``rescue_occluded_min_score``
   where the camera could not see it: :mod:`~fusion_core.fusion.visibility`), else dropped;
 * unmatched camera object → *override* when ``s_cam ≥ override_min_score``: a box fitted to its
@@ -53,7 +55,8 @@ def matched(
     lifted: LiftedObject,
     config: DecisionConfig,
 ) -> Draft:
-    """The fused object of a matched pair: LiDAR geometry, combined score, camera 2D box."""
+    """The fused object of a matched pair: LiDAR geometry, combined score, and the LiDAR box's
+    2D box unless the camera's fits its class better (``camera_box2d_classes``)."""
     camera_score = float(detections.score[match.camera])
     lidar_score = float(boxes.score[match.lidar])
     score = combine_scores(camera_score, lidar_score, config.score_rule)
@@ -75,34 +78,31 @@ def matched(
         lifted_center=_as_tuple(lifted.center),
         detail=detail,
     )
-    return Draft(
-        lidar_class,
-        score,
-        boxes.array7[match.lidar],
-        detections.xyxy[match.camera],
-        True,
-        provenance,
-    )
+    camera_box = camera_class == lidar_class and lidar_class in config.camera_box2d_classes
+    box2d = detections.xyxy[match.camera] if camera_box else boxes.box2d[match.lidar]
+    return Draft(lidar_class, score, boxes.array7[match.lidar], box2d, camera_box, provenance)
 
 
 def rescue(
-    index: int, boxes: Boxes3D, config: DecisionConfig, visibility: Visibility | None = None
+    index: int,
+    boxes: Boxes3D,
+    config: DecisionConfig,
+    visibility: Visibility | None = None,
+    forced: bool = False,
 ) -> Draft | Candidate:
     """An unmatched LiDAR box: kept when confident enough, else a dropped candidate.
 
     Where ``visibility`` says the camera could not see the box (hidden by at least
     ``hidden_min_fraction`` or lower than ``camera_min_height_px``), the lower
-    ``rescue_occluded_min_score`` applies instead of ``rescue_min_score``.
+    ``rescue_occluded_min_score`` applies instead of ``rescue_min_score``. ``forced``: the box
+    is wanted whatever its score and the ``rescue`` switch (the ranking of every candidate).
     """
     name, score = str(boxes.class_name[index]), float(boxes.score[index])
-    if not config.rescue:
+    if not config.rescue and not forced:
         return Candidate("lidar", index, name, score, "unmatched and rescue is disabled")
     key, threshold, seen = "rescue_min_score", config.rescue_min_score, ""
     if visibility is not None:
-        unseen = (
-            visibility.hidden_fraction >= config.hidden_min_fraction
-            or visibility.height_px < config.camera_min_height_px
-        )
+        unseen = not camera_could_see(visibility, config)
         if unseen:
             key, threshold = "rescue_occluded_min_score", config.rescue_occluded_min_score
         seen = (
@@ -110,7 +110,7 @@ def rescue(
             f"(hidden_min_fraction {config.hidden_min_fraction}, camera_min_height_px "
             f"{config.camera_min_height_px:g})"
         )
-    if score < threshold:
+    if score < threshold and not forced:
         return Candidate(
             "lidar",
             index,
@@ -119,11 +119,23 @@ def rescue(
             f"unmatched: lidar score {score:.2f} < {key} {threshold:.2f}"
             + (f"; {seen}" if seen else ""),
         )
-    detail = f"lidar score {score:.2f} >= {key} {threshold:.2f}" + (f"; {seen}" if seen else "")
+    comparison = ">=" if score >= threshold else "<"
+    detail = f"lidar score {score:.2f} {comparison} {key} {threshold:.2f}" + (
+        f"; {seen}" if seen else ""
+    )
     provenance = Provenance(
         Rule.RESCUED, score, lidar_index=index, lidar_score=score, detail=detail
     )
     return Draft(name, score, boxes.array7[index], boxes.box2d[index], False, provenance)
+
+
+def camera_could_see(visibility: Visibility, config: DecisionConfig) -> bool:
+    """Whether the camera had a LiDAR box of this ``visibility`` in view: less than
+    ``hidden_min_fraction`` of it hidden, and at least ``camera_min_height_px`` tall."""
+    return (
+        visibility.hidden_fraction < config.hidden_min_fraction
+        and visibility.height_px >= config.camera_min_height_px
+    )
 
 
 def override(

@@ -4,7 +4,8 @@ LiDAR scores calibrated (where the config says how) → points in view → lift 
 match to the LiDAR boxes → matched / rescue (by how well the camera could see the box) /
 override (its cluster grown in the whole scan) → refine every fused box. Every output carries
 its :class:`~fusion_core.model.Provenance` and every input that does not make it a
-:class:`~fusion_core.model.Candidate` with the reason.
+:class:`~fusion_core.model.Candidate` with the reason. Every candidate object, kept or not, is
+also ranked by its fused probability (:meth:`FrameFusion.ranking`).
 """
 
 from __future__ import annotations
@@ -15,14 +16,15 @@ import numpy as np
 
 from fusion_core.config import FusionConfig
 from fusion_core.errors import ConfigError
-from fusion_core.fusion.decisions import Draft, matched, override, rescue
+from fusion_core.fusion.decisions import Draft, camera_could_see, matched, override, rescue
 from fusion_core.fusion.growth import WholeScan
 from fusion_core.fusion.lifting import LiftedObject, lift
 from fusion_core.fusion.matching import Match, match_objects
 from fusion_core.fusion.points_in_view import PointsInView, points_in_view
 from fusion_core.fusion.priors import ClassPrior, load_class_priors
+from fusion_core.fusion.probability import load_rates, unconfirmed_probability
 from fusion_core.fusion.refine import refine_box
-from fusion_core.fusion.visibility import Occluder, box_visibility
+from fusion_core.fusion.visibility import Occluder, Visibility, box_visibility
 from fusion_core.geometry import alpha_from_rotation_y, bev_iou, project_boxes_to_image
 from fusion_core.model import (
     Boxes3D,
@@ -31,7 +33,9 @@ from fusion_core.model import (
     Frame,
     FusedObject,
     FusionResult,
+    RankedCandidate,
     Refinement,
+    Rule,
 )
 
 
@@ -79,7 +83,8 @@ def fuse(
             )
         _keep(decision, drafts, dropped)
     objects = tuple(fusion.finish(k, draft) for k, draft in enumerate(drafts))
-    return FusionResult(frame.frame_id, objects, tuple(dropped))
+    ranked = fusion.ranking(objects, drafts, matched_camera, matched_lidar, occluders)
+    return FusionResult(frame.frame_id, objects, tuple(dropped), ranked)
 
 
 class FrameFusion:
@@ -123,14 +128,21 @@ class FrameFusion:
         """What the camera saw, at its distance, given the frame's ``matches``."""
         return _occluders(self.detections, self.lifted, matches, self.boxes.center)
 
-    def rescue(self, lidar: int, occluders: list[Occluder]) -> Draft | Candidate:
-        """LiDAR row ``lidar`` left unmatched: rescued by its score and how well the camera, whose
-        view ``occluders`` describe, could see it; or dropped."""
+    def visibility(self, lidar: int, occluders: list[Occluder]) -> Visibility:
+        """How well the camera, whose view ``occluders`` describe, could see LiDAR row
+        ``lidar``."""
         frame = self.frame
-        seen = box_visibility(
+        return box_visibility(
             self.boxes.array7[lidar], occluders, frame.calib.P2, frame.image_shape
         )
-        return rescue(lidar, self.boxes, self.config.decisions, seen)
+
+    def rescue(
+        self, lidar: int, occluders: list[Occluder], forced: bool = False
+    ) -> Draft | Candidate:
+        """LiDAR row ``lidar`` left unmatched: rescued by its score and how well the camera, whose
+        view ``occluders`` describe, could see it; or dropped (never when ``forced``)."""
+        seen = self.visibility(lidar, occluders)
+        return rescue(lidar, self.boxes, self.config.decisions, seen, forced)
 
     def override(
         self, camera: int, unmatched_reason: str, forced: bool = False
@@ -156,6 +168,73 @@ class FrameFusion:
     def finish(self, object_id: int, draft: Draft) -> FusedObject:
         """The fused object of a draft: refined, with alpha and its 2D box."""
         return _finish(object_id, draft, self.in_view, self.frame, self.config)
+
+    def ranking(
+        self,
+        objects: tuple[FusedObject, ...],
+        drafts: list[Draft],
+        matched_camera: set[int],
+        matched_lidar: set[int],
+        occluders: list[Occluder],
+    ) -> tuple[RankedCandidate, ...]:
+        """Every candidate object of the frame with its fused probability
+        (:mod:`~fusion_core.fusion.probability`), most probable first: the kept ``objects``
+        (made from ``drafts``) with their boxes, and each unmatched input they leave out with the
+        box its rule would give it. An unmatched camera object whose box cannot be made or
+        overlaps a kept object (that object seen again) is no candidate of its own; the boxes
+        of the others are not refined (refinement is part of the decisions)."""
+        camera_rates, lidar_rates = load_rates(self.config.camera_rates), load_rates(
+            self.config.lidar_rates
+        )
+        decisions = self.config.decisions
+        kept_lidar = {o.provenance.lidar_index for o in objects}
+        kept_camera = {o.provenance.camera_index for o in objects}
+        views = {
+            int(j): camera_could_see(self.visibility(int(j), occluders), decisions)
+            for j in self.lidar_rows
+        }
+        supports = {i: lifted.supported for i, lifted in self.lifted.items()}
+
+        def ranked(obj: FusedObject, object_id: int | None) -> RankedCandidate:
+            p = obj.provenance
+            camera_view = None if p.lidar_index is None else views[p.lidar_index]
+            lidar_view = None if p.camera_index is None else supports[p.camera_index]
+            if p.rule == Rule.MATCHED:
+                probability = p.fused_score
+            elif p.lidar_index is not None:
+                probability = unconfirmed_probability(
+                    p.lidar_score, obj.class_name, camera_view, camera_rates
+                )
+            else:
+                probability = unconfirmed_probability(
+                    p.camera_score, obj.class_name, lidar_view, lidar_rates
+                )
+            box = replace(obj.box, score=np.array([probability]))
+            return RankedCandidate(
+                box, object_id, p.camera_index, p.lidar_index, camera_view, lidar_view
+            )
+
+        candidates = [ranked(obj, obj.object_id) for obj in objects]
+        extra = [
+            self.rescue(int(j), occluders, forced=True)
+            for j in self.lidar_rows
+            if j not in matched_lidar and j not in kept_lidar
+        ]
+        others = np.array([d.box7 for d in drafts]).reshape(-1, 7)
+        names = [f"{d.provenance.rule} {d.class_name}" for d in drafts]
+        for i in self.camera_rows:
+            if i in matched_camera or i in kept_camera:
+                continue
+            draft = self.override(int(i), "unmatched", forced=True)
+            if isinstance(draft, Draft):
+                extra.append(unless_overlapping(draft, others, names, self.config))
+        unrefined = replace(self.config, refinement=replace(self.config.refinement, enabled=False))
+        candidates += [
+            ranked(_finish(-1, draft, self.in_view, self.frame, unrefined), None)
+            for draft in extra
+            if isinstance(draft, Draft)
+        ]
+        return tuple(sorted(candidates, key=lambda c: -c.probability))
 
 
 def _occluders(
@@ -269,13 +348,17 @@ def _keep(decision: Draft | Candidate, drafts: list[Draft], dropped: list[Candid
 def _finish(
     object_id: int, draft: Draft, in_view: PointsInView, frame: Frame, config: FusionConfig
 ) -> FusedObject:
-    """The fused object of a draft: refined, with alpha and its 2D box."""
+    """The fused object of a draft: refined, with alpha and its 2D box: the draft's (the camera's
+    where it keeps one, else its LiDAR source's), or where that is unknown the projection of the
+    final 3D box clipped to the image. A source's 2D box is its own box's projection or an image
+    measurement; refinement, which keeps the size and moves a box by at most
+    ``max_center_shift_m``, does not make the projection fit better (scripts/measure_box2d.py)."""
     if config.refinement.enabled:
         box7, refinement = refine_box(draft.box7, in_view.object_points, config.refinement)
     else:
         box7, refinement = draft.box7, Refinement(False, "refinement is disabled")
     box2d = draft.box2d
-    if not draft.keep_box2d and (refinement.applied or not np.isfinite(box2d).all()):
+    if not draft.keep_box2d and not np.isfinite(box2d).all():
         box2d = project_boxes_to_image(box7[None], frame.calib.P2, frame.image_shape)[0]
     box = Boxes3D.create(
         [draft.class_name],

@@ -26,6 +26,7 @@ from tqdm import tqdm
 
 from fusion_core.errors import ConfigError, DatasetError
 from fusion_core.evaluation import Criterion, FrameOverlaps, evaluate_frames
+from fusion_core.evaluation.calibration import Reliability, reliability, scored_outcomes
 from fusion_core.evaluation.evaluate import resolve_labels_dir
 from fusion_core.evaluation.findings import Finding, Kind
 from fusion_core.evaluation.results import Comparison, write_json
@@ -44,11 +45,19 @@ from fusion_core.report.frame_job import (
 from fusion_core.report.html import REPORT_CSS, image, link, markdown_to_html, page, table, text
 from fusion_core.report.metrics import criterion_named, f1_by_range, precision_recall
 from fusion_core.report.pages import failed_frame_page, gallery_page
-from fusion_core.report.plots import plot_f1_by_range, plot_precision_recall, plot_score_histograms
+from fusion_core.report.plots import (
+    plot_f1_by_range,
+    plot_precision_recall,
+    plot_reliability,
+    plot_score_histograms,
+)
 from fusion_core.report.reviews import ReviewProgress, run_has_reviews
 from fusion_core.runs import FrameFailure, RunFolder, map_frames
 
 METHODS = ("baseline", "fused")
+#: The ranking of every candidate by fused probability: the fusion's KITTI AP, PR curves and
+#: reliability come from it.
+RANKED = "ranked"
 #: The method of the reviewed labels, evaluated where the run has reviews.
 REVIEWED = "reviewed"
 
@@ -79,7 +88,7 @@ class _Totals:
     rendered: int = 0
 
     def add(self, summary: FrameSummary) -> None:
-        for method in (*METHODS, REVIEWED):
+        for method in (*METHODS, RANKED, REVIEWED):
             overlaps = getattr(summary, method)
             if overlaps is not None:
                 self.overlaps[method].append(overlaps)
@@ -222,20 +231,36 @@ def _write_summary(out: Path, totals: _Totals, criterion: Criterion) -> Comparis
         baseline=evaluate_frames(totals.overlaps["baseline"]),
         fused=evaluate_frames(totals.overlaps["fused"]),
         reviewed=evaluate_frames(totals.overlaps[REVIEWED]) if REVIEWED in methods else None,
+        ranked=evaluate_frames(totals.overlaps[RANKED]),
     )
     write_json(out / layout.SUMMARY, comparison)
     title = f"{criterion.name}: {criterion.description}"
+    ranking = ["baseline", RANKED, *methods[len(METHODS) :]]
     plot_precision_recall(
-        {m: precision_recall(totals.overlaps[m], criterion) for m in methods},
+        {m: precision_recall(totals.overlaps[m], criterion) for m in ranking},
         title,
         out / layout.plot("precision_recall"),
     )
+    plot_reliability(_reliabilities(totals), out / layout.plot("reliability"))
     plot_f1_by_range(
         {m: f1_by_range(totals.overlaps[m], criterion) for m in methods},
         title,
         out / layout.plot("f1_by_range"),
     )
     return comparison
+
+
+def _reliabilities(totals: _Totals) -> dict[str, Reliability]:
+    """The reliability of the LiDAR stream's scores (as the source gave them) and of the fused
+    probabilities of the ranking, over every labelled frame."""
+    return {m: reliability(*scored_outcomes(totals.overlaps[m])) for m in ("baseline", RANKED)}
+
+
+def _calibration_table(totals: _Totals) -> str:
+    rows = [
+        (method, r.count, f"{r.ece:.3f}") for method, r in _reliabilities(totals).items()
+    ]
+    return table(["scores of", "detections", "expected calibration error"], rows)
 
 
 def _scores_by_class(frames: list[FrameOverlaps]) -> dict[str, list[float]]:
@@ -333,7 +358,19 @@ def _index(
         methods = {"baseline": comparison.baseline, "fused": comparison.fused}
         if comparison.reviewed is not None:
             methods[REVIEWED] = comparison.reviewed
-        body.append(markdown_to_html(evaluation_markdown(methods)))
+        body.append(
+            "<p>The paper's metrics count the decisions (<code>fused/</code>); the KITTI AP, the "
+            "precision–recall curves and the calibration rank every candidate by its fused "
+            "probability (<code>ranked/</code>).</p>"
+        )
+        body.append(markdown_to_html(evaluation_markdown(methods, comparison.ap_methods())))
+        body += [
+            "<h3>Calibration</h3>",
+            "<p>Scores read as probabilities against right (3D IoU ≥ 0.5 / 0.25 / 0.25) and "
+            "wrong detections: the LiDAR stream's scores as its source gave them and the fused "
+            "probabilities; the reliability diagram is under Plots.</p>",
+            _calibration_table(totals),
+        ]
     classes = sorted({c for _, c in totals.rules})
     rules = sorted({r for r, _ in totals.rules})
     body += [
@@ -357,7 +394,9 @@ def _index(
         f"({text(criterion.description)}).</p>",
         '<div class="plots">',
     ]
-    names = ["precision_recall", "scores", "f1_by_range"] if comparison else ["scores"]
+    names = ["scores"]
+    if comparison:
+        names = ["precision_recall", "reliability", "scores", "f1_by_range"]
     body += [image(layout.plot(n), n.replace("_", " ")).markup for n in names]
     body += [
         "</div>",

@@ -94,8 +94,9 @@ class FrameJob:
 class FrameSummary:
     """The small record of one frame that the report aggregates.
 
-    ``fused`` / ``baseline`` / ``reviewed``: the evaluation's overlaps (None without labels;
-    ``reviewed`` None too where the run has no reviews). ``review``: where the frame stands in
+    ``fused`` / ``baseline`` / ``ranked`` / ``reviewed``: the evaluation's overlaps of the
+    decisions, the LiDAR stream, the ranking of every candidate and the reviewed labels (None
+    without labels; ``reviewed`` None too where the run has no reviews). ``review``: where the frame stands in
     its review (None where the run has no reviews). ``findings``:
     most severe first, with ``finding_views[k]`` the crops written for ``findings[k]``.
     ``rule_scores``: (rule, class, fused score) per fused object. ``rendered``: False when skipped.
@@ -104,6 +105,7 @@ class FrameSummary:
     frame_id: str
     fused: FrameOverlaps | None
     baseline: FrameOverlaps | None
+    ranked: FrameOverlaps | None
     reviewed: FrameOverlaps | None
     review: FrameReviewSummary | None
     findings: tuple[Finding, ...]
@@ -170,6 +172,11 @@ def process_frame(context: ReportContext, job: FrameJob) -> FrameSummary:
         frame_id=job.frame_id,
         fused=None if labels is None else frame_overlaps(job.frame_id, labels, outputs.fused),
         baseline=None if labels is None else frame_overlaps(job.frame_id, labels, outputs.baseline),
+        ranked=(
+            None
+            if labels is None
+            else frame_overlaps(job.frame_id, labels, outputs.result.ranked_boxes())
+        ),
         reviewed=(
             None
             if labels is None or reviewed is None

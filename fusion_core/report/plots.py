@@ -9,11 +9,17 @@ from pathlib import Path
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
+from fusion_core.evaluation.calibration import Reliability
 from fusion_core.evaluation.rules import EVALUATED_CLASSES
 from fusion_core.io_utils import atomic_write_bytes
 from fusion_core.report.metrics import RANGE_BANDS_M, F1ByRange, PrecisionRecall
 
-METHOD_COLOURS = {"baseline": "#7f7f7f", "fused": "#1f77b4", "reviewed": "#2ca02c"}
+METHOD_COLOURS = {
+    "baseline": "#7f7f7f",
+    "fused": "#1f77b4",
+    "ranked": "#17becf",
+    "reviewed": "#2ca02c",
+}
 RULE_COLOURS = {
     "matched": "#2ca02c",
     "rescued": "#ff7f0e",
@@ -44,6 +50,27 @@ def plot_precision_recall(
         ax.grid(alpha=0.3)
         ax.legend(loc="lower left", fontsize=8)
     figure.suptitle(title)
+    return _save(figure, path)
+
+
+def plot_reliability(reliabilities: Mapping[str, Reliability], path: Path) -> Path:
+    """The reliability diagram: the fraction of right detections against the mean score in each
+    score bin, one line per method (``{method: Reliability}``), the diagonal a calibrated
+    score; the legend gives each method's expected calibration error."""
+    figure, (ax,) = _figure(1)
+    ax.plot([0, 1], [0, 1], color="#cccccc", linestyle="--", label="calibrated")
+    for method, r in reliabilities.items():
+        ax.plot(
+            r.mean_score,
+            r.fraction_right,
+            marker="o",
+            color=METHOD_COLOURS.get(method),
+            label=f"{method} (ECE {r.ece:.3f}, {r.count} detections)",
+        )
+    ax.set(xlabel="score", ylabel="fraction right", xlim=(0, 1), ylim=(0, 1.02))
+    ax.set_title("Reliability (3D IoU ≥ 0.5 / 0.25 / 0.25)")
+    ax.grid(alpha=0.3)
+    ax.legend(loc="upper left", fontsize=6)
     return _save(figure, path)
 
 

@@ -5,8 +5,10 @@
     DIR/
       run.json             the run manifest: setup, frame ids, the frames that failed
       frames/NNNNNN.json   the frame record (:mod:`.frame_record`), the source of truth
-      fused/NNNNNN.txt     KITTI result file: export of the record's fused boxes
+      fused/NNNNNN.txt     KITTI result file: export of the record's fused boxes (the decisions)
       baseline/NNNNNN.txt  KITTI result file: export of the record's LiDAR boxes
+      ranked/NNNNNN.txt    KITTI result file: export of the record's ranking, every candidate
+                           object scored by its fused probability (for KITTI AP, PR curves)
       camera/NNNNNN.json   the camera detections (COCO JSON; the camera spec ``file2d:DIR/camera``)
       review/NNNNNN.json   the frame's review, kept by the annotation tools
 
@@ -31,8 +33,9 @@ from fusion_core.sources.coco_json import detections_path, read_detections, writ
 
 MANIFEST = "run.json"
 FUSED, BASELINE, CAMERA, FRAMES, REVIEW = "fused", "baseline", "camera", "frames", "review"
+RANKED = "ranked"
 #: the folders of KITTI result files, exports of the frame records
-EXPORTS = (FUSED, BASELINE)
+EXPORTS = (FUSED, BASELINE, RANKED)
 
 
 @dataclass(frozen=True, slots=True)
@@ -73,7 +76,7 @@ class RunFolder:
 
     @classmethod
     def of_export(cls, folder: str | Path) -> tuple[RunFolder, str] | None:
-        """(run folder, ``FUSED`` or ``BASELINE``) when ``folder`` is a run folder's export of
+        """(run folder, one of :data:`EXPORTS`) when ``folder`` is a run folder's export of
         KITTI result files, else None (any other folder of result files)."""
         folder = Path(folder)
         run = folder.parent
@@ -95,8 +98,13 @@ class RunFolder:
     def record_path(self, frame_id: str) -> Path:
         return self.root / FRAMES / f"{frame_id}.json"
 
+    def export_dir(self, export: str) -> Path:
+        """The folder of one of :data:`EXPORTS`."""
+        return self.export_path(export, "").parent
+
     def export_path(self, export: str, frame_id: str) -> Path:
-        """``fused/NNNNNN.txt`` or ``baseline/NNNNNN.txt`` (``export`` one of :data:`EXPORTS`)."""
+        """``fused/``, ``baseline/`` or ``ranked/NNNNNN.txt`` (``export`` one of
+        :data:`EXPORTS`)."""
         if export not in EXPORTS:
             raise ValueError(f"export {export!r}: expected one of {EXPORTS}")
         return self.root / export / f"{frame_id}.txt"
@@ -128,8 +136,9 @@ class RunFolder:
         return ids
 
     def frame_done(self, frame_id: str) -> bool:
-        """Whether all of a frame's files exist."""
-        return all(path.is_file() for path in self.input_paths(frame_id))
+        """Whether all of a frame's files exist (its ranking's export too)."""
+        paths = [*self.input_paths(frame_id), self.export_path(RANKED, frame_id)]
+        return all(path.is_file() for path in paths)
 
     def write_frame(
         self, frame: Frame, detections: Detections2D, lidar: Boxes3D, result: FusionResult
@@ -147,11 +156,12 @@ class RunFolder:
         frame_id = result.frame_id
         write_results(self.export_path(FUSED, frame_id), result.boxes())
         write_results(self.export_path(BASELINE, frame_id), lidar)
+        write_results(self.export_path(RANKED, frame_id), result.ranked_boxes())
         atomic_write_text(self.record_path(frame_id), FrameRecord(result, lidar).to_json())
 
     def discard_frame(self, frame_id: str) -> None:
         """Remove a frame's files (a frame that failed: none of an earlier run's are left)."""
-        for path in self.input_paths(frame_id):
+        for path in [*self.input_paths(frame_id), self.export_path(RANKED, frame_id)]:
             path.unlink(missing_ok=True)
 
     def read_record(self, frame_id: str) -> FrameRecord:
@@ -170,11 +180,13 @@ class RunFolder:
         """The boxes of the frame's ``export`` file, at the record's full precision.
 
         A version-1 record holds no LiDAR boxes: its baseline export is then read (empty
-        when absent).
+        when absent). A record without a ranking (before version 3) ranks its decisions.
         """
         record = self.read_record(frame_id)
         if export == FUSED:
             return record.result.boxes()
+        if export == RANKED:
+            return record.result.ranked_boxes()
         return self._baseline(record)
 
     def read(self, frame: Frame, with_camera: bool = True) -> RunFrame:
@@ -218,8 +230,9 @@ class RunFolder:
 
 
 def recorded_boxes(results_dir: str | Path) -> Callable[[str], Boxes3D] | None:
-    """A frame's boxes from the frame records (picklable) when ``results_dir`` is a run folder's
-    ``fused/`` or ``baseline/``, else None: the KITTI files are all there is."""
+    """A frame's boxes from the frame records (picklable) when ``results_dir`` is one of a run
+    folder's exports (``fused/``, ``baseline/``, ``ranked/``), else None: the KITTI files are all
+    there is."""
     export = RunFolder.of_export(results_dir)
     if export is None:
         return None

@@ -1,8 +1,9 @@
 """The frame record (``frames/NNNNNN.json`` of a run folder) ⇄ :class:`FrameRecord`.
 
 The record is the one source of truth of a frame's fusion: the fused boxes and the LiDAR boxes at
-full precision, the provenance and the dropped candidates. The KITTI files ``fused/NNNNNN.txt``
-and ``baseline/NNNNNN.txt`` are exports of it, rounded as KITTI files are. Floats stay floats,
+full precision, the provenance, the dropped candidates and the ranking of every candidate object.
+The KITTI files ``fused/NNNNNN.txt``, ``baseline/NNNNNN.txt`` and ``ranked/NNNNNN.txt`` are
+exports of it, rounded as KITTI files are. Floats stay floats,
 NaN becomes null, enums their values; :meth:`FrameRecord.from_dict` restores an equal record.
 """
 
@@ -10,7 +11,7 @@ from __future__ import annotations
 
 import json
 import math
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, fields, replace
 from typing import Any
 
 import numpy as np
@@ -22,13 +23,15 @@ from fusion_core.model import (
     FusedObject,
     FusionResult,
     Provenance,
+    RankedCandidate,
     Refinement,
     Rule,
 )
 
-#: 2 added ``lidar``, the LiDAR boxes; a version-1 record has the rest of the same layout.
-FORMAT_VERSION = 2
-READ_VERSIONS = (1, 2)
+#: 2 added ``lidar``, the LiDAR boxes; 3 added ``ranked``, every candidate object with its fused
+#: probability. An older record has the rest of the same layout.
+FORMAT_VERSION = 3
+READ_VERSIONS = (1, 2, 3)
 
 
 @dataclass(frozen=True, slots=True)
@@ -76,14 +79,15 @@ def _result_to_dict(result: FusionResult) -> dict[str, Any]:
         "frame_id": result.frame_id,
         "objects": [_object_to_dict(o) for o in result.objects],
         "dropped": [_plain(Candidate, c) for c in result.dropped],
-    }
+    } | ({"ranked": [_ranked_to_dict(r) for r in result.ranked]} if result.ranked else {})
 
 
 def _result_from_dict(data: dict[str, Any], source: str) -> FusionResult:
     try:
         objects = tuple(_object_from_dict(o) for o in data["objects"])
         dropped = tuple(Candidate(**c) for c in data["dropped"])
-        return FusionResult(str(data["frame_id"]), objects, dropped)
+        ranked = tuple(_ranked_from_dict(r, objects) for r in data.get("ranked", ()))
+        return FusionResult(str(data["frame_id"]), objects, dropped, ranked)
     except (AttributeError, KeyError, TypeError, ValueError) as exc:
         raise _not_a_record(source, exc) from None
 
@@ -103,6 +107,35 @@ def _object_to_dict(obj: FusedObject) -> dict[str, Any]:
 def _object_from_dict(data: dict[str, Any]) -> FusedObject:
     box = box_from_dict(data["box"])
     return FusedObject(int(data["object_id"]), box, provenance_from_dict(data["provenance"]))
+
+
+def _ranked_to_dict(ranked: RankedCandidate) -> dict[str, Any]:
+    """A ranked candidate; a kept object's box is its object's, so only a dropped one's is
+    written."""
+    data = {f.name: getattr(ranked, f.name) for f in fields(RankedCandidate) if f.name != "box"}
+    data["probability"] = ranked.probability
+    if ranked.object_id is None:
+        data["box"] = box_to_dict(ranked.box)
+    return data
+
+
+def _ranked_from_dict(data: dict[str, Any], objects: tuple[FusedObject, ...]) -> RankedCandidate:
+    object_id = data["object_id"]
+    if object_id is None:
+        box = box_from_dict(data["box"])
+    else:
+        boxes = [o.box for o in objects if o.object_id == object_id]
+        if not boxes:
+            raise KeyError(f"ranked: object_id {object_id} is no object of the frame")
+        box = boxes[0]
+    return RankedCandidate(
+        replace(box, score=np.array([float(data["probability"])])),
+        object_id,
+        data["camera_index"],
+        data["lidar_index"],
+        data["camera_view"],
+        data["lidar_view"],
+    )
 
 
 def provenance_to_dict(provenance: Provenance) -> dict[str, Any]:
