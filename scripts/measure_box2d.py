@@ -31,7 +31,9 @@ NEAR_M = 2.0
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--camera", default="yolo:" + str(sample_root() / "models" / "yolov8n-seg-640.onnx"))
+    parser.add_argument(
+        "--camera", default="yolo:" + str(sample_root() / "models" / "yolov8n-seg-640.onnx")
+    )
     args = parser.parse_args()
     dataset = KittiDataset(sample_root() / "kitti", split="train")
     camera, clusters = camera_source(args.camera), lidar_source("clusters")
@@ -61,15 +63,23 @@ def main() -> None:
                 band = "clipped < 0.1" if clipped < 0.1 else "clipped >= 0.1"
                 camera_box = detections.xyxy[obj.provenance.camera_index][None]
                 rows[stream, obj.class_name, band].append(
-                    (float(iou_2d(camera_box, label2d)[0, 0]), float(iou_2d(projected, label2d)[0, 0]))
+                    (
+                        float(iou_2d(camera_box, label2d)[0, 0]),
+                        float(iou_2d(projected, label2d)[0, 0]),
+                    )
                 )
                 source = lidar.box2d[obj.provenance.lidar_index][None]
                 if obj.provenance.refinement.applied and np.isfinite(source).all():
                     refined[stream, obj.class_name].append(
-                        (float(iou_2d(source, label2d)[0, 0]), float(iou_2d(projected, label2d)[0, 0]))
+                        (
+                            float(iou_2d(source, label2d)[0, 0]),
+                            float(iou_2d(projected, label2d)[0, 0]),
+                        )
                     )
-    print("| LiDAR stream | class | projection clipped | pairs | camera box IoU (median) "
-          "| projection IoU (median) | projection better | camera ≥ 0.7 | projection ≥ 0.7 |")
+    print(
+        "| LiDAR stream | class | projection clipped | pairs | camera box IoU (median) "
+        "| projection IoU (median) | projection better | camera ≥ 0.7 | projection ≥ 0.7 |"
+    )
     print("|---|---|---|---|---|---|---|---|---|")
     for (stream, name, band), pairs in sorted(rows.items()):
         a = np.array(pairs)
@@ -82,13 +92,17 @@ def main() -> None:
 
 
 def _print_refined(refined) -> None:
-    print("\n| LiDAR stream | class | refined pairs | source 2D box IoU (median) "
-          "| refined projection IoU (median) | projection better |")
+    print(
+        "\n| LiDAR stream | class | refined pairs | source 2D box IoU (median) "
+        "| refined projection IoU (median) | projection better |"
+    )
     print("|---|---|---|---|---|---|")
     for (stream, name), pairs in sorted(refined.items()):
         a = np.array(pairs)
-        print(f"| {stream} | {name} | {len(a)} | {np.median(a[:, 0]):.3f} | "
-              f"{np.median(a[:, 1]):.3f} | {(a[:, 1] > a[:, 0]).sum()} |")
+        print(
+            f"| {stream} | {name} | {len(a)} | {np.median(a[:, 0]):.3f} | "
+            f"{np.median(a[:, 1]):.3f} | {(a[:, 1] > a[:, 0]).sum()} |"
+        )
 
 
 def _area(box: np.ndarray) -> float:

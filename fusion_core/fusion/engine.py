@@ -183,8 +183,9 @@ class FrameFusion:
         box its rule would give it. An unmatched camera object whose box cannot be made or
         overlaps a kept object (that object seen again) is no candidate of its own; the boxes
         of the others are not refined (refinement is part of the decisions)."""
-        camera_rates, lidar_rates = load_rates(self.config.camera_rates), load_rates(
-            self.config.lidar_rates
+        camera_rates, lidar_rates = (
+            load_rates(self.config.camera_rates),
+            load_rates(self.config.lidar_rates),
         )
         decisions = self.config.decisions
         kept_lidar = {o.provenance.lidar_index for o in objects}

@@ -72,7 +72,7 @@ def posterior(probability: float, likelihood_ratio: float) -> float:
     """The probability ``probability`` updated by evidence of likelihood ratio
     ``likelihood_ratio`` (odds multiplied): p·LR / (p·LR + 1 − p)."""
     weighted = probability * likelihood_ratio
-    return weighted / (weighted + 1.0 - probability)
+    return weighted / (weighted + (1.0 - probability))
 
 
 def unconfirmed_probability(

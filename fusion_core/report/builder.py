@@ -257,9 +257,7 @@ def _reliabilities(totals: _Totals) -> dict[str, Reliability]:
 
 
 def _calibration_table(totals: _Totals) -> str:
-    rows = [
-        (method, r.count, f"{r.ece:.3f}") for method, r in _reliabilities(totals).items()
-    ]
+    rows = [(method, r.count, f"{r.ece:.3f}") for method, r in _reliabilities(totals).items()]
     return table(["scores of", "detections", "expected calibration error"], rows)
 
 

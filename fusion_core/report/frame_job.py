@@ -96,9 +96,9 @@ class FrameSummary:
 
     ``fused`` / ``baseline`` / ``ranked`` / ``reviewed``: the evaluation's overlaps of the
     decisions, the LiDAR stream, the ranking of every candidate and the reviewed labels (None
-    without labels; ``reviewed`` None too where the run has no reviews). ``review``: where the frame stands in
-    its review (None where the run has no reviews). ``findings``:
-    most severe first, with ``finding_views[k]`` the crops written for ``findings[k]``.
+    without labels; ``reviewed`` None too where the run has no reviews). ``review``: where the
+    frame stands in its review (None where the run has no reviews). ``findings``: most severe
+    first, with ``finding_views[k]`` the crops written for ``findings[k]``.
     ``rule_scores``: (rule, class, fused score) per fused object. ``rendered``: False when skipped.
     """
 

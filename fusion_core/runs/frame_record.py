@@ -50,6 +50,7 @@ class FrameRecord:
         record = _result_to_dict(self.result)
         if self.lidar is None:
             record["format_version"] = 1  # as read: a version-1 record stays one
+            record.pop("ranked", None)
         else:
             record["lidar"] = [box_to_dict(self.lidar[i]) for i in range(len(self.lidar))]
         return record

@@ -9,6 +9,7 @@ import pytest
 
 from fusion_core.errors import InputFileError
 from fusion_core.fusion import fuse
+from fusion_core.geometry import project_boxes_to_image
 from fusion_core.kitti import KittiDataset
 from fusion_core.model import Rule
 from fusion_core.runs import FrameRecord
@@ -45,7 +46,10 @@ def test_near_car_is_matched_and_sits_on_its_ground_truth(frame_134, result):
     assert p.camera_class == "Car" and p.camera_score == pytest.approx(0.79, abs=0.03)
     assert p.match_distance_m < 2.5 and p.lifted_points > 100
     assert best.score == pytest.approx(1 - (1 - p.camera_score) * (1 - p.lidar_score))
-    np.testing.assert_allclose(best.box.box2d[0], detections.xyxy[p.camera_index])
+    # a car's 2D box is its 3D box's (PointPillars gives none: the projection, clipped)
+    frame = frame_134[0]
+    projected = project_boxes_to_image(best.box.array7, frame.calib.P2, frame.image_shape)
+    np.testing.assert_allclose(best.box.box2d, projected)
 
 
 def test_every_input_is_an_object_or_a_dropped_candidate_once(frame_134, result):
@@ -90,5 +94,5 @@ def test_a_version_1_record_reads_without_lidar_boxes(result):
 def test_bad_record_names_its_source():
     with pytest.raises(InputFileError, match="frames/000001.json: not a frame record"):
         FrameRecord.from_dict({"frame_id": "000001"}, "frames/000001.json")
-    with pytest.raises(InputFileError, match=r"format_version 3, expected one of \(1, 2\)"):
-        FrameRecord.from_dict({"format_version": 3}, "frames/000001.json")
+    with pytest.raises(InputFileError, match=r"format_version 4, expected one of \(1, 2, 3\)"):
+        FrameRecord.from_dict({"format_version": 4}, "frames/000001.json")
