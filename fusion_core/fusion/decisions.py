@@ -36,15 +36,14 @@ from fusion_core.model import Boxes3D, Calibration, Candidate, Detections2D, Pro
 class Draft:
     """A fused object before refinement.
 
-    ``box7``: (7,) rect ``[x, y, z, h, w, l, ry]``; ``box2d``: (4,) image box, NaN to project it
-    from the final 3D box; ``keep_box2d``: the 2D box is a camera measurement (not re-projected).
+    ``box7``: (7,) rect ``[x, y, z, h, w, l, ry]``; ``box2d``: (4,) image box: the camera's, the
+    LiDAR source's, or NaN (where the source gave none) to project it from the final 3D box.
     """
 
     class_name: str
     score: float
     box7: np.ndarray
     box2d: np.ndarray
-    keep_box2d: bool
     provenance: Provenance
 
 
@@ -80,7 +79,7 @@ def matched(
     )
     camera_box = camera_class == lidar_class and lidar_class in config.camera_box2d_classes
     box2d = detections.xyxy[match.camera] if camera_box else boxes.box2d[match.lidar]
-    return Draft(lidar_class, score, boxes.array7[match.lidar], box2d, camera_box, provenance)
+    return Draft(lidar_class, score, boxes.array7[match.lidar], box2d, provenance)
 
 
 def rescue(
@@ -126,7 +125,7 @@ def rescue(
     provenance = Provenance(
         Rule.RESCUED, score, lidar_index=index, lidar_score=score, detail=detail
     )
-    return Draft(name, score, boxes.array7[index], boxes.box2d[index], False, provenance)
+    return Draft(name, score, boxes.array7[index], boxes.box2d[index], provenance)
 
 
 def camera_could_see(visibility: Visibility, config: DecisionConfig) -> bool:
@@ -193,7 +192,7 @@ def override(
         lifted_center=_as_tuple(lifted.center),
         detail=detail,
     )
-    return Draft(name, score, box7, detections.xyxy[index], True, provenance)
+    return Draft(name, score, box7, detections.xyxy[index], provenance)
 
 
 def _grown_cluster(

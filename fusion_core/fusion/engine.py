@@ -350,16 +350,17 @@ def _finish(
     object_id: int, draft: Draft, in_view: PointsInView, frame: Frame, config: FusionConfig
 ) -> FusedObject:
     """The fused object of a draft: refined, with alpha and its 2D box: the draft's (the camera's
-    where it keeps one, else its LiDAR source's), or where that is unknown the projection of the
-    final 3D box clipped to the image. A source's 2D box is its own box's projection or an image
-    measurement; refinement, which keeps the size and moves a box by at most
-    ``max_center_shift_m``, does not make the projection fit better (scripts/measure_box2d.py)."""
+    or the LiDAR source's, :func:`~fusion_core.fusion.decisions.matched`), or where that is
+    unknown the projection of the final 3D box clipped to the image. A source's 2D box is its
+    own box's projection or an image measurement; refinement, which keeps the size and moves a
+    box by at most ``max_center_shift_m``, does not make the projection fit better
+    (scripts/measure_box2d.py)."""
     if config.refinement.enabled:
         box7, refinement = refine_box(draft.box7, in_view.object_points, config.refinement)
     else:
         box7, refinement = draft.box7, Refinement(False, "refinement is disabled")
     box2d = draft.box2d
-    if not draft.keep_box2d and not np.isfinite(box2d).all():
+    if not np.isfinite(box2d).all():
         box2d = project_boxes_to_image(box7[None], frame.calib.P2, frame.image_shape)[0]
     box = Boxes3D.create(
         [draft.class_name],

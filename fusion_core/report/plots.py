@@ -145,7 +145,7 @@ def plot_f1_by_range(
 def _figure(panels: int):
     figure = Figure(figsize=(3.6 * panels, 3.2), dpi=100, layout="constrained")
     FigureCanvasAgg(figure)
-    return figure, list(figure.subplots(1, panels))
+    return figure, list(figure.subplots(1, panels, squeeze=False)[0])
 
 
 def _save(figure: Figure, path: Path) -> Path:

@@ -126,6 +126,11 @@ class RunFolder:
             self.camera_path(frame_id),
         ]
 
+    def written_paths(self, frame_id: str) -> list[Path]:
+        """Every file a run writes for one frame: :meth:`input_paths` and the ranking's export
+        (made from the record, which the staleness checks already cover)."""
+        return [*self.input_paths(frame_id), self.export_path(RANKED, frame_id)]
+
     # -- frames ------------------------------------------------------------------------------
 
     def frame_ids(self) -> list[str]:
@@ -136,9 +141,8 @@ class RunFolder:
         return ids
 
     def frame_done(self, frame_id: str) -> bool:
-        """Whether all of a frame's files exist (its ranking's export too)."""
-        paths = [*self.input_paths(frame_id), self.export_path(RANKED, frame_id)]
-        return all(path.is_file() for path in paths)
+        """Whether all of a frame's files exist."""
+        return all(path.is_file() for path in self.written_paths(frame_id))
 
     def write_frame(
         self, frame: Frame, detections: Detections2D, lidar: Boxes3D, result: FusionResult
@@ -161,7 +165,7 @@ class RunFolder:
 
     def discard_frame(self, frame_id: str) -> None:
         """Remove a frame's files (a frame that failed: none of an earlier run's are left)."""
-        for path in [*self.input_paths(frame_id), self.export_path(RANKED, frame_id)]:
+        for path in self.written_paths(frame_id):
             path.unlink(missing_ok=True)
 
     def read_record(self, frame_id: str) -> FrameRecord:

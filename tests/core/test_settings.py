@@ -135,8 +135,8 @@ def test_the_shipped_configs_load_to_the_values_they_spell(path):
     """Each shipped config is the defaults with the file's values put in, read independently."""
     expected = config_to_dict(FusionConfig())
     for key, value in tomllib.loads(path.read_text()).items():
-        if key == "class_priors":
-            expected[key] = str((path.parent / value).resolve())
+        if key in ("class_priors", "camera_rates", "lidar_rates"):
+            expected[key] = str((path.parent / value).resolve()) if value else value
         else:
             expected[key].update(value)
     assert config_to_dict(load_config(path)) == expected

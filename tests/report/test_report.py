@@ -201,6 +201,9 @@ def test_report_writes_pages_views_and_gallery(report):
     baseline_car = summary["baseline"]["paper_metrics"]["iou_strict"]["Car"]
     assert baseline_car["fn"] == 0 and baseline_car["fp"] == 0  # the labels themselves
     assert fused_car["fn"] >= 2 and fused_car["fp"] >= 1  # c1 missed, c3 moved, the stray
+    # records made without a ranking rank their decisions: the AP of the two agree
+    assert summary["ranked"]["kitti_ap"] == summary["fused"]["kitti_ap"]
+    assert "Fusion (ranked)" in html and "expected calibration error" in html
     gallery = (out / "gallery.html").read_text()
     kinds = [
         k.value
@@ -222,7 +225,7 @@ def test_report_writes_pages_views_and_gallery(report):
         assert image is not None and image.std() > 10
     crop = cv2.imread(str(out / "images" / "000008" / "finding-0-camera.jpg"))
     assert crop.shape == (150, 240, 3)
-    for name in ("precision_recall", "scores", "f1_by_range"):
+    for name in ("precision_recall", "reliability", "scores", "f1_by_range"):
         assert cv2.imread(str(out / "plots" / f"{name}.png")) is not None
 
 

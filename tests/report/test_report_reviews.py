@@ -52,7 +52,7 @@ def test_reviews_reach_the_index_frame_pages_and_summary(run_copy, kitti_root, t
     out = tmp_path / "report"
     _report(kitti_root, run_copy, out)
     summary = json.loads((out / layout.SUMMARY).read_text())
-    assert list(summary) == ["baseline", "fused"]  # no reviews: no reviewed figures
+    assert list(summary) == ["baseline", "fused", "ranked"]  # no reviews: no reviewed figures
     index = (out / layout.INDEX).read_text()
     assert "<h2>Review</h2>" not in index
 
@@ -89,7 +89,7 @@ def test_reviews_reach_the_index_frame_pages_and_summary(run_copy, kitti_root, t
     assert (out / layout.frame_stamp("000010")).read_bytes() == stamp10
 
     summary = json.loads((out / layout.SUMMARY).read_text())
-    assert list(summary) == ["baseline", "fused", "reviewed"]
+    assert list(summary) == ["baseline", "fused", "ranked", "reviewed"]
     fused, reviewed = summary["fused"]["paper_metrics"], summary["reviewed"]["paper_metrics"]
     drops = []
     for criterion, classes in fused.items():

@@ -167,14 +167,14 @@ def test_two_workers_write_what_one_does(kitti_root, models_dir, tmp_path):
         outputs[workers] = {
             p.relative_to(out).as_posix(): p.read_bytes()
             for i in frames.split(",")
-            for p in run.input_paths(i)
+            for p in run.written_paths(i)
         }
         assert sorted(outputs[workers]) == sorted(
             p.relative_to(out).as_posix()
             for p in out.rglob("*")
             if p.is_file() and p != run.manifest_path
         )  # a frame's files are all there is, with the manifest
-    assert len(outputs[1]) == 4 * 3  # fused, baseline, camera, frames for each frame
+    assert len(outputs[1]) == 5 * 3  # fused, baseline, ranked, camera, frames for each frame
     assert outputs[2] == outputs[1]
     run = RunFolder(tmp_path / "w1")
     assert sum(len(run.read_record(i).result.objects) for i in frames.split(",")) > 0
@@ -264,7 +264,7 @@ def test_a_truncated_scan_fails_its_frame_alone_and_a_rerun_does_only_it(
     run = RunFolder(out)
     others = [i for i in KittiDataset(root).frame_ids if i != "000005"]
     assert run.frame_ids() == others and all(run.frame_done(i) for i in others)
-    assert not any(path.exists() for path in run.input_paths("000005"))
+    assert not any(path.exists() for path in run.written_paths("000005"))
     [failed] = run.manifest()["failed"]
     assert failed["frame_id"] == "000005" and failed["file"] == str(scan)
     assert failed["message"].startswith(f"{scan}: ")
