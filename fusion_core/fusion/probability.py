@@ -39,7 +39,8 @@ class ConfirmationRates:
 
     ``detection_rate``: P(it matches the candidate | the candidate is a true object);
     ``false_alarm_rate``: P(it matches the candidate | the candidate is no object);
-    ``right`` / ``wrong``: the labelled candidates each rate was measured on (0: written by hand).
+    ``right`` / ``wrong``: the labelled candidates each rate was measured on (0: not counted, a
+    modelled rate or one written by hand).
     """
 
     detection_rate: float = setting(bounds=RATE)
