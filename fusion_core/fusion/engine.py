@@ -136,13 +136,11 @@ class FrameFusion:
             self.boxes.array7[lidar], occluders, frame.calib.P2, frame.image_shape
         )
 
-    def rescue(
-        self, lidar: int, occluders: list[Occluder], forced: bool = False
-    ) -> Draft | Candidate:
+    def rescue(self, lidar: int, occluders: list[Occluder]) -> Draft | Candidate:
         """LiDAR row ``lidar`` left unmatched: rescued by its score and how well the camera, whose
-        view ``occluders`` describe, could see it; or dropped (never when ``forced``)."""
+        view ``occluders`` describe, could see it; or dropped."""
         seen = self.visibility(lidar, occluders)
-        return rescue(lidar, self.boxes, self.config.decisions, seen, forced)
+        return rescue(lidar, self.boxes, self.config.decisions, seen)
 
     def override(
         self, camera: int, unmatched_reason: str, forced: bool = False
@@ -190,10 +188,8 @@ class FrameFusion:
         decisions = self.config.decisions
         kept_lidar = {o.provenance.lidar_index for o in objects}
         kept_camera = {o.provenance.camera_index for o in objects}
-        views = {
-            int(j): camera_could_see(self.visibility(int(j), occluders), decisions)
-            for j in self.lidar_rows
-        }
+        visibility = {int(j): self.visibility(int(j), occluders) for j in self.lidar_rows}
+        views = {j: camera_could_see(seen, decisions) for j, seen in visibility.items()}
         supports = {i: lifted.supported for i, lifted in self.lifted.items()}
 
         def ranked(obj: FusedObject, object_id: int | None) -> RankedCandidate:
@@ -217,8 +213,8 @@ class FrameFusion:
 
         candidates = [ranked(obj, obj.object_id) for obj in objects]
         extra = [
-            self.rescue(int(j), occluders, forced=True)
-            for j in self.lidar_rows
+            rescue(j, self.boxes, decisions, seen, forced=True)
+            for j, seen in visibility.items()
             if j not in matched_lidar and j not in kept_lidar
         ]
         others = np.array([d.box7 for d in drafts]).reshape(-1, 7)
