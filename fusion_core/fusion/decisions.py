@@ -1,6 +1,8 @@
 """Step 4, decisions: what each matched pair and each unmatched input becomes.
 
-* matched pair → the LiDAR box (its geometry and class), the combined score, the camera's 2D box;
+* matched pair → the LiDAR box (its geometry and class), the combined score, and the 2D box of
+  the LiDAR box (its projection) or, for the classes of ``camera_box2d_classes`` seen as such by
+  the camera, the camera's box;
 * unmatched LiDAR box → *rescued* when ``s_lidar ≥ rescue_min_score`` (``rescue_occluded_min_score``
   where the camera could not see it: :mod:`~fusion_core.fusion.visibility`), else dropped;
 * unmatched camera object → *override* when ``s_cam ≥ override_min_score``: a box fitted to its
@@ -34,15 +36,14 @@ from fusion_core.model import Boxes3D, Calibration, Candidate, Detections2D, Pro
 class Draft:
     """A fused object before refinement.
 
-    ``box7``: (7,) rect ``[x, y, z, h, w, l, ry]``; ``box2d``: (4,) image box, NaN to project it
-    from the final 3D box; ``keep_box2d``: the 2D box is a camera measurement (not re-projected).
+    ``box7``: (7,) rect ``[x, y, z, h, w, l, ry]``; ``box2d``: (4,) image box: the camera's, the
+    LiDAR source's, or NaN (where the source gave none) to project it from the final 3D box.
     """
 
     class_name: str
     score: float
     box7: np.ndarray
     box2d: np.ndarray
-    keep_box2d: bool
     provenance: Provenance
 
 
@@ -53,7 +54,8 @@ def matched(
     lifted: LiftedObject,
     config: DecisionConfig,
 ) -> Draft:
-    """The fused object of a matched pair: LiDAR geometry, combined score, camera 2D box."""
+    """The fused object of a matched pair: LiDAR geometry, combined score, and the LiDAR box's
+    2D box unless the camera's fits its class better (``camera_box2d_classes``)."""
     camera_score = float(detections.score[match.camera])
     lidar_score = float(boxes.score[match.lidar])
     score = combine_scores(camera_score, lidar_score, config.score_rule)
@@ -75,27 +77,27 @@ def matched(
         lifted_center=_as_tuple(lifted.center),
         detail=detail,
     )
-    return Draft(
-        lidar_class,
-        score,
-        boxes.array7[match.lidar],
-        detections.xyxy[match.camera],
-        True,
-        provenance,
-    )
+    camera_box = camera_class == lidar_class and lidar_class in config.camera_box2d_classes
+    box2d = detections.xyxy[match.camera] if camera_box else boxes.box2d[match.lidar]
+    return Draft(lidar_class, score, boxes.array7[match.lidar], box2d, provenance)
 
 
 def rescue(
-    index: int, boxes: Boxes3D, config: DecisionConfig, visibility: Visibility | None = None
+    index: int,
+    boxes: Boxes3D,
+    config: DecisionConfig,
+    visibility: Visibility | None = None,
+    forced: bool = False,
 ) -> Draft | Candidate:
     """An unmatched LiDAR box: kept when confident enough, else a dropped candidate.
 
     Where ``visibility`` says the camera could not see the box (hidden by at least
     ``hidden_min_fraction`` or lower than ``camera_min_height_px``), the lower
-    ``rescue_occluded_min_score`` applies instead of ``rescue_min_score``.
+    ``rescue_occluded_min_score`` applies instead of ``rescue_min_score``. ``forced``: the box
+    is wanted whatever its score and the ``rescue`` switch (the ranking of every candidate).
     """
     name, score = str(boxes.class_name[index]), float(boxes.score[index])
-    if not config.rescue:
+    if not config.rescue and not forced:
         return Candidate("lidar", index, name, score, "unmatched and rescue is disabled")
     key, threshold = rescue_threshold(config, visibility)
     seen = ""
@@ -106,7 +108,7 @@ def rescue(
             f"(hidden_min_fraction {config.hidden_min_fraction}, camera_min_height_px "
             f"{config.camera_min_height_px:g})"
         )
-    if score < threshold:
+    if score < threshold and not forced:
         return Candidate(
             "lidar",
             index,
@@ -115,11 +117,14 @@ def rescue(
             f"unmatched: lidar score {score:.2f} < {key} {threshold:.2f}"
             + (f"; {seen}" if seen else ""),
         )
-    detail = f"lidar score {score:.2f} >= {key} {threshold:.2f}" + (f"; {seen}" if seen else "")
+    comparison = ">=" if score >= threshold else "<"
+    detail = f"lidar score {score:.2f} {comparison} {key} {threshold:.2f}" + (
+        f"; {seen}" if seen else ""
+    )
     provenance = Provenance(
         Rule.RESCUED, score, lidar_index=index, lidar_score=score, detail=detail
     )
-    return Draft(name, score, boxes.array7[index], boxes.box2d[index], False, provenance)
+    return Draft(name, score, boxes.array7[index], boxes.box2d[index], provenance)
 
 
 def camera_could_see(visibility: Visibility, config: DecisionConfig) -> bool:
@@ -191,7 +196,7 @@ def override(
         lifted_center=_as_tuple(lifted.center),
         detail=detail,
     )
-    return Draft(name, score, box7, detections.xyxy[index], True, provenance)
+    return Draft(name, score, box7, detections.xyxy[index], provenance)
 
 
 def override_refusal(

@@ -76,7 +76,7 @@ class RecordedRun:
                 check_redecidable(self.config, config)
                 self._checked.add(config)
         fusion = self.frame(frame_id)
-        return [decide(fusion.with_config(config)) for config in configs]
+        return [decide(fusion.with_config(config), with_ranking=False) for config in configs]
 
 
 @dataclass(frozen=True, slots=True)
