@@ -261,7 +261,6 @@ def _override_to_dict(decision: Draft | Candidate) -> dict[str, Any]:
             "score": decision.score,
             "box7": _json_value(decision.box7),
             "box2d": _json_value(decision.box2d),
-            "keep_box2d": decision.keep_box2d,
             "provenance": provenance_to_dict(decision.provenance),
         }
     }
@@ -276,7 +275,6 @@ def _override_from_dict(data: dict[str, Any]) -> Draft | Candidate:
         float(d["score"]),
         _from_json(d["box7"]),
         _from_json(d["box2d"]),
-        bool(d["keep_box2d"]),
         provenance_from_dict(d["provenance"]),
     )
 
