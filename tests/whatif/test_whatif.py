@@ -4,6 +4,7 @@ review queue puts the closest calls first."""
 from __future__ import annotations
 
 import json
+from dataclasses import replace
 from pathlib import Path
 
 import cv2
@@ -27,11 +28,13 @@ CLUSTERS_CONFIG = Path(__file__).resolve().parents[2] / "resources" / "configs" 
 
 
 def test_deciding_again_under_the_run_config_gives_its_records(review_run):
+    """The decisions, provenance text included; the what-if leaves the ranking out."""
     run = RecordedRun(RunFolder(review_run))
     for frame_id in FRAMES:
         record = run.folder.read_record(frame_id)
         [again] = run.decide(frame_id, [run.config])
-        expected = FrameRecord(record.result, record.lidar).to_dict()
+        assert record.result.ranked and not again.ranked
+        expected = FrameRecord(replace(record.result, ranked=()), record.lidar).to_dict()
         assert FrameRecord(again, record.lidar).to_dict() == expected
 
 
