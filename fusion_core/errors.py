@@ -93,3 +93,17 @@ class FrameLockedError(FusionReviewError):
 class OperationError(FusionReviewError):
     """A correction that cannot be applied to the review as it stands (an unknown label, an
     argument out of range); nothing was changed."""
+
+
+class WorkerLostError(FusionReviewError):
+    """The worker doing a frame died (killed, out of memory, its node lost) each time the frame
+    was tried; the frame is recorded as failed, and tried again by the next run."""
+
+    def __init__(self, deaths: int):
+        self.deaths = deaths
+        super().__init__(
+            f"the worker doing it died {deaths} times (killed, out of memory, or its node lost)"
+        )
+
+    def __reduce__(self):
+        return type(self), (self.deaths,)

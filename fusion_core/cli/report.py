@@ -6,6 +6,7 @@ import argparse
 import sys
 from pathlib import Path
 
+from fusion_core.cli.backend import add_backend_arguments, backend_of
 from fusion_core.evaluation import CRITERIA
 
 
@@ -25,7 +26,10 @@ def register(subparsers) -> None:
         "--gt", type=Path, help="label_2 folder (default: the dataset's own labels)"
     )
     parser.add_argument("--out", required=True, type=Path, help="report folder")
-    parser.add_argument("--workers", type=int, default=1, help="processes (default 1)")
+    parser.add_argument(
+        "--workers", type=int, default=1, help="processes, or Ray actors (default 1)"
+    )
+    add_backend_arguments(parser)
     parser.add_argument("--force", action="store_true", help="render frames already rendered")
     parser.add_argument(
         "--fail-fast",
@@ -57,6 +61,7 @@ def register(subparsers) -> None:
 def report(args: argparse.Namespace) -> int:
     from fusion_core.report import build_report
 
+    backend = backend_of(args)
     written = build_report(
         args.dataset,
         args.results,
@@ -68,6 +73,7 @@ def report(args: argparse.Namespace) -> int:
         criterion=args.criterion,
         gallery_limit=args.gallery_limit,
         fail_fast=args.fail_fast,
+        backend=backend,
     )
     print(f"report: {written.index}")
     for failure in written.failed:

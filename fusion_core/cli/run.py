@@ -22,6 +22,7 @@ import tomllib
 from dataclasses import fields, is_dataclass
 from pathlib import Path
 
+from fusion_core.cli.backend import add_backend_arguments, backend_of
 from fusion_core.config import PAPER_CONFIG, FusionConfig, load_config, with_overrides
 from fusion_core.errors import ConfigError, DatasetError
 from fusion_core.fusion.engine import class_priors
@@ -53,7 +54,10 @@ def register(subparsers) -> None:
     which.add_argument("--frames", help="frame ids, comma-separated (e.g. 000134,7)")
     which.add_argument("--split", help="a split name in ImageSets/ or a split file")
     parser.add_argument("--out", required=True, type=Path, help="output folder")
-    parser.add_argument("--workers", type=int, default=1, help="processes (default 1)")
+    parser.add_argument(
+        "--workers", type=int, default=1, help="processes, or Ray actors (default 1)"
+    )
+    add_backend_arguments(parser)
     parser.add_argument("--force", action="store_true", help="redo frames already written")
     parser.add_argument(
         "--fail-fast",
@@ -65,12 +69,16 @@ def register(subparsers) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    backend = backend_of(args)
     config = with_settings(load_config(args.config or PAPER_CONFIG), args.set)
     class_priors(config)  # a missing or incomplete priors file fails before anything is written
     dataset = KittiDataset(args.dataset, split=args.split)
     frame_ids = _selected_ids(dataset, args.frames)
-    setup = RunSetup(str(dataset.root), args.split, args.camera, args.lidar, config, args.out)
-    outcome = fuse_frames(setup, frame_ids, args.workers, args.force, args.fail_fast)
+    root, out = backend.shared_path(dataset.root), backend.shared_path(args.out)
+    setup = RunSetup(str(root), args.split, args.camera, args.lidar, config, out)
+    outcome = fuse_frames(
+        setup, frame_ids, args.workers, args.force, args.fail_fast, backend=backend
+    )
     print(f"fused {outcome.fused} frames into {args.out} ({outcome.skipped} already done)")
     for failure in outcome.failed:
         print(f"fusion-review: {failure.line()}", file=sys.stderr)

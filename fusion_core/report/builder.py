@@ -47,6 +47,7 @@ from fusion_core.report.pages import failed_frame_page, gallery_page
 from fusion_core.report.plots import plot_f1_by_range, plot_precision_recall, plot_score_histograms
 from fusion_core.report.reviews import ReviewProgress, run_has_reviews
 from fusion_core.runs import FrameFailure, RunFolder, map_frames
+from fusion_core.runs.backend import LOCAL, Backend
 
 METHODS = ("baseline", "fused")
 #: The method of the reviewed labels, evaluated where the run has reviews.
@@ -126,6 +127,7 @@ def build_report(
     gallery_limit: int = 400,
     progress: bool = True,
     fail_fast: bool = False,
+    backend: Backend = LOCAL,
 ) -> Report:
     """Write the report of the run in ``results`` over ``dataset_root`` into ``out``.
     ``labels_dir`` None: the dataset's own labels, where it has them.
@@ -133,7 +135,8 @@ def build_report(
     Bad input (a folder that is no run, frames the dataset lacks) raises a
     :class:`~fusion_core.errors.FusionReviewError` naming the file; so does a frame that cannot
     be read or rendered (a malformed frame record) when ``fail_fast``, else it is reported in
-    :attr:`Report.failed` and the other frames go on.
+    :attr:`Report.failed` and the other frames go on. The frames are rendered in ``workers``
+    processes, or Ray actors on a Ray ``backend``.
     """
     if workers < 1:
         raise ConfigError(f"--workers: expected a positive number, got {workers}")
@@ -152,10 +155,10 @@ def build_report(
     out = Path(out)
     reviews = run_has_reviews(run, frame_ids)
     setup = ReportSetup(
-        dataset.root,
-        run.root,
-        None if labels_dir is None else resolve_labels_dir(labels_dir),
-        out,
+        backend.shared_path(dataset.root),
+        backend.shared_path(run.root),
+        None if labels_dir is None else backend.shared_path(resolve_labels_dir(labels_dir)),
+        backend.shared_path(out),
         scene3d,
         force,
         reviews=reviews,
@@ -172,10 +175,11 @@ def build_report(
     totals = _Totals(gallery_limit, ReviewProgress() if reviews else None)
     neighbours = {job.frame_id: job for job in jobs}
     with tqdm(total=len(jobs), unit="frame", desc="report", disable=not progress) as bar:
-        for outcome in _summaries(setup, jobs, workers, fail_fast):
+        for outcome in _summaries(setup, jobs, workers, fail_fast, backend):
             if isinstance(outcome, FrameFailure):
                 _write_failed_page(out, outcome, neighbours[outcome.frame_id])
                 totals.failed.append(outcome)
+                bar.set_postfix(failed=len(totals.failed), refresh=False)
             else:
                 totals.add(outcome)
             bar.update()
@@ -189,10 +193,10 @@ def build_report(
 
 
 def _summaries(
-    setup: ReportSetup, jobs: list[FrameJob], workers: int, fail_fast: bool
+    setup: ReportSetup, jobs: list[FrameJob], workers: int, fail_fast: bool, backend: Backend
 ) -> Iterator[FrameSummary | FrameFailure]:
     """Each frame's summary or failure: up-to-date frames here (no rendering), the others in
-    workers."""
+    workers on ``backend``."""
     context = ReportContext.open(setup)
     here = partial(process_frame, context)
     stamped = {job.frame_id for job in jobs if current_stamp(context, job) is not None}
@@ -200,7 +204,9 @@ def _summaries(
     todo = [job for job in jobs if job.frame_id not in stamped]
     name = attrgetter("frame_id")
     yield from map_frames(setup, fresh, 1, fail_fast, frame_id=name, task=here)
-    yield from map_frames(setup, todo, workers, fail_fast, frame_id=name, task=here)
+    yield from map_frames(
+        setup, todo, workers, fail_fast, frame_id=name, task=here, backend=backend
+    )
 
 
 def _write_failed_page(out: Path, failure: FrameFailure, job: FrameJob) -> None:

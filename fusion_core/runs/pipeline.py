@@ -17,6 +17,7 @@ from fusion_core.config import FusionConfig, config_to_dict
 from fusion_core.errors import ConfigError, InputFileError
 from fusion_core.fusion import fuse
 from fusion_core.kitti import KittiDataset
+from fusion_core.runs.backend import LOCAL, Backend
 from fusion_core.runs.folder import RunFolder
 from fusion_core.runs.pool import FrameFailure, map_frames
 from fusion_core.sources import camera_source, lidar_source
@@ -78,8 +79,10 @@ def fuse_frames(
     force: bool = False,
     fail_fast: bool = False,
     progress: bool = True,
+    backend: Backend = LOCAL,
 ) -> RunOutcome:
-    """Fuse ``frame_ids`` into ``setup.out`` in ``workers`` processes.
+    """Fuse ``frame_ids`` into ``setup.out`` in ``workers`` processes (or Ray actors, on a Ray
+    ``backend``: then ``setup``'s paths must be those every node sees).
 
     The sources are built before anything is written; a folder holding a run of another setup
     is refused (:class:`ConfigError`) unless ``force``, which also redoes done frames.
@@ -93,10 +96,11 @@ def fuse_frames(
     todo = [i for i in frame_ids if force or i in retried or not folder.frame_done(i)]
     failures: list[FrameFailure] = []
     with tqdm(total=len(todo), unit="frame", desc="fusion", disable=not progress) as bar:
-        for outcome in map_frames(setup, todo, workers, fail_fast, task=fuser):
+        for outcome in map_frames(setup, todo, workers, fail_fast, task=fuser, backend=backend):
             if isinstance(outcome, FrameFailure):
                 folder.discard_frame(outcome.frame_id)
                 failures.append(outcome)
+                bar.set_postfix(failed=len(failures), refresh=False)
             bar.update()
     done = set(todo)
     failed = [f for f in failed_before if f.frame_id not in done] + failures

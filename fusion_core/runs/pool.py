@@ -15,10 +15,12 @@ from __future__ import annotations
 import multiprocessing
 from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import ProcessPoolExecutor
+from contextlib import closing
 from dataclasses import dataclass
 from typing import Any, Protocol, TypeVar
 
 from fusion_core.errors import FusionReviewError, InputFileError
+from fusion_core.runs.backend import LOCAL, Backend
 
 Item = TypeVar("Item")
 Result = TypeVar("Result")
@@ -63,14 +65,22 @@ def map_frames(
     fail_fast: bool = False,
     frame_id: Callable[[Item], str] = str,
     task: Callable[[Item], Result] | None = None,
+    backend: Backend = LOCAL,
 ) -> Iterator[Result | FrameFailure]:
     """Each item's result, in order, or its :class:`FrameFailure`.
 
     ``workers`` > 1: in that many spawned processes (fewer for fewer items), each running
     ``plan.start()`` once; else here, with ``task`` when this process has already started the
-    plan. ``frame_id`` names an item's frame in failures.
+    plan. On a Ray ``backend``: in ``workers`` Ray actors (:mod:`.ray_pool`), however few.
+    ``frame_id`` names an item's frame in failures.
     """
     if not items:
+        return
+    if backend.on_ray:
+        from fusion_core.runs.ray_pool import ray_outcomes
+
+        with closing(ray_outcomes(plan, items, workers, backend.address)) as outcomes:
+            yield from _checked(items, outcomes, fail_fast, frame_id)
         return
     if workers == 1 or len(items) == 1:
         task = task or plan.start()
