@@ -34,6 +34,7 @@ def _shared_root() -> Path:
 
 def pytest_configure(config):
     config.addinivalue_line("markers", "data: needs the sample data of ../shared")
+    config.addinivalue_line("markers", "ray: starts a local Ray instance (--backend ray)")
 
 
 def pytest_collection_modifyitems(items):
