@@ -29,8 +29,9 @@ demo: system-deps $(STAMP)
 	$(BIN)/fusion-review report $(DATA)/kitti --results $(DEMO_OUT)/run --out $(DEMO_OUT)/report --workers 2
 	@echo "open the reviewer on this run: $(BIN)/fusion-review review $(DATA)/kitti --results $(DEMO_OUT)/run"
 
+# loadgroup: the tests of one xdist_group (the Ray tests share one Ray instance) run in one worker
 test: system-deps $(STAMP)
-	$(BIN)/python -m pytest -n 2 -q
+	$(BIN)/python -m pytest -n 2 --dist loadgroup -q
 
 lint: $(STAMP)
 	$(BIN)/ruff check fusion_core reviewer tests benchmarks scripts

@@ -34,16 +34,11 @@ KITTI_PARTS = (("image_2", ".png"), ("velodyne", ".bin"), ("calib", ".txt"), ("l
 
 def repeated_dataset(source: Path, run: Path, root: Path, count: int) -> tuple[Path, Path]:
     """A KITTI root and a run folder of ``count`` frames cycling through ``source``'s frames."""
-    ids = sorted(p.stem for p in (source / "training" / "velodyne").glob("*.bin"))
-    kitti, results = root / "kitti", root / "run"
-    for folder, _ in KITTI_PARTS:
-        (kitti / "training" / folder).mkdir(parents=True)
+    ids = linked_ids(source, count)
+    kitti, results = linked_kitti(source, root / "kitti", count), root / "run"
     run, copy = RunFolder(run), RunFolder.create(results)
-    for k in range(count):
-        old, new = ids[k % len(ids)], f"{k:06d}"
-        for folder, suffix in KITTI_PARTS:
-            target = source / "training" / folder / f"{old}{suffix}"
-            os.symlink(target, kitti / "training" / folder / f"{new}{suffix}")
+    for k, old in enumerate(ids):
+        new = f"{k:06d}"
         for path, target in zip(run.input_paths(old), copy.input_paths(new), strict=True):
             text = path.read_text()
             if path.suffix == ".json":
@@ -51,6 +46,24 @@ def repeated_dataset(source: Path, run: Path, root: Path, count: int) -> tuple[P
             target.parent.mkdir(parents=True, exist_ok=True)
             target.write_text(text)
     return kitti, results
+
+
+def linked_ids(source: Path, count: int) -> list[str]:
+    """The ids of ``source``'s frames, cycled to ``count``: frame k is the k-th of them."""
+    ids = sorted(p.stem for p in (source / "training" / "velodyne").glob("*.bin"))
+    return [ids[k % len(ids)] for k in range(count)]
+
+
+def linked_kitti(source: Path, kitti: Path, count: int) -> Path:
+    """A KITTI root at ``kitti`` of ``count`` frames: frame k (id ``k:06d``) is a symbolic link
+    to each file of ``source``'s frame ``linked_ids(source, count)[k]``."""
+    for folder, _ in KITTI_PARTS:
+        (kitti / "training" / folder).mkdir(parents=True)
+    for k, old in enumerate(linked_ids(source, count)):
+        for folder, suffix in KITTI_PARTS:
+            target = source / "training" / folder / f"{old}{suffix}"
+            os.symlink(target, kitti / "training" / folder / f"{k:06d}{suffix}")
+    return kitti
 
 
 def _renamed(document: dict, old: str, new: str) -> str:

@@ -12,6 +12,7 @@ A rerun skips the frames whose files all exist and tries the failed ones again (
 redoes all); it refuses an output folder made with another config or other sources, which would
 mix two setups in one result set. A frame that cannot be read or processed is reported and the
 run goes on, ending with exit status 1; ``--fail-fast`` stops at it (exit status 2).
+``--backend ray`` does the frames in Ray actors, locally or on a cluster (docs/scale.md).
 """
 
 from __future__ import annotations

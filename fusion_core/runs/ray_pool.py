@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import logging
 import os
-from collections import deque
+from collections import Counter, deque
 from collections.abc import Callable, Iterator, Sequence
 from typing import Any
 
@@ -37,6 +37,8 @@ AHEAD_PER_ACTOR = 4
 #: Ray's switch between a node reachable from other machines (its default on Linux) and one on
 #: the loopback interface only; read when ``ray`` is first imported
 _RAY_CLUSTER_SWITCH = "RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER"
+#: no dashboard log lines or worker output on the driver's terminal, under the progress bar
+_QUIET = {"logging_level": logging.WARNING, "log_to_driver": False}
 
 
 class FrameActor:
@@ -58,16 +60,17 @@ class FrameActor:
             return error
 
 
-def ray_outcomes(
-    plan: Any, items: Sequence, workers: int, address: str | None
-) -> Iterator:
-    """Each item's outcome, in order (its result, or the error it returned), on
+def ray_outcomes(plan: Any, items: Sequence, workers: int, address: str | None) -> Iterator:
+    """Each item's outcome, in order (its result, or the error it returned), of the frame plan
+    ``plan`` (a :class:`~.pool.FramePlan`) on
     ``min(workers, len(items))`` actors of the Ray cluster at ``address``, or of a Ray
     instance started here when ``address`` is None."""
     ray = _import_ray(local=address is None)
     started_here = not ray.is_initialized()
-    if started_here:
-        _connect(ray, address, workers)
+    if started_here and address is None:
+        start_local_ray(workers)
+    elif started_here:
+        _connect(ray, address)
     actors = _Actors(ray, plan, min(workers, len(items)))
     try:
         yield from _outcomes(ray, actors, items)
@@ -77,9 +80,18 @@ def ray_outcomes(
             ray.shutdown()
 
 
+def start_local_ray(cpus: int):
+    """Start a Ray instance of ``cpus`` CPUs on this machine, listening on the loopback interface
+    only, and connect this process to it; the ``ray`` module. (Ray reads that switch when it is
+    first imported: in a process that imported it before, Ray's own default applies.)"""
+    ray = _import_ray(local=True)
+    ray.init(num_cpus=cpus, include_dashboard=False, **_QUIET)
+    return ray
+
+
 def _import_ray(local: bool):
     """The ``ray`` module, or a :class:`ConfigError` saying how to install it. ``local``: a Ray
-    instance started by this process listens on the loopback interface only."""
+    instance this process starts listens on the loopback interface only."""
     if local:
         os.environ.setdefault(_RAY_CLUSTER_SWITCH, "0")
     try:
@@ -89,14 +101,9 @@ def _import_ray(local: bool):
     return ray
 
 
-def _connect(ray, address: str | None, workers: int) -> None:
-    """Join the cluster at ``address``, or start a Ray instance of ``workers`` CPUs here."""
-    quiet = {"logging_level": logging.WARNING, "log_to_driver": False}
+def _connect(ray, address: str) -> None:
     try:
-        if address is None:
-            ray.init(num_cpus=workers, include_dashboard=False, **quiet)
-        else:
-            ray.init(address=address, **quiet)
+        ray.init(address=address, **_QUIET)
     except ConnectionError as error:
         raise ConfigError(f"--ray-address {address}: cannot connect ({error})") from None
 
@@ -130,7 +137,7 @@ def _outcomes(ray, actors: _Actors, items: Sequence) -> Iterator:
     count = len(actors.slots)
     ahead = AHEAD_PER_ACTOR * count
     queued = [0] * count  # items sent to each slot and not finished
-    deaths = [0] * len(items)
+    deaths: Counter[int] = Counter()  # item index -> deaths of its actors
     pending: dict = {}  # object ref -> (item index, slot, actor)
     finished: dict[int, object] = {}
     retry: deque[int] = deque()

@@ -104,7 +104,7 @@ def test_a_killed_worker_is_replaced_and_the_run_completes(
     assert main([*run_args, "--out", str(out), *frames]) == 0
     killer.join()
     assert killed, "no worker was killed during the run"
-    assert frame_files(out) == frame_files(local_run, frame_ids)
+    assert frame_files(out, frame_ids) == frame_files(local_run, frame_ids)
 
 
 def test_an_interrupted_run_on_ray_is_completed_by_a_rerun(
@@ -129,7 +129,7 @@ def test_an_interrupted_run_on_ray_is_completed_by_a_rerun(
     assert driver.returncode == 130, stderr.decode()
     assert 4 <= _done_frames(out, frame_ids) < 12
     assert main([*run_args, "--out", str(out), *frames]) == 0
-    assert frame_files(out) == frame_files(local_run, frame_ids)
+    assert frame_files(out, frame_ids) == frame_files(local_run, frame_ids)
 
 
 def test_report_on_ray_writes_the_local_reports_files(local_ray, local_run, kitti_root, tmp_path):
