@@ -1,5 +1,5 @@
 """``run`` and ``report`` with ``--backend ray``: the local backend's files, byte for byte, on
-the 33 shared frames; a killed worker, an interrupted driver; Ray missing.
+the 33 shared frames; a frame that fails, a killed worker, an interrupted driver; Ray missing.
 
 One Ray instance (2 CPUs, loopback only) serves the module; ``-m "not ray"`` leaves it out.
 """
@@ -130,6 +130,30 @@ def test_an_interrupted_run_on_ray_is_completed_by_a_rerun(
     assert 4 <= _done_frames(out, frame_ids) < 12
     assert main([*run_args, "--out", str(out), *frames]) == 0
     assert frame_files(out, frame_ids) == frame_files(local_run, frame_ids)
+
+
+def test_a_frame_that_fails_on_ray_is_recorded_as_locally(
+    local_ray, run_args, kitti_root, tmp_path
+):
+    """A truncated scan fails its frame alone, with the local run's record of it."""
+    root = tmp_path / "kitti"
+    for folder, suffix in (("image_2", ".png"), ("velodyne", ".bin"), ("calib", ".txt")):
+        (root / folder).mkdir(parents=True)
+        for name in (f"{frame_id}{suffix}" for frame_id in ("000004", "000005", "000006")):
+            (root / folder / name).symlink_to(kitti_root / "training" / folder / name)
+    scan = root / "velodyne" / "000005.bin"
+    data = scan.read_bytes()
+    scan.unlink()
+    scan.write_bytes(data[:1000])  # 62.5 points
+    args = [run_args[0], str(root), *run_args[2:]]
+    runs = {}
+    for backend in ("local", "ray"):
+        out = tmp_path / backend
+        assert main([*args, "--out", str(out), "--backend", backend]) == 1
+        runs[backend] = files_of(out)
+    [failed] = json.loads(runs["ray"]["run.json"])["failed"]
+    assert failed["frame_id"] == "000005" and failed["file"] == str(scan)
+    assert runs["ray"] == runs["local"]
 
 
 def test_report_on_ray_writes_the_local_reports_files(local_ray, local_run, kitti_root, tmp_path):
