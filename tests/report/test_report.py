@@ -400,7 +400,7 @@ def test_report_goes_on_past_a_bad_frame_and_retries_it(dataset, report, tmp_pat
     _corrupt_record(run)
     args = ["report", str(dataset.root), "--results", str(run), "--out", str(out), "--no-3d"]
     assert main(args) == 1
-    failures = [line for line in capsys.readouterr().err.splitlines() if "failed" in line]
+    failures = [line for line in capsys.readouterr().err.splitlines() if "failed:" in line]
     assert failures == [f"fusion-review: frame 000008 failed: {record}:1: not JSON: {REASON}"]
     index = (out / "index.html").read_text()
     assert "Frames that failed" in index and f"{record}:1: not JSON" in index

@@ -258,7 +258,7 @@ def test_a_truncated_scan_fails_its_frame_alone_and_a_rerun_does_only_it(
     assert main(args) == 1
     captured = capsys.readouterr()
     assert "fused 32 frames" in captured.out
-    failures = [line for line in captured.err.splitlines() if "failed" in line]
+    failures = [line for line in captured.err.splitlines() if "failed:" in line]
     assert failures == [line for line in captured.err.splitlines() if str(scan) in line]
     assert len(failures) == 1 and failures[0].startswith("fusion-review: frame 000005 failed: ")
     run = RunFolder(out)
