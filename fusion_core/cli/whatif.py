@@ -17,6 +17,7 @@ import argparse
 import itertools
 from pathlib import Path
 
+from fusion_core.cli.backend import add_backend_arguments, backend_of
 from fusion_core.cli.eval import class_list
 from fusion_core.evaluation.evaluate import evaluation_frame_ids, resolve_labels_dir
 from fusion_core.evaluation.rules import EVALUATED_CLASSES
@@ -60,10 +61,12 @@ def register(subparsers) -> None:
     )
     parser.add_argument("--out", type=Path, help="output folder (default RUN/whatif)")
     parser.add_argument("--workers", type=int, default=1, metavar="N", help="processes")
+    add_backend_arguments(parser)
     parser.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
+    backend = backend_of(args)
     sweeps = [Sweep.parse(text) for text in args.sweep]
     folder = RunFolder(args.run)
     frame_ids = evaluation_frame_ids(folder.root / FUSED, args.split)
@@ -75,6 +78,7 @@ def run(args: argparse.Namespace) -> int:
         classes=args.classes,
         min_score=args.min_score,
         workers=args.workers,
+        backend=backend,
     )
     print(markdown(result, len(frame_ids)), end="")
     out = args.out or folder.whatif_dir

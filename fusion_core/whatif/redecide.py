@@ -81,12 +81,13 @@ class RecordedRun:
 
 @dataclass(frozen=True, slots=True)
 class WhatIfPlan:
-    """Deciding frames of the run at ``run_root`` again under ``configs`` and pairing each
-    result with the frame's labels in ``labels_dir``
+    """Deciding frames of the run at ``run_root`` (of the dataset at ``dataset_root``) again
+    under ``configs`` and pairing each result with the frame's labels in ``labels_dir``
     (a :class:`~fusion_core.runs.pool.FramePlan`)."""
 
     run_root: Path
     labels_dir: Path
+    dataset_root: Path
     configs: tuple[FusionConfig, ...]
 
     def start(self) -> WhatIfTask:
@@ -98,7 +99,7 @@ class WhatIfTask:
 
     def __init__(self, plan: WhatIfPlan):
         self.plan = plan
-        self.run = RecordedRun(RunFolder(plan.run_root))
+        self.run = RecordedRun(RunFolder(plan.run_root), KittiDataset(plan.dataset_root))
 
     def __call__(self, frame_id: str) -> list[FrameOverlaps]:
         """The frame's overlaps with its labels under each config, in order."""

@@ -27,7 +27,8 @@ from fusion_core.evaluation.rules import EVALUATED_CLASSES
 from fusion_core.fusion.recorded import REDECIDABLE_KEYS
 from fusion_core.io_utils import atomic_write_text
 from fusion_core.runs import RunFolder, map_frames
-from fusion_core.whatif.redecide import WhatIfPlan, run_config
+from fusion_core.runs.backend import LOCAL, Backend
+from fusion_core.whatif.redecide import WhatIfPlan, run_config, run_dataset
 
 #: a range sweep with more values than this is a typo (a step of 0.001 for 0.05)
 MAX_VALUES = 1000
@@ -177,13 +178,15 @@ def what_if(
     classes: Sequence[str] = EVALUATED_CLASSES,
     min_score: float = 0.0,
     workers: int = 1,
+    backend: Backend = LOCAL,
 ) -> WhatIf:
     """Decide ``frame_ids`` of the run in ``folder`` again under every setting of the sweeps'
     grid and evaluate each against ``labels_dir`` as ``fusion-review compare`` evaluates the
-    run's ``fused/``. A frame that cannot be decided again raises its error."""
+    run's ``fused/``, in ``workers`` processes or Ray actors (``backend``). A frame that cannot
+    be decided again raises its error."""
     base = run_config(folder)
     settings = grid(base, sweeps)
-    frames = list(frames_by_setting(folder, labels_dir, settings, frame_ids, workers))
+    frames = list(frames_by_setting(folder, labels_dir, settings, frame_ids, workers, backend))
     metrics = tuple(
         paper_metrics([frame[k] for frame in frames], classes=classes, min_score=min_score)
         for k in range(len(settings))
@@ -199,7 +202,13 @@ def frames_by_setting(
     settings: Sequence[Setting],
     frame_ids: Sequence[str],
     workers: int = 1,
+    backend: Backend = LOCAL,
 ) -> Iterator[list[FrameOverlaps]]:
     """Per frame, its overlaps with the labels under each setting."""
-    plan = WhatIfPlan(folder.root, labels_dir, tuple(s.config for s in settings))
-    yield from map_frames(plan, list(frame_ids), workers, fail_fast=True)
+    plan = WhatIfPlan(
+        backend.shared_path(folder.root),
+        backend.shared_path(labels_dir),
+        backend.shared_path(run_dataset(folder).root),
+        tuple(s.config for s in settings),
+    )
+    yield from map_frames(plan, list(frame_ids), workers, fail_fast=True, backend=backend)
