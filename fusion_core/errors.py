@@ -90,6 +90,21 @@ class FrameLockedError(FusionReviewError):
     """Another session holds the frame's review lock: this one may read it, not change it."""
 
 
+class FolderInUseError(FileError):
+    """A run or report folder that another process, of another setup, is writing; the path is
+    its lock file."""
+
+
 class OperationError(FusionReviewError):
     """A correction that cannot be applied to the review as it stands (an unknown label, an
     argument out of range); nothing was changed."""
+
+
+class WorkerDiedError(Exception):
+    """A worker process ended while it processed a frame (killed: the out-of-memory killer, a
+    signal): not bad input, so no :class:`FusionReviewError`; the CLI prints it as one line and
+    exits with status 1. ``frame_ids``: the frames it may have been on."""
+
+    def __init__(self, message: str, frame_ids: tuple[str, ...]):
+        super().__init__(message)
+        self.frame_ids = frame_ids

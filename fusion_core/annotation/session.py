@@ -7,10 +7,10 @@ observe): state queries (:attr:`ReviewSession.labels`, :attr:`~ReviewSession.sta
 :meth:`~ReviewSession.group`), and :attr:`~ReviewSession.changed`, a list of callbacks told of
 every change. Scripts (``fusion-review apply``) use the same class.
 
-Opening a frame takes its lock (:mod:`.lock`); a frame another live session holds opens
-read-only, saying who holds it, unless taken over. An existing review file is read, its inputs
-checked against the run folder's, and its journal replayed, which restores the undo and redo
-stacks; every gesture is journalled and the file rewritten atomically at once.
+Opening a frame takes its lock (:mod:`fusion_core.lockfile`); a frame another live session
+holds opens read-only, saying who holds it, unless taken over. An existing review file is read,
+its inputs checked against the run folder's, and its journal replayed, which restores the undo
+and redo stacks; every gesture is journalled and the file rewritten atomically at once.
 """
 
 from __future__ import annotations
@@ -39,7 +39,6 @@ from fusion_core.annotation.journal import (
     replay,
 )
 from fusion_core.annotation.labels import Label
-from fusion_core.annotation.lock import FrameLock, LockHolder
 from fusion_core.annotation.operations import Operation
 from fusion_core.annotation.review import FrameReview, FrameState
 from fusion_core.annotation.review_file import (
@@ -51,6 +50,7 @@ from fusion_core.annotation.review_file import (
     write_review,
 )
 from fusion_core.errors import FrameLockedError, OperationError, StaleReviewError
+from fusion_core.lockfile import LockFile, LockHolder
 from fusion_core.model import Candidate
 from fusion_core.runs import RunFolder
 
@@ -102,7 +102,7 @@ class ReviewSession:
         made_from: MadeFrom,
         path: Path,
         annotator: str,
-        lock: FrameLock,
+        lock: LockFile,
         holder: LockHolder | None,
         autosave: bool,
     ):
@@ -140,7 +140,7 @@ class ReviewSession:
         inputs, made_from = load_inputs(run_root, frame_id, dataset_root)
         path = review_path(run_root, frame_id)
         annotator = annotator or default_annotator()
-        lock = FrameLock(lock_path(path), annotator)
+        lock = LockFile(lock_path(path), annotator)
         holder = lock.acquire(take_over)
         session = cls(inputs, made_from, path, annotator, lock, holder, autosave)
         try:

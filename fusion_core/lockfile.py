@@ -1,0 +1,178 @@
+"""Lock files: one holder writes what a lock guards, any other reads it, waits or is refused.
+
+A lock file (JSON) names its holder: user, host, pid, since when, its command line, what it
+does (``purpose``, which a second writer compares with its own) and a token unique to the
+holder. It is created with its content in one step (a temp file hard-linked to the lock path,
+which fails if the lock exists), so it is never seen half written. A lock whose holder ran on
+this host and whose process is gone is stale and taken over without asking; any other lock is
+only taken over on request. Its users: a frame's review (``review/NNNNNN.lock``, checked by the
+session before each save: another may have taken it over) and a run or report folder as a whole
+(``run.lock``, held by one ``fusion-review run`` or ``report`` at a time).
+"""
+
+from __future__ import annotations
+
+import getpass
+import json
+import os
+import shlex
+import socket
+import sys
+import tempfile
+import time
+import uuid
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from dataclasses import asdict, dataclass
+from datetime import UTC, datetime
+from pathlib import Path
+
+from fusion_core.errors import FolderInUseError, OutputFileError
+
+
+@dataclass(frozen=True, slots=True)
+class LockHolder:
+    """Who holds a lock: ``user``, ``host``, ``pid``, ``time`` (ISO 8601, UTC), the holder's
+    ``token``, its ``command`` line and its ``purpose`` (what it does; empty when the lock's
+    users need not compare it)."""
+
+    user: str
+    host: str
+    pid: int
+    time: str
+    token: str
+    command: str = ""
+    purpose: str = ""
+
+    def describe(self) -> str:
+        command = f", running `{self.command}`" if self.command else ""
+        return f"{self.user} on {self.host} (pid {self.pid}) since {self.time}{command}"
+
+    def is_stale(self) -> bool:
+        """Whether the holder ran on this host and its process has ended."""
+        if self.host != socket.gethostname():
+            return False
+        try:
+            os.kill(self.pid, 0)
+        except ProcessLookupError:
+            return True
+        except PermissionError:  # alive, another user's
+            return False
+        return False
+
+
+class LockFile:
+    """The lock at ``path``, for a holder ``user`` running ``command`` to do ``purpose``."""
+
+    def __init__(self, path: Path, user: str, command: str = "", purpose: str = ""):
+        self.path = Path(path)
+        self.me = LockHolder(
+            user,
+            socket.gethostname(),
+            os.getpid(),
+            datetime.now(UTC).isoformat(timespec="seconds"),
+            uuid.uuid4().hex,
+            command,
+            purpose,
+        )
+
+    def acquire(self, take_over: bool = False) -> LockHolder | None:
+        """Take the lock: None when this holder holds it now, else the other holder (who
+        keeps it). A stale lock is taken over; a live one only with ``take_over``."""
+        if self._create():
+            return None
+        holder = self.holder()
+        if holder is None:  # released in between
+            return None if self._create() else self.holder()
+        if take_over or holder.is_stale():
+            self._write(replace_existing=True)
+            # two takers of one stale lock: the one whose write came last holds it
+            return None if self.holds() else self.holder()
+        return holder
+
+    def holder(self) -> LockHolder | None:
+        """Who holds the lock now (None when nobody does). An unreadable lock file counts as
+        held by an unknown holder."""
+        try:
+            text = self.path.read_text(encoding="utf-8")
+        except FileNotFoundError:
+            return None
+        try:
+            return LockHolder(**json.loads(text))
+        except (ValueError, TypeError):
+            return LockHolder("unknown", "unknown", -1, "unknown", "")
+
+    def holds(self) -> bool:
+        """Whether this holder holds the lock."""
+        return self.holder() == self.me
+
+    def release(self) -> None:
+        """Give the lock up, if this holder holds it."""
+        if self.holds():
+            self.path.unlink(missing_ok=True)
+
+    def _create(self) -> bool:
+        """Create the lock holding our name; False when it exists."""
+        return self._write(replace_existing=False)
+
+    def _write(self, replace_existing: bool) -> bool:
+        try:
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+            fd, tmp = tempfile.mkstemp(dir=self.path.parent, prefix=f".{self.path.name}.")
+            with os.fdopen(fd, "w", encoding="utf-8") as handle:
+                json.dump(asdict(self.me), handle)
+                handle.flush()
+                os.fsync(handle.fileno())
+        except OSError as error:
+            raise OutputFileError(self.path, f"cannot write the lock ({error})") from None
+        try:
+            if replace_existing:
+                os.replace(tmp, self.path)
+                return True
+            os.link(tmp, self.path)
+            return True
+        except FileExistsError:
+            return False
+        finally:
+            Path(tmp).unlink(missing_ok=True)
+
+
+@contextmanager
+def folder_lock(
+    path: Path,
+    purpose: str,
+    what: str,
+    on_wait: Callable[[LockHolder], None] | None = None,
+    poll_s: float = 0.5,
+) -> Iterator[LockFile]:
+    """Hold the lock ``path`` of a folder while the ``with`` block writes it.
+
+    A live holder with the same ``purpose`` (the same setup: its writes are ours) is waited
+    for, ``on_wait`` told once; one with another purpose is refused with
+    :class:`FolderInUseError` (``what`` names the folder's kind in its message). A stale lock
+    is taken over.
+    """
+    command = shlex.join([Path(sys.argv[0]).name, *sys.argv[1:]])
+    lock = LockFile(path, _user(), command, purpose)
+    while (holder := lock.acquire()) is not None:
+        if holder.purpose != purpose:
+            raise FolderInUseError(
+                path,
+                f"{what} is being written by {holder.describe()} with another setup; wait for "
+                "it to end or choose another folder",
+            )
+        if on_wait is not None:
+            on_wait(holder)
+            on_wait = None
+        time.sleep(poll_s)
+    try:
+        yield lock
+    finally:
+        lock.release()
+
+
+def _user() -> str:
+    try:
+        return getpass.getuser()
+    except (KeyError, OSError):  # no name for this uid (a container)
+        return str(os.getuid())
