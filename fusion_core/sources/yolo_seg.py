@@ -23,6 +23,7 @@ import cv2
 import numpy as np
 import onnxruntime as ort
 
+from fusion_core.cpus import thread_budget
 from fusion_core.errors import ConfigError, ModelFileError
 from fusion_core.geometry import greedy_nms, iou_2d
 from fusion_core.model import Detections2D, Frame
@@ -86,7 +87,8 @@ class YoloSegConfig:
     inner tile edge is cut by it and dropped; detections of one class from two views are one object
     above ``tile_merge_iou`` box IoU (0..1), and the higher-scored keeps its box and mask (both
     saw the object whole, so their masks are alternatives, not parts).
-    ``threads``: ONNX Runtime intra-op threads.
+    ``threads``: ONNX Runtime intra-op threads; 0, this process's share of the cores
+    (:func:`fusion_core.cpus.thread_budget`: all of them, or a pool worker's part).
     """
 
     score_threshold: float = 0.25
@@ -99,7 +101,7 @@ class YoloSegConfig:
     tiles_with_full_image: bool = True
     tile_edge_margin_px: float = 2.0
     tile_merge_iou: float = 0.5
-    threads: int = 2
+    threads: int = 0
     classes: ClassMapping = field(default_factory=ClassMapping)
 
 
@@ -327,7 +329,7 @@ def _open_session(path: Path, threads: int) -> ort.InferenceSession:
     if not path.is_file():
         raise ModelFileError(path, f"no such model file; {EXPECTED_LAYOUT}")
     options = ort.SessionOptions()
-    options.intra_op_num_threads = threads
+    options.intra_op_num_threads = threads or thread_budget()
     options.inter_op_num_threads = 1
     try:
         return ort.InferenceSession(str(path), options, providers=["CPUExecutionProvider"])

@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
+from fusion_core.cpus import thread_budget
 from fusion_core.errors import ConfigError, ModelFileError
 from fusion_core.geometry import (
     alpha_from_rotation_y,
@@ -51,8 +52,12 @@ class PointPillarsSource:
             raise ModelFileError(self.path, "PointPillars model file not found")
         import onnxruntime as ort  # here, so the CLI can import this package cheaply
 
+        options = ort.SessionOptions()
+        options.intra_op_num_threads = thread_budget()  # a pool worker's share of the cores
         try:
-            self.session = ort.InferenceSession(str(self.path), providers=["CPUExecutionProvider"])
+            self.session = ort.InferenceSession(
+                str(self.path), options, providers=["CPUExecutionProvider"]
+            )
         except Exception as error:  # onnxruntime raises its own untyped errors
             raise ModelFileError(
                 self.path, f"not a loadable ONNX model ({error}); expected {_LAYOUT}"
