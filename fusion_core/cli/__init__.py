@@ -2,7 +2,9 @@
 
 Each subcommand module defines ``register(subparsers)``, which adds its parser and sets
 ``func`` to a function taking the parsed arguments and returning an exit code.
-Bad input (:class:`FusionReviewError`) becomes one line on stderr and exit code 2.
+Bad input (:class:`FusionReviewError`) becomes one line on stderr and exit code 2; a worker
+process that died, one line and exit code 1. SIGTERM (what schedulers and ``timeout`` send)
+stops a command as Ctrl-C does: one line, workers stopped, exit code 143 (130 for Ctrl-C).
 """
 
 from __future__ import annotations
@@ -10,9 +12,11 @@ from __future__ import annotations
 import argparse
 import importlib
 import os
+import signal
 import sys
+import threading
 
-from fusion_core.errors import FusionReviewError
+from fusion_core.errors import FusionReviewError, WorkerDiedError
 
 SUBCOMMANDS = (
     "info",
@@ -38,13 +42,29 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, raised where the main thread is, so that it unwinds as Ctrl-C does."""
+
+
+def _terminated(signum, frame) -> None:
+    raise Terminated
+
+
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
+    in_main_thread = threading.current_thread() is threading.main_thread()
+    previous = signal.signal(signal.SIGTERM, _terminated) if in_main_thread else None
     try:
         return int(args.func(args) or 0)
     except FusionReviewError as error:
         print(f"fusion-review: error: {error}", file=sys.stderr)
         return 2
+    except WorkerDiedError as error:
+        print(f"fusion-review: {error}", file=sys.stderr)
+        return 1
+    except Terminated:
+        print("fusion-review: terminated", file=sys.stderr)
+        return 128 + signal.SIGTERM
     except KeyboardInterrupt:
         print("fusion-review: interrupted", file=sys.stderr)
         return 130
@@ -52,3 +72,6 @@ def main(argv: list[str] | None = None) -> int:
         # the reader of our output went away (`fusion-review info | head`): stop quietly
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 1
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
