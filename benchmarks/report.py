@@ -32,24 +32,34 @@ from fusion_core.samples import sample_root
 KITTI_PARTS = (("image_2", ".png"), ("velodyne", ".bin"), ("calib", ".txt"), ("label_2", ".txt"))
 
 
-def repeated_dataset(source: Path, run: Path, root: Path, count: int) -> tuple[Path, Path]:
-    """A KITTI root and a run folder of ``count`` frames cycling through ``source``'s frames."""
+def repeated_kitti(source: Path, root: Path, count: int) -> tuple[Path, list[str]]:
+    """A KITTI root under ``root`` of ``count`` frames cycling through ``source``'s frames
+    (symbolic links), and the source frame id of each."""
     ids = sorted(p.stem for p in (source / "training" / "velodyne").glob("*.bin"))
-    kitti, results = root / "kitti", root / "run"
+    kitti = root / "kitti"
     for folder, _ in KITTI_PARTS:
         (kitti / "training" / folder).mkdir(parents=True)
-    run, copy = RunFolder(run), RunFolder.create(results)
     for k in range(count):
-        old, new = ids[k % len(ids)], f"{k:06d}"
         for folder, suffix in KITTI_PARTS:
-            target = source / "training" / folder / f"{old}{suffix}"
-            os.symlink(target, kitti / "training" / folder / f"{new}{suffix}")
+            target = source / "training" / folder / f"{ids[k % len(ids)]}{suffix}"
+            os.symlink(target, kitti / "training" / folder / f"{k:06d}{suffix}")
+    return kitti, [ids[k % len(ids)] for k in range(count)]
+
+
+def repeated_dataset(source: Path, run: Path, root: Path, count: int) -> tuple[Path, Path]:
+    """A KITTI root and a run folder of ``count`` frames cycling through ``source``'s frames."""
+    kitti, sources = repeated_kitti(source, root, count)
+    results = root / "run"
+    run, copy = RunFolder(run), RunFolder.create(results)
+    for k, old in enumerate(sources):
+        new = f"{k:06d}"
         for path, target in zip(run.input_paths(old), copy.input_paths(new), strict=True):
             text = path.read_text()
             if path.suffix == ".json":
                 text = _renamed(json.loads(text), old, new)
             target.parent.mkdir(parents=True, exist_ok=True)
             target.write_text(text)
+        copy.mark_done(new)
     return kitti, results
 
 

@@ -5,26 +5,32 @@ Frames are processed in ``workers`` processes (each with its own Open3D renderer
 :class:`~fusion_core.report.frame_job.FrameSummary` comes back, so memory stays flat however
 many frames there are. The gallery keeps the ``gallery_limit`` most severe findings; the
 per-frame pages have all of them. A frame that cannot be read or rendered (or whose review file
-is corrupt or stale) gets a page saying why, is listed on the index, and is tried again by the
-next report. Where any frame of the run has a review, the index shows the review progress and
+is corrupt or stale), and a frame of the run that is not complete (a file missing or changed
+since the run wrote it), gets a page saying why, is listed on the index, and is tried again by
+the next report. Frames are aggregated in the order of their ids, whichever were rendered this
+time, so a resumed report sums as a fresh one does. One report at a time writes a folder: a
+second of the same setup waits for it, one of another is refused.
+
+Where any frame of the run has a review, the index shows the review progress and
 the reviewed labels are evaluated beside the baseline and the fusion.
 """
 
 from __future__ import annotations
 
+import hashlib
 import heapq
+import json
 import os
+import sys
 from collections import Counter, defaultdict
 from collections.abc import Iterator
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
 from datetime import UTC, datetime
 from functools import partial
 from operator import attrgetter
 from pathlib import Path
 
-from tqdm import tqdm
-
-from fusion_core.errors import ConfigError, DatasetError
+from fusion_core.errors import ConfigError, DatasetError, InputFileError
 from fusion_core.evaluation import Criterion, FrameOverlaps, evaluate_frames
 from fusion_core.evaluation.evaluate import resolve_labels_dir
 from fusion_core.evaluation.findings import Finding, Kind
@@ -32,6 +38,7 @@ from fusion_core.evaluation.results import Comparison, write_json
 from fusion_core.evaluation.tables import evaluation_markdown
 from fusion_core.io_utils import atomic_write_text
 from fusion_core.kitti import KittiDataset
+from fusion_core.lockfile import LockHolder, folder_lock
 from fusion_core.report import layout
 from fusion_core.report.frame_job import (
     FrameJob,
@@ -47,6 +54,8 @@ from fusion_core.report.pages import failed_frame_page, gallery_page
 from fusion_core.report.plots import plot_f1_by_range, plot_precision_recall, plot_score_histograms
 from fusion_core.report.reviews import ReviewProgress, run_has_reviews
 from fusion_core.runs import FrameFailure, RunFolder, map_frames
+from fusion_core.runs.folder import remove_temp_files
+from fusion_core.runs.progress import progress_bar
 
 METHODS = ("baseline", "fused")
 #: The method of the reviewed labels, evaluated where the run has reviews.
@@ -132,8 +141,8 @@ def build_report(
 
     Bad input (a folder that is no run, frames the dataset lacks) raises a
     :class:`~fusion_core.errors.FusionReviewError` naming the file; so does a frame that cannot
-    be read or rendered (a malformed frame record) when ``fail_fast``, else it is reported in
-    :attr:`Report.failed` and the other frames go on.
+    be read or rendered (a malformed frame record, a frame the run did not complete) when
+    ``fail_fast``, else it is reported in :attr:`Report.failed` and the other frames go on.
     """
     if workers < 1:
         raise ConfigError(f"--workers: expected a positive number, got {workers}")
@@ -160,6 +169,33 @@ def build_report(
         force,
         reviews=reviews,
     )
+    options = {k: v for k, v in asdict(setup).items() if k != "force"}
+    purpose = hashlib.sha256(json.dumps(options, default=str).encode()).hexdigest()
+    with folder_lock(out / layout.LOCK, purpose, "this report folder", _tell_waiting):
+        remove_temp_files(out)
+        return _write_report(
+            setup, run, frame_ids, workers, fail_fast, gallery_limit, chosen, progress
+        )
+
+
+def _tell_waiting(holder: LockHolder) -> None:
+    print(
+        f"fusion-review: waiting for the report of the same setup by {holder.describe()}",
+        file=sys.stderr,
+    )
+
+
+def _write_report(
+    setup: ReportSetup,
+    run: RunFolder,
+    frame_ids: list[str],
+    workers: int,
+    fail_fast: bool,
+    gallery_limit: int,
+    chosen: Criterion,
+    progress: bool,
+) -> Report:
+    out = setup.out
     atomic_write_text(out / layout.STYLESHEET, REPORT_CSS)
     jobs = [
         FrameJob(
@@ -169,10 +205,10 @@ def build_report(
         )
         for i, frame_id in enumerate(frame_ids)
     ]
-    totals = _Totals(gallery_limit, ReviewProgress() if reviews else None)
+    totals = _Totals(gallery_limit, ReviewProgress() if setup.reviews else None)
     neighbours = {job.frame_id: job for job in jobs}
-    with tqdm(total=len(jobs), unit="frame", desc="report", disable=not progress) as bar:
-        for outcome in _summaries(setup, jobs, workers, fail_fast):
+    with progress_bar(len(jobs), "report", progress) as bar:
+        for outcome in _summaries(setup, run, jobs, workers, fail_fast):
             if isinstance(outcome, FrameFailure):
                 _write_failed_page(out, outcome, neighbours[outcome.frame_id])
                 totals.failed.append(outcome)
@@ -189,18 +225,33 @@ def build_report(
 
 
 def _summaries(
-    setup: ReportSetup, jobs: list[FrameJob], workers: int, fail_fast: bool
+    setup: ReportSetup, run: RunFolder, jobs: list[FrameJob], workers: int, fail_fast: bool
 ) -> Iterator[FrameSummary | FrameFailure]:
-    """Each frame's summary or failure: up-to-date frames here (no rendering), the others in
+    """Each frame's summary or failure, in the order of ``jobs``: frames the run did not
+    complete fail, up-to-date frames are summarised here (no rendering), the others in
     workers."""
     context = ReportContext.open(setup)
     here = partial(process_frame, context)
-    stamped = {job.frame_id for job in jobs if current_stamp(context, job) is not None}
-    fresh = [job for job in jobs if job.frame_id in stamped]
-    todo = [job for job in jobs if job.frame_id not in stamped]
+    gaps = []
+    for job in jobs:
+        try:
+            run.check_done(job.frame_id)
+        except InputFileError as error:
+            if fail_fast:
+                raise
+            gaps.append(FrameFailure.of(job.frame_id, error))
+    complete = [job for job in jobs if job.frame_id not in {f.frame_id for f in gaps}]
+    stamped = {job.frame_id for job in complete if current_stamp(context, job) is not None}
+    fresh = [job for job in complete if job.frame_id in stamped]
+    todo = [job for job in complete if job.frame_id not in stamped]
     name = attrgetter("frame_id")
-    yield from map_frames(setup, fresh, 1, fail_fast, frame_id=name, task=here)
-    yield from map_frames(setup, todo, workers, fail_fast, frame_id=name, task=here)
+    position = {job.frame_id: k for k, job in enumerate(jobs)}
+    yield from heapq.merge(
+        gaps,
+        map_frames(setup, fresh, 1, fail_fast, frame_id=name, task=here),
+        map_frames(setup, todo, workers, fail_fast, frame_id=name, task=here),
+        key=lambda outcome: position[outcome.frame_id],
+    )
 
 
 def _write_failed_page(out: Path, failure: FrameFailure, job: FrameJob) -> None:

@@ -3,7 +3,8 @@
 ``index.html``, ``gallery.html``, ``report.css``, ``summary.json`` (the compare JSON),
 ``plots/*.png``, ``frames/NNNNNN.html`` (a page per frame) with ``frames/NNNNNN.json`` (what
 was rendered, for resuming), ``images/NNNNNN/{camera,bev,scene3d}.jpg`` (the frame's views) and
-``images/NNNNNN/finding-K-{camera,bev,scene3d}.jpg`` (crops around its K-th finding).
+``images/NNNNNN/finding-K-{camera,bev,scene3d}.jpg`` (crops around its K-th finding), and
+``report.lock`` while a report writes the folder.
 """
 
 from __future__ import annotations
@@ -14,6 +15,7 @@ STYLESHEET = "report.css"
 INDEX = "index.html"
 GALLERY = "gallery.html"
 SUMMARY = "summary.json"
+LOCK = "report.lock"
 
 
 def frame_page(frame_id: str) -> str:

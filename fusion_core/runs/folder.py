@@ -8,13 +8,19 @@
       fused/NNNNNN.txt     KITTI result file: export of the record's fused boxes
       baseline/NNNNNN.txt  KITTI result file: export of the record's LiDAR boxes
       camera/NNNNNN.json   the camera detections (COCO JSON; the camera spec ``file2d:DIR/camera``)
+      done/NNNNNN.json     the frame's completion marker: its files' sha256, written last
       review/NNNNNN.json   the frame's review, kept by the annotation tools
+      run.lock             while a run writes the folder (:mod:`fusion_core.lockfile`)
 
-:class:`RunFolder` names every one of these paths; no other module builds them.
+:class:`RunFolder` names every one of these paths; no other module builds them. A frame is
+*done* when its marker lists the record and both exports and every file it lists still has the
+digest it was written with (:meth:`RunFolder.check_done`): a file cut short, replaced or removed
+since makes the frame undone, and a rerun redoes it.
 """
 
 from __future__ import annotations
 
+import hashlib
 import json
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -29,8 +35,9 @@ from fusion_core.runs.frame_record import FrameRecord
 from fusion_core.runs.pool import FrameFailure
 from fusion_core.sources.coco_json import detections_path, read_detections, write_detections
 
-MANIFEST = "run.json"
+MANIFEST, LOCK = "run.json", "run.lock"
 FUSED, BASELINE, CAMERA, FRAMES, REVIEW = "fused", "baseline", "camera", "frames", "review"
+DONE = "done"
 #: the folders of KITTI result files, exports of the frame records
 EXPORTS = (FUSED, BASELINE)
 
@@ -49,7 +56,8 @@ class RunFrame:
 
 class RunFolder:
     """The run folder at ``root``. ``RunFolder(root)`` opens an existing one (it must have
-    ``fused/`` and ``frames/``); :meth:`create` one to write into. Every reader raises
+    ``fused/`` and ``frames/``); :meth:`create` one to write into. The frame list is the frame
+    records (``frames/``). Every reader raises
     :class:`InputFileError` naming the file that is missing or malformed."""
 
     __slots__ = ("root",)
@@ -88,6 +96,11 @@ class RunFolder:
         return self.root / MANIFEST
 
     @property
+    def lock_path(self) -> Path:
+        """The lock a run holds while it writes the folder."""
+        return self.root / LOCK
+
+    @property
     def camera_dir(self) -> Path:
         """The camera detections' folder (a ``file2d:`` source reads it back)."""
         return self.root / CAMERA
@@ -104,13 +117,18 @@ class RunFolder:
     def camera_path(self, frame_id: str) -> Path:
         return detections_path(self.camera_dir, frame_id)
 
+    def done_path(self, frame_id: str) -> Path:
+        """The frame's completion marker."""
+        return self.root / DONE / f"{frame_id}.json"
+
     def review_path(self, frame_id: str) -> Path:
         """Where the annotation tools keep the frame's review."""
         return self.root / REVIEW / f"{frame_id}.json"
 
     def input_paths(self, frame_id: str) -> list[Path]:
         """The files a run writes for one frame, which its readers depend on (for staleness
-        checks): fused and baseline exports, frame record, camera detections."""
+        checks) and its completion marker covers: fused and baseline exports, frame record,
+        camera detections (absent where the fusion was written without them)."""
         return [
             self.export_path(FUSED, frame_id),
             self.export_path(BASELINE, frame_id),
@@ -121,37 +139,79 @@ class RunFolder:
     # -- frames ------------------------------------------------------------------------------
 
     def frame_ids(self) -> list[str]:
-        """The ids of the frames with a fused result file, sorted."""
-        ids = sorted(path.stem for path in (self.root / FUSED).glob("*.txt"))
+        """The ids of the frames with a record, sorted."""
+        ids = sorted(path.stem for path in (self.root / FRAMES).glob("*.json"))
         if not ids:
-            raise InputFileError(self.root / FUSED, "no result files (NNNNNN.txt) in it")
+            raise InputFileError(self.root / FRAMES, "no frame records (NNNNNN.json) in it")
         return ids
 
     def frame_done(self, frame_id: str) -> bool:
-        """Whether all of a frame's files exist."""
-        return all(path.is_file() for path in self.input_paths(frame_id))
+        """Whether the frame is done (:meth:`check_done`)."""
+        try:
+            self.check_done(frame_id)
+        except InputFileError:
+            return False
+        return True
+
+    def check_done(self, frame_id: str) -> None:
+        """Raise :class:`InputFileError` naming the file that makes the frame undone: no
+        completion marker, one that lacks the record or an export, or a file it lists that is
+        missing or is no longer the file written."""
+        marker = self.done_path(frame_id)
+        redo = "`fusion-review run` redoes the frame"
+        if not marker.is_file():
+            raise InputFileError(marker, f"missing: the frame is not complete; {redo}")
+        try:
+            digests = read_json_object(marker)["sha256"]
+            listed = {self.root / name: digest for name, digest in digests.items()}
+        except (InputFileError, KeyError, AttributeError):
+            raise InputFileError(marker, f"not a completion marker; {redo}") from None
+        required = [self.record_path(frame_id), *(self.export_path(e, frame_id) for e in EXPORTS)]
+        for path in [*required, *listed]:
+            if not path.is_file():
+                raise InputFileError(path, f"missing: the frame is not complete; {redo}")
+            if listed.get(path) != _sha256(path):
+                raise InputFileError(path, f"not the file the run wrote; {redo}")
 
     def write_frame(
         self, frame: Frame, detections: Detections2D, lidar: Boxes3D, result: FusionResult
     ) -> None:
-        """Write one frame's files, each atomically: the exports and camera detections, then
-        the record. A redone frame loses its old record first, so that a frame cut off
-        half-way is never done."""
+        """Write one frame's files, each atomically: the camera detections, the exports, the
+        record, then the completion marker."""
         frame_id = frame.frame_id
-        self.record_path(frame_id).unlink(missing_ok=True)
+        self.done_path(frame_id).unlink(missing_ok=True)
         write_detections(self.camera_path(frame_id), detections, frame.image_shape, frame_id)
-        self.write_fusion(result, lidar)
+        self._write_fusion(result, lidar)
 
     def write_fusion(self, result: FusionResult, lidar: Boxes3D) -> None:
-        """Write a frame's fusion without camera detections: its exports, then its record."""
+        """Write a frame's fusion without camera detections: its exports, its record, then its
+        completion marker. A redone frame loses its old marker first, so that a frame cut off
+        half-way is never done."""
+        self.done_path(result.frame_id).unlink(missing_ok=True)
+        self._write_fusion(result, lidar)
+
+    def _write_fusion(self, result: FusionResult, lidar: Boxes3D) -> None:
         frame_id = result.frame_id
         write_results(self.export_path(FUSED, frame_id), result.boxes())
         write_results(self.export_path(BASELINE, frame_id), lidar)
         atomic_write_text(self.record_path(frame_id), FrameRecord(result, lidar).to_json())
+        self.mark_done(frame_id)
+
+    def mark_done(self, frame_id: str) -> None:
+        """Write the frame's completion marker: the sha256 of each of its files
+        (:meth:`input_paths`). The writers here call it last; call it after writing a frame's
+        files some other way (a copy under another id)."""
+        digests = {
+            path.relative_to(self.root).as_posix(): _sha256(path)
+            for path in self.input_paths(frame_id)
+            if path.is_file()
+        }
+        atomic_write_text(self.done_path(frame_id), json.dumps({"sha256": digests}, indent=1))
 
     def discard_frame(self, frame_id: str) -> None:
-        """Remove a frame's files (a frame that failed: none of an earlier run's are left)."""
-        for path in self.input_paths(frame_id):
+        """Remove a frame's files, its marker first (a frame that failed: none of an earlier
+        run's are left)."""
+        for path in (self.done_path(frame_id), *self.input_paths(frame_id)):
             path.unlink(missing_ok=True)
 
     def read_record(self, frame_id: str) -> FrameRecord:
@@ -215,6 +275,20 @@ class RunFolder:
             raise InputFileError(
                 self.manifest_path, f"failed: expected a list of failed frames ({exc})"
             ) from None
+
+
+def remove_temp_files(root: str | Path) -> list[Path]:
+    """Remove the temp files of atomic writes (``.NAME.*.tmp``) that a killed process left in
+    ``root`` and its folders; the paths removed. Call it holding the folder's lock: no writer
+    is then at work there."""
+    stale = [path for path in Path(root).rglob(".*.tmp") if path.is_file()]
+    for path in stale:
+        path.unlink(missing_ok=True)
+    return stale
+
+
+def _sha256(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
 
 
 def recorded_boxes(results_dir: str | Path) -> Callable[[str], Boxes3D] | None:

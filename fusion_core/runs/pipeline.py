@@ -3,22 +3,27 @@
 :func:`fuse_frames` runs it over a dataset's frames into a run folder, resuming: frames already
 done are skipped, frames that failed before are tried again. A frame that cannot be read or
 processed is recorded in the manifest's ``failed`` list and the others go on (unless
-``fail_fast``); a frame that succeeds leaves that list.
+``fail_fast``); a frame that succeeds leaves that list. The run holds the folder's lock from
+before its first write to its end: a second run of the same setup waits for it, one of another
+setup is refused.
 """
 
 from __future__ import annotations
 
+import hashlib
+import json
+import sys
 from dataclasses import dataclass
 from pathlib import Path
-
-from tqdm import tqdm
 
 from fusion_core.config import FusionConfig, config_to_dict
 from fusion_core.errors import ConfigError, InputFileError
 from fusion_core.fusion import fuse
 from fusion_core.kitti import KittiDataset
-from fusion_core.runs.folder import RunFolder
+from fusion_core.lockfile import LockHolder, folder_lock
+from fusion_core.runs.folder import RunFolder, remove_temp_files
 from fusion_core.runs.pool import FrameFailure, map_frames
+from fusion_core.runs.progress import progress_bar
 from fusion_core.sources import camera_source, lidar_source
 
 #: the manifest keys a resumed run must share with the run that made the folder
@@ -82,17 +87,46 @@ def fuse_frames(
     """Fuse ``frame_ids`` into ``setup.out`` in ``workers`` processes.
 
     The sources are built before anything is written; a folder holding a run of another setup
-    is refused (:class:`ConfigError`) unless ``force``, which also redoes done frames.
+    is refused (:class:`ConfigError`) unless ``force``, which also redoes done frames. A folder
+    that another live run of another setup is writing is refused
+    (:class:`~fusion_core.errors.FolderInUseError`), ``force`` or not; one of the same setup is
+    waited for. Temp files a killed run left are removed.
     """
     if workers < 1:
         raise ConfigError(f"--workers: expected a positive number, got {workers}")
     fuser = setup.start()  # a bad spec fails before anything is written
     folder = fuser.folder
-    manifest, failed_before = _begin(setup, folder, frame_ids, force)
+    manifest = _manifest(setup, frame_ids)
+    setup_digest = hashlib.sha256(
+        json.dumps([manifest[key] for key in SETUP_KEYS], sort_keys=True).encode()
+    ).hexdigest()
+    with folder_lock(folder.lock_path, setup_digest, "this run folder", _tell_waiting):
+        remove_temp_files(folder.root)
+        return _fuse_locked(setup, fuser, manifest, workers, force, fail_fast, progress)
+
+
+def _tell_waiting(holder: LockHolder) -> None:
+    print(
+        f"fusion-review: waiting for the run of the same setup by {holder.describe()}",
+        file=sys.stderr,
+    )
+
+
+def _fuse_locked(
+    setup: RunSetup,
+    fuser: FrameFuser,
+    manifest: dict,
+    workers: int,
+    force: bool,
+    fail_fast: bool,
+    progress: bool,
+) -> RunOutcome:
+    folder, frame_ids = fuser.folder, manifest["frame_ids"]
+    manifest, failed_before = _begin(folder, manifest, force)
     retried = {f.frame_id for f in failed_before}
     todo = [i for i in frame_ids if force or i in retried or not folder.frame_done(i)]
     failures: list[FrameFailure] = []
-    with tqdm(total=len(todo), unit="frame", desc="fusion", disable=not progress) as bar:
+    with progress_bar(len(todo), "fusion", progress) as bar:
         for outcome in map_frames(setup, todo, workers, fail_fast, task=fuser):
             if isinstance(outcome, FrameFailure):
                 folder.discard_frame(outcome.frame_id)
@@ -104,13 +138,9 @@ def fuse_frames(
     return RunOutcome(len(todo) - len(failures), len(frame_ids) - len(todo), tuple(failures))
 
 
-def _begin(
-    setup: RunSetup, folder: RunFolder, frame_ids: list[str], force: bool
-) -> tuple[dict, list[FrameFailure]]:
-    """The manifest of this run, written before any frame (the setup and the frame ids, with
-    those of the earlier runs into the folder unless ``force``), and the frames that failed in
-    those runs."""
-    manifest = {
+def _manifest(setup: RunSetup, frame_ids: list[str]) -> dict:
+    """The manifest of this run alone: its setup and frame ids."""
+    return {
         "dataset": setup.dataset_root,
         "split": setup.split,
         "camera": setup.camera,
@@ -118,6 +148,12 @@ def _begin(
         "config": config_to_dict(setup.config),
         "frame_ids": frame_ids,
     }
+
+
+def _begin(folder: RunFolder, manifest: dict, force: bool) -> tuple[dict, list[FrameFailure]]:
+    """The run's ``manifest``, written before any frame (with the frame ids of the earlier runs
+    into the folder unless ``force``), and the frames that failed in those runs."""
+    frame_ids = manifest["frame_ids"]
     failed: list[FrameFailure] = []
     if not force and folder.manifest_path.is_file():
         try:

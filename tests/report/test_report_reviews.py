@@ -145,6 +145,7 @@ def test_a_corrupt_review_is_a_failed_frame_not_a_silent_gap(run_copy, kitti_roo
 
     record = RunFolder(run_copy).record_path("000008")  # the run changed under the review
     record.write_text(record.read_text() + "\n")
+    RunFolder(run_copy).mark_done("000008")  # as the run that rewrote it does
     report = _report(kitti_root, run_copy, tmp_path / "report")
     assert sorted(f.frame_id for f in report.failed) == ["000008", "000010"]
     messages = {f.frame_id: f.message for f in report.failed}

@@ -11,9 +11,7 @@ import pytest
 
 from fusion_core.cli import main
 from fusion_core.kitti import KittiDataset, read_results
-from fusion_core.model import Detections2D
 from fusion_core.runs import RunFolder
-from fusion_core.sources.coco_json import write_detections
 
 
 @pytest.fixture(scope="module")
@@ -167,14 +165,14 @@ def test_two_workers_write_what_one_does(kitti_root, models_dir, tmp_path):
         outputs[workers] = {
             p.relative_to(out).as_posix(): p.read_bytes()
             for i in frames.split(",")
-            for p in run.input_paths(i)
+            for p in [*run.input_paths(i), run.done_path(i)]
         }
         assert sorted(outputs[workers]) == sorted(
             p.relative_to(out).as_posix()
             for p in out.rglob("*")
             if p.is_file() and p != run.manifest_path
-        )  # a frame's files are all there is, with the manifest
-    assert len(outputs[1]) == 4 * 3  # fused, baseline, camera, frames for each frame
+        )  # a frame's files and its marker are all there is, with the manifest
+    assert len(outputs[1]) == 5 * 3  # fused, baseline, camera, frames, done for each frame
     assert outputs[2] == outputs[1]
     run = RunFolder(tmp_path / "w1")
     assert sum(len(run.read_record(i).result.objects) for i in frames.split(",")) > 0
@@ -225,22 +223,6 @@ def test_a_broken_run_manifest_is_named(run_dir, specs, tmp_path, capsys, text):
     assert error.count("\n") == 1 and f"{manifest}: not a run manifest" in error
     assert "use --force" in error
     assert list(out.iterdir()) == [manifest]
-
-
-@pytest.fixture
-def linked_dataset(kitti_root, tmp_path):
-    """The 33 shared frames as symbolic links under tmp_path (any one replaceable by a copy),
-    with a ``file2d`` folder of empty camera detections: the cheapest whole run."""
-    root = tmp_path / "kitti"
-    for folder in ("image_2", "velodyne", "calib"):
-        (root / folder).mkdir(parents=True)
-        for path in (kitti_root / "training" / folder).iterdir():
-            (root / folder / path.name).symlink_to(path)
-    camera = tmp_path / "camera"
-    for frame in KittiDataset(root):
-        shape = frame.image_shape
-        write_detections(camera / f"{frame.frame_id}.json", Detections2D.empty(shape), shape)
-    return root, camera
 
 
 def test_a_truncated_scan_fails_its_frame_alone_and_a_rerun_does_only_it(
