@@ -49,7 +49,8 @@ class LockHolder:
         return f"{self.user} on {self.host} (pid {self.pid}) since {self.time}{command}"
 
     def is_stale(self) -> bool:
-        """Whether the holder ran on this host and its process has ended."""
+        """Whether the holder ran on this host and its process has ended (its pid is free, or
+        now another process's, one started after the lock was taken)."""
         if self.host != socket.gethostname():
             return False
         try:
@@ -57,8 +58,13 @@ class LockHolder:
         except ProcessLookupError:
             return True
         except PermissionError:  # alive, another user's
+            pass
+        started = _process_start(self.pid)
+        try:
+            taken = datetime.fromisoformat(self.time).timestamp()
+        except ValueError:
             return False
-        return False
+        return started is not None and started > taken + 1.0  # the time is to the second
 
 
 class LockFile:
@@ -169,6 +175,22 @@ def folder_lock(
         yield lock
     finally:
         lock.release()
+
+
+def _process_start(pid: int) -> float | None:
+    """When process ``pid`` started (Unix time), where ``/proc`` tells (Linux), else None."""
+    try:
+        # the fields after the command's closing parenthesis start at the third: the start
+        # time, in clock ticks since boot, is the 22nd
+        ticks = int(Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[19])
+        boot = next(
+            float(line.split()[1])
+            for line in Path("/proc/stat").read_text().splitlines()
+            if line.startswith("btime ")
+        )
+    except (OSError, IndexError, ValueError, StopIteration):
+        return None
+    return boot + ticks / os.sysconf("SC_CLK_TCK")
 
 
 def _user() -> str:
