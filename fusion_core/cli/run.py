@@ -8,10 +8,12 @@ atomically; and the run manifest ``run.json``: the config (``--config``, default
 ``resources/configs/paper.toml``, with any ``--set SECTION.KEY=VALUE`` applied), the source
 specs, the frame ids and the frames that failed.
 
-A rerun skips the frames whose files all exist and tries the failed ones again (``--force``
-redoes all); it refuses an output folder made with another config or other sources, which would
-mix two setups in one result set. A frame that cannot be read or processed is reported and the
-run goes on, ending with exit status 1; ``--fail-fast`` stops at it (exit status 2).
+A rerun skips the frames done (their completion marker ``done/NNNNNN.json`` matches every one
+of their files) and tries the failed ones again (``--force`` redoes all); it refuses an output
+folder made with another config or other sources, which would mix two setups in one result set,
+and one that another run of another setup is writing (its lock ``run.lock``). A frame that
+cannot be read or processed is reported and the run goes on, ending with exit status 1;
+``--fail-fast`` stops at it (exit status 2).
 """
 
 from __future__ import annotations

@@ -5,8 +5,8 @@ Frames are processed in ``workers`` processes (each with its own Open3D renderer
 :class:`~fusion_core.report.frame_job.FrameSummary` comes back, so memory stays flat however
 many frames there are. The gallery keeps the ``gallery_limit`` most severe findings; the
 per-frame pages have all of them. A frame that cannot be read or rendered (or whose review file
-is corrupt or stale), and a frame of the run that is not complete (a file missing or changed
-since the run wrote it), gets a page saying why, is listed on the index, and is tried again by
+is corrupt or stale), and a frame missing one of the run's files (its record, an export, one its
+completion marker lists), gets a page saying why, is listed on the index, and is tried again by
 the next report. Frames are aggregated in the order of their ids, whichever were rendered this
 time, so a resumed report sums as a fresh one does. One report at a time writes a folder: a
 second of the same setup waits for it, one of another is refused.
@@ -227,15 +227,15 @@ def _write_report(
 def _summaries(
     setup: ReportSetup, run: RunFolder, jobs: list[FrameJob], workers: int, fail_fast: bool
 ) -> Iterator[FrameSummary | FrameFailure]:
-    """Each frame's summary or failure, in the order of ``jobs``: frames the run did not
-    complete fail, up-to-date frames are summarised here (no rendering), the others in
-    workers."""
+    """Each frame's summary or failure, in the order of ``jobs``: frames missing a file of the
+    run fail, up-to-date frames are summarised here (no rendering), the others in workers
+    (where a damaged file is named by its reader)."""
     context = ReportContext.open(setup)
     here = partial(process_frame, context)
     gaps = []
     for job in jobs:
         try:
-            run.check_done(job.frame_id)
+            run.check_present(job.frame_id)
         except InputFileError as error:
             if fail_fast:
                 raise

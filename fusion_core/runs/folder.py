@@ -38,6 +38,8 @@ from fusion_core.sources.coco_json import detections_path, read_detections, writ
 MANIFEST, LOCK = "run.json", "run.lock"
 FUSED, BASELINE, CAMERA, FRAMES, REVIEW = "fused", "baseline", "camera", "frames", "review"
 DONE = "done"
+#: what an undone frame's message tells
+REDO = "`fusion-review run` redoes the frame"
 #: the folders of KITTI result files, exports of the frame records
 EXPORTS = (FUSED, BASELINE)
 
@@ -154,24 +156,34 @@ class RunFolder:
         return True
 
     def check_done(self, frame_id: str) -> None:
-        """Raise :class:`InputFileError` naming the file that makes the frame undone: no
-        completion marker, one that lacks the record or an export, or a file it lists that is
-        missing or is no longer the file written."""
-        marker = self.done_path(frame_id)
-        redo = "`fusion-review run` redoes the frame"
-        if not marker.is_file():
-            raise InputFileError(marker, f"missing: the frame is not complete; {redo}")
-        try:
-            digests = read_json_object(marker)["sha256"]
-            listed = {self.root / name: digest for name, digest in digests.items()}
-        except (InputFileError, KeyError, AttributeError):
-            raise InputFileError(marker, f"not a completion marker; {redo}") from None
+        """Raise :class:`InputFileError` naming what makes the frame undone: no readable
+        completion marker, a missing file (:meth:`check_present`), or a file the marker lists
+        that is no longer the file written."""
+        listed = self._marked(frame_id)
+        if listed is None:
+            problem = f"missing or unreadable: the frame is not complete; {REDO}"
+            raise InputFileError(self.done_path(frame_id), problem)
+        self.check_present(frame_id)
+        for path, digest in listed.items():
+            if _sha256(path) != digest:
+                raise InputFileError(path, f"not the file the run wrote; {REDO}")
+
+    def check_present(self, frame_id: str) -> None:
+        """Raise :class:`InputFileError` naming the first of the frame's files that is missing:
+        its record, an export, or a file its completion marker lists."""
         required = [self.record_path(frame_id), *(self.export_path(e, frame_id) for e in EXPORTS)]
-        for path in [*required, *listed]:
+        for path in [*required, *(self._marked(frame_id) or {})]:
             if not path.is_file():
-                raise InputFileError(path, f"missing: the frame is not complete; {redo}")
-            if listed.get(path) != _sha256(path):
-                raise InputFileError(path, f"not the file the run wrote; {redo}")
+                raise InputFileError(path, f"missing: the frame is not complete; {REDO}")
+
+    def _marked(self, frame_id: str) -> dict[Path, str] | None:
+        """The files the frame's completion marker lists, with their sha256 (None: no readable
+        marker)."""
+        try:
+            digests = read_json_object(self.done_path(frame_id))["sha256"]
+            return {self.root / name: str(digest) for name, digest in digests.items()}
+        except (InputFileError, KeyError, AttributeError):
+            return None
 
     def write_frame(
         self, frame: Frame, detections: Detections2D, lidar: Boxes3D, result: FusionResult
