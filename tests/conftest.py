@@ -14,7 +14,8 @@ from pathlib import Path
 import pytest
 
 from fusion_core.kitti import KittiDataset
-from fusion_core.model import Boxes3D, Frame
+from fusion_core.model import Boxes3D, Detections2D, Frame
+from fusion_core.sources.coco_json import write_detections
 
 os.environ.setdefault("QT_QPA_PLATFORM", "offscreen")
 
@@ -115,3 +116,31 @@ def review_run(tmp_path_factory, kitti_root, models_dir) -> Path:
 def run_copy(review_run, tmp_path) -> Path:
     """A fresh copy of ``review_run`` for one test."""
     return Path(shutil.copytree(review_run, tmp_path / "run"))
+
+
+def link_dataset(kitti_root: Path, into: Path) -> tuple[Path, Path]:
+    """(dataset root, camera folder): the 33 shared frames (and their labels) as symbolic links
+    under ``into`` (any one replaceable by a copy) and their empty camera detections: with the
+    clusters detector as LiDAR source, the cheapest whole run."""
+    root = into / "kitti"
+    for folder in ("image_2", "velodyne", "calib", "label_2"):
+        (root / folder).mkdir(parents=True)
+        for path in (kitti_root / "training" / folder).iterdir():
+            (root / folder / path.name).symlink_to(path)
+    camera = into / "camera"
+    for frame in KittiDataset(root):
+        shape = frame.image_shape
+        write_detections(camera / f"{frame.frame_id}.json", Detections2D.empty(shape), shape)
+    return root, camera
+
+
+@pytest.fixture
+def linked_dataset(kitti_root, tmp_path):
+    """A linked dataset of one test's own (it may replace files)."""
+    return link_dataset(kitti_root, tmp_path)
+
+
+@pytest.fixture(scope="module")
+def shared_links(kitti_root, tmp_path_factory):
+    """A linked dataset shared by a module's tests (read it only)."""
+    return link_dataset(kitti_root, tmp_path_factory.mktemp("links"))
