@@ -39,12 +39,13 @@ def repeated_dataset(source: Path, run: Path, root: Path, count: int) -> tuple[P
     run, copy = RunFolder(run), RunFolder.create(results)
     for k, old in enumerate(ids):
         new = f"{k:06d}"
-        for path, target in zip(run.input_paths(old), copy.input_paths(new), strict=True):
+        for path, target in zip(run.written_paths(old), copy.written_paths(new), strict=True):
             text = path.read_text()
             if path.suffix == ".json":
                 text = _renamed(json.loads(text), old, new)
             target.parent.mkdir(parents=True, exist_ok=True)
             target.write_text(text)
+        copy.mark_done(new)
     return kitti, results
 
 

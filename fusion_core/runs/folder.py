@@ -10,14 +10,20 @@
       ranked/NNNNNN.txt    KITTI result file: export of the record's ranking, every candidate
                            object scored by its fused probability (for KITTI AP, PR curves)
       camera/NNNNNN.json   the camera detections (COCO JSON; the camera spec ``file2d:DIR/camera``)
+      done/NNNNNN.json     the frame's completion marker: its files' sha256, written last
       review/NNNNNN.json   the frame's review, kept by the annotation tools
       whatif/              what `fusion-review whatif` writes: whatif.json, heat maps
+      run.lock             while a run writes the folder (:mod:`fusion_core.lockfile`)
 
-:class:`RunFolder` names every one of these paths; no other module builds them.
+:class:`RunFolder` names every one of these paths; no other module builds them. A frame is
+*done* when its marker lists the record and both exports and every file it lists still has the
+digest it was written with (:meth:`RunFolder.check_done`): a file cut short, replaced or removed
+since makes the frame undone, and a rerun redoes it.
 """
 
 from __future__ import annotations
 
+import hashlib
 import json
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -33,9 +39,12 @@ from fusion_core.runs.frame_record import FrameRecord
 from fusion_core.runs.pool import FrameFailure
 from fusion_core.sources.coco_json import detections_path, read_detections, write_detections
 
-MANIFEST = "run.json"
+MANIFEST, LOCK = "run.json", "run.lock"
 FUSED, BASELINE, CAMERA, FRAMES, REVIEW = "fused", "baseline", "camera", "frames", "review"
 WHATIF, RANKED = "whatif", "ranked"
+DONE = "done"
+#: what an undone frame's message tells
+REDO = "`fusion-review run` redoes the frame"
 #: the folders of KITTI result files, exports of the frame records
 EXPORTS = (FUSED, BASELINE, RANKED)
 
@@ -54,7 +63,8 @@ class RunFrame:
 
 class RunFolder:
     """The run folder at ``root``. ``RunFolder(root)`` opens an existing one (it must have
-    ``fused/`` and ``frames/``); :meth:`create` one to write into. Every reader raises
+    ``fused/`` and ``frames/``); :meth:`create` one to write into. The frame list is the frame
+    records (``frames/``). Every reader raises
     :class:`InputFileError` naming the file that is missing or malformed."""
 
     __slots__ = ("root",)
@@ -93,6 +103,11 @@ class RunFolder:
         return self.root / MANIFEST
 
     @property
+    def lock_path(self) -> Path:
+        """The lock a run holds while it writes the folder."""
+        return self.root / LOCK
+
+    @property
     def camera_dir(self) -> Path:
         """The camera detections' folder (a ``file2d:`` source reads it back)."""
         return self.root / CAMERA
@@ -119,13 +134,18 @@ class RunFolder:
     def camera_path(self, frame_id: str) -> Path:
         return detections_path(self.camera_dir, frame_id)
 
+    def done_path(self, frame_id: str) -> Path:
+        """The frame's completion marker."""
+        return self.root / DONE / f"{frame_id}.json"
+
     def review_path(self, frame_id: str) -> Path:
         """Where the annotation tools keep the frame's review."""
         return self.root / REVIEW / f"{frame_id}.json"
 
     def input_paths(self, frame_id: str) -> list[Path]:
         """The files a run writes for one frame, which its readers depend on (for staleness
-        checks): fused and baseline exports, frame record, camera detections."""
+        checks) and its completion marker covers: fused and baseline exports, frame record,
+        camera detections (absent where the fusion was written without them)."""
         return [
             self.export_path(FUSED, frame_id),
             self.export_path(BASELINE, frame_id),
@@ -141,15 +161,49 @@ class RunFolder:
     # -- frames ------------------------------------------------------------------------------
 
     def frame_ids(self) -> list[str]:
-        """The ids of the frames with a fused result file, sorted."""
-        ids = sorted(path.stem for path in (self.root / FUSED).glob("*.txt"))
+        """The ids of the frames with a record, sorted."""
+        ids = sorted(path.stem for path in (self.root / FRAMES).glob("*.json"))
         if not ids:
-            raise InputFileError(self.root / FUSED, "no result files (NNNNNN.txt) in it")
+            raise InputFileError(self.root / FRAMES, "no frame records (NNNNNN.json) in it")
         return ids
 
     def frame_done(self, frame_id: str) -> bool:
-        """Whether all of a frame's files exist."""
-        return all(path.is_file() for path in self.written_paths(frame_id))
+        """Whether the frame is done (:meth:`check_done`)."""
+        try:
+            self.check_done(frame_id)
+        except InputFileError:
+            return False
+        return True
+
+    def check_done(self, frame_id: str) -> None:
+        """Raise :class:`InputFileError` naming what makes the frame undone: no readable
+        completion marker, a missing file (:meth:`check_present`), or a file the marker lists
+        that is no longer the file written."""
+        listed = self._marked(frame_id)
+        if listed is None:
+            problem = f"missing or unreadable: the frame is not complete; {REDO}"
+            raise InputFileError(self.done_path(frame_id), problem)
+        self.check_present(frame_id)
+        for path, digest in listed.items():
+            if _sha256(path) != digest:
+                raise InputFileError(path, f"not the file the run wrote; {REDO}")
+
+    def check_present(self, frame_id: str) -> None:
+        """Raise :class:`InputFileError` naming the first of the frame's files that is missing:
+        its record, an export, or a file its completion marker lists."""
+        required = [self.record_path(frame_id), *(self.export_path(e, frame_id) for e in EXPORTS)]
+        for path in [*required, *(self._marked(frame_id) or {})]:
+            if not path.is_file():
+                raise InputFileError(path, f"missing: the frame is not complete; {REDO}")
+
+    def _marked(self, frame_id: str) -> dict[Path, str] | None:
+        """The files the frame's completion marker lists, with their sha256 (None: no readable
+        marker)."""
+        try:
+            digests = read_json_object(self.done_path(frame_id))["sha256"]
+            return {self.root / name: str(digest) for name, digest in digests.items()}
+        except (InputFileError, KeyError, AttributeError):
+            return None
 
     def write_frame(
         self,
@@ -159,32 +213,52 @@ class RunFolder:
         result: FusionResult,
         decision_inputs: DecisionInputs | None = None,
     ) -> None:
-        """Write one frame's files, each atomically: the exports and camera detections, then
-        the record (with ``decision_inputs`` when given). A redone frame loses its old record
-        first, so that a frame cut off half-way is never done."""
+        """Write one frame's files, each atomically: the camera detections, the exports, the
+        record (with ``decision_inputs`` when given), then the completion marker."""
         frame_id = frame.frame_id
-        self.record_path(frame_id).unlink(missing_ok=True)
+        self.done_path(frame_id).unlink(missing_ok=True)
         write_detections(self.camera_path(frame_id), detections, frame.image_shape, frame_id)
-        self.write_fusion(result, lidar, decision_inputs)
+        self._write_fusion(result, lidar, decision_inputs)
 
     def write_fusion(
         self, result: FusionResult, lidar: Boxes3D, decision_inputs: DecisionInputs | None = None
     ) -> None:
-        """Write a frame's fusion without camera detections: its exports, then its record."""
+        """Write a frame's fusion without camera detections: its exports, its record, then its
+        completion marker. A redone frame loses its old marker first, so that a frame cut off
+        half-way is never done."""
+        self.done_path(result.frame_id).unlink(missing_ok=True)
+        self._write_fusion(result, lidar, decision_inputs)
+
+    def _write_fusion(
+        self, result: FusionResult, lidar: Boxes3D, decision_inputs: DecisionInputs | None
+    ) -> None:
         frame_id = result.frame_id
         write_results(self.export_path(FUSED, frame_id), result.boxes())
         write_results(self.export_path(BASELINE, frame_id), lidar)
         write_results(self.export_path(RANKED, frame_id), result.ranked_boxes())
         record = FrameRecord(result, lidar, decision_inputs)
         atomic_write_text(self.record_path(frame_id), record.to_json())
+        self.mark_done(frame_id)
+
+    def mark_done(self, frame_id: str) -> None:
+        """Write the frame's completion marker: the sha256 of each of its files
+        (:meth:`written_paths`). The writers here call it last; call it after writing a frame's
+        files some other way (a copy under another id)."""
+        digests = {
+            path.relative_to(self.root).as_posix(): _sha256(path)
+            for path in self.written_paths(frame_id)
+            if path.is_file()
+        }
+        atomic_write_text(self.done_path(frame_id), json.dumps({"sha256": digests}, indent=1))
 
     def read_camera(self, frame: Frame) -> Detections2D:
         """The frame's camera detections (with their masks) as the run wrote them."""
         return read_detections(self.camera_path(frame.frame_id), frame.image_shape)
 
     def discard_frame(self, frame_id: str) -> None:
-        """Remove a frame's files (a frame that failed: none of an earlier run's are left)."""
-        for path in self.written_paths(frame_id):
+        """Remove a frame's files, its marker first (a frame that failed: none of an earlier
+        run's are left)."""
+        for path in (self.done_path(frame_id), *self.written_paths(frame_id)):
             path.unlink(missing_ok=True)
 
     def read_record(self, frame_id: str) -> FrameRecord:
@@ -250,6 +324,20 @@ class RunFolder:
             raise InputFileError(
                 self.manifest_path, f"failed: expected a list of failed frames ({exc})"
             ) from None
+
+
+def remove_temp_files(root: str | Path) -> list[Path]:
+    """Remove the temp files of atomic writes (``.NAME.*.tmp``) that a killed process left in
+    ``root`` and its folders; the paths removed. Call it holding the folder's lock: no writer
+    is then at work there."""
+    stale = [path for path in Path(root).rglob(".*.tmp") if path.is_file()]
+    for path in stale:
+        path.unlink(missing_ok=True)
+    return stale
+
+
+def _sha256(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
 
 
 def recorded_boxes(results_dir: str | Path) -> Callable[[str], Boxes3D] | None:
