@@ -9,6 +9,7 @@ decimated cloud, without being built again (:class:`Scene3D`: an orbit in the re
 
 from __future__ import annotations
 
+import atexit
 import contextlib
 import os
 import sys
@@ -221,7 +222,8 @@ def _renderer(width_px: int, height_px: int):
         from open3d.visualization import rendering
 
         o3d.utility.set_verbosity_level(o3d.utility.VerbosityLevel.Error)
-        _RENDERER = None  # release the old one before making its successor
+        _release_renderer()  # the old one goes before its successor is made
+        atexit.register(_release_renderer)
         with _native_output_captured():
             _RENDERER = rendering.OffscreenRenderer(width_px, height_px)
         _RENDERER_SIZE = (width_px, height_px)
@@ -235,6 +237,15 @@ def _renderer(width_px: int, height_px: int):
         rgb = np.array(BACKGROUND_COLOUR[::-1]) / 255.0
         _RENDERER.scene.set_background([*_linear_to_srgb(rgb), 1.0])
     return _RENDERER
+
+
+def _release_renderer() -> None:
+    """Release the process's renderer, its scene's geometry first: Filament aborts the process
+    when a material goes while a line set still uses it, as at interpreter exit."""
+    global _RENDERER
+    if _RENDERER is not None:
+        _RENDERER.scene.clear_geometry()
+        _RENDERER = None
 
 
 def _linear_to_srgb(value: np.ndarray) -> list[float]:
