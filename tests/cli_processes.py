@@ -4,16 +4,32 @@ interrupt ``run`` and ``report`` with signals (Linux: they read ``/proc``)."""
 from __future__ import annotations
 
 import os
+import signal
 import subprocess
 import sys
 import time
 from pathlib import Path
+
+import pytest
 
 PROJECT_ROOT = Path(__file__).resolve().parents[1]
 #: the child processes import this tree's fusion_core
 CHILD_ENV = {**os.environ, "PYTHONPATH": str(PROJECT_ROOT)}
 #: seconds after which a process left behind is a failure
 PROCESSES_GONE_S = 10.0
+
+#: the ways a command is stopped (a signal, to the main process or a worker) and how it then
+#: ends: exit status and the last line it prints (None: killed, it prints nothing)
+INTERRUPTIONS = pytest.mark.parametrize(
+    ("signum", "target", "status", "last_line"),
+    [
+        (signal.SIGINT, "main", 130, "fusion-review: interrupted"),
+        (signal.SIGTERM, "main", 143, "fusion-review: terminated"),
+        (signal.SIGKILL, "main", -signal.SIGKILL, None),
+        (signal.SIGKILL, "worker", 1, "fusion-review: a worker process was killed (SIGKILL"),
+    ],
+    ids=["sigint", "sigterm", "sigkill", "sigkill-worker"],
+)
 
 
 def start(args: list[str], log: Path) -> subprocess.Popen:

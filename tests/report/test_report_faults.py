@@ -10,11 +10,19 @@ from __future__ import annotations
 
 import os
 import shutil
-import signal
 from pathlib import Path
 
 import pytest
-from cli_processes import assert_gone, cli, descendants, files, is_worker, start, wait_until
+from cli_processes import (
+    INTERRUPTIONS,
+    assert_gone,
+    cli,
+    descendants,
+    files,
+    is_worker,
+    start,
+    wait_until,
+)
 
 from fusion_core.cli import main
 from fusion_core.report import layout
@@ -52,16 +60,7 @@ def reference(shared_links, run_dir, tmp_path_factory) -> Path:
     return out
 
 
-@pytest.mark.parametrize(
-    ("signum", "target", "status", "last_line"),
-    [
-        (signal.SIGINT, "main", 130, "fusion-review: interrupted"),
-        (signal.SIGTERM, "main", 143, "fusion-review: terminated"),
-        (signal.SIGKILL, "main", -signal.SIGKILL, None),
-        (signal.SIGKILL, "worker", 1, "fusion-review: a worker process was killed (SIGKILL"),
-    ],
-    ids=["sigint", "sigterm", "sigkill", "sigkill-worker"],
-)
+@INTERRUPTIONS
 def test_an_interrupted_report_leaves_no_process_and_resumes_byte_identical(
     shared_links, run_dir, reference, tmp_path, signum, target, status, last_line
 ):

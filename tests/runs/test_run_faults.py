@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import json
 import os
-import signal
 import socket
 import subprocess
 import sys
@@ -17,7 +16,16 @@ from dataclasses import asdict
 from pathlib import Path
 
 import pytest
-from cli_processes import assert_gone, cli, descendants, files, is_worker, start, wait_until
+from cli_processes import (
+    INTERRUPTIONS,
+    assert_gone,
+    cli,
+    descendants,
+    files,
+    is_worker,
+    start,
+    wait_until,
+)
 
 from fusion_core.cli import main
 from fusion_core.lockfile import LockHolder
@@ -51,16 +59,7 @@ def reference(shared_links, tmp_path_factory) -> dict[str, bytes]:
     return files(out)
 
 
-@pytest.mark.parametrize(
-    ("signum", "target", "status", "last_line"),
-    [
-        (signal.SIGINT, "main", 130, "fusion-review: interrupted"),
-        (signal.SIGTERM, "main", 143, "fusion-review: terminated"),
-        (signal.SIGKILL, "main", -signal.SIGKILL, None),
-        (signal.SIGKILL, "worker", 1, "fusion-review: a worker process was killed (SIGKILL"),
-    ],
-    ids=["sigint", "sigterm", "sigkill", "sigkill-worker"],
-)
+@INTERRUPTIONS
 def test_an_interrupted_run_leaves_no_process_and_resumes_byte_identical(
     shared_links, reference, tmp_path, signum, target, status, last_line
 ):
