@@ -18,6 +18,7 @@ import time
 from pathlib import Path
 
 import pytest
+from cli_processes import descendants
 
 from fusion_core.cli import main
 from fusion_core.runs import RunFolder
@@ -78,7 +79,7 @@ def frame_files(root: Path, frame_ids: list[str]) -> dict[str, bytes]:
 
 
 def test_the_local_ray_instance_listens_on_loopback_only(local_ray):
-    addresses = _listening_addresses(_process_tree(os.getpid()))
+    addresses = _listening_addresses([os.getpid(), *descendants(os.getpid())])
     assert addresses, "no Ray server found listening"
     assert all(_is_loopback(a) for a in addresses), addresses
 
@@ -190,7 +191,7 @@ def test_a_ray_address_needs_the_ray_backend(tmp_path, capsys):
 def _kill_one_actor_after(out: Path, frame_ids, done: int, killed: list[int]) -> None:
     """Once ``done`` frames of ``out`` are done, SIGKILL one frame actor's process."""
     _wait_until_done(out, frame_ids, done)
-    for pid in _process_tree(os.getpid()):
+    for pid in [os.getpid(), *descendants(os.getpid())]:
         if _command_line(pid).startswith("ray::FrameActor"):
             os.kill(pid, signal.SIGKILL)
             killed.append(pid)
@@ -208,23 +209,6 @@ def _wait_until_done(out: Path, frame_ids, count: int, process=None, timeout_s=3
         assert process is None or process.poll() is None, "the run ended before it was stopped"
         assert time.monotonic() < deadline, f"fewer than {count} frames in {timeout_s} s"
         time.sleep(0.05)
-
-
-def _process_tree(root: int) -> list[int]:
-    """``root`` and its descendants (Linux /proc)."""
-    children: dict[int, list[int]] = {}
-    for entry in os.listdir("/proc"):
-        if entry.isdigit():
-            try:
-                stat = Path(f"/proc/{entry}/stat").read_text()
-            except OSError:
-                continue
-            children.setdefault(int(stat.rsplit(")", 1)[1].split()[1]), []).append(int(entry))
-    found, todo = [], [root]
-    while todo:
-        found.append(pid := todo.pop())
-        todo += children.get(pid, [])
-    return found
 
 
 def _command_line(pid: int) -> str:
