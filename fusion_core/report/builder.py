@@ -63,7 +63,7 @@ from fusion_core.report.plots import (
 from fusion_core.report.reviews import ReviewProgress, run_has_reviews
 from fusion_core.runs import FrameFailure, RunFolder, map_frames
 from fusion_core.runs.backend import LOCAL, Backend
-from fusion_core.runs.folder import remove_temp_files
+from fusion_core.runs.folder import RANKED, remove_temp_files
 from fusion_core.runs.progress import progress_bar
 from fusion_core.whatif.margins import Call, review_queue
 from fusion_core.whatif.plots import plot_surface
@@ -72,9 +72,6 @@ from fusion_core.whatif.surface import own_setting_sweeps
 from fusion_core.whatif.sweep import what_if
 
 METHODS = ("baseline", "fused")
-#: The ranking of every candidate by fused probability: the fusion's KITTI AP, PR curves and
-#: reliability come from it.
-RANKED = "ranked"
 #: The method of the reviewed labels, evaluated where the run has reviews.
 REVIEWED = "reviewed"
 
