@@ -3,22 +3,27 @@
 A lock file (JSON) names its holder: user, host, pid, since when, its command line, what it
 does (``purpose``, which a second writer compares with its own) and a token unique to the
 holder. It is created with its content in one step (a temp file hard-linked to the lock path,
-which fails if the lock exists), so it is never seen half written. A lock whose holder ran on
-this host and whose process is gone is stale and taken over without asking; any other lock is
-only taken over on request. Its users: a frame's review (``review/NNNNNN.lock``, checked by the
+which fails if the lock exists), so it is never seen half written, with the mode of any new file
+(0666 less the umask: a group-shared folder's colleagues read who holds it). A lock whose holder
+ran on this host and whose process is gone is stale and taken over without asking; any other
+lock is only taken over on request. A take-over, and a release, happen under an exclusive
+``flock`` of the lock's folder, which the kernel drops when its process dies: of several
+processes taking over one stale lock at once, exactly one wins, and the others see it as the
+live holder. Its users: a frame's review (``review/NNNNNN.lock``, checked by the
 session before each save: another may have taken it over) and a run or report folder as a whole
 (``run.lock``, held by one ``fusion-review run`` or ``report`` at a time).
 """
 
 from __future__ import annotations
 
+import fcntl
 import getpass
 import json
 import os
+import secrets
 import shlex
 import socket
 import sys
-import tempfile
 import time
 import uuid
 from collections.abc import Callable, Iterator
@@ -45,6 +50,8 @@ class LockHolder:
     purpose: str = ""
 
     def describe(self) -> str:
+        if self.pid == UNKNOWN.pid:
+            return "an unknown holder (the lock file cannot be read)"
         command = f", running `{self.command}`" if self.command else ""
         return f"{self.user} on {self.host} (pid {self.pid}) since {self.time}{command}"
 
@@ -67,10 +74,19 @@ class LockHolder:
         return started is not None and started > taken + 1.0  # the time is to the second
 
 
+#: the holder of a lock file that cannot be read or parsed
+UNKNOWN = LockHolder("unknown", "unknown", -1, "unknown", "")
+NEW_FILE_MODE = 0o666
+
+
 class LockFile:
     """The lock at ``path``, for a holder ``user`` running ``command`` to do ``purpose``."""
 
+    #: the holder this lock replaced on its last take-over (None: it was free, or not taken)
+    replaced: LockHolder | None
+
     def __init__(self, path: Path, user: str, command: str = "", purpose: str = ""):
+        self.replaced = None
         self.path = Path(path)
         self.me = LockHolder(
             user,
@@ -84,17 +100,23 @@ class LockFile:
 
     def acquire(self, take_over: bool = False) -> LockHolder | None:
         """Take the lock: None when this holder holds it now, else the other holder (who
-        keeps it). A stale lock is taken over; a live one only with ``take_over``."""
+        keeps it). A stale lock is taken over; a live one only with ``take_over``
+        (:attr:`replaced` then names the holder replaced)."""
+        self.replaced = None
         if self._create():
             return None
-        holder = self.holder()
-        if holder is None:  # released in between
-            return None if self._create() else self.holder()
-        if take_over or holder.is_stale():
-            self._write(replace_existing=True)
-            # two takers of one stale lock: the one whose write came last holds it
-            return None if self.holds() else self.holder()
-        return holder
+        with self._folder_locked():
+            # decided again under the folder's lock: another taker may have won meanwhile
+            holder = self.holder()
+            if holder is None:  # released in between
+                return None if self._create() else self.holder()
+            if holder == self.me:
+                return None
+            if take_over or holder.is_stale():
+                self._write(replace_existing=True)
+                self.replaced = holder
+                return None
+            return holder
 
     def holder(self) -> LockHolder | None:
         """Who holds the lock now (None when nobody does). An unreadable lock file counts as
@@ -103,10 +125,12 @@ class LockFile:
             text = self.path.read_text(encoding="utf-8")
         except FileNotFoundError:
             return None
+        except OSError:  # another user's, not readable by us
+            return UNKNOWN
         try:
             return LockHolder(**json.loads(text))
         except (ValueError, TypeError):
-            return LockHolder("unknown", "unknown", -1, "unknown", "")
+            return UNKNOWN
 
     def holds(self) -> bool:
         """Whether this holder holds the lock."""
@@ -114,22 +138,45 @@ class LockFile:
 
     def release(self) -> None:
         """Give the lock up, if this holder holds it."""
-        if self.holds():
-            self.path.unlink(missing_ok=True)
+        if not self.holds():
+            return
+        with self._folder_locked():
+            if self.holds():  # not taken over since
+                self.path.unlink(missing_ok=True)
+
+    @contextmanager
+    def _folder_locked(self) -> Iterator[None]:
+        """An exclusive ``flock`` of the lock's folder, for a take-over or release (waits for
+        another process's; dropped by the kernel if this process dies)."""
+        try:
+            fd = os.open(self.path.parent, os.O_RDONLY | getattr(os, "O_DIRECTORY", 0))
+        except OSError as error:
+            raise OutputFileError(self.path, f"cannot lock its folder ({error})") from None
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX)
+            yield
+        finally:
+            os.close(fd)  # drops the flock
 
     def _create(self) -> bool:
         """Create the lock holding our name; False when it exists."""
         return self._write(replace_existing=False)
 
     def _write(self, replace_existing: bool) -> bool:
+        tmp = self.path.parent / f".{self.path.name}.{secrets.token_hex(4)}.tmp"
+        flags = os.O_WRONLY | os.O_CREAT | os.O_EXCL | getattr(os, "O_CLOEXEC", 0)
         try:
             self.path.parent.mkdir(parents=True, exist_ok=True)
-            fd, tmp = tempfile.mkstemp(dir=self.path.parent, prefix=f".{self.path.name}.")
+            fd = os.open(tmp, flags, NEW_FILE_MODE)  # less the umask, as open() creates files
+        except OSError as error:
+            raise OutputFileError(self.path, f"cannot write the lock ({error})") from None
+        try:
             with os.fdopen(fd, "w", encoding="utf-8") as handle:
                 json.dump(asdict(self.me), handle)
                 handle.flush()
                 os.fsync(handle.fileno())
         except OSError as error:
+            tmp.unlink(missing_ok=True)
             raise OutputFileError(self.path, f"cannot write the lock ({error})") from None
         try:
             if replace_existing:
@@ -139,8 +186,10 @@ class LockFile:
             return True
         except FileExistsError:
             return False
+        except OSError as error:
+            raise OutputFileError(self.path, f"cannot write the lock ({error})") from None
         finally:
-            Path(tmp).unlink(missing_ok=True)
+            tmp.unlink(missing_ok=True)
 
 
 @contextmanager

@@ -4,7 +4,9 @@
 (docs/formats.md). Each operation is validated and applied exactly as in an interactive session
 and journalled under the script's annotator; the frames' review files are written only once
 every operation has applied, so a script with a bad operation changes nothing, and the error
-names the operation's index and what was wrong.
+names the operation's index and what was wrong. They are written as one batch
+(:mod:`~fusion_core.annotation.batch`): a failed write, or a process killed while writing,
+leaves every frame with the script or none.
 """
 
 from __future__ import annotations
@@ -13,6 +15,7 @@ import json
 from dataclasses import dataclass
 from pathlib import Path
 
+from fusion_core.annotation import batch
 from fusion_core.annotation.operations import Operation, operation_from_dict
 from fusion_core.annotation.session import ReviewSession
 from fusion_core.errors import FrameLockedError, InputFileError, OperationError
@@ -71,8 +74,10 @@ def apply_script(
 
     Every frame's session is opened (its lock taken: a frame another session holds is refused)
     and its operations applied in memory, in script order; only when all have applied are the
-    review files written. An operation that fails raises :class:`InputFileError` naming
-    ``script``, the operation's index, and what was wrong.
+    review files written, as one batch (:func:`~fusion_core.annotation.batch.commit`: its
+    :class:`~fusion_core.errors.OutputFileError` says whether the batch was committed). An
+    operation that fails raises :class:`InputFileError` naming ``script``, the operation's
+    index, and what was wrong.
     """
     run = RunFolder(run_root)
     known = set(run.frame_ids())
@@ -92,7 +97,7 @@ def apply_script(
                 sessions[step.frame_id] = session
                 if session.read_only:
                     raise FrameLockedError(
-                        f"{session.path}: held by {session.holder.describe()}; nothing was applied"
+                        f"{session.path}: {session.why_read_only}; nothing was applied"
                     )
             try:
                 session.apply(step.operation)
@@ -102,8 +107,7 @@ def apply_script(
                     f"operations[{step.index}] (frame {step.frame_id}, {step.operation.name}): "
                     f"{error}; nothing was applied",
                 ) from None
-        for session in sessions.values():
-            session.save()
+        batch.commit(dict(session.pending() for session in sessions.values()))
     finally:
         for session in sessions.values():
             session.close()

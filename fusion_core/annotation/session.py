@@ -8,7 +8,8 @@ observe): state queries (:attr:`ReviewSession.labels`, :attr:`~ReviewSession.sta
 every change. Scripts (``fusion-review apply``) use the same class.
 
 Opening a frame takes its lock (:mod:`fusion_core.lockfile`); a frame another live session
-holds opens read-only, saying who holds it, unless taken over. An existing review file is read,
+holds opens read-only, saying who holds it, unless taken over, and so does a frame whose lock
+cannot be written (a read-only run folder), saying why. An existing review file is read,
 its inputs checked against the run folder's, and its journal replayed, which restores the undo
 and redo stacks; every gesture is journalled and the file rewritten atomically at once.
 """
@@ -25,6 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
+from fusion_core.annotation import batch
 from fusion_core.annotation.codec import review_to_dict
 from fusion_core.annotation.history import History
 from fusion_core.annotation.inputs import MadeFrom, ReviewInputs, load_inputs
@@ -46,10 +48,11 @@ from fusion_core.annotation.review_file import (
     ReviewFile,
     lock_path,
     read_review,
+    review_document,
     review_path,
     write_review,
 )
-from fusion_core.errors import FrameLockedError, OperationError, StaleReviewError
+from fusion_core.errors import FrameLockedError, OperationError, OutputFileError, StaleReviewError
 from fusion_core.lockfile import LockFile, LockHolder
 from fusion_core.model import Candidate
 from fusion_core.runs import RunFolder
@@ -105,12 +108,14 @@ class ReviewSession:
         lock: LockFile,
         holder: LockHolder | None,
         autosave: bool,
+        unwritable: str | None = None,
     ):
         self.inputs, self.made_from, self.path = inputs, made_from, path
         self.annotator, self.autosave = annotator, autosave
         self.changed = Signal()
         #: who holds the frame's lock when this session may only read it, else None
         self.holder = holder
+        self._unwritable = unwritable
         #: False when the journal did not replay into the stored labels (fusion's code changed
         #: since): the stored labels were kept, and undo starts from them
         self.history_restored = True
@@ -131,7 +136,8 @@ class ReviewSession:
     ) -> ReviewSession:
         """The review of frame ``frame_id`` of the run folder ``run_root``, by ``annotator``
         (default ``$USER``). Read-only when another live session holds the frame, unless
-        ``take_over``. ``autosave``: save after every gesture (else :meth:`save`).
+        ``take_over``, or when its lock cannot be written (:attr:`why_read_only` says why).
+        ``autosave``: save after every gesture (else :meth:`save`).
 
         Raises :class:`~fusion_core.errors.ReviewFileError` for a corrupt review file and
         :class:`~fusion_core.errors.StaleReviewError` for one made from other inputs; the file
@@ -141,8 +147,12 @@ class ReviewSession:
         path = review_path(run_root, frame_id)
         annotator = annotator or default_annotator()
         lock = LockFile(lock_path(path), annotator)
-        holder = lock.acquire(take_over)
-        session = cls(inputs, made_from, path, annotator, lock, holder, autosave)
+        holder, unwritable = None, None
+        try:
+            holder = lock.acquire(take_over)
+        except OutputFileError as error:
+            unwritable = f"{error}: the review can only be read"
+        session = cls(inputs, made_from, path, annotator, lock, holder, autosave, unwritable)
         try:
             session._load()
         except BaseException:
@@ -180,8 +190,15 @@ class ReviewSession:
         return tuple(self._journal)
 
     @property
+    def why_read_only(self) -> str | None:
+        """Why this session may only read the review (None: it may write it)."""
+        if self.holder is not None:
+            return f"held by {self.holder.describe()}"
+        return self._unwritable
+
+    @property
     def read_only(self) -> bool:
-        return self.holder is not None
+        return self.why_read_only is not None
 
     @property
     def can_undo(self) -> bool:
@@ -245,6 +262,19 @@ class ReviewSession:
 
     def save(self) -> None:
         """Write the review file (atomically); refused when the lock is no longer ours."""
+        self._check_lock()
+        write_review(self.path, self.made_from, self._history.review, self._journal)
+        self._unsaved = False
+
+    def pending(self) -> tuple[Path, str]:
+        """(review file, its text) as :meth:`save` would write it now, for a batch of frames
+        written as one (:mod:`~fusion_core.annotation.batch`); refused as :meth:`save` is."""
+        self._check_lock()
+        return self.path, review_document(self.made_from, self._history.review, self._journal)
+
+    def _check_lock(self) -> None:
+        """:class:`FrameLockedError` when this session is read-only or its lock was taken over
+        (it then becomes read-only, telling its observers)."""
         self._check_writable()
         if not self._lock.holds():
             self.holder = self._lock.holder()
@@ -253,8 +283,6 @@ class ReviewSession:
                 f"{self.path}: the review was taken over by "
                 f"{self.holder.describe() if self.holder else 'another session'}"
             )
-        write_review(self.path, self.made_from, self._history.review, self._journal)
-        self._unsaved = False
 
     def take_over(self) -> None:
         """Take the lock from the session holding it and read the review as it saved it."""
@@ -287,6 +315,8 @@ class ReviewSession:
                 f"{self.path}: held by {self.holder.describe()}; this session is read-only "
                 "(take over to edit)"
             )
+        if self._unwritable is not None:
+            raise FrameLockedError(f"{self.path}: read-only: {self._unwritable}")
 
     def _perform(self, entry: JournalEntry, kind: str = "", save: bool = True) -> None:
         """Play one journal entry, journal it and (with autosave) save it; all undone if the save
@@ -310,9 +340,15 @@ class ReviewSession:
         """Read the review file, if there is one, and replay its journal."""
         self._history = History(FrameReview.start(self.inputs.result))
         self._journal, self.history_restored = [], True
-        if not self.path.exists():
+        # the lock was free, or its holder is dead: none of the holder's writes is in flight
+        replaced = self._lock.replaced
+        dead = not self.read_only and (replaced is None or replaced.is_stale())
+        if not self.read_only:
+            batch.settle(self.path)
+        source = batch.current(self.path)
+        if not source.exists():
             return
-        stored = read_review(self.path)
+        stored = read_review(source)
         _check_made_from(stored, self.made_from)
         self._journal = list(stored.journal)
         try:
@@ -329,9 +365,10 @@ class ReviewSession:
         if stored.version != VERSION and not self.read_only:  # saved migrated, the original kept
             shutil.copy2(self.path, self.path.with_name(f"{self.frame_id}.v{stored.version}.json"))
             self._unsaved = True
-        if not self.read_only:
+        if dead:  # a save cut off
             for leftover in self.path.parent.glob(f".{self.path.name}.*.tmp"):
-                leftover.unlink(missing_ok=True)  # a save cut off; ours, since we hold the lock
+                leftover.unlink(missing_ok=True)
+        if not self.read_only:
             if self._unsaved and self.autosave:
                 self.save()
 
@@ -346,7 +383,7 @@ def labels_as_they_stand(
     """The labels of one frame of a run: its review's, or one unreviewed label per fused object
     where it has none. Reads without locking; a review made from other inputs than the run folder
     holds now raises :class:`~fusion_core.errors.StaleReviewError`."""
-    path = review_path(run_root, frame_id)
+    path = batch.current(review_path(run_root, frame_id))
     if not path.exists():
         return FrameReview.start(RunFolder(run_root).read_record(frame_id).result).labels
     stored = read_review(path)

@@ -14,10 +14,11 @@ import pytest
 
 from fusion_core.annotation import operations as ops
 from fusion_core.annotation.labels import ReviewState
-from fusion_core.annotation.review_file import read_review, review_path
+from fusion_core.annotation.review_file import lock_path, read_review, review_path
 from fusion_core.annotation.session import ReviewSession
 from fusion_core.cli import main
 from fusion_core.errors import FrameLockedError
+from fusion_core.lockfile import LockFile
 
 PROJECT_ROOT = Path(__file__).resolve().parents[2]
 
@@ -110,3 +111,21 @@ def test_a_frame_locked_by_a_live_process_is_refused_write_access(run_copy, caps
         process.wait(timeout=30)
     assert process.returncode == 0
     assert not review_path(run_copy, FRAME).with_suffix(".lock").exists()  # released on close
+
+
+def test_taking_over_a_live_session_leaves_its_save_in_flight(run_copy):
+    """A live holder's temp file (a save under way) survives a take-over; the new holder's next
+    save is its own, and the review is whole."""
+    with ReviewSession.open(run_copy, FRAME, annotator="earlier") as session:
+        session.apply(ops.Accept(session.labels[0].label_id))
+    path = review_path(run_copy, FRAME)
+    live = LockFile(lock_path(path), "alice")  # held by this process: alive
+    assert live.acquire() is None
+    in_flight = path.parent / f".{path.name}.0123abcd.tmp"
+    in_flight.write_text("alice's save, half written")
+    with ReviewSession.open(run_copy, FRAME, annotator="bob", take_over=True) as session:
+        assert not session.read_only
+        session.apply(ops.Reject(session.labels[1].label_id))
+    assert in_flight.read_text() == "alice's save, half written"
+    assert [entry.op for entry in read_review(path).journal] == ["accept", "reject"]
+    assert not live.holds()

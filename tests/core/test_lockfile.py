@@ -1,0 +1,95 @@
+"""Lock files: one winner among processes taking over a stale lock at once, the umask's mode,
+and another user's unreadable lock reported as held by an unknown holder."""
+
+from __future__ import annotations
+
+import multiprocessing
+import os
+import stat
+import tempfile
+from dataclasses import replace
+from pathlib import Path
+
+from fusion_core.lockfile import LockFile
+
+RACERS, TRIALS = 4, 20
+NOBODY = 65534
+
+
+def _dead_pid() -> int:
+    """The pid of a process of ours that has ended (and been reaped)."""
+    pid = os.fork()
+    if pid == 0:
+        os._exit(0)
+    os.waitpid(pid, 0)
+    return pid
+
+
+def _stale_lock(path: Path) -> None:
+    """A lock at ``path`` whose holder ran on this host and has ended."""
+    dead = LockFile(path, "dead")
+    dead.me = replace(dead.me, pid=_dead_pid())
+    assert dead.acquire() is None
+
+
+def _race(path: Path, barrier, index: int) -> None:
+    """A racer (a forked child): wait for the others, take the lock; exit 1 when refused, 0
+    when told it holds the lock, 2 when told so but it has lost it once every racer decided."""
+    lock = LockFile(path, f"racer{index}")
+    barrier.wait(timeout=30)
+    won = lock.acquire() is None
+    barrier.wait(timeout=30)
+    os._exit(1 if not won else 0 if lock.holds() else 2)
+
+
+def test_one_of_many_processes_taking_over_a_stale_lock_wins(tmp_path):
+    context = multiprocessing.get_context("fork")
+    for trial in range(TRIALS):
+        path = tmp_path / f"{trial}.lock"
+        _stale_lock(path)
+        barrier = context.Barrier(RACERS)
+        racers = [context.Process(target=_race, args=(path, barrier, i)) for i in range(RACERS)]
+        for racer in racers:
+            racer.start()
+        for racer in racers:
+            racer.join(timeout=60)
+        told = {i: racer.exitcode for i, racer in enumerate(racers) if racer.exitcode != 1}
+        assert len(told) == 1, f"trial {trial}: racers {sorted(told)} were all told they hold it"
+        winners = [i for i, code in told.items() if code == 0]
+        holder = LockFile(path, "reader").holder()
+        assert holder.user == f"racer{winners[0]}"
+
+
+def test_a_lock_file_has_the_mode_the_umask_gives(tmp_path):
+    for umask, mode in ((0o002, 0o664), (0o022, 0o644), (0o077, 0o600)):
+        previous = os.umask(umask)
+        try:
+            lock = LockFile(tmp_path / f"{umask:o}.lock", "alice")
+            assert lock.acquire() is None
+        finally:
+            os.umask(previous)
+        assert stat.S_IMODE(lock.path.stat().st_mode) == mode
+
+
+def test_a_lock_another_user_cannot_read_is_held_by_an_unknown_holder():
+    """Alice's lock, mode 0600 (her umask), read by bob: held, by someone bob cannot name."""
+    with tempfile.TemporaryDirectory() as folder:
+        os.chmod(folder, 0o777)  # a group-shared folder: bob may write beside it
+        path = Path(folder) / "000008.lock"
+        assert LockFile(path, "alice").acquire() is None
+        os.chmod(path, 0o600 if os.geteuid() == 0 else 0)
+        pid = os.fork()
+        if pid == 0:  # bob
+            status = 1
+            try:
+                if os.geteuid() == 0:
+                    os.setgid(NOBODY)
+                    os.setuid(NOBODY)
+                holder = LockFile(path, "bob").acquire()
+                if holder is not None and "an unknown holder" in holder.describe():
+                    status = 0
+            finally:
+                os._exit(status)
+        _, status = os.waitpid(pid, 0)
+        assert os.WIFEXITED(status) and os.WEXITSTATUS(status) == 0
+        assert LockFile(path, "reader").holder().user == "alice"  # still alice's
