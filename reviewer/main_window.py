@@ -284,9 +284,10 @@ class MainWindow(QMainWindow):
         if review is not None:
             review.on_change(self._review_changed)
             if review.read_only:
+                take_over = " (File → Take over the frame to edit)" if review.holder else ""
                 self.report_error(
-                    f"frame {frame.frame_id} is held by {review.holder}: this window may only "
-                    "read it (File → Take over the frame to edit)"
+                    f"frame {frame.frame_id}: {review.read_only_reason}: this window may only "
+                    f"read it{take_over}"
                 )
         self.navigator.set_review_state(frame.frame_id, self._review_state())
         self.bev.set_editable(review is not None and not review.read_only)

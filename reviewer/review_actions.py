@@ -89,7 +89,7 @@ class ReviewActions(QObject):
         for name in EDITS:
             actions[name].setEnabled(writable and (name not in ON_SELECTED or bool(selected)))
         actions["save"].setEnabled(writable)
-        actions["take_over"].setEnabled(review is not None and review.read_only)
+        actions["take_over"].setEnabled(review is not None and review.holder is not None)
         actions["set_aside"].setEnabled(self.review_file is not None)
         for name in ("undo", "redo"):
             text = getattr(review, f"{name}_text")() if writable else None
@@ -178,7 +178,7 @@ class ReviewActions(QObject):
             self.refused.emit("this frame has no review open (see the message above)")
             return
         if writable and self.review.read_only:
-            self.refused.emit(f"read-only: {self.review.holder} holds this frame")
+            self.refused.emit(f"read-only: {self.review.read_only_reason}")
             return
         try:
             correction(self.review)

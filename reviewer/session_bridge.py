@@ -126,6 +126,11 @@ class ReviewBridge:
         return self.session.read_only
 
     @property
+    def read_only_reason(self) -> str | None:
+        """Why this window may only read the frame's review, in words (None: it may edit it)."""
+        return self.session.why_read_only
+
+    @property
     def holder(self) -> str | None:
         """Who holds the frame when this window may only read it, in words."""
         holder = self.session.holder

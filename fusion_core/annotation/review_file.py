@@ -12,6 +12,8 @@ from __future__ import annotations
 
 import json
 import os
+import stat
+from contextlib import suppress
 from dataclasses import asdict, dataclass
 from datetime import UTC, datetime
 from pathlib import Path
@@ -81,8 +83,12 @@ def write_review(
 
 
 def read_review(path: str | Path) -> ReviewFile:
-    """The review file at ``path``, migrated to the current schema."""
+    """The review file at ``path``, migrated to the current schema. Only a regular file is read:
+    a FIFO or a device in its place is refused, not waited on."""
     path = Path(path)
+    with suppress(OSError):  # a missing file is the reader's to report
+        if not stat.S_ISREG(path.stat().st_mode):
+            raise ReviewFileError(path, "not a regular file: a review file must be one")
     data = read_json_object(path, ReviewFileError)
     version = data.get("version")
     if version != 1 and (version != VERSION or data.get("schema") != SCHEMA):
