@@ -1,5 +1,5 @@
-"""Atomic file writes (a temp file in the target's folder, then ``os.replace``), and reading
-the JSON object files we write.
+"""Atomic file writes (a temp file in the target's folder, then ``os.replace``), folders put in
+place whole (:func:`atomic_folder`), and reading the JSON object files we write.
 
 A write goes where a plain ``open(path, "w")`` would write: through symbolic links to the file
 they name, in place into a FIFO or a character device (``/dev/stdout``, a terminal), and with
@@ -14,7 +14,10 @@ import json
 import os
 import re
 import secrets
+import shutil
 import stat
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 from fusion_core.errors import InputFileError, OutputFileError
@@ -58,6 +61,38 @@ def atomic_write_bytes(path: str | Path, data: bytes) -> Path:
 def atomic_write_text(path: str | Path, text: str) -> Path:
     """Write ``text`` (UTF-8) to ``path`` atomically."""
     return atomic_write_bytes(path, text.encode("utf-8"))
+
+
+@contextmanager
+def atomic_folder(target: str | Path) -> Iterator[Path]:
+    """A new temp folder beside ``target`` for the ``with`` block to fill; when the block ends
+    without error it is renamed to ``target``, replacing whatever ``target`` held entirely, so
+    that readers see the old folder or the whole new one, never a mix (an old folder is renamed
+    aside first and removed after: a crash between the two renames leaves it beside, as
+    ``.NAME.RANDOM.old``, and no ``target``). When the block raises, the temp folder is removed
+    and ``target`` is untouched. :class:`OutputFileError` naming ``target`` when it cannot be."""
+    target = Path(target)
+    staged = target.parent / f".{target.name}.{secrets.token_hex(4)}.tmp"
+    try:
+        staged.mkdir(parents=True)
+    except OSError as error:
+        raise _write_error(target, error) from None
+    old = target.parent / f".{target.name}.{secrets.token_hex(4)}.old"
+    try:
+        yield staged
+        if target.is_symlink() or target.exists():
+            if not target.is_dir() or target.is_symlink():
+                raise OutputFileError(target, "is not a folder: it is not replaced")
+            os.rename(target, old)
+        os.rename(staged, target)
+    except BaseException as error:
+        if old.exists() and not target.exists():  # the new one could not take its place
+            os.rename(old, target)
+        shutil.rmtree(staged, ignore_errors=True)
+        if isinstance(error, OSError):
+            raise _write_error(target, error) from None
+        raise
+    shutil.rmtree(old, ignore_errors=True)
 
 
 def _replace_atomically(path: Path, target: Path, data: bytes, mode: int | None) -> None:

@@ -10,7 +10,10 @@ image fields KITTI derives from the 3D box:
   against the sample pack's JSON schema (or ``--schema``).
 
 Calibration and image sizes come from the run's dataset (its ``run.json``) or ``--dataset``.
-Every file is written atomically.
+Every frame of the run (those with a record, those ``run.json`` lists, those with a review) is
+exported, or nothing is: a frame without a record is an error naming it. The export is written
+aside and put in place whole (``label_2/`` renamed in, ``openlabel.json`` written atomically);
+an earlier export there is refused unless ``--force``, which replaces it entirely.
 """
 
 from __future__ import annotations
@@ -25,7 +28,8 @@ from tqdm import tqdm
 from fusion_core.annotation.kitti_labels import write_kitti_labels
 from fusion_core.annotation.openlabel import FrameLabels, sample_schema_path, write_openlabel
 from fusion_core.annotation.session import labels_as_they_stand
-from fusion_core.errors import DatasetError
+from fusion_core.errors import DatasetError, InputFileError, OutputFileError
+from fusion_core.io_utils import atomic_folder
 from fusion_core.kitti import KittiDataset
 from fusion_core.runs import RunFolder
 
@@ -52,6 +56,11 @@ def register(subparsers) -> None:
         type=Path,
         help="OpenLABEL JSON schema to validate against (default: the sample pack's)",
     )
+    parser.add_argument(
+        "--force",
+        action="store_true",
+        help="replace an earlier export in --out entirely (default: refuse to write over it)",
+    )
     parser.set_defaults(func=export)
 
 
@@ -61,7 +70,9 @@ def export(args: argparse.Namespace) -> int:
     if not dataset_root:
         raise DatasetError(f"{args.run / 'run.json'}: names no dataset; give --dataset")
     dataset = KittiDataset(dataset_root)
-    frame_ids = run.frame_ids()
+    frame_ids = _frame_ids(run)
+    target = args.out / ("label_2" if args.format == "kitti" else "openlabel.json")
+    _check_destination(target, args.force)
     counts = {"exported": 0, "rejected": 0}
 
     def frames() -> Iterator[FrameLabels]:
@@ -73,13 +84,12 @@ def export(args: argparse.Namespace) -> int:
             yield FrameLabels(frame, labels, run.read(frame).camera)
 
     if args.format == "kitti":
-        target = args.out / "label_2"
-        for item in frames():
-            write_kitti_labels(
-                target / f"{item.frame.frame_id}.txt", item.labels, item.frame, item.camera
-            )
+        with atomic_folder(target) as staged:
+            for item in frames():
+                write_kitti_labels(
+                    staged / f"{item.frame.frame_id}.txt", item.labels, item.frame, item.camera
+                )
     else:
-        target = args.out / "openlabel.json"
         schema = args.schema or sample_schema_path()
         if schema is None:
             print(
@@ -93,3 +103,37 @@ def export(args: argparse.Namespace) -> int:
         f"({counts['rejected']} rejected left out)"
     )
     return 0
+
+
+def _frame_ids(run: RunFolder) -> list[str]:
+    """Every frame of the run: those with a record, those its manifest lists, those with a
+    review; :class:`InputFileError` naming each of them that has no record."""
+    recorded = run.frame_ids()
+    reviewed = run.reviewed_frame_ids()
+    failed = {failure.frame_id for failure in run.failed_frames()}
+    listed = [str(frame_id) for frame_id in run.manifest().get("frame_ids", [])]
+    missing = sorted(set(listed + reviewed) - set(recorded))
+    if not missing:
+        return recorded
+    reasons = [
+        f"{frame_id} ({'reviewed' if frame_id in reviewed else 'listed in run.json'}"
+        f"{', failed in the run' if frame_id in failed else ''})"
+        for frame_id in missing
+    ]
+    raise InputFileError(
+        run.record_path(missing[0]),
+        f"missing: {'frames' if len(missing) > 1 else 'frame'} {', '.join(reasons)} of the run "
+        f"{'have' if len(missing) > 1 else 'has'} no record and cannot be exported "
+        "(`fusion-review run` redoes a frame); nothing was exported",
+    )
+
+
+def _check_destination(target: Path, force: bool) -> None:
+    """Refuse to write over an earlier export at ``target`` (a non-empty ``label_2/``, an
+    ``openlabel.json``) unless ``force``."""
+    earlier = any(target.iterdir()) if target.is_dir() else target.exists()
+    if earlier and not force:
+        raise OutputFileError(
+            target,
+            "holds an earlier export; give --force to replace it entirely, or another --out",
+        )

@@ -167,6 +167,12 @@ class RunFolder:
             raise InputFileError(self.root / FRAMES, "no frame records (NNNNNN.json) in it")
         return ids
 
+    def reviewed_frame_ids(self) -> list[str]:
+        """The ids of the frames with a review file (``review/NNNNNN.json``), sorted."""
+        return sorted(
+            path.stem for path in (self.root / REVIEW).glob("*.json") if path.stem.isdigit()
+        )
+
     def frame_done(self, frame_id: str) -> bool:
         """Whether the frame is done (:meth:`check_done`)."""
         try:
