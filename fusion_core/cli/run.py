@@ -29,6 +29,7 @@ from fusion_core.errors import ConfigError, DatasetError
 from fusion_core.fusion.engine import class_priors
 from fusion_core.kitti import KittiDataset, is_frame_id
 from fusion_core.runs import RunSetup, fuse_frames
+from fusion_core.runs.pipeline import REVIEW_CHOICES
 
 
 def register(subparsers) -> None:
@@ -61,6 +62,12 @@ def register(subparsers) -> None:
     add_backend_arguments(parser)
     parser.add_argument("--force", action="store_true", help="redo frames already written")
     parser.add_argument(
+        "--reviews",
+        choices=REVIEW_CHOICES,
+        help="with --force and another setup: rename the folder's reviews aside "
+        "(review-aside-STAMP/) or discard them (default: refuse when frames are reviewed)",
+    )
+    parser.add_argument(
         "--fail-fast",
         action="store_true",
         help="stop at the first frame that cannot be read or processed (default: record it in "
@@ -78,7 +85,13 @@ def run(args: argparse.Namespace) -> int:
     root, out = backend.shared_path(dataset.root), backend.shared_path(args.out)
     setup = RunSetup(str(root), args.split, args.camera, args.lidar, config, out)
     outcome = fuse_frames(
-        setup, frame_ids, args.workers, args.force, args.fail_fast, backend=backend
+        setup,
+        frame_ids,
+        args.workers,
+        args.force,
+        args.fail_fast,
+        backend=backend,
+        reviews=args.reviews,
     )
     print(f"fused {outcome.fused} frames into {args.out} ({outcome.skipped} already done)")
     for failure in outcome.failed:

@@ -12,6 +12,7 @@
       camera/NNNNNN.json   the camera detections (COCO JSON; the camera spec ``file2d:DIR/camera``)
       done/NNNNNN.json     the frame's completion marker: its files' sha256, written last
       review/NNNNNN.json   the frame's review, kept by the annotation tools
+      review-aside-STAMP/  the reviews of an earlier setup, set aside when the run was redone
       whatif/              what `fusion-review whatif` writes: whatif.json, heat maps
       run.lock             while a run writes the folder (:mod:`fusion_core.lockfile`)
 
@@ -25,8 +26,10 @@ from __future__ import annotations
 
 import hashlib
 import json
+import shutil
 from collections.abc import Callable
 from dataclasses import dataclass
+from datetime import UTC, datetime
 from functools import partial
 from pathlib import Path
 
@@ -138,9 +141,14 @@ class RunFolder:
         """The frame's completion marker."""
         return self.root / DONE / f"{frame_id}.json"
 
+    @property
+    def review_dir(self) -> Path:
+        """The reviews' folder."""
+        return self.root / REVIEW
+
     def review_path(self, frame_id: str) -> Path:
         """Where the annotation tools keep the frame's review."""
-        return self.root / REVIEW / f"{frame_id}.json"
+        return self.review_dir / f"{frame_id}.json"
 
     def input_paths(self, frame_id: str) -> list[Path]:
         """The files a run writes for one frame, which its readers depend on (for staleness
@@ -167,11 +175,29 @@ class RunFolder:
             raise InputFileError(self.root / FRAMES, "no frame records (NNNNNN.json) in it")
         return ids
 
+    def set_reviews_aside(self) -> Path:
+        """Rename ``review/`` to ``review-aside-YYYYMMDDTHHMMSSZ/`` (nothing is deleted); the
+        new path."""
+        stamp = datetime.now(UTC).strftime("%Y%m%dT%H%M%SZ")
+        target = self.root / f"{REVIEW}-aside-{stamp}"
+        n = 1
+        while target.exists():
+            n += 1
+            target = self.root / f"{REVIEW}-aside-{stamp}-{n}"
+        self.review_dir.rename(target)
+        return target
+
+    def discard_reviews(self) -> None:
+        """Remove ``review/`` and every review in it."""
+        shutil.rmtree(self.review_dir)
+
+    def review_locks(self) -> list[Path]:
+        """The review locks in ``review/`` (``NNNNNN.lock``)."""
+        return sorted(self.review_dir.glob("*.lock"))
+
     def reviewed_frame_ids(self) -> list[str]:
         """The ids of the frames with a review file (``review/NNNNNN.json``), sorted."""
-        return sorted(
-            path.stem for path in (self.root / REVIEW).glob("*.json") if path.stem.isdigit()
-        )
+        return sorted(path.stem for path in self.review_dir.glob("*.json") if path.stem.isdigit())
 
     def frame_done(self, frame_id: str) -> bool:
         """Whether the frame is done (:meth:`check_done`)."""

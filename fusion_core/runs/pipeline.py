@@ -5,7 +5,9 @@ done are skipped, frames that failed before are tried again. A frame that cannot
 processed is recorded in the manifest's ``failed`` list and the others go on (unless
 ``fail_fast``); a frame that succeeds leaves that list. The run holds the folder's lock from
 before its first write to its end: a second run of the same setup waits for it, one of another
-setup is refused.
+setup is refused. A folder redone with another setup (``force``) whose frames are reviewed is
+refused, naming them, unless told what to do with the reviews (:data:`REVIEW_CHOICES`): they
+would all be stale.
 """
 
 from __future__ import annotations
@@ -17,11 +19,11 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from fusion_core.config import FusionConfig, config_to_dict
-from fusion_core.errors import ConfigError, InputFileError
+from fusion_core.errors import ConfigError, FolderInUseError, InputFileError
 from fusion_core.fusion.engine import FrameFusion, decide
 from fusion_core.fusion.recorded import capture
 from fusion_core.kitti import KittiDataset
-from fusion_core.lockfile import LockHolder, folder_lock
+from fusion_core.lockfile import LockFile, LockHolder, folder_lock
 from fusion_core.runs.backend import LOCAL, Backend
 from fusion_core.runs.folder import RunFolder, remove_temp_files
 from fusion_core.runs.pool import FrameFailure, map_frames
@@ -30,6 +32,10 @@ from fusion_core.sources import camera_source, lidar_source
 
 #: the manifest keys a resumed run must share with the run that made the folder
 SETUP_KEYS = ("camera", "lidar", "config")
+#: what a run redone with another setup does with the folder's reviews: rename ``review/``
+#: aside (``review-aside-STAMP/``) or remove it
+KEEP_ASIDE, DISCARD = "keep-aside", "discard"
+REVIEW_CHOICES = (KEEP_ASIDE, DISCARD)
 
 
 @dataclass(frozen=True, slots=True)
@@ -87,6 +93,7 @@ def fuse_frames(
     fail_fast: bool = False,
     progress: bool = True,
     backend: Backend = LOCAL,
+    reviews: str | None = None,
 ) -> RunOutcome:
     """Fuse ``frame_ids`` into ``setup.out`` in ``workers`` processes (or Ray actors, on a Ray
     ``backend``: then ``setup``'s paths must be those every node sees).
@@ -95,7 +102,9 @@ def fuse_frames(
     is refused (:class:`ConfigError`) unless ``force``, which also redoes done frames. A folder
     that another live run of another setup is writing is refused
     (:class:`~fusion_core.errors.FolderInUseError`), ``force`` or not; one of the same setup is
-    waited for. Temp files a killed run left are removed.
+    waited for. Temp files a killed run left are removed. ``reviews`` (one of
+    :data:`REVIEW_CHOICES`) says what a redo with another setup does with the folder's reviews;
+    without it such a redo of a reviewed folder is refused (:class:`ConfigError`).
     """
     if workers < 1:
         raise ConfigError(f"--workers: expected a positive number, got {workers}")
@@ -107,6 +116,8 @@ def fuse_frames(
     ).hexdigest()
     with folder_lock(folder.lock_path, setup_digest, "this run folder", _tell_waiting):
         remove_temp_files(folder.root)
+        if force:
+            _settle_reviews(folder, manifest, reviews)
         return _fuse_locked(setup, fuser, manifest, workers, force, fail_fast, progress, backend)
 
 
@@ -115,6 +126,38 @@ def _tell_waiting(holder: LockHolder) -> None:
         f"fusion-review: waiting for the run of the same setup by {holder.describe()}",
         file=sys.stderr,
     )
+
+
+def _settle_reviews(folder: RunFolder, manifest: dict, reviews: str | None) -> None:
+    """Before a forced redo: the reviews of a run of another setup set aside or removed as
+    ``reviews`` says; refused when it says nothing, or while a review session holds a frame."""
+    reviewed = folder.reviewed_frame_ids()
+    if not reviewed:
+        return
+    try:
+        previous = folder.manifest()
+    except InputFileError:
+        previous = {}  # unreadable: its setup is unknown, maybe another
+    if all(previous.get(key) == manifest[key] for key in SETUP_KEYS):
+        return  # the same setup: the frames come out as the reviews knew them
+    if reviews not in REVIEW_CHOICES:
+        raise ConfigError(
+            f"{folder.review_dir}: frames {', '.join(reviewed)} are reviewed; "
+            "redoing the run with another setup would make every review stale: add --reviews "
+            f"{KEEP_ASIDE} (to rename review/ aside) or --reviews {DISCARD}"
+        )
+    for path in folder.review_locks():
+        holder = LockFile(path, "").holder()
+        if holder is not None and not holder.is_stale():
+            raise FolderInUseError(path, f"a review session of {holder.describe()} is open")
+    if reviews == KEEP_ASIDE:
+        aside = folder.set_reviews_aside()
+        print(f"fusion-review: the reviews of the earlier setup are in {aside}", file=sys.stderr)
+    else:
+        folder.discard_reviews()
+        print(
+            f"fusion-review: removed the reviews of frames {', '.join(reviewed)}", file=sys.stderr
+        )
 
 
 def _fuse_locked(
