@@ -84,14 +84,9 @@ def run(args: argparse.Namespace) -> int:
     frame_ids = _selected_ids(dataset, args.frames)
     root, out = backend.shared_path(dataset.root), backend.shared_path(args.out)
     setup = RunSetup(str(root), args.split, args.camera, args.lidar, config, out)
+    force, reviews = args.force, args.reviews
     outcome = fuse_frames(
-        setup,
-        frame_ids,
-        args.workers,
-        args.force,
-        args.fail_fast,
-        backend=backend,
-        reviews=args.reviews,
+        setup, frame_ids, args.workers, force, args.fail_fast, backend=backend, reviews=reviews
     )
     print(f"fused {outcome.fused} frames into {args.out} ({outcome.skipped} already done)")
     for failure in outcome.failed:

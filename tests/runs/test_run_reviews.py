@@ -18,24 +18,10 @@ FRAMES = "000008,000010"
 def _redo(kitti_root, review_run, out, *more: str) -> int:
     """``run --force`` into ``out`` with another camera source: the detections ``review_run``
     recorded, read back (cheap)."""
-    return main(
-        [
-            "run",
-            str(kitti_root),
-            "--frames",
-            FRAMES,
-            "--camera",
-            f"file2d:{review_run / 'camera'}",
-            "--lidar",
-            "clusters",
-            "--config",
-            str(PROJECT_ROOT / "resources" / "configs" / "clusters.toml"),
-            "--out",
-            str(out),
-            "--force",
-            *more,
-        ]
-    )
+    config = PROJECT_ROOT / "resources" / "configs" / "clusters.toml"
+    sources = ["--camera", f"file2d:{review_run / 'camera'}", "--lidar", "clusters"]
+    options = ["--frames", FRAMES, "--config", str(config), "--out", str(out), "--force"]
+    return main(["run", str(kitti_root), *sources, *options, *more])
 
 
 def _reviewed(run: Path) -> bytes:
