@@ -2,7 +2,8 @@
 
 The operations are those of an interactive review session (docs/formats.md, "Corrections
 script"), validated and journalled the same way, under ``--annotator`` (default ``$USER``).
-Nothing is written unless every operation applies; a bad one is named by its index.
+Nothing is written unless every operation applies; a bad one is named by its index. The frames
+are written as one batch: after a failed write or a crash, every frame has the script or none.
 """
 
 from __future__ import annotations

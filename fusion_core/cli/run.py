@@ -11,7 +11,9 @@ specs, the frame ids and the frames that failed.
 A rerun skips the frames done (their completion marker ``done/NNNNNN.json`` matches every one
 of their files) and tries the failed ones again (``--force`` redoes all); it refuses an output
 folder made with another config or other sources, which would mix two setups in one result set,
-and one that another run of another setup is writing (its lock ``run.lock``). A frame that
+and one that another run of another setup is writing (its lock ``run.lock``). ``--force`` with
+another setup in a folder with reviews is refused, naming the reviewed frames, unless
+``--reviews keep-aside`` or ``--reviews discard`` says what to do with them. A frame that
 cannot be read or processed is reported and the run goes on, ending with exit status 1;
 ``--fail-fast`` stops at it (exit status 2).
 ``--backend ray`` does the frames in Ray actors, locally or on a cluster (docs/scale.md).
