@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
+from fusion_core.annotation import batch
 from fusion_core.annotation.label_filter import LabelFilter
 from fusion_core.annotation.labels import Label
 from fusion_core.annotation.operations import (
@@ -78,7 +79,7 @@ def set_review_aside(review_file: Path) -> Path:
 def frame_review_state(run_root: Path, frame_id: str) -> str:
     """The state of a frame's review as its file says (``unreviewed`` without one,
     :data:`UNREADABLE` for a file that cannot be read)."""
-    path = review_path(run_root, frame_id)
+    path = batch.current(review_path(run_root, frame_id))
     if not path.is_file():
         return UNREVIEWED
     try:

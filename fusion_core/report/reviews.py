@@ -12,6 +12,7 @@ from collections import Counter
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from fusion_core.annotation import batch
 from fusion_core.annotation.kitti_labels import complete_boxes
 from fusion_core.annotation.labels import Label, ReviewState
 from fusion_core.annotation.review import FrameState
@@ -40,7 +41,7 @@ class FrameReviewSummary:
 def run_has_reviews(run: RunFolder, frame_ids: list[str]) -> bool:
     """Whether any of the run's frames has a review file (files set aside beside them, e.g.
     ``NNNNNN.corrupt-*.json``, are no frame's review)."""
-    return any(run.review_path(frame_id).is_file() for frame_id in frame_ids)
+    return any(batch.current(run.review_path(frame_id)).is_file() for frame_id in frame_ids)
 
 
 def frame_review(
@@ -58,7 +59,7 @@ def frame_review(
     """
     frame_id = frame.frame_id
     labels = labels_as_they_stand(run.root, frame_id, dataset_root)
-    path = run.review_path(frame_id)
+    path = batch.current(run.review_path(frame_id))  # a committed batch's file, after a crash
     if path.is_file():
         stored = read_review(path)
         state = stored.review.state

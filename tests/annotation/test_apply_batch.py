@@ -13,10 +13,12 @@ from pathlib import Path
 
 from fusion_core.annotation import operations as ops
 from fusion_core.annotation.labels import ReviewState
+from fusion_core.annotation.review import FrameState
 from fusion_core.annotation.review_file import review_path
 from fusion_core.annotation.script import apply_script, read_script
 from fusion_core.annotation.session import ReviewSession, labels_as_they_stand
 from fusion_core.cli import main
+from reviewer.session_bridge import frame_review_state
 
 FRAMES = ("000008", "000010")
 #: the system calls of a save: a kill may cut it off before any, a full disk or a failing
@@ -184,4 +186,5 @@ def test_readers_see_a_committed_batch_whole_before_it_is_put_in_place(review_ru
             pass
     assert review_path(run, "000010").read_bytes() == before  # not in place yet,
     assert _applied(run) == [True, True]  # but what every reader reads
+    assert frame_review_state(run, "000008") == str(FrameState.IN_PROGRESS)  # the reviewer's
     assert _settled(run) == [True, True]
