@@ -25,39 +25,46 @@ def _dead_pid() -> int:
     return pid
 
 
-def _stale_lock(path: Path) -> None:
-    """A lock at ``path`` whose holder ran on this host and has ended."""
+def _stale_lock(path: Path, dead_pid: int) -> None:
+    """A lock at ``path`` whose holder ran on this host and has ended (process ``dead_pid``)."""
     dead = LockFile(path, "dead")
-    dead.me = replace(dead.me, pid=_dead_pid())
+    dead.me = replace(dead.me, pid=dead_pid)
     assert dead.acquire() is None
 
 
-def _race(path: Path, barrier, index: int) -> None:
-    """A racer (a forked child): wait for the others, take the lock; exit 1 when refused, 0
-    when told it holds the lock, 2 when told so but it has lost it once every racer decided."""
-    lock = LockFile(path, f"racer{index}")
-    barrier.wait(timeout=30)
-    won = lock.acquire() is None
-    barrier.wait(timeout=30)
-    os._exit(1 if not won else 0 if lock.holds() else 2)
+def _racer(folder: Path, barrier, results, index: int) -> None:
+    """A racer (a forked child), trial after trial: wait for the others, take the trial's lock;
+    put (trial, racer, told it holds the lock, still holds it once every racer decided)."""
+    for trial in range(TRIALS):
+        lock = LockFile(folder / f"{trial}.lock", f"racer{index}")
+        barrier.wait(timeout=60)
+        won = lock.acquire() is None
+        barrier.wait(timeout=60)
+        results.put((trial, index, won, lock.holds()))
 
 
 def test_one_of_many_processes_taking_over_a_stale_lock_wins(tmp_path):
     context = multiprocessing.get_context("fork")
+    barrier, results = context.Barrier(RACERS + 1), context.Queue()
+    racers = [
+        context.Process(target=_racer, args=(tmp_path, barrier, results, i)) for i in range(RACERS)
+    ]
+    for racer in racers:
+        racer.start()
+    dead_pid = _dead_pid()
     for trial in range(TRIALS):
-        path = tmp_path / f"{trial}.lock"
-        _stale_lock(path)
-        barrier = context.Barrier(RACERS)
-        racers = [context.Process(target=_race, args=(path, barrier, i)) for i in range(RACERS)]
-        for racer in racers:
-            racer.start()
-        for racer in racers:
-            racer.join(timeout=60)
-        told = {i: racer.exitcode for i, racer in enumerate(racers) if racer.exitcode != 1}
-        assert len(told) == 1, f"trial {trial}: racers {sorted(told)} were all told they hold it"
-        winners = [i for i, code in told.items() if code == 0]
-        holder = LockFile(path, "reader").holder()
-        assert holder.user == f"racer{winners[0]}"
+        _stale_lock(tmp_path / f"{trial}.lock", dead_pid)
+        barrier.wait(timeout=60)  # the racers go
+        barrier.wait(timeout=60)  # they have decided
+    outcomes = [results.get(timeout=60) for _ in range(RACERS * TRIALS)]
+    for racer in racers:
+        racer.join(timeout=60)
+    for trial in range(TRIALS):
+        told = sorted(i for t, i, won, _ in outcomes if t == trial and won)
+        assert len(told) == 1, f"trial {trial}: racers {told} were all told they hold the lock"
+        assert (trial, told[0], True, True) in outcomes  # and the winner still holds it
+        holder = LockFile(tmp_path / f"{trial}.lock", "reader").holder()
+        assert holder.user == f"racer{told[0]}"
 
 
 def test_a_lock_file_has_the_mode_the_umask_gives(tmp_path):
