@@ -18,6 +18,8 @@ import os
 import secrets
 import shutil
 import socket
+import stat
+from contextlib import suppress
 from pathlib import Path
 
 from fusion_core.errors import OutputFileError
@@ -41,6 +43,8 @@ def commit(files: dict[Path, str]) -> None:
     try:
         for path, text in files.items():
             atomic_write_text(staged_dir / path.name, text)
+            with suppress(FileNotFoundError):  # a file replaced keeps its mode
+                os.chmod(staged_dir / path.name, stat.S_IMODE(path.stat().st_mode))
         _fsync_folder(staged_dir)
         atomic_write_text(record, json.dumps({"frames": sorted(p.stem for p in files)}) + "\n")
     except (OSError, OutputFileError) as error:

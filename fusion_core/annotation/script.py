@@ -107,7 +107,11 @@ def apply_script(
                     f"operations[{step.index}] (frame {step.frame_id}, {step.operation.name}): "
                     f"{error}; nothing was applied",
                 ) from None
-        batch.commit(dict(session.pending() for session in sessions.values()))
+        try:
+            files = dict(session.pending() for session in sessions.values())
+        except FrameLockedError as error:  # taken over while the script applied
+            raise FrameLockedError(f"{error}; nothing was applied") from None
+        batch.commit(files)
     finally:
         for session in sessions.values():
             session.close()

@@ -188,3 +188,11 @@ def test_readers_see_a_committed_batch_whole_before_it_is_put_in_place(review_ru
     assert _applied(run) == [True, True]  # but what every reader reads
     assert frame_review_state(run, "000008") == str(FrameState.IN_PROGRESS)  # the reviewer's
     assert _settled(run) == [True, True]
+
+
+def test_a_review_file_written_by_a_batch_keeps_its_mode(review_run, tmp_path):
+    run, script = _prepare(review_run, tmp_path)
+    review_path(run, "000010").chmod(0o640)
+    apply_script(run, read_script(script), "batch", script=script)
+    assert _applied(run) == [True, True]
+    assert review_path(run, "000010").stat().st_mode & 0o777 == 0o640
