@@ -7,11 +7,12 @@ which fails if the lock exists), so it is never seen half written, with the mode
 (0666 less the umask: a group-shared folder's colleagues read who holds it). A lock whose holder
 ran on this host and whose process is gone is stale and taken over without asking; any other
 lock is only taken over on request. A take-over, and a release, happen under an exclusive
-``flock`` of the lock's folder, which the kernel drops when its process dies: of several
-processes taking over one stale lock at once, exactly one wins, and the others see it as the
-live holder. Its users: a frame's review (``review/NNNNNN.lock``, checked by the
-session before each save: another may have taken it over) and a run or report folder as a whole
-(``run.lock``, held by one ``fusion-review run`` or ``report`` at a time).
+``flock`` of the lock's folder (on NFS, of a guard file ``.lock-guard`` beside the locks), which
+the kernel drops when its process dies: of several processes taking over one stale lock at
+once, exactly one wins, and the others see it as the live holder. Its users: a frame's review
+(``review/NNNNNN.lock``, checked by the session before each save: another may have taken it
+over) and a run or report folder as a whole (``run.lock``, held by one ``fusion-review run`` or
+``report`` at a time).
 """
 
 from __future__ import annotations
@@ -27,7 +28,7 @@ import sys
 import time
 import uuid
 from collections.abc import Callable, Iterator
-from contextlib import contextmanager
+from contextlib import contextmanager, suppress
 from dataclasses import asdict, dataclass
 from datetime import UTC, datetime
 from pathlib import Path
@@ -74,6 +75,9 @@ class LockHolder:
         return started is not None and started > taken + 1.0  # the time is to the second
 
 
+#: the file beside the locks whose ``flock`` guards their take-overs and releases where the
+#: folder itself cannot be locked
+GUARD = ".lock-guard"
 #: the holder of a lock file that cannot be read or parsed
 UNKNOWN = LockHolder("unknown", "unknown", -1, "unknown", "")
 NEW_FILE_MODE = 0o666
@@ -146,17 +150,25 @@ class LockFile:
 
     @contextmanager
     def _folder_locked(self) -> Iterator[None]:
-        """An exclusive ``flock`` of the lock's folder, for a take-over or release (waits for
-        another process's; dropped by the kernel if this process dies)."""
+        """An exclusive ``flock`` for a take-over or a release: of the lock's folder, or where
+        the file system cannot lock a folder (NFS), of its :data:`GUARD` file. It waits for
+        another process's and is dropped by the kernel if this process dies; where neither can
+        be locked, the step goes unguarded."""
         try:
-            fd = os.open(self.path.parent, os.O_RDONLY | getattr(os, "O_DIRECTORY", 0))
+            folder = os.open(self.path.parent, os.O_RDONLY | getattr(os, "O_DIRECTORY", 0))
         except OSError as error:
             raise OutputFileError(self.path, f"cannot lock its folder ({error})") from None
+        descriptors = [folder]
         try:
-            fcntl.flock(fd, fcntl.LOCK_EX)
+            if not _flock(folder):
+                guard = _open_guard(self.path.parent / GUARD)
+                if guard is not None:
+                    descriptors.append(guard)
+                    _flock(guard)
             yield
         finally:
-            os.close(fd)  # drops the flock
+            for fd in descriptors:
+                os.close(fd)  # drops the flock
 
     def _create(self) -> bool:
         """Create the lock holding our name; False when it exists."""
@@ -224,6 +236,29 @@ def folder_lock(
         yield lock
     finally:
         lock.release()
+
+
+def _flock(fd: int) -> bool:
+    """Lock ``fd`` exclusively (waiting for another holder); False where its file system cannot."""
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX)
+    except OSError:
+        return False
+    return True
+
+
+def _open_guard(path: Path) -> int | None:
+    """The guard file ``path``, open for writing (made as a new file is) or, where another user
+    made it, for reading; None when it cannot be opened."""
+    cloexec = getattr(os, "O_CLOEXEC", 0)
+    try:
+        return os.open(path, os.O_RDWR | os.O_CREAT | cloexec, NEW_FILE_MODE)
+    except PermissionError:
+        with suppress(OSError):
+            return os.open(path, os.O_RDONLY | cloexec)
+    except OSError:
+        pass
+    return None
 
 
 def _process_start(pid: int) -> float | None:

@@ -18,6 +18,7 @@ from fusion_core.annotation.review_file import review_path
 from fusion_core.annotation.script import apply_script, read_script
 from fusion_core.annotation.session import ReviewSession, labels_as_they_stand
 from fusion_core.cli import main
+from fusion_core.lockfile import GUARD
 from reviewer.session_bridge import frame_review_state
 
 FRAMES = ("000008", "000010")
@@ -67,8 +68,11 @@ def _settled(run: Path) -> list[bool]:
             assert session.labels[1].state is (
                 ReviewState.ACCEPTED if frame_id == "000010" else ReviewState.UNREVIEWED
             )
-    # (a lock's own temp file, left by a kill while it was taken, is no part of a review)
-    leftovers = [p.name for p in (run / "review").glob(".*") if ".lock." not in p.name]
+    # (the locks' guard, and a lock's own temp file left by a kill while it was taken, are no
+    # part of a review)
+    leftovers = [
+        p.name for p in (run / "review").glob(".*") if ".lock." not in p.name and p.name != GUARD
+    ]
     assert leftovers == []
     return applied
 

@@ -3,6 +3,8 @@ and another user's unreadable lock reported as held by an unknown holder."""
 
 from __future__ import annotations
 
+import errno
+import fcntl
 import multiprocessing
 import os
 import stat
@@ -10,7 +12,9 @@ import tempfile
 from dataclasses import replace
 from pathlib import Path
 
-from fusion_core.lockfile import LockFile
+import pytest
+
+from fusion_core.lockfile import GUARD, LockFile
 
 RACERS, TRIALS = 4, 20
 NOBODY = 65534
@@ -43,7 +47,21 @@ def _racer(folder: Path, barrier, results, index: int) -> None:
         results.put((trial, index, won, lock.holds()))
 
 
-def test_one_of_many_processes_taking_over_a_stale_lock_wins(tmp_path):
+def _no_folder_flock(flock):
+    """``fcntl.flock`` as on NFS, which cannot lock a folder (EBADF)."""
+
+    def nfs_flock(fd, operation):
+        if stat.S_ISDIR(os.fstat(fd).st_mode):
+            raise OSError(errno.EBADF, os.strerror(errno.EBADF))
+        return flock(fd, operation)
+
+    return nfs_flock
+
+
+@pytest.mark.parametrize("folders_lock", [True, False], ids=["local", "nfs"])
+def test_one_of_many_processes_taking_over_a_stale_lock_wins(tmp_path, monkeypatch, folders_lock):
+    if not folders_lock:  # the racers fork with it: they lock the guard file instead
+        monkeypatch.setattr(fcntl, "flock", _no_folder_flock(fcntl.flock))
     context = multiprocessing.get_context("fork")
     barrier, results = context.Barrier(RACERS + 1), context.Queue()
     racers = [
@@ -65,6 +83,7 @@ def test_one_of_many_processes_taking_over_a_stale_lock_wins(tmp_path):
         assert (trial, told[0], True, True) in outcomes  # and the winner still holds it
         holder = LockFile(tmp_path / f"{trial}.lock", "reader").holder()
         assert holder.user == f"racer{told[0]}"
+    assert (tmp_path / GUARD).exists() is not folders_lock
 
 
 def test_a_lock_file_has_the_mode_the_umask_gives(tmp_path):
