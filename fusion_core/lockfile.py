@@ -119,7 +119,8 @@ class LockFile:
             if take_over or holder.is_stale():
                 self._write(replace_existing=True)
                 self.replaced = holder
-                return None
+                # where no flock guards it, of two takers the last to write holds it
+                return None if self.holds() else self.holder()
             return holder
 
     def holder(self) -> LockHolder | None:
