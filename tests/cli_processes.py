@@ -8,6 +8,7 @@ import signal
 import subprocess
 import sys
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import pytest
@@ -15,6 +16,10 @@ import pytest
 PROJECT_ROOT = Path(__file__).resolve().parents[1]
 #: the child processes import this tree's fusion_core
 CHILD_ENV = {**os.environ, "PYTHONPATH": str(PROJECT_ROOT)}
+#: the frames of the runs that the fault tests interrupt, resume and compare: enough for two
+#: workers to be stopped with frames done and frames still to do (000004, 000005: the frames
+#: those tests damage)
+FAULT_FRAMES = tuple(f"{k:06d}" for k in range(10))
 #: seconds after which a process left behind is a failure
 PROCESSES_GONE_S = 10.0
 
@@ -32,14 +37,23 @@ INTERRUPTIONS = pytest.mark.parametrize(
 )
 
 
-def start(args: list[str], log: Path) -> subprocess.Popen:
-    """The CLI with ``args`` as a child process, its stdout and stderr into ``log``."""
+def sigint_as(disposition) -> Callable[[], None]:
+    """What a child runs before its program: SIGINT set to ``disposition``, whatever the test's
+    parent gave it (a background job of a non-interactive shell, ``nohup``, starts its children
+    with SIGINT ignored, and a Python started so never raises KeyboardInterrupt)."""
+    return lambda: signal.signal(signal.SIGINT, disposition)
+
+
+def start(args: list[str], log: Path, sigint=signal.SIG_DFL) -> subprocess.Popen:
+    """The CLI with ``args`` as a child process, its stdout and stderr into ``log``, SIGINT at
+    ``sigint`` (its default: Ctrl-C interrupts it)."""
     with log.open("w") as handle:
         return subprocess.Popen(
             [sys.executable, "-m", "fusion_core.cli", *args],
             env=CHILD_ENV,
             stdout=handle,
             stderr=subprocess.STDOUT,
+            preexec_fn=sigint_as(sigint),
         )
 
 
@@ -99,6 +113,7 @@ def cli(args: list[str], timeout_s: float = 300.0) -> subprocess.CompletedProces
         capture_output=True,
         text=True,
         timeout=timeout_s,
+        preexec_fn=sigint_as(signal.SIG_DFL),
     )
 
 

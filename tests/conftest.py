@@ -12,6 +12,7 @@ import shutil
 from pathlib import Path
 
 import pytest
+from cli_processes import FAULT_FRAMES
 
 from fusion_core.kitti import KittiDataset
 from fusion_core.model import Boxes3D, Detections2D, Frame
@@ -119,15 +120,18 @@ def run_copy(review_run, tmp_path) -> Path:
     return Path(shutil.copytree(review_run, tmp_path / "run"))
 
 
-def link_dataset(kitti_root: Path, into: Path) -> tuple[Path, Path]:
-    """(dataset root, camera folder): the 33 shared frames (and their labels) as symbolic links
-    under ``into`` (any one replaceable by a copy) and their empty camera detections: with the
-    clusters detector as LiDAR source, the cheapest whole run."""
+def link_dataset(
+    kitti_root: Path, into: Path, frame_ids: tuple[str, ...] | None = None
+) -> tuple[Path, Path]:
+    """(dataset root, camera folder): the shared frames ``frame_ids`` (all 33 by default) and
+    their labels as symbolic links under ``into`` (any one replaceable by a copy) and their empty
+    camera detections: with the clusters detector as LiDAR source, the cheapest whole run."""
     root = into / "kitti"
     for folder in ("image_2", "velodyne", "calib", "label_2"):
         (root / folder).mkdir(parents=True)
         for path in (kitti_root / "training" / folder).iterdir():
-            (root / folder / path.name).symlink_to(path)
+            if frame_ids is None or path.stem in frame_ids:
+                (root / folder / path.name).symlink_to(path)
     camera = into / "camera"
     for frame in KittiDataset(root):
         shape = frame.image_shape
@@ -137,11 +141,11 @@ def link_dataset(kitti_root: Path, into: Path) -> tuple[Path, Path]:
 
 @pytest.fixture
 def linked_dataset(kitti_root, tmp_path):
-    """A linked dataset of one test's own (it may replace files)."""
-    return link_dataset(kitti_root, tmp_path)
+    """The :data:`cli_processes.FAULT_FRAMES` linked, a test's own (it may replace files)."""
+    return link_dataset(kitti_root, tmp_path, FAULT_FRAMES)
 
 
 @pytest.fixture(scope="module")
 def shared_links(kitti_root, tmp_path_factory):
-    """A linked dataset shared by a module's tests (read it only)."""
-    return link_dataset(kitti_root, tmp_path_factory.mktemp("links"))
+    """The :data:`cli_processes.FAULT_FRAMES` linked, shared by a module's tests (read it only)."""
+    return link_dataset(kitti_root, tmp_path_factory.mktemp("links"), FAULT_FRAMES)

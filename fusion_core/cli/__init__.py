@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import logging
 import os
 import signal
 import sys
@@ -53,10 +54,31 @@ def _terminated(signum, frame) -> None:
     raise Terminated
 
 
+class _StderrHandler(logging.StreamHandler):
+    """Warnings of the command (and those its workers sent back) as plain lines on the
+    ``sys.stderr`` of the moment: whatever runs the CLI, and whatever logging it set up (a test
+    runner's capture, an application's handlers), a user sees them. The progress bar
+    (:mod:`fusion_core.runs.progress`) prints them above itself."""
+
+    def __init__(self):
+        super().__init__()
+        self.setLevel(logging.WARNING)
+
+    @property
+    def stream(self):
+        return sys.stderr
+
+    @stream.setter
+    def stream(self, value) -> None:  # StreamHandler.__init__ sets it; sys.stderr is ours
+        pass
+
+
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     in_main_thread = threading.current_thread() is threading.main_thread()
     previous = signal.signal(signal.SIGTERM, _terminated) if in_main_thread else None
+    stderr_handler = _StderrHandler()
+    logging.getLogger().addHandler(stderr_handler)
     try:
         return int(args.func(args) or 0)
     except FusionReviewError as error:
@@ -76,5 +98,6 @@ def main(argv: list[str] | None = None) -> int:
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 1
     finally:
+        logging.getLogger().removeHandler(stderr_handler)
         if previous is not None:
             signal.signal(signal.SIGTERM, previous)

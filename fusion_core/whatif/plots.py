@@ -61,9 +61,13 @@ def plot_surface(what_if: WhatIf, key: str, path: Path) -> Path:
     the run's own value marked."""
     values = _distinct(what_if, key)
     first = what_if.metrics[0]
-    figure = Figure(figsize=(3.4 * len(first.criteria), 2.8), dpi=100, layout="constrained")
+    width_in = 3.4 * len(first.criteria)
+    figure = Figure(figsize=(width_in, 2.8), dpi=100)
     FigureCanvasAgg(figure)
     axes = figure.subplots(1, len(first.criteria), squeeze=False)[0]
+    # fixed margins (inches for the F1 axis's ticks and label): a report draws a dozen of these,
+    # and a constrained layout would draw each twice
+    figure.subplots_adjust(left=0.55 / width_in, right=1 - 0.12 / width_in, bottom=0.17, top=0.9)
     positions = range(len(values))
     own = None if what_if.own is None else what_if.settings[what_if.own].values[key]
     for ax, criterion in zip(axes, first.criteria, strict=True):

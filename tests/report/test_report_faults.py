@@ -2,7 +2,7 @@
 main process and a worker killed during ``report --workers 2``, concurrent reports into one
 folder.
 
-The report is of a ``fusion-review run`` of the 33 shared frames (empty camera detections, the
+The report is of a ``fusion-review run`` of the shared :data:`cli_processes.FAULT_FRAMES` (empty camera detections, the
 clusters detector), against their labels, without the 3D view.
 """
 
@@ -14,6 +14,7 @@ from pathlib import Path
 
 import pytest
 from cli_processes import (
+    FAULT_FRAMES,
     INTERRUPTIONS,
     assert_gone,
     cli,
@@ -78,9 +79,9 @@ def test_an_interrupted_report_leaves_no_process_and_resumes_byte_identical(
     assert "Traceback" not in text
     if last_line is not None:
         assert text.rstrip("\n").split("\n")[-1].startswith(last_line)
-    assert stamps(out) < 33
+    assert stamps(out) < len(FAULT_FRAMES)
 
-    (out / "frames" / ".000032.html.k1ll3d.tmp").write_text("cut off")
+    (out / "frames" / f".{FAULT_FRAMES[-1]}.html.k1ll3d.tmp").write_text("cut off")
     resumed = cli(report_args(shared_links, run_dir, out, "--workers", "2"))
     assert resumed.returncode == 0, resumed.stderr
     assert not list(out.rglob("*.tmp"))
@@ -90,8 +91,8 @@ def test_an_interrupted_report_leaves_no_process_and_resumes_byte_identical(
 def test_a_resumed_report_sums_as_a_fresh_one(shared_links, run_dir, reference, tmp_path):
     out = tmp_path / "report"
     shutil.copytree(reference, out)
-    for k in range(20):  # rendered again, after the 13 frames still up to date
-        (out / layout.frame_stamp(f"{k:06d}")).unlink()
+    for frame_id in FAULT_FRAMES[: len(FAULT_FRAMES) // 2]:  # rendered again, before the rest
+        (out / layout.frame_stamp(frame_id)).unlink()
     assert main(report_args(shared_links, run_dir, out)) == 0
     assert (out / layout.SUMMARY).read_bytes() == (reference / layout.SUMMARY).read_bytes()
 
@@ -108,7 +109,7 @@ def test_a_frame_missing_a_file_of_the_run_is_a_listed_gap(shared_links, run_dir
         "`fusion-review run` redoes the frame"
     ]
     index = (out / layout.INDEX).read_text()
-    assert "Frames that failed" in index and "33 frames" not in index
+    assert "Frames that failed" in index and f"{len(FAULT_FRAMES)} frames" not in index
     assert "not complete" in (out / layout.frame_page("000004")).read_text()
 
 

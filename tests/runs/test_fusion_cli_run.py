@@ -8,6 +8,7 @@ import shutil
 
 import numpy as np
 import pytest
+from cli_processes import FAULT_FRAMES
 
 from fusion_core.cli import main
 from fusion_core.kitti import KittiDataset, read_results
@@ -244,7 +245,7 @@ def test_a_truncated_scan_fails_its_frame_alone_and_a_rerun_does_only_it(
 
     assert main(args) == 1
     captured = capsys.readouterr()
-    assert "fused 32 frames" in captured.out
+    assert f"fused {len(FAULT_FRAMES) - 1} frames" in captured.out
     failures = [line for line in captured.err.splitlines() if "failed:" in line]
     assert failures == [line for line in captured.err.splitlines() if str(scan) in line]
     assert len(failures) == 1 and failures[0].startswith("fusion-review: frame 000005 failed: ")

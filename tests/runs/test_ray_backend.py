@@ -1,5 +1,5 @@
 """``run`` and ``report`` with ``--backend ray``: the local backend's files, byte for byte, on
-the 33 shared frames; a frame that fails, a killed worker, an interrupted driver; Ray missing.
+the first :data:`FRAMES` shared frames; a frame that fails, a killed worker, an interrupted driver; Ray missing.
 
 One Ray instance (2 CPUs, loopback only) serves the module; ``-m "not ray"`` leaves it out.
 """
@@ -18,7 +18,7 @@ import time
 from pathlib import Path
 
 import pytest
-from cli_processes import descendants
+from cli_processes import descendants, sigint_as
 
 from fusion_core.cli import main
 from fusion_core.runs import RunFolder
@@ -28,6 +28,10 @@ from fusion_core.runs.ray_pool import start_local_ray
 PROJECT_ROOT = Path(__file__).resolve().parents[2]
 
 pytestmark = [pytest.mark.ray, pytest.mark.xdist_group("ray")]
+
+#: how many of the shared frames the module's runs fuse: enough for an actor to be killed, or
+#: the driver stopped, with frames done and frames still to do
+FRAMES = 12
 
 
 @pytest.fixture(scope="module")
@@ -40,7 +44,7 @@ def local_ray():
 
 @pytest.fixture(scope="module")
 def run_args(kitti_root, models_dir):
-    """``run`` on the 33 frames: YOLOv8n-seg 640 live and the clusters detector, 2 workers."""
+    """``run``: YOLOv8n-seg 640 live and the clusters detector, 2 workers."""
     return [
         "run",
         str(kitti_root),
@@ -56,10 +60,16 @@ def run_args(kitti_root, models_dir):
 
 
 @pytest.fixture(scope="module")
-def local_run(run_args, tmp_path_factory) -> Path:
+def first_frames(kitti_dataset) -> list[str]:
+    """``--frames`` of the first :data:`FRAMES` shared frames."""
+    return ["--frames", ",".join(kitti_dataset.frame_ids[:FRAMES])]
+
+
+@pytest.fixture(scope="module")
+def local_run(run_args, first_frames, tmp_path_factory) -> Path:
     out = tmp_path_factory.mktemp("local") / "run"
-    assert main([*run_args, "--out", str(out)]) == 0
-    assert len(RunFolder(out).frame_ids()) == 33
+    assert main([*run_args, *first_frames, "--out", str(out)]) == 0
+    assert len(RunFolder(out).frame_ids()) == FRAMES
     return out
 
 
@@ -84,10 +94,12 @@ def test_the_local_ray_instance_listens_on_loopback_only(local_ray):
     assert all(_is_loopback(a) for a in addresses), addresses
 
 
-def test_run_on_ray_writes_the_local_runs_files(local_ray, local_run, run_args, tmp_path, capsys):
+def test_run_on_ray_writes_the_local_runs_files(
+    local_ray, local_run, run_args, first_frames, tmp_path, capsys
+):
     out = tmp_path / "run"
-    assert main([*run_args, "--out", str(out), "--backend", "ray"]) == 0
-    assert "fused 33 frames" in capsys.readouterr().out
+    assert main([*run_args, *first_frames, "--out", str(out), "--backend", "ray"]) == 0
+    assert f"fused {FRAMES} frames" in capsys.readouterr().out
     assert files_of(out) == files_of(local_run)
 
 
@@ -113,7 +125,7 @@ def test_an_interrupted_run_on_ray_is_completed_by_a_rerun(
 ):
     """The driver, on the module's instance through --ray-address, gets Ctrl-C (SIGINT) after 4
     of 12 frames; the rerun does the rest, and every frame's files are the undisturbed run's."""
-    out, frame_ids = tmp_path / "run", kitti_dataset.frame_ids[:12]
+    out, frame_ids = tmp_path / "run", kitti_dataset.frame_ids[:FRAMES]
     address = local_ray.get_runtime_context().gcs_address
     env = {**os.environ, "PYTHONPATH": str(PROJECT_ROOT), "RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER": "0"}
     frames = ["--frames", ",".join(frame_ids), "--backend", "ray"]
@@ -123,6 +135,7 @@ def test_an_interrupted_run_on_ray_is_completed_by_a_rerun(
         env=env,
         stdout=subprocess.DEVNULL,
         stderr=subprocess.PIPE,
+        preexec_fn=sigint_as(signal.SIG_DFL),
     )
     _wait_until_done(out, frame_ids, 4, driver)
     driver.send_signal(signal.SIGINT)
@@ -170,7 +183,7 @@ def test_report_on_ray_writes_the_local_reports_files(local_ray, local_run, kitt
         return files
 
     local = report("local")
-    assert len([name for name in local if name.endswith(".html")]) > 33
+    assert len([name for name in local if name.endswith(".html")]) > FRAMES
     assert report("ray") == local
 
 

@@ -2,13 +2,14 @@
 resume, signals to the main process, a worker killed as the out-of-memory killer does.
 
 The commands run as child processes of the test (``python -m fusion_core.cli`` of this tree) on
-the 33 shared frames with empty camera detections and the clusters detector (conftest).
+the shared :data:`cli_processes.FAULT_FRAMES` with empty camera detections and the clusters detector (conftest).
 """
 
 from __future__ import annotations
 
 import json
 import os
+import signal
 import socket
 import subprocess
 import sys
@@ -17,6 +18,7 @@ from pathlib import Path
 
 import pytest
 from cli_processes import (
+    FAULT_FRAMES,
     INTERRUPTIONS,
     assert_gone,
     cli,
@@ -53,7 +55,7 @@ def frames_done(out: Path) -> int:
 
 @pytest.fixture(scope="module")
 def reference(shared_links, tmp_path_factory) -> dict[str, bytes]:
-    """The files of an uninterrupted 33-frame run with two workers."""
+    """The files of an uninterrupted run with two workers."""
     out = tmp_path_factory.mktemp("reference") / "out"
     assert main(run_args(shared_links, out, "--workers", "2")) == 0
     return files(out)
@@ -80,14 +82,33 @@ def test_an_interrupted_run_leaves_no_process_and_resumes_byte_identical(
         assert line.startswith(last_line)
         if target == "worker":
             assert " on frame 0000" in line and "run the same command again to resume" in line
-    assert frames_done(out) < 33
+    assert frames_done(out) < len(FAULT_FRAMES)
 
     # a writer killed mid-file leaves its temp file behind
-    (out / "fused" / ".000032.txt.k1ll3d.tmp").write_text("cut off")
+    (out / "fused" / f".{FAULT_FRAMES[-1]}.txt.k1ll3d.tmp").write_text("cut off")
     resumed = cli(run_args(shared_links, out, "--workers", "2"))
     assert resumed.returncode == 0, resumed.stderr
     assert not list(out.rglob("*.tmp"))
     assert files(out) == reference
+
+
+def test_a_run_started_with_sigint_ignored_goes_on_after_ctrl_c_and_stops_on_sigterm(
+    shared_links, tmp_path
+):
+    """As from a background job of a script: SIGINT stays ignored, SIGTERM still stops it."""
+    out = tmp_path / "out"
+    log = tmp_path / "log.txt"
+    process = start(run_args(shared_links, out, "--workers", "2"), log, sigint=signal.SIG_IGN)
+    wait_until(lambda: frames_done(out) >= 1, process)
+    family = descendants(process.pid)
+    process.send_signal(signal.SIGINT)
+    done = frames_done(out)
+    wait_until(lambda: frames_done(out) > done, process)  # it goes on
+    process.send_signal(signal.SIGTERM)
+    assert process.wait(timeout=60) == 128 + signal.SIGTERM
+    assert_gone(family)
+    assert log.read_text().rstrip("\n").split("\n")[-1] == "fusion-review: terminated"
+    assert frames_done(out) < len(FAULT_FRAMES)
 
 
 def test_a_run_of_another_setup_is_refused_while_one_writes_the_folder(
@@ -108,7 +129,7 @@ def test_a_run_of_another_setup_is_refused_while_one_writes_the_folder(
     manifest = run.manifest()
     assert manifest["config"]["matching"]["match_distance_m"] == 2.5
     assert manifest["config"]["decisions"]["rescue"] is True
-    assert all(run.frame_done(i) for i in manifest["frame_ids"]) and len(run.frame_ids()) == 33
+    assert all(run.frame_done(i) for i in manifest["frame_ids"]) and len(run.frame_ids()) == len(FAULT_FRAMES)
     assert not run.lock_path.exists()
 
 
@@ -121,7 +142,7 @@ def test_a_run_of_the_same_setup_waits_for_the_one_writing(shared_links, tmp_pat
     assert first.wait(timeout=60) == 0
     assert "waiting for the run of the same setup by " in captured.err
     assert f"(pid {first.pid})" in captured.err
-    assert "fused 0 frames" in captured.out and "(33 already done)" in captured.out
+    assert "fused 0 frames" in captured.out and f"({len(FAULT_FRAMES)} already done)" in captured.out
 
 
 @pytest.mark.parametrize("pid", ["ended", "reused"])
