@@ -12,6 +12,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 import pytest
+from waiting import TIMEOUT_S
 
 PROJECT_ROOT = Path(__file__).resolve().parents[1]
 #: the child processes import this tree's fusion_core
@@ -57,7 +58,7 @@ def start(args: list[str], log: Path, sigint=signal.SIG_DFL) -> subprocess.Popen
         )
 
 
-def wait_until(condition, process: subprocess.Popen, timeout_s: float = 120.0) -> None:
+def wait_until(condition, process: subprocess.Popen, timeout_s: float = TIMEOUT_S) -> None:
     deadline = time.monotonic() + timeout_s
     while not condition():
         assert process.poll() is None, "the command ended before the moment to interrupt it"
@@ -105,7 +106,7 @@ def assert_gone(pids: list[int]) -> None:
     assert not [p for p in pids if alive(p)], f"still running {PROCESSES_GONE_S} s later"
 
 
-def cli(args: list[str], timeout_s: float = 300.0) -> subprocess.CompletedProcess:
+def cli(args: list[str], timeout_s: float = TIMEOUT_S) -> subprocess.CompletedProcess:
     """The CLI with ``args`` as a child process, waited for; its output captured."""
     return subprocess.run(
         [sys.executable, "-m", "fusion_core.cli", *args],

@@ -6,6 +6,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from PySide6.QtCore import Qt
+from waiting import TIMEOUT_S
 
 from fusion_core.cli import main
 from fusion_core.model import Rule
@@ -14,7 +15,7 @@ from reviewer.object_table import ID_ROLE
 
 PROJECT_ROOT = Path(__file__).resolve().parents[1]
 FRAMES = ("000008", "000010")
-SETTLE_MS = 120_000
+SETTLE_MS = int(TIMEOUT_S * 1000)
 
 
 def make_run(kitti_root: Path, models_dir: Path, out: Path, *options: str) -> Path:

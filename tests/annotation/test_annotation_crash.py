@@ -11,6 +11,7 @@ import textwrap
 from pathlib import Path
 
 import pytest
+from waiting import TIMEOUT_S
 
 from fusion_core.annotation import operations as ops
 from fusion_core.annotation.labels import ReviewState
@@ -63,7 +64,7 @@ def _child(run, mode: str) -> subprocess.Popen:
 
 def _kill(process: subprocess.Popen) -> None:
     process.send_signal(signal.SIGKILL)
-    process.wait(timeout=30)  # reaped: its pid is gone
+    process.wait(timeout=TIMEOUT_S)  # reaped: its pid is gone
 
 
 def test_a_process_killed_while_saving_leaves_the_previous_file(run_copy):
@@ -107,6 +108,6 @@ def test_a_frame_locked_by_a_live_process_is_refused_write_access(run_copy, caps
     finally:
         process.stdin.write("\n\n")
         process.stdin.flush()
-        process.wait(timeout=30)
+        process.wait(timeout=TIMEOUT_S)
     assert process.returncode == 0
     assert not review_path(run_copy, FRAME).with_suffix(".lock").exists()  # released on close

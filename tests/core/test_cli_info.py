@@ -10,6 +10,7 @@ from collections import Counter
 import cv2
 import numpy as np
 import pytest
+from waiting import TIMEOUT_S
 
 from fusion_core.cli import main
 from fusion_core.cli.info import DEEP_CHECK, HEADER_CHECK
@@ -130,7 +131,7 @@ def test_bad_input_is_one_line_and_a_nonzero_exit(broken_dataset):
         [sys.executable, "-c", RUN_CLI, "info", str(root)],
         capture_output=True,
         text=True,
-        timeout=60,
+        timeout=TIMEOUT_S,
     )
     assert result.returncode != 0
     assert result.stdout == ""

@@ -23,6 +23,7 @@ from urllib.parse import unquote, urlparse
 import cv2
 import numpy as np
 import pytest
+from waiting import TIMEOUT_S
 
 from fusion_core.cli import main
 from fusion_core.evaluation import frame_overlaps
@@ -338,7 +339,7 @@ def _chromium_dom(page: Path) -> str:
             ],
             capture_output=True,
             text=True,
-            timeout=60,
+            timeout=TIMEOUT_S,
             check=False,
         )
     assert done.returncode == 0, done.stderr[-2000:]

@@ -2,8 +2,8 @@
 main process and a worker killed during ``report --workers 2``, concurrent reports into one
 folder.
 
-The report is of a ``fusion-review run`` of the shared :data:`cli_processes.FAULT_FRAMES` (empty camera detections, the
-clusters detector), against their labels, without the 3D view.
+The report is of a ``fusion-review run`` of the shared :data:`cli_processes.FAULT_FRAMES`
+(empty camera detections, the clusters detector), against their labels, without the 3D view.
 """
 
 from __future__ import annotations
@@ -24,6 +24,7 @@ from cli_processes import (
     start,
     wait_until,
 )
+from waiting import TIMEOUT_S
 
 from fusion_core.cli import main
 from fusion_core.report import layout
@@ -73,7 +74,7 @@ def test_an_interrupted_report_leaves_no_process_and_resumes_byte_identical(
     workers = [pid for pid in family if is_worker(pid)]
     assert len(workers) == 2
     os.kill(process.pid if target == "main" else workers[0], signum)
-    assert process.wait(timeout=60) == status
+    assert process.wait(timeout=TIMEOUT_S) == status
     assert_gone(family)
     text = log.read_text()
     assert "Traceback" not in text
@@ -124,5 +125,5 @@ def test_a_report_of_another_setup_is_refused_while_one_writes_the_folder(
     error = capsys.readouterr().err
     assert error.count("\n") == 1 and f"(pid {first.pid})" in error
     assert error.startswith(f"fusion-review: error: {out / layout.LOCK}: ")
-    assert first.wait(timeout=300) == 0
+    assert first.wait(timeout=TIMEOUT_S) == 0
     assert not (out / layout.LOCK).exists()

@@ -24,6 +24,7 @@ from reviewer_window import (
     open_window,
     settle,
 )
+from waiting import TIMEOUT_S
 
 from fusion_core.geometry import rect_to_image
 from fusion_core.model import Rule
@@ -194,7 +195,7 @@ def test_screenshot_mode_saves_the_window_and_exits(kitti_root, run_dir, tmp_pat
         "--screenshot",
         str(png),
     ]
-    done = subprocess.run(command, env=env, capture_output=True, text=True, timeout=300)
+    done = subprocess.run(command, env=env, capture_output=True, text=True, timeout=TIMEOUT_S)
     assert done.returncode == 0, done.stderr
     image = cv2.imread(str(png))
     assert image is not None and image.shape[0] >= 600 and image.shape[1] >= 1000

@@ -1,5 +1,6 @@
 """``run`` and ``report`` with ``--backend ray``: the local backend's files, byte for byte, on
-the first :data:`FRAMES` shared frames; a frame that fails, a killed worker, an interrupted driver; Ray missing.
+the first :data:`FRAMES` shared frames; a frame that fails, a killed worker, an interrupted
+driver; Ray missing.
 
 One Ray instance (2 CPUs, loopback only) serves the module; ``-m "not ray"`` leaves it out.
 """
@@ -19,6 +20,7 @@ from pathlib import Path
 
 import pytest
 from cli_processes import descendants, sigint_as
+from waiting import TIMEOUT_S
 
 from fusion_core.cli import main
 from fusion_core.runs import RunFolder
@@ -139,7 +141,7 @@ def test_an_interrupted_run_on_ray_is_completed_by_a_rerun(
     )
     _wait_until_done(out, frame_ids, 4, driver)
     driver.send_signal(signal.SIGINT)
-    _, stderr = driver.communicate(timeout=60)
+    _, stderr = driver.communicate(timeout=TIMEOUT_S)
     assert driver.returncode == 130, stderr.decode()
     assert 4 <= _done_frames(out, frame_ids) < 12
     assert main([*run_args, "--out", str(out), *frames]) == 0
@@ -216,7 +218,7 @@ def _done_frames(out: Path, frame_ids) -> int:
     return sum(folder.frame_done(frame_id) for frame_id in frame_ids)
 
 
-def _wait_until_done(out: Path, frame_ids, count: int, process=None, timeout_s=300.0) -> None:
+def _wait_until_done(out: Path, frame_ids, count: int, process=None, timeout_s=TIMEOUT_S) -> None:
     deadline = time.monotonic() + timeout_s
     while _done_frames(out, frame_ids) < count:
         assert process is None or process.poll() is None, "the run ended before it was stopped"

@@ -2,7 +2,8 @@
 resume, signals to the main process, a worker killed as the out-of-memory killer does.
 
 The commands run as child processes of the test (``python -m fusion_core.cli`` of this tree) on
-the shared :data:`cli_processes.FAULT_FRAMES` with empty camera detections and the clusters detector (conftest).
+the shared :data:`cli_processes.FAULT_FRAMES` with empty camera detections and the clusters
+detector (conftest).
 """
 
 from __future__ import annotations
@@ -28,6 +29,7 @@ from cli_processes import (
     start,
     wait_until,
 )
+from waiting import TIMEOUT_S
 
 from fusion_core.cli import main
 from fusion_core.lockfile import LockHolder
@@ -73,7 +75,7 @@ def test_an_interrupted_run_leaves_no_process_and_resumes_byte_identical(
     workers = [pid for pid in family if is_worker(pid)]
     assert len(workers) == 2
     os.kill(process.pid if target == "main" else workers[0], signum)
-    assert process.wait(timeout=60) == status
+    assert process.wait(timeout=TIMEOUT_S) == status
     assert_gone(family)
     text = log.read_text()
     assert "Traceback" not in text
@@ -105,7 +107,7 @@ def test_a_run_started_with_sigint_ignored_goes_on_after_ctrl_c_and_stops_on_sig
     done = frames_done(out)
     wait_until(lambda: frames_done(out) > done, process)  # it goes on
     process.send_signal(signal.SIGTERM)
-    assert process.wait(timeout=60) == 128 + signal.SIGTERM
+    assert process.wait(timeout=TIMEOUT_S) == 128 + signal.SIGTERM
     assert_gone(family)
     assert log.read_text().rstrip("\n").split("\n")[-1] == "fusion-review: terminated"
     assert frames_done(out) < len(FAULT_FRAMES)
@@ -124,12 +126,13 @@ def test_a_run_of_another_setup_is_refused_while_one_writes_the_folder(
     assert error.count("\n") == 1
     assert error.startswith(f"fusion-review: error: {RunFolder(out).lock_path}: ")
     assert f"(pid {first.pid})" in error and "another setup" in error
-    assert first.wait(timeout=120) == 0
+    assert first.wait(timeout=TIMEOUT_S) == 0
     run = RunFolder(out)
     manifest = run.manifest()
     assert manifest["config"]["matching"]["match_distance_m"] == 2.5
     assert manifest["config"]["decisions"]["rescue"] is True
-    assert all(run.frame_done(i) for i in manifest["frame_ids"]) and len(run.frame_ids()) == len(FAULT_FRAMES)
+    assert all(run.frame_done(i) for i in manifest["frame_ids"])
+    assert len(run.frame_ids()) == len(FAULT_FRAMES)
     assert not run.lock_path.exists()
 
 
@@ -139,10 +142,11 @@ def test_a_run_of_the_same_setup_waits_for_the_one_writing(shared_links, tmp_pat
     wait_until(lambda: frames_done(out) >= 1, first)
     assert main(run_args(shared_links, out)) == 0
     captured = capsys.readouterr()
-    assert first.wait(timeout=60) == 0
+    assert first.wait(timeout=TIMEOUT_S) == 0
     assert "waiting for the run of the same setup by " in captured.err
     assert f"(pid {first.pid})" in captured.err
-    assert "fused 0 frames" in captured.out and f"({len(FAULT_FRAMES)} already done)" in captured.out
+    assert "fused 0 frames" in captured.out
+    assert f"({len(FAULT_FRAMES)} already done)" in captured.out
 
 
 @pytest.mark.parametrize("pid", ["ended", "reused"])
