@@ -24,7 +24,7 @@ PACKAGE_DIR = PROJECT_ROOT / "fusion_core"
 #: (a run folder: sources → fuse → write); evaluation and render; fusion and sources side by
 #: side over the point-cloud layer; kitti, config and the data model; errors at the bottom.
 LAYERS: dict[str, set[str]] = {
-    "fusion_core.cli": {"fusion_core.report", "fusion_core.annotation"},
+    "fusion_core.cli": {"fusion_core.report", "fusion_core.annotation", "fusion_core.tracking"},
     "fusion_core.report": {
         "fusion_core.annotation",
         "fusion_core.lint",
@@ -52,6 +52,7 @@ LAYERS: dict[str, set[str]] = {
         "fusion_core.cpus",
     },
     "fusion_core.pointcloud": {"fusion_core.model", "fusion_core.settings"},
+    "fusion_core.tracking": {"fusion_core.model", "fusion_core.settings"},
     "fusion_core.samples": {"fusion_core.kitti"},
     "fusion_core.classes": {"fusion_core.model"},
     "fusion_core.kitti": {"fusion_core.model", "fusion_core.io_utils"},

@@ -1,0 +1,12 @@
+"""Tracks over a sequence, Qt-free: :func:`track` gives every box of consecutive frames a track
+id stable across them, in a world frame where the ego vehicle's motion is removed.
+
+``config`` (:class:`TrackerConfig`, its defaults argued from the sensors), ``world`` (rect ↔
+tracking frame), ``kalman`` (the constant-velocity filter over all tracks at once),
+``tracker`` (association, life cycle, :class:`Track` and :class:`TrackSet`).
+"""
+
+from fusion_core.tracking.config import TrackerConfig
+from fusion_core.tracking.tracker import DETECTED, NO_TRACK, Track, TrackSet, track
+
+__all__ = ["DETECTED", "NO_TRACK", "Track", "TrackSet", "TrackerConfig", "track"]
