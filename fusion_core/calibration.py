@@ -17,7 +17,8 @@ class Calibration:
 
     ``P0``..``P3``: (3, 4) projection matrices of the four cameras, rect → image.
     ``R0_rect``: (3, 3) rectifying rotation of the reference camera.
-    ``Tr_velo_to_cam``: (3, 4) velo → reference camera. ``Tr_imu_to_velo``: (3, 4) IMU → velo.
+    ``Tr_velo_to_cam``: (3, 4) velo → reference camera. ``Tr_imu_to_velo``: (3, 4) IMU → velo,
+    None where the calib has none (the odometry benchmark's).
     """
 
     P0: np.ndarray
@@ -26,7 +27,7 @@ class Calibration:
     P3: np.ndarray
     R0_rect: np.ndarray
     Tr_velo_to_cam: np.ndarray
-    Tr_imu_to_velo: np.ndarray
+    Tr_imu_to_velo: np.ndarray | None = None
 
     @property
     def velo_to_rect(self) -> np.ndarray:

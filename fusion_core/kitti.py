@@ -1,4 +1,4 @@
-"""KITTI 3D object files: calib, velodyne scans, image_2, label_2 / result files, and datasets.
+"""KITTI files: calib, velodyne scans, images, label_2 / result and tracking files, and datasets.
 
 File formats as read here are described in docs/formats.md. Every reader raises a subclass of
 :class:`~fusion_core.errors.InputFileError` naming the file (and line, key or field) on bad input.
@@ -12,7 +12,8 @@ import os
 import stat
 import struct
 from collections.abc import Iterator
-from functools import partial
+from dataclasses import dataclass, replace
+from functools import cached_property, partial
 from pathlib import Path
 
 import cv2
@@ -26,7 +27,24 @@ from fusion_core.errors import (
     PointCloudError,
 )
 from fusion_core.io_utils import atomic_write_text
+from fusion_core.kitti_layouts import (
+    Layout,
+    ObjectLayout,
+    OdometryLayout,
+    TrackingLayout,
+    find_layout,
+)
+from fusion_core.kitti_layouts import frame_ids_in as frame_ids_in
+from fusion_core.kitti_layouts import is_frame_id as is_frame_id
 from fusion_core.model import Boxes3D, Calibration, Frame
+from fusion_core.poses import (
+    EgoPoses,
+    poses_from_odometry,
+    poses_from_oxts,
+    read_odometry_poses,
+    read_oxts,
+    read_times,
+)
 
 logger = logging.getLogger(__name__)
 
@@ -45,7 +63,11 @@ CALIB_ALIASES = {
     "R_rect": "R0_rect",
     "Tr_velo_cam": "Tr_velo_to_cam",
     "Tr_imu_velo": "Tr_imu_to_velo",
+    "Tr": "Tr_velo_to_cam",
 }
+#: The odometry calib's key for velo → rectified camera 0: a file that spells it so has no
+#: R0_rect (the identity) and no Tr_imu_to_velo (the odometry benchmark has no IMU).
+ODOMETRY_VELO_KEY = "Tr"
 
 #: The columns of a label_2 / result line; the 16th (score) is optional in labels.
 LABEL_FIELDS = (
@@ -78,16 +100,27 @@ PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 def read_calib(path: str | Path) -> Calibration:
     """Read a KITTI calib file (``KEY: v1 v2 ...`` lines) into a :class:`Calibration`.
 
-    Accepts CRLF line ends, blank lines and the aliases in :data:`CALIB_ALIASES`; extra keys are
-    ignored. Raises :class:`CalibrationError` for a missing key, a wrong count, a non-number or a
-    non-finite value (NaN, inf).
+    Reads the object benchmark's calib, the tracking devkit's (``R_rect``, ``Tr_velo_cam``,
+    ``Tr_imu_velo`` with no colon) and the odometry benchmark's (``Tr:``, see
+    :data:`ODOMETRY_VELO_KEY`). Accepts CRLF line ends, blank lines and the aliases in
+    :data:`CALIB_ALIASES`; extra keys are ignored. Raises :class:`CalibrationError` for a
+    missing key, a wrong count, a non-number or a non-finite value (NaN, inf).
     """
     path = Path(path)
-    values: dict[str, np.ndarray] = {}
+    values: dict[str, np.ndarray | None] = {}
+    odometry = False
     for number, line in enumerate(_read_lines(path, CalibrationError), start=1):
-        key, sep, rest = line.partition(":")
-        key = CALIB_ALIASES.get(key.strip(), key.strip())
-        if not sep or key not in CALIB_SIZES:
+        words = line.split(None, 1)
+        if not words:
+            continue
+        if ":" in words[0]:
+            key, _, rest = line.partition(":")
+            key = key.strip()
+        else:  # the tracking devkit's R_rect, Tr_velo_cam, Tr_imu_velo have no colon
+            key, rest = words[0], words[1] if len(words) > 1 else ""
+        odometry = odometry or key == ODOMETRY_VELO_KEY
+        key = CALIB_ALIASES.get(key, key)
+        if key not in CALIB_SIZES:
             continue
         texts = rest.split()
         try:
@@ -103,11 +136,17 @@ def read_calib(path: str | Path) -> Calibration:
             bad = texts[int(np.flatnonzero(~np.isfinite(row))[0])]
             raise CalibrationError(path, f"{key}: expected finite numbers, got {bad!r}", number)
         values[key] = row
+    if odometry:
+        values.setdefault("R0_rect", np.eye(3).ravel())
+        values.setdefault("Tr_imu_to_velo", None)
     for key, size in CALIB_SIZES.items():
         if key not in values:
             raise CalibrationError(path, f"missing key {key} ({size} values expected)")
     return Calibration(
-        **{key: row.reshape(3, 3 if key == "R0_rect" else 4) for key, row in values.items()}
+        **{
+            key: None if row is None else row.reshape(3, 3 if key == "R0_rect" else 4)
+            for key, row in values.items()
+        }
     )
 
 
@@ -228,17 +267,6 @@ def write_results(path: str | Path, boxes: Boxes3D) -> Path:
     return atomic_write_text(path, format_kitti_lines(boxes, with_score=True))
 
 
-def is_frame_id(text: str) -> bool:
-    """Whether ``text`` is a frame id: ASCII digits (``000134``)."""
-    return text.isascii() and text.isdigit()
-
-
-def frame_ids_in(folder: str | Path, suffix: str) -> list[str]:
-    """The sorted ids of the frame files ``folder/NNNNNN{suffix}`` (``suffix`` such as ".txt");
-    other files, such as a ``readme.txt``, are not frames."""
-    return sorted(p.stem for p in Path(folder).glob(f"*{suffix}") if is_frame_id(p.stem))
-
-
 def read_split(path: str | Path) -> list[str]:
     """The frame ids listed in an ImageSets split file, one per line; :class:`DatasetError`
     naming the line for one that is not a frame id or that repeats an earlier one."""
@@ -259,14 +287,88 @@ def read_split(path: str | Path) -> list[str]:
     return list(lines)
 
 
-class KittiDataset:
-    """KITTI frames on disk: ``root/training/{image_2,velodyne,calib,label_2}`` + ``ImageSets``.
+@dataclass(frozen=True, slots=True, eq=False)
+class SequenceBoxes:
+    """The boxes of a tracking file (``label_02/SSSS.txt`` or tracking results), a line each.
 
-    ``root`` may also be such a data folder itself (e.g. ``reduced/training``). The available
-    frames are the scans in ``velodyne/`` (the calib files where there is no ``velodyne/``).
-    ``split`` (a name in ``ImageSets/`` such as "val", or a split file path) restricts them;
-    ids it lists that are not on disk are in :attr:`missing_ids`. ``labels_dir`` replaces the
-    data folder's ``label_2/`` (e.g. the full-split ``labels_full/label_2``).
+    ``frame_index``: (N,) int64 the frame of each box; ``track_id``: (N,) int64 its track
+    (-1: none, as DontCare rows and detections have); ``boxes``: the N boxes (rect frame of
+    their frame). Tracking truncation levels 0, 1, 2 (not, partly, fully truncated) read as
+    the object format's fractions 0.0, 0.5, 1.0.
+    """
+
+    frame_index: np.ndarray
+    track_id: np.ndarray
+    boxes: Boxes3D
+
+    def __len__(self) -> int:
+        return len(self.frame_index)
+
+    def frame(self, index: int) -> tuple[Boxes3D, np.ndarray]:
+        """The boxes of frame ``index`` (none if it has no line) and their (M,) track ids."""
+        rows = np.flatnonzero(self.frame_index == index)
+        return self.boxes[rows], self.track_id[rows]
+
+    def tracks(self) -> np.ndarray:
+        """The track ids (≥ 0), sorted."""
+        return np.unique(self.track_id[self.track_id >= 0])
+
+
+def read_tracking_file(path: str | Path) -> SequenceBoxes:
+    """Read a tracking label or result file: ``frame track_id`` then the label_2 columns, and a
+    score in result files (17 or 18 fields a line; score 1.0 where absent).
+    :class:`LabelError` naming the line and field of a bad value."""
+    path = Path(path)
+    frames, tracks, names, rows = [], [], [], []
+    for number, line in enumerate(_read_lines(path, LabelError), start=1):
+        parts = line.split()
+        if not parts:
+            continue
+        if len(parts) not in (17, 18):
+            raise LabelError(
+                path,
+                f"expected 17 or 18 fields (frame, track_id, label_2 columns), got {len(parts)}",
+                number,
+            )
+        for index, field in enumerate(("frame", "track_id")):
+            if not (parts[index].lstrip("-").isdigit()):
+                raise LabelError(
+                    path,
+                    f"field {index + 1} ({field}): expected an integer, got {parts[index]!r}",
+                    number,
+                )
+        frames.append(int(parts[0]))
+        tracks.append(int(parts[1]))
+        names.append(parts[2])
+        rows.append(_box_row(parts[2:], path, number, first_field=3))
+    if not rows:
+        return SequenceBoxes(np.zeros(0, np.int64), np.zeros(0, np.int64), Boxes3D.empty())
+    boxes = _boxes_of(names, rows)
+    level = boxes.truncated
+    truncated = np.where(np.isin(level, (0.0, 1.0, 2.0)), level / 2.0, level)
+    return SequenceBoxes(
+        np.asarray(frames, np.int64),
+        np.asarray(tracks, np.int64),
+        replace(boxes, truncated=truncated),
+    )
+
+
+class KittiDataset:
+    """KITTI frames on disk, in the object, tracking or odometry layout (told by the folders:
+    :func:`~fusion_core.kitti_layouts.find_layout`).
+
+    Object layout: ``root/training/{image_2,velodyne,calib,label_2}`` + ``ImageSets``; ``root``
+    may also be such a data folder itself (e.g. ``reduced/training``). The available frames are
+    the scans in ``velodyne/`` (the calib files where there is no ``velodyne/``). ``split`` (a
+    name in ``ImageSets/`` such as "val", or a split file path) restricts them; ids it lists
+    that are not on disk are in :attr:`missing_ids`. ``labels_dir`` replaces the data folder's
+    ``label_2/`` (e.g. the full-split ``labels_full/label_2``).
+
+    Tracking and odometry layouts: one ``sequence`` of the root (its only one when None); a
+    frame id is the frame's index in the sequence, six digits (``000031``), and the frames are
+    the sequence's scans. :meth:`labels` and :meth:`track_ids` read ``label_02/SSSS.txt`` (a
+    tracking root; an odometry root has no labels), :meth:`ego_poses` the oxts packets or the
+    odometry poses.
     """
 
     def __init__(
@@ -274,15 +376,21 @@ class KittiDataset:
         root: str | Path,
         split: str | Path | None = None,
         labels_dir: str | Path | None = None,
+        sequence: str | int | None = None,
     ):
         self.root = Path(root)
-        self.data_dir = self.root / "training" if (self.root / "training").is_dir() else self.root
-        if not (self.data_dir / "calib").is_dir():
+        self.layout: Layout = find_layout(self.root, sequence)
+        #: the sequence (``"0001"``, ``"04"``); None for the object layout
+        self.sequence: str | None = self.layout.sequence
+        if self.sequence is not None and (split is not None or labels_dir is not None):
+            given = "split" if split is not None else "labels_dir"
             raise DatasetError(
-                f"{self.root}: not a KITTI dataset (expected training/calib/ or calib/ in it)"
+                f"{self.root}: {given} applies to the object layout, not to a "
+                f"{self.layout.kind} sequence"
             )
+        self.data_dir = getattr(self.layout, "data_dir", self.root)
         self.labels_dir = Path(labels_dir) if labels_dir is not None else self.data_dir / "label_2"
-        self.available_ids = self._scan_ids()
+        self.available_ids = self.layout.frame_ids()
         self.split_path = None if split is None else self._split_path(split)
         if self.split_path is None:
             self.frame_ids = list(self.available_ids)
@@ -301,34 +409,75 @@ class KittiDataset:
         return {} if folder is None else {p.stem: p for p in sorted(folder.glob("*.txt"))}
 
     def image_path(self, frame_id: str) -> Path:
-        return self.data_dir / "image_2" / f"{frame_id}.png"
+        return self.layout.image_path(frame_id)
 
     def velodyne_path(self, frame_id: str) -> Path:
-        return self.data_dir / "velodyne" / f"{frame_id}.bin"
+        return self.layout.velodyne_path(frame_id)
 
     def calib_path(self, frame_id: str) -> Path:
-        return self.data_dir / "calib" / f"{frame_id}.txt"
+        return self.layout.calib_path(frame_id)
 
     def label_path(self, frame_id: str) -> Path:
+        """The file holding the frame's labels: ``label_2/NNNNNN.txt``, or a tracking
+        sequence's ``label_02/SSSS.txt`` (every frame's)."""
+        if isinstance(self.layout, TrackingLayout):
+            return self.layout.labels_path
         return self.labels_dir / f"{frame_id}.txt"
 
     def frame(self, frame_id: str) -> Frame:
-        """The frame with this id; the calib is read now, image and scan on first access."""
+        """The frame with this id; the calib is read now (once a sequence), image and scan on
+        first access."""
         frame_id = self._check(frame_id)
+        if isinstance(self.layout, ObjectLayout):
+            calib = read_calib(self.calib_path(frame_id))
+        else:
+            calib = self._sequence_calib
         return Frame(
             frame_id,
-            read_calib(self.calib_path(frame_id)),
+            calib,
             partial(read_image, self.image_path(frame_id)),
             partial(read_velodyne, self.velodyne_path(frame_id)),
             partial(read_image_shape, self.image_path(frame_id)),
+            self.sequence,
         )
 
     def has_labels(self, frame_id: str) -> bool:
+        if isinstance(self.layout, OdometryLayout):
+            self._check(frame_id)
+            return False
         return self.label_path(self._check(frame_id)).is_file()
 
     def labels(self, frame_id: str) -> Boxes3D:
         """The frame's ground truth, DontCare rows included."""
-        return read_label(self.label_path(self._check(frame_id)))
+        frame_id = self._check(frame_id)
+        if isinstance(self.layout, ObjectLayout):
+            return read_label(self.label_path(frame_id))
+        return self.sequence_labels.frame(int(frame_id))[0]
+
+    def track_ids(self, frame_id: str) -> np.ndarray:
+        """(N,) int64 the track id of each of :meth:`labels` (-1 for DontCare); a tracking
+        sequence's only."""
+        return self.sequence_labels.frame(int(self._check(frame_id)))[1]
+
+    @cached_property
+    def sequence_labels(self) -> SequenceBoxes:
+        """Every labelled box of the sequence with its frame and track (``label_02/SSSS.txt``);
+        :class:`DatasetError` for an object or odometry dataset."""
+        if not isinstance(self.layout, TrackingLayout):
+            raise DatasetError(
+                f"{self.root}: a {self.layout.kind} dataset has no tracking labels (label_02)"
+            )
+        return read_tracking_file(self.layout.labels_path)
+
+    def frame_index(self, frame_id: str) -> int:
+        """The frame's index in its sequence (``"000031"`` → 31)."""
+        return int(self._check(frame_id))
+
+    def ego_poses(self) -> EgoPoses | None:
+        """The sequence's ego poses (:mod:`fusion_core.poses`): from ``oxts/SSSS.txt`` and the
+        calib's ``Tr_imu_to_velo`` (tracking) or ``poses/SS.txt``, ``times.txt`` and ``Tr``
+        (odometry); None where the files are absent or the dataset is of the object layout."""
+        return self._ego_poses
 
     def __len__(self) -> int:
         return len(self.frame_ids)
@@ -341,20 +490,34 @@ class KittiDataset:
 
     def __repr__(self) -> str:
         split = "" if self.split_path is None else f", split={str(self.split_path)!r}"
-        return f"KittiDataset({str(self.root)!r}{split}, {len(self)} frames)"
+        sequence = "" if self.sequence is None else f", sequence={self.sequence!r}"
+        return f"KittiDataset({str(self.root)!r}{sequence}{split}, {len(self)} frames)"
+
+    @cached_property
+    def _sequence_calib(self) -> Calibration:
+        return read_calib(self.layout.calib_path())
+
+    @cached_property
+    def _ego_poses(self) -> EgoPoses | None:
+        layout = self.layout
+        if isinstance(layout, TrackingLayout) and layout.oxts_path.is_file():
+            imu_to_velo = self._sequence_calib.Tr_imu_to_velo
+            return poses_from_oxts(read_oxts(layout.oxts_path), imu_to_velo)
+        if isinstance(layout, OdometryLayout) and layout.poses_path.is_file():
+            times = read_times(layout.times_path) if layout.times_path.is_file() else None
+            return poses_from_odometry(
+                read_odometry_poses(layout.poses_path), self._sequence_calib.Tr_velo_to_cam, times
+            )
+        return None
 
     def _check(self, frame_id: str | int) -> str:
         frame_id = f"{frame_id:06d}" if isinstance(frame_id, int) else str(frame_id)
         if frame_id not in self._frame_set:
             where = "" if self.split_path is None else f" (split {self.split_path})"
+            if self.sequence is not None:
+                where = f" (sequence {self.sequence})"
             raise DatasetError(f"{self.root}: frame {frame_id!r} is not in the dataset{where}")
         return frame_id
-
-    def _scan_ids(self) -> list[str]:
-        velodyne = self.data_dir / "velodyne"
-        if velodyne.is_dir():
-            return frame_ids_in(velodyne, ".bin")
-        return frame_ids_in(self.data_dir / "calib", ".txt")
 
     def _imagesets_dir(self) -> Path | None:
         for folder in (self.root / "ImageSets", self.data_dir.parent / "ImageSets"):
@@ -379,7 +542,7 @@ class KittiDataset:
 
 def _read_boxes(path: Path, uniform: bool) -> Boxes3D:
     """The boxes of a label_2 / result file; ``uniform``: every line has the first line's count."""
-    names, numbers = [], []
+    names, rows = [], []
     first: tuple[int, int] | None = None  # (line number, field count) of the first line
     for number, line in enumerate(_read_lines(path, LabelError), start=1):
         parts = line.split()
@@ -395,28 +558,40 @@ def _read_boxes(path: Path, uniform: bool) -> Boxes3D:
                 "(a result file has a score on every line or on none)",
                 number,
             )
-        row = [1.0] * 16
-        for index, text in enumerate(parts[1:], start=1):
-            try:
-                row[index] = float(text)
-            except ValueError:
-                row[index] = math.nan
-            if not math.isfinite(row[index]):
-                raise LabelError(
-                    path,
-                    f"field {index + 1} ({LABEL_FIELDS[index]}): expected a finite number, "
-                    f"got {text!r}",
-                    number,
-                )
-        if not row[2].is_integer():
-            raise LabelError(
-                path, f"field 3 (occluded): expected an integer, got {parts[2]!r}", number
-            )
         names.append(parts[0])
-        numbers.append(row)
+        rows.append(_box_row(parts, path, number))
+    return _boxes_of(names, rows)
+
+
+def _box_row(parts: list[str], path: Path, number: int, first_field: int = 1) -> list[float]:
+    """The 16 numbers of label_2 fields ``parts`` (type first; score 1.0 when absent);
+    :class:`LabelError` naming field ``first_field + i`` of the line for a bad one."""
+    row = [1.0] * 16
+    for index, text in enumerate(parts[1:], start=1):
+        try:
+            row[index] = float(text)
+        except ValueError:
+            row[index] = math.nan
+        if not math.isfinite(row[index]):
+            raise LabelError(
+                path,
+                f"field {index + first_field} ({LABEL_FIELDS[index]}): expected a finite "
+                f"number, got {text!r}",
+                number,
+            )
+    if not row[2].is_integer():
+        raise LabelError(
+            path,
+            f"field {2 + first_field} (occluded): expected an integer, got {parts[2]!r}",
+            number,
+        )
+    return row
+
+
+def _boxes_of(names: list[str], rows: list[list[float]]) -> Boxes3D:
     if not names:
         return Boxes3D.empty()
-    table = np.array(numbers, np.float64)
+    table = np.array(rows, np.float64)
     return Boxes3D.create(
         class_name=names,
         location=table[:, 11:14],

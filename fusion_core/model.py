@@ -34,6 +34,9 @@ KITTI_CLASSES = ("Car", "Pedestrian", "Cyclist")
 class Frame:
     """One KITTI frame: an id, its calibration, and lazily loaded image and scan.
 
+    ``sequence`` names the frame's sequence (tracking ``"0001"``, odometry ``"04"``); its
+    ``frame_id`` is then its index in the sequence, six digits. None for an object frame.
+
     ``image`` is (H, W, 3) uint8 BGR (OpenCV order); ``points_velo`` is (N, 4) float32
     (x, y, z, reflectance) in the velo frame, memory-mapped when read from a file. Both are
     loaded on first access and kept; so is :attr:`projected`, computed once per frame.
@@ -44,6 +47,7 @@ class Frame:
     load_image: Callable[[], np.ndarray] = field(repr=False)
     load_points: Callable[[], np.ndarray] = field(repr=False)
     load_image_shape: Callable[[], tuple[int, int]] | None = field(default=None, repr=False)
+    sequence: str | None = None
 
     @classmethod
     def from_arrays(

@@ -68,6 +68,18 @@ def kitti_dataset(kitti_root) -> KittiDataset:
 
 
 @pytest.fixture(scope="session")
+def tracking_dataset(shared_root) -> KittiDataset:
+    """kitti_tracking: tracking training sequence 0001, frames 31–50, with label_02 and oxts."""
+    return KittiDataset(shared_root / "kitti_tracking")
+
+
+@pytest.fixture(scope="session")
+def odometry_dataset(shared_root) -> KittiDataset:
+    """kitti_odometry: odometry sequence 04, frames 0–30, with poses and times, no labels."""
+    return KittiDataset(shared_root / "kitti_odometry")
+
+
+@pytest.fixture(scope="session")
 def reduced_dataset(kitti_root) -> KittiDataset:
     """kitti/reduced/training: val frame 000134 with its camera-view-only scan."""
     return KittiDataset(kitti_root / "reduced" / "training")
