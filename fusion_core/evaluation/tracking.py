@@ -21,33 +21,13 @@ from pathlib import Path
 import numpy as np
 
 from fusion_core.geometry import bev_iou, iou_3d
-from fusion_core.kitti import format_kitti_lines
-from fusion_core.model import Boxes3D
+from fusion_core.kitti import SequenceBoxes, format_tracking_lines
 
 SIMILARITIES = ("2d", "3d", "bev")
 #: the classes KITTI's tracking benchmark scores
 TRACKING_CLASSES = ("car", "pedestrian")
 _SEQUENCE = "0000"
 _TRACKER = "tracker"
-
-
-@dataclass(frozen=True, slots=True)
-class TrackedBoxes:
-    """A sequence's boxes with track ids: per frame (``frame_ids``, increasing), its boxes
-    (rect frame) and their (N,) int track ids (-1: no track, as DontCare regions have)."""
-
-    frame_ids: tuple[int, ...]
-    boxes: tuple[Boxes3D, ...]
-    ids: tuple[np.ndarray, ...]
-
-    def kitti_tracking_lines(self) -> str:
-        """The boxes as KITTI tracking lines, ``frame track_id`` then the label_2 columns and,
-        for a tracker's boxes, the score."""
-        lines = []
-        for frame_id, boxes, ids in zip(self.frame_ids, self.boxes, self.ids, strict=True):
-            rows = format_kitti_lines(boxes, with_score=True).splitlines()
-            lines += [f"{frame_id} {int(i)} {row}\n" for i, row in zip(ids, rows, strict=True)]
-        return "".join(lines)
 
 
 @dataclass(frozen=True, slots=True)
@@ -73,12 +53,13 @@ class TrackingScores:
 
 
 def evaluate_tracking(
-    sequences: Mapping[str, tuple[TrackedBoxes, TrackedBoxes]],
+    sequences: Mapping[str, tuple[SequenceBoxes, SequenceBoxes]],
     similarity: str = "2d",
     classes: Sequence[str] = TRACKING_CLASSES,
 ) -> dict[str, TrackingScores]:
-    """The metrics of each class over ``sequences`` (name → (ground truth, tracked)), under
-    ``similarity`` (one of :data:`SIMILARITIES`)."""
+    """The metrics of each class over ``sequences`` (name → (ground truth, tracked boxes),
+    e.g. ``label_02`` as read by :func:`~fusion_core.kitti.read_tracking_file`), under
+    ``similarity`` (one of :data:`SIMILARITIES`). A tracked box with track id -1 counts as none."""
     if similarity not in SIMILARITIES:
         raise ValueError(f"similarity must be one of {SIMILARITIES}, got {similarity!r}")
     unknown = set(classes) - set(TRACKING_CLASSES)
@@ -95,9 +76,10 @@ def evaluate_tracking(
         (root / "gt" / "evaluate_tracking.seqmap.training").write_text(seqmap)
         for name in names:
             gt, tracked = sequences[name]
-            (root / "gt" / "label_02" / f"{name}.txt").write_text(gt.kitti_tracking_lines())
+            gt_lines = format_tracking_lines(gt, with_score=False)
+            (root / "gt" / "label_02" / f"{name}.txt").write_text(gt_lines)
             path = root / "trackers" / _TRACKER / "data" / f"{name}.txt"
-            path.write_text(tracked.kitti_tracking_lines())
+            path.write_text(format_tracking_lines(tracked, with_score=True))
         config = {
             "GT_FOLDER": str(root / "gt"),
             "TRACKERS_FOLDER": str(root / "trackers"),
@@ -135,8 +117,8 @@ def evaluate_tracking(
     return scores
 
 
-def _length(gt: TrackedBoxes, tracked: TrackedBoxes) -> int:
-    return max([*gt.frame_ids, *tracked.frame_ids, -1]) + 1
+def _length(gt: SequenceBoxes, tracked: SequenceBoxes) -> int:
+    return int(max([*gt.frame_index, *tracked.frame_index, -1])) + 1
 
 
 def _scores(result: Mapping[str, Mapping[str, object]]) -> TrackingScores:
@@ -191,11 +173,10 @@ def _kitti_3d_dataset(trackeval):
     return Kitti3DBox
 
 
-def _boxes_by_key(tracked: TrackedBoxes) -> dict[tuple[int, int], np.ndarray]:
-    """(frame id, track id) → (7,) the 3D box, for every box that has a track."""
+def _boxes_by_key(sequence: SequenceBoxes) -> dict[tuple[int, int], np.ndarray]:
+    """(frame, track id) → (7,) the 3D box, for every box that has a track."""
+    rows = np.flatnonzero(sequence.track_id >= 0)
     return {
-        (frame_id, int(i)): box
-        for frame_id, boxes, ids in zip(tracked.frame_ids, tracked.boxes, tracked.ids, strict=True)
-        for i, box in zip(ids, boxes.array7, strict=True)
-        if i >= 0
+        (int(sequence.frame_index[r]), int(sequence.track_id[r])): sequence.boxes.array7[r]
+        for r in rows
     }

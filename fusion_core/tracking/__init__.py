@@ -3,10 +3,21 @@ id stable across them, in a world frame where the ego vehicle's motion is remove
 
 ``config`` (:class:`TrackerConfig`, its defaults argued from the sensors), ``world`` (rect ↔
 tracking frame), ``kalman`` (the constant-velocity filter over all tracks at once),
-``tracker`` (association, life cycle, :class:`Track` and :class:`TrackSet`).
+``tracker`` (association, life cycle, :class:`Track` and :class:`TrackSet`), ``sequence``
+(a dataset's sequence tracked through its ego poses).
 """
 
 from fusion_core.tracking.config import TrackerConfig
+from fusion_core.tracking.sequence import track_sequence, world_from_rect
 from fusion_core.tracking.tracker import DETECTED, NO_TRACK, Track, TrackSet, track
 
-__all__ = ["DETECTED", "NO_TRACK", "Track", "TrackSet", "TrackerConfig", "track"]
+__all__ = [
+    "DETECTED",
+    "NO_TRACK",
+    "Track",
+    "TrackSet",
+    "TrackerConfig",
+    "track",
+    "track_sequence",
+    "world_from_rect",
+]

@@ -16,6 +16,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 
+from fusion_core.kitti import SequenceBoxes
 from fusion_core.model import Boxes3D
 from fusion_core.tracking import kalman
 from fusion_core.tracking.config import TrackerConfig
@@ -72,6 +73,16 @@ class TrackSet:
     def ids_in(self, frame_id: int) -> np.ndarray:
         """(N,) the track id of each input box of frame ``frame_id``."""
         return self.ids[self.frame_ids.index(frame_id)]
+
+    def tracked_boxes(self, frames: Sequence[Boxes3D]) -> SequenceBoxes:
+        """The input boxes ``frames`` (as given to :func:`track`) that a track holds, each with
+        its frame and track id."""
+        held = [ids >= 0 for ids in self.ids]
+        return SequenceBoxes(
+            np.repeat(self.frame_ids, [int(h.sum()) for h in held]).astype(np.int64),
+            np.concatenate([ids[h] for ids, h in zip(self.ids, held, strict=True)]),
+            Boxes3D.concatenate([b[h] for b, h in zip(frames, held, strict=True)]),
+        )
 
 
 @dataclass(slots=True)

@@ -52,7 +52,7 @@ LAYERS: dict[str, set[str]] = {
         "fusion_core.cpus",
     },
     "fusion_core.pointcloud": {"fusion_core.model", "fusion_core.settings"},
-    "fusion_core.tracking": {"fusion_core.model", "fusion_core.settings"},
+    "fusion_core.tracking": {"fusion_core.kitti", "fusion_core.settings"},
     "fusion_core.samples": {"fusion_core.kitti"},
     "fusion_core.classes": {"fusion_core.model"},
     "fusion_core.kitti": {

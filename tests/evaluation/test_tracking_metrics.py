@@ -10,11 +10,13 @@ import numpy as np
 import pytest
 import trackeval
 
-from fusion_core.evaluation.tracking import TrackedBoxes, evaluate_tracking
+from fusion_core.evaluation.tracking import evaluate_tracking
+from fusion_core.kitti import SequenceBoxes
 from fusion_core.model import Boxes3D
 
 # A hand-made 6-frame sequence: (frame, track id, class, truncated, occluded, x1, y1, x2, y2,
-# x, z). Ground truth: cars 1 and 2, a Van (a Car distractor), a DontCare region.
+# x, z). Ground truth: cars 1 and 2, car 4 truncated (ignored), a Van (a Car distractor), a
+# DontCare region.
 GT_ROWS = (
     [
         (f, 1, "Car", 0, 0, 100 + 10 * f, 150, 220 + 10 * f, 240, -4.0 + 0.5 * f, 15.0)
@@ -22,10 +24,12 @@ GT_ROWS = (
     ]
     + [(f, 2, "Car", 0, 1, 600, 170, 700, 230, 2.0, 25.0) for f in range(6)]
     + [(f, 3, "Van", 0, 0, 900, 160, 1000, 240, 8.0, 20.0) for f in range(3)]
+    + [(f, 4, "Car", 1, 0, 0, 180, 60, 300, -9.0, 8.0) for f in range(2)]
     + [(f, -1, "DontCare", -1, -1, 300, 170, 360, 200, -1000.0, -1000.0) for f in range(6)]
 )
 # The tracker: car 1 right, car 2 switches id at frame 3 and is missed at frame 5, the van is
-# called a car, a false car in frames 1-2 and one inside the DontCare region.
+# called a car, so is the truncated car 4, a false car in frames 1-2 and one inside the DontCare
+# region.
 TRACKER_ROWS = (
     [
         (f, 7, "Car", 0, 0, 102 + 10 * f, 152, 222 + 10 * f, 238, -3.9 + 0.5 * f, 15.1)
@@ -33,32 +37,30 @@ TRACKER_ROWS = (
     ]
     + [(f, 8 if f < 3 else 9, "Car", 0, 0, 605, 172, 702, 231, 2.1, 25.2) for f in range(5)]
     + [(f, 10, "Car", 0, 0, 905, 162, 1002, 238, 8.0, 20.1) for f in range(3)]
+    + [(f, 13, "Car", 0, 0, 1, 181, 61, 299, -9.0, 8.1) for f in range(2)]
     + [(f, 11, "Car", 0, 0, 400, 100, 480, 160, 10.0, 30.0) for f in (1, 2)]
     + [(f, 12, "Car", 0, 0, 305, 171, 355, 199, -2.0, 40.0) for f in range(4)]
 )
 SIZE = (1.5, 1.6, 4.0)
 
 
-def tracked(rows) -> TrackedBoxes:
-    frames = sorted({r[0] for r in rows})
-    boxes, ids = [], []
-    for f in frames:
-        mine = [r for r in rows if r[0] == f]
-        boxes.append(
-            Boxes3D.create(
-                [r[2] for r in mine],
-                [[r[9], 1.7, r[10]] for r in mine],
-                np.tile(SIZE, (len(mine), 1)),
-                np.zeros(len(mine)),
-                score=np.ones(len(mine)),
-                box2d=[r[5:9] for r in mine],
-                truncated=[r[3] for r in mine],
-                occluded=[r[4] for r in mine],
-                alpha=np.zeros(len(mine)),
-            )
-        )
-        ids.append(np.array([r[1] for r in mine]))
-    return TrackedBoxes(tuple(frames), tuple(boxes), tuple(ids))
+def tracked(rows) -> SequenceBoxes:
+    """The rows as read from a tracking file: truncation level l as the fraction l / 2."""
+    return SequenceBoxes(
+        np.array([r[0] for r in rows]),
+        np.array([r[1] for r in rows]),
+        Boxes3D.create(
+            [r[2] for r in rows],
+            [[r[9], 1.7, r[10]] for r in rows],
+            np.tile(SIZE, (len(rows), 1)),
+            np.zeros(len(rows)),
+            score=np.ones(len(rows)),
+            box2d=[r[5:9] for r in rows],
+            truncated=[r[3] / 2 for r in rows],
+            occluded=[r[4] for r in rows],
+            alpha=np.zeros(len(rows)),
+        ),
+    )
 
 
 def kitti_line(row, score: bool) -> str:
@@ -115,14 +117,15 @@ def test_our_2d_figures_are_trackevals_own(tmp_path):
     )
     # the case is not trivial: an id switch, misses and false positives all count
     assert car.id_switches == 1 and 0 < car.hota < 0.9 and car.mota < 0.9
-    # car 2 is occluded 1 (scored), the van and the DontCare region are not: 12 boxes, 2 tracks
+    # car 2 is occluded 1 (scored), the truncated car 4, the van and the DontCare region are
+    # not: 12 boxes, 2 tracks
     assert (car.gt_boxes, car.gt_tracks) == (12, 2)
 
 
 @pytest.mark.parametrize("similarity", ["2d", "3d", "bev"])
 def test_a_perfect_tracker_scores_one(similarity):
     gt = tracked(GT_ROWS)
-    perfect = tracked([r for r in GT_ROWS if r[2] == "Car"])
+    perfect = tracked([r for r in GT_ROWS if r[2] == "Car" and r[3] == 0])
     car = evaluate_tracking({"0000": (gt, perfect)}, similarity, ["car"])["car"]
     assert (car.hota, car.assa, car.mota, car.idf1, car.id_switches) == (1.0, 1.0, 1.0, 1.0, 0)
 
@@ -130,7 +133,7 @@ def test_a_perfect_tracker_scores_one(similarity):
 def test_the_3d_similarity_reads_the_3d_boxes():
     # the right 2D boxes, every 3D box 2 m too far
     gt = tracked(GT_ROWS)
-    far = tracked([r[:10] + (r[10] + 2.0,) for r in GT_ROWS if r[2] == "Car"])
+    far = tracked([r[:10] + (r[10] + 2.0,) for r in GT_ROWS if r[2] == "Car" and r[3] == 0])
     scores = {s: evaluate_tracking({"0000": (gt, far)}, s, ["car"])["car"] for s in ("2d", "3d")}
     assert scores["2d"].hota == 1.0
     assert scores["3d"].hota < 0.5

@@ -149,3 +149,16 @@ def test_boxes_go_to_the_tracking_frame_and_back():
     # a turn of the ego by yaw about y turns every heading by yaw
     assert np.allclose(np.cos(states[:, 3] - boxes[:, 6] - yaw), 1.0)
     assert np.allclose(to_rect(states, pose), boxes)
+
+
+def test_tracked_boxes_are_the_held_boxes_with_their_frames_and_ids():
+    config = TrackerConfig()
+    ghost = set(range(4, 4 + config.confirm_hits - 1))
+    frames, poses = drive(
+        lambda t: [("Car", 3.0, 30.0, 0.0)] + ([("Car", -6.0, 12.0, 1.0)] if t in ghost else []),
+        8,
+    )
+    tracks = track(frames, poses, config, frame_ids=range(10, 18))
+    held = tracks.tracked_boxes(frames)
+    assert list(held.frame_index) == list(range(10, 18)) and set(held.track_id) == {0}
+    assert np.allclose(held.boxes.location, [b.location[0] for b in frames])
