@@ -6,7 +6,10 @@ boxes), its KITTI exports ``fused/NNNNNN.txt`` and ``baseline/NNNNNN.txt`` and t
 detections ``camera/NNNNNN.json`` (the spec ``file2d:DIR/camera`` reads them back), each file
 atomically; and the run manifest ``run.json``: the config (``--config``, default
 ``resources/configs/paper.toml``, with any ``--set SECTION.KEY=VALUE`` applied), the source
-specs, the frame ids and the frames that failed.
+specs, the sequence, the frame ids and the frames that failed. A tracking or odometry dataset
+is one sequence (``--sequence 0001``, its only one by default) and ``--frames`` takes ranges
+(``--frames 31-50``, :mod:`fusion_core.cli.frames`); each frame record names its sequence and
+frame index.
 
 A rerun skips the frames done (their completion marker ``done/NNNNNN.json`` matches every one
 of their files) and tries the failed ones again (``--force`` redoes all); it refuses an output
@@ -24,10 +27,9 @@ import sys
 from pathlib import Path
 
 from fusion_core.cli.backend import add_backend_arguments, backend_of
+from fusion_core.cli.frames import add_frame_arguments, dataset_of, selected_ids
 from fusion_core.config import PAPER_CONFIG, load_config, with_settings
-from fusion_core.errors import ConfigError, DatasetError
 from fusion_core.fusion.engine import class_priors
-from fusion_core.kitti import KittiDataset, is_frame_id
 from fusion_core.runs import RunSetup, fuse_frames
 
 
@@ -38,7 +40,11 @@ def register(subparsers) -> None:
         description="Fuse a camera source with a LiDAR source frame by frame; write fused and "
         "baseline KITTI result files, the camera detections and every frame's provenance.",
     )
-    parser.add_argument("dataset", help="KITTI root (training/, ImageSets/) or a data folder")
+    parser.add_argument(
+        "dataset",
+        help="KITTI root: object (training/, ImageSets/, or a data folder), tracking "
+        "(training/image_02/SSSS/) or odometry (sequences/SS/)",
+    )
     parser.add_argument("--camera", required=True, help="camera source spec, e.g. yolo:M.onnx")
     parser.add_argument("--lidar", required=True, help="LiDAR source spec, e.g. file3d:DIR")
     parser.add_argument(
@@ -51,9 +57,7 @@ def register(subparsers) -> None:
         metavar="SECTION.KEY=VALUE",
         help="override one config value (a TOML value), e.g. decisions.rescue=false; repeatable",
     )
-    which = parser.add_mutually_exclusive_group()
-    which.add_argument("--frames", help="frame ids, comma-separated (e.g. 000134,7)")
-    which.add_argument("--split", help="a split name in ImageSets/ or a split file")
+    add_frame_arguments(parser, "a split name in ImageSets/ or a split file")
     parser.add_argument("--out", required=True, type=Path, help="output folder")
     parser.add_argument(
         "--workers", type=int, default=1, help="processes, or Ray actors (default 1)"
@@ -73,10 +77,10 @@ def run(args: argparse.Namespace) -> int:
     backend = backend_of(args)
     config = with_settings(load_config(args.config or PAPER_CONFIG), args.set)
     class_priors(config)  # a missing or incomplete priors file fails before anything is written
-    dataset = KittiDataset(args.dataset, split=args.split)
-    frame_ids = _selected_ids(dataset, args.frames)
+    dataset = dataset_of(args)
+    frame_ids = selected_ids(dataset, args.frames)
     root, out = backend.shared_path(dataset.root), backend.shared_path(args.out)
-    setup = RunSetup(str(root), args.split, args.camera, args.lidar, config, out)
+    setup = RunSetup(str(root), args.split, args.camera, args.lidar, config, out, dataset.sequence)
     outcome = fuse_frames(
         setup, frame_ids, args.workers, args.force, args.fail_fast, backend=backend
     )
@@ -84,32 +88,3 @@ def run(args: argparse.Namespace) -> int:
     for failure in outcome.failed:
         print(f"fusion-review: {failure.line()}", file=sys.stderr)
     return 1 if outcome.failed else 0
-
-
-def _selected_ids(dataset: KittiDataset, frames: str | None) -> list[str]:
-    """The frames to fuse: those of ``--frames``, each once, else the dataset's (its split's);
-    :class:`DatasetError` when that is none."""
-    if frames is None:
-        if dataset.split_path is not None and not dataset.frame_ids:
-            raise DatasetError(
-                f"{dataset.split_path}: lists {len(dataset.missing_ids)} frames, none of them "
-                f"in {dataset.root}: no frames to fuse"
-            )
-        if not dataset.frame_ids:
-            raise DatasetError(f"{dataset.root}: no frames (velodyne/NNNNNN.bin) to fuse")
-        return list(dataset.frame_ids)
-    ids = []
-    for text in frames.replace(" ", ",").split(","):
-        if not text:
-            continue
-        if not is_frame_id(text):
-            raise ConfigError(f"--frames: expected frame ids (digits), got {text!r}")
-        frame_id = f"{int(text):06d}"
-        if frame_id not in dataset:
-            raise DatasetError(f"--frames: frame {frame_id} is not in {dataset.root}")
-        if frame_id in ids:
-            raise ConfigError(f"--frames: frame {frame_id} is given twice")
-        ids.append(frame_id)
-    if not ids:
-        raise ConfigError(f"--frames: expected comma-separated frame ids, got {frames!r}")
-    return ids

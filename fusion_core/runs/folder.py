@@ -218,25 +218,34 @@ class RunFolder:
         frame_id = frame.frame_id
         self.done_path(frame_id).unlink(missing_ok=True)
         write_detections(self.camera_path(frame_id), detections, frame.image_shape, frame_id)
-        self._write_fusion(result, lidar, decision_inputs)
+        self._write_fusion(result, lidar, decision_inputs, frame.sequence)
 
     def write_fusion(
-        self, result: FusionResult, lidar: Boxes3D, decision_inputs: DecisionInputs | None = None
+        self,
+        result: FusionResult,
+        lidar: Boxes3D,
+        decision_inputs: DecisionInputs | None = None,
+        sequence: str | None = None,
     ) -> None:
-        """Write a frame's fusion without camera detections: its exports, its record, then its
-        completion marker. A redone frame loses its old marker first, so that a frame cut off
-        half-way is never done."""
+        """Write a frame's fusion without camera detections: its exports, its record (of
+        ``sequence``'s frame, where the frame is one of a sequence), then its completion
+        marker. A redone frame loses its old marker first, so that a frame cut off half-way is
+        never done."""
         self.done_path(result.frame_id).unlink(missing_ok=True)
-        self._write_fusion(result, lidar, decision_inputs)
+        self._write_fusion(result, lidar, decision_inputs, sequence)
 
     def _write_fusion(
-        self, result: FusionResult, lidar: Boxes3D, decision_inputs: DecisionInputs | None
+        self,
+        result: FusionResult,
+        lidar: Boxes3D,
+        decision_inputs: DecisionInputs | None,
+        sequence: str | None,
     ) -> None:
         frame_id = result.frame_id
         write_results(self.export_path(FUSED, frame_id), result.boxes())
         write_results(self.export_path(BASELINE, frame_id), lidar)
         write_results(self.export_path(RANKED, frame_id), result.ranked_boxes())
-        record = FrameRecord(result, lidar, decision_inputs)
+        record = FrameRecord(result, lidar, decision_inputs, sequence)
         atomic_write_text(self.record_path(frame_id), record.to_json())
         self.mark_done(frame_id)
 

@@ -46,16 +46,27 @@ class FrameRecord:
 
     ``lidar`` is None in a version-1 record, which did not keep them; ``decision_inputs``
     (what :mod:`~fusion_core.fusion.recorded` decides the frame again from) None in a record
-    of version 1 or 2.
+    of version 1 or 2. ``sequence``: the frame's sequence (a tracking or odometry frame; its
+    id is then its index in the sequence), written with that ``frame_index``; None for an
+    object frame.
     """
 
     result: FusionResult
     lidar: Boxes3D | None
     decision_inputs: DecisionInputs | None = None
+    sequence: str | None = None
+
+    @property
+    def frame_index(self) -> int | None:
+        """The frame's index in its sequence; None for an object frame."""
+        return None if self.sequence is None else int(self.result.frame_id)
 
     def to_dict(self) -> dict[str, Any]:
         """The record as nested dicts, lists, strings, numbers and None (``json.dumps``-ready)."""
         record = _result_to_dict(self.result)
+        if self.sequence is not None:
+            record["sequence"] = self.sequence
+            record["frame_index"] = self.frame_index
         if self.lidar is None:
             record["format_version"] = 1  # as read: a version-1 record stays one
             record.pop("ranked", None)
@@ -83,7 +94,8 @@ class FrameRecord:
                 lidar = Boxes3D.concatenate([box_from_dict(b) for b in data["lidar"]])
             if version >= 3:
                 inputs = decision_inputs_from_dict(data["decision_inputs"])
-            return cls(_result_from_dict(data, source), lidar, inputs)
+            sequence = data.get("sequence")
+            return cls(_result_from_dict(data, source), lidar, inputs, sequence)
         except (AttributeError, KeyError, TypeError, ValueError) as exc:
             raise _not_a_record(source, exc) from None
 

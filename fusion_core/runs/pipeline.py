@@ -29,13 +29,13 @@ from fusion_core.runs.progress import progress_bar
 from fusion_core.sources import camera_source, lidar_source
 
 #: the manifest keys a resumed run must share with the run that made the folder
-SETUP_KEYS = ("camera", "lidar", "config")
+SETUP_KEYS = ("sequence", "camera", "lidar", "config")
 
 
 @dataclass(frozen=True, slots=True)
 class RunSetup:
-    """What one run fuses, and where: the dataset, the two source specs, the config, the
-    output folder. A :class:`~fusion_core.runs.pool.FramePlan`."""
+    """What one run fuses, and where: the dataset (its ``split`` or ``sequence``), the two
+    source specs, the config, the output folder. A :class:`~fusion_core.runs.pool.FramePlan`."""
 
     dataset_root: str
     split: str | None
@@ -43,6 +43,7 @@ class RunSetup:
     lidar: str
     config: FusionConfig
     out: Path
+    sequence: str | None = None
 
     def start(self) -> FrameFuser:
         return FrameFuser(self)
@@ -54,7 +55,7 @@ class FrameFuser:
 
     def __init__(self, setup: RunSetup):
         self.setup = setup
-        self.dataset = KittiDataset(setup.dataset_root, split=setup.split)
+        self.dataset = KittiDataset(setup.dataset_root, split=setup.split, sequence=setup.sequence)
         self.camera = camera_source(setup.camera)
         self.lidar = lidar_source(setup.lidar)
         self.folder = RunFolder.create(setup.out)
@@ -150,6 +151,7 @@ def _manifest(setup: RunSetup, frame_ids: list[str]) -> dict:
     return {
         "dataset": setup.dataset_root,
         "split": setup.split,
+        "sequence": setup.sequence,
         "camera": setup.camera,
         "lidar": setup.lidar,
         "config": config_to_dict(setup.config),

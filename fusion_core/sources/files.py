@@ -1,4 +1,4 @@
-"""3D detections read from files, one file per frame: ``DIR/NNNNNN.txt``.
+"""3D detections read from files: one file per frame, ``DIR/NNNNNN.txt``, or per sequence.
 
 Specs (the format is named, never guessed from the columns):
 
@@ -11,12 +11,17 @@ Specs (the format is named, never guessed from the columns):
   label``: (x, y, z) the box centre in velo, dx the length along the heading, dy the width, dz the
   height, heading about velo z (0 along +x); label OpenPCDet's 1-based index into its KITTI
   ``CLASS_NAMES``: 1 Car, 2 Pedestrian, 3 Cyclist.
+* ``file3d:tracking=DIR``: KITTI tracking results, one file per *sequence*, ``DIR/SSSS.txt``:
+  ``frame track_id`` then the label_2 columns and a score, rect frame
+  (:func:`fusion_core.kitti.read_tracking_file`); a frame's boxes are the lines of its index in
+  the file of its sequence (``Frame.sequence``), track ids ignored.
 
 In both LiDAR formats the label may also be a class name (``Car``). Boxes come out in the rect
 frame; where a file lacks them, ``box2d`` is the box of the projected corners and ``alpha`` follows
 from rotation_y and the location.
 
-Missing files: the folder must exist and hold at least one ``NNNNNN.txt`` file, else the spec is
+Missing files: the folder must exist and hold at least one ``NNNNNN.txt`` file (``SSSS.txt``
+for ``tracking``), else the spec is
 refused when the source is built (a mistyped path would otherwise read as "no detections
 anywhere"). A frame whose file is absent then counts as having no detections, as KITTI result
 folders of many detectors leave out frames where nothing was found; each such frame is logged
@@ -40,7 +45,7 @@ from fusion_core.geometry import (
     boxes_lidar_center_to_rect,
     project_boxes_to_image,
 )
-from fusion_core.kitti import frame_ids_in, read_results
+from fusion_core.kitti import SequenceBoxes, frame_ids_in, read_results, read_tracking_file
 from fusion_core.model import Boxes3D, Calibration, Frame
 
 logger = logging.getLogger(__name__)
@@ -52,7 +57,8 @@ _LIDAR_FORMATS: dict[str, tuple[ToRect, dict[int, str]]] = {
     "zhulf0804": (boxes_lidar_bottom_to_rect, {0: "Pedestrian", 1: "Cyclist", 2: "Car"}),
     "openpcdet": (boxes_lidar_center_to_rect, {1: "Car", 2: "Pedestrian", 3: "Cyclist"}),
 }
-FORMATS = ("kitti", *_LIDAR_FORMATS)
+TRACKING = "tracking"
+FORMATS = ("kitti", TRACKING, *_LIDAR_FORMATS)
 
 
 def read_lidar_boxes(path: str | Path, box_format: str, calib: Calibration) -> Boxes3D:
@@ -137,19 +143,34 @@ class FileBoxesSource:
         if not folder.is_dir():
             raise InputFileError(folder, "no such detections folder")
         if not frame_ids_in(folder, ".txt"):
-            raise InputFileError(folder, "no detection files (NNNNNN.txt) in the folder")
+            names = "SSSS.txt, one per sequence" if box_format == TRACKING else "NNNNNN.txt"
+            raise InputFileError(folder, f"no detection files ({names}) in the folder")
         self.folder = folder
         self.box_format = box_format
+        self._sequences: dict[str, SequenceBoxes] = {}  # tracking: each file, read once
 
-    def path(self, frame_id: str) -> Path:
-        return self.folder / f"{frame_id}.txt"
+    def path(self, frame: Frame) -> Path:
+        """The file of the frame's boxes: ``NNNNNN.txt``, or its sequence's ``SSSS.txt``."""
+        if self.box_format == TRACKING:
+            if frame.sequence is None:
+                raise ConfigError(
+                    f"file3d:tracking={self.folder}: frame {frame.frame_id} is of no sequence "
+                    "(tracking results are read for the frames of a tracking or odometry "
+                    "dataset)"
+                )
+            return self.folder / f"{frame.sequence}.txt"
+        return self.folder / f"{frame.frame_id}.txt"
 
     def __call__(self, frame: Frame) -> Boxes3D:
-        path = self.path(frame.frame_id)
+        path = self.path(frame)
         if not path.is_file():
             logger.warning("%s: no such file; frame %s has no detections", path, frame.frame_id)
             return Boxes3D.empty()
-        if self.box_format == "kitti":
+        if self.box_format == TRACKING:
+            if frame.sequence not in self._sequences:
+                self._sequences[frame.sequence] = read_tracking_file(path)
+            boxes = self._sequences[frame.sequence].frame(int(frame.frame_id))[0]
+        elif self.box_format == "kitti":
             boxes = read_results(path)
         else:
             boxes = read_lidar_boxes(path, self.box_format, frame.calib)
@@ -177,8 +198,8 @@ def from_spec(argument: str | None) -> FileBoxesSource:
     """The source of spec ``file3d:DIR`` or ``file3d:FORMAT=DIR``."""
     if not argument:
         raise ConfigError(
-            "source spec 'file3d': expected a folder: file3d:DIR, file3d:zhulf0804=DIR or "
-            "file3d:openpcdet=DIR"
+            "source spec 'file3d': expected a folder: file3d:DIR, file3d:tracking=DIR, "
+            "file3d:zhulf0804=DIR or file3d:openpcdet=DIR"
         )
     box_format, separator, folder = argument.partition("=")
     if separator and box_format in FORMATS:

@@ -190,7 +190,7 @@ def test_two_workers_write_what_one_does(kitti_root, models_dir, tmp_path):
         (["--set", "matching.far=1"], "--set: unknown key 'matching.far'"),
         (["--set", 'decisions.classes=["Car","Tractor"]'], "no size prior for class 'Tractor'"),
         (["--frames", "999999"], "--frames: frame 999999 is not in"),
-        (["--frames", "12a"], "--frames: expected frame ids (digits), got '12a'"),
+        (["--frames", "12a"], "--frames: expected frame ids (digits) or ranges (31-50), got '12a'"),
         (["--frames", " , "], "--frames: expected comma-separated frame ids, got ' , '"),
         (["--frames", "8,000010,000008"], "--frames: frame 000008 is given twice"),
         (["--split", "{tmp}/twice.txt"], "twice.txt:3: frame 000008 is listed again (first on"),

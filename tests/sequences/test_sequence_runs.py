@@ -1,0 +1,103 @@
+"""``fusion-review run`` and ``info`` on a sequence: ``--sequence``, ``--frames FIRST-LAST``,
+tracking-format detections (``file3d:tracking=``) and frame records that name their frame."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from fusion_core.cli import main
+from fusion_core.errors import ConfigError
+from fusion_core.kitti import KittiDataset, read_tracking_file
+from fusion_core.runs import RunFolder
+from fusion_core.sources import lidar_source
+
+
+@pytest.fixture(scope="module")
+def pointrcnn(shared_root):
+    return shared_root / "kitti_tracking" / "detections" / "pointrcnn"
+
+
+@pytest.fixture(scope="module")
+def sequence_run(shared_root, models_dir, pointrcnn, tmp_path_factory):
+    """Frames 31–33 of tracking 0001: YOLOv8n-seg live, PointRCNN's tracking results."""
+    out = tmp_path_factory.mktemp("sequence_run")
+    code = main(
+        [
+            "run",
+            str(shared_root / "kitti_tracking"),
+            "--sequence",
+            "1",
+            "--frames",
+            "31-33",
+            "--camera",
+            f"yolo:{models_dir / 'yolov8n-seg-640.onnx'}",
+            "--lidar",
+            f"file3d:tracking={pointrcnn}",
+            "--out",
+            str(out),
+        ]
+    )
+    assert code == 0
+    return out
+
+
+def test_run_over_a_sequence_records_sequence_and_frame(sequence_run, pointrcnn):
+    run = RunFolder(sequence_run)
+    manifest = json.loads(run.manifest_path.read_text())
+    assert manifest["sequence"] == "0001"
+    assert manifest["frame_ids"] == ["000031", "000032", "000033"]
+    expected = read_tracking_file(pointrcnn / "0001.txt")
+    for index in (31, 32, 33):
+        record = run.read_record(f"{index:06d}")
+        assert (record.sequence, record.frame_index) == ("0001", index)
+        raw = json.loads(run.record_path(f"{index:06d}").read_text())
+        assert (raw["sequence"], raw["frame_index"]) == ("0001", index)
+        # the LiDAR stream is the frame's lines of the sequence's file, none of another frame
+        boxes, _ = expected.frame(index)
+        np.testing.assert_allclose(record.lidar.location, boxes.location)
+        np.testing.assert_allclose(record.lidar.score, boxes.score)
+
+
+def test_tracking_detections_need_a_sequence_frame(pointrcnn, kitti_dataset):
+    source = lidar_source(f"file3d:tracking={pointrcnn}")
+    frame = kitti_dataset.frame(kitti_dataset.frame_ids[0])
+    with pytest.raises(ConfigError, match="frame 000000 is of no sequence"):
+        source(frame)
+    unlisted = replace(frame, frame_id="000099", sequence="0001")  # no line in 0001.txt
+    assert len(source(unlisted)) == 0
+
+
+def test_frame_ranges_and_errors(shared_root, tmp_path, capsys):
+    root = str(shared_root / "kitti_tracking")
+    cases = [
+        (["--frames", "49-52"], "--frames: frame 000051 is not in sequence 0001 of"),
+        (["--frames", "40-35"], "--frames: range '40-35' ends before it starts"),
+        (["--frames", "31-33,32"], "--frames: frame 000032 is given twice"),
+        (["--sequence", "7"], "no sequence 0007"),
+    ]
+    for extra, message in cases:
+        code = main(["run", root, "--camera", "x", "--lidar", "y", "--out", str(tmp_path), *extra])
+        error = capsys.readouterr().err
+        assert code == 2 and message in error and error.count("\n") == 1, error
+
+
+def test_info_describes_a_sequence(shared_root, capsys):
+    assert main(["info", str(shared_root / "kitti_tracking"), "--frames", "31-50"]) == 0
+    rows = dict(
+        line.split(None, 1) if "  " not in line else map(str.strip, line.split("  ", 1))
+        for line in capsys.readouterr().out.splitlines()
+    )
+    dataset = KittiDataset(shared_root / "kitti_tracking")
+    poses = dataset.ego_poses()
+    assert rows["sequence"] == "0001 (tracking)"
+    assert rows["frames"] == "20 (31–50)"
+    assert rows["time span"] == "1.9 s"
+    assert rows["distance driven"] == f"{poses.distance_m(31, 50):.1f} m"
+    assert rows["labelled tracks"].startswith("11 (")
+    assert main(["info", str(shared_root / "kitti_odometry")]) == 0
+    out = capsys.readouterr().out
+    assert "04 (odometry)" in out and "31 (0–30)" in out and "labelled tracks" not in out
