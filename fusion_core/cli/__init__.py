@@ -22,6 +22,7 @@ SUBCOMMANDS = (
     "info",
     "eval",
     "compare",
+    "track-eval",
     "run",
     "convert-pointpillars",
     "report",

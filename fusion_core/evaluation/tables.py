@@ -1,12 +1,14 @@
-"""Markdown tables of evaluation results: the paper's Table 1 layout and the KITTI AP table.
+"""Markdown tables of evaluation results: the paper's Table 1 layout, the KITTI AP table and
+the tracking metrics.
 
-Each function takes ``{method name: Evaluation}``, one row group per method in that order.
+Each function takes ``{method name: results}``, one row group per method in that order.
 """
 
 from __future__ import annotations
 
 from fusion_core.evaluation.paper_metrics import CRITERIA
 from fusion_core.evaluation.results import AP_METRICS, Evaluation
+from fusion_core.evaluation.tracking import TrackingScores
 
 AP_TITLES = {"2d": "2D", "bev": "BEV", "3d": "3D", "aos": "AOS"}
 
@@ -64,3 +66,20 @@ def _markdown(header: list[str], rows: list[list[str]]) -> str:
     lines = ["| " + " | ".join(header) + " |", "|" + "|".join(["---"] * len(header)) + "|"]
     lines += ["| " + " | ".join(row) + " |" for row in rows]
     return "\n".join(lines)
+
+
+def tracking_table(scores: dict[str, dict[str, TrackingScores]]) -> str:
+    """Tracking metrics (%, counts as they are) of each method (name → class → scores), a row
+    per method and class."""
+    header = ["Method", "Class", "HOTA", "DetA", "AssA", "LocA", "MOTA", "MOTP", "IDSW", "Frag"]
+    header += ["IDF1", "GT boxes / tracks"]
+    rows = []
+    for method, by_class in scores.items():
+        for name, s in by_class.items():
+            percents = (s.hota, s.deta, s.assa, s.loca, s.mota, s.motp)
+            rows.append(
+                [method, name, *(f"{100 * v:.1f}" for v in percents)]
+                + [str(s.id_switches), str(s.fragmentations), f"{100 * s.idf1:.1f}"]
+                + [f"{s.gt_boxes} / {s.gt_tracks}"]
+            )
+    return _markdown(header, rows)

@@ -8,7 +8,7 @@ tracking frame), ``kalman`` (the constant-velocity filter over all tracks at onc
 """
 
 from fusion_core.tracking.config import TrackerConfig
-from fusion_core.tracking.sequence import track_sequence, world_from_rect
+from fusion_core.tracking.sequence import read_sequence_boxes, track_sequence, world_from_rect
 from fusion_core.tracking.tracker import DETECTED, NO_TRACK, Track, TrackSet, track
 
 __all__ = [
@@ -17,6 +17,7 @@ __all__ = [
     "Track",
     "TrackSet",
     "TrackerConfig",
+    "read_sequence_boxes",
     "track",
     "track_sequence",
     "world_from_rect",

@@ -1,0 +1,130 @@
+"""``fusion-review track-eval DATASET [--sequence S] [--frames 31-50] --tracks NAME=PATH ...``.
+
+Tracks each named set of boxes over the sequence's frames (in the world frame, through the
+sequence's ego poses) and scores the tracks against its ``label_02``: HOTA (DetA, AssA, LocA),
+CLEAR MOT (MOTA, MOTP, ID switches, fragmentations) and IDF1 per class, with trackeval's KITTI
+2D-box similarity and with the 3D boxes' IoU. PATH is a tracking result file (SSSS.txt), a
+folder holding the sequence's, or a folder of per-frame KITTI result files (a run's baseline/
+or fused/): LiDAR-only tracked beside fused tracked. Prints Markdown tables.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from dataclasses import asdict
+
+from fusion_core.cli.frames import add_frame_arguments, dataset_of, selected_ids
+from fusion_core.errors import ConfigError
+from fusion_core.evaluation.tables import tracking_table
+from fusion_core.evaluation.tracking import SIMILARITIES, TRACKING_CLASSES, evaluate_tracking
+from fusion_core.io_utils import atomic_write_text
+from fusion_core.settings import load_toml
+from fusion_core.tracking import TrackerConfig, read_sequence_boxes, track_sequence
+
+SIMILARITY_TITLES = {
+    "2d": "KITTI 2D-box IoU (trackeval's KITTI evaluation)",
+    "3d": "3D IoU",
+    "bev": "bird's-eye IoU",
+}
+
+
+def register(subparsers) -> None:
+    parser = subparsers.add_parser(
+        "track-eval",
+        help="track boxes over a sequence and score the tracks: HOTA, CLEAR MOT, IDF1",
+        description=" ".join(__doc__.split("\n\n")[1].split()),
+    )
+    parser.add_argument("dataset", help="a KITTI tracking root (label_02, oxts)")
+    add_frame_arguments(parser, split_help="(object layout only; tracks need a sequence)")
+    parser.add_argument(
+        "--tracks",
+        action="append",
+        required=True,
+        metavar="NAME=PATH",
+        type=named_path,
+        help="boxes to track and score, named (repeat: e.g. lidar=DETECTIONS fused=RUN/fused)",
+    )
+    parser.add_argument(
+        "--similarity",
+        default="2d,3d",
+        type=lambda text: choices(text, SIMILARITIES, "--similarity"),
+        help=f"comma-separated, of {', '.join(SIMILARITIES)} (default 2d,3d)",
+    )
+    parser.add_argument(
+        "--classes",
+        default=",".join(TRACKING_CLASSES),
+        type=lambda text: choices(text, TRACKING_CLASSES, "--classes"),
+        help="comma-separated, of car, pedestrian (default both)",
+    )
+    parser.add_argument("--tracker-config", metavar="TOML", help="tracker settings")
+    parser.add_argument("--markdown", metavar="PATH", help="also write the tables here")
+    parser.add_argument("--json", metavar="PATH", help="also write the figures as JSON")
+    parser.set_defaults(func=run)
+
+
+def named_path(text: str) -> tuple[str, str]:
+    name, equals, path = text.partition("=")
+    if not equals or not name or not path:
+        raise argparse.ArgumentTypeError(f"expected NAME=PATH, got {text!r}")
+    return name, path
+
+
+def choices(text: str, allowed: tuple[str, ...], flag: str) -> tuple[str, ...]:
+    names = tuple(n.strip().lower() for n in text.split(",") if n.strip())
+    wrong = [n for n in names if n not in allowed]
+    if not names or wrong:
+        raise argparse.ArgumentTypeError(
+            f"{flag}: expected comma-separated names of {', '.join(allowed)}, got {text!r}"
+        )
+    return names
+
+
+def run(args: argparse.Namespace) -> int:
+    dataset = dataset_of(args)
+    if dataset.sequence is None:
+        raise ConfigError(f"{args.dataset}: track-eval needs a tracking sequence, not frames")
+    frame_ids = selected_ids(dataset, args.frames)
+    config = (
+        TrackerConfig()
+        if args.tracker_config is None
+        else load_toml(args.tracker_config, TrackerConfig, "tracker config")
+    )
+    names = [name for name, _ in args.tracks]
+    if len(set(names)) != len(names):
+        raise ConfigError(f"--tracks: a name is given twice in {names}")
+    labels = dataset.sequence_labels
+    tracked = {}
+    for name, path in args.tracks:
+        tracks, frames = track_sequence(
+            dataset, frame_ids, read_sequence_boxes(path, dataset, frame_ids), config
+        )
+        tracked[name] = tracks.tracked_boxes(frames)
+    scores = {
+        similarity: {
+            name: evaluate_tracking({dataset.sequence: (labels, boxes)}, similarity, args.classes)
+            for name, boxes in tracked.items()
+        }
+        for similarity in args.similarity
+    }
+    span = f"sequence {dataset.sequence}, frames {frame_ids[0]}–{frame_ids[-1]}"
+    markdown = (
+        "\n\n".join(
+            f"### Tracking, {span}, {SIMILARITY_TITLES[similarity]}\n\n" + tracking_table(by_name)
+            for similarity, by_name in scores.items()
+        )
+        + "\n"
+    )
+    print(markdown, end="")
+    if args.markdown:
+        atomic_write_text(args.markdown, markdown)
+    if args.json:
+        figures = {
+            similarity: {
+                name: {cls: asdict(s) for cls, s in by_class.items()}
+                for name, by_class in by_name.items()
+            }
+            for similarity, by_name in scores.items()
+        }
+        atomic_write_text(args.json, json.dumps(figures, indent=2) + "\n")
+    return 0
