@@ -5,23 +5,49 @@ sequence's ego poses) and scores the tracks against its ``label_02``: HOTA (DetA
 CLEAR MOT (MOTA, MOTP, ID switches, fragmentations) and IDF1 per class, with trackeval's KITTI
 2D-box similarity and with the 3D boxes' IoU. PATH is a tracking result file (SSSS.txt), a
 folder holding the sequence's, or a folder of per-frame KITTI result files (a run's baseline/
-or fused/): LiDAR-only tracked beside fused tracked. Prints Markdown tables.
+or fused/): LiDAR-only tracked beside fused tracked. ``--run RUN`` adds the run's decisions
+tracked with the rule of each box, the same with the temporal rule (``track-confirmed``: a
+candidate the frame dropped, kept because confident boxes of its track in neighbouring frames
+confirm it), and the per-frame detection metrics with and without it. Prints Markdown tables.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
-from dataclasses import asdict
+from dataclasses import asdict, dataclass
+
+import numpy as np
 
 from fusion_core.cli.frames import add_frame_arguments, dataset_of, selected_ids
 from fusion_core.errors import ConfigError
-from fusion_core.evaluation.tables import tracking_table
+from fusion_core.evaluation.evaluate import evaluate_frames
+from fusion_core.evaluation.overlaps import frame_overlaps
+from fusion_core.evaluation.results import Evaluation
+from fusion_core.evaluation.tables import evaluation_markdown, tracking_table
 from fusion_core.evaluation.tracking import SIMILARITIES, TRACKING_CLASSES, evaluate_tracking
 from fusion_core.io_utils import atomic_write_text
+from fusion_core.kitti import SequenceBoxes
+from fusion_core.model import Boxes3D
+from fusion_core.runs.folder import RunFolder
 from fusion_core.settings import load_toml
-from fusion_core.tracking import TrackerConfig, read_sequence_boxes, track_sequence
+from fusion_core.tracking import (
+    TrackerConfig,
+    read_sequence_boxes,
+    track,
+    track_sequence,
+    world_from_rect,
+)
+from fusion_core.tracking.temporal import (
+    FLICKER,
+    TRACK_CONFIRMED,
+    TemporalCall,
+    decide,
+    temporal_evidence,
+)
 
+#: the tracking benchmark's class → the detection evaluation's
+KITTI_CLASS = {"car": "Car", "pedestrian": "Pedestrian"}
 SIMILARITY_TITLES = {
     "2d": "KITTI 2D-box IoU (trackeval's KITTI evaluation)",
     "3d": "3D IoU",
@@ -56,6 +82,11 @@ def register(subparsers) -> None:
         default=",".join(TRACKING_CLASSES),
         type=lambda text: choices(text, TRACKING_CLASSES, "--classes"),
         help="comma-separated, of car, pedestrian (default both)",
+    )
+    parser.add_argument(
+        "--run",
+        metavar="RUN",
+        help="a run over these frames: its decisions, with and without the temporal rule",
     )
     parser.add_argument("--tracker-config", metavar="TOML", help="tracker settings")
     parser.add_argument("--markdown", metavar="PATH", help="also write the tables here")
@@ -100,6 +131,11 @@ def run(args: argparse.Namespace) -> int:
             dataset, frame_ids, read_sequence_boxes(path, dataset, frame_ids), config
         )
         tracked[name] = tracks.tracked_boxes(frames)
+    temporal = (
+        None if args.run is None else _temporal(args.run, dataset, frame_ids, config, args.classes)
+    )
+    if temporal is not None:
+        tracked.update(temporal.tracked)
     scores = {
         similarity: {
             name: evaluate_tracking({dataset.sequence: (labels, boxes)}, similarity, args.classes)
@@ -115,6 +151,8 @@ def run(args: argparse.Namespace) -> int:
         )
         + "\n"
     )
+    if temporal is not None:
+        markdown += temporal.markdown()
     print(markdown, end="")
     if args.markdown:
         atomic_write_text(args.markdown, markdown)
@@ -128,3 +166,69 @@ def run(args: argparse.Namespace) -> int:
         }
         atomic_write_text(args.json, json.dumps(figures, indent=2) + "\n")
     return 0
+
+
+@dataclass(frozen=True)
+class _Temporal:
+    """A run's decisions tracked with and without the temporal rule, and their per-frame
+    detection metrics."""
+
+    tracked: dict[str, SequenceBoxes]
+    evaluations: dict[str, Evaluation]
+    calls: tuple[TemporalCall, ...]
+
+    def markdown(self) -> str:
+        confirmed = sum(c.rule == TRACK_CONFIRMED for c in self.calls)
+        flickers = sum(c.rule == FLICKER for c in self.calls)
+        return (
+            f"\n{confirmed} candidates kept by {TRACK_CONFIRMED}, {flickers} {FLICKER} "
+            "findings\n\n### Per-frame detection metrics, with and without the temporal rule\n\n"
+            + evaluation_markdown(self.evaluations)
+        )
+
+
+def _temporal(
+    run_dir: str, dataset, frame_ids: list[str], config: TrackerConfig, classes: tuple[str, ...]
+) -> _Temporal:
+    run = RunFolder(run_dir)
+    results = [run.read_record(f).result for f in frame_ids]
+    indices = [dataset.frame_index(f) for f in frame_ids]
+    poses = world_from_rect(dataset, frame_ids)
+    candidates = [r.ranked_boxes() for r in results]
+    # a record without a ranking (before version 3) ranks its decisions, all kept
+    kept = [
+        np.array([c.object_id is not None for c in r.ranked], bool)
+        if r.ranked
+        else np.ones(len(r.objects), bool)
+        for r in results
+    ]
+    _, evidence = temporal_evidence(candidates, kept, poses, indices, config)
+    calls = decide(evidence)
+    confirmed = [
+        [c.evidence.index for c in calls if c.rule == TRACK_CONFIRMED and c.evidence.frame == i]
+        for i in indices
+    ]
+    decided = {
+        "fused": [r.boxes() for r in results],
+        f"fused + {TRACK_CONFIRMED}": [
+            Boxes3D.concatenate([r.boxes(), boxes[np.asarray(rows, int)]])
+            for r, boxes, rows in zip(results, candidates, confirmed, strict=True)
+        ],
+    }
+    tracked, evaluations = {}, {}
+    for name, frames in decided.items():
+        rules = [[o.provenance.rule.value for o in r.objects] for r in results]
+        rules = [
+            rule + [TRACK_CONFIRMED] * (len(boxes) - len(rule))
+            for rule, boxes in zip(rules, frames, strict=True)
+        ]
+        tracks = track(frames, poses, config, frame_ids=indices, rules=rules)
+        tracked[f"run {name}"] = tracks.tracked_boxes(frames)
+        evaluations[name] = evaluate_frames(
+            [
+                frame_overlaps(f, dataset.labels(f), boxes)
+                for f, boxes in zip(frame_ids, frames, strict=True)
+            ],
+            classes=[KITTI_CLASS[c] for c in classes],
+        )
+    return _Temporal(tracked, evaluations, calls)

@@ -4,7 +4,8 @@ id stable across them, in a world frame where the ego vehicle's motion is remove
 ``config`` (:class:`TrackerConfig`, its defaults argued from the sensors), ``world`` (rect ↔
 tracking frame), ``kalman`` (the constant-velocity filter over all tracks at once),
 ``tracker`` (association, life cycle, :class:`Track` and :class:`TrackSet`), ``sequence``
-(a dataset's sequence tracked through its ego poses).
+(a dataset's sequence tracked through its ego poses), ``temporal`` (what neighbouring frames
+say of a frame's candidates: ``track-confirmed``, ``flicker``).
 """
 
 from fusion_core.tracking.config import TrackerConfig

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 
 from fusion_core.cli import main
 from fusion_core.evaluation.tracking import evaluate_tracking
@@ -51,3 +52,23 @@ def test_bad_arguments_are_one_line_and_exit_code_2(shared_root, tmp_path, capsy
     argv = ["track-eval", str(shared_root / "kitti"), "--tracks", f"a={detections}"]
     assert main(argv) == 2
     assert "needs a tracking sequence" in capsys.readouterr().err
+
+
+def test_with_a_run_its_decisions_are_tracked_with_and_without_the_temporal_rule(
+    shared_root, models_dir, tmp_path, capsys
+):
+    root = shared_root / "kitti_tracking"
+    detections = root / "detections" / "pointrcnn"
+    frames = ["--sequence", "0001", "--frames", "31-35"]
+    run = tmp_path / "run"
+    argv = ["run", str(root), *frames, "--camera", f"yolo:{models_dir / 'yolov8n-seg-640.onnx'}"]
+    assert main([*argv, "--lidar", f"file3d:tracking={detections}", "--out", str(run)]) == 0
+    capsys.readouterr()
+    out = tmp_path / "tracking.json"
+    argv = ["track-eval", str(root), *frames, "--tracks", f"lidar={detections}", "--run", str(run)]
+    assert main([*argv, "--similarity", "3d", "--json", str(out)]) == 0
+    printed = capsys.readouterr().out
+    assert re.search(r"\n\d+ candidates kept by track-confirmed, \d+ flicker findings\n", printed)
+    assert "### Per-frame detection metrics, with and without the temporal rule" in printed
+    names = set(json.loads(out.read_text())["3d"])
+    assert names == {"lidar", "run fused", "run fused + track-confirmed"}

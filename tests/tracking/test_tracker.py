@@ -5,37 +5,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from tracking_scene import drive
 
-from fusion_core.model import Boxes3D
 from fusion_core.tracking import NO_TRACK, TrackerConfig, track
 from fusion_core.tracking.world import to_rect, to_tracking
-
-#: a car's size (h, w, l), metres
-CAR = (1.5, 1.6, 4.0)
-EGO_SPEED_MPS = 10.0
-PERIOD_S = 0.1
-
-
-def ego_poses(frames: int) -> np.ndarray:
-    """(T, 4, 4) rect → world of an ego vehicle driving straight ahead (rect z) at 10 m/s."""
-    poses = np.repeat(np.eye(4)[None], frames, axis=0)
-    poses[:, 2, 3] = EGO_SPEED_MPS * PERIOD_S * np.arange(frames)
-    return poses
-
-
-def frame_boxes(objects: list[tuple[str, float, float, float]], ego_z: float) -> Boxes3D:
-    """Boxes of (class, world x, world z, heading) objects as seen by the ego at ``ego_z``."""
-    if not objects:
-        return Boxes3D.empty()
-    names = [o[0] for o in objects]
-    location = np.array([[o[1], 1.7, o[2] - ego_z] for o in objects])
-    return Boxes3D.create(names, location, np.tile(CAR, (len(objects), 1)), [o[3] for o in objects])
-
-
-def drive(scene, frames: int):
-    """``scene(t) → objects`` at each frame, seen from the moving ego: (frames, poses)."""
-    poses = ego_poses(frames)
-    return [frame_boxes(scene(t), poses[t, 2, 3]) for t in range(frames)], poses
 
 
 def test_a_parked_car_keeps_one_id_and_stands_still_in_the_world_while_the_ego_drives():
