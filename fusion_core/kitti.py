@@ -357,8 +357,10 @@ def read_tracking_file(path: str | Path) -> SequenceBoxes:
 def format_tracking_lines(sequence: SequenceBoxes, with_score: bool) -> str:
     """The boxes as tracking label (``with_score=False``) or result lines, the inverse of
     :func:`read_tracking_file`: ``frame track_id`` then the label_2 columns, truncation written
-    as the tracking level (0 none, 1 partly, 2 fully: a fraction f as ⌈2 f⌉)."""
-    level = np.clip(np.ceil(2 * sequence.boxes.truncated - 1e-9), 0, 2)
+    as the tracking level (0 none, 1 partly, 2 fully: a fraction f as ⌈2 f⌉; an unknown one,
+    negative, as it is)."""
+    fraction = sequence.boxes.truncated
+    level = np.where(fraction < 0, fraction, np.clip(np.ceil(np.round(2 * fraction, 6)), 0, 2))
     rows = format_kitti_lines(replace(sequence.boxes, truncated=level), with_score).splitlines()
     return "".join(
         f"{frame} {track} {row}\n"

@@ -10,7 +10,7 @@ say of a frame's candidates: ``track-confirmed``, ``flicker``).
 
 from fusion_core.tracking.config import TrackerConfig
 from fusion_core.tracking.sequence import read_sequence_boxes, track_sequence, world_from_rect
-from fusion_core.tracking.tracker import DETECTED, NO_TRACK, Track, TrackSet, track
+from fusion_core.tracking.tracker import DETECTED, NO_TRACK, Track, TrackSet, track, track_results
 
 __all__ = [
     "DETECTED",
@@ -20,6 +20,7 @@ __all__ = [
     "TrackerConfig",
     "read_sequence_boxes",
     "track",
+    "track_results",
     "track_sequence",
     "world_from_rect",
 ]

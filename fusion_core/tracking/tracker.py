@@ -17,7 +17,7 @@ import numpy as np
 from scipy.optimize import linear_sum_assignment
 
 from fusion_core.kitti import SequenceBoxes
-from fusion_core.model import Boxes3D
+from fusion_core.model import Boxes3D, FusionResult
 from fusion_core.tracking import kalman
 from fusion_core.tracking.config import TrackerConfig
 from fusion_core.tracking.world import to_tracking, tracking_from_rect
@@ -219,3 +219,20 @@ def _track_set(
             )
         )
     return TrackSet(tuple(tracks), tuple(frame_ids), tuple(ids))
+
+
+def track_results(
+    results: Sequence[FusionResult],
+    world_from_rect: np.ndarray,
+    config: TrackerConfig | None = None,
+    frame_ids: Sequence[int] | None = None,
+) -> TrackSet:
+    """Track the fused objects of consecutive frames' results, each frame's rule the one its
+    provenance names: ``ids[t][k]`` is the track of ``results[t].objects[k]``."""
+    return track(
+        [r.boxes() for r in results],
+        world_from_rect,
+        config,
+        frame_ids=frame_ids,
+        rules=[[o.provenance.rule.value for o in r.objects] for r in results],
+    )

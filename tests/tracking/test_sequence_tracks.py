@@ -7,7 +7,12 @@ import pytest
 
 from fusion_core.errors import DatasetError
 from fusion_core.evaluation.tracking import evaluate_tracking
-from fusion_core.kitti import KittiDataset, SequenceBoxes, read_tracking_file
+from fusion_core.kitti import (
+    KittiDataset,
+    SequenceBoxes,
+    format_tracking_lines,
+    read_tracking_file,
+)
 from fusion_core.model import Boxes3D
 from fusion_core.tracking import track_sequence
 
@@ -47,3 +52,16 @@ def test_a_sequence_without_ego_poses_is_refused(odometry_dataset, tmp_path, poi
     dataset = KittiDataset(root)
     with pytest.raises(DatasetError, match="no ego poses"):
         track_sequence(dataset, dataset.frame_ids[:3], pointrcnn)
+
+
+def test_label_02_written_back_reads_the_same(tracking_dataset, tmp_path):
+    labels = tracking_dataset.sequence_labels
+    path = tmp_path / "0001.txt"
+    path.write_text(format_tracking_lines(labels, with_score=False))
+    again = read_tracking_file(path)
+    assert np.array_equal(again.frame_index, labels.frame_index)
+    assert np.array_equal(again.track_id, labels.track_id)
+    assert np.array_equal(again.boxes.class_name, labels.boxes.class_name)
+    assert np.array_equal(again.boxes.truncated, labels.boxes.truncated)
+    assert np.array_equal(again.boxes.occluded, labels.boxes.occluded)
+    assert np.allclose(again.boxes.array7, labels.boxes.array7, atol=0.005)

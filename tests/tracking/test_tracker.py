@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 from tracking_scene import drive
 
-from fusion_core.tracking import NO_TRACK, TrackerConfig, track
+from fusion_core.model import FusedObject, FusionResult, Provenance, Rule
+from fusion_core.tracking import NO_TRACK, TrackerConfig, track, track_results
 from fusion_core.tracking.world import to_rect, to_tracking
 
 
@@ -135,3 +136,22 @@ def test_tracked_boxes_are_the_held_boxes_with_their_frames_and_ids():
     held = tracks.tracked_boxes(frames)
     assert list(held.frame_index) == list(range(10, 18)) and set(held.track_id) == {0}
     assert np.allclose(held.boxes.location, [b.location[0] for b in frames])
+
+
+def test_fused_objects_get_the_track_ids_and_their_rules_the_provenance():
+    frames, poses = drive(lambda t: [("Car", 3.0, 30.0, 0.0), ("Car", -5.0, 20.0, 0.5)], 6)
+    rules = [Rule.MATCHED, Rule.RESCUED]
+    results = [
+        FusionResult(
+            f"{t:06d}",
+            tuple(
+                FusedObject(k, boxes[[k]], Provenance(rules[(t + k) % 2], 0.9)) for k in range(2)
+            ),
+            (),
+        )
+        for t, boxes in enumerate(frames)
+    ]
+    tracks = track_results(results, poses)
+    assert [list(ids) for ids in tracks.ids] == [[0, 1]] * 6
+    assert tracks.tracks[0].rules == ("matched", "rescued") * 3
+    assert tracks.tracks[1].rules == ("rescued", "matched") * 3
