@@ -51,6 +51,8 @@ def _increasing_probability_knots(knots: tuple[tuple[float, float], ...]) -> boo
     return increasing and all(0 <= k[1] <= 1 for k in knots)
 
 
+#: the key of the LiDAR score calibration, in a config's [decisions] and in its own file
+SCORE_CALIBRATION_KEY = "lidar_score_calibration"
 SCORE_KNOTS = Check(
     _increasing_probability_knots,
     "[raw, probability] pairs with raw scores increasing and probabilities in [0, 1]",
@@ -107,7 +109,9 @@ class DecisionConfig:
     score_rule: str = setting("prob_or", choices=SCORE_RULES)
     #: (raw score, probability) knots, raw scores increasing: LiDAR scores are mapped through
     #: them (linear in between, clamped outside) before combination and rescue, for detectors
-    #: whose scores are not probabilities (scripts/calibrate_lidar_scores.py); empty: as given
+    #: whose scores are not probabilities (scripts/calibrate_lidar_scores.py); empty: as given.
+    #: In a config file it may instead name a TOML file holding this key (relative to the
+    #: config), as the script writes it (resources/calibration/)
     lidar_score_calibration: tuple[tuple[float, float], ...] = setting((), check=SCORE_KNOTS)
     rescue: bool = True
     #: an unmatched LiDAR box the camera could see is kept when its score is at least this
@@ -208,7 +212,22 @@ def load_config(path: str | Path) -> FusionConfig:
     for key in ("class_priors", "camera_rates", "lidar_rates"):
         if isinstance(data.get(key), str) and data[key]:
             data[key] = str((path.parent / data[key]).resolve())
+    decisions = data.get("decisions")
+    if isinstance(decisions, dict) and isinstance(decisions.get(SCORE_CALIBRATION_KEY), str):
+        decisions[SCORE_CALIBRATION_KEY] = read_score_calibration(
+            path.parent / decisions[SCORE_CALIBRATION_KEY]
+        )
     return from_dict(FusionConfig, data, source=path)
+
+
+def read_score_calibration(path: str | Path) -> list:
+    """The ``lidar_score_calibration`` knots of a score calibration file (TOML, the key at its
+    top level); checked, as a config's, where the config is read."""
+    path = Path(path)
+    data = read_toml(path, "score calibration file")
+    if SCORE_CALIBRATION_KEY not in data:
+        raise ConfigError(f"{path}: no {SCORE_CALIBRATION_KEY} key")
+    return data[SCORE_CALIBRATION_KEY]
 
 
 def config_to_dict(config: FusionConfig) -> dict[str, Any]:

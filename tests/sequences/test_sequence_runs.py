@@ -10,10 +10,13 @@ import numpy as np
 import pytest
 
 from fusion_core.cli import main
+from fusion_core.config import PAPER_CONFIG, load_config
 from fusion_core.errors import ConfigError
 from fusion_core.kitti import KittiDataset, read_tracking_file
 from fusion_core.runs import RunFolder
 from fusion_core.sources import lidar_source
+
+POINTRCNN_CONFIG = PAPER_CONFIG.parent / "pointrcnn.toml"
 
 
 @pytest.fixture(scope="module")
@@ -37,6 +40,8 @@ def sequence_run(shared_root, models_dir, pointrcnn, tmp_path_factory):
             f"yolo:{models_dir / 'yolov8n-seg-640.onnx'}",
             "--lidar",
             f"file3d:tracking={pointrcnn}",
+            "--config",
+            str(POINTRCNN_CONFIG),
             "--out",
             str(out),
         ]
@@ -60,6 +65,15 @@ def test_run_over_a_sequence_records_sequence_and_frame(sequence_run, pointrcnn)
         boxes, _ = expected.frame(index)
         np.testing.assert_allclose(record.lidar.location, boxes.location)
         np.testing.assert_allclose(record.lidar.score, boxes.score)
+        # its unbounded scores were fused as pointrcnn.toml's calibrated probabilities
+        knots = np.array(load_config(POINTRCNN_CONFIG).decisions.lidar_score_calibration)
+        with_lidar = [
+            o.provenance for o in record.result.objects if o.provenance.lidar_index is not None
+        ]
+        assert with_lidar
+        for provenance in with_lidar:
+            raw = boxes.score[provenance.lidar_index]
+            assert provenance.lidar_score == pytest.approx(np.interp(raw, *knots.T))
 
 
 def test_tracking_detections_need_a_sequence_frame(pointrcnn, kitti_dataset):
