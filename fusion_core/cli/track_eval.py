@@ -8,14 +8,16 @@ folder holding the sequence's, or a folder of per-frame KITTI result files (a ru
 or fused/): LiDAR-only tracked beside fused tracked. ``--run RUN`` adds the run's decisions
 tracked with the rule of each box, the same with the temporal rule (``track-confirmed``: a
 candidate the frame dropped, kept because confident boxes of its track in neighbouring frames
-confirm it), and the per-frame detection metrics with and without it. Prints Markdown tables.
+confirm it), the run's every candidate tracked before deciding (a track kept when its boxes'
+mean fused probability is at least 0.5), and the per-frame detection metrics of each. Prints
+Markdown tables.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 
 import numpy as np
 
@@ -38,6 +40,7 @@ from fusion_core.tracking import (
     track_sequence,
     world_from_rect,
 )
+from fusion_core.tracking.config import CALIBRATED_TRACK_PROBABILITY
 from fusion_core.tracking.temporal import (
     FLICKER,
     TRACK_CONFIRMED,
@@ -86,7 +89,8 @@ def register(subparsers) -> None:
     parser.add_argument(
         "--run",
         metavar="RUN",
-        help="a run over these frames: its decisions, with and without the temporal rule",
+        help="a run over these frames: its decisions with and without the temporal rule, and "
+        "its candidates tracked before deciding",
     )
     parser.add_argument("--tracker-config", metavar="TOML", help="tracker settings")
     parser.add_argument("--markdown", metavar="PATH", help="also write the tables here")
@@ -170,8 +174,8 @@ def run(args: argparse.Namespace) -> int:
 
 @dataclass(frozen=True)
 class _Temporal:
-    """A run's decisions tracked with and without the temporal rule, and their per-frame
-    detection metrics."""
+    """A run's decisions tracked with and without the temporal rule, its candidates tracked
+    before deciding, and the per-frame detection metrics of each."""
 
     tracked: dict[str, SequenceBoxes]
     evaluations: dict[str, Evaluation]
@@ -181,9 +185,9 @@ class _Temporal:
         confirmed = sum(c.rule == TRACK_CONFIRMED for c in self.calls)
         flickers = sum(c.rule == FLICKER for c in self.calls)
         return (
-            f"\n{confirmed} candidates kept by {TRACK_CONFIRMED}, {flickers} {FLICKER} "
-            "findings\n\n### Per-frame detection metrics, with and without the temporal rule\n\n"
-            + evaluation_markdown(self.evaluations)
+            f"\n{confirmed} candidates kept by {TRACK_CONFIRMED}, {flickers} {FLICKER} findings"
+            "\n\n### Per-frame detection metrics of the run's decisions, frame by frame and over "
+            "time\n\n" + evaluation_markdown(self.evaluations)
         )
 
 
@@ -215,7 +219,7 @@ def _temporal(
             for r, boxes, rows in zip(results, candidates, confirmed, strict=True)
         ],
     }
-    tracked, evaluations = {}, {}
+    tracked = {}
     for name, frames in decided.items():
         rules = [[o.provenance.rule.value for o in r.objects] for r in results]
         rules = [
@@ -224,11 +228,20 @@ def _temporal(
         ]
         tracks = track(frames, poses, config, frame_ids=indices, rules=rules)
         tracked[f"run {name}"] = tracks.tracked_boxes(frames)
-        evaluations[name] = evaluate_frames(
+    # track before deciding: every candidate, each track kept by its boxes' fused probability
+    by_probability = replace(config, min_track_probability=CALIBRATED_TRACK_PROBABILITY)
+    tracks = track(candidates, poses, by_probability, frame_ids=indices)
+    name = f"ranked, tracks of mean probability >= {CALIBRATED_TRACK_PROBABILITY:g}"
+    tracked[f"run {name}"] = tracks.tracked_boxes(candidates)
+    decided[name] = [boxes[ids >= 0] for boxes, ids in zip(candidates, tracks.ids, strict=True)]
+    evaluations = {
+        name: evaluate_frames(
             [
                 frame_overlaps(f, dataset.labels(f), boxes)
                 for f, boxes in zip(frame_ids, frames, strict=True)
             ],
             classes=[KITTI_CLASS[c] for c in classes],
         )
+        for name, frames in decided.items()
+    }
     return _Temporal(tracked, evaluations, calls)

@@ -17,6 +17,11 @@ tracker states its limits in seconds and metres and turns them into frames with
   than this Mahalanobis distance from a track's predicted ground position is not its object.
 - ``confirm_hits`` 3: a track is kept when it was seen in 3 sweeps (0.3 s); a false detection
   seldom recurs at the same place of the world in three sweeps, a real object does.
+- ``min_track_probability`` 0 (off): for boxes whose scores are calibrated probabilities (a
+  run's ranked candidates, with their fused probability), a track is kept only when its boxes
+  are on average more likely right than wrong: 0.5 there (``CALIBRATED_TRACK_PROBABILITY``).
+  Raw detector scores (PointRCNN's logits) are no probabilities, so by default every confirmed
+  track is kept.
 - ``max_coast_s`` 0.5: a track lives through 0.5 s without a detection (a short occlusion,
   missed sweeps); under ``accel_sigma_mps2`` its predicted position drifts by about
   ½ a t² ≈ 0.4 m in that time, within the gate.
@@ -26,7 +31,11 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from fusion_core.settings import COUNT, NON_NEGATIVE, POSITIVE, setting
+from fusion_core.settings import COUNT, NON_NEGATIVE, POSITIVE, UNIT_INTERVAL, setting
+
+#: ``min_track_probability`` for boxes scored by calibrated probabilities: a track is kept when
+#: its boxes are on average more likely right than wrong
+CALIBRATED_TRACK_PROBABILITY = 0.5
 
 
 @dataclass(frozen=True, slots=True)
@@ -42,6 +51,7 @@ class TrackerConfig:
     initial_speed_sigma_mps: float = setting(10.0, POSITIVE)
     gate_chi2: float = setting(9.21, POSITIVE)
     confirm_hits: int = setting(3, COUNT)
+    min_track_probability: float = setting(0.0, UNIT_INTERVAL)
     max_coast_s: float = setting(0.5, NON_NEGATIVE)
 
     @property

@@ -4,8 +4,9 @@
 each frame's boxes of a class to the predicted tracks of that class by the Mahalanobis distance
 of their ground positions, gated at χ² and assigned optimally (Hungarian), starts a track from
 every box left over and ends one after ``max_coast_s`` without a box. It works offline, over a
-whole sequence: a track that reaches ``confirm_hits`` boxes keeps all of them from its first
-frame on; one that never does is dropped, and its boxes get no track.
+whole sequence: a track that reaches ``confirm_hits`` boxes (and, where the scores are
+probabilities, whose boxes' mean reaches ``min_track_probability``) keeps all of them from its
+first frame on; one that never does is dropped, and its boxes get no track.
 """
 
 from __future__ import annotations
@@ -96,6 +97,7 @@ class _Growing:
     missed: list[int]
     flipped: list[int]
     states: list[np.ndarray]
+    scores: list[float]
     coasting: int = 0
 
 
@@ -149,6 +151,7 @@ def track(
             grown.frames.append(frame_id)
             grown.indices.append(int(col))
             grown.rules.append(frame_rules[col])
+            grown.scores.append(float(boxes.score[col]))
             grown.states.append(states[row].copy())
             grown.coasting = 0
             if turned:
@@ -163,8 +166,12 @@ def track(
         new = np.setdiff1d(np.arange(len(boxes)), cols)
         born = np.concatenate([measured[new], np.zeros((len(new), 3))], axis=1)
         for col, state in zip(new, born, strict=True):
-            name, rule = str(boxes.class_name[col]), frame_rules[col]
-            live.append(_Growing(name, [frame_id], [int(col)], [rule], [], [], [state]))
+            name, rule, score = (
+                str(boxes.class_name[col]),
+                frame_rules[col],
+                float(boxes.score[col]),
+            )
+            live.append(_Growing(name, [frame_id], [int(col)], [rule], [], [], [state], [score]))
         states = np.concatenate([states, born])
         covariances = np.concatenate([covariances, np.repeat(model.initial[None], len(new), 0)])
     return _track_set(ended + live, ids, [len(b) for b in frames], config)
@@ -197,7 +204,15 @@ def _track_set(
     grown: list[_Growing], frame_ids: list[int], counts: list[int], config: TrackerConfig
 ) -> TrackSet:
     kept = sorted(
-        (g for g in grown if len(g.frames) >= config.confirm_hits),
+        (
+            g
+            for g in grown
+            if len(g.frames) >= config.confirm_hits
+            and (
+                config.min_track_probability == 0
+                or np.mean(g.scores) >= config.min_track_probability
+            )
+        ),
         key=lambda g: (g.frames[0], g.indices[0]),
     )
     position = {frame_id: t for t, frame_id in enumerate(frame_ids)}

@@ -69,6 +69,11 @@ def test_with_a_run_its_decisions_are_tracked_with_and_without_the_temporal_rule
     assert main([*argv, "--similarity", "3d", "--json", str(out)]) == 0
     printed = capsys.readouterr().out
     assert re.search(r"\n\d+ candidates kept by track-confirmed, \d+ flicker findings\n", printed)
-    assert "### Per-frame detection metrics, with and without the temporal rule" in printed
+    assert "### Per-frame detection metrics of the run's decisions" in printed
     names = set(json.loads(out.read_text())["3d"])
-    assert names == {"lidar", "run fused", "run fused + track-confirmed"}
+    assert names == {
+        "lidar",
+        "run fused",
+        "run fused + track-confirmed",
+        "run ranked, tracks of mean probability >= 0.5",
+    }

@@ -3,6 +3,8 @@ births, classes and neighbours."""
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 from tracking_scene import drive
@@ -155,3 +157,18 @@ def test_fused_objects_get_the_track_ids_and_their_rules_the_provenance():
     assert [list(ids) for ids in tracks.ids] == [[0, 1]] * 6
     assert tracks.tracks[0].rules == ("matched", "rescued") * 3
     assert tracks.tracks[1].rules == ("rescued", "matched") * 3
+
+
+def test_a_track_of_improbable_boxes_is_dropped_when_scores_are_probabilities():
+    frames, poses = drive(lambda t: [("Car", 3.0, 30.0, 0.0), ("Car", -5.0, 20.0, 0.5)], 6)
+    frames = [replace(b, score=np.array([0.8, 0.3])) for b in frames]
+    assert len(track(frames, poses).tracks) == 2
+    (kept,) = track(frames, poses, TrackerConfig(min_track_probability=0.5)).tracks
+    assert kept.indices == (0,) * 6
+
+
+def test_without_a_track_probability_raw_scores_below_zero_keep_their_track():
+    # detector logits, as PointRCNN's, may be negative: no probability, no threshold
+    frames, poses = drive(lambda t: [("Car", 3.0, 30.0, 0.0)], 6)
+    frames = [replace(b, score=np.array([-0.7])) for b in frames]
+    assert len(track(frames, poses).tracks) == 1
