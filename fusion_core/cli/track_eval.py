@@ -22,6 +22,7 @@ from dataclasses import asdict, dataclass, replace
 import numpy as np
 
 from fusion_core.cli.frames import add_frame_arguments, dataset_of, selected_ids
+from fusion_core.config import read_score_calibration
 from fusion_core.errors import ConfigError
 from fusion_core.evaluation.evaluate import evaluate_frames
 from fusion_core.evaluation.overlaps import frame_overlaps
@@ -92,6 +93,13 @@ def register(subparsers) -> None:
         help="a run over these frames: its decisions with and without the temporal rule, and "
         "its candidates tracked before deciding",
     )
+    parser.add_argument(
+        "--score-calibration",
+        metavar="TOML",
+        help="map the --tracks sets' scores to probabilities with this score calibration file "
+        "(e.g. resources/calibration/lidar_pointrcnn_car_tracking.toml) and keep a track when "
+        "its boxes' mean probability is at least 0.5",
+    )
     parser.add_argument("--tracker-config", metavar="TOML", help="tracker settings")
     parser.add_argument("--markdown", metavar="PATH", help="also write the tables here")
     parser.add_argument("--json", metavar="PATH", help="also write the figures as JSON")
@@ -130,10 +138,10 @@ def run(args: argparse.Namespace) -> int:
         raise ConfigError(f"--tracks: a name is given twice in {names}")
     labels = dataset.sequence_labels
     tracked = {}
+    sets_config = config if args.score_calibration is None else _for_probabilities(config)
     for name, path in args.tracks:
-        tracks, frames = track_sequence(
-            dataset, frame_ids, read_sequence_boxes(path, dataset, frame_ids), config
-        )
+        boxes = _calibrated(read_sequence_boxes(path, dataset, frame_ids), args.score_calibration)
+        tracks, frames = track_sequence(dataset, frame_ids, boxes, sets_config)
         tracked[name] = tracks.tracked_boxes(frames)
     temporal = (
         None if args.run is None else _temporal(args.run, dataset, frame_ids, config, args.classes)
@@ -170,6 +178,23 @@ def run(args: argparse.Namespace) -> int:
         }
         atomic_write_text(args.json, json.dumps(figures, indent=2) + "\n")
     return 0
+
+
+def _calibrated(boxes: SequenceBoxes, calibration: str | None) -> SequenceBoxes:
+    """The boxes with their scores mapped by the calibration file's knots (none: as they are)."""
+    if calibration is None:
+        return boxes
+    knots = np.array(read_score_calibration(calibration), np.float64).reshape(-1, 2)
+    scores = np.interp(boxes.boxes.score, knots[:, 0], knots[:, 1])
+    return replace(boxes, boxes=replace(boxes.boxes, score=scores))
+
+
+def _for_probabilities(config: TrackerConfig) -> TrackerConfig:
+    """For boxes scored by probabilities: keep the tracks more likely right than wrong, unless
+    the tracker config names a threshold."""
+    if config.min_track_probability > 0:
+        return config
+    return replace(config, min_track_probability=CALIBRATED_TRACK_PROBABILITY)
 
 
 @dataclass(frozen=True)
@@ -229,7 +254,7 @@ def _temporal(
         tracks = track(frames, poses, config, frame_ids=indices, rules=rules)
         tracked[f"run {name}"] = tracks.tracked_boxes(frames)
     # track before deciding: every candidate, each track kept by its boxes' fused probability
-    by_probability = replace(config, min_track_probability=CALIBRATED_TRACK_PROBABILITY)
+    by_probability = _for_probabilities(config)
     tracks = track(candidates, poses, by_probability, frame_ids=indices)
     name = f"ranked, tracks of mean probability >= {CALIBRATED_TRACK_PROBABILITY:g}"
     tracked[f"run {name}"] = tracks.tracked_boxes(candidates)

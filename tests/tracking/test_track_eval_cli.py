@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import re
+from pathlib import Path
 
 from fusion_core.cli import main
 from fusion_core.evaluation.tracking import evaluate_tracking
@@ -77,3 +78,24 @@ def test_with_a_run_its_decisions_are_tracked_with_and_without_the_temporal_rule
         "run fused + track-confirmed",
         "run ranked, tracks of mean probability >= 0.5",
     }
+
+
+def test_calibrated_scores_keep_only_the_probable_tracks(shared_root, tmp_path, capsys):
+    root = shared_root / "kitti_tracking"
+    detections = root / "detections" / "pointrcnn"
+    project = Path(__file__).resolve().parents[2]
+    calibration = project / "resources/calibration/lidar_pointrcnn_car_tracking.toml"
+    argv = ["track-eval", str(root), "--frames", "31-50", "--classes", "car", "--similarity", "3d"]
+    argv += ["--tracks", f"lidar={detections}"]
+    figures = {}
+    for name, extra in (("raw", []), ("calibrated", ["--score-calibration", str(calibration)])):
+        out = tmp_path / f"{name}.json"
+        assert main([*argv, *extra, "--json", str(out)]) == 0
+        figures[name] = json.loads(out.read_text())["3d"]["lidar"]["car"]
+    capsys.readouterr()
+    # the improbable tracks go: fewer false boxes, the same labelled cars found
+    assert figures["calibrated"]["mota"] > figures["raw"]["mota"]
+    assert figures["calibrated"]["gt_boxes"] == figures["raw"]["gt_boxes"]
+    missing = tmp_path / "none.toml"
+    assert main([*argv, "--score-calibration", str(missing)]) == 2
+    assert str(missing) in capsys.readouterr().err
