@@ -18,8 +18,9 @@ DATA ?= $(or $(FUSION_REVIEW_DATA),../shared)
 DEMO_OUT ?= demo-out
 
 # Fusion of YOLOv8n-seg (live) with the weight-free LiDAR detector on the shared frames,
-# baseline vs fusion evaluation, and the offline HTML report; then the command that opens the
-# reviewer on the run. Reruns skip finished frames.
+# baseline vs fusion evaluation, and the offline HTML report; then a drive without labels
+# pre-labelled (odometry sequence 04: fusion, report, OpenLABEL export); then the command that
+# opens the reviewer on the run. Reruns skip finished frames.
 demo: system-deps $(STAMP)
 	$(BIN)/fusion-review info $(DATA)/kitti
 	$(BIN)/fusion-review run $(DATA)/kitti --camera yolo:$(DATA)/models/yolov8n-seg-640.onnx \
@@ -27,6 +28,13 @@ demo: system-deps $(STAMP)
 	$(BIN)/fusion-review compare $(DEMO_OUT)/run/baseline $(DEMO_OUT)/run/fused \
 	    --gt $(DATA)/kitti/training --markdown $(DEMO_OUT)/compare.md
 	$(BIN)/fusion-review report $(DATA)/kitti --results $(DEMO_OUT)/run --out $(DEMO_OUT)/report --workers 2
+	$(BIN)/fusion-review info $(DATA)/kitti_odometry --sequence 04
+	$(BIN)/fusion-review run $(DATA)/kitti_odometry --sequence 04 --frames 0-30 \
+	    --camera yolo:$(DATA)/models/yolov8n-seg-640.onnx --lidar clusters \
+	    --config resources/configs/clusters.toml --out $(DEMO_OUT)/odometry04 --workers 2
+	$(BIN)/fusion-review report $(DATA)/kitti_odometry --results $(DEMO_OUT)/odometry04 \
+	    --out $(DEMO_OUT)/odometry04-report --workers 2
+	$(BIN)/fusion-review export $(DEMO_OUT)/odometry04 --format openlabel --out $(DEMO_OUT)/odometry04-labels
 	@echo "open the reviewer on this run: $(BIN)/fusion-review review $(DATA)/kitti --results $(DEMO_OUT)/run"
 
 # loadgroup: the tests of one xdist_group (the Ray tests share one Ray instance) run in one worker

@@ -164,8 +164,8 @@ class FrameSource:
         self, dataset_root: str | Path, results: str | Path, labels_dir: str | Path | None = None
     ):
         labels = None if labels_dir is None else resolve_labels_dir(labels_dir)
-        self.dataset = KittiDataset(dataset_root, labels_dir=labels)
         self.run = RunFolder(results)
+        self.dataset = KittiDataset(dataset_root, labels_dir=labels, sequence=self.run.sequence())
         self.results = Path(results)
         self.frame_ids = self.run.frame_ids()
         record = self.run.manifest()

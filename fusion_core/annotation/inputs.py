@@ -119,7 +119,10 @@ def load_inputs(
         config = config_from_dict(record["config"])
     except ConfigError as error:
         raise InputFileError(record_path, f"config: {error}") from None
-    dataset = KittiDataset(dataset_root if dataset_root is not None else record["dataset"])
+    dataset = KittiDataset(
+        dataset_root if dataset_root is not None else record["dataset"],
+        sequence=record.get("sequence"),
+    )
     frame = dataset.frame(frame_id)
     outputs = run.read(frame)
     camera = outputs.camera if outputs.camera is not None else Detections2D.empty()

@@ -60,7 +60,7 @@ def export(args: argparse.Namespace) -> int:
     dataset_root = args.dataset or run.manifest().get("dataset")
     if not dataset_root:
         raise DatasetError(f"{args.run / 'run.json'}: names no dataset; give --dataset")
-    dataset = KittiDataset(dataset_root)
+    dataset = KittiDataset(dataset_root, sequence=run.sequence())
     frame_ids = run.frame_ids()
     counts = {"exported": 0, "rejected": 0}
 

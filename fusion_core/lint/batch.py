@@ -118,7 +118,7 @@ def lint_run(
     root = dataset_root or run.manifest().get("dataset")
     if root is None:
         raise DatasetError(f"{run.manifest_path}: names no dataset; give the run's dataset")
-    dataset = KittiDataset(root)
+    dataset = KittiDataset(root, sequence=run.sequence())
     labels_path = None if labels_dir is None else resolve_labels_dir(labels_dir)
     frame_ids = run.frame_ids()
     findings: list[LintFinding] = []

@@ -170,7 +170,7 @@ def build_report(
         raise ConfigError(f"--gallery-limit: expected 0 or more, got {gallery_limit}")
     chosen = criterion_named(criterion)
     run = RunFolder(results)
-    dataset = KittiDataset(dataset_root)
+    dataset = KittiDataset(dataset_root, sequence=run.sequence())
     frame_ids = run.frame_ids()
     unknown = [i for i in frame_ids if i not in dataset]
     if unknown:

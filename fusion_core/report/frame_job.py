@@ -84,7 +84,8 @@ class ReportContext:
     @classmethod
     def open(cls, setup: ReportSetup) -> ReportContext:
         run = RunFolder(setup.results)
-        return cls(setup, KittiDataset(setup.dataset_root), run, run_config(run))
+        dataset = KittiDataset(setup.dataset_root, sequence=run.sequence())
+        return cls(setup, dataset, run, run_config(run))
 
 
 @dataclass(frozen=True, slots=True)

@@ -322,6 +322,11 @@ class RunFolder:
         except InputFileError as error:
             raise InputFileError(path, f"not a run manifest ({error.problem})") from None
 
+    def sequence(self) -> str | None:
+        """The sequence the run fused (the manifest's ``sequence``): what a reader of the run
+        opens its dataset with; None for object frames or a run made before sequences."""
+        return self.manifest().get("sequence")
+
     def write_manifest(self, manifest: dict) -> None:
         atomic_write_text(self.manifest_path, json.dumps(manifest, indent=2) + "\n")
 

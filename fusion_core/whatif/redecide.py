@@ -37,7 +37,7 @@ def run_dataset(folder: RunFolder) -> KittiDataset:
     manifest = folder.manifest()
     if "dataset" not in manifest:
         raise InputFileError(folder.manifest_path, "no dataset: not written by `fusion-review run`")
-    return KittiDataset(manifest["dataset"])
+    return KittiDataset(manifest["dataset"], sequence=manifest.get("sequence"))
 
 
 class RecordedRun:
@@ -99,7 +99,9 @@ class WhatIfTask:
 
     def __init__(self, plan: WhatIfPlan):
         self.plan = plan
-        self.run = RecordedRun(RunFolder(plan.run_root), KittiDataset(plan.dataset_root))
+        folder = RunFolder(plan.run_root)
+        dataset = KittiDataset(plan.dataset_root, sequence=folder.sequence())
+        self.run = RecordedRun(folder, dataset)
 
     def __call__(self, frame_id: str) -> list[FrameOverlaps]:
         """The frame's overlaps with its labels under each config, in order."""

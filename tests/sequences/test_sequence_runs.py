@@ -5,16 +5,18 @@ from __future__ import annotations
 
 import json
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 from fusion_core.cli import main
 from fusion_core.config import PAPER_CONFIG, load_config
-from fusion_core.errors import ConfigError
+from fusion_core.errors import ConfigError, DatasetError
 from fusion_core.kitti import KittiDataset, read_tracking_file
 from fusion_core.runs import RunFolder
 from fusion_core.sources import lidar_source
+from fusion_core.whatif.redecide import run_dataset
 
 POINTRCNN_CONFIG = PAPER_CONFIG.parent / "pointrcnn.toml"
 
@@ -25,13 +27,29 @@ def pointrcnn(shared_root):
 
 
 @pytest.fixture(scope="module")
-def sequence_run(shared_root, models_dir, pointrcnn, tmp_path_factory):
-    """Frames 31–33 of tracking 0001: YOLOv8n-seg live, PointRCNN's tracking results."""
+def two_sequences(shared_root, tmp_path_factory) -> Path:
+    """A tracking root of two sequences: 0001 (links to the shared one) and 0002, its copy."""
+    source, root = shared_root / "kitti_tracking" / "training", tmp_path_factory.mktemp("tracking")
+    for folder in ("image_02", "velodyne"):
+        for sequence in ("0001", "0002"):
+            (root / folder).mkdir(exist_ok=True)
+            (root / folder / sequence).symlink_to(source / folder / "0001")
+    for folder in ("calib", "label_02", "oxts"):
+        (root / folder).mkdir()
+        for sequence in ("0001", "0002"):
+            (root / folder / f"{sequence}.txt").symlink_to(source / folder / "0001.txt")
+    return root
+
+
+@pytest.fixture(scope="module")
+def sequence_run(two_sequences, models_dir, pointrcnn, tmp_path_factory):
+    """Frames 31–33 of tracking 0001 (of a root with two sequences): YOLOv8n-seg live,
+    PointRCNN's tracking results, pointrcnn.toml."""
     out = tmp_path_factory.mktemp("sequence_run")
     code = main(
         [
             "run",
-            str(shared_root / "kitti_tracking"),
+            str(two_sequences),
             "--sequence",
             "1",
             "--frames",
@@ -74,6 +92,21 @@ def test_run_over_a_sequence_records_sequence_and_frame(sequence_run, pointrcnn)
         for provenance in with_lidar:
             raw = boxes.score[provenance.lidar_index]
             assert provenance.lidar_score == pytest.approx(np.interp(raw, *knots.T))
+
+
+def test_readers_of_the_run_open_its_sequence(sequence_run, two_sequences, tmp_path, capsys):
+    """The run's sequence comes from run.json: export (and every reader of the run) opens the
+    same sequence of a root that has two, without being told again."""
+    with pytest.raises(DatasetError, match="2 sequences"):
+        KittiDataset(two_sequences)
+    assert run_dataset(RunFolder(sequence_run)).sequence == "0001"
+    out = tmp_path / "export"
+    assert main(["export", str(sequence_run), "--format", "kitti", "--out", str(out)]) == 0
+    assert sorted(p.name for p in (out / "label_2").iterdir()) == [
+        "000031.txt",
+        "000032.txt",
+        "000033.txt",
+    ]
 
 
 def test_tracking_detections_need_a_sequence_frame(pointrcnn, kitti_dataset):
