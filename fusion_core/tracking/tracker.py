@@ -135,6 +135,8 @@ def track(
         previous = frame_id
         measured = to_tracking(boxes.array7, pose)
         frame_rules = [DETECTED] * len(boxes) if rules is None else list(rules[t])
+        if len(frame_rules) != len(boxes):
+            raise ValueError(f"frame {frame_id}: {len(frame_rules)} rules for {len(boxes)} boxes")
         if live:
             states, covariances = kalman.predict(states, covariances, model)
         rows, cols = _associate(

@@ -110,6 +110,8 @@ def test_inputs_of_different_lengths_or_unordered_frames_are_refused():
         track(frames, poses[:3])
     with pytest.raises(ValueError, match="frame_ids must increase"):
         track(frames, poses, frame_ids=[0, 2, 1, 3])
+    with pytest.raises(ValueError, match="frame 2: 2 rules for 1 boxes"):
+        track(frames, poses, rules=[["a"], ["a"], ["a", "b"], ["a"]])
 
 
 def test_boxes_go_to_the_tracking_frame_and_back():
