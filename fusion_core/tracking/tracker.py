@@ -91,14 +91,23 @@ class _Growing:
     """A track while the sequence is read."""
 
     class_name: str
-    frames: list[int]
-    indices: list[int]
-    rules: list[str]
-    missed: list[int]
-    flipped: list[int]
-    states: list[np.ndarray]
-    scores: list[float]
+    frames: list[int] = field(default_factory=list)
+    indices: list[int] = field(default_factory=list)
+    rules: list[str] = field(default_factory=list)
+    missed: list[int] = field(default_factory=list)
+    flipped: list[int] = field(default_factory=list)
+    states: list[np.ndarray] = field(default_factory=list)
+    scores: list[float] = field(default_factory=list)
     coasting: int = 0
+
+    def add(self, frame_id: int, index: int, rule: str, score: float, state: np.ndarray) -> None:
+        """The track's box of frame ``frame_id`` and its state after it."""
+        self.frames.append(frame_id)
+        self.indices.append(index)
+        self.rules.append(rule)
+        self.scores.append(score)
+        self.states.append(state.copy())
+        self.coasting = 0
 
 
 def track(
@@ -125,58 +134,77 @@ def track(
         )
     if any(b <= a for a, b in zip(ids, ids[1:], strict=False)):
         raise ValueError(f"frame_ids must increase, got {ids}")
-    live: list[_Growing] = []
-    ended: list[_Growing] = []
-    states = np.zeros((0, kalman.STATE_SIZE))
-    covariances = np.zeros((0, kalman.STATE_SIZE, kalman.STATE_SIZE))
+    state = _Live()
     previous = None
     for t, (boxes, pose, frame_id) in enumerate(zip(frames, poses, ids, strict=True)):
         model = kalman.NoiseModel.of(config, 1 if previous is None else frame_id - previous)
         previous = frame_id
-        measured = to_tracking(boxes.array7, pose)
         frame_rules = [DETECTED] * len(boxes) if rules is None else list(rules[t])
         if len(frame_rules) != len(boxes):
             raise ValueError(f"frame {frame_id}: {len(frame_rules)} rules for {len(boxes)} boxes")
-        if live:
-            states, covariances = kalman.predict(states, covariances, model)
+        state.step(frame_id, boxes, to_tracking(boxes.array7, pose), frame_rules, model, config)
+    return _track_set(state.ended + state.tracks, ids, [len(b) for b in frames], config)
+
+
+class _Live:
+    """The live tracks while a sequence is read, their filter arrays parallel to ``tracks``,
+    and the tracks that ended."""
+
+    def __init__(self):
+        self.tracks: list[_Growing] = []
+        self.ended: list[_Growing] = []
+        self.states = np.zeros((0, kalman.STATE_SIZE))
+        self.covariances = np.zeros((0, kalman.STATE_SIZE, kalman.STATE_SIZE))
+
+    def step(
+        self,
+        frame_id: int,
+        boxes: Boxes3D,
+        measured: np.ndarray,
+        rules: list[str],
+        model: kalman.NoiseModel,
+        config: TrackerConfig,
+    ) -> None:
+        """One frame: predict, associate, update the matched tracks, age the others, end those
+        past ``max_coast_s``, start a track from every box left over (``measured``: (N, 7) the
+        frame's boxes as tracking-frame states)."""
+        if self.tracks:
+            self.states, self.covariances = kalman.predict(self.states, self.covariances, model)
         rows, cols = _associate(
-            states, covariances, live, measured, boxes.class_name, model, config.gate_chi2
+            self.states,
+            self.covariances,
+            self.tracks,
+            measured,
+            boxes.class_name,
+            model,
+            config.gate_chi2,
         )
-        aligned, flipped = kalman.align_heading(measured[cols], states[rows, kalman.HEADING])
-        states[rows], covariances[rows] = kalman.update(
-            states[rows], covariances[rows], aligned, model
+        aligned, flipped = kalman.align_heading(measured[cols], self.states[rows, kalman.HEADING])
+        self.states[rows], self.covariances[rows] = kalman.update(
+            self.states[rows], self.covariances[rows], aligned, model
         )
-        matched = np.zeros(len(live), bool)
-        matched[rows] = True
         for row, col, turned in zip(rows, cols, flipped, strict=True):
-            grown = live[row]
-            grown.frames.append(frame_id)
-            grown.indices.append(int(col))
-            grown.rules.append(frame_rules[col])
-            grown.scores.append(float(boxes.score[col]))
-            grown.states.append(states[row].copy())
-            grown.coasting = 0
+            grown = self.tracks[row]
+            grown.add(frame_id, int(col), rules[col], float(boxes.score[col]), self.states[row])
             if turned:
                 grown.flipped.append(frame_id)
-        for row in np.flatnonzero(~matched):
-            live[row].missed.append(frame_id)
-            live[row].coasting += 1
-        keep = np.array([g.coasting <= config.max_coast_frames for g in live], bool)
-        ended += [g for g, k in zip(live, keep, strict=True) if not k]
-        live = [g for g, k in zip(live, keep, strict=True) if k]
-        states, covariances = states[keep], covariances[keep]
+        unmatched = np.ones(len(self.tracks), bool)
+        unmatched[rows] = False
+        for row in np.flatnonzero(unmatched):
+            self.tracks[row].missed.append(frame_id)
+            self.tracks[row].coasting += 1
+        keep = np.array([g.coasting <= config.max_coast_frames for g in self.tracks], bool)
+        self.ended += [g for g, k in zip(self.tracks, keep, strict=True) if not k]
+        self.tracks = [g for g, k in zip(self.tracks, keep, strict=True) if k]
         new = np.setdiff1d(np.arange(len(boxes)), cols)
         born = np.concatenate([measured[new], np.zeros((len(new), 3))], axis=1)
         for col, state in zip(new, born, strict=True):
-            name, rule, score = (
-                str(boxes.class_name[col]),
-                frame_rules[col],
-                float(boxes.score[col]),
-            )
-            live.append(_Growing(name, [frame_id], [int(col)], [rule], [], [], [state], [score]))
-        states = np.concatenate([states, born])
-        covariances = np.concatenate([covariances, np.repeat(model.initial[None], len(new), 0)])
-    return _track_set(ended + live, ids, [len(b) for b in frames], config)
+            grown = _Growing(str(boxes.class_name[col]))
+            grown.add(frame_id, int(col), rules[col], float(boxes.score[col]), state)
+            self.tracks.append(grown)
+        self.states = np.concatenate([self.states[keep], born])
+        initial = np.repeat(model.initial[None], len(new), 0)
+        self.covariances = np.concatenate([self.covariances[keep], initial])
 
 
 def _associate(
