@@ -348,6 +348,9 @@ def _write_surface(
         "moved at a time around the run's value (dotted), without the detectors "
         "(<code>fusion-review whatif</code>): F1 per criterion and class.</p>",
     ]
+    if setup.labels_dir is None and dataset.sequence is not None:
+        reason = "what-if reads label_2 folders; give --gt one for a sequence's frames"
+        return [*body[:1], f"<p>No what-if: {text(reason)}.</p>"]
     try:
         config = run_config(run)
         plots = []
@@ -453,7 +456,8 @@ def _index(
     """The index page: setup, the compare tables, rule and finding counts, the closest calls,
     plots, the what-if surface, frames."""
     record = run.manifest()
-    labels = "the dataset's label_2"
+    sequence = record.get("sequence")
+    labels = "the dataset's label_2" if sequence is None else f"label_02 of sequence {sequence}"
     if setup.labels_dir is not None:
         labels = _relative(setup.labels_dir, setup.out)
     setup_rows = [

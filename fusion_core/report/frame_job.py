@@ -253,6 +253,10 @@ def _label_path(setup: ReportSetup, dataset: KittiDataset, frame_id: str) -> Pat
 
 
 def _labels(setup: ReportSetup, dataset: KittiDataset, frame_id: str) -> Boxes3D | None:
+    """The frame's labels: of ``labels_dir``, else the dataset's own (a tracking sequence's
+    label_02 too); None without."""
+    if setup.labels_dir is None:
+        return dataset.labels(frame_id) if dataset.has_labels(frame_id) else None
     path = _label_path(setup, dataset, frame_id)
     return read_label(path) if path.is_file() else None
 

@@ -148,3 +148,22 @@ def test_info_describes_a_sequence(shared_root, capsys):
     assert main(["info", str(shared_root / "kitti_odometry")]) == 0
     out = capsys.readouterr().out
     assert "04 (odometry)" in out and "31 (0–30)" in out and "labelled tracks" not in out
+
+
+def test_report_of_a_sequence_run_counts_label_02(sequence_run, two_sequences, tmp_path):
+    """The report reads the sequence's labels from label_02 (the frame's lines of it): frames
+    31–33 of 0001 count their Car rows (not DontCare or Van)."""
+    out = tmp_path / "report"
+    code = main(
+        ["report", str(two_sequences), "--results", str(sequence_run), "--out", str(out), "--no-3d"]
+    )
+    assert code == 0
+    summary = json.loads((out / "summary.json").read_text())
+    cars = summary["baseline"]["paper_metrics"]["iou_loose"]["Car"]
+    labels = KittiDataset(two_sequences, sequence="0001")
+    cars_labelled = sum(
+        int((labels.labels(f"{i:06d}").class_name == "Car").sum()) for i in (31, 32, 33)
+    )
+    # the devkit's rules leave out the hard-to-see ones (far, occluded): at most all are counted
+    assert 0 < cars["tp"] + cars["fn"] <= cars_labelled
+    assert "label_02 of sequence 0001" in (out / "index.html").read_text()
