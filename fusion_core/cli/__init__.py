@@ -23,6 +23,7 @@ SUBCOMMANDS = (
     "info",
     "eval",
     "compare",
+    "track-eval",
     "run",
     "convert-pointpillars",
     "report",
