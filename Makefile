@@ -37,9 +37,11 @@ demo: system-deps $(STAMP)
 	$(BIN)/fusion-review export $(DEMO_OUT)/odometry04 --format openlabel --out $(DEMO_OUT)/odometry04-labels
 	@echo "open the reviewer on this run: $(BIN)/fusion-review review $(DATA)/kitti --results $(DEMO_OUT)/run"
 
-# loadgroup: the tests of one xdist_group (the Ray tests share one Ray instance) run in one worker
+# loadgroup: the tests of one xdist_group (the Ray tests share one Ray instance) run in one worker;
+# the order is random (pytest-randomly; its seed is printed first: -p randomly --randomly-seed=N
+# repeats it); the 15 slowest tests are listed last, to keep the time budget in view
 test: system-deps $(STAMP)
-	$(BIN)/python -m pytest -n 2 --dist loadgroup -q
+	$(BIN)/python -m pytest -n 2 --dist loadgroup --durations=15
 
 lint: $(STAMP)
 	$(BIN)/ruff check fusion_core reviewer tests benchmarks scripts
@@ -52,7 +54,9 @@ venv: $(STAMP)
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
-	$(BIN)/python -m pip install --quiet -e '.[dev]'
+	@# a .venv made before open3d-cpu replaced open3d: the two builds share one folder
+	$(BIN)/python -m pip uninstall --quiet --yes open3d 2>/dev/null || true
+	$(BIN)/python -m pip install --quiet -e '.[dev,parity]'
 	$(BIN)/python -m pip install --quiet --no-deps 'trackeval==1.3.0'
 	touch $(STAMP)
 

@@ -20,10 +20,16 @@ from pathlib import Path
 
 import numpy as np
 
+from fusion_core.errors import ConfigError
 from fusion_core.geometry import bev_iou, iou_3d
 from fusion_core.kitti import SequenceBoxes, format_tracking_lines
 
 SIMILARITIES = ("2d", "3d", "bev")
+#: how to install the metric engine where it is missing (its wheel asks for opencv-python, whose
+#: cv2 would replace opencv-python-headless's: hence --no-deps, as the Makefile installs it)
+TRACKEVAL_INSTALL = (
+    "the tracking metrics need trackeval: pip install --no-deps trackeval==1.3.0 tabulate"
+)
 #: the classes KITTI's tracking benchmark scores
 TRACKING_CLASSES = ("car", "pedestrian")
 _SEQUENCE = "0000"
@@ -65,7 +71,10 @@ def evaluate_tracking(
     unknown = set(classes) - set(TRACKING_CLASSES)
     if unknown:
         raise ValueError(f"classes must be among {TRACKING_CLASSES}, got {sorted(unknown)}")
-    import trackeval
+    try:
+        import trackeval
+    except ImportError:
+        raise ConfigError(TRACKEVAL_INSTALL) from None
 
     with tempfile.TemporaryDirectory(prefix="fusion-review-tracking-") as folder:
         root = Path(folder)

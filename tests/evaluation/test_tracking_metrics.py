@@ -5,11 +5,13 @@ from __future__ import annotations
 
 import contextlib
 import io
+import sys
 
 import numpy as np
 import pytest
 import trackeval
 
+from fusion_core.errors import ConfigError
 from fusion_core.evaluation.tracking import evaluate_tracking
 from fusion_core.kitti import SequenceBoxes
 from fusion_core.model import Boxes3D
@@ -145,3 +147,9 @@ def test_an_unknown_similarity_or_class_is_refused():
         evaluate_tracking({"0000": (gt, gt)}, "giou")
     with pytest.raises(ValueError, match="classes must be among"):
         evaluate_tracking({"0000": (gt, gt)}, "2d", ["van"])
+
+
+def test_without_trackeval_the_error_says_how_to_install_it(monkeypatch):
+    monkeypatch.setitem(sys.modules, "trackeval", None)  # as if not installed
+    with pytest.raises(ConfigError, match="pip install --no-deps trackeval"):
+        evaluate_tracking({}, "2d", ("car",))
