@@ -8,13 +8,19 @@ import signal
 import subprocess
 import sys
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import pytest
+from waiting import TIMEOUT_S
 
 PROJECT_ROOT = Path(__file__).resolve().parents[1]
 #: the child processes import this tree's fusion_core
 CHILD_ENV = {**os.environ, "PYTHONPATH": str(PROJECT_ROOT)}
+#: the frames of the runs that the fault tests interrupt, resume and compare: enough for two
+#: workers to be stopped with frames done and frames still to do (000004, 000005: the frames
+#: those tests damage)
+FAULT_FRAMES = tuple(f"{k:06d}" for k in range(10))
 #: seconds after which a process left behind is a failure
 PROCESSES_GONE_S = 10.0
 
@@ -32,18 +38,27 @@ INTERRUPTIONS = pytest.mark.parametrize(
 )
 
 
-def start(args: list[str], log: Path) -> subprocess.Popen:
-    """The CLI with ``args`` as a child process, its stdout and stderr into ``log``."""
+def sigint_as(disposition) -> Callable[[], None]:
+    """What a child runs before its program: SIGINT set to ``disposition``, whatever the test's
+    parent gave it (a background job of a non-interactive shell, ``nohup``, starts its children
+    with SIGINT ignored, and a Python started so never raises KeyboardInterrupt)."""
+    return lambda: signal.signal(signal.SIGINT, disposition)
+
+
+def start(args: list[str], log: Path, sigint=signal.SIG_DFL) -> subprocess.Popen:
+    """The CLI with ``args`` as a child process, its stdout and stderr into ``log``, SIGINT at
+    ``sigint`` (its default: Ctrl-C interrupts it)."""
     with log.open("w") as handle:
         return subprocess.Popen(
             [sys.executable, "-m", "fusion_core.cli", *args],
             env=CHILD_ENV,
             stdout=handle,
             stderr=subprocess.STDOUT,
+            preexec_fn=sigint_as(sigint),
         )
 
 
-def wait_until(condition, process: subprocess.Popen, timeout_s: float = 120.0) -> None:
+def wait_until(condition, process: subprocess.Popen, timeout_s: float = TIMEOUT_S) -> None:
     deadline = time.monotonic() + timeout_s
     while not condition():
         assert process.poll() is None, "the command ended before the moment to interrupt it"
@@ -91,7 +106,7 @@ def assert_gone(pids: list[int]) -> None:
     assert not [p for p in pids if alive(p)], f"still running {PROCESSES_GONE_S} s later"
 
 
-def cli(args: list[str], timeout_s: float = 300.0) -> subprocess.CompletedProcess:
+def cli(args: list[str], timeout_s: float = TIMEOUT_S) -> subprocess.CompletedProcess:
     """The CLI with ``args`` as a child process, waited for; its output captured."""
     return subprocess.run(
         [sys.executable, "-m", "fusion_core.cli", *args],
@@ -99,6 +114,7 @@ def cli(args: list[str], timeout_s: float = 300.0) -> subprocess.CompletedProces
         capture_output=True,
         text=True,
         timeout=timeout_s,
+        preexec_fn=sigint_as(signal.SIG_DFL),
     )
 
 

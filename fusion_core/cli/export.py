@@ -69,7 +69,7 @@ def export(args: argparse.Namespace) -> int:
     dataset_root = args.dataset or run.manifest().get("dataset")
     if not dataset_root:
         raise DatasetError(f"{args.run / 'run.json'}: names no dataset; give --dataset")
-    dataset = KittiDataset(dataset_root)
+    dataset = KittiDataset(dataset_root, sequence=run.sequence())
     frame_ids = _frame_ids(run)
     target = args.out / ("label_2" if args.format == "kitti" else "openlabel.json")
     _check_destination(target, args.force)

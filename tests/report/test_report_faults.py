@@ -2,8 +2,8 @@
 main process and a worker killed during ``report --workers 2``, concurrent reports into one
 folder.
 
-The report is of a ``fusion-review run`` of the 33 shared frames (empty camera detections, the
-clusters detector), against their labels, without the 3D view.
+The report is of a ``fusion-review run`` of the shared :data:`cli_processes.FAULT_FRAMES`
+(empty camera detections, the clusters detector), against their labels, without the 3D view.
 """
 
 from __future__ import annotations
@@ -14,6 +14,7 @@ from pathlib import Path
 
 import pytest
 from cli_processes import (
+    FAULT_FRAMES,
     INTERRUPTIONS,
     assert_gone,
     cli,
@@ -23,6 +24,7 @@ from cli_processes import (
     start,
     wait_until,
 )
+from waiting import TIMEOUT_S
 
 from fusion_core.cli import main
 from fusion_core.report import layout
@@ -72,15 +74,15 @@ def test_an_interrupted_report_leaves_no_process_and_resumes_byte_identical(
     workers = [pid for pid in family if is_worker(pid)]
     assert len(workers) == 2
     os.kill(process.pid if target == "main" else workers[0], signum)
-    assert process.wait(timeout=60) == status
+    assert process.wait(timeout=TIMEOUT_S) == status
     assert_gone(family)
     text = log.read_text()
     assert "Traceback" not in text
     if last_line is not None:
         assert text.rstrip("\n").split("\n")[-1].startswith(last_line)
-    assert stamps(out) < 33
+    assert stamps(out) < len(FAULT_FRAMES)
 
-    (out / "frames" / ".000032.html.k1ll3d.tmp").write_text("cut off")
+    (out / "frames" / f".{FAULT_FRAMES[-1]}.html.k1ll3d.tmp").write_text("cut off")
     resumed = cli(report_args(shared_links, run_dir, out, "--workers", "2"))
     assert resumed.returncode == 0, resumed.stderr
     assert not list(out.rglob("*.tmp"))
@@ -90,8 +92,8 @@ def test_an_interrupted_report_leaves_no_process_and_resumes_byte_identical(
 def test_a_resumed_report_sums_as_a_fresh_one(shared_links, run_dir, reference, tmp_path):
     out = tmp_path / "report"
     shutil.copytree(reference, out)
-    for k in range(20):  # rendered again, after the 13 frames still up to date
-        (out / layout.frame_stamp(f"{k:06d}")).unlink()
+    for frame_id in FAULT_FRAMES[: len(FAULT_FRAMES) // 2]:  # rendered again, before the rest
+        (out / layout.frame_stamp(frame_id)).unlink()
     assert main(report_args(shared_links, run_dir, out)) == 0
     assert (out / layout.SUMMARY).read_bytes() == (reference / layout.SUMMARY).read_bytes()
 
@@ -108,7 +110,7 @@ def test_a_frame_missing_a_file_of_the_run_is_a_listed_gap(shared_links, run_dir
         "`fusion-review run` redoes the frame"
     ]
     index = (out / layout.INDEX).read_text()
-    assert "Frames that failed" in index and "33 frames" not in index
+    assert "Frames that failed" in index and f"{len(FAULT_FRAMES)} frames" not in index
     assert "not complete" in (out / layout.frame_page("000004")).read_text()
 
 
@@ -123,5 +125,5 @@ def test_a_report_of_another_setup_is_refused_while_one_writes_the_folder(
     error = capsys.readouterr().err
     assert error.count("\n") == 1 and f"(pid {first.pid})" in error
     assert error.startswith(f"fusion-review: error: {out / layout.LOCK}: ")
-    assert first.wait(timeout=300) == 0
+    assert first.wait(timeout=TIMEOUT_S) == 0
     assert not (out / layout.LOCK).exists()

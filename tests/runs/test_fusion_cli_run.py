@@ -8,6 +8,7 @@ import shutil
 
 import numpy as np
 import pytest
+from cli_processes import FAULT_FRAMES
 
 from fusion_core.cli import main
 from fusion_core.kitti import KittiDataset, read_results
@@ -190,7 +191,7 @@ def test_two_workers_write_what_one_does(kitti_root, models_dir, tmp_path):
         (["--set", "matching.far=1"], "--set: unknown key 'matching.far'"),
         (["--set", 'decisions.classes=["Car","Tractor"]'], "no size prior for class 'Tractor'"),
         (["--frames", "999999"], "--frames: frame 999999 is not in"),
-        (["--frames", "12a"], "--frames: expected frame ids (digits), got '12a'"),
+        (["--frames", "12a"], "--frames: expected frame ids (digits) or ranges (31-50), got '12a'"),
         (["--frames", " , "], "--frames: expected comma-separated frame ids, got ' , '"),
         (["--frames", "8,000010,000008"], "--frames: frame 000008 is given twice"),
         (["--split", "{tmp}/twice.txt"], "twice.txt:3: frame 000008 is listed again (first on"),
@@ -244,7 +245,7 @@ def test_a_truncated_scan_fails_its_frame_alone_and_a_rerun_does_only_it(
 
     assert main(args) == 1
     captured = capsys.readouterr()
-    assert "fused 32 frames" in captured.out
+    assert f"fused {len(FAULT_FRAMES) - 1} frames" in captured.out
     failures = [line for line in captured.err.splitlines() if "failed:" in line]
     assert failures == [line for line in captured.err.splitlines() if str(scan) in line]
     assert len(failures) == 1 and failures[0].startswith("fusion-review: frame 000005 failed: ")
