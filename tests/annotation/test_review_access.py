@@ -9,6 +9,7 @@ import threading
 from pathlib import Path
 
 from other_user import as_other_user, make_read_only, shared_folder
+from waiting import TIMEOUT_S
 
 from fusion_core.annotation import operations as ops
 from fusion_core.annotation.labels import ReviewState
@@ -101,5 +102,5 @@ def test_a_fifo_in_place_of_a_review_file_is_refused_not_waited_on(run_copy, tmp
         ["apply", str(run_copy), str(script)],
         ["export", str(run_copy), "--format", "kitti", "--out", str(tmp_path / "out")],
     ):
-        assert _returns_within(20, lambda command=command: main(command), fifo) == 2
+        assert _returns_within(TIMEOUT_S, lambda command=command: main(command), fifo) == 2
         assert f"{fifo}: not a regular file" in capsys.readouterr().err

@@ -13,6 +13,7 @@ from dataclasses import replace
 from pathlib import Path
 
 import pytest
+from waiting import TIMEOUT_S
 
 from fusion_core.lockfile import GUARD, LockFile
 
@@ -41,9 +42,9 @@ def _racer(folder: Path, barrier, results, index: int) -> None:
     put (trial, racer, told it holds the lock, still holds it once every racer decided)."""
     for trial in range(TRIALS):
         lock = LockFile(folder / f"{trial}.lock", f"racer{index}")
-        barrier.wait(timeout=60)
+        barrier.wait(timeout=TIMEOUT_S)
         won = lock.acquire() is None
-        barrier.wait(timeout=60)
+        barrier.wait(timeout=TIMEOUT_S)
         results.put((trial, index, won, lock.holds()))
 
 
@@ -72,11 +73,11 @@ def test_one_of_many_processes_taking_over_a_stale_lock_wins(tmp_path, monkeypat
     dead_pid = _dead_pid()
     for trial in range(TRIALS):
         _stale_lock(tmp_path / f"{trial}.lock", dead_pid)
-        barrier.wait(timeout=60)  # the racers go
-        barrier.wait(timeout=60)  # they have decided
-    outcomes = [results.get(timeout=60) for _ in range(RACERS * TRIALS)]
+        barrier.wait(timeout=TIMEOUT_S)  # the racers go
+        barrier.wait(timeout=TIMEOUT_S)  # they have decided
+    outcomes = [results.get(timeout=TIMEOUT_S) for _ in range(RACERS * TRIALS)]
     for racer in racers:
-        racer.join(timeout=60)
+        racer.join(timeout=TIMEOUT_S)
     for trial in range(TRIALS):
         told = sorted(i for t, i, won, _ in outcomes if t == trial and won)
         assert len(told) == 1, f"trial {trial}: racers {told} were all told they hold the lock"
