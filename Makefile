@@ -34,7 +34,8 @@ demo: system-deps $(STAMP)
 	    --config resources/configs/clusters.toml --out $(DEMO_OUT)/odometry04 --workers 2
 	$(BIN)/fusion-review report $(DATA)/kitti_odometry --results $(DEMO_OUT)/odometry04 \
 	    --out $(DEMO_OUT)/odometry04-report --workers 2
-	$(BIN)/fusion-review export $(DEMO_OUT)/odometry04 --format openlabel --out $(DEMO_OUT)/odometry04-labels
+	$(BIN)/fusion-review export $(DEMO_OUT)/odometry04 --format openlabel --out $(DEMO_OUT)/odometry04-labels \
+	    --force
 	@echo "open the reviewer on this run: $(BIN)/fusion-review review $(DATA)/kitti --results $(DEMO_OUT)/run"
 
 # loadgroup: the tests of one xdist_group (the Ray tests share one Ray instance) run in one worker;
