@@ -75,6 +75,7 @@ def test_a_lock_another_user_cannot_read_opens_the_review_read_only(review_run):
             opened.session.close()
 
         as_other_user(check)
+        lock.path.chmod(0o600)  # readable again by alice, were she not root
         assert lock.holds()  # bob left alice's lock alone
 
 

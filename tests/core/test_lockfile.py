@@ -119,4 +119,5 @@ def test_a_lock_another_user_cannot_read_is_held_by_an_unknown_holder():
                 os._exit(status)
         _, status = os.waitpid(pid, 0)
         assert os.WIFEXITED(status) and os.WEXITSTATUS(status) == 0
+        path.chmod(0o600)  # readable again by alice, were she not root
         assert LockFile(path, "reader").holder().user == "alice"  # still alice's
