@@ -19,6 +19,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from fusion_core.box_ranges import fields_problem
 from fusion_core.errors import (
     CalibrationError,
     DatasetError,
@@ -593,12 +594,13 @@ def _box_row(parts: list[str], path: Path, number: int, first_field: int = 1) ->
                 f"number, got {text!r}",
                 number,
             )
-    if not row[2].is_integer():
-        raise LabelError(
-            path,
-            f"field {2 + first_field} (occluded): expected an integer, got {parts[2]!r}",
-            number,
-        )
+    out = fields_problem(parts[0], dict(zip(LABEL_FIELDS[1:], row[1:], strict=True)))
+    if out is None and not row[2].is_integer():  # a DontCare region's occluded too
+        out = "occluded", f"expected an integer, got {parts[2]!r}"
+    if out is not None:
+        field, problem = out
+        number_of = LABEL_FIELDS.index(field) + first_field
+        raise LabelError(path, f"field {number_of} ({field}): {problem}", number)
     return row
 
 

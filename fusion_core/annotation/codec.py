@@ -11,6 +11,7 @@ from typing import Any
 
 from fusion_core.annotation.labels import Label, ReviewState
 from fusion_core.annotation.review import FrameReview, FrameState
+from fusion_core.box_ranges import BOX_KEYS, box_problem, class_name_problem
 from fusion_core.model import Candidate
 from fusion_core.runs.frame_record import (
     box_from_dict,
@@ -31,10 +32,22 @@ def label_to_dict(label: Label) -> dict[str, Any]:
 
 
 def label_from_dict(data: dict[str, Any]) -> Label:
+    """The label of :func:`label_to_dict`'s output, held to the rules the operations keep: a
+    class name of one word, every box field within its physical range
+    (:mod:`fusion_core.box_ranges`); ``ValueError`` naming the field otherwise."""
     provenance = data["provenance"]
+    problem = class_name_problem(data["box"]["class_name"])
+    if problem is not None:
+        raise ValueError(f"box.class_name: {problem}")
+    box = box_from_dict(data["box"])
+    out_of_range = box_problem(box)
+    if out_of_range is not None:
+        field, problem = out_of_range
+        key = BOX_KEYS.get(field, field)
+        raise ValueError(f"box.{key}{'' if key == field else f' ({field})'}: {problem}")
     return Label(
         _integer(data["label_id"], "label_id"),
-        box_from_dict(data["box"]),
+        box,
         ReviewState(data["state"]),
         None if provenance is None else provenance_from_dict(provenance),
     )

@@ -37,6 +37,7 @@ from jsonschema.exceptions import best_match
 
 from fusion_core.annotation.kitti_labels import complete_boxes
 from fusion_core.annotation.labels import Label, ReviewState
+from fusion_core.box_ranges import LABEL_ID, box_problem, class_name_problem
 from fusion_core.errors import InputFileError, OpenLabelError
 from fusion_core.io_utils import atomic_write_text
 from fusion_core.model import Boxes3D, Detections2D, Frame, Provenance
@@ -57,8 +58,13 @@ PROVENANCE = "provenance."
 #: upright boxes, which is all a label holds; they are skipped. KITTI's LiDAR leans about 0.6°
 #: from the camera and a 10 % road grade 6°.
 MAX_TILT_RAD = math.radians(10.0)
+#: A transform's 3×3 part is no pose from this condition number on (a rotation has 1, a pose
+#: with a scale the ratio of its scales; 1e12 leaves six digits of a float64 inverse).
+MAX_CONDITION = 1e12
 #: Element data types whose values import reads by name (the object data a label carries).
 VALUE_TYPES = ("num", "text", "boolean", "vec")
+#: The box fields import reads from ``num`` element data (the rest are the cuboid's).
+_ELEMENT_NUMBERS = ("score", "truncated", "occluded", "alpha")
 
 
 @dataclass(frozen=True, slots=True)
@@ -568,8 +574,10 @@ def labels_from_openlabel(
 class _Entry:
     """One cuboid of a frame on its way to a label."""
 
+    uid: str  # its object's
     field: str  # the object_data the label's element data is read from
-    class_name: str
+    cuboid: str  # the cuboid's own field
+    class_name: Any  # its object's type
     array7: np.ndarray
     values: dict[str, Any]  # element data by name: num, text, boolean, vec
     box2d: np.ndarray
@@ -591,7 +599,10 @@ def _cuboid_entries(
         cuboids, field = dynamic["cuboid"], f"openlabel.frames.{number}.objects.{uid}.object_data"
     else:
         cuboids, field = static.get("cuboid", []), f"openlabel.objects.{uid}.object_data"
-    values = {**_named_values(static), **_named_values(dynamic)}
+    values = {
+        **_named_values(static, f"openlabel.objects.{uid}.object_data", source),
+        **_named_values(dynamic, f"openlabel.frames.{number}.objects.{uid}.object_data", source),
+    }
     bboxes = [
         item
         for item in [*dynamic.get("bbox", []), *static.get("bbox", [])]
@@ -616,17 +627,21 @@ def _cuboid_entries(
         if isinstance(box, str):
             skipped.append(f"{where}: {box}")
             continue
-        yield _Entry(field, str(obj.get("type", "")), box, values, box2d)
+        yield _Entry(uid, field, where, obj.get("type", ""), box, values, box2d)
 
 
-def _named_values(data: Mapping[str, Any]) -> dict[str, Any]:
-    """The values of one ``object_data``'s named num, text, boolean and vec entries."""
-    return {
-        item["name"]: item["val"]
-        for kind in VALUE_TYPES
-        for item in data.get(kind, [])
-        if "name" in item
-    }
+def _named_values(data: Mapping[str, Any], field: str, source: str | Path) -> dict[str, Any]:
+    """The values of one ``object_data`` (at ``field``)'s named num, text, boolean and vec
+    entries."""
+    values = {}
+    for kind in VALUE_TYPES:
+        for index, item in enumerate(data.get(kind, [])):
+            if "name" not in item:
+                continue
+            if "val" not in item:
+                _fail(source, f"{field}.{kind}.{index}", f"{item['name']!r} has no val")
+            values[item["name"]] = item["val"]
+    return values
 
 
 def _rect_box(val: np.ndarray, transform: np.ndarray, in_camera: bool) -> np.ndarray | str:
@@ -710,6 +725,9 @@ def _label(entry: _Entry, label_id: int, state: ReviewState, source: str | Path)
         _fail(
             source, f"{entry.field}.text[review_state]", f"expected one of {choices}, got {text!r}"
         )
+    problem = class_name_problem(entry.class_name)
+    if problem is not None:
+        _fail(source, f"openlabel.objects.{entry.uid}.type", problem)
     box = Boxes3D.create(
         [entry.class_name],
         entry.array7[None, :3],
@@ -721,6 +739,12 @@ def _label(entry: _Entry, label_id: int, state: ReviewState, source: str | Path)
         occluded=[int(occluded)],
         alpha=[number("alpha", np.nan)],
     )
+    out_of_range = box_problem(box)
+    if out_of_range is not None:
+        field, problem = out_of_range
+        if field in _ELEMENT_NUMBERS:
+            _fail(source, f"{entry.field}.num[{field}]", problem)
+        _fail(source, entry.cuboid, f"{field} (in the camera's rect frame): {problem}")
     return Label(label_id, box, review_state, _provenance(entry, source))
 
 
@@ -728,8 +752,12 @@ def _label_id(entry: _Entry, source: str | Path) -> int | None:
     value = entry.values.get("label_id")
     if value is None:
         return None
-    if not _is_number(value) or not float(value).is_integer() or value < 0:
-        _fail(source, f"{entry.field}.num[label_id]", f"expected an integer ≥ 0, got {value!r}")
+    if not _is_number(value) or not float(value).is_integer() or value not in LABEL_ID:
+        _fail(
+            source,
+            f"{entry.field}.num[label_id]",
+            f"expected an integer in [0, {LABEL_ID.high:.0f}], got {value!r}",
+        )
     return int(value)
 
 
@@ -835,6 +863,8 @@ def _transform_matrix(data: Any, field: str, source: str | Path) -> np.ndarray:
         matrix = _numbers(data["matrix4x4"], (16,), f"{field}.matrix4x4", source).reshape(4, 4)
         if not np.array_equal(matrix[3], [0, 0, 0, 1]):
             _fail(source, f"{field}.matrix4x4", f"last row {matrix[3].tolist()}: expected 0 0 0 1")
+        if np.linalg.cond(matrix[:3, :3]) > MAX_CONDITION:
+            _fail(source, f"{field}.matrix4x4", "singular: it has no inverse, so is no pose")
         return matrix
     matrix = np.eye(4)
     matrix[:3, 3] = _numbers(data.get("translation"), (3,), f"{field}.translation", source)

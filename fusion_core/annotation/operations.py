@@ -14,7 +14,6 @@ provenance of a fused pair; fit to points is fusion's refinement. Boxes are in t
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, fields, replace
 from typing import Any, ClassVar
 
@@ -25,6 +24,7 @@ from fusion_core.annotation.inputs import ReviewInputs
 from fusion_core.annotation.label_filter import LabelFilter
 from fusion_core.annotation.labels import Label, ReviewState, annotated_box
 from fusion_core.annotation.review import FrameReview, FrameState
+from fusion_core.box_ranges import value_problem
 from fusion_core.errors import OperationError
 from fusion_core.fusion import unless_overlapping
 from fusion_core.fusion.decisions import Draft, cluster_box
@@ -313,15 +313,21 @@ def _corrected(label: Label, box) -> Label:
 
 
 def _check_geometry(operation: SetBox | AddBox) -> None:
-    """Finite numbers, positive dimensions."""
-    for key in ("location", "dimensions", "rotation_y"):
+    """Each given coordinate within its physical range (:mod:`fusion_core.box_ranges`)."""
+    given = {
+        "location": ("x", "y", "z"),
+        "dimensions": ("height", "width", "length"),
+        "rotation_y": ("rotation_y",),
+    }
+    for key, names in given.items():
         value = getattr(operation, key)
-        if value is not None and not all(map(math.isfinite, np.atleast_1d(value))):
-            raise OperationError(f"{operation.name}: {key} must be finite, got {value}")
-    if operation.dimensions is not None and min(operation.dimensions) <= 0:
-        raise OperationError(
-            f"{operation.name}: dimensions must be positive, got {operation.dimensions}"
-        )
+        if value is None:
+            continue
+        for index, (name, number) in enumerate(zip(names, np.atleast_1d(value), strict=True)):
+            problem = value_problem(name, float(number))
+            if problem is not None:
+                where = key if key == name else f"{key}[{index}] ({name})"
+                raise OperationError(f"{operation.name}: {where}: {problem}")
 
 
 def _check_class(class_name: str, inputs: ReviewInputs) -> None:
@@ -514,12 +520,13 @@ class AddFromPoints(Operation):
 
     def _apply(self, review, inputs):
         _check_class(self.class_name, inputs)
-        rows = np.array(self.point_indices, np.int64)
         count = len(inputs.points_rect)
-        if not len(rows) or rows.min() < 0 or rows.max() >= count:
+        rows = self.point_indices
+        if not rows or min(rows) < 0 or max(rows) >= count:
             raise OperationError(
                 f"point_indices: expected rows of the scan, 0..{count - 1}, at least one"
             )
+        rows = np.array(rows, np.int64)
         return _add_cluster(review, self.class_name, inputs.points_rect[np.unique(rows)], inputs)
 
     def describe(self):

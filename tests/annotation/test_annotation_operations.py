@@ -117,7 +117,9 @@ def test_moving_a_box_moves_its_points_count_and_its_angles(start8, inputs8):
     assert len(inputs8.points_in_box(grown.label(label.label_id).box.array7[0])) >= held
     with pytest.raises(OperationError, match="would not change"):
         ops.SetBox(label.label_id, rotation_y=box7[6]).apply(start8, inputs8)
-    with pytest.raises(OperationError, match="positive"):
+    with pytest.raises(
+        OperationError, match=r"dimensions\[1\] \(width\): expected a number in \(0, 50\]"
+    ):
         ops.SetBox(label.label_id, dimensions=(1.5, 0.0, 4.0))
     with pytest.raises(OperationError, match="give location"):
         ops.SetBox(label.label_id)
