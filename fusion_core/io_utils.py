@@ -56,8 +56,10 @@ def atomic_write_bytes(path: str | Path, data: bytes) -> Path:
 
 
 def atomic_write_text(path: str | Path, text: str) -> Path:
-    """Write ``text`` (UTF-8) to ``path`` atomically."""
-    return atomic_write_bytes(path, text.encode("utf-8"))
+    """Write ``text`` (UTF-8) to ``path`` atomically. A lone surrogate (what Python makes of
+    bytes that are not UTF-8, e.g. in ``$USER``), which UTF-8 cannot hold, is written as its
+    escape ``\\udcff``."""
+    return atomic_write_bytes(path, text.encode("utf-8", errors="backslashreplace"))
 
 
 def _replace_atomically(path: Path, target: Path, data: bytes, mode: int | None) -> None:
@@ -135,15 +137,18 @@ def _write_error(path: Path, error: OSError) -> OutputFileError:
 
 
 def read_json_object(path: str | Path, error: type[InputFileError] = InputFileError) -> dict:
-    """The JSON object in the file ``path``; ``error`` (an :class:`InputFileError`) naming the
-    file, and the line for bad JSON, when it cannot be read or holds no object."""
+    """The JSON object in the UTF-8 file ``path`` (a byte order mark is skipped); ``error`` (an
+    :class:`InputFileError`) naming the file, and the line for bad JSON, when it cannot be read,
+    nests deeper than Python's recursion limit, or holds no object."""
     path = Path(path)
     try:
-        document = json.loads(path.read_text(encoding="utf-8"))
+        document = json.loads(path.read_text(encoding="utf-8-sig"))
     except (OSError, UnicodeDecodeError) as reason:
         raise error(path, f"cannot read it: {reason}") from None
     except json.JSONDecodeError as reason:
         raise error(path, f"not JSON: {reason.msg}", line=reason.lineno) from None
+    except RecursionError:
+        raise error(path, "not JSON we read: nested too deep") from None
     if not isinstance(document, dict):
         raise error(path, f"expected a JSON object, found a {type(document).__name__}")
     return document

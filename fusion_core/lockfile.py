@@ -100,11 +100,11 @@ class LockFile:
         """Who holds the lock now (None when nobody does). An unreadable lock file counts as
         held by an unknown holder."""
         try:
-            text = self.path.read_text(encoding="utf-8")
+            data = self.path.read_bytes()
         except FileNotFoundError:
             return None
         try:
-            return LockHolder(**json.loads(text))
+            return LockHolder(**json.loads(data))
         except (ValueError, TypeError):
             return LockHolder("unknown", "unknown", -1, "unknown", "")
 

@@ -53,10 +53,17 @@ from fusion_core.annotation.operations import (
     SetBox,
     SetClass,
 )
+from fusion_core.annotation.review_file import lock_path
 from fusion_core.annotation.script import ScriptStep
 from fusion_core.annotation.session import ReviewSession
 from fusion_core.config import FusionConfig
-from fusion_core.errors import ConfigError, FrameLockedError, OperationError, OutputFileError
+from fusion_core.errors import (
+    ConfigError,
+    FileError,
+    FrameLockedError,
+    OperationError,
+    OutputFileError,
+)
 from fusion_core.kitti import read_label
 from fusion_core.model import KITTI_CLASSES, Boxes3D, FusedObject, FusionResult, Provenance, Rule
 from fusion_core.runs import RunFolder
@@ -200,7 +207,9 @@ def correct_frame(
     """
     with ReviewSession.open(run_root, frame_id, annotator, dataset_root, autosave=False) as session:
         if session.read_only:
-            raise FrameLockedError(f"{session.path}: held by {session.holder.describe()}")
+            raise FrameLockedError(
+                f"{lock_path(session.path)}: held by {session.holder.describe()}"
+            )
         seen = _agreement(session, ground_truth, classes)
         before = len(seen.labels)
         operations: list[Operation] = []
@@ -377,17 +386,28 @@ def measure_effort(
     except OSError as error:
         raise OutputFileError(roots["fused"], f"cannot copy the run there ({error})") from None
     write_baseline_run(run_root, roots["baseline"])
-    config = load_inputs(roots["fused"], frame_ids[0], dataset_root)[0].config
-    classes = review_classes(config, classes)
-    plan = _EffortPlan(labels_dir, tuple(classes), annotator, dataset_root)
-    jobs = [(side, root, frame_id) for side, root in roots.items() for frame_id in frame_ids]
-    efforts: dict[str, list[FrameEffort]] = {side: [] for side in roots}
-    done = map_frames(plan, jobs, workers, fail_fast=True, frame_id=lambda job: job[2])
-    for side, effort in tqdm(
-        done, total=len(jobs), unit="frame", desc="effort", disable=not progress
-    ):
-        efforts[side].append(effort)
+    try:
+        config = load_inputs(roots["fused"], frame_ids[0], dataset_root)[0].config
+        classes = review_classes(config, classes)
+        plan = _EffortPlan(labels_dir, tuple(classes), annotator, dataset_root)
+        jobs = [(side, root, frame_id) for side, root in roots.items() for frame_id in frame_ids]
+        efforts: dict[str, list[FrameEffort]] = {side: [] for side in roots}
+        done = map_frames(plan, jobs, workers, fail_fast=True, frame_id=lambda job: job[2])
+        for side, effort in tqdm(
+            done, total=len(jobs), unit="frame", desc="effort", disable=not progress
+        ):
+            efforts[side].append(effort)
+    except FileError as error:
+        raise _in_run(error, roots["fused"], run_root) from None
     return RunEffort(classes, tuple(efforts["baseline"]), tuple(efforts["fused"]))
+
+
+def _in_run(error: FileError, copy: Path, run_root: Path) -> FileError:
+    """``error`` about a file of the run's ``copy`` told of the run's own file (the copy is the
+    work folder's, maybe temporary: the user fixes the run)."""
+    if not error.path.is_relative_to(copy):
+        return error
+    return type(error)(run_root / error.path.relative_to(copy), error.problem, error.line)
 
 
 @dataclass(frozen=True, slots=True)

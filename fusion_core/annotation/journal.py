@@ -11,6 +11,8 @@ stacks exactly: a session applies an entry by the same :func:`play`.
 
 from __future__ import annotations
 
+import getpass
+import os
 from dataclasses import dataclass
 from datetime import UTC, datetime
 from typing import Any
@@ -20,7 +22,7 @@ from fusion_core.annotation.history import History
 from fusion_core.annotation.inputs import ReviewInputs
 from fusion_core.annotation.operations import Operation, operation_from_dict
 from fusion_core.annotation.review import FrameReview
-from fusion_core.errors import OperationError
+from fusion_core.errors import ConfigError, OperationError
 
 UNDO, REDO, BEGIN_GROUP, END_GROUP, CHECKPOINT = (
     "undo",
@@ -53,6 +55,22 @@ class JournalEntry:
 
     def to_dict(self) -> dict[str, Any]:
         return {"op": self.op, "args": self.args, "annotator": self.annotator, "time": self.time}
+
+
+def annotator_name(name: str | None = None) -> str:
+    """Whom a session's entries are journalled under: ``name``, or when it is None ``$USER``
+    (else the login name). :class:`ConfigError` for an empty name or one that is no printable
+    text (such as a name of bytes that are not UTF-8, which no report could write)."""
+    given = name is not None
+    if not given:
+        try:
+            name = os.environ.get("USER") or getpass.getuser()
+        except OSError:
+            return "unknown"
+    if not name.strip() or not name.isprintable():
+        source = "annotator" if given else "annotator ($USER)"
+        raise ConfigError(f"{source}: expected a name of printable text, got {name!r}")
+    return name
 
 
 def play(history: History, entry: JournalEntry, inputs: ReviewInputs) -> str:

@@ -502,7 +502,9 @@ def read_openlabel(
     :func:`check_openlabel` always (see :func:`labels_from_openlabel` for the rest)."""
     path = Path(path)
     try:
-        document = json.loads(path.read_text(encoding="utf-8"))
+        document = json.loads(path.read_text(encoding="utf-8-sig"))
+    except RecursionError:
+        raise OpenLabelError(path, "not JSON we read: nested too deep") from None
     except FileNotFoundError:
         raise OpenLabelError(path, "no such file") from None
     except (OSError, UnicodeDecodeError) as error:

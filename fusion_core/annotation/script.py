@@ -14,9 +14,11 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from fusion_core.annotation.operations import Operation, operation_from_dict
+from fusion_core.annotation.review_file import lock_path
 from fusion_core.annotation.session import ReviewSession
 from fusion_core.errors import FrameLockedError, InputFileError, OperationError
 from fusion_core.io_utils import atomic_write_text, read_json_object
+from fusion_core.kitti import is_frame_id
 from fusion_core.runs import RunFolder
 
 
@@ -42,7 +44,7 @@ def read_script(path: str | Path) -> list[ScriptStep]:
         if not isinstance(item, dict) or not isinstance(item.get("frame_id"), str | int):
             raise InputFileError(path, f'{where}: expected {{"frame_id": ..., "op": ..., ...}}')
         frame_id = str(item["frame_id"])
-        if not frame_id.isdigit():
+        if not is_frame_id(frame_id):
             raise InputFileError(path, f"{where}: frame_id {frame_id!r} is not a frame id")
         operation = {key: value for key, value in item.items() if key != "frame_id"}
         try:
@@ -92,7 +94,8 @@ def apply_script(
                 sessions[step.frame_id] = session
                 if session.read_only:
                     raise FrameLockedError(
-                        f"{session.path}: held by {session.holder.describe()}; nothing was applied"
+                        f"{lock_path(session.path)}: held by {session.holder.describe()}; "
+                        "nothing was applied"
                     )
             try:
                 session.apply(step.operation)

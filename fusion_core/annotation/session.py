@@ -15,8 +15,6 @@ and redo stacks; every gesture is journalled and the file rewritten atomically a
 
 from __future__ import annotations
 
-import getpass
-import os
 import shutil
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
@@ -35,6 +33,7 @@ from fusion_core.annotation.journal import (
     REDO,
     UNDO,
     JournalEntry,
+    annotator_name,
     play,
     replay,
 )
@@ -53,14 +52,6 @@ from fusion_core.errors import FrameLockedError, OperationError, StaleReviewErro
 from fusion_core.lockfile import LockFile, LockHolder
 from fusion_core.model import Candidate
 from fusion_core.runs import RunFolder
-
-
-def default_annotator() -> str:
-    """``$USER``, or the login name."""
-    try:
-        return os.environ.get("USER") or getpass.getuser()
-    except OSError:
-        return "unknown"
 
 
 @dataclass(frozen=True, slots=True)
@@ -139,7 +130,7 @@ class ReviewSession:
         """
         inputs, made_from = load_inputs(run_root, frame_id, dataset_root)
         path = review_path(run_root, frame_id)
-        annotator = annotator or default_annotator()
+        annotator = annotator_name(annotator)
         lock = LockFile(lock_path(path), annotator)
         holder = lock.acquire(take_over)
         session = cls(inputs, made_from, path, annotator, lock, holder, autosave)
@@ -284,7 +275,8 @@ class ReviewSession:
     def _check_writable(self) -> None:
         if self.holder is not None:
             raise FrameLockedError(
-                f"{self.path}: held by {self.holder.describe()}; this session is read-only "
+                f"{lock_path(self.path)}: held by {self.holder.describe()}; this session is "
+                "read-only "
                 "(take over to edit)"
             )
 
