@@ -59,6 +59,10 @@ CALIB_SIZES = {
     "Tr_velo_to_cam": 12,
     "Tr_imu_to_velo": 12,
 }
+#: A matrix whose 3×3 part has a larger condition number is singular for our purpose (a
+#: rotation has 1, a camera matrix about its focal length in pixels, ~1e3; 1e12 leaves six
+#: digits of a float64 inverse).
+MAX_CONDITION = 1e12
 #: Other spellings of the same keys found in some KITTI copies.
 CALIB_ALIASES = {
     "R_rect": "R0_rect",
@@ -105,10 +109,12 @@ def read_calib(path: str | Path) -> Calibration:
     ``Tr_imu_velo`` with no colon) and the odometry benchmark's (``Tr:``, see
     :data:`ODOMETRY_VELO_KEY`). Accepts CRLF line ends, blank lines and the aliases in
     :data:`CALIB_ALIASES`; extra keys are ignored. Raises :class:`CalibrationError` for a
-    missing key, a wrong count, a non-number or a non-finite value (NaN, inf).
+    missing key, a key given twice, a wrong count, a non-number, a non-finite value (NaN, inf),
+    or a singular matrix (its 3×3 part has no inverse: no camera or rigid transform).
     """
     path = Path(path)
     values: dict[str, np.ndarray | None] = {}
+    lines: dict[str, int] = {}  # key -> its line
     odometry = False
     for number, line in enumerate(_read_lines(path, CalibrationError), start=1):
         words = line.split(None, 1)
@@ -123,6 +129,9 @@ def read_calib(path: str | Path) -> Calibration:
         key = CALIB_ALIASES.get(key, key)
         if key not in CALIB_SIZES:
             continue
+        if key in lines:
+            raise CalibrationError(path, f"{key}: given again (first on line {lines[key]})", number)
+        lines[key] = number
         texts = rest.split()
         try:
             row = np.array(texts, dtype=np.float64)
@@ -136,6 +145,8 @@ def read_calib(path: str | Path) -> Calibration:
         if not np.isfinite(row).all():
             bad = texts[int(np.flatnonzero(~np.isfinite(row))[0])]
             raise CalibrationError(path, f"{key}: expected finite numbers, got {bad!r}", number)
+        if np.linalg.cond(row.reshape(3, -1)[:, :3]) > MAX_CONDITION:
+            raise CalibrationError(path, f"{key}: singular (its 3×3 part has no inverse)", number)
         values[key] = row
     if odometry:
         values.setdefault("R0_rect", np.eye(3).ravel())

@@ -40,6 +40,7 @@ from fusion_core.annotation.labels import Label, ReviewState
 from fusion_core.box_ranges import LABEL_ID, box_problem, class_name_problem
 from fusion_core.errors import InputFileError, OpenLabelError
 from fusion_core.io_utils import atomic_write_text
+from fusion_core.kitti import MAX_CONDITION
 from fusion_core.model import Boxes3D, Detections2D, Frame, Provenance
 from fusion_core.runs.frame_record import provenance_from_dict, provenance_to_dict
 from fusion_core.samples import local_sample_root
@@ -58,9 +59,6 @@ PROVENANCE = "provenance."
 #: upright boxes, which is all a label holds; they are skipped. KITTI's LiDAR leans about 0.6°
 #: from the camera and a 10 % road grade 6°.
 MAX_TILT_RAD = math.radians(10.0)
-#: A transform's 3×3 part is no pose from this condition number on (a rotation has 1, a pose
-#: with a scale the ratio of its scales; 1e12 leaves six digits of a float64 inverse).
-MAX_CONDITION = 1e12
 #: Element data types whose values import reads by name (the object data a label carries).
 VALUE_TYPES = ("num", "text", "boolean", "vec")
 #: The box fields import reads from ``num`` element data (the rest are the cuboid's).

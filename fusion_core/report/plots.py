@@ -48,7 +48,7 @@ def plot_precision_recall(
             title=class_name, xlabel="recall", ylabel="precision", xlim=(0, 1.02), ylim=(0, 1.02)
         )
         ax.grid(alpha=0.3)
-        ax.legend(loc="lower left", fontsize=8)
+        _legend(ax, "lower left", 8)
     figure.suptitle(title)
     return _save(figure, path)
 
@@ -70,7 +70,7 @@ def plot_reliability(reliabilities: Mapping[str, Reliability], path: Path) -> Pa
     ax.set(xlabel="score", ylabel="fraction right", xlim=(0, 1), ylim=(0, 1.02))
     ax.set_title("Reliability (3D IoU ≥ 0.5 / 0.25 / 0.25)")
     ax.grid(alpha=0.3)
-    ax.legend(loc="upper left", fontsize=6)
+    _legend(ax, "upper left", 6)
     return _save(figure, path)
 
 
@@ -96,7 +96,7 @@ def plot_score_histograms(
                     color=METHOD_COLOURS.get(method),
                 )
         ax.set(title=class_name, xlabel="score", ylabel="detections")
-        ax.legend(loc="upper left", fontsize=8)
+        _legend(ax, "upper left", 8)
     ax = axes[-1]
     rules = [r for r, v in rule_scores.items() if v]
     if rules:
@@ -107,7 +107,7 @@ def plot_score_histograms(
             label=rules,
             color=[RULE_COLOURS.get(r, "#17becf") for r in rules],
         )
-        ax.legend(loc="upper left", fontsize=8)
+        _legend(ax, "upper left", 8)
     ax.set(title="fused, by rule", xlabel="score", ylabel="objects")
     return _save(figure, path)
 
@@ -137,9 +137,17 @@ def plot_f1_by_range(
         ax.set(title=class_name, xlabel="distance from the camera, m", ylabel="F1", ylim=(0, 1.05))
         ax.set_xticks(centres, names, fontsize=7)
         ax.grid(alpha=0.3)
-        ax.legend(loc="upper right", fontsize=8)
+        _legend(ax, "upper right", 8)
     figure.suptitle(title)
     return _save(figure, path)
+
+
+def _legend(ax, loc: str, fontsize: int) -> None:
+    """The panel's legend; "nothing to show" in its middle where it has no labelled line."""
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(loc=loc, fontsize=fontsize)
+    else:
+        ax.text(0.5, 0.5, "nothing to show", ha="center", va="center", transform=ax.transAxes)
 
 
 def _figure(panels: int):

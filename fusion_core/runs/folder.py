@@ -30,7 +30,7 @@ from dataclasses import dataclass
 from functools import partial
 from pathlib import Path
 
-from fusion_core.errors import InputFileError
+from fusion_core.errors import InputFileError, OutputFileError
 from fusion_core.fusion.recorded import DecisionInputs
 from fusion_core.io_utils import atomic_write_text, read_json_object
 from fusion_core.kitti import read_results, write_results
@@ -263,6 +263,14 @@ class RunFolder:
     def read_camera(self, frame: Frame) -> Detections2D:
         """The frame's camera detections (with their masks) as the run wrote them."""
         return read_detections(self.camera_path(frame.frame_id), frame.image_shape)
+
+    def check_folders(self) -> None:
+        """:class:`OutputFileError` naming the first of the folders a run writes into that
+        stands there as something else (a file): before any frame is done."""
+        for name in (*EXPORTS, CAMERA, FRAMES, DONE):
+            path = self.root / name
+            if path.exists() and not path.is_dir():
+                raise OutputFileError(path, "not a folder: the run writes its files in it")
 
     def discard_frame(self, frame_id: str) -> None:
         """Remove a frame's files, its marker first (a frame that failed: none of an earlier

@@ -108,6 +108,7 @@ def fuse_frames(
     ).hexdigest()
     with folder_lock(folder.lock_path, setup_digest, "this run folder", _tell_waiting):
         remove_temp_files(folder.root)
+        folder.check_folders()
         return _fuse_locked(setup, fuser, manifest, workers, force, fail_fast, progress, backend)
 
 

@@ -470,3 +470,33 @@ def test_label_occlusion_must_be_an_integer(training, tmp_path):
         LabelError, match=r"000000\.txt:1: field 3 \(occluded\): expected an integer"
     ):
         read_label(path)
+
+
+@pytest.mark.parametrize("key", ["P2", "R0_rect", "Tr_velo_to_cam"])
+def test_a_singular_calib_matrix_is_refused_naming_line_and_key(training, tmp_path, key):
+    path = tmp_path / "000000.txt"
+    lines = (training / "calib" / "000000.txt").read_text().splitlines()
+    number = next(i for i, line in enumerate(lines) if line.startswith(f"{key}:"))
+    values = lines[number].split()[1:]
+    columns = 3 if key == "R0_rect" else 4
+    values[columns : 2 * columns] = values[:columns]  # the second row repeats the first
+    lines[number] = f"{key}: {' '.join(values)}"
+    path.write_text("\n".join(lines))
+    with pytest.raises(CalibrationError) as error:
+        read_calib(path)
+    assert str(error.value) == f"{path}:{number + 1}: {key}: singular (its 3×3 part has no inverse)"
+
+
+@pytest.mark.parametrize("again", ["P2:", "R_rect:"])
+def test_a_calib_key_given_twice_is_refused(training, tmp_path, again):
+    path = tmp_path / "000000.txt"
+    lines = (training / "calib" / "000000.txt").read_text().splitlines()
+    key = "R0_rect" if again == "R_rect:" else "P2"
+    first = next(i for i, line in enumerate(lines) if line.startswith(f"{key}:"))
+    lines.append(lines[first].replace(f"{key}:", again))
+    path.write_text("\n".join(lines))
+    with pytest.raises(CalibrationError) as error:
+        read_calib(path)
+    assert str(error.value) == (
+        f"{path}:{len(lines)}: {key}: given again (first on line {first + 1})"
+    )

@@ -278,3 +278,20 @@ def test_fail_fast_stops_at_the_bad_frame(linked_dataset, tmp_path, capsys):
     assert len(errors) == 1 and errors[0].startswith(f"fusion-review: error: {scan}: ")
     run = RunFolder(out)
     assert run.frame_done("000000") and not run.frame_done("000002")
+
+
+@pytest.mark.parametrize("name", ["fused", "frames"])
+def test_a_run_folder_whose_output_folder_is_a_file_is_one_line(
+    shared_links, tmp_path, capsys, name
+):
+    root, camera = shared_links
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / name).write_text("not a folder\n")
+    args = ["run", str(root), "--camera", f"file2d:{camera}", "--lidar", "clusters"]
+    assert main([*args, "--frames", "000008", "--out", str(out)]) == 2
+    error = capsys.readouterr().err.strip().splitlines()
+    assert error == [
+        f"fusion-review: error: {out / name}: not a folder: the run writes its files in it"
+    ]
+    assert sorted(p.name for p in out.iterdir()) == [name]
