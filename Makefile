@@ -20,7 +20,8 @@ DEMO_OUT ?= demo-out
 # Fusion of YOLOv8n-seg (live) with the weight-free LiDAR detector on the shared frames,
 # baseline vs fusion evaluation, and the offline HTML report; then a drive without labels
 # pre-labelled (odometry sequence 04: fusion, report, OpenLABEL export); then the command that
-# opens the reviewer on the run. Reruns skip finished frames.
+# opens the reviewer on the run (absolute paths: it works from any directory). Reruns skip
+# finished frames.
 demo: system-deps $(STAMP)
 	$(BIN)/fusion-review info $(DATA)/kitti
 	$(BIN)/fusion-review run $(DATA)/kitti --camera yolo:$(DATA)/models/yolov8n-seg-640.onnx \
@@ -35,7 +36,7 @@ demo: system-deps $(STAMP)
 	$(BIN)/fusion-review report $(DATA)/kitti_odometry --results $(DEMO_OUT)/odometry04 \
 	    --out $(DEMO_OUT)/odometry04-report --workers 2
 	$(BIN)/fusion-review export $(DEMO_OUT)/odometry04 --format openlabel --out $(DEMO_OUT)/odometry04-labels
-	@echo "open the reviewer on this run: $(BIN)/fusion-review review $(DATA)/kitti --results $(DEMO_OUT)/run"
+	@echo "open the reviewer on this run: $(abspath $(BIN))/fusion-review review $(abspath $(DATA))/kitti --results $(abspath $(DEMO_OUT))/run"
 
 # loadgroup: the tests of one xdist_group (the Ray tests share one Ray instance) run in one worker;
 # the order is random (pytest-randomly; its seed is printed first: -p randomly --randomly-seed=N

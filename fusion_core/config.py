@@ -258,15 +258,15 @@ def with_settings(config: FusionConfig, settings: list[str]) -> FusionConfig:
         section, _, name = key.strip().partition(".")
         if not (equals and name and value.strip() and section in sections_of):
             raise ConfigError(
-                f"--set {assignment!r}: expected SECTION.KEY=VALUE with SECTION one of "
+                f"setting {assignment!r}: expected SECTION.KEY=VALUE with SECTION one of "
                 f"{', '.join(sorted(sections_of))}, e.g. matching.match_distance_m=1.5"
             )
         try:
             parsed = tomllib.loads(f"value = {value.strip()}")["value"]
         except tomllib.TOMLDecodeError:
-            raise ConfigError(f"--set {assignment!r}: VALUE must be a TOML value") from None
+            raise ConfigError(f"setting {assignment!r}: VALUE must be a TOML value") from None
         sections.setdefault(section, {})[name] = parsed
     try:
         return with_overrides(config, **sections)
     except ConfigError as exc:
-        raise ConfigError(f"--set: {exc}") from None
+        raise ConfigError(f"settings: {exc}") from None

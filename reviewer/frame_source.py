@@ -13,7 +13,7 @@ from functools import cached_property
 from pathlib import Path
 
 from fusion_core.annotation.labels import Label, labels_from_result
-from fusion_core.config import FusionConfig, config_from_dict
+from fusion_core.config import FusionConfig
 from fusion_core.evaluation.evaluate import resolve_labels_dir
 from fusion_core.evaluation.findings import Finding, Kind, frame_findings
 from fusion_core.kitti import KittiDataset
@@ -168,8 +168,7 @@ class FrameSource:
         self.dataset = KittiDataset(dataset_root, labels_dir=labels, sequence=self.run.sequence())
         self.results = Path(results)
         self.frame_ids = self.run.frame_ids()
-        record = self.run.manifest()
-        self.config = config_from_dict(record["config"]) if "config" in record else FusionConfig()
+        self.config = self.run.manifest().fusion_config()
 
     def ground_truth(self, frame_id: str) -> Boxes3D | None:
         """The frame's labels (DontCare rows included), None where it has none."""

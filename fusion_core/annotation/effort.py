@@ -355,7 +355,7 @@ def write_baseline_run(run_root: str | Path, out: str | Path) -> Path:
             for i in range(len(boxes))
         )
         baseline_run.write_fusion(FusionResult(frame_id, objects, ()), boxes)
-    baseline_run.write_manifest({**run.manifest(), "camera": BASELINE_CAMERA})
+    baseline_run.write_manifest(replace(run.manifest(), camera=BASELINE_CAMERA))
     return Path(out)
 
 

@@ -16,11 +16,10 @@ from pathlib import Path
 
 import numpy as np
 
-from fusion_core.config import FusionConfig, config_from_dict
-from fusion_core.errors import ConfigError, InputFileError
+from fusion_core.config import FusionConfig
+from fusion_core.errors import InputFileError
 from fusion_core.fusion import FrameFusion
 from fusion_core.geometry import points_in_boxes_rect, velo_to_rect
-from fusion_core.kitti import KittiDataset
 from fusion_core.model import Boxes3D, Detections2D, Frame, FusionResult
 from fusion_core.runs import RunFolder
 
@@ -111,18 +110,11 @@ def load_inputs(
     """
     run = RunFolder(run_root)
     record = run.manifest()
-    record_path = run.root / "run.json"
-    missing = [key for key in ("dataset", "camera", "lidar", "config") if key not in record]
-    if missing:
-        raise InputFileError(record_path, f"no {missing[0]!r}: a review needs the run's record")
-    try:
-        config = config_from_dict(record["config"])
-    except ConfigError as error:
-        raise InputFileError(record_path, f"config: {error}") from None
-    dataset = KittiDataset(
-        dataset_root if dataset_root is not None else record["dataset"],
-        sequence=record.get("sequence"),
-    )
+    for key in ("camera", "lidar"):
+        if getattr(record, key) is None:
+            raise InputFileError(record.path, f"no {key!r}: a review needs the run's sources")
+    config = record.fusion_config()
+    dataset = record.open_dataset(dataset_root)
     frame = dataset.frame(frame_id)
     outputs = run.read(frame)
     camera = outputs.camera if outputs.camera is not None else Detections2D.empty()
@@ -131,9 +123,9 @@ def load_inputs(
     for path in (dataset.calib_path(frame_id), dataset.velodyne_path(frame_id)):
         files[path.relative_to(dataset.data_dir).as_posix()] = path
     made_from = MadeFrom(
-        str(record["camera"]),
-        str(record["lidar"]),
-        _sha256(json.dumps(record["config"], sort_keys=True, separators=(",", ":")).encode()),
+        record.camera,
+        record.lidar,
+        _sha256(json.dumps(record.config, sort_keys=True, separators=(",", ":")).encode()),
         {name: _file_sha256(path) for name, path in files.items()},
     )
     return inputs, made_from

@@ -24,6 +24,7 @@ from fusion_core.annotation.effort import (
     total,
 )
 from fusion_core.annotation.script import apply_script, write_script
+from fusion_core.cli.dataset import add_dataset_argument
 from fusion_core.cli.eval import class_list, positive_int
 from fusion_core.evaluation.evaluate import resolve_labels_dir
 from fusion_core.io_utils import atomic_write_text
@@ -80,9 +81,7 @@ def register(subparsers) -> None:
         default=EFFORT_ANNOTATOR,
         help=f"whom the corrections are journalled under (default {EFFORT_ANNOTATOR!r})",
     )
-    parser.add_argument(
-        "--dataset", type=Path, help="the run's KITTI dataset, where it has moved since the run"
-    )
+    add_dataset_argument(parser)
     parser.add_argument(
         "--workers", type=positive_int, default=1, metavar="N", help="processes (default 1)"
     )

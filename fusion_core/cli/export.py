@@ -25,8 +25,6 @@ from tqdm import tqdm
 from fusion_core.annotation.kitti_labels import write_kitti_labels
 from fusion_core.annotation.openlabel import FrameLabels, sample_schema_path, write_openlabel
 from fusion_core.annotation.session import labels_as_they_stand
-from fusion_core.errors import DatasetError
-from fusion_core.kitti import KittiDataset
 from fusion_core.runs import RunFolder
 
 FORMATS = ("kitti", "openlabel")
@@ -57,10 +55,8 @@ def register(subparsers) -> None:
 
 def export(args: argparse.Namespace) -> int:
     run = RunFolder(args.run)
-    dataset_root = args.dataset or run.manifest().get("dataset")
-    if not dataset_root:
-        raise DatasetError(f"{args.run / 'run.json'}: names no dataset; give --dataset")
-    dataset = KittiDataset(dataset_root, sequence=run.sequence())
+    dataset = run.manifest().open_dataset(args.dataset)
+    dataset_root = dataset.root
     frame_ids = run.frame_ids()
     counts = {"exported": 0, "rejected": 0}
 

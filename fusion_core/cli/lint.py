@@ -12,6 +12,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from fusion_core.cli.dataset import add_dataset_argument
 from fusion_core.errors import DatasetError
 from fusion_core.lint import LintFinding, LintReport, Severity, lint_labels, lint_run
 
@@ -39,9 +40,7 @@ def register(subparsers) -> None:
         metavar="DIR",
         help="TARGET is a KITTI dataset: lint these label files against its scans (label QA)",
     )
-    parser.add_argument(
-        "--dataset", type=Path, help="the run's KITTI dataset, where it has moved since the run"
-    )
+    add_dataset_argument(parser)
     parser.add_argument("--json", type=Path, metavar="PATH", help="write every finding here")
     parser.add_argument(
         "--show",

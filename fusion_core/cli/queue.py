@@ -13,6 +13,7 @@ import argparse
 import json
 from pathlib import Path
 
+from fusion_core.cli.dataset import add_dataset_argument
 from fusion_core.io_utils import atomic_write_text
 from fusion_core.runs import RunFolder
 from fusion_core.whatif.margins import review_queue, run_calls
@@ -28,11 +29,14 @@ def register(subparsers) -> None:
     parser.add_argument("run", type=Path, help="a `fusion-review run` output folder")
     parser.add_argument("--limit", type=int, default=20, metavar="N", help="calls shown (20)")
     parser.add_argument("--json", type=Path, metavar="PATH", help="write the whole queue here")
+    add_dataset_argument(parser)
     parser.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
-    queue = review_queue(run_calls(RecordedRun(RunFolder(args.run))))
+    folder = RunFolder(args.run)
+    dataset = folder.manifest().open_dataset(args.dataset)
+    queue = review_queue(run_calls(RecordedRun(folder, dataset)))
     print(f"{len(queue)} calls in {args.run}, closest first:")
     for call in queue[: args.limit]:
         print(

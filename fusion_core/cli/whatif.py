@@ -18,6 +18,7 @@ import itertools
 from pathlib import Path
 
 from fusion_core.cli.backend import add_backend_arguments, backend_of
+from fusion_core.cli.dataset import add_dataset_argument
 from fusion_core.cli.eval import class_list
 from fusion_core.evaluation.evaluate import evaluation_frame_ids, resolve_labels_dir
 from fusion_core.evaluation.rules import EVALUATED_CLASSES
@@ -62,6 +63,7 @@ def register(subparsers) -> None:
     parser.add_argument("--out", type=Path, help="output folder (default RUN/whatif)")
     parser.add_argument("--workers", type=int, default=1, metavar="N", help="processes")
     add_backend_arguments(parser)
+    add_dataset_argument(parser)
     parser.set_defaults(func=run)
 
 
@@ -79,6 +81,7 @@ def run(args: argparse.Namespace) -> int:
         min_score=args.min_score,
         workers=args.workers,
         backend=backend,
+        dataset_root=args.dataset,
     )
     print(markdown(result, len(frame_ids)), end="")
     out = args.out or folder.whatif_dir

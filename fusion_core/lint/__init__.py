@@ -12,7 +12,6 @@ from fusion_core.lint.batch import (
     LintReport,
     lint_labels,
     lint_run,
-    run_config,
     run_frame_findings,
 )
 from fusion_core.lint.checks import FUSED, LABEL, lint_boxes
@@ -37,6 +36,5 @@ __all__ = [
     "lint_labels",
     "lint_run",
     "most_severe_first",
-    "run_config",
     "run_frame_findings",
 ]

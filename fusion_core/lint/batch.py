@@ -13,7 +13,7 @@ from typing import Any
 from tqdm import tqdm
 
 from fusion_core.classes import DONTCARE, class_is
-from fusion_core.config import FusionConfig, config_from_dict
+from fusion_core.config import FusionConfig
 from fusion_core.errors import DatasetError
 from fusion_core.evaluation.evaluate import resolve_labels_dir
 from fusion_core.fusion.priors import load_class_priors
@@ -78,12 +78,6 @@ class LintReport:
         atomic_write_text(path, json.dumps(self.to_dict(), indent=1) + "\n")
 
 
-def run_config(run: RunFolder) -> FusionConfig:
-    """The fusion config a run was made with (its manifest's; the paper's where it has none)."""
-    manifest = run.manifest()
-    return config_from_dict(manifest["config"]) if "config" in manifest else FusionConfig()
-
-
 def run_frame_findings(
     frame: Frame,
     outputs: RunFrame,
@@ -114,11 +108,9 @@ def lint_run(
     (frames without a label file are linted for their fused objects alone). ``dataset_root``:
     the run's dataset where it has moved since the run (default: the manifest's)."""
     run = RunFolder(run_root)
-    config = run_config(run)
-    root = dataset_root or run.manifest().get("dataset")
-    if root is None:
-        raise DatasetError(f"{run.manifest_path}: names no dataset; give the run's dataset")
-    dataset = KittiDataset(root, sequence=run.sequence())
+    manifest = run.manifest()
+    config = manifest.fusion_config()
+    dataset = manifest.open_dataset(dataset_root)
     labels_path = None if labels_dir is None else resolve_labels_dir(labels_dir)
     frame_ids = run.frame_ids()
     findings: list[LintFinding] = []

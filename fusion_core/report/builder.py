@@ -67,7 +67,6 @@ from fusion_core.runs.folder import RANKED, remove_temp_files
 from fusion_core.runs.progress import progress_bar
 from fusion_core.whatif.margins import Call, review_queue
 from fusion_core.whatif.plots import plot_surface
-from fusion_core.whatif.redecide import run_config
 from fusion_core.whatif.surface import own_setting_sweeps
 from fusion_core.whatif.sweep import what_if
 
@@ -165,9 +164,9 @@ def build_report(
     The frames are rendered in ``workers`` processes, or Ray actors on a Ray ``backend``.
     """
     if workers < 1:
-        raise ConfigError(f"--workers: expected a positive number, got {workers}")
+        raise ConfigError(f"workers: expected a positive number, got {workers}")
     if gallery_limit < 0:
-        raise ConfigError(f"--gallery-limit: expected 0 or more, got {gallery_limit}")
+        raise ConfigError(f"gallery_limit: expected 0 or more, got {gallery_limit}")
     chosen = criterion_named(criterion)
     run = RunFolder(results)
     dataset = KittiDataset(dataset_root, sequence=run.sequence())
@@ -352,10 +351,18 @@ def _write_surface(
         reason = "what-if reads label_2 folders; give --gt one for a sequence's frames"
         return [*body[:1], f"<p>No what-if: {text(reason)}.</p>"]
     try:
-        config = run_config(run)
+        config = run.manifest().fusion_config()
         plots = []
         for sweep in own_setting_sweeps(config):
-            result = what_if(run, labels_dir, [sweep], frame_ids, workers=workers, backend=backend)
+            result = what_if(
+                run,
+                labels_dir,
+                [sweep],
+                frame_ids,
+                workers=workers,
+                backend=backend,
+                dataset_root=setup.dataset_root,
+            )
             name = f"whatif_{sweep.key}"
             plot_surface(result, sweep.key, setup.out / layout.plot(name))
             plots.append(image(layout.plot(name), sweep.key).markup)
@@ -456,15 +463,15 @@ def _index(
     """The index page: setup, the compare tables, rule and finding counts, the closest calls,
     plots, the what-if surface, frames."""
     record = run.manifest()
-    sequence = record.get("sequence")
+    sequence = record.sequence
     labels = "the dataset's label_2" if sequence is None else f"label_02 of sequence {sequence}"
     if setup.labels_dir is not None:
         labels = _relative(setup.labels_dir, setup.out)
     setup_rows = [
         ("dataset", _relative(setup.dataset_root, setup.out)),
         ("results", _relative(run.root, setup.out)),
-        ("camera source", record.get("camera")),
-        ("LiDAR source", record.get("lidar")),
+        ("camera source", record.camera),
+        ("LiDAR source", record.lidar),
         ("labels", labels),
         ("frames", len(totals.frames)),
         ("rendered this time", totals.rendered),

@@ -26,7 +26,7 @@ from fusion_core.evaluation import FrameOverlaps, frame_overlaps
 from fusion_core.evaluation.findings import Finding, frame_findings
 from fusion_core.io_utils import atomic_write_bytes, atomic_write_text
 from fusion_core.kitti import KittiDataset, read_label
-from fusion_core.lint import LintFinding, run_config, run_frame_findings
+from fusion_core.lint import LintFinding, run_frame_findings
 from fusion_core.model import Boxes3D
 from fusion_core.render import (
     BevView,
@@ -85,7 +85,7 @@ class ReportContext:
     def open(cls, setup: ReportSetup) -> ReportContext:
         run = RunFolder(setup.results)
         dataset = KittiDataset(setup.dataset_root, sequence=run.sequence())
-        return cls(setup, dataset, run, run_config(run))
+        return cls(setup, dataset, run, run.manifest().fusion_config())
 
 
 @dataclass(frozen=True, slots=True)

@@ -8,6 +8,7 @@ of ``run`` and ``report``.
 
 from fusion_core.runs.folder import RunFolder, RunFrame, recorded_boxes
 from fusion_core.runs.frame_record import FrameRecord
+from fusion_core.runs.manifest import RunManifest
 from fusion_core.runs.pipeline import RunOutcome, RunSetup, fuse_frames
 from fusion_core.runs.pool import FrameFailure, map_frames
 
@@ -16,6 +17,7 @@ __all__ = [
     "FrameRecord",
     "RunFolder",
     "RunFrame",
+    "RunManifest",
     "RunOutcome",
     "RunSetup",
     "fuse_frames",

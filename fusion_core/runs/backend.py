@@ -30,9 +30,9 @@ class Backend:
     def __post_init__(self):
         if self.name not in BACKENDS:
             expected = ", ".join(BACKENDS)
-            raise ConfigError(f"--backend: expected one of {expected}, got {self.name!r}")
+            raise ConfigError(f"backend: expected one of {expected}, got {self.name!r}")
         if self.address is not None and self.name != "ray":
-            raise ConfigError("--ray-address: only with --backend ray")
+            raise ConfigError(f"address {self.address}: only for the ray backend")
 
     @property
     def on_ray(self) -> bool:
@@ -53,4 +53,4 @@ LOCAL = Backend()
 
 
 def ray_not_installed() -> ConfigError:
-    return ConfigError(f"--backend ray: Ray is not installed; install it with {RAY_INSTALL}")
+    return ConfigError(f"backend ray: Ray is not installed; install it with {RAY_INSTALL}")

@@ -36,6 +36,7 @@ from fusion_core.io_utils import atomic_write_text, read_json_object
 from fusion_core.kitti import read_results, write_results
 from fusion_core.model import Boxes3D, Detections2D, Frame, FusionResult
 from fusion_core.runs.frame_record import FrameRecord
+from fusion_core.runs.manifest import RunManifest
 from fusion_core.runs.pool import FrameFailure
 from fusion_core.sources.coco_json import detections_path, read_detections, write_detections
 
@@ -320,32 +321,23 @@ class RunFolder:
 
     # -- the run manifest --------------------------------------------------------------------
 
-    def manifest(self) -> dict:
+    def manifest(self) -> RunManifest:
         """The run manifest ``run.json`` (setup, frame ids, failed frames); empty if absent."""
-        path = self.manifest_path
-        if not path.is_file():
-            return {}
-        try:
-            return read_json_object(path)
-        except InputFileError as error:
-            raise InputFileError(path, f"not a run manifest ({error.problem})") from None
+        return RunManifest.read(self.manifest_path)
 
     def sequence(self) -> str | None:
         """The sequence the run fused (the manifest's ``sequence``): what a reader of the run
         opens its dataset with; None for object frames or a run made before sequences."""
-        return self.manifest().get("sequence")
+        return self.manifest().sequence
 
-    def write_manifest(self, manifest: dict) -> None:
-        atomic_write_text(self.manifest_path, json.dumps(manifest, indent=2) + "\n")
+    def write_manifest(self, manifest: RunManifest) -> None:
+        """Write ``manifest`` as this folder's ``run.json`` (its dataset relative to it)."""
+        manifest = manifest.moved_to(self.manifest_path)
+        atomic_write_text(self.manifest_path, json.dumps(manifest.to_dict(), indent=2) + "\n")
 
     def failed_frames(self) -> list[FrameFailure]:
         """The frames the manifest lists as failed, in its order."""
-        try:
-            return [FrameFailure.from_dict(f) for f in self.manifest().get("failed", [])]
-        except (AttributeError, KeyError, TypeError) as exc:
-            raise InputFileError(
-                self.manifest_path, f"failed: expected a list of failed frames ({exc})"
-            ) from None
+        return list(self.manifest().failed)
 
 
 def remove_temp_files(root: str | Path) -> list[Path]:

@@ -13,7 +13,7 @@ from __future__ import annotations
 import hashlib
 import json
 import sys
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 from fusion_core.config import FusionConfig, config_to_dict
@@ -24,6 +24,7 @@ from fusion_core.kitti import KittiDataset
 from fusion_core.lockfile import LockHolder, folder_lock
 from fusion_core.runs.backend import LOCAL, Backend
 from fusion_core.runs.folder import RunFolder, remove_temp_files
+from fusion_core.runs.manifest import RunManifest
 from fusion_core.runs.pool import FrameFailure, map_frames
 from fusion_core.runs.progress import progress_bar
 from fusion_core.sources import camera_source, lidar_source
@@ -99,12 +100,12 @@ def fuse_frames(
     waited for. Temp files a killed run left are removed.
     """
     if workers < 1:
-        raise ConfigError(f"--workers: expected a positive number, got {workers}")
+        raise ConfigError(f"workers: expected a positive number, got {workers}")
     fuser = setup.start()  # a bad spec fails before anything is written
     folder = fuser.folder
-    manifest = _manifest(setup, frame_ids)
+    manifest = _manifest(setup, folder, frame_ids)
     setup_digest = hashlib.sha256(
-        json.dumps([manifest[key] for key in SETUP_KEYS], sort_keys=True).encode()
+        json.dumps([getattr(manifest, key) for key in SETUP_KEYS], sort_keys=True).encode()
     ).hexdigest()
     with folder_lock(folder.lock_path, setup_digest, "this run folder", _tell_waiting):
         remove_temp_files(folder.root)
@@ -122,14 +123,14 @@ def _tell_waiting(holder: LockHolder) -> None:
 def _fuse_locked(
     setup: RunSetup,
     fuser: FrameFuser,
-    manifest: dict,
+    manifest: RunManifest,
     workers: int,
     force: bool,
     fail_fast: bool,
     progress: bool,
     backend: Backend,
 ) -> RunOutcome:
-    folder, frame_ids = fuser.folder, manifest["frame_ids"]
+    folder, frame_ids = fuser.folder, manifest.frame_ids
     manifest, failed_before = _begin(folder, manifest, force)
     retried = {f.frame_id for f in failed_before}
     todo = [i for i in frame_ids if force or i in retried or not folder.frame_done(i)]
@@ -147,23 +148,26 @@ def _fuse_locked(
     return RunOutcome(len(todo) - len(failures), len(frame_ids) - len(todo), tuple(failures))
 
 
-def _manifest(setup: RunSetup, frame_ids: list[str]) -> dict:
+def _manifest(setup: RunSetup, folder: RunFolder, frame_ids: list[str]) -> RunManifest:
     """The manifest of this run alone: its setup and frame ids."""
-    return {
-        "dataset": setup.dataset_root,
-        "split": setup.split,
-        "sequence": setup.sequence,
-        "camera": setup.camera,
-        "lidar": setup.lidar,
-        "config": config_to_dict(setup.config),
-        "frame_ids": frame_ids,
-    }
+    return RunManifest.of_run(
+        folder.manifest_path,
+        setup.dataset_root,
+        split=setup.split,
+        sequence=setup.sequence,
+        camera=setup.camera,
+        lidar=setup.lidar,
+        config=config_to_dict(setup.config),
+        frame_ids=tuple(frame_ids),
+    )
 
 
-def _begin(folder: RunFolder, manifest: dict, force: bool) -> tuple[dict, list[FrameFailure]]:
+def _begin(
+    folder: RunFolder, manifest: RunManifest, force: bool
+) -> tuple[RunManifest, list[FrameFailure]]:
     """The run's ``manifest``, written before any frame (with the frame ids of the earlier runs
     into the folder unless ``force``), and the frames that failed in those runs."""
-    frame_ids = manifest["frame_ids"]
+    frame_ids = manifest.frame_ids
     failed: list[FrameFailure] = []
     if not force and folder.manifest_path.is_file():
         try:
@@ -173,19 +177,16 @@ def _begin(folder: RunFolder, manifest: dict, force: bool) -> tuple[dict, list[F
             hint = "use --force to redo the run, or another --out"
             raise InputFileError(error.path, f"{error.problem}; {hint}") from None
         for key in SETUP_KEYS:
-            if previous.get(key) != manifest[key]:
+            if getattr(previous, key) != getattr(manifest, key):
                 raise ConfigError(
                     f"{folder.manifest_path}: this folder holds a run with another {key}; use "
                     "--force to redo it with the new setup, or another --out"
                 )
-        manifest["frame_ids"] = sorted(set(previous.get("frame_ids", [])) | set(frame_ids))
+        manifest = replace(manifest, frame_ids=tuple(sorted({*previous.frame_ids, *frame_ids})))
     _write_manifest(folder, manifest, failed)
     return manifest, failed
 
 
-def _write_manifest(folder: RunFolder, manifest: dict, failed: list[FrameFailure]) -> None:
-    """``manifest`` with its ``failed`` list (left out when no frame failed)."""
-    if failed:
-        failed = sorted(failed, key=lambda f: f.frame_id)
-        manifest = {**manifest, "failed": [f.to_dict() for f in failed]}
-    folder.write_manifest(manifest)
+def _write_manifest(folder: RunFolder, manifest: RunManifest, failed: list[FrameFailure]) -> None:
+    """``manifest`` with its ``failed`` list."""
+    folder.write_manifest(replace(manifest, failed=tuple(failed)))

@@ -105,7 +105,7 @@ def _connect(ray, address: str) -> None:
     try:
         ray.init(address=address, **_QUIET)
     except ConnectionError as error:
-        raise ConfigError(f"--ray-address {address}: cannot connect ({error})") from None
+        raise ConfigError(f"address {address}: cannot connect to Ray ({error})") from None
 
 
 class _Actors:

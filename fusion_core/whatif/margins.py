@@ -171,10 +171,7 @@ def recorded_calls(run: RecordedRun, frame_id: str) -> list[Call]:
 
 
 def run_frame_calls(folder: RunFolder, dataset: KittiDataset, frame_id: str) -> list[Call]:
-    """The calls of one frame of the run in ``folder`` over ``dataset``; none for a run without
-    a manifest config (not written by ``fusion-review run``)."""
-    if "config" not in folder.manifest():
-        return []
+    """The calls of one frame of the run in ``folder`` over ``dataset``."""
     return recorded_calls(RecordedRun(folder, dataset), frame_id)
 
 

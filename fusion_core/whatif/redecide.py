@@ -14,7 +14,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
-from fusion_core.config import FusionConfig, config_from_dict
+from fusion_core.config import FusionConfig
 from fusion_core.errors import InputFileError
 from fusion_core.evaluation.overlaps import FrameOverlaps, frame_overlaps
 from fusion_core.fusion.engine import decide
@@ -24,30 +24,15 @@ from fusion_core.model import FusionResult
 from fusion_core.runs import RunFolder
 
 
-def run_config(folder: RunFolder) -> FusionConfig:
-    """The config a run was made with (its manifest's)."""
-    manifest = folder.manifest()
-    if "config" not in manifest:
-        raise InputFileError(folder.manifest_path, "no config: not written by `fusion-review run`")
-    return config_from_dict(manifest["config"])
-
-
-def run_dataset(folder: RunFolder) -> KittiDataset:
-    """The dataset a run fused, as its manifest names it."""
-    manifest = folder.manifest()
-    if "dataset" not in manifest:
-        raise InputFileError(folder.manifest_path, "no dataset: not written by `fusion-review run`")
-    return KittiDataset(manifest["dataset"], sequence=manifest.get("sequence"))
-
-
 class RecordedRun:
     """A run folder's frames, each ready to be decided again (``dataset``: where the frames'
     calibration and image size come from; default the one the manifest names)."""
 
     def __init__(self, folder: RunFolder, dataset: KittiDataset | None = None):
         self.folder = folder
-        self.config = run_config(folder)
-        self.dataset = dataset or run_dataset(folder)
+        manifest = folder.manifest()
+        self.config = manifest.fusion_config()
+        self.dataset = dataset or manifest.open_dataset()
         self._checked: set[FusionConfig] = set()
 
     def frame(self, frame_id: str) -> RecordedFusion:

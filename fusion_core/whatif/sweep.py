@@ -28,7 +28,7 @@ from fusion_core.fusion.recorded import REDECIDABLE_KEYS
 from fusion_core.io_utils import atomic_write_text
 from fusion_core.runs import RunFolder, map_frames
 from fusion_core.runs.backend import LOCAL, Backend
-from fusion_core.whatif.redecide import WhatIfPlan, run_config, run_dataset
+from fusion_core.whatif.redecide import WhatIfPlan
 
 #: a range sweep with more values than this is a typo (a step of 0.001 for 0.05)
 MAX_VALUES = 1000
@@ -47,10 +47,10 @@ class Sweep:
         wrong (a key that cannot be swept: the keys that can)."""
         key, equals, spec = (part.strip() for part in text.partition("="))
         if not (equals and key and spec):
-            raise ConfigError(f"--sweep {text!r}: expected KEY=a:b:step or KEY=v1,v2,...")
+            raise ConfigError(f"sweep {text!r}: expected KEY=a:b:step or KEY=v1,v2,...")
         if key not in REDECIDABLE_KEYS:
             raise ConfigError(
-                f"--sweep {key}: cannot be decided again from a run's records (it changes the "
+                f"sweep {key}: cannot be decided again from a run's records (it changes the "
                 "lifting, the override boxes or the refinement: rerun `fusion-review run`); "
                 f"what can be swept: {', '.join(REDECIDABLE_KEYS)}"
             )
@@ -63,12 +63,12 @@ def _range_texts(text: str, spec: str) -> tuple[str, ...]:
     try:
         start, stop, step = (float(v) for v in spec.split(":"))
     except ValueError:
-        raise ConfigError(f"--sweep {text!r}: expected a:b:step, three numbers") from None
+        raise ConfigError(f"sweep {text!r}: expected a:b:step, three numbers") from None
     if not (step > 0 and stop >= start and math.isfinite(stop - start)):
-        raise ConfigError(f"--sweep {text!r}: expected a <= b and a step > 0")
+        raise ConfigError(f"sweep {text!r}: expected a <= b and a step > 0")
     count = math.floor((stop - start) / step + 1e-9) + 1
     if count > MAX_VALUES:
-        raise ConfigError(f"--sweep {text!r}: {count} values, more than {MAX_VALUES}")
+        raise ConfigError(f"sweep {text!r}: {count} values, more than {MAX_VALUES}")
     # rounded so that a value prints as typed (0.35, not 0.35000000000000003)
     return tuple(repr(round(start + k * step, 10)) for k in range(count))
 
@@ -96,7 +96,7 @@ def grid(base: FusionConfig, sweeps: Sequence[Sweep]) -> list[Setting]:
     """Every combination of the sweeps' values (the last sweep varying fastest)."""
     keys = [sweep.key for sweep in sweeps]
     if len(set(keys)) != len(keys):
-        raise ConfigError(f"--sweep: a key swept twice ({', '.join(keys)})")
+        raise ConfigError(f"sweeps: a key swept twice ({', '.join(keys)})")
     settings = []
     for texts in itertools.product(*(sweep.texts for sweep in sweeps)):
         sets = tuple(f"{key}={text}" for key, text in zip(keys, texts, strict=True))
@@ -179,14 +179,18 @@ def what_if(
     min_score: float = 0.0,
     workers: int = 1,
     backend: Backend = LOCAL,
+    dataset_root: str | Path | None = None,
 ) -> WhatIf:
     """Decide ``frame_ids`` of the run in ``folder`` again under every setting of the sweeps'
     grid and evaluate each against ``labels_dir`` as ``fusion-review compare`` evaluates the
-    run's ``fused/``, in ``workers`` processes or Ray actors (``backend``). A frame that cannot
-    be decided again raises its error."""
-    base = run_config(folder)
+    run's ``fused/``, in ``workers`` processes or Ray actors (``backend``); ``dataset_root``:
+    the run's dataset, where it has moved since the run. A frame that cannot be decided again
+    raises its error."""
+    base = folder.manifest().fusion_config()
     settings = grid(base, sweeps)
-    frames = list(frames_by_setting(folder, labels_dir, settings, frame_ids, workers, backend))
+    frames = list(
+        frames_by_setting(folder, labels_dir, settings, frame_ids, workers, backend, dataset_root)
+    )
     metrics = tuple(
         paper_metrics([frame[k] for frame in frames], classes=classes, min_score=min_score)
         for k in range(len(settings))
@@ -203,12 +207,14 @@ def frames_by_setting(
     frame_ids: Sequence[str],
     workers: int = 1,
     backend: Backend = LOCAL,
+    dataset_root: str | Path | None = None,
 ) -> Iterator[list[FrameOverlaps]]:
-    """Per frame, its overlaps with the labels under each setting."""
+    """Per frame, its overlaps with the labels under each setting (``dataset_root``: the run's
+    dataset, where it has moved since the run)."""
     plan = WhatIfPlan(
         backend.shared_path(folder.root),
         backend.shared_path(labels_dir),
-        backend.shared_path(run_dataset(folder).root),
+        backend.shared_path(folder.manifest().dataset_root(dataset_root)),
         tuple(s.config for s in settings),
     )
     yield from map_frames(plan, list(frame_ids), workers, fail_fast=True, backend=backend)

@@ -69,7 +69,7 @@ def test_a_bad_set_override_fails_before_anything_is_written(
     args = ["run", str(tmp_path / "kitti"), "--camera", "x", "--lidar", "y", "--out", str(out)]
     assert main([*args, "--set", f"{key}={value}"]) == 2
     error = capsys.readouterr().err
-    assert f"--set: {key}: expected {expected}, got " in error and error.count("\n") == 1
+    assert f"settings: {key}: expected {expected}, got " in error and error.count("\n") == 1
     assert not out.exists()
 
 

@@ -26,6 +26,7 @@ import pytest
 from waiting import TIMEOUT_S
 
 from fusion_core.cli import main
+from fusion_core.config import FusionConfig, config_to_dict
 from fusion_core.evaluation import frame_overlaps
 from fusion_core.evaluation.findings import Kind, frame_findings
 from fusion_core.evaluation.rules import EVALUATED_CLASSES
@@ -33,7 +34,7 @@ from fusion_core.kitti import KittiDataset
 from fusion_core.model import Boxes3D, Detections2D, FusedObject, FusionResult, Provenance, Rule
 from fusion_core.report import build_report, frame_job
 from fusion_core.report.metrics import criterion_named, precision_recall, within_range
-from fusion_core.runs import RunFolder
+from fusion_core.runs import RunFolder, RunManifest
 
 FRAMES = ("000001", "000008", "000010")
 CHROMIUM_FLAGS = [
@@ -106,7 +107,9 @@ def write_run(dataset: KittiDataset, out: Path) -> None:
             )
         result = FusionResult(frame_id, tuple(objects), ())
         run.write_frame(frame, _masks(frame, lidar), lidar, result)
-    run.write_manifest({"camera": "test masks", "lidar": "test labels", "frame_ids": list(FRAMES)})
+    setup = {"camera": "test masks", "lidar": "test labels", "frame_ids": FRAMES}
+    setup["config"] = config_to_dict(FusionConfig())
+    run.write_manifest(RunManifest.of_run(run.manifest_path, dataset.root, **setup))
 
 
 def _masks(frame, boxes: Boxes3D) -> Detections2D:

@@ -137,9 +137,9 @@ def test_set_overrides_one_config_value(run_dir, specs, tmp_path, capsys):
     camera = f"file2d:{RunFolder(run_dir).camera_dir}"
     assert _run(specs, out, "--set", "matching.match_distance_m=1.5", camera=camera) == 0
     manifest = RunFolder(out).manifest()
-    assert manifest["config"]["matching"]["match_distance_m"] == 1.5
+    assert manifest.config["matching"]["match_distance_m"] == 1.5
     assert _run(specs, tmp_path / "bad", "--set", "decisions.rescue=1", camera=camera) == 2
-    assert "--set: decisions.rescue: expected a boolean, got 1" in capsys.readouterr().err
+    assert "settings: decisions.rescue: expected a boolean, got 1" in capsys.readouterr().err
 
 
 def test_two_workers_write_what_one_does(kitti_root, models_dir, tmp_path):
@@ -185,10 +185,10 @@ def test_two_workers_write_what_one_does(kitti_root, models_dir, tmp_path):
         (["--config", "{tmp}/bad.toml"], "bad.toml: not a readable TOML file"),
         (["--config", "{tmp}/unknown.toml"], "unknown.toml: unknown key 'matching.match_distance'"),
         (["--config", "{tmp}/none.toml"], "none.toml: no such config file"),
-        (["--set", "matching.match_distance_m"], "--set 'matching.match_distance_m': expected"),
-        (["--set", "class_priors.x=1"], "--set 'class_priors.x=1': expected SECTION.KEY=VALUE"),
+        (["--set", "matching.match_distance_m"], "setting 'matching.match_distance_m': expected"),
+        (["--set", "class_priors.x=1"], "setting 'class_priors.x=1': expected SECTION.KEY=VALUE"),
         (["--set", "matching.match_distance_m=[1"], "VALUE must be a TOML value"),
-        (["--set", "matching.far=1"], "--set: unknown key 'matching.far'"),
+        (["--set", "matching.far=1"], "settings: unknown key 'matching.far'"),
         (["--set", 'decisions.classes=["Car","Tractor"]'], "no size prior for class 'Tractor'"),
         (["--frames", "999999"], "--frames: frame 999999 is not in"),
         (["--frames", "12a"], "--frames: expected frame ids (digits) or ranges (31-50), got '12a'"),
@@ -253,16 +253,16 @@ def test_a_truncated_scan_fails_its_frame_alone_and_a_rerun_does_only_it(
     others = [i for i in KittiDataset(root).frame_ids if i != "000005"]
     assert run.frame_ids() == others and all(run.frame_done(i) for i in others)
     assert not any(path.exists() for path in run.written_paths("000005"))
-    [failed] = run.manifest()["failed"]
-    assert failed["frame_id"] == "000005" and failed["file"] == str(scan)
-    assert failed["message"].startswith(f"{scan}: ")
+    [failed] = run.manifest().failed
+    assert failed.frame_id == "000005" and failed.file == str(scan)
+    assert failed.message.startswith(f"{scan}: ")
 
     shutil.copyfile(original, scan)
     written = {i: run.record_path(i).stat().st_mtime_ns for i in others}
     assert main(args) == 0
     assert "fused 1 frames" in capsys.readouterr().out
     assert {i: run.record_path(i).stat().st_mtime_ns for i in others} == written
-    assert run.frame_done("000005") and "failed" not in run.manifest()
+    assert run.frame_done("000005") and not run.manifest().failed
 
 
 def test_fail_fast_stops_at_the_bad_frame(linked_dataset, tmp_path, capsys):

@@ -200,7 +200,7 @@ def test_backend_ray_without_ray_says_how_to_install_it(monkeypatch, tmp_path, c
 def test_a_ray_address_needs_the_ray_backend(tmp_path, capsys):
     args = ["report", str(tmp_path), "--results", str(tmp_path), "--out", str(tmp_path / "out")]
     assert main([*args, "--ray-address", "auto"]) == 2
-    assert "--ray-address: only with --backend ray" in capsys.readouterr().err
+    assert "only for the ray backend" in capsys.readouterr().err
 
 
 def _kill_one_actor_after(out: Path, frame_ids, done: int, killed: list[int]) -> None:

@@ -16,7 +16,6 @@ from fusion_core.errors import ConfigError, DatasetError
 from fusion_core.kitti import KittiDataset, read_tracking_file
 from fusion_core.runs import RunFolder
 from fusion_core.sources import lidar_source
-from fusion_core.whatif.redecide import run_dataset
 
 POINTRCNN_CONFIG = PAPER_CONFIG.parent / "pointrcnn.toml"
 
@@ -99,7 +98,7 @@ def test_readers_of_the_run_open_its_sequence(sequence_run, two_sequences, tmp_p
     same sequence of a root that has two, without being told again."""
     with pytest.raises(DatasetError, match="2 sequences"):
         KittiDataset(two_sequences)
-    assert run_dataset(RunFolder(sequence_run)).sequence == "0001"
+    assert RunFolder(sequence_run).manifest().open_dataset().sequence == "0001"
     out = tmp_path / "export"
     assert main(["export", str(sequence_run), "--format", "kitti", "--out", str(out)]) == 0
     assert sorted(p.name for p in (out / "label_2").iterdir()) == [

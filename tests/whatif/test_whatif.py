@@ -65,7 +65,7 @@ def test_whatif_equals_a_real_run_with_the_same_settings(review_run, kitti_root,
     out = tmp_path / "run"
     sets = [item for s in result.settings[0].sets for item in ("--set", s)]
     status = main(
-        ["run", manifest["dataset"], "--camera", manifest["camera"], "--lidar", manifest["lidar"]]
+        ["run", manifest.dataset, "--camera", manifest.camera, "--lidar", manifest.lidar]
         + ["--config", str(CLUSTERS_CONFIG), "--frames", ",".join(FRAMES), "--out", str(out)]
         + sets
     )
