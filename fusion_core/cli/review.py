@@ -9,6 +9,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from fusion_core.annotation.journal import annotator_name
+
 
 def register(subparsers) -> None:
     parser = subparsers.add_parser(
@@ -39,6 +41,7 @@ def register(subparsers) -> None:
 
 
 def review(args: argparse.Namespace) -> int:
+    annotator_name(args.annotator)  # a name no review could journal is refused before Qt starts
     from reviewer.app import run_review
 
     return run_review(

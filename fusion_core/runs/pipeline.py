@@ -174,13 +174,13 @@ def _begin(
             previous = folder.manifest()
             failed = folder.failed_frames()
         except InputFileError as error:
-            hint = "use --force to redo the run, or another --out"
+            hint = "redo the run (force), or write to another folder"
             raise InputFileError(error.path, f"{error.problem}; {hint}") from None
         for key in SETUP_KEYS:
             if getattr(previous, key) != getattr(manifest, key):
                 raise ConfigError(
-                    f"{folder.manifest_path}: this folder holds a run with another {key}; use "
-                    "--force to redo it with the new setup, or another --out"
+                    f"{folder.manifest_path}: this folder holds a run with another {key}; redo "
+                    "it with the new setup (force), or write to another folder"
                 )
         manifest = replace(manifest, frame_ids=tuple(sorted({*previous.frame_ids, *frame_ids})))
     _write_manifest(folder, manifest, failed)

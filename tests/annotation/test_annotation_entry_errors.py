@@ -122,3 +122,11 @@ def test_effort_with_a_stale_review_names_the_runs_own_file(run_copy, kitti_root
     error = _error(capsys)
     assert f"{run_copy / 'review' / '000010.json'}: made from other inputs" in error
     assert "fusion-review-effort-" not in error
+
+
+def test_the_reviewer_refuses_an_annotator_that_is_no_name_before_it_opens(
+    review_run, kitti_root, capsys
+):
+    args = ["review", str(kitti_root), "--results", str(review_run), "--annotator=bad\udcff"]
+    assert main(args) == 2
+    assert "annotator: expected a name of printable text" in _error(capsys)

@@ -227,7 +227,7 @@ def test_a_broken_run_manifest_is_named(run_dir, specs, tmp_path, capsys, text):
     assert _run(specs, out, camera=f"file2d:{RunFolder(run_dir).camera_dir}") == 2
     error = capsys.readouterr().err
     assert error.count("\n") == 1 and f"{manifest}: not a run manifest" in error
-    assert "use --force" in error
+    assert "redo the run (force)" in error
     assert list(out.iterdir()) == [manifest]
 
 
