@@ -479,4 +479,4 @@ def test_export_command_without_a_dataset(run_dir, tmp_path, capsys):
         for path in (run_dir / name).iterdir():
             (run_copy / name / path.name).write_bytes(path.read_bytes())
     assert main(["export", str(run_copy), "--format", "kitti", "--out", str(tmp_path / "x")]) == 2
-    assert "run.json: names no dataset; give --dataset" in capsys.readouterr().err
+    assert "run.json: names no dataset; give the run's dataset" in capsys.readouterr().err
