@@ -105,7 +105,7 @@ class LockFile:
             return None
         try:
             return LockHolder(**json.loads(data))
-        except (ValueError, TypeError):
+        except (ValueError, TypeError, RecursionError):
             return LockHolder("unknown", "unknown", -1, "unknown", "")
 
     def holds(self) -> bool:

@@ -74,7 +74,10 @@ def test_a_script_with_a_byte_order_mark_applies(run_copy, tmp_path):
     assert read_review(review_path(run_copy, "000008")).journal[0].op == "accept"
 
 
-@pytest.mark.parametrize("content", [b"\xff\xfe\x00garbage\x9c", b"", b'{"user": "x", "extra": 1}'])
+@pytest.mark.parametrize(
+    "content",
+    [b"\xff\xfe\x00garbage\x9c", b"", b'{"user": "x", "extra": 1}', _deep(100_000).encode()],
+)
 def test_an_unreadable_lock_names_the_lock_file(run_copy, tmp_path, capsys, content):
     lock = run_copy / "review" / "000008.lock"
     lock.parent.mkdir(exist_ok=True)
