@@ -16,7 +16,6 @@ import argparse
 
 import numpy as np
 
-from fusion_core.config import config_from_dict
 from fusion_core.evaluation import frame_overlaps
 from fusion_core.evaluation.calibration import reliability, scored_outcomes
 from fusion_core.evaluation.evaluate import resolve_labels_dir
@@ -33,7 +32,7 @@ def main() -> None:
     parser.add_argument("--classes", default="Car,Pedestrian,Cyclist")
     args = parser.parse_args()
     run, labels_dir = RunFolder(args.run), resolve_labels_dir(args.gt)
-    config = config_from_dict(run.manifest()["config"])
+    config = run.manifest().fusion_config()
     classes = tuple(args.classes.split(","))
 
     def lidar_boxes_ranked(frame_id: str) -> Boxes3D:

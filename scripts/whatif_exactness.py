@@ -24,7 +24,6 @@ from fusion_core.config import load_config
 from fusion_core.evaluation.evaluate import evaluation_frame_ids, resolve_labels_dir
 from fusion_core.runs import RunFolder
 from fusion_core.runs.folder import FUSED
-from fusion_core.whatif.redecide import run_config
 from fusion_core.whatif.sweep import Sweep, WhatIf, what_if
 
 
@@ -54,9 +53,9 @@ def main_(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
 
     folder = RunFolder(args.run)
-    if load_config(args.config) != run_config(folder):
-        parser.error(f"{args.config}: not the config {args.run} was made with")
     manifest = folder.manifest()
+    if load_config(args.config) != manifest.fusion_config():
+        parser.error(f"{args.config}: not the config {args.run} was made with")
     frame_ids = evaluation_frame_ids(folder.root / FUSED, None)
     sweeps = [Sweep.parse(text) for text in args.sweep]
     result = what_if(folder, resolve_labels_dir(args.gt), sweeps, frame_ids)
@@ -73,8 +72,8 @@ def main_(argv: list[str] | None = None) -> int:
                 contextlib.redirect_stderr(io.StringIO()),
             ):
                 status = main(
-                    ["run", manifest["dataset"], "--camera", manifest["camera"]]
-                    + ["--lidar", manifest["lidar"], "--config", str(args.config), *sets]
+                    ["run", str(manifest.dataset_root()), "--camera", manifest.camera]
+                    + ["--lidar", manifest.lidar, "--config", str(args.config), *sets]
                     + ["--frames", ",".join(frame_ids), "--out", str(out)]
                     + ["--workers", str(args.workers)]
                 )
