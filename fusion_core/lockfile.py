@@ -127,14 +127,14 @@ class LockFile:
         """Who holds the lock now (None when nobody does). An unreadable lock file counts as
         held by an unknown holder."""
         try:
-            text = self.path.read_text(encoding="utf-8")
+            data = self.path.read_bytes()
         except FileNotFoundError:
             return None
         except OSError:  # another user's, not readable by us
             return UNKNOWN
         try:
-            return LockHolder(**json.loads(text))
-        except (ValueError, TypeError):
+            return LockHolder(**json.loads(data))
+        except (ValueError, TypeError, RecursionError):
             return UNKNOWN
 
     def holds(self) -> bool:

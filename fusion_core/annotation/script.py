@@ -20,6 +20,7 @@ from fusion_core.annotation.operations import Operation, operation_from_dict
 from fusion_core.annotation.session import ReviewSession
 from fusion_core.errors import FrameLockedError, InputFileError, OperationError
 from fusion_core.io_utils import atomic_write_text, read_json_object
+from fusion_core.kitti import is_frame_id
 from fusion_core.runs import RunFolder
 
 
@@ -45,7 +46,7 @@ def read_script(path: str | Path) -> list[ScriptStep]:
         if not isinstance(item, dict) or not isinstance(item.get("frame_id"), str | int):
             raise InputFileError(path, f'{where}: expected {{"frame_id": ..., "op": ..., ...}}')
         frame_id = str(item["frame_id"])
-        if not frame_id.isdigit():
+        if not is_frame_id(frame_id):
             raise InputFileError(path, f"{where}: frame_id {frame_id!r} is not a frame id")
         operation = {key: value for key, value in item.items() if key != "frame_id"}
         try:

@@ -28,9 +28,8 @@ from tqdm import tqdm
 from fusion_core.annotation.kitti_labels import write_kitti_labels
 from fusion_core.annotation.openlabel import FrameLabels, sample_schema_path, write_openlabel
 from fusion_core.annotation.session import labels_as_they_stand
-from fusion_core.errors import DatasetError, InputFileError, OutputFileError
+from fusion_core.errors import InputFileError, OutputFileError
 from fusion_core.io_utils import atomic_folder
-from fusion_core.kitti import KittiDataset
 from fusion_core.runs import RunFolder
 
 FORMATS = ("kitti", "openlabel")
@@ -66,10 +65,8 @@ def register(subparsers) -> None:
 
 def export(args: argparse.Namespace) -> int:
     run = RunFolder(args.run)
-    dataset_root = args.dataset or run.manifest().get("dataset")
-    if not dataset_root:
-        raise DatasetError(f"{args.run / 'run.json'}: names no dataset; give --dataset")
-    dataset = KittiDataset(dataset_root, sequence=run.sequence())
+    dataset = run.manifest().open_dataset(args.dataset)
+    dataset_root = dataset.root
     frame_ids = _frame_ids(run)
     target = args.out / ("label_2" if args.format == "kitti" else "openlabel.json")
     _check_destination(target, args.force)
@@ -111,7 +108,7 @@ def _frame_ids(run: RunFolder) -> list[str]:
     recorded = run.frame_ids()
     reviewed = run.reviewed_frame_ids()
     failed = {failure.frame_id for failure in run.failed_frames()}
-    listed = [str(frame_id) for frame_id in run.manifest().get("frame_ids", [])]
+    listed = list(run.manifest().frame_ids)
     missing = sorted(set(listed + reviewed) - set(recorded))
     if not missing:
         return recorded

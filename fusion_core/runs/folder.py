@@ -33,12 +33,13 @@ from datetime import UTC, datetime
 from functools import partial
 from pathlib import Path
 
-from fusion_core.errors import InputFileError
+from fusion_core.errors import InputFileError, OutputFileError
 from fusion_core.fusion.recorded import DecisionInputs
 from fusion_core.io_utils import atomic_write_text, read_json_object
 from fusion_core.kitti import read_results, write_results
 from fusion_core.model import Boxes3D, Detections2D, Frame, FusionResult
 from fusion_core.runs.frame_record import FrameRecord
+from fusion_core.runs.manifest import RunManifest
 from fusion_core.runs.pool import FrameFailure
 from fusion_core.sources.coco_json import detections_path, read_detections, write_detections
 
@@ -296,6 +297,14 @@ class RunFolder:
         """The frame's camera detections (with their masks) as the run wrote them."""
         return read_detections(self.camera_path(frame.frame_id), frame.image_shape)
 
+    def check_folders(self) -> None:
+        """:class:`OutputFileError` naming the first of the folders a run writes into that
+        stands there as something else (a file): before any frame is done."""
+        for name in (*EXPORTS, CAMERA, FRAMES, DONE):
+            path = self.root / name
+            if path.exists() and not path.is_dir():
+                raise OutputFileError(path, "not a folder: the run writes its files in it")
+
     def discard_frame(self, frame_id: str) -> None:
         """Remove a frame's files, its marker first (a frame that failed: none of an earlier
         run's are left)."""
@@ -344,39 +353,35 @@ class RunFolder:
 
     # -- the run manifest --------------------------------------------------------------------
 
-    def manifest(self) -> dict:
+    def manifest(self) -> RunManifest:
         """The run manifest ``run.json`` (setup, frame ids, failed frames); empty if absent."""
-        path = self.manifest_path
-        if not path.is_file():
-            return {}
-        try:
-            return read_json_object(path)
-        except InputFileError as error:
-            raise InputFileError(path, f"not a run manifest ({error.problem})") from None
+        return RunManifest.read(self.manifest_path)
 
     def sequence(self) -> str | None:
         """The sequence the run fused (the manifest's ``sequence``): what a reader of the run
         opens its dataset with; None for object frames or a run made before sequences."""
-        return self.manifest().get("sequence")
+        return self.manifest().sequence
 
-    def write_manifest(self, manifest: dict) -> None:
-        atomic_write_text(self.manifest_path, json.dumps(manifest, indent=2) + "\n")
+    def write_manifest(self, manifest: RunManifest) -> None:
+        """Write ``manifest`` as this folder's ``run.json`` (its dataset relative to it)."""
+        manifest = manifest.moved_to(self.manifest_path)
+        atomic_write_text(self.manifest_path, json.dumps(manifest.to_dict(), indent=2) + "\n")
 
     def failed_frames(self) -> list[FrameFailure]:
         """The frames the manifest lists as failed, in its order."""
-        try:
-            return [FrameFailure.from_dict(f) for f in self.manifest().get("failed", [])]
-        except (AttributeError, KeyError, TypeError) as exc:
-            raise InputFileError(
-                self.manifest_path, f"failed: expected a list of failed frames ({exc})"
-            ) from None
+        return list(self.manifest().failed)
 
 
-def remove_temp_files(root: str | Path) -> list[Path]:
+def remove_temp_files(root: str | Path, keep: tuple[Path, ...] = ()) -> list[Path]:
     """Remove the temp files of atomic writes (``.NAME.*.tmp``) that a killed process left in
-    ``root`` and its folders; the paths removed. Call it holding the folder's lock: no writer
-    is then at work there."""
-    stale = [path for path in Path(root).rglob(".*.tmp") if path.is_file()]
+    ``root`` and its folders but ``keep``; the paths removed. Call it holding the folder's lock:
+    no writer is then at work there. ``keep``: folders whose writers hold locks of their own (a
+    run folder's ``review/``, each frame's review session, which cleans up after itself)."""
+    stale = [
+        path
+        for path in Path(root).rglob(".*.tmp")
+        if path.is_file() and not any(path.is_relative_to(folder) for folder in keep)
+    ]
     for path in stale:
         path.unlink(missing_ok=True)
     return stale

@@ -38,7 +38,7 @@ def test_a_redo_with_another_setup_is_refused_while_frames_are_reviewed(
     assert _redo(kitti_root, review_run, run_copy) == 2
     error = capsys.readouterr().err
     assert f"{run_copy / 'review'}: frames 000008 are reviewed" in error
-    assert "--reviews keep-aside" in error and "--reviews discard" in error
+    assert "(reviews: keep-aside, to rename review/ aside, or discard)" in error
     assert {p: p.read_bytes() for p in run_copy.rglob("*") if p.is_file()} == before
 
     assert _redo(kitti_root, review_run, run_copy, "--reviews", "keep-aside") == 0
@@ -63,3 +63,19 @@ def test_a_redo_may_discard_the_reviews_but_not_under_an_open_session(
     assert _redo(kitti_root, review_run, run_copy, "--reviews", "discard") == 0
     assert "removed the reviews of frames 000008" in capsys.readouterr().err
     assert not (run_copy / "review").exists()
+
+
+
+def test_a_rerun_leaves_the_temp_file_of_a_review_being_saved(review_run, kitti_root, tmp_path):
+    """A run cleans up after killed runs, not after review sessions: those hold locks of their
+    own, and one may be saving as the run starts."""
+    out = tmp_path / "run"
+    assert _redo(kitti_root, review_run, out) == 0
+    saving = out / "review" / ".000008.json.s4v1ng.tmp"
+    saving.parent.mkdir()
+    saving.write_text("a save in flight")
+    left = out / "fused" / ".000008.txt.k1ll3d.tmp"
+    left.write_text("cut off")
+    assert _redo(kitti_root, review_run, out) == 0  # the same setup: a resume
+    assert not left.exists()
+    assert saving.read_text() == "a save in flight"
