@@ -68,7 +68,7 @@ from fusion_core.runs.progress import progress_bar
 from fusion_core.whatif.margins import Call, review_queue
 from fusion_core.whatif.plots import plot_surface
 from fusion_core.whatif.surface import own_setting_sweeps
-from fusion_core.whatif.sweep import what_if
+from fusion_core.whatif.sweep import what_ifs
 
 METHODS = ("baseline", "fused")
 #: The method of the reviewed labels, evaluated where the run has reviews.
@@ -353,16 +353,17 @@ def _write_surface(
     try:
         config = run.manifest().fusion_config()
         plots = []
-        for sweep in own_setting_sweeps(config):
-            result = what_if(
-                run,
-                labels_dir,
-                [sweep],
-                frame_ids,
-                workers=workers,
-                backend=backend,
-                dataset_root=setup.dataset_root,
-            )
+        sweeps = own_setting_sweeps(config)
+        results = what_ifs(
+            run,
+            labels_dir,
+            [[sweep] for sweep in sweeps],
+            frame_ids,
+            workers=workers,
+            backend=backend,
+            dataset_root=setup.dataset_root,
+        )
+        for sweep, result in zip(sweeps, results, strict=True):
             name = f"whatif_{sweep.key}"
             plot_surface(result, sweep.key, setup.out / layout.plot(name))
             plots.append(image(layout.plot(name), sweep.key).markup)

@@ -186,18 +186,43 @@ def what_if(
     run's ``fused/``, in ``workers`` processes or Ray actors (``backend``); ``dataset_root``:
     the run's dataset, where it has moved since the run. A frame that cannot be decided again
     raises its error."""
+    [result] = what_ifs(
+        folder, labels_dir, [sweeps], frame_ids, classes, min_score, workers, backend, dataset_root
+    )
+    return result
+
+
+def what_ifs(
+    folder: RunFolder,
+    labels_dir: Path,
+    grids: Sequence[Sequence[Sweep]],
+    frame_ids: Sequence[str],
+    classes: Sequence[str] = EVALUATED_CLASSES,
+    min_score: float = 0.0,
+    workers: int = 1,
+    backend: Backend = LOCAL,
+    dataset_root: str | Path | None = None,
+) -> list[WhatIf]:
+    """:func:`what_if` of each grid of ``grids`` (the sweeps of one grid), all decided in one
+    pass over the frames: one pool of workers, each frame read once."""
     base = folder.manifest().fusion_config()
-    settings = grid(base, sweeps)
+    settings_of = [grid(base, sweeps) for sweeps in grids]
+    every = [setting for settings in settings_of for setting in settings]
     frames = list(
-        frames_by_setting(folder, labels_dir, settings, frame_ids, workers, backend, dataset_root)
+        frames_by_setting(folder, labels_dir, every, frame_ids, workers, backend, dataset_root)
     )
-    metrics = tuple(
+    metrics = [
         paper_metrics([frame[k] for frame in frames], classes=classes, min_score=min_score)
-        for k in range(len(settings))
-    )
-    own = next((k for k, s in enumerate(settings) if s.config == base), None)
-    keys = tuple(sweep.key for sweep in sweeps)
-    return WhatIf(str(folder.root), keys, tuple(settings), metrics, own)
+        for k in range(len(every))
+    ]
+    results, start = [], 0
+    for sweeps, settings in zip(grids, settings_of, strict=True):
+        own = next((k for k, s in enumerate(settings) if s.config == base), None)
+        keys = tuple(sweep.key for sweep in sweeps)
+        of_grid = tuple(metrics[start : start + len(settings)])
+        results.append(WhatIf(str(folder.root), keys, tuple(settings), of_grid, own))
+        start += len(settings)
+    return results
 
 
 def frames_by_setting(
