@@ -7,11 +7,10 @@ import math
 
 import numpy as np
 import pytest
-from scipy.spatial import cKDTree
+from ego_pose_checks import path_over_speed, scan_overlay, track_drift
 
 from fusion_core.errors import InputFileError
-from fusion_core.geometry import points_in_boxes_rect, velo_to_rect
-from fusion_core.poses import FRAME_PERIOD_S, EgoPoses, poses_from_oxts, read_oxts
+from fusion_core.poses import EgoPoses, poses_from_oxts, read_oxts
 
 #: the frames of 0001 in ../shared
 FIRST, LAST = 31, 50
@@ -55,7 +54,7 @@ def test_oxts_poses_follow_the_devkit_formula(tracking_dataset, oxts):
         np.testing.assert_allclose(tracking_dataset.ego_poses().pose(i), in_velo, atol=1e-6)
 
 
-def test_pose_steps_match_speed_times_frame_period(tracking_dataset, oxts):
+def test_pose_steps_match_speed_times_frame_period(tracking_dataset):
     """Over frames 31–50 the ego path is as long as the oxts speed (vf, vl) integrated over
     10 Hz frames, and each step is within 15 %.
 
@@ -63,18 +62,12 @@ def test_pose_steps_match_speed_times_frame_period(tracking_dataset, oxts):
     the odometry times.txt of another drive with the same rig steps 0.1036–0.1042 s — so the
     path is up to ~4 % longer than speed × 0.1 s; a single step also carries the GPS fix's
     noise, centimetres on a 1.05 m step."""
-    poses = tracking_dataset.ego_poses()
-    steps = np.linalg.norm(np.diff(poses.positions(), axis=0), axis=1)  # step i: frame i → i+1
-    speed = np.hypot(oxts[:, 8], oxts[:, 9])  # m/s, forward and leftward
-    expected = FRAME_PERIOD_S * (speed[1:] + speed[:-1]) / 2
-    window = slice(FIRST, LAST)
-    ratio = steps[window].sum() / expected[window].sum()
-    assert 0.99 < ratio < 1.06
-    np.testing.assert_allclose(steps[window], expected[window], rtol=0.15)
+    steps, expected = path_over_speed(tracking_dataset, FIRST, LAST)
+    assert 0.99 < steps.sum() / expected.sum() < 1.06
+    np.testing.assert_allclose(steps, expected, rtol=0.15)
     # the step is forward in the Velodyne's own frame (x), not sideways or up
-    step_in_velo = np.stack(
-        [np.linalg.inv(poses.pose(i)) @ poses.pose(i + 1) for i in range(FIRST, LAST)]
-    )[:, :3, 3]
+    poses = tracking_dataset.ego_poses()
+    step_in_velo = np.stack([poses.velo_to_velo(i + 1, i) for i in range(FIRST, LAST)])[:, :3, 3]
     assert (step_in_velo[:, 0] > 0.9).all()
     assert (np.abs(step_in_velo[:, 1:]) < 0.1).all()
 
@@ -97,45 +90,22 @@ def test_static_scene_stays_put_in_the_world(
     of a scan's points to the other's nearest is ~0.2 m (the HDL-64's ring spacing at 5–30 m),
     where the raw velo frames put it ~1.8 m apart."""
     dataset = tracking_dataset if drive == "tracking" else odometry_dataset
-    poses = dataset.ego_poses()
-    assert poses.distance_m(first, last) > 10
-
-    def scan(index):
-        points = dataset.frame(f"{index:06d}").points_velo
-        reach = np.linalg.norm(points[:, :2], axis=1)
-        return points[(reach > 5) & (reach < 30) & (points[:, 2] > -1.2)]  # no road, no far
-
-    a, b = scan(first), scan(last)
-    in_world = np.median(cKDTree(poses.to_world(first, a)).query(poses.to_world(last, b))[0])
-    in_velo = np.median(cKDTree(a[:, :3]).query(b[:, :3])[0])
+    assert dataset.ego_poses().distance_m(first, last) > 10
+    in_world, in_velo = scan_overlay(dataset, first, last)
     assert in_world < 0.3 < 1.0 < in_velo
 
 
 def test_a_parked_cars_points_stay_put_in_the_world(tracking_dataset):
     """Track 6 of 0001, a parked car (its label boxes stay within 0.5 m in the world over its
-    13 frames, while the ego drives ~14 m past it): its LiDAR points' world centroid drifts
+    13 frames, while the ego drives ~14 m past it): its LiDAR points' world centroid moves
     less than 1 m — a quarter of the car's length; the visible side of the car changes as we
     pass, so the centroid moves within the box, but a pose error of more than 7 % of the drive
     would carry it further. In the velo frame the same centroid moves by the whole drive."""
-    poses = tracking_dataset.ego_poses()
-    world, velo, boxes = [], [], []
-    for frame_id in tracking_dataset.frame_ids:
-        labels, tracks = tracking_dataset.labels(frame_id), tracking_dataset.track_ids(frame_id)
-        if 6 not in tracks:
-            continue
-        frame, index = tracking_dataset.frame(frame_id), tracking_dataset.frame_index(frame_id)
-        box = labels.array7[tracks == 6]
-        inside = points_in_boxes_rect(velo_to_rect(frame.points_velo[:, :3], frame.calib), box)
-        points = frame.points_velo[inside[:, 0]]
-        assert len(points) > 100
-        world.append(poses.to_world(index, points).mean(axis=0))
-        velo.append(points[:, :3].mean(axis=0))
-        centre = poses.world_from_rect(index, frame.calib.rect_to_velo) @ [*box[0, :3], 1]
-        boxes.append(centre[:3])
-    assert len(world) >= 10
-    assert np.ptp(np.array(boxes)[:, :2], axis=0).max() < 0.5  # the label says: parked
-    assert np.linalg.norm(np.ptp(np.array(world), axis=0)) < 1.0
-    assert np.linalg.norm(np.ptp(np.array(velo), axis=0)) > 10.0
+    drift = track_drift(tracking_dataset, 6)
+    assert drift["frames"] >= 10 and drift["points"] > 100
+    assert drift["box"] < 0.5  # the label says: parked
+    assert drift["points_world"] < 1.0
+    assert drift["points_velo"] > 10.0
 
 
 def test_ego_poses_api():
