@@ -6,6 +6,7 @@ File formats as read here are described in docs/formats.md. Every reader raises 
 
 from __future__ import annotations
 
+import functools
 import logging
 import math
 import os
@@ -351,6 +352,30 @@ def read_tracking_file(path: str | Path) -> SequenceBoxes:
         np.asarray(tracks, np.int64),
         replace(boxes, truncated=truncated),
     )
+
+
+def has_frame_labels(labels: str | Path, frame_id: str) -> bool:
+    """Whether ``labels`` (a label_2 folder, or a tracking label file: see
+    :func:`read_frame_labels`) holds labels of frame ``frame_id``: its file, or any line of
+    the sequence (a frame of a labelled sequence without a line has no objects)."""
+    labels = Path(labels)
+    return labels.is_file() or (labels / f"{frame_id}.txt").is_file()
+
+
+def read_frame_labels(labels: str | Path, frame_id: str) -> Boxes3D:
+    """The labels of frame ``frame_id`` in ``labels``: a label_2 folder (``NNNNNN.txt``), or a
+    tracking label file (``label_02/SSSS.txt``, the lines of the frame of that index; read
+    once a process)."""
+    labels = Path(labels)
+    if labels.is_file():
+        return _tracking_file(labels.resolve(), labels.stat().st_mtime_ns).frame(int(frame_id))[0]
+    return read_label(labels / f"{frame_id}.txt")
+
+
+@functools.lru_cache(maxsize=8)
+def _tracking_file(path: Path, mtime_ns: int) -> SequenceBoxes:
+    """A tracking file, read once per version of it (``mtime_ns``)."""
+    return read_tracking_file(path)
 
 
 class KittiDataset:

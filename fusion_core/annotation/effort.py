@@ -57,7 +57,7 @@ from fusion_core.annotation.script import ScriptStep
 from fusion_core.annotation.session import ReviewSession
 from fusion_core.config import FusionConfig
 from fusion_core.errors import ConfigError, FrameLockedError, OperationError, OutputFileError
-from fusion_core.kitti import read_label
+from fusion_core.kitti import read_frame_labels
 from fusion_core.model import KITTI_CLASSES, Boxes3D, FusedObject, FusionResult, Provenance, Rule
 from fusion_core.runs import RunFolder
 from fusion_core.runs.pool import map_frames
@@ -404,7 +404,7 @@ class _EffortPlan:
 
     def correct(self, job: tuple[str, Path, str]) -> tuple[str, FrameEffort]:
         side, root, frame_id = job
-        ground_truth = read_label(self.labels_dir / f"{frame_id}.txt")
+        ground_truth = read_frame_labels(self.labels_dir, frame_id)
         effort = correct_frame(
             root, frame_id, ground_truth, self.classes, self.annotator, self.dataset_root
         )

@@ -41,7 +41,8 @@ def register(subparsers) -> None:
         "--gt",
         required=True,
         metavar="LABELS",
-        help="label_2 folder (or a folder holding label_2/ or training/label_2/)",
+        help="label_2 folder (or a folder holding label_2/ or training/label_2/), or a "
+        "tracking label file label_02/SSSS.txt",
     )
     parser.add_argument(
         "--classes",

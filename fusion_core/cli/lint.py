@@ -32,7 +32,8 @@ def register(subparsers) -> None:
     parser.add_argument(
         "--gt",
         metavar="LABELS",
-        help="on a run: also lint these labels of its frames (label_2 folder, or one holding it)",
+        help="on a run: also lint these labels of its frames (label_2 folder, or one holding "
+        "it, or a tracking label file label_02/SSSS.txt)",
     )
     parser.add_argument(
         "--labels",

@@ -23,7 +23,10 @@ def register(subparsers) -> None:
         "--results", required=True, type=Path, help="output folder of `fusion-review run`"
     )
     parser.add_argument(
-        "--gt", type=Path, help="label_2 folder (default: the dataset's own labels)"
+        "--gt",
+        type=Path,
+        help="label_2 folder or tracking label file label_02/SSSS.txt (default: the "
+        "dataset's own labels)",
     )
     parser.add_argument("--out", required=True, type=Path, help="report folder")
     parser.add_argument(

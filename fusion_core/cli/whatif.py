@@ -35,7 +35,12 @@ def register(subparsers) -> None:
         description=" ".join(__doc__.split("\n\n")[1].split()),
     )
     parser.add_argument("run", type=Path, help="a `fusion-review run` output folder")
-    parser.add_argument("--gt", required=True, metavar="LABELS", help="label_2 folder")
+    parser.add_argument(
+        "--gt",
+        required=True,
+        metavar="LABELS",
+        help="label_2 folder, or a tracking label file label_02/SSSS.txt",
+    )
     parser.add_argument(
         "--sweep",
         action="append",

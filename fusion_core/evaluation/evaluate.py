@@ -19,7 +19,7 @@ from fusion_core.evaluation.overlaps import FrameOverlaps, frame_overlaps
 from fusion_core.evaluation.paper_metrics import paper_metrics
 from fusion_core.evaluation.results import Evaluation
 from fusion_core.evaluation.rules import EVALUATED_CLASSES
-from fusion_core.kitti import frame_ids_in, read_label, read_results, read_split
+from fusion_core.kitti import frame_ids_in, read_frame_labels, read_results, read_split
 from fusion_core.model import Boxes3D
 
 #: a frame's detections by frame id (picklable: frames are read in worker processes)
@@ -80,13 +80,19 @@ def check_classes(classes: Sequence[str]) -> None:
 
 
 def resolve_labels_dir(labels_dir: str | Path) -> Path:
-    """``labels_dir`` itself, or its ``label_2`` / ``training/label_2`` subfolder if it has one."""
+    """``labels_dir`` itself, or its ``label_2`` / ``training/label_2`` subfolder if it has one;
+    or a tracking label file (``label_02/SSSS.txt``), read per frame
+    (:func:`~fusion_core.kitti.read_frame_labels`)."""
     labels_dir = Path(labels_dir)
+    if labels_dir.is_file():
+        return labels_dir
     for candidate in (labels_dir / "label_2", labels_dir / "training" / "label_2"):
         if candidate.is_dir():
             return candidate
     if not labels_dir.is_dir():
-        raise DatasetError(f"{labels_dir}: no such label folder")
+        raise DatasetError(
+            f"{labels_dir}: no such label folder (label_2) or tracking label file (label_02)"
+        )
     return labels_dir
 
 
@@ -149,9 +155,7 @@ def load_frame_overlaps(
 def _load_chunk(chunk: tuple[DetectionsReader, Path, list[str]]) -> list[FrameOverlaps]:
     read_detections, labels_dir, frame_ids = chunk
     return [
-        frame_overlaps(
-            frame_id, read_label(labels_dir / f"{frame_id}.txt"), read_detections(frame_id)
-        )
+        frame_overlaps(frame_id, read_frame_labels(labels_dir, frame_id), read_detections(frame_id))
         for frame_id in frame_ids
     ]
 

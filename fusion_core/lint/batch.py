@@ -18,7 +18,7 @@ from fusion_core.errors import DatasetError
 from fusion_core.evaluation.evaluate import resolve_labels_dir
 from fusion_core.fusion.priors import load_class_priors
 from fusion_core.io_utils import atomic_write_text
-from fusion_core.kitti import KittiDataset, read_label
+from fusion_core.kitti import KittiDataset, has_frame_labels, read_frame_labels
 from fusion_core.lint.beams import HDL64E
 from fusion_core.lint.checks import FUSED, LABEL, lint_boxes
 from fusion_core.lint.findings import LintFinding, Severity, most_severe_first
@@ -154,7 +154,7 @@ def lint_labels(
     config = config or FusionConfig()
     labels_path = resolve_labels_dir(labels_dir)
     dataset = KittiDataset(dataset_root)
-    frame_ids = [i for i in dataset.frame_ids if (labels_path / f"{i}.txt").is_file()]
+    frame_ids = [i for i in dataset.frame_ids if has_frame_labels(labels_path, i)]
     if not frame_ids:
         raise DatasetError(f"{labels_path}: no label file of a frame of {dataset.root}")
     priors = load_class_priors(config.class_priors)
@@ -162,7 +162,7 @@ def lint_labels(
     count = 0
     for frame_id in tqdm(frame_ids, desc="lint", unit="frame", disable=not progress):
         frame = dataset.frame(frame_id)
-        boxes = label_boxes(read_label(labels_path / f"{frame_id}.txt"), None, frame, 1.0)
+        boxes = label_boxes(read_frame_labels(labels_path, frame_id), None, frame, 1.0)
         scene = FrameScene(frame, None, config.lifting, priors)
         findings += lint_boxes(scene, boxes, LABEL, thresholds)
         count += len(boxes)
@@ -178,5 +178,6 @@ def lint_labels(
 def _labels(labels_dir: Path | None, frame_id: str) -> Boxes3D | None:
     if labels_dir is None:
         return None
-    path = labels_dir / f"{frame_id}.txt"
-    return read_label(path) if path.is_file() else None
+    if not has_frame_labels(labels_dir, frame_id):
+        return None
+    return read_frame_labels(labels_dir, frame_id)

@@ -341,16 +341,15 @@ def _write_surface(
     """The what-if surface of the run's own settings over the frames with labels: a plot per
     decidable key (F1 along it), or why there is none; the index's section."""
     frame_ids = [overlaps.frame_id for overlaps in totals.overlaps["fused"]]
-    labels_dir = setup.labels_dir or dataset.label_path(frame_ids[0]).parent
+    labels_dir = setup.labels_dir or dataset.label_path(frame_ids[0])  # a sequence: label_02
+    if setup.labels_dir is None and dataset.sequence is None:
+        labels_dir = labels_dir.parent  # label_2/
     body = [
         "<h2>What-if: the run's own settings</h2>",
         f"<p>The run decided again over its {len(frame_ids)} frames with labels, one setting "
         "moved at a time around the run's value (dotted), without the detectors "
         "(<code>fusion-review whatif</code>): F1 per criterion and class.</p>",
     ]
-    if setup.labels_dir is None and dataset.sequence is not None:
-        reason = "what-if reads label_2 folders; give --gt one for a sequence's frames"
-        return [*body[:1], f"<p>No what-if: {text(reason)}.</p>"]
     try:
         config = run_config(run)
         plots = []

@@ -25,7 +25,7 @@ from fusion_core.config import FusionConfig
 from fusion_core.evaluation import FrameOverlaps, frame_overlaps
 from fusion_core.evaluation.findings import Finding, frame_findings
 from fusion_core.io_utils import atomic_write_bytes, atomic_write_text
-from fusion_core.kitti import KittiDataset, read_label
+from fusion_core.kitti import KittiDataset, has_frame_labels, read_frame_labels
 from fusion_core.lint import LintFinding, run_config, run_frame_findings
 from fusion_core.model import Boxes3D
 from fusion_core.render import (
@@ -249,6 +249,8 @@ def _render(
 def _label_path(setup: ReportSetup, dataset: KittiDataset, frame_id: str) -> Path:
     if setup.labels_dir is None:
         return dataset.label_path(frame_id)
+    if setup.labels_dir.is_file():  # a tracking label file
+        return setup.labels_dir
     return setup.labels_dir / f"{frame_id}.txt"
 
 
@@ -257,8 +259,9 @@ def _labels(setup: ReportSetup, dataset: KittiDataset, frame_id: str) -> Boxes3D
     label_02 too); None without."""
     if setup.labels_dir is None:
         return dataset.labels(frame_id) if dataset.has_labels(frame_id) else None
-    path = _label_path(setup, dataset, frame_id)
-    return read_label(path) if path.is_file() else None
+    if not has_frame_labels(setup.labels_dir, frame_id):
+        return None
+    return read_frame_labels(setup.labels_dir, frame_id)
 
 
 def _signature(context: ReportContext, job: FrameJob) -> str:

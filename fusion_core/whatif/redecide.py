@@ -19,7 +19,7 @@ from fusion_core.errors import InputFileError
 from fusion_core.evaluation.overlaps import FrameOverlaps, frame_overlaps
 from fusion_core.fusion.engine import decide
 from fusion_core.fusion.recorded import RecordedFusion, check_redecidable
-from fusion_core.kitti import KittiDataset, read_label
+from fusion_core.kitti import KittiDataset, read_frame_labels
 from fusion_core.model import FusionResult
 from fusion_core.runs import RunFolder
 
@@ -105,6 +105,6 @@ class WhatIfTask:
 
     def __call__(self, frame_id: str) -> list[FrameOverlaps]:
         """The frame's overlaps with its labels under each config, in order."""
-        labels = read_label(self.plan.labels_dir / f"{frame_id}.txt")
+        labels = read_frame_labels(self.plan.labels_dir, frame_id)
         results = self.run.decide(frame_id, self.plan.configs)
         return [frame_overlaps(frame_id, labels, result.boxes()) for result in results]

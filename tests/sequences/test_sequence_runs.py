@@ -13,7 +13,7 @@ import pytest
 from fusion_core.cli import main
 from fusion_core.config import PAPER_CONFIG, load_config
 from fusion_core.errors import ConfigError, DatasetError
-from fusion_core.kitti import KittiDataset, read_tracking_file
+from fusion_core.kitti import KittiDataset, read_tracking_file, write_label
 from fusion_core.runs import RunFolder
 from fusion_core.sources import lidar_source
 from fusion_core.whatif.redecide import run_dataset
@@ -166,4 +166,29 @@ def test_report_of_a_sequence_run_counts_label_02(sequence_run, two_sequences, t
     )
     # the devkit's rules leave out the hard-to-see ones (far, occluded): at most all are counted
     assert 0 < cars["tp"] + cars["fn"] <= cars_labelled
-    assert "label_02 of sequence 0001" in (out / "index.html").read_text()
+    index = (out / "index.html").read_text()
+    assert "label_02 of sequence 0001" in index and "No what-if" not in index
+    assert list((out / "plots").glob("whatif_*.png"))  # decided again against label_02 too
+
+
+def test_eval_takes_a_tracking_label_file(sequence_run, shared_root, tmp_path):
+    """``--gt label_02/SSSS.txt``: each frame's lines are its ground truth, as the dataset's."""
+    label_file = shared_root / "kitti_tracking" / "training" / "label_02" / "0001.txt"
+    fused = sequence_run / "fused"
+    as_file, as_folder = tmp_path / "file.json", tmp_path / "folder.json"
+    assert main(["eval", str(fused), "--gt", str(label_file), "--json", str(as_file)]) == 0
+    folder = tmp_path / "label_2"
+    folder.mkdir()
+    dataset = KittiDataset(shared_root / "kitti_tracking")
+    for frame_id in ("000031", "000032", "000033"):
+        write_label(folder / f"{frame_id}.txt", dataset.labels(frame_id))
+    assert main(["eval", str(fused), "--gt", str(folder), "--json", str(as_folder)]) == 0
+    a, b = (json.loads(p.read_text())["paper_metrics"] for p in (as_file, as_folder))
+    for criterion, classes in a.items():  # label_2 files round to 2 decimals: the IoUs differ
+        for name, metrics in classes.items():
+            other = b[criterion][name]
+            assert [metrics[k] for k in ("tp", "fp", "fn")] == [
+                other[k] for k in ("tp", "fp", "fn")
+            ]
+            assert metrics["miou"] == pytest.approx(other["miou"], abs=0.01)
+    assert a["iou_loose"]["Car"]["tp"] > 0
