@@ -386,14 +386,16 @@ class KittiDataset:
     may also be such a data folder itself (e.g. ``reduced/training``). The available frames are
     the scans in ``velodyne/`` (the calib files where there is no ``velodyne/``). ``split`` (a
     name in ``ImageSets/`` such as "val", or a split file path) restricts them; ids it lists
-    that are not on disk are in :attr:`missing_ids`. ``labels_dir`` replaces the data folder's
-    ``label_2/`` (e.g. the full-split ``labels_full/label_2``).
+    that are not on disk are in :attr:`missing_ids`.
 
     Tracking and odometry layouts: one ``sequence`` of the root (its only one when None); a
     frame id is the frame's index in the sequence, six digits (``000031``), and the frames are
     the sequence's scans. :meth:`labels` and :meth:`track_ids` read ``label_02/SSSS.txt`` (a
     tracking root; an odometry root has no labels), :meth:`ego_poses` the oxts packets or the
     odometry poses.
+
+    ``labels_dir`` replaces the dataset's own labels (:attr:`labels_dir`): a label_2 folder (e.g.
+    the full-split ``labels_full/label_2``) or a tracking label file (:func:`read_frame_labels`).
     """
 
     def __init__(
@@ -407,14 +409,14 @@ class KittiDataset:
         self.layout: Layout = find_layout(self.root, sequence)
         #: the sequence (``"0001"``, ``"04"``); None for the object layout
         self.sequence: str | None = self.layout.sequence
-        if self.sequence is not None and (split is not None or labels_dir is not None):
-            given = "split" if split is not None else "labels_dir"
+        if self.sequence is not None and split is not None:
             raise DatasetError(
-                f"{self.root}: {given} applies to the object layout, not to a "
+                f"{self.root}: split applies to the object layout, not to a "
                 f"{self.layout.kind} sequence"
             )
         self.data_dir = getattr(self.layout, "data_dir", self.root)
-        self.labels_dir = Path(labels_dir) if labels_dir is not None else self.data_dir / "label_2"
+        #: where the frames' labels are: a label_2 folder, or a tracking label file
+        self.labels_dir = self._own_labels() if labels_dir is None else Path(labels_dir)
         self.available_ids = self.layout.frame_ids()
         self.split_path = None if split is None else self._split_path(split)
         if self.split_path is None:
@@ -445,8 +447,8 @@ class KittiDataset:
     def label_path(self, frame_id: str) -> Path:
         """The file holding the frame's labels: ``label_2/NNNNNN.txt``, or a tracking
         sequence's ``label_02/SSSS.txt`` (every frame's)."""
-        if isinstance(self.layout, TrackingLayout):
-            return self.layout.labels_path
+        if self.labels_dir.is_file():
+            return self.labels_dir
         return self.labels_dir / f"{frame_id}.txt"
 
     def frame(self, frame_id: str) -> Frame:
@@ -467,32 +469,29 @@ class KittiDataset:
         )
 
     def has_labels(self, frame_id: str) -> bool:
-        if isinstance(self.layout, OdometryLayout):
-            self._check(frame_id)
-            return False
-        return self.label_path(self._check(frame_id)).is_file()
+        return has_frame_labels(self.labels_dir, self._check(frame_id))
 
     def labels(self, frame_id: str) -> Boxes3D:
         """The frame's ground truth, DontCare rows included."""
         frame_id = self._check(frame_id)
-        if isinstance(self.layout, ObjectLayout):
-            return read_label(self.label_path(frame_id))
-        return self.sequence_labels.frame(int(frame_id))[0]
+        if isinstance(self.layout, OdometryLayout) and not self.has_labels(frame_id):
+            raise DatasetError(f"{self.root}: an odometry dataset has no labels")
+        return read_frame_labels(self.labels_dir, frame_id)
 
     def track_ids(self, frame_id: str) -> np.ndarray:
-        """(N,) int64 the track id of each of :meth:`labels` (-1 for DontCare); a tracking
-        sequence's only."""
+        """(N,) int64 the track id of each of :meth:`labels` (-1 for DontCare); labels of a
+        tracking label file only."""
         return self.sequence_labels.frame(int(self._check(frame_id)))[1]
 
-    @cached_property
+    @property
     def sequence_labels(self) -> SequenceBoxes:
-        """Every labelled box of the sequence with its frame and track (``label_02/SSSS.txt``);
-        :class:`DatasetError` for an object or odometry dataset."""
-        if not isinstance(self.layout, TrackingLayout):
+        """Every labelled box of the sequence with its frame and track (``label_02/SSSS.txt``,
+        read once a process); :class:`DatasetError` where the labels are no tracking file."""
+        if not self.labels_dir.is_file():
             raise DatasetError(
                 f"{self.root}: a {self.layout.kind} dataset has no tracking labels (label_02)"
             )
-        return read_tracking_file(self.layout.labels_path)
+        return _tracking_file(self.labels_dir.resolve(), self.labels_dir.stat().st_mtime_ns)
 
     def frame_index(self, frame_id: str) -> int:
         """The frame's index in its sequence (``"000031"`` → 31)."""
@@ -517,6 +516,11 @@ class KittiDataset:
         split = "" if self.split_path is None else f", split={str(self.split_path)!r}"
         sequence = "" if self.sequence is None else f", sequence={self.sequence!r}"
         return f"KittiDataset({str(self.root)!r}{sequence}{split}, {len(self)} frames)"
+
+    def _own_labels(self) -> Path:
+        if isinstance(self.layout, TrackingLayout):
+            return self.layout.labels_path
+        return self.data_dir / "label_2"  # of an odometry root: none
 
     @cached_property
     def _sequence_calib(self) -> Calibration:

@@ -56,7 +56,7 @@ def test_odometry_sequence(odometry_dataset, shared_root):
     assert frame.calib.Tr_imu_to_velo is None
     assert len(frame.projected.uv) > 15_000
     assert not dataset.has_labels("000030")
-    with pytest.raises(DatasetError, match="odometry dataset has no tracking labels"):
+    with pytest.raises(DatasetError, match="an odometry dataset has no labels"):
         dataset.labels("000030")
     assert KittiDataset(shared_root / "kitti_odometry", sequence=4).sequence == "04"
 
@@ -106,3 +106,16 @@ def test_bad_tracking_line_is_named(tmp_path):
         read_tracking_file(path)
     path.write_text(f"{good} 0.9\n")
     assert read_tracking_file(path).boxes.score[0] == 0.9
+
+
+def test_labels_replaced_by_another_tracking_file(shared_root, tmp_path):
+    """``labels_dir`` may be a tracking label file (the reviewer's and report's ``--gt``)."""
+    own = shared_root / "kitti_tracking" / "training" / "label_02" / "0001.txt"
+    first_car = next(line for line in own.read_text().splitlines() if " Car " in line)
+    other = tmp_path / "0001.txt"
+    other.write_text(first_car + "\n")
+    dataset = KittiDataset(shared_root / "kitti_tracking", labels_dir=other)
+    index = f"{int(first_car.split()[0]):06d}"
+    assert list(dataset.labels(index).class_name) == ["Car"]
+    assert list(dataset.track_ids(index)) == [int(first_car.split()[1])]
+    assert dataset.has_labels("000050") and len(dataset.labels("000050")) == 0
