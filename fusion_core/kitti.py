@@ -315,6 +315,27 @@ class SequenceBoxes:
         return np.unique(self.track_id[self.track_id >= 0])
 
 
+def format_tracking_lines(boxes: SequenceBoxes, with_score: bool) -> str:
+    """The boxes as tracking label (``with_score=False``) or result lines: ``frame track_id``,
+    then the label_2 columns as :func:`format_kitti_lines` writes them, the truncation as its
+    level 0, 1, 2 (the fraction × 2, rounded; an unknown one, negative, as -1)."""
+    fractions = boxes.boxes.truncated
+    levels = np.where(fractions < 0, -1, np.rint(np.clip(fractions, 0, 1) * 2)).astype(int)
+    lines = []
+    text = format_kitti_lines(boxes.boxes, with_score).splitlines()
+    for frame, track, level, line in zip(
+        boxes.frame_index, boxes.track_id, levels, text, strict=True
+    ):
+        name, _, rest = line.split(" ", 2)
+        lines.append(f"{frame} {track} {name} {level} {rest}\n")
+    return "".join(lines)
+
+
+def write_tracking_file(path: str | Path, boxes: SequenceBoxes, with_score: bool) -> Path:
+    """Write a sequence's boxes as a tracking label or result file, atomically."""
+    return atomic_write_text(path, format_tracking_lines(boxes, with_score))
+
+
 def read_tracking_file(path: str | Path) -> SequenceBoxes:
     """Read a tracking label or result file: ``frame track_id`` then the label_2 columns, and a
     score in result files (17 or 18 fields a line; score 1.0 where absent).

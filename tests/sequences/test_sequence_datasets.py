@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from fusion_core.errors import CalibrationError, DatasetError, LabelError
-from fusion_core.kitti import KittiDataset, read_calib, read_tracking_file
+from fusion_core.kitti import KittiDataset, read_calib, read_tracking_file, write_tracking_file
 
 
 def test_tracking_sequence_frames_and_files(tracking_dataset):
@@ -119,3 +119,19 @@ def test_labels_replaced_by_another_tracking_file(shared_root, tmp_path):
     assert list(dataset.labels(index).class_name) == ["Car"]
     assert list(dataset.track_ids(index)) == [int(first_car.split()[1])]
     assert dataset.has_labels("000050") and len(dataset.labels("000050")) == 0
+
+
+def test_tracking_file_round_trip(tracking_dataset, tmp_path):
+    """label_02 written back reads the same boxes, track ids and truncation levels (floats at
+    the two decimals KITTI files keep), with integer truncation as the devkit parses it."""
+    labels = tracking_dataset.sequence_labels
+    path = write_tracking_file(tmp_path / "0001.txt", labels, with_score=False)
+    again = read_tracking_file(path)
+    np.testing.assert_array_equal(again.frame_index, labels.frame_index)
+    np.testing.assert_array_equal(again.track_id, labels.track_id)
+    np.testing.assert_array_equal(again.boxes.class_name, labels.boxes.class_name)
+    np.testing.assert_array_equal(again.boxes.truncated, labels.boxes.truncated)
+    np.testing.assert_allclose(again.boxes.location, labels.boxes.location, atol=0.005)
+    assert all(line.split()[3].lstrip("-").isdigit() for line in path.read_text().splitlines())
+    scored = write_tracking_file(tmp_path / "results.txt", labels, with_score=True)
+    assert len(scored.read_text().splitlines()[0].split()) == 18
