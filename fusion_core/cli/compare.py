@@ -12,6 +12,7 @@ import argparse
 from pathlib import Path
 
 from fusion_core.cli.eval import add_common_arguments, evaluate_results
+from fusion_core.cli.frames import evaluated_frames
 from fusion_core.errors import DatasetError
 from fusion_core.evaluation.evaluate import evaluation_frame_ids
 from fusion_core.evaluation.results import Comparison, write_json
@@ -35,13 +36,15 @@ def register(subparsers) -> None:
 
 def run(args: argparse.Namespace) -> int:
     baseline_dir, fused_dir = Path(args.baseline), Path(args.fused)
-    frame_ids = evaluation_frame_ids(baseline_dir, args.split)
-    fused_ids = evaluation_frame_ids(fused_dir, args.split)
+    frames = evaluated_frames(args)
+    frame_ids = evaluation_frame_ids(baseline_dir, frames)
+    fused_ids = evaluation_frame_ids(fused_dir, frames)
     if fused_ids != frame_ids:
         only = sorted(set(frame_ids) ^ set(fused_ids))
         raise DatasetError(
             f"{baseline_dir} and {fused_dir} hold results for different frames "
-            f"({len(only)} in only one, first: {only[0]}); pass --split to choose the frames"
+            f"({len(only)} in only one, first: {only[0]}); pass --split or --frames to choose "
+            "the frames"
         )
     ranked_dir = _ranked_dir(fused_dir)
     comparison = Comparison(

@@ -1,4 +1,4 @@
-"""``fusion-review eval RESULTS --gt LABELS [--split FILE] [--json PATH] [--workers N]``.
+"""``fusion-review eval RESULTS --gt LABELS [--split FILE|--frames F] [--json PATH] [--workers N]``.
 
 Evaluates a folder of KITTI result files against label_2 ground truth: the official KITTI AP
 (2D, BEV, 3D, AOS; easy / moderate / hard; 11 and 40 recall points) and the paper's per-class
@@ -11,6 +11,7 @@ import argparse
 import math
 from pathlib import Path
 
+from fusion_core.cli.frames import add_evaluated_frames, evaluated_frames
 from fusion_core.evaluation.evaluate import evaluate_folder
 from fusion_core.evaluation.results import Evaluation, write_json
 from fusion_core.evaluation.rules import EVALUATED_CLASSES
@@ -68,11 +69,7 @@ def add_common_arguments(parser: argparse.ArgumentParser) -> None:
         help="label_2 folder (or a folder holding label_2/ or training/label_2/), or a "
         "tracking label file label_02/SSSS.txt",
     )
-    parser.add_argument(
-        "--split",
-        metavar="FILE",
-        help="ImageSets file of the frames to evaluate (default: every result file)",
-    )
+    add_evaluated_frames(parser)
     parser.add_argument("--json", metavar="PATH", help="also write the figures as JSON here")
     parser.add_argument(
         "--min-score",
@@ -100,7 +97,7 @@ def evaluate_results(args: argparse.Namespace, results_dir: str | Path) -> Evalu
     return evaluate_folder(
         results_dir,
         args.gt,
-        args.split,
+        evaluated_frames(args),
         args.workers,
         progress=True,
         min_score=args.min_score,

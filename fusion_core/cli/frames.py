@@ -51,8 +51,19 @@ def selected_ids(dataset: KittiDataset, frames: str | None) -> list[str]:
 
 
 def parse_frames(dataset: KittiDataset, frames: str) -> list[str]:
-    """The frame ids of ``--frames`` (ids and ``FIRST-LAST`` ranges), in the order given, each
-    in the dataset and given once: :class:`ConfigError` or :class:`DatasetError` otherwise."""
+    """The frame ids of ``--frames`` (:func:`frame_list`), each in the dataset:
+    :class:`DatasetError` otherwise."""
+    ids = frame_list(frames)
+    for frame_id in ids:
+        if frame_id not in dataset:
+            where = "" if dataset.sequence is None else f" sequence {dataset.sequence} of"
+            raise DatasetError(f"--frames: frame {frame_id} is not in{where} {dataset.root}")
+    return ids
+
+
+def frame_list(frames: str) -> list[str]:
+    """The frame ids of ``--frames``, ids and ``FIRST-LAST`` ranges, in the order given, each
+    given once (six digits); :class:`ConfigError` otherwise."""
     ids: list[str] = []
     for text in frames.replace(" ", ",").split(","):
         if not text:
@@ -67,12 +78,27 @@ def parse_frames(dataset: KittiDataset, frames: str) -> list[str]:
             raise ConfigError(f"--frames: range {text!r} ends before it starts")
         for index in range(int(first), stop + 1):
             frame_id = f"{index:06d}"
-            if frame_id not in dataset:
-                where = "" if dataset.sequence is None else f" sequence {dataset.sequence} of"
-                raise DatasetError(f"--frames: frame {frame_id} is not in{where} {dataset.root}")
             if frame_id in ids:
                 raise ConfigError(f"--frames: frame {frame_id} is given twice")
             ids.append(frame_id)
     if not ids:
         raise ConfigError(f"--frames: expected comma-separated frame ids, got {frames!r}")
     return ids
+
+
+def add_evaluated_frames(parser: argparse.ArgumentParser) -> None:
+    """Add ``--split FILE`` or ``--frames`` (ids and ranges) of the frames to evaluate."""
+    which = parser.add_mutually_exclusive_group()
+    which.add_argument(
+        "--split",
+        metavar="FILE",
+        help="ImageSets file of the frames to evaluate (default: every result file)",
+    )
+    which.add_argument(
+        "--frames", help="frame ids and ranges to evaluate, comma-separated: 31-50, 0,5,10-12"
+    )
+
+
+def evaluated_frames(args: argparse.Namespace) -> str | list[str] | None:
+    """What ``--split`` or ``--frames`` chose: a split file, frame ids, or None (all)."""
+    return args.split if args.frames is None else frame_list(args.frames)

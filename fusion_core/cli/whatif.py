@@ -19,6 +19,7 @@ from pathlib import Path
 
 from fusion_core.cli.backend import add_backend_arguments, backend_of
 from fusion_core.cli.eval import class_list
+from fusion_core.cli.frames import add_evaluated_frames, evaluated_frames
 from fusion_core.evaluation.evaluate import evaluation_frame_ids, resolve_labels_dir
 from fusion_core.evaluation.rules import EVALUATED_CLASSES
 from fusion_core.fusion.recorded import REDECIDABLE_KEYS
@@ -49,7 +50,7 @@ def register(subparsers) -> None:
         help="a:b:step or v1,v2,...; repeatable (a grid). KEY one of: "
         + ", ".join(REDECIDABLE_KEYS),
     )
-    parser.add_argument("--split", metavar="FILE", help="ImageSets file of the frames")
+    add_evaluated_frames(parser)
     parser.add_argument(
         "--classes",
         type=class_list,
@@ -74,7 +75,7 @@ def run(args: argparse.Namespace) -> int:
     backend = backend_of(args)
     sweeps = [Sweep.parse(text) for text in args.sweep]
     folder = RunFolder(args.run)
-    frame_ids = evaluation_frame_ids(folder.root / FUSED, args.split)
+    frame_ids = evaluation_frame_ids(folder.root / FUSED, evaluated_frames(args))
     result = what_if(
         folder,
         resolve_labels_dir(args.gt),

@@ -48,7 +48,7 @@ def evaluate_frames(
 def evaluate_folder(
     results_dir: str | Path,
     labels_dir: str | Path,
-    split: str | Path | None = None,
+    split: str | Path | Sequence[str] | None = None,
     workers: int = 1,
     progress: bool = False,
     min_score: float = 0.0,
@@ -57,7 +57,8 @@ def evaluate_folder(
 ) -> Evaluation:
     """Evaluate ``results_dir/NNNNNN.txt`` against ``labels_dir/NNNNNN.txt``.
 
-    The frames are those of the ``split`` file, else every result file in ``results_dir``.
+    The frames are those of the ``split`` file (or the frame ids ``split`` lists), else every
+    result file in ``results_dir``.
     ``read_detections``: where a frame's detections come from instead of its result file (the
     same boxes at a higher precision, such as a run's frame records).
     """
@@ -96,9 +97,10 @@ def resolve_labels_dir(labels_dir: str | Path) -> Path:
     return labels_dir
 
 
-def evaluation_frame_ids(results_dir: Path, split: str | Path | None) -> list[str]:
-    """The split's frame ids (each must have a result file), else the result files' ids (files
-    named otherwise, such as a ``readme.txt``, are not frames)."""
+def evaluation_frame_ids(results_dir: Path, split: str | Path | Sequence[str] | None) -> list[str]:
+    """The split's frame ids (a split file, or the ids themselves; each must have a result
+    file), else the result files' ids (files named otherwise, such as a ``readme.txt``, are not
+    frames)."""
     if not results_dir.is_dir():
         raise DatasetError(f"{results_dir}: no such results folder")
     present = frame_ids_in(results_dir, ".txt")
@@ -106,15 +108,18 @@ def evaluation_frame_ids(results_dir: Path, split: str | Path | None) -> list[st
         if not present:
             raise DatasetError(f"{results_dir}: no result files (NNNNNN.txt) in it")
         return present
-    frame_ids = read_split(split)
+    chosen = isinstance(split, list | tuple)
+    frame_ids = list(split) if chosen else read_split(split)
     if not frame_ids:
         raise DatasetError(f"{split}: the split lists no frames")
     available = set(present)
     missing = [frame_id for frame_id in frame_ids if frame_id not in available]
     if missing:
+        which = "chosen" if chosen else f"of {split}"
         raise DatasetError(
-            f"{results_dir}: no result file for {len(missing)} of the {len(frame_ids)} frames of "
-            f"{split} (first: {missing[0]}.txt); write an empty file for a frame without detections"
+            f"{results_dir}: no result file for {len(missing)} of the {len(frame_ids)} frames "
+            f"{which} (first: {missing[0]}.txt); write an empty file for a frame without "
+            "detections"
         )
     return frame_ids
 

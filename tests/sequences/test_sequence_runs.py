@@ -192,3 +192,22 @@ def test_eval_takes_a_tracking_label_file(sequence_run, shared_root, tmp_path):
             ]
             assert metrics["miou"] == pytest.approx(other["miou"], abs=0.01)
     assert a["iou_loose"]["Car"]["tp"] > 0
+
+
+def test_evaluated_frames_by_range(sequence_run, shared_root, tmp_path, capsys):
+    label_file = shared_root / "kitti_tracking" / "training" / "label_02" / "0001.txt"
+    fused, figures = str(sequence_run / "fused"), {}
+    for frames in ("31-33", "31-32", None):
+        path = tmp_path / f"{frames}.json"
+        chosen = [] if frames is None else ["--frames", frames]
+        assert main(["eval", fused, "--gt", str(label_file), *chosen, "--json", str(path)]) == 0
+        figures[frames] = json.loads(path.read_text())["paper_metrics"]["iou_loose"]["Car"]
+    assert figures["31-33"] == figures[None]
+    assert (
+        figures["31-32"]["tp"] + figures["31-32"]["fn"] < figures[None]["tp"] + figures[None]["fn"]
+    )
+    capsys.readouterr()
+    assert main(["eval", fused, "--gt", str(label_file), "--frames", "32-34"]) == 2
+    assert (
+        "no result file for 1 of the 3 frames chosen (first: 000034.txt)" in capsys.readouterr().err
+    )
