@@ -1,9 +1,11 @@
-"""The frame selection every command that reads a dataset's frames shares.
+"""The frame selection the commands share.
 
 ``--sequence SSSS`` names the sequence of a tracking or odometry root (its only one by default);
 ``--frames`` lists frame ids and ranges, comma-separated: ``31-50``, ``0,5,10-12``,
 ``000134,7`` (a range includes both ends; in a sequence a frame id is the frame's index);
-``--split`` (object layout) a split of ``ImageSets/``, instead of ``--frames``.
+``--split`` a split file instead of ``--frames``. ``run`` and ``info`` select a dataset's frames
+(:func:`add_frame_arguments`); ``eval``, ``compare`` and ``whatif`` the frames of result files
+(:func:`add_evaluated_frames`).
 """
 
 from __future__ import annotations
