@@ -1,9 +1,11 @@
-"""The frame selection every command that reads a dataset's frames shares.
+"""The frame selection the commands share.
 
 ``--sequence SSSS`` names the sequence of a tracking or odometry root (its only one by default);
 ``--frames`` lists frame ids and ranges, comma-separated: ``31-50``, ``0,5,10-12``,
 ``000134,7`` (a range includes both ends; in a sequence a frame id is the frame's index);
-``--split`` (object layout) a split of ``ImageSets/``, instead of ``--frames``.
+``--split`` a split file instead of ``--frames``. ``run`` and ``info`` select a dataset's frames
+(:func:`add_frame_arguments`); ``eval``, ``compare`` and ``whatif`` the frames of result files
+(:func:`add_evaluated_frames`).
 """
 
 from __future__ import annotations
@@ -51,8 +53,19 @@ def selected_ids(dataset: KittiDataset, frames: str | None) -> list[str]:
 
 
 def parse_frames(dataset: KittiDataset, frames: str) -> list[str]:
-    """The frame ids of ``--frames`` (ids and ``FIRST-LAST`` ranges), in the order given, each
-    in the dataset and given once: :class:`ConfigError` or :class:`DatasetError` otherwise."""
+    """The frame ids of ``--frames`` (:func:`frame_list`), each in the dataset:
+    :class:`DatasetError` otherwise."""
+    ids = frame_list(frames)
+    for frame_id in ids:
+        if frame_id not in dataset:
+            where = "" if dataset.sequence is None else f" sequence {dataset.sequence} of"
+            raise DatasetError(f"--frames: frame {frame_id} is not in{where} {dataset.root}")
+    return ids
+
+
+def frame_list(frames: str) -> list[str]:
+    """The frame ids of ``--frames``, ids and ``FIRST-LAST`` ranges, in the order given, each
+    given once (six digits); :class:`ConfigError` otherwise."""
     ids: list[str] = []
     for text in frames.replace(" ", ",").split(","):
         if not text:
@@ -67,12 +80,27 @@ def parse_frames(dataset: KittiDataset, frames: str) -> list[str]:
             raise ConfigError(f"--frames: range {text!r} ends before it starts")
         for index in range(int(first), stop + 1):
             frame_id = f"{index:06d}"
-            if frame_id not in dataset:
-                where = "" if dataset.sequence is None else f" sequence {dataset.sequence} of"
-                raise DatasetError(f"--frames: frame {frame_id} is not in{where} {dataset.root}")
             if frame_id in ids:
                 raise ConfigError(f"--frames: frame {frame_id} is given twice")
             ids.append(frame_id)
     if not ids:
         raise ConfigError(f"--frames: expected comma-separated frame ids, got {frames!r}")
     return ids
+
+
+def add_evaluated_frames(parser: argparse.ArgumentParser) -> None:
+    """Add ``--split FILE`` or ``--frames`` (ids and ranges) of the frames to evaluate."""
+    which = parser.add_mutually_exclusive_group()
+    which.add_argument(
+        "--split",
+        metavar="FILE",
+        help="ImageSets file of the frames to evaluate (default: every result file)",
+    )
+    which.add_argument(
+        "--frames", help="frame ids and ranges to evaluate, comma-separated: 31-50, 0,5,10-12"
+    )
+
+
+def evaluated_frames(args: argparse.Namespace) -> str | list[str] | None:
+    """What ``--split`` or ``--frames`` chose: a split file, frame ids, or None (all)."""
+    return args.split if args.frames is None else frame_list(args.frames)

@@ -139,6 +139,10 @@ def test_the_shipped_configs_load_to_the_values_they_spell(path):
             expected[key] = str((path.parent / value).resolve()) if value else value
         else:
             expected[key].update(value)
+    calibration = expected["decisions"]["lidar_score_calibration"]
+    if isinstance(calibration, str):  # a score calibration file, its knots
+        knots = tomllib.loads((path.parent / calibration).read_text())["lidar_score_calibration"]
+        expected["decisions"]["lidar_score_calibration"] = knots
     assert config_to_dict(load_config(path)) == expected
 
 
