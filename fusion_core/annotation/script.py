@@ -17,6 +17,7 @@ from pathlib import Path
 
 from fusion_core.annotation import batch
 from fusion_core.annotation.operations import Operation, operation_from_dict
+from fusion_core.annotation.review_file import lock_path
 from fusion_core.annotation.session import ReviewSession
 from fusion_core.errors import FrameLockedError, InputFileError, OperationError
 from fusion_core.io_utils import atomic_write_text, read_json_object
@@ -98,7 +99,7 @@ def apply_script(
                 sessions[step.frame_id] = session
                 if session.read_only:
                     raise FrameLockedError(
-                        f"{session.path}: {session.why_read_only}; nothing was applied"
+                        f"{lock_path(session.path)}: {session.why_read_only}; nothing was applied"
                     )
             try:
                 session.apply(step.operation)

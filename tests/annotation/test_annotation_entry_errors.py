@@ -84,7 +84,7 @@ def test_an_unreadable_lock_names_the_lock_file(run_copy, tmp_path, capsys, cont
     lock.write_bytes(content)
     assert main(["apply", str(run_copy), _script(tmp_path, ACCEPT)]) == 2
     error = _error(capsys)
-    assert f"{lock}: held by unknown" in error
+    assert f"{lock}: held by an unknown holder" in error
     assert lock.read_bytes() == content
 
 
