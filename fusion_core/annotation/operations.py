@@ -28,9 +28,9 @@ from fusion_core.annotation.review import FrameReview, FrameState
 from fusion_core.errors import OperationError
 from fusion_core.fusion import unless_overlapping
 from fusion_core.fusion.decisions import Draft, cluster_box
+from fusion_core.fusion.fit import fit_box
 from fusion_core.fusion.growth import grow_cluster
 from fusion_core.fusion.matching import Match as FusionMatch
-from fusion_core.fusion.refine import refine_box
 from fusion_core.geometry import wrap_angle
 from fusion_core.model import Candidate, Rule
 
@@ -275,9 +275,10 @@ class FlipHeading(Operation):
 
 @operation
 class FitToPoints(Operation):
-    """Re-fit a label's box to the points in and around it, by fusion's refinement (DBSCAN,
-    PCA yaw, the least move that holds the points; size and height kept), whether or not the
-    run's config enables refinement."""
+    """Re-fit a label's box to the scan's points above the ground in and around it (in the
+    image or not): position, size and yaw from the sides the sensor sees and the class's size
+    distribution for what it does not (:func:`~fusion_core.fusion.fit.fit_box`), whether or
+    not the run's config enables refinement."""
 
     name: ClassVar[str] = "fit_to_points"
     label_id: int
@@ -285,8 +286,13 @@ class FitToPoints(Operation):
     def _apply(self, review, inputs):
         label = review.label(self.label_id)
         before = label.box.array7[0]
-        box7, refinement = refine_box(
-            before, inputs.fusion.in_view.object_points, inputs.config.refinement
+        prior = inputs.fusion.priors.get(label.class_name)
+        if prior is None:
+            raise OperationError(f"label {self.label_id}: no size prior for {label.class_name!r}")
+        ground = inputs.fusion.in_view.ground  # the whole scan: the LiDAR sees past the image
+        above = ground.height(inputs.points_rect) > inputs.config.lifting.ground_clearance_m
+        box7, refinement = fit_box(
+            before, inputs.points_rect[above], ground, prior, inputs.config.refinement
         )
         if not refinement.applied:
             raise OperationError(

@@ -103,11 +103,17 @@ def largest_cluster(points_rect: np.ndarray, eps_m: float, min_samples: int) -> 
     return labels == names[int(np.argmax(sizes))]
 
 
-def points_near_box(object_points: np.ndarray, box7: np.ndarray, margin_m: float) -> np.ndarray:
-    """(K, 3) of the (N, 3) rect points inside the (7,) box grown by ``margin_m`` on every side."""
+def grown_box(box7: np.ndarray, margin_m: float) -> np.ndarray:
+    """The (7,) rect box grown by ``margin_m`` on every side (its bottom lowered as much)."""
     grown = np.asarray(box7, np.float64).copy()
     grown[1] += margin_m
     grown[3:6] += 2 * margin_m
+    return grown
+
+
+def points_near_box(object_points: np.ndarray, box7: np.ndarray, margin_m: float) -> np.ndarray:
+    """(K, 3) of the (N, 3) rect points inside the (7,) box grown by ``margin_m`` on every side."""
+    grown = grown_box(box7, margin_m)
     reach = np.hypot(grown[4], grown[5]) / 2
     near = np.abs(object_points[:, [0, 2]] - grown[[0, 2]]).max(axis=1) <= reach
     candidates = object_points[near]

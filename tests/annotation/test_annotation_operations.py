@@ -14,7 +14,8 @@ from fusion_core.annotation.inputs import load_inputs
 from fusion_core.annotation.labels import ReviewState
 from fusion_core.annotation.review import FrameReview, FrameState
 from fusion_core.errors import OperationError
-from fusion_core.geometry import wrap_angle
+from fusion_core.geometry import iou_3d, wrap_angle
+from fusion_core.kitti import read_label
 from fusion_core.model import Rule
 
 
@@ -133,17 +134,31 @@ def test_flip_heading_turns_by_pi_and_keeps_the_footprint(start8, inputs8):
     assert abs(wrap_angle(twice.rotation_y[0] - label.box.rotation_y[0])) < 1e-12
 
 
-def test_fit_to_points_brings_a_shifted_box_back_onto_its_points(start8, inputs8):
+def test_fit_to_points_lands_where_the_points_are_not_where_the_box_was(start8, inputs8):
     label = _matched(start8, inputs8)[0]
     box7 = label.box.array7[0]
+    fitted = ops.FitToPoints(label.label_id).apply(start8, inputs8).label(label.label_id)
     shifted = box7.copy()
     shifted[[0, 2]] += 0.5 * np.array([np.sin(box7[6]), np.cos(box7[6])])  # sideways, 0.5 m
     off = ops.SetBox(label.label_id, location=tuple(shifted[:3])).apply(start8, inputs8)
-    fitted = ops.FitToPoints(label.label_id).apply(off, inputs8).label(label.label_id)
-    back = np.linalg.norm(fitted.box.location[0, [0, 2]] - box7[[0, 2]])
-    assert back < 0.25  # refinement moves it the least that holds the points again
-    np.testing.assert_array_equal(fitted.box.dimensions[0], box7[3:6])
-    assert len(inputs8.points_in_box(fitted.box.array7[0])) > len(inputs8.points_in_box(shifted))
+    again = ops.FitToPoints(label.label_id).apply(off, inputs8).label(label.label_id)
+    apart = np.linalg.norm(again.box.location[0, [0, 2]] - fitted.box.location[0, [0, 2]])
+    assert apart < 0.25  # the fit follows the object, not the box it started from
+    assert len(inputs8.points_in_box(again.box.array7[0])) > len(inputs8.points_in_box(shifted))
+
+
+def test_fit_to_points_meets_the_strict_criterion_where_the_fused_box_does_not(
+    start8, inputs8, kitti_root
+):
+    # the nearest car (4.7 m, partly left of the image): the clusters box takes the prior's
+    # 3.9 m; the fit measures the side the LiDAR sees (3.4 m), also outside the image
+    label = _matched(start8, inputs8)[0]
+    gt = read_label(kitti_root / "training" / "label_2" / "000008.txt")
+    cars = gt.array7[gt.class_name == "Car"]
+    row = int(np.argmax(iou_3d(label.box.array7, cars)[0]))
+    fitted = ops.FitToPoints(label.label_id).apply(start8, inputs8).label(label.label_id)
+    assert iou_3d(label.box.array7, cars[[row]])[0, 0] < 0.7
+    assert iou_3d(fitted.box.array7, cars[[row]])[0, 0] >= 0.7
 
 
 def test_fit_to_points_without_points_changes_nothing(start8, inputs8):

@@ -1,0 +1,173 @@
+"""A box fitted to what the sensor sees of an object: position, size and yaw.
+
+Rect frame (x right, y down, z forward, metres), the LiDAR near the origin. Where refinement
+(:mod:`.refine`) keeps a box's size, :func:`fit_box` estimates it:
+
+* the evidence: the points above the ground in and around the box (the box grown to the
+  class's large sizes, so that a box too short still gathers its object), DBSCAN's largest
+  cluster of them;
+* the yaw: the edges of the L-shape rectangle of the footprint (the sides the sensor sees),
+  the one of its two axes nearer the box's heading taken as the length; a class whose
+  footprint is nearly square (a pedestrian) keeps its heading, which its few points cannot
+  give;
+* the size along each axis: a face turned to the sensor shows its whole extent, so an axis
+  along a visible face is *measured* (the class's size distribution and the points' extent,
+  a little short of the corners, combined); an axis the sensor looks along shows only a lower
+  bound, so its size is the class's distribution *given* that bound (the mean of the prior
+  normal truncated below at the points' extent); the height likewise, measured from the ground
+  to the highest point;
+* the position: the points' extents completed to the size away from the sensor
+  (:func:`~fusion_core.pointcloud.complete_extents`), the bottom on the ground plane.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from fusion_core.config import RefinementConfig
+from fusion_core.fusion.clustering import found_clusters
+from fusion_core.fusion.priors import ClassPrior
+from fusion_core.fusion.refine import grown_box, points_near_box, resolve_heading
+from fusion_core.geometry import points_in_boxes_rect, wrap_angle
+from fusion_core.model import Refinement
+from fusion_core.pointcloud import (
+    GroundPlane,
+    complete_extents,
+    extents_along,
+    fit_rectangle_lshape,
+)
+
+#: the box is grown to the class's size this many spreads above its median (and by refinement's
+#: ``box_margin_m`` on every side) to gather points: a box too short still gathers its object;
+#: a wider reach merges neighbours parked less than DBSCAN's eps apart into one cluster
+GATHER_SPREADS = 2.0
+#: the points' extent falls short of a visible face's true length by about this (metres): the
+#: beams hit a car's rounded corners and the last ray before the edge lies up to one azimuth
+#: step (0.09°, 3 cm at 20 m) and one mirror's width inside it
+EDGE_SHORTFALL_M = 0.15
+#: the standard deviation of a measured extent (metres): point spacing and the rounded corners
+MEASURED_SIGMA_M = 0.15
+#: a face is seen whole (its extent measured) where it spans at least this angle from the sensor
+#: (radians): 3 azimuth steps of the HDL-64E at 10 Hz (0.17° each), so that its ends are hit;
+#: at grazing incidence or long range fewer columns cross it and its ends are not found
+MIN_FACE_ANGLE_RAD = float(np.radians(3 * 0.17))
+#: a face's extent this many spreads below the class's median is not the whole face but the part
+#: that an occluder, the range or the ground left in view: a lower bound, not a measurement
+MAX_SHORTFALL_SPREADS = 2.5
+#: the top of the object is the points' height at this quantile (a stray point above it, a
+#: branch or a sign merged by DBSCAN, does not lift it)
+TOP_QUANTILE = 0.02
+#: a class whose median length is below this many times its width is nearly square in the
+#: bird's-eye view: its few points give no heading
+MIN_ASPECT_FOR_YAW = 1.5
+#: L-shape search settings (those of the clusters detector, resources/configs/clusters.toml)
+_LSHAPE = {"coarse_step_deg": 5.0, "step_deg": 1.0, "coarse_floor_m": 0.1, "floor_m": 0.01}
+
+
+def fit_box(
+    box7: np.ndarray,
+    object_points: np.ndarray,
+    ground: GroundPlane,
+    prior: ClassPrior,
+    config: RefinementConfig,
+) -> tuple[np.ndarray, Refinement]:
+    """The (7,) rect box ``[x, y, z, h, w, l, ry]`` fitted, size included, to the frame's
+    (N, 3) rect points above ``ground``, and what was done; ``prior``: the box's class sizes.
+    ``config`` gives the gathering margin, DBSCAN and the minimum number of points."""
+    box7 = np.asarray(box7, np.float64)
+    gathered = points_near_box(object_points, _gathering_box(box7, prior), config.box_margin_m)
+    kept = gathered
+    if len(gathered) >= config.min_points:
+        kept = gathered[_object_cluster(gathered, box7, config)]
+    if len(kept) < config.min_points:
+        return box7, Refinement(
+            False,
+            f"too few points: {len(kept)} of {len(gathered)} gathered < refinement min_points "
+            f"{config.min_points}",
+            points_in=len(gathered),
+            points_kept=len(kept),
+        )
+    xz = kept[:, [0, 2]]
+    yaw = _fitted_yaw(xz, float(box7[6]), prior)
+    axes = np.array([[np.cos(yaw), -np.sin(yaw)], [np.sin(yaw), np.cos(yaw)]])  # length, width
+    extent = extents_along(xz, axes)
+    seen = _measured_axes(extent, (prior.hwl_m[2], prior.hwl_m[1]))
+    mu_h, mu_w, mu_l = prior.hwl_m
+    sd_h, sd_w, sd_l = prior.spread_hwl_m
+    length = _size(extent[0, 1] - extent[0, 0], mu_l, sd_l, seen[0])
+    width = _size(extent[1, 1] - extent[1, 0], mu_w, sd_w, seen[1])
+    centre = axes.T @ complete_extents(extent, (length, width)).mean(axis=1)
+    bottom = float(ground.ground_y(centre[:1], centre[1:])[0])
+    height = _size(bottom - float(np.quantile(kept[:, 1], TOP_QUANTILE)), mu_h, sd_h, True)
+    fitted = np.array([centre[0], bottom, centre[1], height, width, length, yaw])
+    shift = float(np.linalg.norm(centre - box7[[0, 2]]))
+    yaw_change = float(wrap_angle(yaw - box7[6]))
+    note = (
+        f"fitted to {len(kept)} points: length {'measured' if seen[0] else 'from the prior'}, "
+        f"width {'measured' if seen[1] else 'from the prior'}; centre moved {shift:.2f} m"
+    )
+    applied = not np.allclose(fitted, box7)
+    return fitted, Refinement(applied, note, len(gathered), len(kept), yaw_change, shift)
+
+
+def _object_cluster(gathered: np.ndarray, box7: np.ndarray, config: RefinementConfig) -> np.ndarray:
+    """(K,) bool: the DBSCAN cluster of the (K, 3) gathered points with the most points inside
+    the (7,) box grown by ``config.box_margin_m`` (the object the box was drawn on)."""
+    labels, names, _ = found_clusters(gathered, config.cluster_eps_m, config.cluster_min_samples)
+    if not len(names):
+        return labels >= 0
+    inside = points_in_boxes_rect(gathered, grown_box(box7, config.box_margin_m)[None])[:, 0]
+    return labels == names[int(np.argmax([np.sum(inside & (labels == n)) for n in names]))]
+
+
+def _gathering_box(box7: np.ndarray, prior: ClassPrior) -> np.ndarray:
+    """The (7,) box grown to at least the class's large size (median + 2 spreads) per axis."""
+    large = np.asarray(prior.hwl_m) + GATHER_SPREADS * np.asarray(prior.spread_hwl_m)
+    grown = box7.copy()
+    grown[3:6] = np.maximum(box7[3:6], large)
+    return grown
+
+
+def _fitted_yaw(xz: np.ndarray, yaw: float, prior: ClassPrior) -> float:
+    """The heading of the L-shape rectangle's axis nearer ``yaw`` (modulo π), turned to the
+    side of ``yaw``; ``yaw`` itself for a nearly square class."""
+    _, width, length = prior.hwl_m
+    if length < MIN_ASPECT_FOR_YAW * width or len(xz) < 3:
+        return yaw
+    axes, _ = fit_rectangle_lshape(xz, **_LSHAPE)
+    candidates = [float(np.arctan2(-a[1], a[0])) for a in axes]
+    best = min(candidates, key=lambda c: abs((c - yaw + np.pi / 2) % np.pi - np.pi / 2))
+    return resolve_heading(best, yaw)
+
+
+def _measured_axes(extent: np.ndarray, sizes: tuple[float, float]) -> tuple[bool, bool]:
+    """Whether the sensor at the origin sees whole, along the (length, width) axes of the
+    (2, 2) extents, the face that shows that axis: the axis-0 extent is shown by a face normal
+    to axis 1, seen where the origin lies beyond it, and whole where the face of the class's
+    ``sizes`` (2,) (length, width) spans :data:`MIN_FACE_ANGLE_RAD` from there."""
+    near = np.where(extent[:, 0] > 0, extent[:, 0], np.where(extent[:, 1] < 0, -extent[:, 1], 0.0))
+    distance = max(float(np.hypot(*extent.mean(axis=1))), 1e-6)
+    cosine = near / distance  # of the ray's incidence on the face normal to each axis
+    length_seen = sizes[0] * cosine[1] / distance >= MIN_FACE_ANGLE_RAD
+    width_seen = sizes[1] * cosine[0] / distance >= MIN_FACE_ANGLE_RAD
+    return bool(length_seen), bool(width_seen)
+
+
+def _size(extent: float, median: float, spread: float, measured: bool) -> float:
+    """A size from the points' ``extent`` along it and the class's normal (``median``,
+    ``spread``): measured, the two combined by their precisions (the extent raised by the
+    edge shortfall); unseen, or implausibly short for a whole face, the prior's mean above the
+    extent (a truncated normal)."""
+    spread = max(spread, 1e-3)
+    if measured and extent + EDGE_SHORTFALL_M >= median - MAX_SHORTFALL_SPREADS * spread:
+        observed = extent + EDGE_SHORTFALL_M
+        w_prior, w_seen = spread**-2, MEASURED_SIGMA_M**-2
+        return max(extent, (median * w_prior + observed * w_seen) / (w_prior + w_seen))
+    alpha = (extent - median) / spread
+    tail = 0.5 * math.erfc(alpha / math.sqrt(2))
+    if tail < 1e-12:
+        return extent
+    density = math.exp(-0.5 * alpha * alpha) / math.sqrt(2 * math.pi)
+    return max(extent, median + spread * density / tail)

@@ -1,0 +1,62 @@
+"""The fit of position, size and yaw: the sides the sensor sees, the class's sizes for the rest."""
+
+from __future__ import annotations
+
+import numpy as np
+from fusion_scene import CAMERA_HEIGHT_M, solid_box
+
+from fusion_core.config import RefinementConfig
+from fusion_core.fusion.fit import fit_box
+from fusion_core.fusion.priors import ClassPrior
+from fusion_core.fusion.refine import refine_box
+from fusion_core.geometry import box_corners_rect, iou_3d
+from fusion_core.pointcloud import GroundPlane
+
+CAR = ClassPrior((1.5, 1.63, 3.88), (0.104, 0.089, 0.445))  # resources/class_priors.toml
+GROUND = GroundPlane.level(CAMERA_HEIGHT_M)
+
+
+def _visible_faces(box7, step=0.08):
+    """(N, 3) rect points on the vertical faces of the (7,) box that face the origin, from
+    0.3 m above the ground to the roof (what the LiDAR sees of it, the ground removed)."""
+    x, y, z, h, w, length, yaw = box7
+    length_axis = np.array([np.cos(yaw), -np.sin(yaw)])
+    width_axis = np.array([np.sin(yaw), np.cos(yaw)])
+    centre = np.array([x, z])
+    faces = []
+    sides = (
+        (length_axis, length / 2, (h - 0.3, w, 0.05)),
+        (width_axis, w / 2, (h - 0.3, 0.05, length)),
+    )
+    for axis, half, size in sides:
+        for sign in (-1, 1):
+            face_centre = centre + sign * half * axis
+            if face_centre @ (sign * axis) < 0:  # the origin lies beyond this face
+                mid = (face_centre[0], y - 0.3 - (h - 0.3) / 2, face_centre[1])
+                faces.append(solid_box(mid, size, yaw, step))
+    return np.vstack(faces)
+
+
+def test_an_l_shaped_car_gets_its_size_position_and_yaw():
+    truth = np.array([5.0, CAMERA_HEIGHT_M, 15.0, 1.45, 1.55, 3.1, -1.9])  # side and rear seen
+    points = _visible_faces(truth)
+    assert len(points) > 100 and np.ptp(box_corners_rect(truth[None])[0][:, 0]) > 1
+    wrong = truth + np.array([0.2, 0.0, 0.3, 0.05, 0.05, 1.3, -0.1])  # 4.4 m long, 6° off
+    fitted, refinement = fit_box(wrong, points, GROUND, CAR, RefinementConfig())
+    assert refinement.applied
+    assert iou_3d(fitted[None], truth[None])[0, 0] >= 0.7  # the strict criterion for a car
+    assert abs(fitted[5] - truth[5]) < 0.25  # the length is measured from the side seen
+    kept, _ = refine_box(wrong, points, RefinementConfig())  # the size-keeping refinement
+    assert iou_3d(kept[None], truth[None])[0, 0] < 0.7
+
+
+def test_a_car_seen_from_behind_takes_its_unseen_length_from_the_class():
+    truth = np.array([0.2, CAMERA_HEIGHT_M, 20.0, 1.5, 1.7, 4.4, -np.pi / 2])
+    points = _visible_faces(truth)
+    assert np.ptp(points[:, 2]) < 0.1  # only the rear is seen
+    wrong = truth + np.array([0.0, 0.0, 0.3, 0.0, 0.0, -1.4, 0.0])  # 3 m long: its rear 1 m off
+    fitted, _ = fit_box(wrong, points, GROUND, CAR, RefinementConfig())
+    assert abs(fitted[4] - truth[4]) < 0.1  # the width is seen
+    assert abs(fitted[5] - CAR.hwl_m[2]) < 0.1  # the length is not: the class's typical one
+    rear = truth[2] - truth[5] / 2
+    assert abs(fitted[2] - fitted[5] / 2 - rear) < 0.1  # the rear stays where it was seen
