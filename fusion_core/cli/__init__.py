@@ -33,6 +33,7 @@ SUBCOMMANDS = (
     "lint",
     "whatif",
     "queue",
+    "adapt",
     "review",
 )
 

@@ -315,3 +315,29 @@ def step(order: tuple[int, ...], current: int | None, delta: int) -> int | None:
     if current not in order:
         return order[0]
     return order[(order.index(current) + delta) % len(order)]
+
+
+def frames_by_margin(calls: list[Call], frame_ids: list[str]) -> list[str]:
+    """``frame_ids`` in the order the review queue first reaches them (its closest call first),
+    then those with no call, as given."""
+    first = {}
+    for call in review_queue(calls):
+        first.setdefault(call.frame_id, len(first))
+    return sorted(frame_ids, key=lambda f: (f not in first, first.get(f, 0)))
+
+
+def expected_corrections(result: FusionResult) -> float:
+    """The corrections a frame's decisions are expected to need from their fused probabilities:
+    each kept candidate wrong with 1 − p (a rejection), each dropped one right with p (an
+    addition); 0 for a result without a ranking."""
+    return float(
+        sum(
+            1 - float(c.box.score[0]) if c.object_id is not None else float(c.box.score[0])
+            for c in result.ranked
+        )
+    )
+
+
+def frames_by_expected_corrections(results: dict[str, FusionResult]) -> list[str]:
+    """The frames of ``results`` (frame id → its fusion), most expected corrections first."""
+    return sorted(results, key=lambda f: (-expected_corrections(results[f]), f))

@@ -1,0 +1,69 @@
+"""``fusion-review adapt RUN [--min-reviewed N] [--dry-run]``: decide the frames not yet
+reviewed under the setting the reviewed frames would have needed the fewest corrections under.
+
+The labels of the frames marked reviewed are the truth. Every setting of a bounded grid (rescue
+on or off, the rescue and override score thresholds, each with the run's own value) decides the
+reviewed frames again from their records; the setting of fewest decision corrections (false
+positives and negatives at BEV centre distance ≤ 2 m) is learnt. Its expected gain, by
+leave-one-out on the reviewed frames, is printed first; only when it is positive are the frames
+without a review file decided again and written, each object's provenance saying "adapted:
+setting S from N reviewed frames". Review files are never touched.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from fusion_core.annotation.review import FrameState
+from fusion_core.annotation.review_file import read_review
+from fusion_core.cli.eval import positive_int
+from fusion_core.report.reviews import frame_review
+from fusion_core.runs import RunFolder
+from fusion_core.whatif.adapt import MIN_REVIEWED, learn, write_adapted
+from fusion_core.whatif.redecide import RecordedRun
+
+
+def register(subparsers) -> None:
+    parser = subparsers.add_parser(
+        "adapt",
+        help="decide the unreviewed frames under the setting the reviewed ones teach",
+        description=" ".join(__doc__.split("\n\n")[1].split()),
+    )
+    parser.add_argument("run", type=Path, help="a `fusion-review run` output folder")
+    parser.add_argument(
+        "--min-reviewed",
+        type=positive_int,
+        default=MIN_REVIEWED,
+        metavar="N",
+        help=f"fewest reviewed frames to learn from ({MIN_REVIEWED})",
+    )
+    parser.add_argument(
+        "--dry-run", action="store_true", help="print what it learns, write nothing"
+    )
+    parser.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    folder = RunFolder(args.run)
+    recorded = RecordedRun(folder)
+    frame_ids = folder.frame_ids()
+    reviewed = [f for f in frame_ids if _is_reviewed(folder, f)]
+    truths = {}
+    for frame_id in reviewed:
+        frame = recorded.dataset.frame(frame_id)
+        camera = folder.read_camera(frame)
+        truths[frame_id] = frame_review(folder, frame, camera, recorded.dataset.root)[1]
+    adaptation = learn(recorded, truths, min_reviewed=args.min_reviewed)
+    print(adaptation.summary())
+    if not adaptation.changes or args.dry_run:
+        return 0
+    pending = [f for f in frame_ids if not folder.review_path(f).is_file()]
+    written = write_adapted(recorded, adaptation, pending)
+    print(f"{len(written)} unreviewed frames decided again: {adaptation.note}")
+    return 0
+
+
+def _is_reviewed(folder: RunFolder, frame_id: str) -> bool:
+    path = folder.review_path(frame_id)
+    return path.is_file() and read_review(path).review.state is FrameState.REVIEWED
