@@ -13,7 +13,7 @@ within reach of some criterion:
 
 * a label paired with an object: ``set_class`` where its class is not the object's (for an
   ignored neighbour-class object: the class it neighbours), and, where its box does not meet
-  every criterion with the object, ``fit_to_points`` if fusion's refinement brings it there,
+  every criterion with the object, ``fit_to_points`` if the fit brings it there,
   else ``set_box`` to the object's box (either one *geometry* correction);
 * a label paired with nothing: ``reject`` (a false positive);
 * a counted object paired with nothing: ``add_box`` with its class and box (an ignored one
