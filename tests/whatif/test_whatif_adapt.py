@@ -22,6 +22,13 @@ from fusion_core.whatif.adapt import (
     search_grid,
     write_adapted,
 )
+from fusion_core.whatif.margins import (
+    expected_corrections,
+    frames_by_expected_corrections,
+    frames_by_margin,
+    review_queue,
+    run_calls,
+)
 from fusion_core.whatif.redecide import RecordedRun
 
 FRAMES = ["000008", "000010"]
@@ -86,3 +93,24 @@ def test_adapted_frames_say_what_they_were_decided_under(run_copy):
     assert result.objects and all(adaptation.note in o.provenance.detail for o in result.objects)
     assert not any(o.provenance.rule.name.startswith("OVERRIDE") for o in result.objects)
     assert run.folder.manifest()["adapted"]["set"] == ["decisions.override_min_score=0.99"]
+
+
+def test_frames_by_expected_corrections_puts_the_least_certain_frame_first(review_run, capsys):
+    folder = RunFolder(review_run)
+    results = {f: folder.read_record(f).result for f in FRAMES}
+    expected = {f: expected_corrections(r) for f, r in results.items()}
+    for result in results.values():  # a kept candidate of probability p costs 1 − p, a dropped p
+        kept = [c for c in result.ranked if c.object_id is not None]
+        assert kept and 0 < expected_corrections(result) < len(result.ranked)
+    order = frames_by_expected_corrections(results)
+    assert expected[order[0]] >= expected[order[1]] and set(order) == set(FRAMES)
+    assert main(["queue", str(review_run), "--limit", "0", "--frames", "expected"]) == 0
+    assert f"first to review first: {' '.join(order)}" in capsys.readouterr().out
+
+
+def test_frames_by_margin_follow_the_review_queue(review_run):
+    run = RecordedRun(RunFolder(review_run))
+    calls = run_calls(run)
+    first = review_queue(calls)[0].frame_id
+    assert frames_by_margin(calls, FRAMES)[0] == first
+    assert frames_by_margin([], FRAMES) == FRAMES
