@@ -2,7 +2,9 @@
 
 Run: ``.venv/bin/python benchmarks/fit_in_fusion.py RUN OUT``, then ``fusion-review eval`` of
 ``RUN/fused`` and of ``OUT`` against the same labels: the fit used as fusion's refinement (after
-the decisions, on every kept box; a box it cannot fit is kept as fused; the 2D box kept as fused), measured both ways.
+the decisions, on every kept box, with the whole scan's points; a box it cannot fit, and every
+2D box, kept as fused), measured both ways. For a run whose config refines, ``run --set
+refinement.fit_size=true`` measures the same inside the engine.
 """
 
 from __future__ import annotations

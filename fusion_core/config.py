@@ -183,6 +183,10 @@ class RefinementConfig:
     max_yaw_change_deg: float = setting(25.0, Range(0, 180))
     #: a re-fit moving the centre further than this is not trusted, metres
     max_center_shift_m: float = setting(1.0, NON_NEGATIVE)
+    #: fit the size too (:mod:`fusion_core.fusion.fit`, what ``fit_to_points`` does): the
+    #: visible sides and the class's size distribution, for detectors whose boxes take the
+    #: class's median size; the trust limits above then do not apply
+    fit_size: bool = False
 
 
 @dataclass(frozen=True, slots=True)

@@ -17,6 +17,7 @@ import numpy as np
 from fusion_core.config import FusionConfig
 from fusion_core.errors import ConfigError
 from fusion_core.fusion.decisions import Draft, camera_could_see, matched, override, rescue
+from fusion_core.fusion.fit import fit_box
 from fusion_core.fusion.growth import WholeScan
 from fusion_core.fusion.lifting import LiftedObject, lift
 from fusion_core.fusion.matching import Match, match_objects
@@ -174,16 +175,22 @@ class FrameFusion:
 
     def finish(self, object_id: int, draft: Draft) -> FusedObject:
         """The fused object of a draft: refined, with alpha and its 2D box."""
-        return _finish(object_id, draft, self.refined(draft.box7), self.frame, self.config)
+        refined = self.refined(draft.box7, draft.class_name)
+        return _finish(object_id, draft, refined, self.frame, self.config)
 
-    def refined(self, box7: np.ndarray) -> tuple[np.ndarray, Refinement]:
-        """A (7,) rect draft box re-fitted to its points, and how (as it is when refinement is
-        disabled); computed once per box."""
+    def refined(self, box7: np.ndarray, class_name: str) -> tuple[np.ndarray, Refinement]:
+        """A (7,) rect draft box of ``class_name`` re-fitted to its points (its size too with
+        ``refinement.fit_size``, for a class with a size prior), and how (as it is when
+        refinement is disabled); computed once per box."""
         key = np.asarray(box7, np.float64).tobytes()
         if key not in self._refined:
             refinement = self.config.refinement
-            if refinement.enabled:
-                self._refined[key] = refine_box(box7, self.in_view.object_points, refinement)
+            points = self.in_view.object_points
+            prior = self.priors.get(class_name)
+            if refinement.enabled and refinement.fit_size and prior is not None:
+                self._refined[key] = fit_box(box7, points, self.in_view.ground, prior, refinement)
+            elif refinement.enabled:
+                self._refined[key] = refine_box(box7, points, refinement)
             else:
                 self._refined[key] = (box7, Refinement(False, "refinement is disabled"))
         return self._refined[key]

@@ -4,20 +4,24 @@ Rect frame (x right, y down, z forward, metres), the LiDAR near the origin. Wher
 (:mod:`.refine`) keeps a box's size, :func:`fit_box` estimates it:
 
 * the evidence: the points above the ground in and around the box (the box grown to the
-  class's large sizes, so that a box too short still gathers its object), DBSCAN's largest
-  cluster of them;
+  class's large sizes, so that a box too short still gathers its object), the DBSCAN cluster
+  the box itself holds most of (not a neighbour the grown box reaches);
 * the yaw: the edges of the L-shape rectangle of the footprint (the sides the sensor sees),
   the one of its two axes nearer the box's heading taken as the length; a class whose
   footprint is nearly square (a pedestrian) keeps its heading, which its few points cannot
   give;
-* the size along each axis: a face turned to the sensor shows its whole extent, so an axis
-  along a visible face is *measured* (the class's size distribution and the points' extent,
-  a little short of the corners, combined); an axis the sensor looks along shows only a lower
+* the size along each axis: a face turned to the sensor, spanning a few azimuth steps, shows
+  its whole extent, so an axis along it is *measured* (the class's size distribution and the
+  points' extent, a little short of the corners, combined by their precisions); an axis the
+  sensor looks along, or one far too short for a whole face (occluded), shows only a lower
   bound, so its size is the class's distribution *given* that bound (the mean of the prior
-  normal truncated below at the points' extent); the height likewise, measured from the ground
-  to the highest point;
+  normal truncated below at the points' extent); the height is measured from the ground to
+  the top of the points, short of the roof by half a beam step at that range;
 * the position: the points' extents completed to the size away from the sensor
   (:func:`~fusion_core.pointcloud.complete_extents`), the bottom on the ground plane.
+
+The class's distribution is the normal of :class:`~.priors.ClassPrior` (median and robust
+spread of the 7481 KITTI training labels).
 """
 
 from __future__ import annotations
@@ -49,6 +53,14 @@ GATHER_SPREADS = 2.0
 EDGE_SHORTFALL_M = 0.15
 #: the standard deviation of a measured extent (metres): point spacing and the rounded corners
 MEASURED_SIGMA_M = 0.15
+#: the HDL-64E's vertical angle between beams (about 0.4°, radians): the highest beam on a roof
+#: lies up to one such step below its edge, half a step on average, uniformly spread
+BEAM_STEP_RAD = float(np.radians(0.4))
+#: the scanner's range noise (metres), what a height measured at short range is uncertain by
+RANGE_SIGMA_M = 0.03
+#: a measured height this many spreads above the class's median is not the object's: DBSCAN
+#: merged something above it (a branch, a sign); the class's median is taken instead
+MAX_EXCESS_SPREADS = 4.0
 #: a face is seen whole (its extent measured) where it spans at least this angle from the sensor
 #: (radians): 3 azimuth steps of the HDL-64E at 10 Hz (0.17° each), so that its ends are hit;
 #: at grazing incidence or long range fewer columns cross it and its ends are not found
@@ -100,7 +112,7 @@ def fit_box(
     width = _size(extent[1, 1] - extent[1, 0], mu_w, sd_w, seen[1])
     centre = axes.T @ complete_extents(extent, (length, width)).mean(axis=1)
     bottom = float(ground.ground_y(centre[:1], centre[1:])[0])
-    height = _size(bottom - float(np.quantile(kept[:, 1], TOP_QUANTILE)), mu_h, sd_h, True)
+    height = _height(bottom - float(np.quantile(kept[:, 1], TOP_QUANTILE)), centre, prior)
     fitted = np.array([centre[0], bottom, centre[1], height, width, length, yaw])
     shift = float(np.linalg.norm(centre - box7[[0, 2]]))
     yaw_change = float(wrap_angle(yaw - box7[6]))
@@ -155,16 +167,35 @@ def _measured_axes(extent: np.ndarray, sizes: tuple[float, float]) -> tuple[bool
     return bool(length_seen), bool(width_seen)
 
 
-def _size(extent: float, median: float, spread: float, measured: bool) -> float:
+def _height(extent: float, centre: np.ndarray, prior: ClassPrior) -> float:
+    """The height from the points' vertical ``extent`` above the ground at the (2,) BEV
+    ``centre``: measured, short of the roof by half a beam step at that range (uncertain by a
+    step's uniform spread and the range noise); the class's median where it is implausibly
+    tall."""
+    median, spread = prior.hwl_m[0], prior.spread_hwl_m[0]
+    if extent > median + MAX_EXCESS_SPREADS * spread:
+        return median
+    step = float(np.linalg.norm(centre)) * math.tan(BEAM_STEP_RAD)
+    sigma = math.hypot(step / math.sqrt(12), RANGE_SIGMA_M)
+    return _size(extent, median, spread, True, step / 2, sigma)
+
+
+def _size(
+    extent: float,
+    median: float,
+    spread: float,
+    measured: bool,
+    shortfall: float = EDGE_SHORTFALL_M,
+    sigma: float = MEASURED_SIGMA_M,
+) -> float:
     """A size from the points' ``extent`` along it and the class's normal (``median``,
-    ``spread``): measured, the two combined by their precisions (the extent raised by the
-    edge shortfall); unseen, or implausibly short for a whole face, the prior's mean above the
-    extent (a truncated normal)."""
+    ``spread``): measured, the two combined by their precisions (the extent raised by its
+    ``shortfall``, uncertain by ``sigma``); unseen, or implausibly short for a whole face, the
+    prior's mean above the extent (a truncated normal)."""
     spread = max(spread, 1e-3)
-    if measured and extent + EDGE_SHORTFALL_M >= median - MAX_SHORTFALL_SPREADS * spread:
-        observed = extent + EDGE_SHORTFALL_M
-        w_prior, w_seen = spread**-2, MEASURED_SIGMA_M**-2
-        return max(extent, (median * w_prior + observed * w_seen) / (w_prior + w_seen))
+    if measured and extent + shortfall >= median - MAX_SHORTFALL_SPREADS * spread:
+        w_prior, w_seen = spread**-2, sigma**-2
+        return max(extent, (median * w_prior + (extent + shortfall) * w_seen) / (w_prior + w_seen))
     alpha = (extent - median) / spread
     tail = 0.5 * math.erfc(alpha / math.sqrt(2))
     if tail < 1e-12:

@@ -121,15 +121,15 @@ def capture(fusion: FrameFusion) -> DecisionInputs:
     overrides = {
         int(i): fusion.override(int(i), UNMATCHED, forced=True) for i in fusion.camera_rows
     }
-    boxes = [fusion.boxes.array7[j] for j in fusion.lidar_rows]
-    boxes += [d.box7 for d in overrides.values() if isinstance(d, Draft)]
+    boxes = [(fusion.boxes.array7[j], str(fusion.boxes.class_name[j])) for j in fusion.lidar_rows]
+    boxes += [(d.box7, d.class_name) for d in overrides.values() if isinstance(d, Draft)]
     return DecisionInputs(
         tuple(str(c) for c in detections.class_name),
         np.asarray(detections.score, np.float64),
         np.asarray(detections.xyxy, np.float64).reshape(-1, 4),
         {i: LiftSummary.of(lifted) for i, lifted in fusion.lifted.items()},
         overrides,
-        tuple(RefinedBox(b, *fusion.refined(b)) for b in boxes),
+        tuple(RefinedBox(b, *fusion.refined(b, c)) for b, c in boxes),
     )
 
 
@@ -231,7 +231,8 @@ class RecordedFusion(FrameFusion):
             self._reasoned[key] = _with_reason(self._overrides[camera], unmatched_reason)
         return self._reasoned[key]
 
-    def refined(self, box7: np.ndarray) -> tuple[np.ndarray, Refinement]:
+    def refined(self, box7: np.ndarray, class_name: str) -> tuple[np.ndarray, Refinement]:
+        """The recorded refinement of a draft box (of any ``class_name``: one per box)."""
         key = np.asarray(box7, np.float64).tobytes()
         if key not in self._refined:
             raise ConfigError(

@@ -3,13 +3,24 @@
 from __future__ import annotations
 
 import numpy as np
-from fusion_scene import CAMERA_HEIGHT_M, solid_box
+import pytest
+from fusion_scene import (
+    CAMERA_HEIGHT_M,
+    IMAGE_SHAPE,
+    frame_of,
+    ground,
+    kitti_calib,
+    lidar_boxes,
+    solid_box,
+)
 
-from fusion_core.config import RefinementConfig
+from fusion_core.config import FusionConfig, RefinementConfig, with_overrides
+from fusion_core.fusion import fuse
 from fusion_core.fusion.fit import fit_box
 from fusion_core.fusion.priors import ClassPrior
 from fusion_core.fusion.refine import refine_box
 from fusion_core.geometry import box_corners_rect, iou_3d
+from fusion_core.model import Detections2D
 from fusion_core.pointcloud import GroundPlane
 
 CAR = ClassPrior((1.5, 1.63, 3.88), (0.104, 0.089, 0.445))  # resources/class_priors.toml
@@ -60,3 +71,20 @@ def test_a_car_seen_from_behind_takes_its_unseen_length_from_the_class():
     assert abs(fitted[5] - CAR.hwl_m[2]) < 0.1  # the length is not: the class's typical one
     rear = truth[2] - truth[5] / 2
     assert abs(fitted[2] - fitted[5] / 2 - rear) < 0.1  # the rear stays where it was seen
+
+
+def test_fusion_fits_the_size_with_refinement_fit_size(kitti_root):
+    truth = np.array([5.0, CAMERA_HEIGHT_M, 15.0, 1.45, 1.55, 3.1, -1.9])
+    points = np.vstack([ground(), _visible_faces(truth)])
+    frame = frame_of(kitti_calib(kitti_root), points)
+    wrong = truth + np.array([0.2, 0.0, 0.3, 0.05, 0.05, 1.3, -0.1])  # 4.4 m long
+    centre = wrong[:3] - np.array([0.0, wrong[3] / 2, 0.0])
+    boxes = lidar_boxes(["Car"], [centre], [wrong[3:6]], [wrong[6]], [0.9])
+    lengths = {}
+    for fit_size in (False, True):
+        config = with_overrides(FusionConfig(), refinement={"fit_size": fit_size})
+        [car] = fuse(frame, Detections2D.empty(IMAGE_SHAPE), boxes, config).objects
+        lengths[fit_size] = float(car.box.dimensions[0, 2])
+        assert iou_3d(car.box.array7, truth[None])[0, 0] >= (0.7 if fit_size else 0.0)
+    assert lengths[False] == pytest.approx(4.4)  # refinement keeps the size
+    assert abs(lengths[True] - truth[5]) < 0.3
