@@ -1,6 +1,7 @@
 """Decision corrections of the frames not yet reviewed, adapted to the first k reviewed or not.
 
-Run: ``.venv/bin/python benchmarks/adapt.py RUN [RUN ...] --gt ../shared/kitti/training/label_2``.
+Run: ``.venv/bin/python benchmarks/adapt.py RUN [RUN ...]`` (the ground truth of the dataset each
+run names: label_2, or a sequence's label_02).
 For each run, each frame order (the review queue's margin order, and most expected corrections
 first) and k = 5 and 10: the first k frames are reviewed, their ground truth standing in for the
 annotator; :func:`~fusion_core.whatif.adapt.learn` searches its grid on them; the remaining
@@ -14,7 +15,6 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from fusion_core.kitti import read_label
 from fusion_core.runs import RunFolder
 from fusion_core.whatif.adapt import DEFAULT_SWEEPS, choose, corrections_table, search_grid
 from fusion_core.whatif.margins import frames_by_expected_corrections, frames_by_margin, run_calls
@@ -26,12 +26,11 @@ KS = (5, 10)
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("runs", nargs="+", type=Path)
-    parser.add_argument("--gt", type=Path, required=True, help="label_2 folder")
     args = parser.parse_args()
     for root in args.runs:
         run = RecordedRun(RunFolder(root))
         frame_ids = run.folder.frame_ids()
-        truths = {f: read_label(args.gt / f"{f}.txt") for f in frame_ids}
+        truths = {f: run.dataset.labels(f) for f in frame_ids}
         settings, own = search_grid(run, DEFAULT_SWEEPS)
         table = corrections_table(run, truths, settings)  # (F, S), frames in frame_ids order
         row = {f: i for i, f in enumerate(frame_ids)}
