@@ -27,6 +27,7 @@ spread of the 7481 KITTI training labels).
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -74,8 +75,52 @@ TOP_QUANTILE = 0.02
 #: a class whose median length is below this many times its width is nearly square in the
 #: bird's-eye view: its few points give no heading
 MIN_ASPECT_FOR_YAW = 1.5
+#: the road under an object is sought within this of the frame's ground plane (metres: a
+#: slope of 2 % lifts it 0.5 m at 25 m), in a ring this wide around the object's footprint
+#: (metres: the road beside it, past its own lowest points), from at least this many points
+ROAD_BAND_M = 0.5
+ROAD_RING_M = 1.5
+MIN_ROAD_POINTS = 10
 #: L-shape search settings (those of the clusters detector, resources/configs/clusters.toml)
 _LSHAPE = {"coarse_step_deg": 5.0, "step_deg": 1.0, "coarse_floor_m": 0.1, "floor_m": 0.01}
+
+
+@dataclass(frozen=True, slots=True)
+class Silhouette:
+    """The top edge of an object's camera mask: ``top_row`` (pixels, image_2 row of the mask's
+    highest pixel), ``p2`` (3, 4) the rect → image projection, ``sigma_px`` the edge's
+    uncertainty. The mask's top is the object's top seen from the camera, the near edge of the
+    roof (a car's) or the head (a pedestrian's)."""
+
+    top_row: float
+    p2: np.ndarray
+    sigma_px: float
+
+    @classmethod
+    def of_mask(cls, mask: np.ndarray, p2: np.ndarray, sigma_px: float) -> Silhouette | None:
+        """The silhouette of an (H, W) bool mask; None for an empty one or one cut by the
+        image's top border (its top not seen)."""
+        rows = np.flatnonzero(mask.any(axis=1))
+        if not len(rows) or rows[0] <= sigma_px:
+            return None
+        return cls(float(rows[0]), np.asarray(p2, np.float64), sigma_px)
+
+    def height_at(self, x: float, z: float, bottom_y: float) -> tuple[float, float] | None:
+        """(height above ``bottom_y``, its standard deviation) of the top edge seen at rect
+        BEV (x, z): the rect y whose projection is the top row there; None behind the camera
+        or below the bottom."""
+        p, v = self.p2, self.top_row
+        denom = v * p[2, 1] - p[1, 1]
+        if z <= 0 or abs(denom) < 1e-9:
+            return None
+        y = (
+            p[1, 0] * x + p[1, 2] * z + p[1, 3] - v * (p[2, 0] * x + p[2, 2] * z + p[2, 3])
+        ) / denom
+        depth = p[2, 0] * x + p[2, 1] * y + p[2, 2] * z + p[2, 3]
+        height = bottom_y - y
+        if height <= 0:
+            return None
+        return height, self.sigma_px * depth / abs(p[1, 1])
 
 
 def fit_box(
@@ -84,10 +129,16 @@ def fit_box(
     ground: GroundPlane,
     prior: ClassPrior,
     config: RefinementConfig,
+    silhouette: Silhouette | None = None,
+    scan_points: np.ndarray | None = None,
 ) -> tuple[np.ndarray, Refinement]:
     """The (7,) rect box ``[x, y, z, h, w, l, ry]`` fitted, size included, to the frame's
-    (N, 3) rect points above ``ground``, and what was done; ``prior``: the box's class sizes.
-    ``config`` gives the gathering margin, DBSCAN and the minimum number of points."""
+    (N, 3) rect points above ``ground``, and what was done; ``prior``: the box's class sizes;
+    ``silhouette``: the object's camera mask, whose top edge measures its top where the LiDAR
+    does not see it; ``scan_points``: the whole (M, 3) rect scan, whose road around the object
+    gives its bottom where the road is not the frame's plane (default: the plane). ``config``
+    gives the gathering margin, DBSCAN and the minimum number of
+    points."""
     box7 = np.asarray(box7, np.float64)
     gathered = points_near_box(object_points, _gathering_box(box7, prior), config.box_margin_m)
     kept = gathered
@@ -111,8 +162,11 @@ def fit_box(
     length = _size(extent[0, 1] - extent[0, 0], mu_l, sd_l, seen[0])
     width = _size(extent[1, 1] - extent[1, 0], mu_w, sd_w, seen[1])
     centre = axes.T @ complete_extents(extent, (length, width)).mean(axis=1)
-    bottom = float(ground.ground_y(centre[:1], centre[1:])[0])
-    height = _height(bottom - float(np.quantile(kept[:, 1], TOP_QUANTILE)), centre, prior)
+    bottom = _bottom_y(centre, float(np.hypot(length, width)) / 2, ground, scan_points)
+    lidar_top = bottom - float(np.quantile(kept[:, 1], TOP_QUANTILE))
+    near = kept[int(np.argmin(np.hypot(kept[:, 0], kept[:, 2])))]
+    camera = None if silhouette is None else silhouette.height_at(near[0], near[2], bottom)
+    height = _height(lidar_top, centre, prior, camera)
     fitted = np.array([centre[0], bottom, centre[1], height, width, length, yaw])
     shift = float(np.linalg.norm(centre - box7[[0, 2]]))
     yaw_change = float(wrap_angle(yaw - box7[6]))
@@ -132,6 +186,22 @@ def _object_cluster(gathered: np.ndarray, box7: np.ndarray, config: RefinementCo
         return labels >= 0
     inside = points_in_boxes_rect(gathered, grown_box(box7, config.box_margin_m)[None])[:, 0]
     return labels == names[int(np.argmax([np.sum(inside & (labels == n)) for n in names]))]
+
+
+def _bottom_y(
+    centre: np.ndarray, reach: float, ground: GroundPlane, scan: np.ndarray | None
+) -> float:
+    """Rect y of the road under the (2,) BEV ``centre``: the median of the scan's points near
+    the frame's ``ground`` plane (within :data:`ROAD_BAND_M`) in a ring from ``reach`` to
+    ``reach`` + :data:`ROAD_RING_M` around it (the road the object stands on, which a distant
+    slope lifts off the plane), the plane's own where fewer than :data:`MIN_ROAD_POINTS`."""
+    plane = float(ground.ground_y(centre[:1], centre[1:])[0])
+    if scan is None:
+        return plane
+    distance = np.hypot(scan[:, 0] - centre[0], scan[:, 2] - centre[1])
+    ring = scan[(distance > reach) & (distance < reach + ROAD_RING_M)]
+    road = ring[np.abs(ground.height(ring)) < ROAD_BAND_M]
+    return float(np.median(road[:, 1])) if len(road) >= MIN_ROAD_POINTS else plane
 
 
 def _gathering_box(box7: np.ndarray, prior: ClassPrior) -> np.ndarray:
@@ -167,17 +237,35 @@ def _measured_axes(extent: np.ndarray, sizes: tuple[float, float]) -> tuple[bool
     return bool(length_seen), bool(width_seen)
 
 
-def _height(extent: float, centre: np.ndarray, prior: ClassPrior) -> float:
+def _height(
+    extent: float,
+    centre: np.ndarray,
+    prior: ClassPrior,
+    camera: tuple[float, float] | None = None,
+) -> float:
     """The height from the points' vertical ``extent`` above the ground at the (2,) BEV
-    ``centre``: measured, short of the roof by half a beam step at that range (uncertain by a
-    step's uniform spread and the range noise); the class's median where it is implausibly
-    tall."""
+    ``centre``, the ``camera``'s (height, its standard deviation) where there is one, and the
+    class's normal. The LiDAR top is short of the roof by half a beam step at that range
+    (uncertain by a step's uniform spread and the range noise); it is a measurement only where
+    plausible for a whole object: far too short, the roof was not seen (glass, or a roof near
+    the sensor's height met at grazing incidence) and it is a lower bound; far too tall,
+    something above was merged and it is no evidence."""
     median, spread = prior.hwl_m[0], prior.spread_hwl_m[0]
-    if extent > median + MAX_EXCESS_SPREADS * spread:
-        return median
     step = float(np.linalg.norm(centre)) * math.tan(BEAM_STEP_RAD)
-    sigma = math.hypot(step / math.sqrt(12), RANGE_SIGMA_M)
-    return _size(extent, median, spread, True, step / 2, sigma)
+    observed = extent + step / 2
+    tall = extent > median + MAX_EXCESS_SPREADS * spread
+    short = observed < median - MAX_SHORTFALL_SPREADS * spread
+    values, weights = [median], [max(spread, 1e-3) ** -2]
+    if not (tall or short):
+        values.append(observed)
+        weights.append(math.hypot(step / math.sqrt(12), RANGE_SIGMA_M) ** -2)
+    if camera is not None:
+        values.append(camera[0])
+        weights.append(camera[1] ** -2)
+    if len(values) == 1 and short:
+        return _size(extent, median, spread, False)
+    estimate = float(np.average(values, weights=weights))
+    return estimate if tall else max(extent, estimate)
 
 
 def _size(

@@ -16,7 +16,7 @@ from fusion_scene import (
 
 from fusion_core.config import FusionConfig, RefinementConfig, with_overrides
 from fusion_core.fusion import fuse
-from fusion_core.fusion.fit import fit_box
+from fusion_core.fusion.fit import Silhouette, fit_box
 from fusion_core.fusion.priors import ClassPrior
 from fusion_core.fusion.refine import refine_box
 from fusion_core.geometry import box_corners_rect, iou_3d
@@ -88,3 +88,26 @@ def test_fusion_fits_the_size_with_refinement_fit_size(kitti_root):
         assert iou_3d(car.box.array7, truth[None])[0, 0] >= (0.7 if fit_size else 0.0)
     assert lengths[False] == pytest.approx(4.4)  # refinement keeps the size
     assert abs(lengths[True] - truth[5]) < 0.3
+
+
+def test_the_mask_s_top_edge_gives_the_height_the_lidar_misses(kitti_root):
+    # a 1.7 m car at 33 m whose LiDAR points reach only 0.9 m (glass, a roof met at grazing
+    # incidence): the camera's top edge gives its top
+    calib = kitti_calib(kitti_root)
+    bottom, top, x, z = 1.55, 1.55 - 1.7, 6.0, 32.0
+    row = (calib.P2 @ np.array([x, top, z, 1.0]))[:2] / (calib.P2 @ np.array([x, top, z, 1.0]))[2]
+    mask = np.zeros(IMAGE_SHAPE, bool)
+    mask[int(round(row[1])) :, 600:700] = True
+    silhouette = Silhouette.of_mask(mask, calib.P2, 2.0)
+    height, sigma = silhouette.height_at(x, z, bottom)
+    assert height == pytest.approx(1.7, abs=0.05) and 0 < sigma < 0.15
+    cut = np.zeros(IMAGE_SHAPE, bool)
+    cut[:50, 600:700] = True
+    assert Silhouette.of_mask(cut, calib.P2, 2.0) is None  # its top is outside the image
+    truth = np.array([x, bottom, z, 1.7, 1.6, 4.0, -np.pi / 2])
+    low = _visible_faces(truth)
+    low = low[low[:, 1] > bottom - 0.9]  # the points up to 0.9 m
+    ground_plane = GroundPlane.level(bottom)
+    fitted, _ = fit_box(truth, low, ground_plane, CAR, RefinementConfig(), silhouette)
+    alone, _ = fit_box(truth, low, ground_plane, CAR, RefinementConfig())
+    assert abs(fitted[3] - 1.7) < 0.1 < abs(alone[3] - 1.7)
