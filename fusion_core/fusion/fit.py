@@ -16,9 +16,12 @@ Rect frame (x right, y down, z forward, metres), the LiDAR near the origin. Wher
   sensor looks along, or one far too short for a whole face (occluded), shows only a lower
   bound, so its size is the class's distribution *given* that bound (the mean of the prior
   normal truncated below at the points' extent); the height is measured from the ground to
-  the top of the points, short of the roof by half a beam step at that range;
+  the top of the points, short of the roof by half a beam step at that range, and by the top
+  edge of the object's camera mask (:class:`Silhouette`), which sees the roof the LiDAR
+  misses (glass, a roof at the sensor's height met at grazing incidence);
 * the position: the points' extents completed to the size away from the sensor
-  (:func:`~fusion_core.pointcloud.complete_extents`), the bottom on the ground plane.
+  (:func:`~fusion_core.pointcloud.complete_extents`), the bottom on the road seen around the
+  object (the frame's ground plane where too little of it is seen).
 
 The class's distribution is the normal of :class:`~.priors.ClassPrior` (median and robust
 spread of the 7481 KITTI training labels).
