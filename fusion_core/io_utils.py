@@ -1,5 +1,5 @@
-"""Atomic file writes (a temp file in the target's folder, then ``os.replace``), and reading
-the JSON object files we write.
+"""Atomic file writes (a temp file in the target's folder, then ``os.replace``), folders put in
+place whole (:func:`atomic_folder`), and reading the JSON object files we write.
 
 A write goes where a plain ``open(path, "w")`` would write: through symbolic links to the file
 they name, in place into a FIFO or a character device (``/dev/stdout``, a terminal), and with
@@ -14,7 +14,10 @@ import json
 import os
 import re
 import secrets
+import shutil
 import stat
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 from fusion_core.errors import InputFileError, OutputFileError
@@ -56,8 +59,42 @@ def atomic_write_bytes(path: str | Path, data: bytes) -> Path:
 
 
 def atomic_write_text(path: str | Path, text: str) -> Path:
-    """Write ``text`` (UTF-8) to ``path`` atomically."""
-    return atomic_write_bytes(path, text.encode("utf-8"))
+    """Write ``text`` (UTF-8) to ``path`` atomically. A lone surrogate (what Python makes of
+    bytes that are not UTF-8, e.g. in ``$USER``), which UTF-8 cannot hold, is written as its
+    escape ``\\udcff``."""
+    return atomic_write_bytes(path, text.encode("utf-8", errors="backslashreplace"))
+
+
+@contextmanager
+def atomic_folder(target: str | Path) -> Iterator[Path]:
+    """A new temp folder beside ``target`` for the ``with`` block to fill; when the block ends
+    without error it is renamed to ``target``, replacing whatever ``target`` held entirely, so
+    that readers see the old folder or the whole new one, never a mix (an old folder is renamed
+    aside first and removed after: a crash between the two renames leaves it beside, as
+    ``.NAME.RANDOM.old``, and no ``target``). When the block raises, the temp folder is removed
+    and ``target`` is untouched. :class:`OutputFileError` naming ``target`` when it cannot be."""
+    target = Path(target)
+    staged = target.parent / f".{target.name}.{secrets.token_hex(4)}.tmp"
+    try:
+        staged.mkdir(parents=True)
+    except OSError as error:
+        raise _write_error(target, error) from None
+    old = target.parent / f".{target.name}.{secrets.token_hex(4)}.old"
+    try:
+        yield staged
+        if target.is_symlink() or target.exists():
+            if not target.is_dir() or target.is_symlink():
+                raise OutputFileError(target, "is not a folder: it is not replaced")
+            os.rename(target, old)
+        os.rename(staged, target)
+    except BaseException as error:
+        if old.exists() and not target.exists():  # the new one could not take its place
+            os.rename(old, target)
+        shutil.rmtree(staged, ignore_errors=True)
+        if isinstance(error, OSError):
+            raise _write_error(target, error) from None
+        raise
+    shutil.rmtree(old, ignore_errors=True)
 
 
 def _replace_atomically(path: Path, target: Path, data: bytes, mode: int | None) -> None:
@@ -135,15 +172,18 @@ def _write_error(path: Path, error: OSError) -> OutputFileError:
 
 
 def read_json_object(path: str | Path, error: type[InputFileError] = InputFileError) -> dict:
-    """The JSON object in the file ``path``; ``error`` (an :class:`InputFileError`) naming the
-    file, and the line for bad JSON, when it cannot be read or holds no object."""
+    """The JSON object in the UTF-8 file ``path`` (a byte order mark is skipped); ``error`` (an
+    :class:`InputFileError`) naming the file, and the line for bad JSON, when it cannot be read,
+    nests deeper than Python's recursion limit, or holds no object."""
     path = Path(path)
     try:
-        document = json.loads(path.read_text(encoding="utf-8"))
+        document = json.loads(path.read_text(encoding="utf-8-sig"))
     except (OSError, UnicodeDecodeError) as reason:
         raise error(path, f"cannot read it: {reason}") from None
     except json.JSONDecodeError as reason:
         raise error(path, f"not JSON: {reason.msg}", line=reason.lineno) from None
+    except RecursionError:
+        raise error(path, "not JSON we read: nested too deep") from None
     if not isinstance(document, dict):
         raise error(path, f"expected a JSON object, found a {type(document).__name__}")
     return document

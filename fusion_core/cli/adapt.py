@@ -7,7 +7,8 @@ reviewed frames again from their records; the setting of fewest decision correct
 positives and negatives at BEV centre distance ≤ 2 m) is learnt. Its expected gain, by
 leave-one-out on the reviewed frames, is printed first; only when it is positive are the frames
 without a review file decided again and written, each object's provenance saying "adapted:
-setting S from N reviewed frames". Review files are never touched.
+setting S from N reviewed frames", and RUN/adapted.json says what changed. Review files are
+never touched.
 """
 
 from __future__ import annotations
@@ -17,6 +18,7 @@ from pathlib import Path
 
 from fusion_core.annotation.review import FrameState
 from fusion_core.annotation.review_file import read_review
+from fusion_core.cli.dataset import add_dataset_argument
 from fusion_core.cli.eval import positive_int
 from fusion_core.report.reviews import frame_review
 from fusion_core.runs import RunFolder
@@ -41,12 +43,13 @@ def register(subparsers) -> None:
     parser.add_argument(
         "--dry-run", action="store_true", help="print what it learns, write nothing"
     )
+    add_dataset_argument(parser)
     parser.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
     folder = RunFolder(args.run)
-    recorded = RecordedRun(folder)
+    recorded = RecordedRun(folder, folder.manifest().open_dataset(args.dataset))
     frame_ids = folder.frame_ids()
     reviewed = [f for f in frame_ids if _is_reviewed(folder, f)]
     truths = {}

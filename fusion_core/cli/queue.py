@@ -16,6 +16,7 @@ import argparse
 import json
 from pathlib import Path
 
+from fusion_core.cli.dataset import add_dataset_argument
 from fusion_core.io_utils import atomic_write_text
 from fusion_core.runs import RunFolder
 from fusion_core.whatif.margins import (
@@ -42,11 +43,14 @@ def register(subparsers) -> None:
         metavar="ORDER",
         help="also print the frames in review order: margin or expected (corrections)",
     )
+    add_dataset_argument(parser)
     parser.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
-    recorded = RecordedRun(RunFolder(args.run))
+    folder = RunFolder(args.run)
+    dataset = folder.manifest().open_dataset(args.dataset)
+    recorded = RecordedRun(folder, dataset)
     calls = run_calls(recorded)
     queue = review_queue(calls)
     print(f"{len(queue)} calls in {args.run}, closest first:")

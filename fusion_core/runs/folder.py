@@ -12,6 +12,7 @@
       camera/NNNNNN.json   the camera detections (COCO JSON; the camera spec ``file2d:DIR/camera``)
       done/NNNNNN.json     the frame's completion marker: its files' sha256, written last
       review/NNNNNN.json   the frame's review, kept by the annotation tools
+      review-aside-STAMP/  the reviews of an earlier setup, set aside when the run was redone
       whatif/              what `fusion-review whatif` writes: whatif.json, heat maps
       run.lock             while a run writes the folder (:mod:`fusion_core.lockfile`)
 
@@ -25,17 +26,20 @@ from __future__ import annotations
 
 import hashlib
 import json
+import shutil
 from collections.abc import Callable
 from dataclasses import dataclass
+from datetime import UTC, datetime
 from functools import partial
 from pathlib import Path
 
-from fusion_core.errors import InputFileError
+from fusion_core.errors import InputFileError, OutputFileError
 from fusion_core.fusion.recorded import DecisionInputs
 from fusion_core.io_utils import atomic_write_text, read_json_object
 from fusion_core.kitti import read_results, write_results
 from fusion_core.model import Boxes3D, Detections2D, Frame, FusionResult
 from fusion_core.runs.frame_record import FrameRecord
+from fusion_core.runs.manifest import RunManifest
 from fusion_core.runs.pool import FrameFailure
 from fusion_core.sources.coco_json import detections_path, read_detections, write_detections
 
@@ -138,9 +142,14 @@ class RunFolder:
         """The frame's completion marker."""
         return self.root / DONE / f"{frame_id}.json"
 
+    @property
+    def review_dir(self) -> Path:
+        """The reviews' folder."""
+        return self.root / REVIEW
+
     def review_path(self, frame_id: str) -> Path:
         """Where the annotation tools keep the frame's review."""
-        return self.root / REVIEW / f"{frame_id}.json"
+        return self.review_dir / f"{frame_id}.json"
 
     def input_paths(self, frame_id: str) -> list[Path]:
         """The files a run writes for one frame, which its readers depend on (for staleness
@@ -166,6 +175,30 @@ class RunFolder:
         if not ids:
             raise InputFileError(self.root / FRAMES, "no frame records (NNNNNN.json) in it")
         return ids
+
+    def set_reviews_aside(self) -> Path:
+        """Rename ``review/`` to ``review-aside-YYYYMMDDTHHMMSSZ/`` (nothing is deleted); the
+        new path."""
+        stamp = datetime.now(UTC).strftime("%Y%m%dT%H%M%SZ")
+        target = self.root / f"{REVIEW}-aside-{stamp}"
+        n = 1
+        while target.exists():
+            n += 1
+            target = self.root / f"{REVIEW}-aside-{stamp}-{n}"
+        self.review_dir.rename(target)
+        return target
+
+    def discard_reviews(self) -> None:
+        """Remove ``review/`` and every review in it."""
+        shutil.rmtree(self.review_dir)
+
+    def review_locks(self) -> list[Path]:
+        """The review locks in ``review/`` (``NNNNNN.lock``)."""
+        return sorted(self.review_dir.glob("*.lock"))
+
+    def reviewed_frame_ids(self) -> list[str]:
+        """The ids of the frames with a review file (``review/NNNNNN.json``), sorted."""
+        return sorted(path.stem for path in self.review_dir.glob("*.json") if path.stem.isdigit())
 
     def frame_done(self, frame_id: str) -> bool:
         """Whether the frame is done (:meth:`check_done`)."""
@@ -264,6 +297,14 @@ class RunFolder:
         """The frame's camera detections (with their masks) as the run wrote them."""
         return read_detections(self.camera_path(frame.frame_id), frame.image_shape)
 
+    def check_folders(self) -> None:
+        """:class:`OutputFileError` naming the first of the folders a run writes into that
+        stands there as something else (a file): before any frame is done."""
+        for name in (*EXPORTS, CAMERA, FRAMES, DONE):
+            path = self.root / name
+            if path.exists() and not path.is_dir():
+                raise OutputFileError(path, "not a folder: the run writes its files in it")
+
     def discard_frame(self, frame_id: str) -> None:
         """Remove a frame's files, its marker first (a frame that failed: none of an earlier
         run's are left)."""
@@ -312,39 +353,35 @@ class RunFolder:
 
     # -- the run manifest --------------------------------------------------------------------
 
-    def manifest(self) -> dict:
+    def manifest(self) -> RunManifest:
         """The run manifest ``run.json`` (setup, frame ids, failed frames); empty if absent."""
-        path = self.manifest_path
-        if not path.is_file():
-            return {}
-        try:
-            return read_json_object(path)
-        except InputFileError as error:
-            raise InputFileError(path, f"not a run manifest ({error.problem})") from None
+        return RunManifest.read(self.manifest_path)
 
     def sequence(self) -> str | None:
         """The sequence the run fused (the manifest's ``sequence``): what a reader of the run
         opens its dataset with; None for object frames or a run made before sequences."""
-        return self.manifest().get("sequence")
+        return self.manifest().sequence
 
-    def write_manifest(self, manifest: dict) -> None:
-        atomic_write_text(self.manifest_path, json.dumps(manifest, indent=2) + "\n")
+    def write_manifest(self, manifest: RunManifest) -> None:
+        """Write ``manifest`` as this folder's ``run.json`` (its dataset relative to it)."""
+        manifest = manifest.moved_to(self.manifest_path)
+        atomic_write_text(self.manifest_path, json.dumps(manifest.to_dict(), indent=2) + "\n")
 
     def failed_frames(self) -> list[FrameFailure]:
         """The frames the manifest lists as failed, in its order."""
-        try:
-            return [FrameFailure.from_dict(f) for f in self.manifest().get("failed", [])]
-        except (AttributeError, KeyError, TypeError) as exc:
-            raise InputFileError(
-                self.manifest_path, f"failed: expected a list of failed frames ({exc})"
-            ) from None
+        return list(self.manifest().failed)
 
 
-def remove_temp_files(root: str | Path) -> list[Path]:
+def remove_temp_files(root: str | Path, keep: tuple[Path, ...] = ()) -> list[Path]:
     """Remove the temp files of atomic writes (``.NAME.*.tmp``) that a killed process left in
-    ``root`` and its folders; the paths removed. Call it holding the folder's lock: no writer
-    is then at work there."""
-    stale = [path for path in Path(root).rglob(".*.tmp") if path.is_file()]
+    ``root`` and its folders but ``keep``; the paths removed. Call it holding the folder's lock:
+    no writer is then at work there. ``keep``: folders whose writers hold locks of their own (a
+    run folder's ``review/``, each frame's review session, which cleans up after itself)."""
+    stale = [
+        path
+        for path in Path(root).rglob(".*.tmp")
+        if path.is_file() and not any(path.is_relative_to(folder) for folder in keep)
+    ]
     for path in stale:
         path.unlink(missing_ok=True)
     return stale

@@ -5,7 +5,9 @@ done are skipped, frames that failed before are tried again. A frame that cannot
 processed is recorded in the manifest's ``failed`` list and the others go on (unless
 ``fail_fast``); a frame that succeeds leaves that list. The run holds the folder's lock from
 before its first write to its end: a second run of the same setup waits for it, one of another
-setup is refused.
+setup is refused. A folder redone with another setup (``force``) whose frames are reviewed is
+refused, naming them, unless told what to do with the reviews (:data:`REVIEW_CHOICES`): they
+would all be stale.
 """
 
 from __future__ import annotations
@@ -13,23 +15,28 @@ from __future__ import annotations
 import hashlib
 import json
 import sys
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 from fusion_core.config import FusionConfig, config_to_dict
-from fusion_core.errors import ConfigError, InputFileError
+from fusion_core.errors import ConfigError, FolderInUseError, InputFileError
 from fusion_core.fusion.engine import FrameFusion, decide
 from fusion_core.fusion.recorded import capture
 from fusion_core.kitti import KittiDataset
-from fusion_core.lockfile import LockHolder, folder_lock
+from fusion_core.lockfile import LockFile, LockHolder, folder_lock
 from fusion_core.runs.backend import LOCAL, Backend
 from fusion_core.runs.folder import RunFolder, remove_temp_files
+from fusion_core.runs.manifest import RunManifest
 from fusion_core.runs.pool import FrameFailure, map_frames
 from fusion_core.runs.progress import progress_bar
 from fusion_core.sources import camera_source, lidar_source
 
 #: the manifest keys a resumed run must share with the run that made the folder
 SETUP_KEYS = ("sequence", "camera", "lidar", "config")
+#: what a run redone with another setup does with the folder's reviews: rename ``review/``
+#: aside (``review-aside-STAMP/``) or remove it
+KEEP_ASIDE, DISCARD = "keep-aside", "discard"
+REVIEW_CHOICES = (KEEP_ASIDE, DISCARD)
 
 
 @dataclass(frozen=True, slots=True)
@@ -88,6 +95,7 @@ def fuse_frames(
     fail_fast: bool = False,
     progress: bool = True,
     backend: Backend = LOCAL,
+    reviews: str | None = None,
 ) -> RunOutcome:
     """Fuse ``frame_ids`` into ``setup.out`` in ``workers`` processes (or Ray actors, on a Ray
     ``backend``: then ``setup``'s paths must be those every node sees).
@@ -96,18 +104,23 @@ def fuse_frames(
     is refused (:class:`ConfigError`) unless ``force``, which also redoes done frames. A folder
     that another live run of another setup is writing is refused
     (:class:`~fusion_core.errors.FolderInUseError`), ``force`` or not; one of the same setup is
-    waited for. Temp files a killed run left are removed.
+    waited for. Temp files a killed run left are removed. ``reviews`` (one of
+    :data:`REVIEW_CHOICES`) says what a redo with another setup does with the folder's reviews;
+    without it such a redo of a reviewed folder is refused (:class:`ConfigError`).
     """
     if workers < 1:
-        raise ConfigError(f"--workers: expected a positive number, got {workers}")
+        raise ConfigError(f"workers: expected a positive number, got {workers}")
     fuser = setup.start()  # a bad spec fails before anything is written
     folder = fuser.folder
-    manifest = _manifest(setup, frame_ids)
+    manifest = _manifest(setup, folder, frame_ids)
     setup_digest = hashlib.sha256(
-        json.dumps([manifest[key] for key in SETUP_KEYS], sort_keys=True).encode()
+        json.dumps([getattr(manifest, key) for key in SETUP_KEYS], sort_keys=True).encode()
     ).hexdigest()
     with folder_lock(folder.lock_path, setup_digest, "this run folder", _tell_waiting):
-        remove_temp_files(folder.root)
+        remove_temp_files(folder.root, keep=(folder.review_dir,))
+        folder.check_folders()
+        if force:
+            _settle_reviews(folder, manifest, reviews)
         return _fuse_locked(setup, fuser, manifest, workers, force, fail_fast, progress, backend)
 
 
@@ -118,17 +131,51 @@ def _tell_waiting(holder: LockHolder) -> None:
     )
 
 
+def _settle_reviews(folder: RunFolder, manifest: RunManifest, reviews: str | None) -> None:
+    """Before a forced redo: the reviews of a run of another setup set aside or removed as
+    ``reviews`` says; refused when it says nothing, or while a review session holds a frame."""
+    reviewed = folder.reviewed_frame_ids()
+    if not reviewed:
+        return
+    try:
+        previous = folder.manifest()
+    except InputFileError:
+        previous = None  # unreadable: its setup is unknown, maybe another
+    if previous is not None and all(
+        getattr(previous, key) == getattr(manifest, key) for key in SETUP_KEYS
+    ):
+        return  # the same setup: the frames come out as the reviews knew them
+    if reviews not in REVIEW_CHOICES:
+        raise ConfigError(
+            f"{folder.review_dir}: frames {', '.join(reviewed)} are reviewed; "
+            "redoing the run with another setup would make every review stale: say what to do "
+            f"with them (reviews: {KEEP_ASIDE}, to rename review/ aside, or {DISCARD})"
+        )
+    for path in folder.review_locks():
+        holder = LockFile(path, "").holder()
+        if holder is not None and not holder.is_stale():
+            raise FolderInUseError(path, f"a review session of {holder.describe()} is open")
+    if reviews == KEEP_ASIDE:
+        aside = folder.set_reviews_aside()
+        print(f"fusion-review: the reviews of the earlier setup are in {aside}", file=sys.stderr)
+    else:
+        folder.discard_reviews()
+        print(
+            f"fusion-review: removed the reviews of frames {', '.join(reviewed)}", file=sys.stderr
+        )
+
+
 def _fuse_locked(
     setup: RunSetup,
     fuser: FrameFuser,
-    manifest: dict,
+    manifest: RunManifest,
     workers: int,
     force: bool,
     fail_fast: bool,
     progress: bool,
     backend: Backend,
 ) -> RunOutcome:
-    folder, frame_ids = fuser.folder, manifest["frame_ids"]
+    folder, frame_ids = fuser.folder, manifest.frame_ids
     manifest, failed_before = _begin(folder, manifest, force)
     retried = {f.frame_id for f in failed_before}
     todo = [i for i in frame_ids if force or i in retried or not folder.frame_done(i)]
@@ -146,45 +193,45 @@ def _fuse_locked(
     return RunOutcome(len(todo) - len(failures), len(frame_ids) - len(todo), tuple(failures))
 
 
-def _manifest(setup: RunSetup, frame_ids: list[str]) -> dict:
+def _manifest(setup: RunSetup, folder: RunFolder, frame_ids: list[str]) -> RunManifest:
     """The manifest of this run alone: its setup and frame ids."""
-    return {
-        "dataset": setup.dataset_root,
-        "split": setup.split,
-        "sequence": setup.sequence,
-        "camera": setup.camera,
-        "lidar": setup.lidar,
-        "config": config_to_dict(setup.config),
-        "frame_ids": frame_ids,
-    }
+    return RunManifest.of_run(
+        folder.manifest_path,
+        setup.dataset_root,
+        split=setup.split,
+        sequence=setup.sequence,
+        camera=setup.camera,
+        lidar=setup.lidar,
+        config=config_to_dict(setup.config),
+        frame_ids=tuple(frame_ids),
+    )
 
 
-def _begin(folder: RunFolder, manifest: dict, force: bool) -> tuple[dict, list[FrameFailure]]:
+def _begin(
+    folder: RunFolder, manifest: RunManifest, force: bool
+) -> tuple[RunManifest, list[FrameFailure]]:
     """The run's ``manifest``, written before any frame (with the frame ids of the earlier runs
     into the folder unless ``force``), and the frames that failed in those runs."""
-    frame_ids = manifest["frame_ids"]
+    frame_ids = manifest.frame_ids
     failed: list[FrameFailure] = []
     if not force and folder.manifest_path.is_file():
         try:
             previous = folder.manifest()
             failed = folder.failed_frames()
         except InputFileError as error:
-            hint = "use --force to redo the run, or another --out"
+            hint = "redo the run (force), or write to another folder"
             raise InputFileError(error.path, f"{error.problem}; {hint}") from None
         for key in SETUP_KEYS:
-            if previous.get(key) != manifest[key]:
+            if getattr(previous, key) != getattr(manifest, key):
                 raise ConfigError(
-                    f"{folder.manifest_path}: this folder holds a run with another {key}; use "
-                    "--force to redo it with the new setup, or another --out"
+                    f"{folder.manifest_path}: this folder holds a run with another {key}; redo "
+                    "it with the new setup (force), or write to another folder"
                 )
-        manifest["frame_ids"] = sorted(set(previous.get("frame_ids", [])) | set(frame_ids))
+        manifest = replace(manifest, frame_ids=tuple(sorted({*previous.frame_ids, *frame_ids})))
     _write_manifest(folder, manifest, failed)
     return manifest, failed
 
 
-def _write_manifest(folder: RunFolder, manifest: dict, failed: list[FrameFailure]) -> None:
-    """``manifest`` with its ``failed`` list (left out when no frame failed)."""
-    if failed:
-        failed = sorted(failed, key=lambda f: f.frame_id)
-        manifest = {**manifest, "failed": [f.to_dict() for f in failed]}
-    folder.write_manifest(manifest)
+def _write_manifest(folder: RunFolder, manifest: RunManifest, failed: list[FrameFailure]) -> None:
+    """``manifest`` with its ``failed`` list."""
+    folder.write_manifest(replace(manifest, failed=tuple(failed)))

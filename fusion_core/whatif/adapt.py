@@ -27,6 +27,7 @@ from fusion_core.evaluation.overlaps import frame_overlaps
 from fusion_core.evaluation.paper_metrics import paper_metrics
 from fusion_core.evaluation.rules import EVALUATED_CLASSES
 from fusion_core.fusion.engine import decide
+from fusion_core.io_utils import atomic_write_text
 from fusion_core.lockfile import folder_lock
 from fusion_core.model import Boxes3D, FusionResult
 from fusion_core.whatif.redecide import RecordedRun
@@ -40,6 +41,8 @@ DEFAULT_SWEEPS = (
 )
 #: fewer reviewed frames than this teach nothing (one frame's objects are a handful)
 MIN_REVIEWED = 5
+#: the file in a run folder that says what ``adapt`` changed
+ADAPTED = "adapted.json"
 #: the criterion under which a label is the same object as the truth (geometry aside)
 CRITERION = "center_2m"
 
@@ -171,7 +174,7 @@ def redecide(
 def write_adapted(run: RecordedRun, adaptation: Adaptation, frame_ids: Sequence[str]) -> list[str]:
     """Decide ``frame_ids`` of the run again under the learnt setting and write each frame's
     fusion (record, exports, completion marker) in place, under the run folder's lock, and the
-    adaptation into the manifest (``adapted``); the ids written, none without a change."""
+    adaptation as ``RUN/``:data:`ADAPTED`; the ids written, none without a change."""
     decided = redecide(run, adaptation, frame_ids)
     if not decided:
         return []
@@ -180,14 +183,13 @@ def write_adapted(run: RecordedRun, adaptation: Adaptation, frame_ids: Sequence[
         for frame_id, result in decided.items():
             record = folder.read_record(frame_id)
             folder.write_fusion(result, record.lidar, record.decision_inputs, record.sequence)
-        manifest = folder.manifest()
-        manifest["adapted"] = {
+        written = {
             "set": list(adaptation.settings[adaptation.chosen].sets),
             "reviewed": list(adaptation.reviewed),
             "frames": sorted(decided),
             "expected_gain": adaptation.expected_gain,
         }
-        folder.write_manifest(manifest)
+        atomic_write_text(folder.root / ADAPTED, json.dumps(written, indent=2) + "\n")
     return sorted(decided)
 
 

@@ -3,6 +3,8 @@ the unreviewed frames decided again without touching a review."""
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import pytest
 
@@ -15,6 +17,7 @@ from fusion_core.evaluation.paper_metrics import paper_metrics
 from fusion_core.kitti import read_label
 from fusion_core.runs import RunFolder
 from fusion_core.whatif.adapt import (
+    ADAPTED,
     Adaptation,
     choose,
     corrections_table,
@@ -92,7 +95,10 @@ def test_adapted_frames_say_what_they_were_decided_under(run_copy):
     result = run.folder.read_record("000010").result
     assert result.objects and all(adaptation.note in o.provenance.detail for o in result.objects)
     assert not any(o.provenance.rule.name.startswith("OVERRIDE") for o in result.objects)
-    assert run.folder.manifest()["adapted"]["set"] == ["decisions.override_min_score=0.99"]
+    written = json.loads((run_copy / ADAPTED).read_text())
+    assert written["set"] == ["decisions.override_min_score=0.99"] and written["frames"] == [
+        "000010"
+    ]
 
 
 def test_frames_by_expected_corrections_puts_the_least_certain_frame_first(review_run, capsys):
