@@ -185,6 +185,29 @@ class RefinementConfig:
     max_center_shift_m: float = setting(1.0, NON_NEGATIVE)
 
 
+#: how far a candidate's recorded temporal evidence reaches, seconds: the largest window the
+#: temporal rule takes
+TEMPORAL_MAX_WINDOW_S = 1.0
+
+
+@dataclass(frozen=True, slots=True)
+class TemporalConfig:
+    """The temporal rule of a sequence run (:mod:`fusion_core.tracking.temporal`): a candidate
+    its frame drops is kept (``track-confirmed``) when at least ``min_confirming`` kept boxes of
+    its track, of fused probability ≥ ``confident_probability``, lie within ``window_s`` of it.
+
+    Argued from the 10 Hz sensor: 0.3 s is three sweeps each way (a car at 15 m/s moves 4.5 m,
+    its visibility seldom changes); two confirming sweeps, as one could be the same false
+    detection again; 0.5, where a box is more likely right than wrong. ``enabled`` false: no
+    candidate is kept by it (its ``flicker`` findings are still listed).
+    """
+
+    enabled: bool = True
+    window_s: float = setting(0.3, Range(0, TEMPORAL_MAX_WINDOW_S, low_open=True))
+    min_confirming: int = setting(2, COUNT)
+    confident_probability: float = setting(0.5, UNIT_INTERVAL)
+
+
 @dataclass(frozen=True, slots=True)
 class FusionConfig:
     """The whole fusion setup; the defaults are the paper's (see paper.toml)."""
@@ -194,6 +217,7 @@ class FusionConfig:
     decisions: DecisionConfig = field(default_factory=DecisionConfig)
     pseudo3d: Pseudo3DConfig = field(default_factory=Pseudo3DConfig)
     refinement: RefinementConfig = field(default_factory=RefinementConfig)
+    temporal: TemporalConfig = field(default_factory=TemporalConfig)
     #: TOML of per-class size priors (scripts/make_class_priors.py); relative paths are
     #: relative to the config file
     class_priors: Path = DEFAULT_CLASS_PRIORS

@@ -221,6 +221,9 @@ class Rule(StrEnum):
     RESCUED = "rescued"
     OVERRIDE_CLUSTER = "override-cluster"
     OVERRIDE_PRIOR = "override-prior"
+    #: a candidate its frame dropped, kept because confident boxes of its track in neighbouring
+    #: frames confirm it (the temporal pass of a sequence run, :mod:`fusion_core.tracking.temporal`)
+    TRACK_CONFIRMED = "track-confirmed"
 
 
 @dataclass(frozen=True, slots=True)
@@ -248,7 +251,8 @@ class Provenance:
     (None where that stream had no part). ``lifted_center``: rect-frame centre (x, y, z) of the
     camera object's lifted LiDAR cluster, metres, when it had 3D support.
     ``detail``: how the rule built the box, in words (e.g. the lifted centre's correction, the
-    depth cues of a pseudo-3D box).
+    depth cues of a pseudo-3D box). ``confirming_frames``: for :attr:`Rule.TRACK_CONFIRMED`, the
+    sequence frame indices whose confident boxes of the object's track confirmed it.
     """
 
     rule: Rule
@@ -263,18 +267,22 @@ class Provenance:
     lifted_center: tuple[float, float, float] | None = None
     refinement: Refinement | None = None
     detail: str = ""
+    confirming_frames: tuple[int, ...] = ()
 
 
 @dataclass(frozen=True, slots=True)
 class FusedObject:
     """One output object: a class, a box in the rect frame, a score, and its provenance.
 
-    ``box`` is a length-1 :class:`Boxes3D` (its ``score`` is the fused score).
+    ``box`` is a length-1 :class:`Boxes3D` (its ``score`` is the fused score). ``track_id``:
+    the object's track in its sequence (the temporal pass of a sequence run), None for an object
+    frame's or one no kept track holds.
     """
 
     object_id: int
     box: Boxes3D
     provenance: Provenance
+    track_id: int | None = None
 
     @property
     def class_name(self) -> str:

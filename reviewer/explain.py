@@ -23,6 +23,8 @@ RULE_WHY = {
     "LiDAR cluster lifted from its mask",
     Rule.OVERRIDE_PRIOR: "only the camera saw it, confidently, with too little LiDAR support "
     "for a cluster: its box comes from the camera and the class size prior",
+    Rule.TRACK_CONFIRMED: "its frame alone dropped it, but confident boxes of its track in "
+    "neighbouring frames confirm it (the frames are in its provenance)",
 }
 
 

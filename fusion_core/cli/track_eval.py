@@ -47,6 +47,8 @@ from fusion_core.tracking.temporal import (
     TRACK_CONFIRMED,
     TemporalCall,
     decide,
+    kept_candidates,
+    own_decisions,
     temporal_evidence,
 )
 
@@ -220,17 +222,11 @@ def _temporal(
     run_dir: str, dataset, frame_ids: list[str], config: TrackerConfig, classes: tuple[str, ...]
 ) -> _Temporal:
     run = RunFolder(run_dir)
-    results = [run.read_record(f).result for f in frame_ids]
+    # each frame's own decisions: a sequence run's temporal pass is redone here
+    results = [own_decisions(run.read_record(f).result) for f in frame_ids]
     indices = [dataset.frame_index(f) for f in frame_ids]
     poses = world_from_rect(dataset, frame_ids)
-    candidates = [r.ranked_boxes() for r in results]
-    # a record without a ranking (before version 3) ranks its decisions, all kept
-    kept = [
-        np.array([c.object_id is not None for c in r.ranked], bool)
-        if r.ranked
-        else np.ones(len(r.objects), bool)
-        for r in results
-    ]
+    candidates, kept = kept_candidates(results)
     _, evidence = temporal_evidence(candidates, kept, poses, indices, config)
     calls = decide(evidence)
     confirmed = [

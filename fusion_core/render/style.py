@@ -48,6 +48,7 @@ RULE_COLOURS: dict[Rule, Colour] = {
     Rule.RESCUED: (0, 165, 255),
     Rule.OVERRIDE_CLUSTER: (220, 80, 220),
     Rule.OVERRIDE_PRIOR: (160, 60, 200),
+    Rule.TRACK_CONFIRMED: (0, 215, 255),
 }
 # Distinct colours for point clusters (one per fused object), cycled.
 CLUSTER_PALETTE: tuple[Colour, ...] = (

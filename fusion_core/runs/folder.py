@@ -13,6 +13,9 @@
       done/NNNNNN.json     the frame's completion marker: its files' sha256, written last
       review/NNNNNN.json   the frame's review, kept by the annotation tools
       whatif/              what `fusion-review whatif` writes: whatif.json, heat maps
+      tracking/SSSS.txt    a sequence run's KITTI tracking result file: the decisions with
+                           their track ids (:mod:`.sequence_pass`)
+      tracks.json          a sequence run's tracks, the temporal rule's evidence and calls
       run.lock             while a run writes the folder (:mod:`fusion_core.lockfile`)
 
 :class:`RunFolder` names every one of these paths; no other module builds them. A frame is
@@ -41,7 +44,7 @@ from fusion_core.sources.coco_json import detections_path, read_detections, writ
 
 MANIFEST, LOCK = "run.json", "run.lock"
 FUSED, BASELINE, CAMERA, FRAMES, REVIEW = "fused", "baseline", "camera", "frames", "review"
-WHATIF, RANKED = "whatif", "ranked"
+WHATIF, RANKED, TRACKING, TRACKS = "whatif", "ranked", "tracking", "tracks.json"
 DONE = "done"
 #: what an undone frame's message tells
 REDO = "`fusion-review run` redoes the frame"
@@ -111,6 +114,15 @@ class RunFolder:
     def camera_dir(self) -> Path:
         """The camera detections' folder (a ``file2d:`` source reads it back)."""
         return self.root / CAMERA
+
+    @property
+    def tracks_path(self) -> Path:
+        """A sequence run's tracks (:mod:`.sequence_pass`), written after its frames."""
+        return self.root / TRACKS
+
+    def tracking_path(self, sequence: str) -> Path:
+        """A sequence run's KITTI tracking result file ``tracking/SSSS.txt``."""
+        return self.root / TRACKING / f"{sequence}.txt"
 
     @property
     def whatif_dir(self) -> Path:

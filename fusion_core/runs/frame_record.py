@@ -124,16 +124,23 @@ def _not_a_record(source: str, exc: Exception) -> InputFileError:
 
 
 def _object_to_dict(obj: FusedObject) -> dict[str, Any]:
+    track = {} if obj.track_id is None else {"track_id": obj.track_id}
     return {
         "object_id": obj.object_id,
         "box": box_to_dict(obj.box),
         "provenance": provenance_to_dict(obj.provenance),
-    }
+    } | track
 
 
 def _object_from_dict(data: dict[str, Any]) -> FusedObject:
     box = box_from_dict(data["box"])
-    return FusedObject(int(data["object_id"]), box, provenance_from_dict(data["provenance"]))
+    track_id = data.get("track_id")
+    return FusedObject(
+        int(data["object_id"]),
+        box,
+        provenance_from_dict(data["provenance"]),
+        None if track_id is None else int(track_id),
+    )
 
 
 def _ranked_to_dict(ranked: RankedCandidate) -> dict[str, Any]:
@@ -169,6 +176,8 @@ def provenance_to_dict(provenance: Provenance) -> dict[str, Any]:
     """A :class:`Provenance` as a JSON-safe dict (``objects[].provenance`` of the record)."""
     data = _plain(Provenance, provenance)
     data["rule"] = str(provenance.rule)
+    if not provenance.confirming_frames:
+        data.pop("confirming_frames")  # a frame's own rule: the record stays as it was
     if provenance.refinement is not None:
         data["refinement"] = _plain(Refinement, provenance.refinement)
     return data
@@ -183,6 +192,7 @@ def provenance_from_dict(data: dict[str, Any]) -> Provenance:
         p["lifted_center"] = tuple(float(v) for v in p["lifted_center"])
     if p.get("refinement") is not None:
         p["refinement"] = Refinement(**p["refinement"])
+    p["confirming_frames"] = tuple(int(f) for f in p.get("confirming_frames", ()))
     return Provenance(**p)
 
 

@@ -3,9 +3,10 @@
 :func:`fuse_frames` runs it over a dataset's frames into a run folder, resuming: frames already
 done are skipped, frames that failed before are tried again. A frame that cannot be read or
 processed is recorded in the manifest's ``failed`` list and the others go on (unless
-``fail_fast``); a frame that succeeds leaves that list. The run holds the folder's lock from
-before its first write to its end: a second run of the same setup waits for it, one of another
-setup is refused.
+``fail_fast``); a frame that succeeds leaves that list. A run over a sequence ends with its
+sequence pass (:mod:`.sequence_pass`: tracks and the temporal rule over every frame done). The
+run holds the folder's lock from before its first write to its end: a second run of the same
+setup waits for it, one of another setup is refused.
 """
 
 from __future__ import annotations
@@ -26,6 +27,7 @@ from fusion_core.runs.backend import LOCAL, Backend
 from fusion_core.runs.folder import RunFolder, remove_temp_files
 from fusion_core.runs.pool import FrameFailure, map_frames
 from fusion_core.runs.progress import progress_bar
+from fusion_core.runs.sequence_pass import track_run
 from fusion_core.sources import camera_source, lidar_source
 
 #: the manifest keys a resumed run must share with the run that made the folder
@@ -132,6 +134,7 @@ def _fuse_locked(
     manifest, failed_before = _begin(folder, manifest, force)
     retried = {f.frame_id for f in failed_before}
     todo = [i for i in frame_ids if force or i in retried or not folder.frame_done(i)]
+    folder.tracks_path.unlink(missing_ok=True)  # the sequence pass writes it again at the end
     failures: list[FrameFailure] = []
     with progress_bar(len(todo), "fusion", progress) as bar:
         for outcome in map_frames(setup, todo, workers, fail_fast, task=fuser, backend=backend):
@@ -143,6 +146,10 @@ def _fuse_locked(
     done = set(todo)
     failed = [f for f in failed_before if f.frame_id not in done] + failures
     _write_manifest(folder, manifest, failed)
+    if setup.sequence is not None and fuser.dataset.ego_poses() is not None:
+        done = [i for i in manifest["frame_ids"] if folder.frame_done(i)]
+        if done:
+            track_run(folder, fuser.dataset, done, setup.config)
     return RunOutcome(len(todo) - len(failures), len(frame_ids) - len(todo), tuple(failures))
 
 

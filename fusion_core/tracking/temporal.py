@@ -11,10 +11,8 @@ within :data:`RECORDED_WINDOW_S`), so that the rule decides again from the evide
 exactly, under other settings (a what-if sweep). The evidence is tracked with
 ``confirm_hits = 1``: every candidate has a track, the rule itself says which tracks count.
 
-Settings, argued from the 10 Hz sensor: ``window_s`` 0.3 (three sweeps each way: a car at
-15 m/s moves 4.5 m in that time and its visibility seldom changes); ``min_confirming`` 2 (two
-confident sweeps, one alone could be the same false detection again); ``confident_probability``
-0.5 (a fused probability at which a box is more likely right than wrong).
+The settings are a fusion config's ``temporal`` section (:class:`~fusion_core.config.
+TemporalConfig`, each default argued there).
 """
 
 from __future__ import annotations
@@ -24,26 +22,17 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from fusion_core.model import Boxes3D
-from fusion_core.settings import COUNT, UNIT_INTERVAL, Range, setting
+from fusion_core.config import TEMPORAL_MAX_WINDOW_S, TemporalConfig
+from fusion_core.model import Boxes3D, FusionResult, Rule
 from fusion_core.tracking.config import TrackerConfig
 from fusion_core.tracking.tracker import TrackSet, track
 
-TRACK_CONFIRMED = "track-confirmed"
+TRACK_CONFIRMED = Rule.TRACK_CONFIRMED.value
 FLICKER = "flicker"
 #: how far each candidate's evidence reaches: a sweep of ``window_s`` up to it is exact
-RECORDED_WINDOW_S = 1.0
+RECORDED_WINDOW_S = TEMPORAL_MAX_WINDOW_S
 #: offsets are multiples of the frame period: a window of 0.3 s holds the frames 0.3 s away
 _EPS = 1e-9
-
-
-@dataclass(frozen=True, slots=True)
-class TemporalSettings:
-    """The temporal rule's thresholds (module docstring)."""
-
-    window_s: float = setting(0.3, Range(0, RECORDED_WINDOW_S, low_open=True))
-    min_confirming: int = setting(2, COUNT)
-    confident_probability: float = setting(0.5, UNIT_INTERVAL)
 
 
 @dataclass(frozen=True, slots=True)
@@ -71,7 +60,7 @@ class TemporalEvidence:
     neighbours: tuple[Neighbour, ...]
     frames_near: tuple[tuple[float, int], ...]
 
-    def confirming(self, settings: TemporalSettings) -> tuple[int, ...]:
+    def confirming(self, settings: TemporalConfig) -> tuple[int, ...]:
         """The frames whose box confirms the candidate under ``settings``: kept, confident and
         within ``window_s``."""
         return tuple(
@@ -80,7 +69,7 @@ class TemporalEvidence:
             if n.kept and n.probability >= settings.confident_probability and _within(n, settings)
         )
 
-    def lone_among(self, settings: TemporalSettings) -> tuple[int, ...]:
+    def lone_among(self, settings: TemporalConfig) -> tuple[int, ...]:
         """The other frames within ``window_s`` if the track has a box in none of them, else
         none."""
         if any(_within(n, settings) for n in self.neighbours):
@@ -88,7 +77,7 @@ class TemporalEvidence:
         return tuple(f for offset, f in self.frames_near if abs(offset) <= settings.window_s + _EPS)
 
 
-def _within(neighbour: Neighbour, settings: TemporalSettings) -> bool:
+def _within(neighbour: Neighbour, settings: TemporalConfig) -> bool:
     return abs(neighbour.offset_s) <= settings.window_s + _EPS
 
 
@@ -101,6 +90,31 @@ class TemporalCall:
     evidence: TemporalEvidence
     rule: str
     frames: tuple[int, ...]
+
+
+def own_decisions(result: FusionResult) -> FusionResult:
+    """The result as its frame alone decided it: without the objects the temporal rule added
+    and without track ids (a sequence pass's additions, :mod:`fusion_core.runs.sequence_pass`)."""
+    objects = tuple(
+        replace(o, track_id=None)
+        for o in result.objects
+        if o.provenance.rule is not Rule.TRACK_CONFIRMED
+    )
+    return replace(result, objects=objects)
+
+
+def kept_candidates(results: Sequence[FusionResult]) -> tuple[list[Boxes3D], list[np.ndarray]]:
+    """Each frame's candidates (its ranking's boxes, scored by fused probability) and (N_t,)
+    bool which of them the frame kept; a result without a ranking ranks its decisions, all
+    kept."""
+    candidates = [r.ranked_boxes() for r in results]
+    kept = [
+        np.array([c.object_id is not None for c in r.ranked], bool)
+        if r.ranked
+        else np.ones(len(r.objects), bool)
+        for r in results
+    ]
+    return candidates, kept
 
 
 def temporal_evidence(
@@ -148,10 +162,11 @@ def temporal_evidence(
 
 
 def decide(
-    evidence: Sequence[TemporalEvidence], settings: TemporalSettings | None = None
+    evidence: Sequence[TemporalEvidence], settings: TemporalConfig | None = None
 ) -> tuple[TemporalCall, ...]:
-    """The rule's calls: each dropped candidate it keeps, each kept object that flickers."""
-    settings = settings or TemporalSettings()
+    """The rule's calls: each dropped candidate it keeps (none when not ``enabled``), each kept
+    object that flickers."""
+    settings = settings or TemporalConfig()
     calls = []
     for e in evidence:
         if e.kept:
@@ -160,6 +175,6 @@ def decide(
                 calls.append(TemporalCall(e, FLICKER, lone))
             continue
         confirming = e.confirming(settings)
-        if len(confirming) >= settings.min_confirming:
+        if settings.enabled and len(confirming) >= settings.min_confirming:
             calls.append(TemporalCall(e, TRACK_CONFIRMED, confirming))
     return tuple(calls)

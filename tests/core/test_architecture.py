@@ -38,6 +38,7 @@ LAYERS: dict[str, set[str]] = {
     "fusion_core.annotation": {"fusion_core.runs", "fusion_core.evaluation"},
     "fusion_core.runs": {
         "fusion_core.fusion",
+        "fusion_core.tracking",
         "fusion_core.sources",
         "fusion_core.samples",
         "fusion_core.lockfile",
@@ -52,7 +53,7 @@ LAYERS: dict[str, set[str]] = {
         "fusion_core.cpus",
     },
     "fusion_core.pointcloud": {"fusion_core.model", "fusion_core.settings"},
-    "fusion_core.tracking": {"fusion_core.kitti", "fusion_core.settings"},
+    "fusion_core.tracking": {"fusion_core.kitti", "fusion_core.config"},
     "fusion_core.samples": {"fusion_core.kitti"},
     "fusion_core.classes": {"fusion_core.model"},
     "fusion_core.kitti": {

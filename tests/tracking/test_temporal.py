@@ -8,13 +8,8 @@ from dataclasses import replace
 import numpy as np
 from tracking_scene import drive
 
-from fusion_core.tracking.temporal import (
-    FLICKER,
-    TRACK_CONFIRMED,
-    TemporalSettings,
-    decide,
-    temporal_evidence,
-)
+from fusion_core.config import TemporalConfig
+from fusion_core.tracking.temporal import FLICKER, TRACK_CONFIRMED, decide, temporal_evidence
 
 
 def candidates(probabilities, kept, frames=12):
@@ -42,7 +37,7 @@ def test_no_confirmation_without_enough_confident_kept_neighbours():
     boxes, kept, poses = candidates(probabilities, kept)
     _, evidence = temporal_evidence(boxes, kept, poses, list(range(12)))
     assert [c for c in decide(evidence) if c.rule == TRACK_CONFIRMED] == []
-    loose = TemporalSettings(min_confirming=1)
+    loose = TemporalConfig(min_confirming=1)
     (call,) = [c for c in decide(evidence, loose) if c.rule == TRACK_CONFIRMED]
     assert call.frames == (8,)
 
@@ -54,7 +49,7 @@ def test_deciding_again_from_the_evidence_equals_deciding_afresh():
     _, evidence = temporal_evidence(boxes, kept, poses, list(range(12)))
     for window in (0.1, 0.2, 0.3, 0.5, 1.0):
         for needed in (1, 2, 3):
-            settings = TemporalSettings(window_s=window, min_confirming=needed)
+            settings = TemporalConfig(window_s=window, min_confirming=needed)
             expected = set()
             for t in range(12):
                 near = [u for u in range(12) if u != t and abs(u - t) * 0.1 <= window + 1e-9]

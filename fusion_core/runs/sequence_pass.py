@@ -1,0 +1,363 @@
+"""The sequence pass of a run over a sequence: tracks and the temporal rule, after every frame.
+
+A sequence's tracks depend on all its frames, so they come after the per-frame fusion (in
+workers, as for object frames), in one pass over the frames done:
+
+1. each frame's own decisions (:func:`~fusion_core.tracking.temporal.own_decisions`: what an
+   earlier pass added taken off, so that the pass is the same however often it runs) and its
+   ranking (every candidate with its fused probability) are read from the frame records;
+2. every candidate is tracked in the world frame (ego motion removed, through the sequence's ego
+   poses) and the temporal rule decides (:mod:`fusion_core.tracking.temporal`, the config's
+   ``temporal`` section): a dropped candidate confirmed by confident boxes of its track in
+   neighbouring frames becomes an object of rule ``track-confirmed``, its confirming frames in
+   its provenance; a kept object seen alone among frames without its track is a ``flicker``;
+3. the decisions are tracked (:class:`~fusion_core.tracking.TrackerConfig`) and every fused
+   object gets its track id;
+4. each frame whose record changed is written again (record, exports, completion marker), then
+   the sequence's KITTI tracking result file ``tracking/SSSS.txt`` and, last, ``tracks.json``
+   (:class:`SequenceTracks`): the tracks with their provenance, the ego path, each candidate's
+   temporal evidence (what the rule read, so that ``whatif`` decides it again exactly) and the
+   rule's calls. ``tracks.json`` is removed when a run starts fusing and written when the pass
+   ends: where it is, it describes the frames as they are.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Sequence
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from fusion_core.config import FusionConfig, TemporalConfig
+from fusion_core.errors import InputFileError
+from fusion_core.io_utils import atomic_write_text, read_json_object
+from fusion_core.kitti import KittiDataset, format_tracking_lines
+from fusion_core.model import Candidate, FusedObject, FusionResult, Provenance, Rule
+from fusion_core.runs.folder import RunFolder
+from fusion_core.settings import from_dict, to_dict
+from fusion_core.tracking import NO_TRACK, TrackerConfig, track_results, world_from_rect
+from fusion_core.tracking.temporal import (
+    FLICKER,
+    TRACK_CONFIRMED,
+    Neighbour,
+    TemporalCall,
+    TemporalEvidence,
+    decide,
+    kept_candidates,
+    own_decisions,
+    temporal_evidence,
+)
+
+FORMAT_VERSION = 1
+
+
+@dataclass(frozen=True, slots=True)
+class TrackSummary:
+    """One track of the decisions: its sequence ``frames`` (hits), the ``object_ids`` of its
+    objects there, the ``rules`` that made them, its ``missed`` frames (gaps and coasting),
+    the frames where its object is a ``flicker``, and ``world_xy`` (hits, 2) the objects'
+    centres on the ground, world frame (velo of the drive's frame 0: x forward, y left, m)."""
+
+    track_id: int
+    class_name: str
+    frames: tuple[int, ...]
+    object_ids: tuple[int, ...]
+    rules: tuple[str, ...]
+    missed: tuple[int, ...]
+    flickers: tuple[int, ...]
+    world_xy: np.ndarray
+
+
+@dataclass(frozen=True, slots=True)
+class CallRecord:
+    """One call of the temporal rule: ``rule`` (``track-confirmed`` or ``flicker``), the
+    sequence ``frame``, the object it made or names (``object_id``, ``track_id`` of the
+    decisions' tracks, None where none holds it) and the ``frames`` it rests on."""
+
+    rule: str
+    frame: int
+    object_id: int
+    track_id: int | None
+    frames: tuple[int, ...]
+
+
+@dataclass(frozen=True, slots=True)
+class SequenceTracks:
+    """``tracks.json`` of a sequence run: the frames tracked (sequence indices), the tracker
+    and temporal settings, the tracks, the ego path ``ego_xy`` ((T, 2), world frame), each
+    candidate's temporal evidence and the rule's calls."""
+
+    sequence: str
+    frames: tuple[int, ...]
+    tracker: TrackerConfig
+    temporal: TemporalConfig
+    tracks: tuple[TrackSummary, ...]
+    ego_xy: np.ndarray
+    evidence: tuple[TemporalEvidence, ...]
+    calls: tuple[CallRecord, ...]
+
+    def track_of(self, frame: int, object_id: int) -> int | None:
+        """The track of object ``object_id`` of sequence frame ``frame``, if any."""
+        for t in self.tracks:
+            for f, o in zip(t.frames, t.object_ids, strict=True):
+                if f == frame and o == object_id:
+                    return t.track_id
+        return None
+
+    def to_json(self) -> str:
+        data = {
+            "format_version": FORMAT_VERSION,
+            "sequence": self.sequence,
+            "frames": list(self.frames),
+            "tracker": to_dict(self.tracker),
+            "temporal": to_dict(self.temporal),
+            "ego_xy": np.round(self.ego_xy, 3).tolist(),
+            "tracks": [
+                {
+                    "track_id": t.track_id,
+                    "class_name": t.class_name,
+                    "frames": list(t.frames),
+                    "object_ids": list(t.object_ids),
+                    "rules": list(t.rules),
+                    "missed": list(t.missed),
+                    "flickers": list(t.flickers),
+                    "world_xy": np.round(t.world_xy, 3).tolist(),
+                }
+                for t in self.tracks
+            ],
+            "calls": [
+                {
+                    "rule": c.rule,
+                    "frame": c.frame,
+                    "object_id": c.object_id,
+                    "track_id": c.track_id,
+                    "frames": list(c.frames),
+                }
+                for c in self.calls
+            ],
+            "evidence": [_evidence_to_dict(e) for e in self.evidence],
+        }
+        return json.dumps(data, indent=1) + "\n"
+
+    @classmethod
+    def read(cls, path) -> SequenceTracks:
+        """The ``tracks.json`` at ``path``; :class:`InputFileError` naming what is wrong."""
+        data = read_json_object(path)
+        try:
+            if data.get("format_version") != FORMAT_VERSION:
+                raise ValueError(f"format_version {data.get('format_version')!r}")
+            return cls(
+                str(data["sequence"]),
+                tuple(int(f) for f in data["frames"]),
+                from_dict(TrackerConfig, data["tracker"], source=path),
+                from_dict(TemporalConfig, data["temporal"], source=path),
+                tuple(
+                    TrackSummary(
+                        int(t["track_id"]),
+                        str(t["class_name"]),
+                        tuple(int(f) for f in t["frames"]),
+                        tuple(int(o) for o in t["object_ids"]),
+                        tuple(str(r) for r in t["rules"]),
+                        tuple(int(f) for f in t["missed"]),
+                        tuple(int(f) for f in t["flickers"]),
+                        np.array(t["world_xy"], np.float64).reshape(-1, 2),
+                    )
+                    for t in data["tracks"]
+                ),
+                np.array(data["ego_xy"], np.float64).reshape(-1, 2),
+                tuple(_evidence_from_dict(e) for e in data["evidence"]),
+                tuple(
+                    CallRecord(
+                        str(c["rule"]),
+                        int(c["frame"]),
+                        int(c["object_id"]),
+                        None if c["track_id"] is None else int(c["track_id"]),
+                        tuple(int(f) for f in c["frames"]),
+                    )
+                    for c in data["calls"]
+                ),
+            )
+        except (AttributeError, KeyError, TypeError, ValueError) as exc:
+            raise InputFileError(path, f"not a tracks file ({type(exc).__name__}: {exc})") from None
+
+
+def read_tracks(folder: RunFolder) -> SequenceTracks | None:
+    """The run's ``tracks.json``; None where the run has none (object frames, a pass not
+    done)."""
+    path = folder.tracks_path
+    return SequenceTracks.read(path) if path.is_file() else None
+
+
+def _evidence_to_dict(e: TemporalEvidence) -> dict:
+    return {
+        "frame": e.frame,
+        "index": e.index,
+        "kept": e.kept,
+        "track_id": e.track_id,
+        "neighbours": [[n.offset_s, n.frame, n.probability, n.kept] for n in e.neighbours],
+        "frames_near": [[offset, f] for offset, f in e.frames_near],
+    }
+
+
+def _evidence_from_dict(d: dict) -> TemporalEvidence:
+    return TemporalEvidence(
+        int(d["frame"]),
+        int(d["index"]),
+        bool(d["kept"]),
+        int(d["track_id"]),
+        tuple(Neighbour(float(o), int(f), float(p), bool(k)) for o, f, p, k in d["neighbours"]),
+        tuple((float(o), int(f)) for o, f in d["frames_near"]),
+    )
+
+
+def track_run(
+    folder: RunFolder,
+    dataset: KittiDataset,
+    frame_ids: Sequence[str],
+    config: FusionConfig,
+    tracker: TrackerConfig | None = None,
+) -> SequenceTracks:
+    """The sequence pass (module docstring) over ``frame_ids`` (done frames of ``dataset``'s
+    sequence, increasing) of the run in ``folder``, fused under ``config``."""
+    tracker = tracker or TrackerConfig()
+    records = [folder.read_record(f) for f in frame_ids]
+    indices = [dataset.frame_index(f) for f in frame_ids]
+    poses = world_from_rect(dataset, frame_ids)
+    own = [own_decisions(r.result) for r in records]
+    candidates, kept = kept_candidates(own)
+    _, evidence = temporal_evidence(candidates, kept, poses, indices, tracker)
+    calls = decide(evidence, config.temporal)
+    confirmed = [c for c in calls if c.rule == TRACK_CONFIRMED]
+    results = [
+        _with_confirmed(r, [c for c in confirmed if c.evidence.frame == i])
+        for r, i in zip(own, indices, strict=True)
+    ]
+    tracks = track_results(results, poses, tracker, indices)
+    results = [
+        replace(r, objects=tuple(_with_track(o, t) for o, t in zip(r.objects, ids, strict=True)))
+        for r, ids in zip(results, tracks.ids, strict=True)
+    ]
+    for record, result in zip(records, results, strict=True):
+        if replace(record, result=result).to_json() != record.to_json():
+            folder.write_fusion(result, record.lidar, record.decision_inputs, record.sequence)
+    by_frame = dict(zip(indices, results, strict=True))
+    summary = SequenceTracks(
+        dataset.sequence,
+        tuple(indices),
+        tracker,
+        config.temporal,
+        _summaries(tracks, by_frame, poses, calls, own, indices),
+        _ego_xy(dataset, indices),
+        evidence,
+        tuple(_call_record(c, by_frame, own[indices.index(c.evidence.frame)]) for c in calls),
+    )
+    boxes = [r.boxes() for r in results]
+    atomic_write_text(
+        folder.tracking_path(dataset.sequence),
+        format_tracking_lines(tracks.tracked_boxes(boxes), with_score=True),
+    )
+    atomic_write_text(folder.tracks_path, summary.to_json())
+    return summary
+
+
+def _with_confirmed(result: FusionResult, calls: Sequence[TemporalCall]) -> FusionResult:
+    """The frame's own decisions and, after them, an object for each candidate the rule keeps."""
+    next_id = max((o.object_id for o in result.objects), default=-1) + 1
+    added = []
+    for k, call in enumerate(calls):
+        candidate = result.ranked[call.evidence.index]
+        frames = ", ".join(str(f) for f in call.frames)
+        why = "; ".join(d.reason for d in _dropped_of(result, candidate))
+        provenance = Provenance(
+            Rule.TRACK_CONFIRMED,
+            candidate.probability,
+            camera_index=candidate.camera_index,
+            camera_score=_score(result, "camera", candidate.camera_index),
+            camera_class=_class(result, candidate.camera_index),
+            lidar_index=candidate.lidar_index,
+            lidar_score=_score(result, "lidar", candidate.lidar_index),
+            detail=f"dropped by its frame ({why or 'not kept'}); confirmed by the confident "
+            f"boxes of its track in frames {frames}",
+            confirming_frames=call.frames,
+        )
+        added.append(FusedObject(next_id + k, candidate.box, provenance))
+    return replace(result, objects=result.objects + tuple(added))
+
+
+def _dropped_of(result: FusionResult, candidate) -> list[Candidate]:
+    return [
+        d
+        for d in result.dropped
+        if (d.stream == "camera" and d.index == candidate.camera_index)
+        or (d.stream == "lidar" and d.index == candidate.lidar_index)
+    ]
+
+
+def _score(result: FusionResult, stream: str, index: int | None) -> float | None:
+    found = [d.score for d in result.dropped if d.stream == stream and d.index == index]
+    return found[0] if index is not None and found else None
+
+
+def _class(result: FusionResult, index: int | None) -> str | None:
+    found = [d.class_name for d in result.dropped if d.stream == "camera" and d.index == index]
+    return found[0] if index is not None and found else None
+
+
+def _with_track(obj: FusedObject, track_id: int) -> FusedObject:
+    return replace(obj, track_id=None if track_id == NO_TRACK else int(track_id))
+
+
+def _summaries(tracks, by_frame, poses, calls, own, indices) -> tuple[TrackSummary, ...]:
+    flickers = {
+        (c.evidence.frame, own[indices.index(c.evidence.frame)].ranked[c.evidence.index].object_id)
+        for c in calls
+        if c.rule == FLICKER
+    }
+    summaries = []
+    for t in tracks.tracks:
+        objects = [by_frame[f].objects[i] for f, i in zip(t.frames, t.indices, strict=True)]
+        centres = np.array(
+            [
+                poses[indices.index(f)] @ np.append(o.box.center[0], 1.0)
+                for f, o in zip(t.frames, objects, strict=True)
+            ]
+        )
+        summaries.append(
+            TrackSummary(
+                t.track_id,
+                t.class_name,
+                t.frames,
+                tuple(o.object_id for o in objects),
+                t.rules,
+                t.missed,
+                tuple(
+                    f
+                    for f, o in zip(t.frames, objects, strict=True)
+                    if (f, o.object_id) in flickers
+                ),
+                centres[:, :2].reshape(-1, 2),
+            )
+        )
+    return tuple(summaries)
+
+
+def _call_record(call: TemporalCall, by_frame, own: FusionResult) -> CallRecord:
+    frame = call.evidence.frame
+    if call.rule == TRACK_CONFIRMED:
+        (obj,) = [
+            o
+            for o in by_frame[frame].objects
+            if o.provenance.rule is Rule.TRACK_CONFIRMED
+            and o.provenance.confirming_frames == call.frames
+            and o.box is own.ranked[call.evidence.index].box
+        ]
+    else:
+        object_id = own.ranked[call.evidence.index].object_id
+        (obj,) = [o for o in by_frame[frame].objects if o.object_id == object_id]
+    return CallRecord(call.rule, frame, obj.object_id, obj.track_id, call.frames)
+
+
+def _ego_xy(dataset: KittiDataset, indices: Sequence[int]) -> np.ndarray:
+    poses = dataset.ego_poses()
+    return np.array([poses.pose(i)[:2, 3] for i in indices], np.float64).reshape(-1, 2)
