@@ -3,7 +3,8 @@
 Decides a finished run's frames again under every setting of a grid, from what its frame records
 keep (no detector runs, nor the lifting or the refinement): ``--sweep KEY=a:b:step`` or
 ``KEY=v1,v2,...``, over the matching distance, the score rule, the rescue and override switches
-and thresholds, the occlusion thresholds and the override overlap; several sweeps make a grid.
+and thresholds, the occlusion thresholds and the override overlap, and on a sequence run the
+temporal rule's window, confirming count and confident probability; several sweeps make a grid.
 Prints the paper's F1 per setting, criterion and class and the best setting of each; writes
 ``whatif.json`` (every setting's ``--set`` values and P, R, F1, mIoU, TP, FP, FN) and a heat map
 PNG per pair of swept keys (a curve PNG per key when one is swept) into ``--out`` (default
@@ -21,11 +22,10 @@ from fusion_core.cli.backend import add_backend_arguments, backend_of
 from fusion_core.cli.eval import class_list
 from fusion_core.evaluation.evaluate import evaluation_frame_ids, resolve_labels_dir
 from fusion_core.evaluation.rules import EVALUATED_CLASSES
-from fusion_core.fusion.recorded import REDECIDABLE_KEYS
 from fusion_core.runs import RunFolder
 from fusion_core.runs.folder import FUSED
 from fusion_core.whatif.plots import heat_map_name, plot_heat_map, plot_surface
-from fusion_core.whatif.sweep import Sweep, WhatIf, what_if
+from fusion_core.whatif.sweep import SWEEPABLE_KEYS, Sweep, WhatIf, what_if
 
 
 def register(subparsers) -> None:
@@ -41,8 +41,7 @@ def register(subparsers) -> None:
         action="append",
         required=True,
         metavar="KEY=SPEC",
-        help="a:b:step or v1,v2,...; repeatable (a grid). KEY one of: "
-        + ", ".join(REDECIDABLE_KEYS),
+        help="a:b:step or v1,v2,...; repeatable (a grid). KEY one of: " + ", ".join(SWEEPABLE_KEYS),
     )
     parser.add_argument("--split", metavar="FILE", help="ImageSets file of the frames")
     parser.add_argument(

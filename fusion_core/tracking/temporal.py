@@ -29,6 +29,13 @@ from fusion_core.tracking.tracker import TrackSet, track
 
 TRACK_CONFIRMED = Rule.TRACK_CONFIRMED.value
 FLICKER = "flicker"
+#: the config keys of the temporal rule, decided again from the recorded evidence
+TEMPORAL_KEYS = (
+    "temporal.enabled",
+    "temporal.window_s",
+    "temporal.min_confirming",
+    "temporal.confident_probability",
+)
 #: how far each candidate's evidence reaches: a sweep of ``window_s`` up to it is exact
 RECORDED_WINDOW_S = TEMPORAL_MAX_WINDOW_S
 #: offsets are multiples of the frame period: a window of 0.3 s holds the frames 0.3 s away

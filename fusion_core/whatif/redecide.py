@@ -69,26 +69,31 @@ class RecordedRun:
             )
         return RecordedFusion(frame, record.decision_inputs, masks, record.lidar, self.config)
 
-    def decide(self, frame_id: str, configs: Sequence[FusionConfig]) -> list[FusionResult]:
-        """The frame's fusion under each config (each checked to be decidable again)."""
+    def decide(
+        self, frame_id: str, configs: Sequence[FusionConfig], with_ranking: bool = False
+    ) -> list[FusionResult]:
+        """The frame's fusion under each config (each checked to be decidable again), with the
+        ranking of every candidate only ``with_ranking``."""
         for config in configs:
             if config not in self._checked:
                 check_redecidable(self.config, config)
                 self._checked.add(config)
         fusion = self.frame(frame_id)
-        return [decide(fusion.with_config(config), with_ranking=False) for config in configs]
+        return [decide(fusion.with_config(c), with_ranking=with_ranking) for c in configs]
 
 
 @dataclass(frozen=True, slots=True)
 class WhatIfPlan:
     """Deciding frames of the run at ``run_root`` (of the dataset at ``dataset_root``) again
     under ``configs`` and pairing each result with the frame's labels in ``labels_dir``
-    (a :class:`~fusion_core.runs.pool.FramePlan`)."""
+    (a :class:`~fusion_core.runs.pool.FramePlan`); ``with_ranking``: the results themselves,
+    ranked, instead (for the temporal rule, :mod:`.temporal`)."""
 
     run_root: Path
     labels_dir: Path
     dataset_root: Path
     configs: tuple[FusionConfig, ...]
+    with_ranking: bool = False
 
     def start(self) -> WhatIfTask:
         return WhatIfTask(self)
@@ -103,8 +108,11 @@ class WhatIfTask:
         dataset = KittiDataset(plan.dataset_root, sequence=folder.sequence())
         self.run = RecordedRun(folder, dataset)
 
-    def __call__(self, frame_id: str) -> list[FrameOverlaps]:
-        """The frame's overlaps with its labels under each config, in order."""
+    def __call__(self, frame_id: str) -> list[FrameOverlaps] | list[FusionResult]:
+        """The frame's overlaps with its labels under each config, in order (its ranked results
+        ``with_ranking``)."""
+        if self.plan.with_ranking:
+            return self.run.decide(frame_id, self.plan.configs, with_ranking=True)
         labels = read_label(self.plan.labels_dir / f"{frame_id}.txt")
         results = self.run.decide(frame_id, self.plan.configs)
         return [frame_overlaps(frame_id, labels, result.boxes()) for result in results]

@@ -1,7 +1,8 @@
 """A grid of settings and the paper's metrics of a run decided again under each.
 
 A sweep is ``KEY=SPEC`` (``a:b:step``, both ends included, or ``v1,v2,...``) over one of
-:data:`~fusion_core.fusion.recorded.REDECIDABLE_KEYS`; several sweeps make the grid of their
+:data:`SWEEPABLE_KEYS` (a frame's decision keys; the temporal rule's, on a sequence run with its
+tracks, :mod:`.temporal`); several sweeps make the grid of their
 product. Each setting's config is the run's with ``--set KEY=VALUE`` applied
 (:func:`~fusion_core.config.with_settings`), so ``fusion-review run --set`` with a setting's
 :attr:`Setting.sets` makes the run it stands for.
@@ -28,7 +29,13 @@ from fusion_core.fusion.recorded import REDECIDABLE_KEYS
 from fusion_core.io_utils import atomic_write_text
 from fusion_core.runs import RunFolder, map_frames
 from fusion_core.runs.backend import LOCAL, Backend
+from fusion_core.runs.sequence_pass import read_tracks
+from fusion_core.tracking.temporal import TEMPORAL_KEYS
 from fusion_core.whatif.redecide import WhatIfPlan, run_config, run_dataset
+from fusion_core.whatif.temporal import temporal_frames
+
+#: what a sweep may vary: the keys a frame is decided again under, and the temporal rule's
+SWEEPABLE_KEYS = REDECIDABLE_KEYS + TEMPORAL_KEYS
 
 #: a range sweep with more values than this is a typo (a step of 0.001 for 0.05)
 MAX_VALUES = 1000
@@ -48,11 +55,11 @@ class Sweep:
         key, equals, spec = (part.strip() for part in text.partition("="))
         if not (equals and key and spec):
             raise ConfigError(f"--sweep {text!r}: expected KEY=a:b:step or KEY=v1,v2,...")
-        if key not in REDECIDABLE_KEYS:
+        if key not in SWEEPABLE_KEYS:
             raise ConfigError(
                 f"--sweep {key}: cannot be decided again from a run's records (it changes the "
                 "lifting, the override boxes or the refinement: rerun `fusion-review run`); "
-                f"what can be swept: {', '.join(REDECIDABLE_KEYS)}"
+                f"what can be swept: {', '.join(SWEEPABLE_KEYS)}"
             )
         if ":" in spec:
             return cls(key, _range_texts(text, spec))
@@ -204,7 +211,19 @@ def frames_by_setting(
     workers: int = 1,
     backend: Backend = LOCAL,
 ) -> Iterator[list[FrameOverlaps]]:
-    """Per frame, its overlaps with the labels under each setting."""
+    """Per frame, its overlaps with the labels under each setting (the temporal rule applied
+    where the run is a sequence run with its tracks)."""
+    tracks = read_tracks(folder)
+    if tracks is not None:
+        configs = [s.config for s in settings]
+        yield from temporal_frames(folder, labels_dir, configs, frame_ids, tracks, workers, backend)
+        return
+    temporal = sorted({k for s in settings for k in s.values if k in TEMPORAL_KEYS})
+    if temporal:
+        raise ConfigError(
+            f"--sweep {', '.join(temporal)}: the temporal rule needs a run over a sequence with "
+            f"its tracks ({folder.tracks_path} is absent)"
+        )
     plan = WhatIfPlan(
         backend.shared_path(folder.root),
         backend.shared_path(labels_dir),

@@ -1,0 +1,160 @@
+"""A run over a sequence ends with its sequence pass: tracks, ``track-confirmed`` objects with
+their confirming frames, track ids in the records and the tracking result file, ``tracks.json``;
+the pass is the same however often it runs, and the what-if decides the temporal rule as a run
+with the same settings does.
+
+The run: tracking 0001 frames 31–50, PointRCNN's boxes (pointrcnn.toml, calibrated scores) and
+no camera detections (the camera is not the point: every box is LiDAR-only, rescued or dropped
+by its calibrated score)."""
+
+from __future__ import annotations
+
+import shutil
+from pathlib import Path
+
+import pytest
+
+from fusion_core.cli import main
+from fusion_core.config import PAPER_CONFIG, with_settings
+from fusion_core.evaluation.overlaps import frame_overlaps
+from fusion_core.evaluation.paper_metrics import paper_metrics
+from fusion_core.kitti import read_label, read_tracking_file, write_label
+from fusion_core.model import Detections2D, Rule
+from fusion_core.runs import RunFolder
+from fusion_core.runs.sequence_pass import read_tracks, track_run
+from fusion_core.sources.coco_json import detections_path, write_detections
+from fusion_core.whatif.redecide import run_config
+from fusion_core.whatif.sweep import Sweep, what_if
+
+POINTRCNN_CONFIG = PAPER_CONFIG.parent / "pointrcnn.toml"
+
+
+@pytest.fixture(scope="module")
+def inputs(tracking_dataset, tmp_path_factory) -> dict[str, Path]:
+    """Empty camera detections of every frame, and each frame's labels as a label_2 file."""
+    root = tmp_path_factory.mktemp("sequence_inputs")
+    for frame_id in tracking_dataset.frame_ids:
+        frame = tracking_dataset.frame(frame_id)
+        empty = Detections2D.empty(frame.image_shape)
+        write_detections(
+            detections_path(root / "camera", frame_id), empty, frame.image_shape, frame_id
+        )
+        write_label(root / "labels" / f"{frame_id}.txt", tracking_dataset.labels(frame_id))
+    return {"camera": root / "camera", "labels": root / "labels"}
+
+
+def run_sequence(dataset, inputs, out: Path, *settings: str) -> Path:
+    pointrcnn = dataset.root / "detections" / "pointrcnn"
+    sets = [arg for s in settings for arg in ("--set", s)]
+    args = ["run", str(dataset.root), "--frames", "31-50", "--camera", f"file2d:{inputs['camera']}"]
+    args += ["--lidar", f"file3d:tracking={pointrcnn}", "--config", str(POINTRCNN_CONFIG)]
+    assert main([*args, *sets, "--out", str(out)]) == 0
+    return out
+
+
+@pytest.fixture(scope="module")
+def sequence_run(tracking_dataset, inputs, tmp_path_factory) -> Path:
+    return run_sequence(tracking_dataset, inputs, tmp_path_factory.mktemp("run") / "run")
+
+
+def test_confirmed_objects_are_dropped_candidates_with_their_confirming_frames(sequence_run):
+    folder = RunFolder(sequence_run)
+    tracks = read_tracks(folder)
+    confirmed = 0
+    for frame_id in folder.frame_ids():
+        result = folder.read_record(frame_id).result
+        dropped = [r.box for r in result.ranked if r.object_id is None]
+        for obj in result.objects:
+            if obj.provenance.rule is not Rule.TRACK_CONFIRMED:
+                assert not obj.provenance.confirming_frames
+                continue
+            confirmed += 1
+            frames = obj.provenance.confirming_frames
+            assert len(frames) >= 2 and all(0 < abs(f - int(frame_id)) <= 3 for f in frames)
+            assert any(
+                box is obj.box or (box.location == obj.box.location).all() for box in dropped
+            )
+            assert obj.box.score[0] < 0.5 or obj.provenance.lidar_index is not None
+        # the fused export is the record's decisions, track-confirmed ones included
+        assert len(folder.exported_boxes(frame_id, "fused")) == len(result.objects)
+    calls = [c for c in tracks.calls if c.rule == "track-confirmed"]
+    assert confirmed == len(calls) > 0
+
+
+def test_every_tracked_object_is_in_the_tracking_result_file(sequence_run):
+    folder = RunFolder(sequence_run)
+    lines = read_tracking_file(folder.tracking_path("0001"))
+    tracks = read_tracks(folder)
+    held = []
+    for frame_id in folder.frame_ids():
+        for obj in folder.read_record(frame_id).result.objects:
+            assert obj.track_id == tracks.track_of(int(frame_id), obj.object_id)
+            if obj.track_id is not None:
+                held.append((int(frame_id), obj.track_id))
+    assert sorted(held) == sorted(
+        zip(lines.frame_index.tolist(), lines.track_id.tolist(), strict=True)
+    )
+    assert len({t for _, t in held}) == len(tracks.tracks) >= 10
+    assert tracks.ego_xy.shape == (20, 2) and tracks.ego_xy[-1, 0] > 5  # the car drives forward
+
+
+def test_the_pass_is_the_same_however_often_it_runs(sequence_run, tracking_dataset, tmp_path):
+    copy = Path(shutil.copytree(sequence_run, tmp_path / "run"))
+    folder = RunFolder(copy)
+    frames = folder.frame_ids()
+    before = {f: folder.record_path(f).read_text() for f in frames}
+    config = run_config(folder)
+    off = with_settings(config, ["temporal.enabled=false"])
+    track_run(folder, tracking_dataset, frames, off)
+    rules = {o.provenance.rule for f in frames for o in folder.read_record(f).result.objects}
+    assert Rule.TRACK_CONFIRMED not in rules
+    track_run(folder, tracking_dataset, frames, config)
+    assert {f: folder.record_path(f).read_text() for f in frames} == before
+    assert all(folder.frame_done(f) for f in frames)
+    # a rerun of `run` finds every frame done and leaves the records as they are
+    assert main(["run", str(tracking_dataset.root), "--frames", "31-50", *_setup(copy)]) == 0
+    assert {f: folder.record_path(f).read_text() for f in frames} == before
+
+
+def _setup(run: Path) -> list[str]:
+    manifest = RunFolder(run).manifest()
+    return [
+        "--camera",
+        manifest["camera"],
+        "--lidar",
+        manifest["lidar"],
+        "--config",
+        str(POINTRCNN_CONFIG),
+        "--out",
+        str(run),
+    ]
+
+
+@pytest.mark.parametrize(
+    "setting",
+    ["temporal.min_confirming=1", "decisions.rescue_min_score=0.3"],
+    ids=["temporal key", "fusion key"],
+)
+def test_whatif_equals_a_run_with_the_same_settings(
+    sequence_run, tracking_dataset, inputs, tmp_path, setting
+):
+    key, value = setting.split("=")
+    own = str(
+        getattr(
+            getattr(run_config(RunFolder(sequence_run)), *key.split(".")[:1]), key.split(".")[1]
+        )
+    )
+    sweeps = [Sweep.parse(f"{key}={value},{own.lower()}")]
+    frames = RunFolder(sequence_run).frame_ids()
+    swept = what_if(RunFolder(sequence_run), inputs["labels"], sweeps, frames, classes=["Car"])
+    real = RunFolder(run_sequence(tracking_dataset, inputs, tmp_path / "real", setting))
+    labels = inputs["labels"]  # as the what-if reads them
+    metrics = paper_metrics(
+        [
+            frame_overlaps(f, read_label(labels / f"{f}.txt"), real.exported_boxes(f, "fused"))
+            for f in frames
+        ],
+        classes=["Car"],
+    )
+    assert swept.metrics[0].to_json() == metrics.to_json()
+    assert swept.metrics[0].to_json() != swept.metrics[1].to_json()  # the setting matters here
