@@ -61,10 +61,13 @@ from fusion_core.report.plots import (
     plot_score_histograms,
 )
 from fusion_core.report.reviews import ReviewProgress, run_has_reviews
+from fusion_core.report.sequence_page import sequence_page
 from fusion_core.runs import FrameFailure, RunFolder, map_frames
 from fusion_core.runs.backend import LOCAL, Backend
 from fusion_core.runs.folder import RANKED, remove_temp_files
 from fusion_core.runs.progress import progress_bar
+from fusion_core.runs.sequence_pass import SequenceTracks, read_tracks
+from fusion_core.tracking.temporal import FLICKER
 from fusion_core.whatif.margins import Call, review_queue
 from fusion_core.whatif.plots import plot_surface
 from fusion_core.whatif.redecide import run_config
@@ -252,8 +255,12 @@ def _write_report(
     entries = totals.gallery_entries()
     counts = {kind.value: totals.kinds[kind] for kind in Kind if totals.kinds[kind]}
     atomic_write_text(out / layout.GALLERY, gallery_page(entries, sum(counts.values()), counts))
+    tracks = read_tracks(run)
+    if tracks is not None:
+        atomic_write_text(out / layout.SEQUENCE, sequence_page(tracks, frame_ids))
     index = out / layout.INDEX
-    atomic_write_text(index, _index(setup, run, totals, comparison, counts, chosen, surface))
+    text_of_index = _index(setup, run, totals, comparison, counts, chosen, surface, tracks)
+    atomic_write_text(index, text_of_index)
     return Report(index, tuple(totals.failed))
 
 
@@ -452,6 +459,7 @@ def _index(
     counts: dict[str, int],
     criterion: Criterion,
     surface: list[str],
+    tracks: SequenceTracks | None = None,
 ) -> str:
     """The index page: setup, the compare tables, rule and finding counts, the closest calls,
     plots, the what-if surface, frames."""
@@ -478,6 +486,14 @@ def _index(
         "<p>Folders are given relative to this report's folder.</p>",
         table(["setting", "value"], setup_rows),
     ]
+    if tracks is not None:
+        flickers = sum(c.rule == FLICKER for c in tracks.calls)
+        body += [
+            "<h2>Tracks</h2>",
+            f"<p>{len(tracks.tracks)} tracks over the sequence, {flickers} flicker findings: "
+            f"{link(layout.SEQUENCE, 'the sequence page').markup} (timeline, trajectories, "
+            "each track's provenance).</p>",
+        ]
     if totals.review is not None:
         body += _review_progress(totals.review, len(totals.frames))
     if totals.review is None:
@@ -555,9 +571,7 @@ def _index(
                 [(link(layout.frame_page(f.frame_id), f.frame_id), f.message) for f in failed],
             ),
         ]
-    return page(
-        "Fusion review report",
-        "\n".join(body),
-        layout.STYLESHEET,
-        [link(layout.GALLERY, "gallery")],
-    )
+    nav = [link(layout.GALLERY, "gallery")]
+    if tracks is not None:
+        nav.append(link(layout.SEQUENCE, "sequence"))
+    return page("Fusion review report", "\n".join(body), layout.STYLESHEET, nav)

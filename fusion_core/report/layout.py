@@ -1,8 +1,9 @@
 """Where each file of a report lives, relative to the report folder.
 
-``index.html``, ``gallery.html``, ``report.css``, ``summary.json`` (the compare JSON),
-``plots/*.png``, ``frames/NNNNNN.html`` (a page per frame) with ``frames/NNNNNN.json`` (what
-was rendered, for resuming), ``images/NNNNNN/{camera,bev,scene3d}.jpg`` (the frame's views) and
+``index.html``, ``gallery.html``, ``sequence.html`` (a sequence run's tracks), ``report.css``,
+``summary.json`` (the compare JSON), ``plots/*.png``, ``frames/NNNNNN.html`` (a page per
+frame) with ``frames/NNNNNN.json`` (what was rendered, for resuming),
+``images/NNNNNN/{camera,bev,scene3d}.jpg`` (the frame's views) and
 ``images/NNNNNN/finding-K-{camera,bev,scene3d}.jpg`` (crops around its K-th finding), and
 ``report.lock`` while a report writes the folder.
 """
@@ -14,6 +15,8 @@ VIEW_TITLES = {"camera": "camera", "bev": "bird's-eye", "scene3d": "3D"}
 STYLESHEET = "report.css"
 INDEX = "index.html"
 GALLERY = "gallery.html"
+#: a sequence run's tracks: timeline, trajectories, provenance (:mod:`.sequence_page`)
+SEQUENCE = "sequence.html"
 SUMMARY = "summary.json"
 LOCK = "report.lock"
 

@@ -120,8 +120,10 @@ def _closest(call: Call) -> str | None:
 def objects_table(result: FusionResult, calls: Sequence[Call] = ()) -> str:
     """The fused objects with their provenance and closest decision margin."""
     margins = {c.object_id: _closest(c) for c in calls if c.object_id is not None}
+    tracked = any(o.track_id is not None for o in result.objects)
     header = [
         "id",
+        *(["track"] if tracked else []),
         "class",
         "rule",
         "score",
@@ -146,9 +148,11 @@ def objects_table(result: FusionResult, calls: Sequence[Call] = ()) -> str:
                 else f"skipped: {r.reason}"
             )
         anchor = Raw(f'<span id="object-{obj.object_id}">{obj.object_id}</span>')
+        track = () if not tracked else (_track_cell(obj.track_id),)
         rows.append(
             (
                 anchor,
+                *track,
                 obj.class_name,
                 p.rule.value,
                 obj.score,
@@ -162,6 +166,13 @@ def objects_table(result: FusionResult, calls: Sequence[Call] = ()) -> str:
             )
         )
     return table(header, rows)
+
+
+def _track_cell(track_id: int | None) -> Raw | None:
+    """A link to the object's track on the sequence page (from ``frames/``)."""
+    if track_id is None:
+        return None
+    return link(f"{layout.from_frame_page(layout.SEQUENCE)}#track-{track_id}", track_id)
 
 
 def finding_card(
@@ -224,20 +235,21 @@ def gallery_page(
 
 def legend() -> str:
     swatches = " ".join(
-        f'<span class="swatch" style="background:{_hex(c)}"></span>{text(name)}'
+        f'<span class="swatch" style="background:{hex_colour(c)}"></span>{text(name)}'
         for name, c in CLASS_COLOURS.items()
         if name != "DontCare"
     )
     return (
         f"<p>Boxes: fused thick solid and LiDAR proposals dashed, both in the class colour "
         f"({swatches}); ground truth thin solid "
-        f'<span class="swatch" style="background:{_hex(GROUND_TRUTH_COLOUR)}"></span>. '
+        f'<span class="swatch" style="background:{hex_colour(GROUND_TRUTH_COLOUR)}"></span>. '
         "Camera-view points are coloured by depth (near red, far blue); bird's-eye points "
         "inside a fused box take that object's cluster colour, and a white line joins each "
         "lifted camera centre (dot) to the LiDAR box it matched, labelled with the distance.</p>"
     )
 
 
-def _hex(bgr: Colour) -> str:
+def hex_colour(bgr: Colour) -> str:
+    """A BGR colour as CSS ``#rrggbb``."""
     b, g, r = bgr
     return f"#{r:02x}{g:02x}{b:02x}"

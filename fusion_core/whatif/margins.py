@@ -214,6 +214,8 @@ class _Margins:
             self.occluders = recorded.occluders(self.matches)
 
     def of_object(self, provenance) -> tuple[Margin, ...]:
+        if provenance.rule == Rule.TRACK_CONFIRMED:
+            return ()  # its frame's call is its dropped candidate's; the rest is its track's
         if provenance.rule == Rule.MATCHED:
             return (self._distance(provenance.match_distance_m),)
         if provenance.rule == Rule.RESCUED:

@@ -20,6 +20,10 @@ from fusion_core.evaluation.overlaps import frame_overlaps
 from fusion_core.evaluation.paper_metrics import paper_metrics
 from fusion_core.kitti import read_label, read_tracking_file, write_label
 from fusion_core.model import Detections2D, Rule
+from fusion_core.render.style import RULE_COLOURS
+from fusion_core.report import build_report
+from fusion_core.report.pages import hex_colour, objects_table
+from fusion_core.report.sequence_page import sequence_page
 from fusion_core.runs import RunFolder
 from fusion_core.runs.sequence_pass import read_tracks, track_run
 from fusion_core.sources.coco_json import detections_path, write_detections
@@ -158,3 +162,41 @@ def test_whatif_equals_a_run_with_the_same_settings(
     )
     assert swept.metrics[0].to_json() == metrics.to_json()
     assert swept.metrics[0].to_json() != swept.metrics[1].to_json()  # the setting matters here
+
+
+def test_the_sequence_page_draws_every_track_and_frame_pages_link_to_them(sequence_run):
+    folder = RunFolder(sequence_run)
+    tracks = read_tracks(folder)
+    frames = folder.frame_ids()
+    text = sequence_page(tracks, frames)
+    timeline = text[text.index('<svg class="timeline"') : text.index("</svg>")]
+    hits = sum(len(t.frames) for t in tracks.tracks)
+    assert timeline.count("<rect") >= hits + sum(len(t.flickers) for t in tracks.tracks)
+    confirmed = hex_colour(RULE_COLOURS[Rule.TRACK_CONFIRMED])
+    assert timeline.count(f'fill="{confirmed}"') == sum(
+        t.rules.count("track-confirmed") for t in tracks.tracks
+    )
+    assert all(f'id="track-{t.track_id}"' in text for t in tracks.tracks)
+    assert 'class="trajectories"' in text and "ego, frame 31" in text
+    for frame_id in frames:
+        result = folder.read_record(frame_id).result
+        table = objects_table(result)
+        for obj in result.objects:
+            if obj.track_id is not None:
+                assert f'href="../sequence.html#track-{obj.track_id}"' in table
+                # the sequence page links back to the object on its frame page
+                assert f'href="frames/{frame_id}.html#object-{obj.object_id}"' in text
+
+
+def test_the_report_of_a_sequence_run_has_its_sequence_page(sequence_run, tmp_path):
+    """Three of the frames, the run's tracks.json: the index and the frame pages link to it."""
+    copy = tmp_path / "run"
+    shutil.copytree(sequence_run, copy)
+    for record in sorted((copy / "frames").glob("*.json"))[3:]:
+        record.unlink()
+    out = tmp_path / "report"
+    build_report(RunFolder(copy).manifest()["dataset"], copy, out, scene3d=False, progress=False)
+    assert 'href="sequence.html"' in (out / "index.html").read_text()
+    page_text = (out / "sequence.html").read_text()
+    assert 'href="frames/000031.html#object-0"' in page_text
+    assert "../sequence.html#track-" in (out / "frames" / "000031.html").read_text()

@@ -1,0 +1,265 @@
+"""The report's sequence page (``sequence.html``) of a run over a sequence, from its
+``tracks.json`` (:class:`~fusion_core.runs.sequence_pass.SequenceTracks`):
+
+- a timeline: a row per track, a cell per frame of its life, filled in the colour of the rule
+  that made its object there, a gap (a missed frame) outlined, a flicker marked;
+- a bird's-eye plot of the world frame (velo of the drive's frame 0: x forward, y left): the ego
+  path and every track's trajectory, its objects as dots in their rule's colour;
+- per track, its provenance: frames, hits and misses, the rule of each frame (and what confirmed
+  a ``track-confirmed`` object), its flickers, each frame linked to its object.
+
+Both figures are inline SVG, so the page needs no image files.
+"""
+
+from __future__ import annotations
+
+import html
+from collections import Counter
+from collections.abc import Sequence
+
+import numpy as np
+
+from fusion_core.model import Rule
+from fusion_core.render.style import RULE_COLOURS, class_colour
+from fusion_core.report import layout
+from fusion_core.report.html import Raw, link, page, table, text
+from fusion_core.report.pages import hex_colour as _hex
+from fusion_core.runs.sequence_pass import SequenceTracks, TrackSummary
+from fusion_core.tracking.temporal import FLICKER, TRACK_CONFIRMED
+
+GAP_COLOUR = "#9a9a9a"
+FLICKER_COLOUR = "#d62728"
+EGO_COLOUR = "#222222"
+
+
+def sequence_page(tracks: SequenceTracks, frame_ids: Sequence[str]) -> str:
+    """The page; ``frame_ids``: the frames the report has pages for (their links)."""
+    pages = {int(f): f for f in frame_ids}
+    confirmed = sum(c.rule == TRACK_CONFIRMED for c in tracks.calls)
+    flickers = [c for c in tracks.calls if c.rule == FLICKER]
+    t = tracks.temporal
+    rule = (
+        f"window {t.window_s:g} s, at least {t.min_confirming} confirming kept boxes of fused "
+        f"probability ≥ {t.confident_probability:g}"
+        if t.enabled
+        else "off"
+    )
+    body = [
+        f"<p>Sequence {text(tracks.sequence)}, frames {tracks.frames[0]}–{tracks.frames[-1]}: "
+        f"{len(tracks.tracks)} tracks, {confirmed} objects kept by "
+        f"<code>{TRACK_CONFIRMED}</code>, {len(flickers)} <code>{FLICKER}</code> findings. "
+        f"Temporal rule: {text(rule)}.</p>",
+        _rule_legend(),
+        "<h2>Timeline</h2>",
+        "<p>A row per track, a cell per frame: filled in the colour of the rule that made the "
+        "track's object there, outlined grey where the track had no object (a gap), ringed red "
+        "where its object flickers (seen in this frame alone among frames without it). Click a "
+        "row's name for its provenance, a cell for the frame.</p>",
+        timeline_svg(tracks, pages),
+        "<h2>Trajectories, bird's-eye, world frame</h2>",
+        "<p>The world frame is the LiDAR frame of the drive's first frame (x forward, y left, "
+        "metres), the ego motion removed: the ego path in black (a dot per frame, the first "
+        "ringed), each track's objects as dots in their rule's colour on a line in its class "
+        "colour.</p>",
+        trajectory_svg(tracks),
+        "<h2>Flicker findings</h2>",
+        table(
+            ["frame", "object", "track", "frames without the track"],
+            [
+                (
+                    _frame_link(pages, c.frame, c.object_id),
+                    c.object_id,
+                    _track_link(c.track_id),
+                    ", ".join(str(f) for f in c.frames),
+                )
+                for c in flickers
+            ],
+        ),
+        "<h2>Tracks</h2>",
+        *(_provenance(tr, pages, tracks) for tr in tracks.tracks),
+    ]
+    return page(
+        f"Sequence {tracks.sequence}",
+        "\n".join(body),
+        layout.STYLESHEET,
+        [link(layout.INDEX, "index"), link(layout.GALLERY, "gallery")],
+    )
+
+
+def _rule_legend() -> str:
+    swatches = " ".join(
+        f'<span class="swatch" style="background:{_hex(c)}"></span>{text(r.value)}'
+        for r, c in RULE_COLOURS.items()
+    )
+    return (
+        f"<p>Rules: {swatches}; gap "
+        f'<span class="swatch" style="border:1px solid {GAP_COLOUR}"></span>; flicker '
+        f'<span class="swatch" style="border:2px solid {FLICKER_COLOUR}"></span>.</p>'
+    )
+
+
+def timeline_svg(tracks: SequenceTracks, pages: dict[int, str]) -> str:
+    """Tracks as bars over the frames (SVG)."""
+    frames = list(tracks.frames)
+    cell, row, left, top = max(14, min(28, 900 // max(len(frames), 1))), 16, 110, 22
+    width = left + cell * len(frames) + 10
+    height = top + row * len(tracks.tracks) + 10
+    column = {f: k for k, f in enumerate(frames)}
+    parts = [f'<svg class="timeline" width="{width}" height="{height}" role="img">']
+    for f in frames:
+        x = left + column[f] * cell
+        if f % 5 == 0 or f == frames[0]:
+            parts.append(
+                f'<text x="{x + cell / 2}" y="14" font-size="11" text-anchor="middle">{f}</text>'
+            )
+            parts.append(f'<line x1="{x}" y1="17" x2="{x}" y2="{height - 8}" stroke="#e4e4e4"/>')
+    for k, tr in enumerate(tracks.tracks):
+        y = top + k * row
+        label = html.escape(f"track {tr.track_id} {tr.class_name}")
+        parts.append(
+            f'<a href="#track-{tr.track_id}"><text x="4" y="{y + row - 4}" font-size="11">'
+            f"{label}</text></a>"
+        )
+        for f in tr.missed:
+            if f in column and tr.frames[0] < f < tr.frames[-1]:
+                x = left + column[f] * cell
+                parts.append(
+                    f'<rect x="{x + 1}" y="{y + 2}" width="{cell - 2}" height="{row - 4}" '
+                    f'fill="none" stroke="{GAP_COLOUR}" stroke-dasharray="2,2">'
+                    f"<title>track {tr.track_id}: no object in frame {f}</title></rect>"
+                )
+        for f, rule, object_id in zip(tr.frames, tr.rules, tr.object_ids, strict=True):
+            x = left + column[f] * cell
+            title = html.escape(f"track {tr.track_id}, frame {f}: object {object_id}, {rule}")
+            rect = (
+                f'<rect x="{x + 1}" y="{y + 2}" width="{cell - 2}" height="{row - 4}" '
+                f'fill="{_rule_hex(rule)}"><title>{title}</title></rect>'
+            )
+            href = _frame_href(pages, f, object_id)
+            parts.append(f'<a href="{href}">{rect}</a>' if href else rect)
+            if f in tr.flickers:
+                parts.append(
+                    f'<rect x="{x}" y="{y + 1}" width="{cell}" height="{row - 2}" fill="none" '
+                    f'stroke="{FLICKER_COLOUR}" stroke-width="2"/>'
+                )
+    parts.append("</svg>")
+    return "\n".join(parts)
+
+
+def trajectory_svg(tracks: SequenceTracks, size: tuple[int, int] = (900, 560)) -> str:
+    """The ego path and the tracks' trajectories in the world frame, seen from above (SVG):
+    forward (world x) up, left (world y) to the left."""
+    points = [tracks.ego_xy, *(t.world_xy for t in tracks.tracks)]
+    xy = np.concatenate([p for p in points if len(p)])
+    low, high = xy.min(axis=0) - 5.0, xy.max(axis=0) + 5.0
+    width, height = size
+    margin = 30
+    span = high - low
+    scale = min((width - 2 * margin) / span[1], (height - 2 * margin) / span[0])
+
+    def at(p: np.ndarray) -> tuple[float, float]:
+        # screen x grows to the right (world −y), screen y downwards (world −x)
+        return margin + (high[1] - p[1]) * scale, margin + (high[0] - p[0]) * scale
+
+    parts = [f'<svg class="trajectories" width="{width}" height="{height}" role="img">']
+    parts.append(f'<rect width="{width}" height="{height}" fill="#fafafa" stroke="#ccc"/>')
+    parts += _grid(low, high, at, width, height)
+    for tr in tracks.tracks:
+        screen = [at(p) for p in tr.world_xy]
+        colour = _hex(class_colour(tr.class_name))
+        if len(screen) > 1:
+            parts.append(
+                f'<polyline points="{_points(screen)}" fill="none" stroke="{colour}" '
+                'stroke-width="1.5"/>'
+            )
+        for (x, y), f, rule in zip(screen, tr.frames, tr.rules, strict=True):
+            ring = f' stroke="{FLICKER_COLOUR}" stroke-width="2"' if f in tr.flickers else ""
+            parts.append(
+                f'<circle cx="{x:.1f}" cy="{y:.1f}" r="3" fill="{_rule_hex(rule)}"{ring}>'
+                f"<title>track {tr.track_id}, frame {f}, {html.escape(rule)}</title></circle>"
+            )
+        x, y = screen[-1]
+        parts.append(
+            f'<a href="#track-{tr.track_id}"><text x="{x + 5:.1f}" y="{y - 4:.1f}" '
+            f'font-size="11">{tr.track_id}</text></a>'
+        )
+    ego = [at(p) for p in tracks.ego_xy]
+    parts.append(
+        f'<polyline points="{_points(ego)}" fill="none" stroke="{EGO_COLOUR}" stroke-width="2"/>'
+    )
+    parts += [f'<circle cx="{x:.1f}" cy="{y:.1f}" r="2" fill="{EGO_COLOUR}"/>' for x, y in ego]
+    x, y = ego[0]
+    parts.append(f'<circle cx="{x:.1f}" cy="{y:.1f}" r="5" fill="none" stroke="{EGO_COLOUR}"/>')
+    first = tracks.frames[0]
+    parts.append(f'<text x="{x + 7:.1f}" y="{y + 4:.1f}" font-size="11">ego, frame {first}</text>')
+    parts.append("</svg>")
+    return "\n".join(parts)
+
+
+def _grid(low, high, at, width: int, height: int) -> list[str]:
+    """Grid lines every 10 m, labelled with world x (forward) and y (left)."""
+    lines = []
+    for gx in np.arange(np.ceil(low[0] / 10) * 10, high[0], 10):
+        _, y = at(np.array([gx, high[1]]))
+        lines.append(f'<line x1="0" y1="{y:.1f}" x2="{width}" y2="{y:.1f}" stroke="#e4e4e4"/>')
+        lines.append(f'<text x="3" y="{y - 2:.1f}" font-size="10" fill="#888">x {gx:g} m</text>')
+    for gy in np.arange(np.ceil(low[1] / 10) * 10, high[1], 10):
+        x, _ = at(np.array([high[0], gy]))
+        lines.append(f'<line x1="{x:.1f}" y1="0" x2="{x:.1f}" y2="{height}" stroke="#e4e4e4"/>')
+        lines.append(
+            f'<text x="{x + 2:.1f}" y="{height - 4}" font-size="10" fill="#888">y {gy:g}</text>'
+        )
+    return lines
+
+
+def _provenance(tr: TrackSummary, pages: dict[int, str], tracks: SequenceTracks) -> str:
+    """One track's provenance: its frames with the rule of each, its gaps and flickers."""
+    confirmed = {
+        c.frame: c.frames
+        for c in tracks.calls
+        if c.rule == TRACK_CONFIRMED and c.track_id == tr.track_id
+    }
+    rules = ", ".join(f"{n} {r}" for r, n in Counter(tr.rules).most_common())
+    gaps = [f for f in tr.missed if tr.frames[0] < f < tr.frames[-1]]
+    rows = []
+    for f, rule, object_id in zip(tr.frames, tr.rules, tr.object_ids, strict=True):
+        why = None
+        if f in confirmed:
+            why = "confirmed by frames " + ", ".join(str(g) for g in confirmed[f])
+        if f in tr.flickers:
+            why = "flicker: alone among frames without this track"
+        rows.append((_frame_link(pages, f, object_id), object_id, rule, why))
+    return "\n".join(
+        [
+            f'<h3 id="track-{tr.track_id}">Track {tr.track_id}: {text(tr.class_name)}</h3>',
+            f"<p>Frames {tr.frames[0]}–{tr.frames[-1]}: {len(tr.frames)} hits, "
+            f"{len(gaps)} gaps ({text(', '.join(str(g) for g in gaps) or 'none')}); "
+            f"rules: {text(rules)}.</p>",
+            table(["frame", "object", "rule", "why"], rows),
+        ]
+    )
+
+
+def _frame_href(pages: dict[int, str], frame: int, object_id: int) -> str | None:
+    frame_id = pages.get(frame)
+    return None if frame_id is None else f"{layout.frame_page(frame_id)}#object-{object_id}"
+
+
+def _frame_link(pages: dict[int, str], frame: int, object_id: int) -> Raw | int:
+    href = _frame_href(pages, frame, object_id)
+    return frame if href is None else link(href, frame)
+
+
+def _track_link(track_id: int | None) -> Raw | None:
+    return None if track_id is None else link(f"#track-{track_id}", track_id)
+
+
+def _rule_hex(rule: str) -> str:
+    try:
+        return _hex(RULE_COLOURS[Rule(rule)])
+    except (KeyError, ValueError):
+        return "#777777"
+
+
+def _points(screen: Sequence[tuple[float, float]]) -> str:
+    return " ".join(f"{x:.1f},{y:.1f}" for x, y in screen)
