@@ -7,7 +7,11 @@ image fields KITTI derives from the 3D box:
 * ``kitti``: ``DIR/label_2/NNNNNN.txt``, one complete label_2 file a frame (15 fields, no
   score); ``eval`` and ``compare`` read such a folder as results of score 1;
 * ``openlabel``: ``DIR/openlabel.json``, ASAM OpenLABEL 1.0 of all frames, checked and validated
-  against the sample pack's JSON schema (or ``--schema``).
+  against the sample pack's JSON schema (or ``--schema``);
+* ``kitti-tracking`` (a run over a sequence): ``DIR/label_02/SSSS.txt``, the same labels in the
+  KITTI tracking label format, each with the track id of its fused object (the run's sequence
+  pass); a label no track holds (drawn by hand, or a track too short to keep) gets an id of its
+  own after the largest, a DontCare region -1.
 
 Calibration and image sizes come from the run's dataset (its ``run.json``) or ``--dataset``.
 Every file is written atomically.
@@ -20,29 +24,36 @@ import sys
 from collections.abc import Iterator
 from pathlib import Path
 
+import numpy as np
 from tqdm import tqdm
 
-from fusion_core.annotation.kitti_labels import write_kitti_labels
+from fusion_core.annotation.kitti_labels import complete_boxes, write_kitti_labels
 from fusion_core.annotation.openlabel import FrameLabels, sample_schema_path, write_openlabel
 from fusion_core.annotation.session import labels_as_they_stand
+from fusion_core.classes import DONTCARE, class_is
 from fusion_core.errors import DatasetError
-from fusion_core.kitti import KittiDataset
+from fusion_core.io_utils import atomic_write_text
+from fusion_core.kitti import KittiDataset, SequenceBoxes, format_tracking_lines
+from fusion_core.model import Boxes3D
 from fusion_core.runs import RunFolder
 
-FORMATS = ("kitti", "openlabel")
+FORMATS = ("kitti", "openlabel", "kitti-tracking")
 
 
 def register(subparsers) -> None:
     parser = subparsers.add_parser(
         "export",
-        help="write a run's labels as KITTI label_2 files or ASAM OpenLABEL 1.0 JSON",
+        help="write a run's labels as KITTI label_2 or label_02 files or ASAM OpenLABEL 1.0 JSON",
         description="Export the labels of every frame of a `fusion-review run` output folder "
         "(rejected ones left out) as complete KITTI label_2 files or one OpenLABEL 1.0 file.",
     )
     parser.add_argument("run", type=Path, help="output folder of `fusion-review run`")
     parser.add_argument("--format", required=True, choices=FORMATS, help="file format")
     parser.add_argument(
-        "--out", required=True, type=Path, help="folder for label_2/ or openlabel.json"
+        "--out",
+        required=True,
+        type=Path,
+        help="folder for label_2/, label_02/ or openlabel.json",
     )
     parser.add_argument(
         "--dataset", help="KITTI root of the run's frames (default: the dataset in run.json)"
@@ -53,6 +64,37 @@ def register(subparsers) -> None:
         help="OpenLABEL JSON schema to validate against (default: the sample pack's)",
     )
     parser.set_defaults(func=export)
+
+
+def _tracked(run: RunFolder, frames: Iterator[FrameLabels]) -> SequenceBoxes:
+    """The frames' exported labels as complete boxes, each with its fused object's track id."""
+    parts, pending = [], []
+    for item in frames:
+        objects = run.read_record(item.frame.frame_id).result.objects
+        track_of = {o.object_id: o.track_id for o in objects}
+        exported = [label for label in item.labels if label.exported]
+        boxes = complete_boxes(exported, item.frame, item.camera)
+        ids = [
+            -1
+            if class_is(label.class_name, DONTCARE)
+            else track_of.get(label.label_id)
+            if label.provenance is not None
+            else None
+            for label in exported
+        ]
+        pending.append(ids)
+        parts.append((int(item.frame.frame_id), boxes))
+    next_id = 1 + max((i for ids in pending for i in ids if i is not None), default=-1)
+    track_ids = []
+    for ids in pending:
+        for i in ids:
+            track_ids.append(next_id if i is None else i)
+            next_id += i is None
+    return SequenceBoxes(
+        np.repeat([f for f, _ in parts], [len(b) for _, b in parts]).astype(np.int64),
+        np.array(track_ids, np.int64),
+        Boxes3D.concatenate([b for _, b in parts]),
+    )
 
 
 def export(args: argparse.Namespace) -> int:
@@ -78,6 +120,11 @@ def export(args: argparse.Namespace) -> int:
             write_kitti_labels(
                 target / f"{item.frame.frame_id}.txt", item.labels, item.frame, item.camera
             )
+    elif args.format == "kitti-tracking":
+        if run.sequence() is None:
+            raise DatasetError(f"{run.manifest_path}: not a run over a sequence (no sequence)")
+        target = args.out / "label_02" / f"{run.sequence()}.txt"
+        atomic_write_text(target, format_tracking_lines(_tracked(run, frames()), False))
     else:
         target = args.out / "openlabel.json"
         schema = args.schema or sample_schema_path()

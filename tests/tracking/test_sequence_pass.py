@@ -200,3 +200,16 @@ def test_the_report_of_a_sequence_run_has_its_sequence_page(sequence_run, tmp_pa
     page_text = (out / "sequence.html").read_text()
     assert 'href="frames/000031.html#object-0"' in page_text
     assert "../sequence.html#track-" in (out / "frames" / "000031.html").read_text()
+
+
+def test_kitti_tracking_export_carries_each_objects_track(sequence_run, tmp_path, capsys):
+    out = tmp_path / "export"
+    assert main(["export", str(sequence_run), "--format", "kitti-tracking", "--out", str(out)]) == 0
+    exported = read_tracking_file(out / "label_02" / "0001.txt")
+    tracked = read_tracking_file(RunFolder(sequence_run).tracking_path("0001"))
+    pairs = set(zip(exported.frame_index.tolist(), exported.track_id.tolist(), strict=True))
+    assert set(zip(tracked.frame_index.tolist(), tracked.track_id.tolist(), strict=True)) <= pairs
+    # an object no track holds has an id of its own, used in no other frame
+    own = [t for f, t in pairs if t not in set(tracked.track_id.tolist())]
+    assert len(own) == len(set(own)) == len(exported) - len(tracked)
+    assert "label_02" in capsys.readouterr().out
