@@ -3,8 +3,9 @@
 
 - a timeline: a row per track, a cell per frame of its life, filled in the colour of the rule
   that made its object there, a gap (a missed frame) outlined, a flicker marked;
-- a bird's-eye plot of the world frame (velo of the drive's frame 0: x forward, y left): the ego
-  path and every track's trajectory, its objects as dots in their rule's colour;
+- a bird's-eye plot of the world frame (velo of the drive's frame 0: x forward, drawn to the
+  right; y left, drawn up): the ego path and every track's trajectory, its objects as dots in
+  their rule's colour;
 - per track, its provenance: frames, hits and misses, the rule of each frame (and what confirmed
   a ``track-confirmed`` object), its flickers, each frame linked to its object.
 
@@ -57,14 +58,17 @@ def sequence_page(tracks: SequenceTracks, frame_ids: Sequence[str]) -> str:
         "row's name for its provenance, a cell for the frame.</p>",
         timeline_svg(tracks, pages),
         "<h2>Trajectories, bird's-eye, world frame</h2>",
-        "<p>The world frame is the LiDAR frame of the drive's first frame (x forward, y left, "
-        "metres), the ego motion removed: the ego path in black (a dot per frame, the first "
-        "ringed), each track's objects as dots in their rule's colour on a line in its class "
-        "colour.</p>",
+        "<p>The world frame is the LiDAR frame of the drive's first frame (x forward, to the "
+        "right here; y left, up here; metres), the ego motion removed: the ego path in black (a "
+        "dot per frame, the first ringed), each track's objects as dots in their rule's colour "
+        "on a line in its class colour, a flicker ringed red.</p>",
         trajectory_svg(tracks),
         "<h2>Flicker findings</h2>",
+        "<p>A kept object whose track has no box in any other frame within the window. The "
+        "rule reads the tracks of every candidate, kept or not, where the object stands alone; "
+        "the decisions' tracks may still join it to boxes further away (its track here).</p>",
         table(
-            ["frame", "object", "track", "frames without the track"],
+            ["frame", "object", "track", "other frames in the window, none with its box"],
             [
                 (
                     _frame_link(pages, c.frame, c.object_id),
@@ -146,20 +150,21 @@ def timeline_svg(tracks: SequenceTracks, pages: dict[int, str]) -> str:
     return "\n".join(parts)
 
 
-def trajectory_svg(tracks: SequenceTracks, size: tuple[int, int] = (900, 560)) -> str:
-    """The ego path and the tracks' trajectories in the world frame, seen from above (SVG):
-    forward (world x) up, left (world y) to the left."""
+def trajectory_svg(tracks: SequenceTracks, size: tuple[int, int] = (1100, 600)) -> str:
+    """The ego path and the tracks' trajectories in the world frame, seen from above (SVG at
+    most ``size`` pixels, one scale on both axes): forward (world x) to the right, left (world
+    y) up."""
     points = [tracks.ego_xy, *(t.world_xy for t in tracks.tracks)]
     xy = np.concatenate([p for p in points if len(p)])
     low, high = xy.min(axis=0) - 5.0, xy.max(axis=0) + 5.0
-    width, height = size
     margin = 30
     span = high - low
-    scale = min((width - 2 * margin) / span[1], (height - 2 * margin) / span[0])
+    scale = min((size[0] - 2 * margin) / span[0], (size[1] - 2 * margin) / span[1])
+    width, height = (int(np.ceil(v * scale)) + 2 * margin for v in span)
 
     def at(p: np.ndarray) -> tuple[float, float]:
-        # screen x grows to the right (world −y), screen y downwards (world −x)
-        return margin + (high[1] - p[1]) * scale, margin + (high[0] - p[0]) * scale
+        # screen x grows with world x, screen y downwards (world −y)
+        return margin + (p[0] - low[0]) * scale, margin + (high[1] - p[1]) * scale
 
     parts = [f'<svg class="trajectories" width="{width}" height="{height}" role="img">']
     parts.append(f'<rect width="{width}" height="{height}" fill="#fafafa" stroke="#ccc"/>')
@@ -191,7 +196,7 @@ def trajectory_svg(tracks: SequenceTracks, size: tuple[int, int] = (900, 560)) -
     x, y = ego[0]
     parts.append(f'<circle cx="{x:.1f}" cy="{y:.1f}" r="5" fill="none" stroke="{EGO_COLOUR}"/>')
     first = tracks.frames[0]
-    parts.append(f'<text x="{x + 7:.1f}" y="{y + 4:.1f}" font-size="11">ego, frame {first}</text>')
+    parts.append(f'<text x="{x - 4:.1f}" y="{y + 16:.1f}" font-size="11">ego, frame {first}</text>')
     parts.append("</svg>")
     return "\n".join(parts)
 
@@ -200,15 +205,15 @@ def _grid(low, high, at, width: int, height: int) -> list[str]:
     """Grid lines every 10 m, labelled with world x (forward) and y (left)."""
     lines = []
     for gx in np.arange(np.ceil(low[0] / 10) * 10, high[0], 10):
-        _, y = at(np.array([gx, high[1]]))
-        lines.append(f'<line x1="0" y1="{y:.1f}" x2="{width}" y2="{y:.1f}" stroke="#e4e4e4"/>')
-        lines.append(f'<text x="3" y="{y - 2:.1f}" font-size="10" fill="#888">x {gx:g} m</text>')
-    for gy in np.arange(np.ceil(low[1] / 10) * 10, high[1], 10):
-        x, _ = at(np.array([high[0], gy]))
+        x, _ = at(np.array([gx, high[1]]))
         lines.append(f'<line x1="{x:.1f}" y1="0" x2="{x:.1f}" y2="{height}" stroke="#e4e4e4"/>')
         lines.append(
-            f'<text x="{x + 2:.1f}" y="{height - 4}" font-size="10" fill="#888">y {gy:g}</text>'
+            f'<text x="{x + 2:.1f}" y="{height - 4}" font-size="10" fill="#888">x {gx:g} m</text>'
         )
+    for gy in np.arange(np.ceil(low[1] / 10) * 10, high[1], 10):
+        _, y = at(np.array([high[0], gy]))
+        lines.append(f'<line x1="0" y1="{y:.1f}" x2="{width}" y2="{y:.1f}" stroke="#e4e4e4"/>')
+        lines.append(f'<text x="3" y="{y - 2:.1f}" font-size="10" fill="#888">y {gy:g}</text>')
     return lines
 
 
