@@ -1,5 +1,6 @@
-"""What a reviewer should look at in one frame: failures against ground truth, and every object
-that only one stream saw (rescued, overridden).
+"""What a reviewer should look at in one frame: failures against ground truth, every object
+that only one stream saw (rescued, overridden), and on a sequence every object kept because its
+track confirmed it (track-confirmed) or seen alone among frames without its track (flicker).
 
 The fused boxes are associated one-to-one with the labels, class-agnostic, greedily by score
 (:func:`~fusion_core.evaluation.matching.greedy_match`): a pair may associate when their
@@ -11,13 +12,14 @@ bird's-eye footprints overlap or their centres are within :data:`ASSOCIATION_DIS
 * a pair of the same class with 3D IoU under KITTI's threshold (0.7 / 0.5 / 0.5) is *low IoU*.
 
 Severity orders them for review (the report's failure gallery, the reviewer's list): the kind's
-rank (in that order, then rescued, then overridden) plus a badness in [0, 1): nearer for misses,
-more confident for false positives and confusions, lower IoU, and less confident for rescued and
-overridden objects.
+rank (in that order, then flicker, rescued, overridden, track-confirmed) plus a badness in
+[0, 1): nearer for misses, more confident for false positives and confusions, lower IoU, and
+less confident for flickers and for rescued, overridden and track-confirmed objects.
 """
 
 from __future__ import annotations
 
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from enum import StrEnum
 
@@ -45,11 +47,15 @@ class Kind(StrEnum):
     FALSE_POSITIVE = "false positive"
     CONFUSION = "class confusion"
     LOW_IOU = "low IoU"
+    FLICKER = "flicker"
     RESCUED = "rescued"
     OVERRIDDEN = "overridden"
+    TRACK_CONFIRMED = "track-confirmed"
 
 
 KIND_RANK = {kind: rank for rank, kind in enumerate(reversed(Kind))}
+#: the finding of an object its frame's rule alone made, by rule (matched: none)
+_ONE_FRAME_KIND = {Rule.RESCUED: Kind.RESCUED, Rule.TRACK_CONFIRMED: Kind.TRACK_CONFIRMED}
 
 
 @dataclass(frozen=True, slots=True)
@@ -75,20 +81,42 @@ def bev_range_m(boxes: Boxes3D) -> np.ndarray:
     return np.hypot(boxes.location[:, 0], boxes.location[:, 2])
 
 
-def frame_findings(result: FusionResult, labels: Boxes3D | None) -> list[Finding]:
-    """The frame's findings (unsorted); without ``labels`` only rescued and overridden ones."""
+def frame_findings(
+    result: FusionResult,
+    labels: Boxes3D | None,
+    flickers: Mapping[int, Sequence[int]] | None = None,
+) -> list[Finding]:
+    """The frame's findings (unsorted); without ``labels`` only the objects' own (rescued,
+    overridden, track-confirmed, flicker). ``flickers``: object id → the other frames within
+    the temporal window, none with its track's box (a sequence run's ``flicker`` calls)."""
     fused = result.boxes()
     findings: list[Finding] = []
     outcome: dict[int, str] = {}
     if labels is not None:
         ids = [obj.object_id for obj in result.objects]
         findings, outcome = _against_labels(result.frame_id, fused, ids, labels)
+    against = {row: outcome.get(row, "no label to compare with") for row in range(len(fused))}
     for row, obj in enumerate(result.objects):
+        frames = (flickers or {}).get(obj.object_id)
+        if frames is not None:
+            seen = ", ".join(str(f) for f in frames)
+            note = f"seen alone: its track has no box in frames {seen}; {against[row]}"
+            findings.append(
+                _finding(
+                    result.frame_id,
+                    Kind.FLICKER,
+                    1 - obj.score,
+                    fused,
+                    row,
+                    note,
+                    object_id=obj.object_id,
+                )
+            )
         rule = obj.provenance.rule
         if rule is Rule.MATCHED:
             continue
-        kind = Kind.RESCUED if rule is Rule.RESCUED else Kind.OVERRIDDEN
-        note = f"{rule.value}; " + outcome.get(row, "no label to compare with")
+        kind = _ONE_FRAME_KIND.get(rule, Kind.OVERRIDDEN)
+        note = f"{rule.value}; " + against[row]
         findings.append(
             _finding(
                 result.frame_id, kind, 1 - obj.score, fused, row, note, object_id=obj.object_id

@@ -41,6 +41,8 @@ from fusion_core.report import layout
 from fusion_core.report.pages import frame_page
 from fusion_core.report.reviews import FrameReviewSummary, frame_review
 from fusion_core.runs import RunFolder
+from fusion_core.runs.sequence_pass import read_tracks
+from fusion_core.tracking.temporal import FLICKER
 from fusion_core.whatif.margins import Call, run_frame_calls
 
 STAMP_VERSION = 2  # 2: the stamp keeps the frame's lint findings
@@ -80,12 +82,20 @@ class ReportContext:
     dataset: KittiDataset
     run: RunFolder
     config: FusionConfig
+    #: a sequence run's flicker calls: frame id → object id → the frames without its track
+    flickers: dict[str, dict[int, tuple[int, ...]]]
 
     @classmethod
     def open(cls, setup: ReportSetup) -> ReportContext:
         run = RunFolder(setup.results)
         dataset = KittiDataset(setup.dataset_root, sequence=run.sequence())
-        return cls(setup, dataset, run, run_config(run))
+        tracks = read_tracks(run)
+        flickers: dict[str, dict[int, tuple[int, ...]]] = {}
+        for call in () if tracks is None else tracks.calls:
+            if call.rule == FLICKER:
+                frame_id = f"{call.frame:06d}"
+                flickers.setdefault(frame_id, {})[call.object_id] = call.frames
+        return cls(setup, dataset, run, run_config(run), flickers)
 
 
 @dataclass(frozen=True, slots=True)
@@ -153,7 +163,9 @@ def process_frame(context: ReportContext, job: FrameJob) -> FrameSummary:
     if setup.reviews:
         review, reviewed = frame_review(run, frame, outputs.camera, setup.dataset_root)
     label_count = None if labels is None else int((~class_is(labels.class_name, DONTCARE)).sum())
-    findings = sorted(frame_findings(outputs.result, labels), key=lambda f: -f.severity)
+    flickers = context.flickers.get(job.frame_id)
+    findings = frame_findings(outputs.result, labels, flickers)
+    findings = sorted(findings, key=lambda f: -f.severity)
     calls = tuple(run_frame_calls(run, dataset, job.frame_id))
     if rendered:
         lint = run_frame_findings(frame, outputs, context.config, labels)

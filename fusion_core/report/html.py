@@ -137,6 +137,7 @@ img.view-bev { height: 640px; } img.view-scene3d { width: 640px; }
 .kind-missed { background: #c0392b; } .kind-false-positive { background: #d35400; }
 .kind-class-confusion { background: #8e44ad; } .kind-low-iou { background: #b7950b; }
 .kind-rescued { background: #2471a3; } .kind-overridden { background: #117864; }
+.kind-flicker { background: #a93226; } .kind-track-confirmed { background: #9a7d0a; }
 .swatch { display: inline-block; width: 1em; height: 1em; vertical-align: middle;
   border: 1px solid #666; margin-right: 3px; }
 .warning { background: #fdd; border: 1px solid #c00; padding: .5em; }

@@ -221,8 +221,8 @@ def gallery_page(
     shown = f"the {len(entries)} most severe of {total}" if len(entries) < total else f"all {total}"
     body = [
         f"<p>Findings: {text(summary)}. Shown: {shown}, most severe first (missed labels, "
-        "false positives, class confusions, low-IoU matches, then every rescued and "
-        "overridden object; within a kind, the worst first).</p>",
+        "false positives, class confusions, low-IoU matches, flickers, then every rescued, "
+        "overridden and track-confirmed object; within a kind, the worst first).</p>",
         legend(),
         '<div class="gallery">',
         *(finding_card(f, k, v, frame_link=True) for f, k, v in entries),

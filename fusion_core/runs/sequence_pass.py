@@ -229,10 +229,12 @@ def track_run(
     _, evidence = temporal_evidence(candidates, kept, poses, indices, tracker)
     calls = decide(evidence, config.temporal)
     confirmed = [c for c in calls if c.rule == TRACK_CONFIRMED]
-    results = [
-        _with_confirmed(r, [c for c in confirmed if c.evidence.frame == i])
-        for r, i in zip(own, indices, strict=True)
-    ]
+    results, made = [], {}  # made: each confirming call → the object it made
+    for r, i in zip(own, indices, strict=True):
+        result = _with_confirmed(r, [c for c in confirmed if c.evidence.frame == i])
+        added = result.objects[len(r.objects) :]
+        made.update(zip([c for c in confirmed if c.evidence.frame == i], added, strict=True))
+        results.append(result)
     tracks = track_results(results, poses, tracker, indices)
     results = [
         replace(r, objects=tuple(_with_track(o, t) for o, t in zip(r.objects, ids, strict=True)))
@@ -250,7 +252,7 @@ def track_run(
         _summaries(tracks, by_frame, poses, calls, own, indices),
         _ego_xy(dataset, indices),
         evidence,
-        tuple(_call_record(c, by_frame, own[indices.index(c.evidence.frame)]) for c in calls),
+        tuple(_call_record(c, by_frame, own[indices.index(c.evidence.frame)], made) for c in calls),
     )
     boxes = [r.boxes() for r in results]
     atomic_write_text(
@@ -342,20 +344,15 @@ def _summaries(tracks, by_frame, poses, calls, own, indices) -> tuple[TrackSumma
     return tuple(summaries)
 
 
-def _call_record(call: TemporalCall, by_frame, own: FusionResult) -> CallRecord:
+def _call_record(call: TemporalCall, by_frame, own: FusionResult, made) -> CallRecord:
+    """The call with the object it made (``made``: call → object) or names, and its track."""
     frame = call.evidence.frame
     if call.rule == TRACK_CONFIRMED:
-        (obj,) = [
-            o
-            for o in by_frame[frame].objects
-            if o.provenance.rule is Rule.TRACK_CONFIRMED
-            and o.provenance.confirming_frames == call.frames
-            and o.box is own.ranked[call.evidence.index].box
-        ]
+        object_id = made[call].object_id
     else:
         object_id = own.ranked[call.evidence.index].object_id
-        (obj,) = [o for o in by_frame[frame].objects if o.object_id == object_id]
-    return CallRecord(call.rule, frame, obj.object_id, obj.track_id, call.frames)
+    (obj,) = [o for o in by_frame[frame].objects if o.object_id == object_id]
+    return CallRecord(call.rule, frame, object_id, obj.track_id, call.frames)
 
 
 def _ego_xy(dataset: KittiDataset, indices: Sequence[int]) -> np.ndarray:

@@ -16,6 +16,7 @@ import pytest
 
 from fusion_core.cli import main
 from fusion_core.config import PAPER_CONFIG, with_settings
+from fusion_core.evaluation.findings import KIND_RANK, Kind, frame_findings
 from fusion_core.evaluation.overlaps import frame_overlaps
 from fusion_core.evaluation.paper_metrics import paper_metrics
 from fusion_core.kitti import read_label, read_tracking_file, write_label
@@ -189,17 +190,40 @@ def test_the_sequence_page_draws_every_track_and_frame_pages_link_to_them(sequen
 
 
 def test_the_report_of_a_sequence_run_has_its_sequence_page(sequence_run, tmp_path):
-    """Three of the frames, the run's tracks.json: the index and the frame pages link to it."""
+    """Four of the frames (one with a flicker), the run's tracks.json: the index and the frame
+    pages link to the sequence page, the flicker is a finding of its frame."""
+    tracks = read_tracks(RunFolder(sequence_run))
+    (flicker,) = [c for c in tracks.calls if c.rule == "flicker"]
+    kept = {"000031", "000032", "000033", f"{flicker.frame:06d}"}
     copy = tmp_path / "run"
     shutil.copytree(sequence_run, copy)
-    for record in sorted((copy / "frames").glob("*.json"))[3:]:
-        record.unlink()
+    for record in (copy / "frames").glob("*.json"):
+        if record.stem not in kept:
+            record.unlink()
     out = tmp_path / "report"
     build_report(RunFolder(copy).manifest()["dataset"], copy, out, scene3d=False, progress=False)
     assert 'href="sequence.html"' in (out / "index.html").read_text()
     page_text = (out / "sequence.html").read_text()
     assert 'href="frames/000031.html#object-0"' in page_text
     assert "../sequence.html#track-" in (out / "frames" / "000031.html").read_text()
+    frame_page = (out / "frames" / f"{flicker.frame:06d}.html").read_text()
+    assert (
+        "kind-flicker" in frame_page and "seen alone: its track has no box in frames" in frame_page
+    )
+    assert "kind-flicker" in (out / "gallery.html").read_text()
+
+
+def test_track_confirmed_and_flicker_objects_are_findings(sequence_run):
+    folder = RunFolder(sequence_run)
+    tracks = read_tracks(folder)
+    for call in tracks.calls:
+        result = folder.read_record(f"{call.frame:06d}").result
+        flickers = {c.object_id: c.frames for c in tracks.calls if c.rule == "flicker"}
+        findings = frame_findings(result, None, flickers if call.rule == "flicker" else None)
+        (found,) = [f for f in findings if f.object_id == call.object_id and f.kind == call.rule]
+        assert found.frame_id == f"{call.frame:06d}"
+    kinds = [Kind.FLICKER, Kind.RESCUED, Kind.OVERRIDDEN, Kind.TRACK_CONFIRMED]
+    assert [KIND_RANK[k] for k in kinds] == sorted((KIND_RANK[k] for k in kinds), reverse=True)
 
 
 def test_kitti_tracking_export_carries_each_objects_track(sequence_run, tmp_path, capsys):
