@@ -275,7 +275,7 @@ def _labels(setup: ReportSetup, dataset: KittiDataset, frame_id: str) -> Boxes3D
 
 def _signature(context: ReportContext, job: FrameJob) -> str:
     """A digest of everything the frame's page depends on: options, neighbours, input files
-    (its review file among them, where it has one)."""
+    (its review file among them, where it has one), its flicker calls (a sequence run's)."""
     setup, run = context.setup, context.run
     label_path = _label_path(setup, context.dataset, job.frame_id)
     inputs = [*run.input_paths(job.frame_id), label_path, run.review_path(job.frame_id)]
@@ -283,7 +283,9 @@ def _signature(context: ReportContext, job: FrameJob) -> str:
     # whether the run has reviews changes the summary only, not a frame's page
     ignored = ("force", "out", "reviews")
     options = {k: v for k, v in asdict(setup).items() if k not in ignored}
-    document = json.dumps([STAMP_VERSION, options, asdict(job), files], default=str)
+    parts = [STAMP_VERSION, options, asdict(job), files]
+    flickers = sorted(context.flickers.get(job.frame_id, {}).items())
+    document = json.dumps(parts + ([flickers] if flickers else []), default=str)
     return hashlib.sha256(document.encode()).hexdigest()
 
 
