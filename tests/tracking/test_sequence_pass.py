@@ -103,7 +103,9 @@ def test_every_tracked_object_is_in_the_tracking_result_file(sequence_run):
     assert tracks.ego_xy.shape == (20, 2) and tracks.ego_xy[-1, 0] > 5  # the car drives forward
 
 
-def test_the_pass_is_the_same_however_often_it_runs(sequence_run, tracking_dataset, tmp_path):
+def test_the_pass_is_the_same_however_often_it_runs(
+    sequence_run, tracking_dataset, tmp_path, capsys
+):
     copy = Path(shutil.copytree(sequence_run, tmp_path / "run"))
     folder = RunFolder(copy)
     frames = folder.frame_ids()
@@ -116,9 +118,15 @@ def test_the_pass_is_the_same_however_often_it_runs(sequence_run, tracking_datas
     track_run(folder, tracking_dataset, frames, config)
     assert {f: folder.record_path(f).read_text() for f in frames} == before
     assert all(folder.frame_done(f) for f in frames)
-    # a rerun of `run` finds every frame done and leaves the records as they are
+    tracks = folder.tracks_path.read_text()
+    # a run cut off in frame 40 (its marker never written): the rerun fuses it alone, and its
+    # pass over every frame gives the same records and tracks again
+    folder.done_path("000040").unlink()
+    capsys.readouterr()
     assert main(["run", str(tracking_dataset.root), "--frames", "31-50", *_setup(copy)]) == 0
+    assert "fused 1 frames" in capsys.readouterr().out
     assert {f: folder.record_path(f).read_text() for f in frames} == before
+    assert folder.tracks_path.read_text() == tracks
 
 
 def _setup(run: Path) -> list[str]:
