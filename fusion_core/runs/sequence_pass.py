@@ -241,7 +241,7 @@ def track_run(
         for r, ids in zip(results, tracks.ids, strict=True)
     ]
     for record, result in zip(records, results, strict=True):
-        if replace(record, result=result).to_json() != record.to_json():
+        if _pass_made(result) != _pass_made(record.result):
             folder.write_fusion(result, record.lidar, record.decision_inputs, record.sequence)
     by_frame = dict(zip(indices, results, strict=True))
     summary = SequenceTracks(
@@ -261,6 +261,15 @@ def track_run(
     )
     atomic_write_text(folder.tracks_path, summary.to_json())
     return summary
+
+
+def _pass_made(result: FusionResult) -> tuple:
+    """What the pass sets in a result: each object's track and the objects it added (their
+    boxes are the frame's ranked candidates')."""
+    return tuple(
+        (o.object_id, o.track_id, o.provenance.rule, o.provenance.confirming_frames)
+        for o in result.objects
+    )
 
 
 def _with_confirmed(result: FusionResult, calls: Sequence[TemporalCall]) -> FusionResult:
