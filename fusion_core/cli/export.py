@@ -14,7 +14,11 @@ image fields KITTI derives from the 3D box:
   own after the largest, a DontCare region -1.
 
 Calibration and image sizes come from the run's dataset (its ``run.json``) or ``--dataset``.
-Every file is written atomically.
+Every frame of the run (those with a record, those ``run.json`` lists, those with a review) is
+exported, or nothing is: a frame without a record is an error naming it. The export is written
+aside and put in place whole (``label_2/`` renamed in, ``openlabel.json`` and
+``label_02/SSSS.txt`` written atomically); an earlier export there is refused unless
+``--force``, which replaces it entirely.
 """
 
 from __future__ import annotations
@@ -31,9 +35,9 @@ from fusion_core.annotation.kitti_labels import complete_boxes, write_kitti_labe
 from fusion_core.annotation.openlabel import FrameLabels, sample_schema_path, write_openlabel
 from fusion_core.annotation.session import labels_as_they_stand
 from fusion_core.classes import DONTCARE, class_is
-from fusion_core.errors import DatasetError
-from fusion_core.io_utils import atomic_write_text
-from fusion_core.kitti import KittiDataset, SequenceBoxes, format_tracking_lines
+from fusion_core.errors import InputFileError, OutputFileError
+from fusion_core.io_utils import atomic_folder, atomic_write_text
+from fusion_core.kitti import SequenceBoxes, format_tracking_lines
 from fusion_core.model import Boxes3D
 from fusion_core.runs import RunFolder
 
@@ -63,7 +67,63 @@ def register(subparsers) -> None:
         type=Path,
         help="OpenLABEL JSON schema to validate against (default: the sample pack's)",
     )
+    parser.add_argument(
+        "--force",
+        action="store_true",
+        help="replace an earlier export in --out entirely (default: refuse to write over it)",
+    )
     parser.set_defaults(func=export)
+
+
+def export(args: argparse.Namespace) -> int:
+    run = RunFolder(args.run)
+    dataset = run.manifest().open_dataset(args.dataset)
+    dataset_root = dataset.root
+    frame_ids = _frame_ids(run)
+    sequence = run.sequence()
+    if args.format == "kitti-tracking" and sequence is None:
+        raise InputFileError(run.manifest_path, "no sequence: kitti-tracking needs a sequence run")
+    target = (
+        args.out
+        / {
+            "kitti": "label_2",
+            "openlabel": "openlabel.json",
+            "kitti-tracking": f"label_02/{sequence}.txt",
+        }[args.format]
+    )
+    _check_destination(target, args.force)
+    counts = {"exported": 0, "rejected": 0}
+
+    def frames() -> Iterator[FrameLabels]:
+        for frame_id in tqdm(frame_ids, unit="frame", desc="export"):
+            frame = dataset.frame(frame_id)
+            labels = labels_as_they_stand(args.run, frame_id, dataset_root)
+            counts["exported"] += sum(label.exported for label in labels)
+            counts["rejected"] += sum(not label.exported for label in labels)
+            yield FrameLabels(frame, labels, run.read(frame).camera)
+
+    if args.format == "kitti":
+        with atomic_folder(target) as staged:
+            for item in frames():
+                write_kitti_labels(
+                    staged / f"{item.frame.frame_id}.txt", item.labels, item.frame, item.camera
+                )
+    elif args.format == "kitti-tracking":
+        atomic_write_text(target, format_tracking_lines(_tracked(run, frames()), False))
+    else:
+        schema = args.schema or sample_schema_path()
+        if schema is None:
+            print(
+                "fusion-review: warning: no OpenLABEL schema found (give --schema); the file "
+                "is checked but not validated against the schema",
+                file=sys.stderr,
+            )
+        write_openlabel(target, frames(), schema)
+    print(
+        f"exported {counts['exported']} labels of {len(frame_ids)} frames to {target} "
+        f"({counts['rejected']} rejected left out)"
+    )
+    return 0
 
 
 def _tracked(run: RunFolder, frames: Iterator[FrameLabels]) -> SequenceBoxes:
@@ -97,46 +157,35 @@ def _tracked(run: RunFolder, frames: Iterator[FrameLabels]) -> SequenceBoxes:
     )
 
 
-def export(args: argparse.Namespace) -> int:
-    run = RunFolder(args.run)
-    dataset_root = args.dataset or run.manifest().get("dataset")
-    if not dataset_root:
-        raise DatasetError(f"{args.run / 'run.json'}: names no dataset; give --dataset")
-    dataset = KittiDataset(dataset_root, sequence=run.sequence())
-    frame_ids = run.frame_ids()
-    counts = {"exported": 0, "rejected": 0}
-
-    def frames() -> Iterator[FrameLabels]:
-        for frame_id in tqdm(frame_ids, unit="frame", desc="export"):
-            frame = dataset.frame(frame_id)
-            labels = labels_as_they_stand(args.run, frame_id, dataset_root)
-            counts["exported"] += sum(label.exported for label in labels)
-            counts["rejected"] += sum(not label.exported for label in labels)
-            yield FrameLabels(frame, labels, run.read(frame).camera)
-
-    if args.format == "kitti":
-        target = args.out / "label_2"
-        for item in frames():
-            write_kitti_labels(
-                target / f"{item.frame.frame_id}.txt", item.labels, item.frame, item.camera
-            )
-    elif args.format == "kitti-tracking":
-        if run.sequence() is None:
-            raise DatasetError(f"{run.manifest_path}: not a run over a sequence (no sequence)")
-        target = args.out / "label_02" / f"{run.sequence()}.txt"
-        atomic_write_text(target, format_tracking_lines(_tracked(run, frames()), False))
-    else:
-        target = args.out / "openlabel.json"
-        schema = args.schema or sample_schema_path()
-        if schema is None:
-            print(
-                "fusion-review: warning: no OpenLABEL schema found (give --schema); the file "
-                "is checked but not validated against the schema",
-                file=sys.stderr,
-            )
-        write_openlabel(target, frames(), schema)
-    print(
-        f"exported {counts['exported']} labels of {len(frame_ids)} frames to {target} "
-        f"({counts['rejected']} rejected left out)"
+def _frame_ids(run: RunFolder) -> list[str]:
+    """Every frame of the run: those with a record, those its manifest lists, those with a
+    review; :class:`InputFileError` naming each of them that has no record."""
+    recorded = run.frame_ids()
+    reviewed = run.reviewed_frame_ids()
+    failed = {failure.frame_id for failure in run.failed_frames()}
+    listed = list(run.manifest().frame_ids)
+    missing = sorted(set(listed + reviewed) - set(recorded))
+    if not missing:
+        return recorded
+    reasons = [
+        f"{frame_id} ({'reviewed' if frame_id in reviewed else 'listed in run.json'}"
+        f"{', failed in the run' if frame_id in failed else ''})"
+        for frame_id in missing
+    ]
+    raise InputFileError(
+        run.record_path(missing[0]),
+        f"missing: {'frames' if len(missing) > 1 else 'frame'} {', '.join(reasons)} of the run "
+        f"{'have' if len(missing) > 1 else 'has'} no record and cannot be exported "
+        "(`fusion-review run` redoes a frame); nothing was exported",
     )
-    return 0
+
+
+def _check_destination(target: Path, force: bool) -> None:
+    """Refuse to write over an earlier export at ``target`` (a non-empty ``label_2/``, an
+    ``openlabel.json``) unless ``force``."""
+    earlier = any(target.iterdir()) if target.is_dir() else target.exists()
+    if earlier and not force:
+        raise OutputFileError(
+            target,
+            "holds an earlier export; give --force to replace it entirely, or another --out",
+        )

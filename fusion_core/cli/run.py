@@ -14,7 +14,9 @@ frame index.
 A rerun skips the frames done (their completion marker ``done/NNNNNN.json`` matches every one
 of their files) and tries the failed ones again (``--force`` redoes all); it refuses an output
 folder made with another config or other sources, which would mix two setups in one result set,
-and one that another run of another setup is writing (its lock ``run.lock``). A frame that
+and one that another run of another setup is writing (its lock ``run.lock``). ``--force`` with
+another setup in a folder with reviews is refused, naming the reviewed frames, unless
+``--reviews keep-aside`` or ``--reviews discard`` says what to do with them. A frame that
 cannot be read or processed is reported and the run goes on, ending with exit status 1;
 ``--fail-fast`` stops at it (exit status 2).
 ``--backend ray`` does the frames in Ray actors, locally or on a cluster (docs/scale.md).
@@ -31,6 +33,7 @@ from fusion_core.cli.frames import add_frame_arguments, dataset_of, selected_ids
 from fusion_core.config import PAPER_CONFIG, load_config, with_settings
 from fusion_core.fusion.engine import class_priors
 from fusion_core.runs import RunSetup, fuse_frames
+from fusion_core.runs.pipeline import REVIEW_CHOICES
 
 
 def register(subparsers) -> None:
@@ -65,6 +68,12 @@ def register(subparsers) -> None:
     add_backend_arguments(parser)
     parser.add_argument("--force", action="store_true", help="redo frames already written")
     parser.add_argument(
+        "--reviews",
+        choices=REVIEW_CHOICES,
+        help="with --force and another setup: rename the folder's reviews aside "
+        "(review-aside-STAMP/) or discard them (default: refuse when frames are reviewed)",
+    )
+    parser.add_argument(
         "--fail-fast",
         action="store_true",
         help="stop at the first frame that cannot be read or processed (default: record it in "
@@ -81,8 +90,9 @@ def run(args: argparse.Namespace) -> int:
     frame_ids = selected_ids(dataset, args.frames)
     root, out = backend.shared_path(dataset.root), backend.shared_path(args.out)
     setup = RunSetup(str(root), args.split, args.camera, args.lidar, config, out, dataset.sequence)
+    force, reviews = args.force, args.reviews
     outcome = fuse_frames(
-        setup, frame_ids, args.workers, args.force, args.fail_fast, backend=backend
+        setup, frame_ids, args.workers, force, args.fail_fast, backend=backend, reviews=reviews
     )
     print(f"fused {outcome.fused} frames into {args.out} ({outcome.skipped} already done)")
     for failure in outcome.failed:

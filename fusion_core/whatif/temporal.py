@@ -31,7 +31,7 @@ from fusion_core.tracking.temporal import (
     own_decisions,
     temporal_evidence,
 )
-from fusion_core.whatif.redecide import WhatIfPlan, run_config, run_dataset
+from fusion_core.whatif.redecide import WhatIfPlan
 
 
 def temporal_frames(
@@ -42,10 +42,13 @@ def temporal_frames(
     tracks: SequenceTracks,
     workers: int,
     backend: Backend,
+    dataset_root: str | Path | None = None,
 ) -> list[list[FrameOverlaps]]:
-    """Per frame, its overlaps with the labels under each config, the temporal rule applied."""
-    base = run_config(folder)
-    dataset = run_dataset(folder)
+    """Per frame, its overlaps with the labels under each config, the temporal rule applied
+    (``dataset_root``: the run's dataset, where it has moved since the run)."""
+    manifest = folder.manifest()
+    base = manifest.fusion_config()
+    dataset = manifest.open_dataset(dataset_root)
     indices = [dataset.frame_index(f) for f in frame_ids]
     labels = [read_label(labels_dir / f"{f}.txt") for f in frame_ids]
     own = [own_decisions(folder.read_record(f).result) for f in frame_ids]

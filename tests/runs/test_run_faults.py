@@ -129,9 +129,9 @@ def test_a_run_of_another_setup_is_refused_while_one_writes_the_folder(
     assert first.wait(timeout=TIMEOUT_S) == 0
     run = RunFolder(out)
     manifest = run.manifest()
-    assert manifest["config"]["matching"]["match_distance_m"] == 2.5
-    assert manifest["config"]["decisions"]["rescue"] is True
-    assert all(run.frame_done(i) for i in manifest["frame_ids"])
+    assert manifest.config["matching"]["match_distance_m"] == 2.5
+    assert manifest.config["decisions"]["rescue"] is True
+    assert all(run.frame_done(i) for i in manifest.frame_ids)
     assert len(run.frame_ids()) == len(FAULT_FRAMES)
     assert not run.lock_path.exists()
 

@@ -28,7 +28,6 @@ from fusion_core.report.sequence_page import sequence_page
 from fusion_core.runs import RunFolder
 from fusion_core.runs.sequence_pass import read_tracks, track_run
 from fusion_core.sources.coco_json import detections_path, write_detections
-from fusion_core.whatif.redecide import run_config
 from fusion_core.whatif.sweep import Sweep, what_if
 
 POINTRCNN_CONFIG = PAPER_CONFIG.parent / "pointrcnn.toml"
@@ -110,7 +109,7 @@ def test_the_pass_is_the_same_however_often_it_runs(
     folder = RunFolder(copy)
     frames = folder.frame_ids()
     before = {f: folder.record_path(f).read_text() for f in frames}
-    config = run_config(folder)
+    config = folder.manifest().fusion_config()
     off = with_settings(config, ["temporal.enabled=false"])
     track_run(folder, tracking_dataset, frames, off)
     rules = {o.provenance.rule for f in frames for o in folder.read_record(f).result.objects}
@@ -133,9 +132,9 @@ def _setup(run: Path) -> list[str]:
     manifest = RunFolder(run).manifest()
     return [
         "--camera",
-        manifest["camera"],
+        manifest.camera,
         "--lidar",
-        manifest["lidar"],
+        manifest.lidar,
         "--config",
         str(POINTRCNN_CONFIG),
         "--out",
@@ -152,11 +151,8 @@ def test_whatif_equals_a_run_with_the_same_settings(
     sequence_run, tracking_dataset, inputs, tmp_path, setting
 ):
     key, value = setting.split("=")
-    own = str(
-        getattr(
-            getattr(run_config(RunFolder(sequence_run)), *key.split(".")[:1]), key.split(".")[1]
-        )
-    )
+    section, name = key.split(".")
+    own = str(getattr(getattr(RunFolder(sequence_run).manifest().fusion_config(), section), name))
     sweeps = [Sweep.parse(f"{key}={value},{own.lower()}")]
     frames = RunFolder(sequence_run).frame_ids()
     swept = what_if(RunFolder(sequence_run), inputs["labels"], sweeps, frames, classes=["Car"])
@@ -209,7 +205,7 @@ def test_the_report_of_a_sequence_run_has_its_sequence_page(sequence_run, tmp_pa
         if record.stem not in kept:
             record.unlink()
     out = tmp_path / "report"
-    build_report(RunFolder(copy).manifest()["dataset"], copy, out, scene3d=False, progress=False)
+    build_report(RunFolder(copy).manifest().dataset, copy, out, scene3d=False, progress=False)
     assert 'href="sequence.html"' in (out / "index.html").read_text()
     page_text = (out / "sequence.html").read_text()
     assert 'href="frames/000031.html#object-0"' in page_text
