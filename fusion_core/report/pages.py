@@ -72,6 +72,8 @@ def frame_page(
         "</div>",
     ]
     nav = _frame_nav(previous_id, next_id)
+    if any(o.track_id is not None for o in result.objects):
+        nav.insert(2, link(up(layout.SEQUENCE), "sequence"))
     return page(f"Frame {frame_id}", "\n".join(body), up(layout.STYLESHEET), nav)
 
 

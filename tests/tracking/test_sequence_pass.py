@@ -209,7 +209,8 @@ def test_the_report_of_a_sequence_run_has_its_sequence_page(sequence_run, tmp_pa
     assert 'href="sequence.html"' in (out / "index.html").read_text()
     page_text = (out / "sequence.html").read_text()
     assert 'href="frames/000031.html#object-0"' in page_text
-    assert "../sequence.html#track-" in (out / "frames" / "000031.html").read_text()
+    first = (out / "frames" / "000031.html").read_text()
+    assert "../sequence.html#track-" in first and 'href="../sequence.html">sequence' in first
     frame_page = (out / "frames" / f"{flicker.frame:06d}.html").read_text()
     assert (
         "kind-flicker" in frame_page and "seen alone: its track has no box in frames" in frame_page
