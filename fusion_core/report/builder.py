@@ -66,7 +66,7 @@ from fusion_core.runs import FrameFailure, RunFolder, map_frames
 from fusion_core.runs.backend import LOCAL, Backend
 from fusion_core.runs.folder import RANKED, remove_temp_files
 from fusion_core.runs.progress import progress_bar
-from fusion_core.runs.sequence_pass import SequenceTracks, read_tracks
+from fusion_core.runs.sequence_tracks import SequenceTracks, read_tracks
 from fusion_core.tracking.temporal import FLICKER
 from fusion_core.whatif.margins import Call, review_queue
 from fusion_core.whatif.plots import plot_surface

@@ -41,7 +41,7 @@ from fusion_core.report import layout
 from fusion_core.report.pages import frame_page
 from fusion_core.report.reviews import FrameReviewSummary, frame_review
 from fusion_core.runs import RunFolder
-from fusion_core.runs.sequence_pass import read_tracks
+from fusion_core.runs.sequence_tracks import read_tracks
 from fusion_core.tracking.temporal import FLICKER
 from fusion_core.whatif.margins import Call, run_frame_calls
 

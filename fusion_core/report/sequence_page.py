@@ -1,5 +1,5 @@
 """The report's sequence page (``sequence.html``) of a run over a sequence, from its
-``tracks.json`` (:class:`~fusion_core.runs.sequence_pass.SequenceTracks`):
+``tracks.json`` (:class:`~fusion_core.runs.sequence_tracks.SequenceTracks`):
 
 - a timeline: a row per track, a cell per frame of its life, filled in the colour of the rule
   that made its object there, a gap (a missed frame) outlined, a flicker marked;
@@ -25,7 +25,7 @@ from fusion_core.render.style import RULE_COLOURS, class_colour
 from fusion_core.report import layout
 from fusion_core.report.html import Raw, link, page, table, text
 from fusion_core.report.pages import hex_colour as _hex
-from fusion_core.runs.sequence_pass import SequenceTracks, TrackSummary
+from fusion_core.runs.sequence_tracks import SequenceTracks, TrackSummary
 from fusion_core.tracking.temporal import FLICKER, TRACK_CONFIRMED
 
 GAP_COLOUR = "#9a9a9a"

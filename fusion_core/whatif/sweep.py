@@ -29,7 +29,7 @@ from fusion_core.fusion.recorded import REDECIDABLE_KEYS
 from fusion_core.io_utils import atomic_write_text
 from fusion_core.runs import RunFolder, map_frames
 from fusion_core.runs.backend import LOCAL, Backend
-from fusion_core.runs.sequence_pass import read_tracks
+from fusion_core.runs.sequence_tracks import read_tracks
 from fusion_core.tracking.temporal import TEMPORAL_KEYS
 from fusion_core.whatif.redecide import WhatIfPlan
 from fusion_core.whatif.temporal import temporal_frames

@@ -21,7 +21,7 @@ from fusion_core.kitti import read_label
 from fusion_core.model import Boxes3D, FusionResult
 from fusion_core.runs import RunFolder, map_frames
 from fusion_core.runs.backend import Backend
-from fusion_core.runs.sequence_pass import SequenceTracks
+from fusion_core.runs.sequence_tracks import SequenceTracks
 from fusion_core.tracking import world_from_rect
 from fusion_core.tracking.temporal import (
     TRACK_CONFIRMED,

@@ -26,7 +26,8 @@ from fusion_core.report import build_report
 from fusion_core.report.pages import hex_colour, objects_table
 from fusion_core.report.sequence_page import sequence_page
 from fusion_core.runs import RunFolder
-from fusion_core.runs.sequence_pass import read_tracks, track_run
+from fusion_core.runs.sequence_pass import track_run
+from fusion_core.runs.sequence_tracks import read_tracks
 from fusion_core.sources.coco_json import detections_path, write_detections
 from fusion_core.whatif.sweep import Sweep, what_if
 
