@@ -7,13 +7,18 @@ image fields KITTI derives from the 3D box:
 * ``kitti``: ``DIR/label_2/NNNNNN.txt``, one complete label_2 file a frame (15 fields, no
   score); ``eval`` and ``compare`` read such a folder as results of score 1;
 * ``openlabel``: ``DIR/openlabel.json``, ASAM OpenLABEL 1.0 of all frames, checked and validated
-  against the sample pack's JSON schema (or ``--schema``).
+  against the sample pack's JSON schema (or ``--schema``);
+* ``kitti-tracking`` (a run over a sequence): ``DIR/label_02/SSSS.txt``, the same labels in the
+  KITTI tracking label format, each with the track id of its fused object (the run's sequence
+  pass); a label no track holds (drawn by hand, or a track too short to keep) gets an id of its
+  own after the largest, a DontCare region -1.
 
 Calibration and image sizes come from the run's dataset (its ``run.json``) or ``--dataset``.
 Every frame of the run (those with a record, those ``run.json`` lists, those with a review) is
 exported, or nothing is: a frame without a record is an error naming it. The export is written
-aside and put in place whole (``label_2/`` renamed in, ``openlabel.json`` written atomically);
-an earlier export there is refused unless ``--force``, which replaces it entirely.
+aside and put in place whole (``label_2/`` renamed in, ``openlabel.json`` and
+``label_02/SSSS.txt`` written atomically); an earlier export there is refused unless
+``--force``, which replaces it entirely.
 """
 
 from __future__ import annotations
@@ -23,29 +28,36 @@ import sys
 from collections.abc import Iterator
 from pathlib import Path
 
+import numpy as np
 from tqdm import tqdm
 
-from fusion_core.annotation.kitti_labels import write_kitti_labels
+from fusion_core.annotation.kitti_labels import complete_boxes, write_kitti_labels
 from fusion_core.annotation.openlabel import FrameLabels, sample_schema_path, write_openlabel
 from fusion_core.annotation.session import labels_as_they_stand
+from fusion_core.classes import DONTCARE, class_is
 from fusion_core.errors import InputFileError, OutputFileError
-from fusion_core.io_utils import atomic_folder
+from fusion_core.io_utils import atomic_folder, atomic_write_text
+from fusion_core.kitti import SequenceBoxes, format_tracking_lines
+from fusion_core.model import Boxes3D
 from fusion_core.runs import RunFolder
 
-FORMATS = ("kitti", "openlabel")
+FORMATS = ("kitti", "openlabel", "kitti-tracking")
 
 
 def register(subparsers) -> None:
     parser = subparsers.add_parser(
         "export",
-        help="write a run's labels as KITTI label_2 files or ASAM OpenLABEL 1.0 JSON",
+        help="write a run's labels as KITTI label_2 or label_02 files or ASAM OpenLABEL 1.0 JSON",
         description="Export the labels of every frame of a `fusion-review run` output folder "
         "(rejected ones left out) as complete KITTI label_2 files or one OpenLABEL 1.0 file.",
     )
     parser.add_argument("run", type=Path, help="output folder of `fusion-review run`")
     parser.add_argument("--format", required=True, choices=FORMATS, help="file format")
     parser.add_argument(
-        "--out", required=True, type=Path, help="folder for label_2/ or openlabel.json"
+        "--out",
+        required=True,
+        type=Path,
+        help="folder for label_2/, label_02/ or openlabel.json",
     )
     parser.add_argument(
         "--dataset", help="KITTI root of the run's frames (default: the dataset in run.json)"
@@ -68,7 +80,17 @@ def export(args: argparse.Namespace) -> int:
     dataset = run.manifest().open_dataset(args.dataset)
     dataset_root = dataset.root
     frame_ids = _frame_ids(run)
-    target = args.out / ("label_2" if args.format == "kitti" else "openlabel.json")
+    sequence = run.sequence()
+    if args.format == "kitti-tracking" and sequence is None:
+        raise InputFileError(run.manifest_path, "no sequence: kitti-tracking needs a sequence run")
+    target = (
+        args.out
+        / {
+            "kitti": "label_2",
+            "openlabel": "openlabel.json",
+            "kitti-tracking": f"label_02/{sequence}.txt",
+        }[args.format]
+    )
     _check_destination(target, args.force)
     counts = {"exported": 0, "rejected": 0}
 
@@ -86,6 +108,8 @@ def export(args: argparse.Namespace) -> int:
                 write_kitti_labels(
                     staged / f"{item.frame.frame_id}.txt", item.labels, item.frame, item.camera
                 )
+    elif args.format == "kitti-tracking":
+        atomic_write_text(target, format_tracking_lines(_tracked(run, frames()), False))
     else:
         schema = args.schema or sample_schema_path()
         if schema is None:
@@ -100,6 +124,37 @@ def export(args: argparse.Namespace) -> int:
         f"({counts['rejected']} rejected left out)"
     )
     return 0
+
+
+def _tracked(run: RunFolder, frames: Iterator[FrameLabels]) -> SequenceBoxes:
+    """The frames' exported labels as complete boxes, each with its fused object's track id."""
+    parts, pending = [], []
+    for item in frames:
+        objects = run.read_record(item.frame.frame_id).result.objects
+        track_of = {o.object_id: o.track_id for o in objects}
+        exported = [label for label in item.labels if label.exported]
+        boxes = complete_boxes(exported, item.frame, item.camera)
+        ids = [
+            -1
+            if class_is(label.class_name, DONTCARE)
+            else track_of.get(label.label_id)
+            if label.provenance is not None
+            else None
+            for label in exported
+        ]
+        pending.append(ids)
+        parts.append((int(item.frame.frame_id), boxes))
+    next_id = 1 + max((i for ids in pending for i in ids if i is not None), default=-1)
+    track_ids = []
+    for ids in pending:
+        for i in ids:
+            track_ids.append(next_id if i is None else i)
+            next_id += i is None
+    return SequenceBoxes(
+        np.repeat([f for f, _ in parts], [len(b) for _, b in parts]).astype(np.int64),
+        np.array(track_ids, np.int64),
+        Boxes3D.concatenate([b for _, b in parts]),
+    )
 
 
 def _frame_ids(run: RunFolder) -> list[str]:
