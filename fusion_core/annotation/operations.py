@@ -95,6 +95,8 @@ def operation_from_dict(data: Any) -> Operation:
 # --- review states -------------------------------------------------------------------------
 
 _ACCEPTABLE = (ReviewState.UNREVIEWED, ReviewState.REJECTED)
+#: a box that moves less than this (metres, radians) is the same box: float noise of a refit
+SAME_BOX_TOLERANCE = 1e-6
 
 
 @operation
@@ -301,7 +303,7 @@ class FitToPoints(Operation):
 
 def _reshaped(label: Label, box7: np.ndarray, before: np.ndarray) -> Label:
     """The label with its (7,) box ``before`` reshaped to ``box7``."""
-    if np.array_equal(box7, before):
+    if np.allclose(box7, before, rtol=0.0, atol=SAME_BOX_TOLERANCE):
         raise OperationError(f"label {label.label_id}: the box would not change")
     return _corrected(label, annotated_box(label.class_name, box7, float(label.box.score[0])))
 

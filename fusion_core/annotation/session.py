@@ -247,12 +247,8 @@ class ReviewSession:
         """Write the review file (atomically); refused when the lock is no longer ours."""
         self._check_writable()
         if not self._lock.holds():
-            self.holder = self._lock.holder()
-            self.changed.emit(ReviewEvent("read-only", "the lock was taken over", frozenset()))
-            raise FrameLockedError(
-                f"{self.path}: the review was taken over by "
-                f"{self.holder.describe() if self.holder else 'another session'}"
-            )
+            holder = self._lock_lost()
+            raise FrameLockedError(f"{self.path}: the review was taken over by {holder}")
         write_review(self.path, self.made_from, self._history.review, self._journal)
         self._unsaved = False
 
@@ -300,11 +296,30 @@ class ReviewSession:
             try:
                 self.save()
             except BaseException:
-                self._history.restore(mark)
-                self._journal.pop()
+                if not self.read_only:  # else the lock was lost: the file's review is read
+                    self._history.restore(mark)
+                    self._journal.pop()
                 raise
         if kind:
             self.changed.emit(ReviewEvent(kind, text, before.changed_ids(self._history.review)))
+
+    def _lock_lost(self) -> str:
+        """Another session took the lock: this one becomes read-only and shows the review as
+        the file holds it (what was not saved is dropped, and the event says so); the holder
+        in words."""
+        self.holder = self._lock.holder()
+        holder = self.holder.describe() if self.holder else "another session"
+        before = self._history.review
+        self._load()
+        self._unsaved = False
+        self.changed.emit(
+            ReviewEvent(
+                "read-only",
+                f"the lock was taken over by {holder}: the last edit was not saved",
+                before.changed_ids(self._history.review),
+            )
+        )
+        return holder
 
     def _load(self) -> None:
         """Read the review file, if there is one, and replay its journal."""

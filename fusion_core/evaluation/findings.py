@@ -84,9 +84,9 @@ def frame_findings(result: FusionResult, labels: Boxes3D | None) -> list[Finding
         ids = [obj.object_id for obj in result.objects]
         findings, outcome = _against_labels(result.frame_id, fused, ids, labels)
     for row, obj in enumerate(result.objects):
+        if obj.provenance is None or obj.provenance.rule is Rule.MATCHED:
+            continue  # a box a reviewer drew is no decision of fusion's
         rule = obj.provenance.rule
-        if rule is Rule.MATCHED:
-            continue
         kind = Kind.RESCUED if rule is Rule.RESCUED else Kind.OVERRIDDEN
         note = f"{rule.value}; " + outcome.get(row, "no label to compare with")
         findings.append(

@@ -153,6 +153,20 @@ def test_fit_to_points_without_points_changes_nothing(start8, inputs8):
         ops.FitToPoints(label.label_id).apply(away, inputs8)
 
 
+def test_a_fit_that_moves_the_box_by_float_noise_alone_is_refused(start8, inputs8):
+    """Refinement's arithmetic moves some fused boxes by ~1e-15 m: that is no correction."""
+    noise = []
+    for label in start8.labels:
+        try:
+            fitted = ops.FitToPoints(label.label_id).apply(start8, inputs8).label(label.label_id)
+        except OperationError as refused:
+            noise += ["would not change" in str(refused)]
+            continue
+        moved = np.abs(fitted.box.array7[0] - label.box.array7[0]).max()
+        assert moved > ops.SAME_BOX_TOLERANCE, f"label {label.label_id} corrected by {moved}"
+    assert any(noise), "the frame has boxes that refinement leaves where they are"
+
+
 def test_unmatch_decides_each_half_by_fusion_rules(start8, inputs8):
     label = _matched(start8, inputs8)[0]
     camera, lidar = label.provenance.camera_index, label.provenance.lidar_index

@@ -320,3 +320,21 @@ def test_a_second_session_reads_and_may_take_over(run_copy):
     second.close()
     assert not (run_copy / "review" / f"{FRAME}.lock").exists()
     assert read_review(review_path(run_copy, FRAME)).review.labels[1].state is ReviewState.REJECTED
+
+
+def test_a_lost_lock_shows_the_file_s_review_and_says_the_edit_was_not_saved(run_copy):
+    first = _open(run_copy)
+    heard = []
+    first.changed.connect(heard.append)
+    second = ReviewSession.open(run_copy, FRAME, annotator="other", take_over=True)
+    second.apply(ops.Accept(second.labels[0].label_id))
+    label_id = first.labels[1].label_id
+    with pytest.raises(FrameLockedError, match="taken over by other"):
+        first.apply(ops.Reject(label_id))
+    assert first.read_only
+    assert first.label(label_id).state is ReviewState.UNREVIEWED  # the reject was not saved
+    assert review_to_dict(first.review) == review_to_dict(second.review)  # the file's review
+    assert heard[-1].kind == "read-only" and "not saved" in heard[-1].text
+    assert first.labels[0].label_id in heard[-1].label_ids
+    first.close()
+    second.close()
