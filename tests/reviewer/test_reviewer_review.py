@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from PySide6.QtCore import QPoint, Qt
+from PySide6.QtWidgets import QInputDialog
 from reviewer_window import click_table_row, make_run, matched_row, open_window, settle
 
 from fusion_core.annotation.labels import ReviewState
@@ -225,3 +226,36 @@ def test_a_box_lifted_off_the_ground_is_flagged_by_lint_in_the_object_table(
     _press(qtbot, window, Qt.Key.Key_Z, Qt.KeyboardModifier.ControlModifier)
     again = {r.object_id: r for r in window.frame.rows}[row.object_id]
     assert "off-ground" not in again.lint_flag
+
+
+def test_boxes_added_by_hand_and_from_a_point_are_shown_and_the_frame_goes_on(
+    qtbot, kitti_root, run_dir, monkeypatch
+):
+    """Shift+B (a box of the class's size at the view's centre) and Shift+G then a click on a
+    car's point: each new label is in the table and the views, nothing is reported, and after
+    another frame the frame opens again with its undo history."""
+    monkeypatch.setattr(QInputDialog, "getItem", lambda *args, **kwargs: ("Car", True))
+    window = open_window(qtbot, kitti_root, run_dir, frame_id="000008")
+    known = {r.object_id for r in window.frame.rows}
+    before = window.bev.shown_image()
+    _press(qtbot, window, Qt.Key.Key_B, Qt.KeyboardModifier.ShiftModifier)
+    row = matched_row(window)
+    inside = window.review.session.point_indices(row.object_id)
+    _press(qtbot, window, Qt.Key.Key_G, Qt.KeyboardModifier.ShiftModifier)
+    x, _, z = window.frame.data.points_rect[inside[len(inside) // 2]]
+    qtbot.mouseClick(
+        window.bev.viewport(),
+        Qt.MouseButton.LeftButton,
+        pos=window.bev.scene_to_widget((x, z)).toPoint(),
+    )
+    settle(qtbot, window)
+    added = {r.object_id: r for r in window.frame.rows if r.object_id not in known}
+    assert [r.rule for r in added.values()] == ["by hand", "by hand"]
+    assert window.message_bar.text() == "" and window.errors == []
+    assert not np.array_equal(window.bev.shown_image(), before)
+    window.open_frame("000010")
+    settle(qtbot, window)
+    window.open_frame("000008")
+    settle(qtbot, window)
+    assert set(added) <= {r.object_id for r in window.frame.rows}
+    assert window.actions["undo"].isEnabled() and window.errors == []
