@@ -11,6 +11,7 @@ them to rect (x, z) metres.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -101,7 +102,8 @@ class _Handles(QGraphicsItem):
 
 class BevEditor(QGraphicsView):
     picked = Signal(object)  # object id | None
-    geometry_edited = Signal(int, object)  # object id, (7,) rect box asked for
+    geometry_edited = Signal(int, object)  # object id, (7,) rect box asked for by a drag
+    nudged = Signal(int, object)  # object id, (7,) rect box asked for by a key press
     point_chosen = Signal(float, float)  # rect x, z of a click in seed mode
 
     def __init__(self, view: BevView, parent: QWidget | None = None):
@@ -127,6 +129,9 @@ class BevEditor(QGraphicsView):
         self._pan_from: QPointF | None = None
         self._user_moved = False  # zoomed or panned: new frames keep the user's view
         self._seed_mode = False  # the next click chooses a point, not an object
+        #: the (7,) box of an object as the review holds it now (None: as the frame shows
+        #: it): a nudge starts from it, not from a view that may not be redrawn yet
+        self.box_of: Callable[[int], np.ndarray | None] = lambda object_id: None
 
     # -- what it shows ------------------------------------------------------------------------
 
@@ -314,12 +319,13 @@ class BevEditor(QGraphicsView):
     # -- keyboard -----------------------------------------------------------------------------
 
     def keyPressEvent(self, event: QKeyEvent) -> None:
-        box = self.selected_box()
+        box = None if self._selected is None else self.box_of(self._selected)
+        box = self.selected_box() if box is None else box
         edited = None if box is None or not self.editable else _nudged(box, event)
         if edited is None:
             super().keyPressEvent(event)
             return
-        self.geometry_edited.emit(self._selected, edited)
+        self.nudged.emit(self._selected, edited)
 
 
 def _nudged(box: np.ndarray, event: QKeyEvent) -> np.ndarray | None:

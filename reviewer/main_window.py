@@ -249,6 +249,8 @@ class MainWindow(QMainWindow):
         self.dropped.chosen.connect(self._candidate_chosen)
         self.scene3d.viewer_requested.connect(self._open_viewer)
         self.bev.geometry_edited.connect(self.review_actions.set_box)
+        self.bev.nudged.connect(self.review_actions.nudge)
+        self.bev.box_of = self._box_in_review
         self.bev.point_chosen.connect(self._seed_point_chosen)
         self.review_actions.seed_wanted.connect(self.bev.set_seed_mode)
         self.review_actions.refused.connect(self._refused)
@@ -346,8 +348,15 @@ class MainWindow(QMainWindow):
     def _review_state(self) -> str:
         return "view only" if self.review is None else self.review.state
 
+    def _box_in_review(self, label_id: int):
+        """(7,) the label's box as the open review holds it now, None without one."""
+        if self.review is None or label_id not in {lab.label_id for lab in self.review.labels}:
+            return None
+        return self.review.session.label(label_id).box.array7[0]
+
     def _close_review(self) -> None:
         """Save and close the open review (its lock given back)."""
+        self.review_actions.end_burst()
         review, self.review = self.review, None
         self.review_actions.review = None
         self.review_actions.update_actions(self.actions)

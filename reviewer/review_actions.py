@@ -12,7 +12,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
-from PySide6.QtCore import QObject, Signal
+from PySide6.QtCore import QObject, QTimer, Signal
 from PySide6.QtGui import QAction
 from PySide6.QtWidgets import QComboBox, QDialog, QDialogButtonBox, QFormLayout, QInputDialog
 
@@ -36,6 +36,8 @@ EDITS = (
     "reject_shown",
     "finish",
 )
+#: keyboard nudges with no pause longer than this are one undo step (a burst), milliseconds
+NUDGE_BURST_MS = 1000
 
 
 class ReviewActions(QObject):
@@ -63,6 +65,9 @@ class ReviewActions(QObject):
         self.review: ReviewBridge | None = None
         self.frame: LoadedFrame | None = None
         self.review_file: Path | None = None  # an unusable review file of the frame shown
+        self._burst: int | None = None  # the label a burst of nudges is moving
+        self._burst_end = QTimer(self, singleShot=True, interval=NUDGE_BURST_MS)
+        self._burst_end.timeout.connect(self.end_burst)
 
     def handlers(self) -> dict[str, Callable[[], None]]:
         on_selected = {name: (lambda n=name: self._on_selected(n)) for name in ON_SELECTED}
@@ -101,6 +106,23 @@ class ReviewActions(QObject):
     def set_box(self, label_id: int, box7: np.ndarray) -> None:
         """The bird's-eye editor's gesture: the label's new box."""
         self._do(lambda r: r.set_box(label_id, box7))
+
+    def nudge(self, label_id: int, box7: np.ndarray) -> None:
+        """A key press of the bird's-eye editor: the label's new box, applied now; the nudges
+        of one burst are one undo step."""
+        if self._burst != label_id:
+            self.end_burst()
+            self._do(lambda r: r.begin_group(f"nudge label {label_id}"), burst=True)
+            self._burst = label_id
+        self._burst_end.start()
+        self._do(lambda r: r.set_box(label_id, box7), burst=True)
+
+    def end_burst(self) -> None:
+        """Close the undo step of the nudges so far (another command, a pause, a frame left)."""
+        self._burst_end.stop()
+        burst, self._burst = self._burst, None
+        if burst is not None and self.review is not None and not self.review.read_only:
+            self._do(lambda r: r.end_group(), burst=True)
 
     def add_from_seed(self, point_index: int | None) -> None:
         """A box grown from scan point ``point_index`` (None: the click hit no point)."""
@@ -172,8 +194,16 @@ class ReviewActions(QObject):
         )
         self._do(lambda r: getattr(r, method)(where))
 
-    def _do(self, correction: Callable[[ReviewBridge], None], writable: bool = True) -> None:
-        """Run ``correction`` on the review; a refusal is said, not raised."""
+    def _do(
+        self,
+        correction: Callable[[ReviewBridge], None],
+        writable: bool = True,
+        burst: bool = False,
+    ) -> None:
+        """Run ``correction`` on the review (``burst``: a nudge; anything else ends the nudges'
+        undo step first); a refusal is said, not raised."""
+        if not burst:
+            self.end_burst()
         if self.review is None:
             self.refused.emit("this frame has no review open (see the message above)")
             return

@@ -232,6 +232,13 @@ class ReviewBridge:
     def finish(self) -> None:
         self._apply(Finish())
 
+    def begin_group(self, text: str) -> None:
+        """The corrections until :meth:`end_group` are one undo step called ``text``."""
+        self.session.begin_group(text)
+
+    def end_group(self) -> None:
+        self.session.end_group()
+
     def undo(self) -> None:
         self.session.undo()
 

@@ -134,18 +134,21 @@ def test_a_drag_in_the_bird_s_eye_editor_moves_the_box_in_the_session(qtbot, kit
     assert _stored(run_dir, "000008").label(row.object_id).box.array7[0] == pytest.approx(after)
     counts = {r.object_id: r.points_in_box for r in window.frame.rows}
     assert counts[row.object_id] == window.review.session.point_count(row.object_id)
-    # keyboard nudges: 0.1 m right, 1° turn, each one undo step
+    # keyboard nudges: every press applies, before the views are redrawn; a burst is one step
     bev.setFocus()
-    qtbot.keyClick(bev, Qt.Key.Key_Right)
-    settle(qtbot, window)
+    for _ in range(10):
+        qtbot.keyClick(bev, Qt.Key.Key_Right)
     qtbot.keyClick(bev, Qt.Key.Key_BracketRight)
     settle(qtbot, window)
     nudged = window.review.session.label(row.object_id).box.array7[0]
-    assert nudged[0] - after[0] == pytest.approx(0.1)
+    assert nudged[0] - after[0] == pytest.approx(1.0)
     assert nudged[6] - after[6] == pytest.approx(np.radians(1.0))
-    _press(qtbot, window, Qt.Key.Key_Z, Qt.KeyboardModifier.ControlModifier)
+    assert np.array_equal(window.bev.selected_box(), nudged)
+    assert window.errors == [] and window.message_bar.text() == ""
     _press(qtbot, window, Qt.Key.Key_Z, Qt.KeyboardModifier.ControlModifier)
     assert window.review.session.label(row.object_id).box.array7[0] == pytest.approx(after)
+    _press(qtbot, window, Qt.Key.Key_Z, Qt.KeyboardModifier.ControlModifier)  # the drag
+    assert window.review.session.label(row.object_id).box.array7[0] == pytest.approx(before)
 
 
 def test_corrections_survive_closing_and_reopening(qtbot, kitti_root, run_dir):
