@@ -111,7 +111,11 @@ class BevEditor(QGraphicsView):
         self.bev_view = view
         self.editable = False
         self.setScene(QGraphicsScene(self))
-        self.setSceneRect(QRectF(0, 0, view.width_px, view.height_px))
+        self.image_rect = QRectF(0, 0, view.width_px, view.height_px)
+        # room around the image, so that a zoom or pan near its edge is not held back
+        self.setSceneRect(
+            self.image_rect.adjusted(-view.width_px, -view.height_px, view.width_px, view.height_px)
+        )
         self._pixmap = self.scene().addPixmap(QPixmap())
         self._handles = _Handles(self)
         self.scene().addItem(self._handles)
@@ -197,7 +201,7 @@ class BevEditor(QGraphicsView):
         grow = np.maximum(FIT_MIN_SIDE_M - (high - low), 0) / 2
         (c0, r0), (c1, r1) = self.to_scene(np.array([low - grow, high + grow]))
         region = QRectF(min(c0, c1), min(r0, r1), abs(c1 - c0), abs(r1 - r0))
-        self.fitInView(region.intersected(self.sceneRect()), Qt.AspectRatioMode.KeepAspectRatio)
+        self.fitInView(region.intersected(self.image_rect), Qt.AspectRatioMode.KeepAspectRatio)
 
     def center_on_metres(self, xz_m: tuple[float, float]) -> None:
         self.centerOn(QPointF(*self.to_scene(np.array([xz_m]))[0]))
@@ -292,11 +296,19 @@ class BevEditor(QGraphicsView):
         self._handles.update()
 
     def wheelEvent(self, event: QWheelEvent) -> None:
+        """Zoom about the point under the cursor: it stays where it is."""
         factor = ZOOM_STEP ** (event.angleDelta().y() / 120)
         scale = self.transform().m11() * factor
-        if MIN_SCALE <= scale <= MAX_SCALE:
-            self.scale(factor, factor)
-            self._user_moved = True
+        if not MIN_SCALE <= scale <= MAX_SCALE:
+            return
+        cursor = event.position()
+        under = self.mapToScene(cursor.toPoint())
+        self.setTransformationAnchor(QGraphicsView.ViewportAnchor.NoAnchor)
+        self.scale(factor, factor)
+        self.setTransformationAnchor(QGraphicsView.ViewportAnchor.AnchorUnderMouse)
+        centre = self.mapToScene(self.viewport().rect().center())
+        self.centerOn(centre + under - self.mapToScene(cursor.toPoint()))
+        self._user_moved = True
 
     def _gesture_at(self, point: QPointF, xz: np.ndarray) -> _Gesture | None:
         """The drag that a press at ``point`` (scene) starts on the selected box, if any."""

@@ -15,7 +15,9 @@ from pathlib import Path
 import cv2
 import numpy as np
 import pytest
-from PySide6.QtCore import QPointF, Qt
+from PySide6.QtCore import QPoint, QPointF, Qt
+from PySide6.QtGui import QWheelEvent
+from PySide6.QtWidgets import QApplication
 from reviewer_window import (
     PROJECT_ROOT,
     click_table_row,
@@ -31,6 +33,7 @@ from fusion_core.render import BevOptions, CameraOptions, render_bev, render_cam
 from fusion_core.runs import RunFolder
 from fusion_core.whatif.margins import recorded_calls
 from fusion_core.whatif.redecide import RecordedRun
+from reviewer.bev_editor import ZOOM_STEP
 
 
 @pytest.fixture(scope="module")
@@ -199,3 +202,35 @@ def test_screenshot_mode_saves_the_window_and_exits(kitti_root, run_dir, tmp_pat
     image = cv2.imread(str(png))
     assert image is not None and image.shape[0] >= 600 and image.shape[1] >= 1000
     assert len(np.unique(image.reshape(-1, 3), axis=0)) > 1000  # views drawn, not a blank
+
+
+def _wheel(widget, pos: QPointF, steps: int) -> None:
+    """``steps`` notches of the mouse wheel at ``pos`` (widget pixels; > 0: away from the user)."""
+    global_pos = widget.mapToGlobal(pos)
+    event = QWheelEvent(
+        pos,
+        global_pos,
+        QPoint(0, 0),
+        QPoint(0, 120 * steps),
+        Qt.MouseButton.NoButton,
+        Qt.KeyboardModifier.NoModifier,
+        Qt.ScrollPhase.NoScrollPhase,
+        False,
+    )
+    QApplication.sendEvent(widget, event)
+
+
+def test_the_wheel_zooms_the_bird_s_eye_view_about_the_cursor(qtbot, kitti_root, run_dir):
+    window = open_window(qtbot, kitti_root, run_dir, frame_id="000008")
+    bev = window.bev
+    viewport = bev.viewport()
+    for fraction in ((0.2, 0.25), (0.8, 0.7)):
+        pos = QPointF(viewport.width() * fraction[0], viewport.height() * fraction[1])
+        for steps in (2, 3, -4):
+            under = bev.to_metres(bev.mapToScene(pos.toPoint()))
+            scale = bev.transform().m11()
+            _wheel(viewport, pos, steps)
+            assert bev.transform().m11() == pytest.approx(scale * ZOOM_STEP**steps)
+            metres_per_px = bev.bev_view.metres_per_pixel / bev.transform().m11()
+            after = bev.to_metres(bev.mapToScene(pos.toPoint()))
+            assert np.linalg.norm(after - under) <= 2 * metres_per_px
