@@ -233,6 +233,7 @@ class MainWindow(QMainWindow):
     def _connect(self) -> None:
         self.navigator.frame_requested.connect(self.open_frame)
         self.navigator.message.connect(lambda text: self.statusBar().showMessage(text, 5000))
+        self.navigator.typing_done.connect(self.table.view.setFocus)
         self.loader.frame_loaded.connect(self._frame_loaded)
         self.loader.frame_relabelled.connect(self._frame_relabelled)
         self.loader.frame_failed.connect(self._frame_failed)
@@ -522,8 +523,10 @@ class MainWindow(QMainWindow):
 
     def showEvent(self, event) -> None:
         super().showEvent(event)
-        for splitter, sizes in self._splitters:  # once laid out, the panels' starting shares
-            splitter.setSizes(sizes)
+        if self._splitters:  # the first show: the panels' starting shares, keys as commands
+            for splitter, sizes in self._splitters:
+                splitter.setSizes(sizes)
+            self.table.view.setFocus()
         self._splitters = []
 
     def closeEvent(self, event: QCloseEvent) -> None:

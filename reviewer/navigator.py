@@ -3,8 +3,8 @@ review state, a load error), previous / next, previous / next unreviewed, jump t
 
 from __future__ import annotations
 
-from PySide6.QtCore import Signal
-from PySide6.QtGui import QBrush, QColor
+from PySide6.QtCore import Qt, Signal
+from PySide6.QtGui import QBrush, QColor, QKeySequence, QShortcut
 from PySide6.QtWidgets import (
     QHBoxLayout,
     QLineEdit,
@@ -25,6 +25,7 @@ FAILED_COLOUR = QColor(190, 40, 40)
 class FrameNavigator(QWidget):
     frame_requested = Signal(str)
     message = Signal(str)  # e.g. a jump to an id that is not in the run
+    typing_done = Signal()  # the frame-id box is left (Esc, or a jump made): keys are commands
 
     def __init__(self, parent: QWidget | None = None):
         super().__init__(parent)
@@ -35,8 +36,12 @@ class FrameNavigator(QWidget):
         self.tree.setColumnWidth(0, 58)
         self.tree.setColumnWidth(1, 40)
         self.jump = QLineEdit()
-        self.jump.setPlaceholderText("go to frame id")
+        self.jump.setPlaceholderText("go to frame id (Esc: back)")
+        self.jump.setFocusPolicy(Qt.FocusPolicy.ClickFocus)  # keys start as commands
         self.jump.returnPressed.connect(self._jump)
+        leave = QShortcut(QKeySequence(Qt.Key.Key_Escape), self.jump)
+        leave.setContext(Qt.ShortcutContext.WidgetShortcut)
+        leave.activated.connect(self._leave_jump)
         buttons = QHBoxLayout()
         buttons.setContentsMargins(0, 0, 0, 0)
         for text, tip, delta, unreviewed in (
@@ -129,9 +134,13 @@ class FrameNavigator(QWidget):
         frame_id = f"{int(text):06d}" if text.isdigit() else text
         if frame_id in self._items:
             self.frame_requested.emit(frame_id)
-            self.jump.clear()
+            self._leave_jump()
         else:
             self.message.emit(f"frame {text!r} is not in this run")
+
+    def _leave_jump(self) -> None:
+        self.jump.clear()
+        self.typing_done.emit()
 
     def _item_chosen(self, item: QTreeWidgetItem, _column: int = 0) -> None:
         frame_id = item.text(0)

@@ -234,3 +234,22 @@ def test_the_wheel_zooms_the_bird_s_eye_view_about_the_cursor(qtbot, kitti_root,
             metres_per_px = bev.bev_view.metres_per_pixel / bev.transform().m11()
             after = bev.to_metres(bev.mapToScene(pos.toPoint()))
             assert np.linalg.norm(after - under) <= 2 * metres_per_px
+
+
+def test_keys_start_as_commands_and_esc_leaves_the_frame_id_box(qtbot, kitti_root, run_dir):
+    window = open_window(qtbot, kitti_root, run_dir, frame_id="000008")
+    window.activateWindow()
+    qtbot.waitUntil(lambda: QApplication.focusWidget() is not None)
+    jump = window.navigator.jump
+    assert QApplication.focusWidget() is not jump
+    ids = window.frame.review_order
+    qtbot.keyClick(QApplication.focusWidget(), Qt.Key.Key_J)
+    assert window.selection.object_id == ids[0]
+    qtbot.mouseClick(jump, Qt.MouseButton.LeftButton)
+    assert QApplication.focusWidget() is jump
+    qtbot.keyClick(jump, Qt.Key.Key_J)
+    assert jump.text() == "j" and window.selection.object_id == ids[0]  # typed, not a command
+    qtbot.keyClick(jump, Qt.Key.Key_Escape)
+    assert QApplication.focusWidget() is not jump and jump.text() == ""
+    qtbot.keyClick(QApplication.focusWidget(), Qt.Key.Key_J)
+    assert window.selection.object_id == ids[1]
