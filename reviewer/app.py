@@ -3,7 +3,10 @@
 from __future__ import annotations
 
 import os
+import signal
+import socket
 import sys
+from contextlib import contextmanager
 from pathlib import Path
 
 from PySide6.QtCore import (
@@ -11,6 +14,7 @@ from PySide6.QtCore import (
     QByteArray,
     QEventLoop,
     QIODevice,
+    QSocketNotifier,
     QTimer,
     qInstallMessageHandler,
 )
@@ -18,6 +22,7 @@ from PySide6.QtWidgets import QApplication
 
 from fusion_core.errors import ConfigError
 from fusion_core.io_utils import atomic_write_bytes
+from reviewer.frame_source import FrameSource
 from reviewer.main_window import MainWindow
 
 SCREENSHOT_TIMEOUT_S = 300
@@ -45,12 +50,18 @@ def run_review(
         os.environ.setdefault("QT_QPA_PLATFORM", "offscreen")
     elif not has_display() and os.environ.get("QT_QPA_PLATFORM") != "offscreen":
         raise ConfigError("review: no display (DISPLAY is not set); use --screenshot PNG")
+    source = FrameSource(dataset, results, labels_dir)  # a folder that is not one: refused
     qInstallMessageHandler(_print_qt_message)
     app = QApplication.instance() or QApplication([sys.argv[0]])
-    window = MainWindow(dataset, results, labels_dir, frame_id, select, annotator)
+    window = MainWindow(dataset, results, labels_dir, frame_id, select, annotator, source=source)
     window.show()
     if screenshot is None:
-        return app.exec()
+        with closed_on_sigterm(window) as terminated:
+            status = app.exec()
+        if terminated:
+            print("fusion-review: terminated; the review is saved", file=sys.stderr)
+            return 128 + signal.SIGTERM
+        return status
     settled = wait_until_settled(window, SCREENSHOT_TIMEOUT_S)
     path = save_screenshot(window, screenshot)
     window.close()
@@ -59,6 +70,34 @@ def run_review(
         return 1
     print(f"screenshot: {path}")
     return 0
+
+
+@contextmanager
+def closed_on_sigterm(window: MainWindow):
+    """While in it, SIGTERM closes ``window`` as Quit does (the review saved, its lock given
+    back); yields a list that holds the signal once it came. The signal wakes Qt's event loop
+    through a socket, so that Python runs its handler at once."""
+    receive, send = socket.socketpair()
+    for end in (receive, send):
+        end.setblocking(False)
+    notifier = QSocketNotifier(receive.fileno(), QSocketNotifier.Type.Read)
+    notifier.activated.connect(lambda: receive.recv(64))
+    terminated: list[int] = []
+
+    def close(signum, _frame) -> None:
+        terminated.append(signum)
+        window.close()
+
+    previous_fd = signal.set_wakeup_fd(send.fileno())
+    previous = signal.signal(signal.SIGTERM, close)
+    try:
+        yield terminated
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+        signal.set_wakeup_fd(previous_fd)
+        notifier.setEnabled(False)
+        receive.close()
+        send.close()
 
 
 def wait_until_settled(window: MainWindow, timeout_s: float) -> bool:

@@ -81,7 +81,7 @@ class MainWindow(QMainWindow):
     """The window over one run: ``dataset`` the KITTI root it was fused from, ``results`` the
     run folder, ``labels_dir`` the ground truth (None: the dataset's own); it opens
     ``frame_id`` (default the first) with ``select`` selected. Corrections are journalled as
-    ``annotator`` (default ``$USER``)."""
+    ``annotator`` (default ``$USER``). ``source``: those folders already opened."""
 
     settled = Signal()  # nothing is loading or rendering any more
     views_shown = Signal(str)  # frame id: its camera and bird's-eye views are drawn
@@ -94,6 +94,7 @@ class MainWindow(QMainWindow):
         frame_id: str | None = None,
         select: int | None = None,
         annotator: str | None = None,
+        source: FrameSource | None = None,
     ):
         super().__init__()
         self.setWindowTitle(f"fusion-review — {results}")
@@ -106,10 +107,10 @@ class MainWindow(QMainWindow):
         self._views_due: set[str] = set()
         self._scene_due = False
         self._changed_ids: frozenset[int] = frozenset()
-        self.source: FrameSource | None = None
+        self.source: FrameSource | None = source
         startup_error = None
         try:
-            self.source = FrameSource(dataset, results, labels_dir)
+            self.source = source or FrameSource(dataset, results, labels_dir)
         except FusionReviewError as error:
             startup_error = str(error)
         self.selection = Selection(self)

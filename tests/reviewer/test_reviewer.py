@@ -8,8 +8,10 @@ from __future__ import annotations
 import json
 import os
 import shutil
+import signal
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import cv2
@@ -253,3 +255,57 @@ def test_keys_start_as_commands_and_esc_leaves_the_frame_id_box(qtbot, kitti_roo
     assert QApplication.focusWidget() is not jump and jump.text() == ""
     qtbot.keyClick(QApplication.focusWidget(), Qt.Key.Key_J)
     assert window.selection.object_id == ids[1]
+
+
+def _review_command(dataset: Path, results: Path, *options: str) -> list[str]:
+    return [
+        sys.executable,
+        "-m",
+        "fusion_core.cli",
+        "review",
+        str(dataset),
+        "--results",
+        str(results),
+        *options,
+    ]
+
+
+def _offscreen_env() -> dict[str, str]:
+    return {**os.environ, "PYTHONPATH": str(PROJECT_ROOT), "QT_QPA_PLATFORM": "offscreen"}
+
+
+@pytest.mark.parametrize("which", ["dataset", "results"])
+def test_a_folder_that_does_not_exist_is_refused_on_the_command_line(
+    kitti_root, run_dir, tmp_path, which
+):
+    missing = tmp_path / "nowhere"
+    dataset, results = (missing, run_dir) if which == "dataset" else (kitti_root, missing)
+    command = _review_command(dataset, results, "--screenshot", str(tmp_path / "shot.png"))
+    done = subprocess.run(command, env=_offscreen_env(), capture_output=True, text=True, timeout=60)
+    assert done.returncode == 2
+    assert done.stderr.startswith(f"fusion-review: error: {missing}")
+    assert done.stderr.count("\n") == 1 and not (tmp_path / "shot.png").exists()
+
+
+def test_sigterm_closes_the_window_as_quit_does(kitti_root, run_dir, tmp_path):
+    """The review saved and its lock given back, one line, exit status 143."""
+    run = Path(shutil.copytree(run_dir, tmp_path / "run"))
+    lock = run / "review" / "000008.lock"
+    process = subprocess.Popen(
+        _review_command(kitti_root, run, "--frame", "8"),
+        env=_offscreen_env(),
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        deadline = time.monotonic() + 120
+        while not lock.exists() and process.poll() is None and time.monotonic() < deadline:
+            time.sleep(0.05)
+        assert lock.exists(), "the window opened the frame's review"
+        process.send_signal(signal.SIGTERM)
+        _, stderr = process.communicate(timeout=60)
+    finally:
+        process.kill()
+    assert process.returncode == 128 + signal.SIGTERM, stderr
+    assert "Traceback" not in stderr and "terminated" in stderr
+    assert not lock.exists()
