@@ -60,6 +60,8 @@ def explain_label(frame: LoadedFrame, label: Label) -> list[Section]:
     findings = [f for f in frame.findings if f.object_id == label.label_id]
     if findings:
         sections.append(Section("Findings", tuple(_finding_line(f) for f in findings)))
+    if row.lint:
+        sections.append(Section("Lint (the box as it stands)", row.lint_lines))
     return sections
 
 

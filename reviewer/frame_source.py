@@ -63,9 +63,14 @@ class ObjectRow:
         return f"{self.lint_severity.value}: {', '.join(rules)}"
 
     @property
+    def lint_lines(self) -> tuple[str, ...]:
+        """Every lint finding of the object in words, the most severe first."""
+        return tuple(f"{f.severity.value} {f.rule.value}: {f.message}" for f in self.lint)
+
+    @property
     def lint_detail(self) -> str:
         """Every lint finding of the object, one a line."""
-        return "\n".join(f"{f.severity.value} {f.rule.value}: {f.message}" for f in self.lint)
+        return "\n".join(self.lint_lines)
 
 
 @dataclass(frozen=True, eq=False)

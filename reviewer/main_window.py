@@ -175,11 +175,11 @@ class MainWindow(QMainWindow):
         main.addWidget(centre)
         main.addWidget(right)
         main.setStretchFactor(1, 1)
-        self._splitters = [
-            (main, [175, 845, 580]),
-            (centre, [320, 600]),
-            (right, [420, 500]),
-            (views, [450, 500]),
+        self._splitters = [  # each panel's starting share of its splitter
+            (main, (0.1, 0.53, 0.37)),
+            (centre, (0.35, 0.65)),
+            (right, (0.46, 0.54)),
+            (views, (0.47, 0.53)),
         ]
         body = QWidget()
         layout = QVBoxLayout(body)
@@ -525,8 +525,10 @@ class MainWindow(QMainWindow):
     def showEvent(self, event) -> None:
         super().showEvent(event)
         if self._splitters:  # the first show: the panels' starting shares, keys as commands
-            for splitter, sizes in self._splitters:
-                splitter.setSizes(sizes)
+            for splitter, shares in self._splitters:
+                horizontal = splitter.orientation() == Qt.Orientation.Horizontal
+                total = splitter.width() if horizontal else splitter.height()
+                splitter.setSizes([round(share * total) for share in shares])
             self.table.view.setFocus()
         self._splitters = []
 

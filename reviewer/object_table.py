@@ -36,7 +36,8 @@ HEADER_TIPS = {
     "match m": "camera–LiDAR centre distance / match_distance_m ({} m)",
     "lifted": "LiDAR points inside the camera mask",
     "in box": "scan points inside the box as it stands",
-    "lint": "what `fusion-review lint` finds wrong with the box as it stands (hover a row)",
+    "lint": "what `fusion-review lint` finds wrong with the box as it stands (select the row: "
+    "the details panel lists it)",
 }
 #: the columns of words (left-aligned; the others are numbers)
 TEXT_COLUMNS = ("class", "rule", "review", "lint")
@@ -167,7 +168,11 @@ class ObjectTable(QWidget):
         self.view.verticalHeader().setDefaultSectionSize(20)
         header = self.view.horizontalHeader()
         header.setSectionResizeMode(QHeaderView.ResizeMode.ResizeToContents)
-        header.setStretchLastSection(True)
+        # the lint flag takes what is left, elided: the table is never wider than its panel
+        header.setSectionResizeMode(HEADERS.index("lint"), QHeaderView.ResizeMode.Stretch)
+        header.setMinimumSectionSize(24)
+        self.view.setTextElideMode(Qt.TextElideMode.ElideRight)
+        self.view.setHorizontalScrollBarPolicy(Qt.ScrollBarPolicy.ScrollBarAlwaysOff)
         self.class_box, self.rule_box, self.state_box = QComboBox(), QComboBox(), QComboBox()
         self.min_score = QDoubleSpinBox()
         self.min_score.setRange(0.0, 1.0)

@@ -226,6 +226,15 @@ def test_a_box_lifted_off_the_ground_is_flagged_by_lint_in_the_object_table(
     )
     assert "off-ground" in shown.data(Qt.ItemDataRole.DisplayRole)
     assert "above the ground" in shown.data(Qt.ItemDataRole.ToolTipRole)
+    window.selection.select(row.object_id)
+    settle(qtbot, window)
+    assert "above the ground" in window.decision.text_shown()  # in the details, not only a tip
+    window.resize(1920, 1080)  # maximised: the lint column ends inside the table
+    qtbot.waitUntil(lambda: window.table.view.viewport().width() > 300)
+    header = window.table.view.horizontalHeader()
+    right = header.sectionViewportPosition(lint_column) + header.sectionSize(lint_column)
+    assert right <= window.table.view.viewport().width()
+    assert header.sectionSize(lint_column) >= 60
     _press(qtbot, window, Qt.Key.Key_Z, Qt.KeyboardModifier.ControlModifier)
     again = {r.object_id: r for r in window.frame.rows}[row.object_id]
     assert "off-ground" not in again.lint_flag
