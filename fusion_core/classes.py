@@ -11,6 +11,25 @@ from collections.abc import Iterable
 import numpy as np
 
 DONTCARE = "DontCare"  # label_2 rows marking image regions where detections are not scored
+#: every class of KITTI's label_2 files, in the devkit's order
+KITTI_CLASSES = (
+    "Car",
+    "Van",
+    "Truck",
+    "Pedestrian",
+    "Person_sitting",
+    "Cyclist",
+    "Tram",
+    "Misc",
+    DONTCARE,
+)
+
+
+def label_classes(fused: Iterable[str]) -> tuple[str, ...]:
+    """The classes a reviewer may give a label: the ``fused`` classes of the run first, then
+    KITTI's others."""
+    fused = tuple(fused)
+    return (*fused, *(c for c in KITTI_CLASSES if c not in fused))
 
 
 def class_is(names: np.ndarray, class_name: str) -> np.ndarray:

@@ -36,7 +36,8 @@ from fusion_core.annotation.operations import (
 from fusion_core.annotation.review import FrameState
 from fusion_core.annotation.review_file import read_review, review_path, set_aside
 from fusion_core.annotation.session import ReviewEvent, ReviewSession
-from fusion_core.errors import FusionReviewError, ReviewFileError
+from fusion_core.classes import label_classes
+from fusion_core.errors import FusionReviewError, OperationError, ReviewFileError
 from fusion_core.model import Boxes3D, Candidate, Detections2D, Frame, FusionResult
 
 #: the states a frame's review is in, as the navigator names them
@@ -137,8 +138,8 @@ class ReviewBridge:
 
     @property
     def classes(self) -> tuple[str, ...]:
-        """The classes a label may have (those the run fuses)."""
-        return tuple(self.session.inputs.config.decisions.classes)
+        """The classes a label may have: those the run fuses first, then KITTI's others."""
+        return label_classes(self.session.inputs.config.decisions.classes)
 
     @property
     def ground_y_m(self) -> float:
@@ -154,7 +155,10 @@ class ReviewBridge:
     def hand_box(self, class_name: str, x_m: float, z_m: float) -> np.ndarray:
         """(7,) a box of the class's median size (its size prior) standing on the ground at
         rect (x, z), heading forward (+z): where a box drawn by hand starts."""
-        h, w, length = self.session.inputs.fusion.priors[class_name].hwl_m
+        prior = self.session.inputs.fusion.priors.get(class_name)
+        if prior is None:
+            raise OperationError(f"class {class_name!r}: no usual size to draw a box of it")
+        h, w, length = prior.hwl_m
         return np.array([x_m, self.ground_y_m, z_m, h, w, length, -np.pi / 2])
 
     def undo_text(self) -> str | None:

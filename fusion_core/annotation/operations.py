@@ -25,6 +25,7 @@ from fusion_core.annotation.inputs import ReviewInputs
 from fusion_core.annotation.label_filter import LabelFilter
 from fusion_core.annotation.labels import Label, ReviewState, annotated_box
 from fusion_core.annotation.review import FrameReview, FrameState
+from fusion_core.classes import label_classes
 from fusion_core.errors import OperationError
 from fusion_core.fusion import unless_overlapping
 from fusion_core.fusion.decisions import Draft, cluster_box
@@ -326,10 +327,14 @@ def _check_geometry(operation: SetBox | AddBox) -> None:
         )
 
 
-def _check_class(class_name: str, inputs: ReviewInputs) -> None:
-    classes = inputs.config.decisions.classes
+def _check_class(class_name: str, inputs: ReviewInputs, sized: bool = False) -> None:
+    """``class_name`` is one a label may have (:func:`~fusion_core.classes.label_classes`);
+    ``sized``: one with a size prior too (a box is fitted from it)."""
+    classes = label_classes(inputs.config.decisions.classes)
     if class_name not in classes:
         raise OperationError(f"class {class_name!r}: expected one of {', '.join(classes)}")
+    if sized and class_name not in inputs.fusion.priors:
+        raise OperationError(f"class {class_name!r}: no size prior to fit a box of it")
 
 
 # --- pairs of inputs -----------------------------------------------------------------------
@@ -515,7 +520,7 @@ class AddFromPoints(Operation):
     point_indices: tuple[int, ...]
 
     def _apply(self, review, inputs):
-        _check_class(self.class_name, inputs)
+        _check_class(self.class_name, inputs, sized=True)
         rows = np.array(self.point_indices, np.int64)
         count = len(inputs.points_rect)
         if not len(rows) or rows.min() < 0 or rows.max() >= count:
@@ -538,7 +543,7 @@ class AddFromSeed(Operation):
     seed_index: int
 
     def _apply(self, review, inputs):
-        _check_class(self.class_name, inputs)
+        _check_class(self.class_name, inputs, sized=True)
         count = len(inputs.points_rect)
         if not 0 <= self.seed_index < count:
             raise OperationError(f"seed_index: expected a row of the scan, 0..{count - 1}")

@@ -96,8 +96,13 @@ def test_set_class_corrects_the_label(start8, inputs8):
     changed = after.label(label.label_id)
     assert changed.class_name == "Cyclist" and changed.state is ReviewState.CORRECTED
     np.testing.assert_array_equal(changed.box.array7, label.box.array7)
-    with pytest.raises(OperationError, match="expected one of Car, Pedestrian, Cyclist"):
-        ops.SetClass(label.label_id, "Truck").apply(start8, inputs8)
+    truck = ops.SetClass(label.label_id, "Truck").apply(start8, inputs8)  # any KITTI class
+    assert truck.label(label.label_id).class_name == "Truck"
+    kitti = "Car, Pedestrian, Cyclist, Van, Truck, Person_sitting, Tram, Misc, DontCare"
+    with pytest.raises(OperationError, match=f"expected one of {kitti}"):
+        ops.SetClass(label.label_id, "Lorry").apply(start8, inputs8)
+    with pytest.raises(OperationError, match="'DontCare': no size prior"):
+        ops.AddFromSeed("DontCare", 0).apply(start8, inputs8)
 
 
 def test_moving_a_box_moves_its_points_count_and_its_angles(start8, inputs8):

@@ -246,7 +246,13 @@ def test_boxes_added_by_hand_and_from_a_point_are_shown_and_the_frame_goes_on(
     """Shift+B (a box of the class's size at the view's centre) and Shift+G then a click on a
     car's point: each new label is in the table and the views, nothing is reported, and after
     another frame the frame opens again with its undo history."""
-    monkeypatch.setattr(QInputDialog, "getItem", lambda *args, **kwargs: ("Car", True))
+    offered = []
+
+    def choose_car(_parent, _title, _label, items, *_args):
+        offered.append(list(items))
+        return "Car", True
+
+    monkeypatch.setattr(QInputDialog, "getItem", choose_car)
     window = open_window(qtbot, kitti_root, run_dir, frame_id="000008")
     known = {r.object_id for r in window.frame.rows}
     before = window.bev.shown_image()
@@ -263,6 +269,8 @@ def test_boxes_added_by_hand_and_from_a_point_are_shown_and_the_frame_goes_on(
     settle(qtbot, window)
     added = {r.object_id: r for r in window.frame.rows if r.object_id not in known}
     assert [r.rule for r in added.values()] == ["by hand", "by hand"]
+    kitti = ["Van", "Truck", "Person_sitting", "Tram", "Misc", "DontCare"]
+    assert offered == 2 * [["Car", "Pedestrian", "Cyclist", *kitti]]  # the run's classes first
     assert window.message_bar.text() == "" and window.errors == []
     assert not np.array_equal(window.bev.shown_image(), before)
     window.open_frame("000010")
