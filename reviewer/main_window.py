@@ -8,6 +8,7 @@ and in the panels, and the window goes on with the others.
 from __future__ import annotations
 
 from dataclasses import replace
+from html import escape
 from pathlib import Path
 
 from PySide6.QtCore import Qt, QTimer, Signal
@@ -30,6 +31,7 @@ from fusion_core.errors import FusionReviewError
 from fusion_core.evaluation.findings import Finding
 from fusion_core.model import Candidate
 from fusion_core.render import BevView, Layers
+from fusion_core.render.style import BACKGROUND_COLOUR, ROLE_COLOURS
 from fusion_core.whatif.margins import step
 from reviewer import explain, shortcuts
 from reviewer.bev_editor import BevEditor
@@ -161,6 +163,12 @@ class MainWindow(QMainWindow):
         self.bev_title = QLabel("Bird's-eye view (camera x → right, z ↑ forward)")
         bev_layout.addWidget(self.bev_title)
         bev_layout.addWidget(self.bev, 1)
+        self.legend = QLabel(legend_html())
+        self.legend.setToolTip("what the colours of the views mean")
+        self.legend.setStyleSheet(  # the views' own background, so that every swatch shows
+            f"background: {_hex(BACKGROUND_COLOUR)}; color: #e0e0e0; padding: 2px 4px;"
+        )
+        bev_layout.addWidget(self.legend)
         views = QSplitter(Qt.Orientation.Horizontal)
         views.addWidget(bev_box)
         views.addWidget(self.scene3d)
@@ -300,7 +308,7 @@ class MainWindow(QMainWindow):
             self.report_error(f"frame {frame.frame_id}: no object {selected}")
             selected = None
         self._show_frame(frame, selected)
-        labels = "ground truth in green" if frame.has_ground_truth else "no ground truth"
+        labels = "with ground truth" if frame.has_ground_truth else "no ground truth"
         self.bev_title.setText(f"Bird's-eye view — frame {frame.frame_id} ({labels})")
         self.camera.show_frame(frame)
         self.statusBar().showMessage(
@@ -537,6 +545,21 @@ class MainWindow(QMainWindow):
         self._close_review()
         self.loader.shutdown()
         super().closeEvent(event)
+
+
+def legend_html() -> str:
+    """One line of colour swatches: what each role's colour means in every view."""
+    swatches = [
+        f"<span style='color:{_hex(colour)}'>&#9632;</span>&nbsp;{escape(role)}"
+        for role, colour in ROLE_COLOURS.items()
+    ]
+    swatches.append("&#9476;&nbsp;LiDAR proposal (dashed, class colour)")
+    return "&nbsp;&nbsp; ".join(swatches)
+
+
+def _hex(bgr: tuple[int, int, int]) -> str:
+    b, g, r = bgr
+    return f"#{r:02x}{g:02x}{b:02x}"
 
 
 def shortcut_sheet_html() -> str:

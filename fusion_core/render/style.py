@@ -43,24 +43,32 @@ SELECTED_COLOUR: Colour = (255, 255, 255)
 UNUSED_MASK_COLOUR: Colour = (150, 150, 150)  # a camera detection no fused object came from
 DIMMED_COLOUR: Colour = (140, 140, 140)
 HAND_MADE_TAG_COLOUR: Colour = (200, 200, 200)  # the tag of a review label drawn by hand
-RULE_COLOURS: dict[Rule, Colour] = {
-    Rule.MATCHED: (80, 200, 80),
-    Rule.RESCUED: (0, 165, 255),
-    Rule.OVERRIDE_CLUSTER: (220, 80, 220),
-    Rule.OVERRIDE_PRIOR: (160, 60, 200),
+RULE_COLOURS: dict[Rule, Colour] = {  # the tags' plates: each rule its own hue
+    Rule.MATCHED: (0, 255, 255),  # yellow
+    Rule.RESCUED: (0, 140, 255),  # orange
+    Rule.OVERRIDE_CLUSTER: (255, 0, 255),  # magenta
+    Rule.OVERRIDE_PRIOR: (255, 60, 150),  # violet
 }
-# Distinct colours for point clusters (one per fused object), cycled.
+#: what each role's colour means, as a view's legend says it
+ROLE_COLOURS: dict[str, Colour] = {
+    "ground truth": GROUND_TRUTH_COLOUR,
+    **{rule.value: colour for rule, colour in RULE_COLOURS.items()},
+    "drawn by hand": HAND_MADE_TAG_COLOUR,
+    "selected": SELECTED_COLOUR,
+}
+#: the least hue difference between a mask or cluster colour and a role colour, degrees
+ROLE_HUE_MARGIN_DEG = 20.0
+# Distinct colours for point clusters and masks (one per fused object), cycled; none of them
+# near a role colour's hue, so that an outline or tag never vanishes on a mask.
 CLUSTER_PALETTE: tuple[Colour, ...] = (
-    (75, 25, 230),
-    (75, 180, 60),
-    (25, 225, 255),
-    (200, 130, 0),
-    (48, 130, 245),
-    (180, 30, 145),
-    (240, 240, 70),
-    (230, 50, 240),
-    (60, 245, 210),
-    (190, 190, 250),
+    (75, 25, 230),  # crimson
+    (200, 130, 0),  # steel blue
+    (240, 240, 70),  # cyan
+    (240, 110, 70),  # royal blue
+    (150, 200, 0),  # teal
+    (40, 40, 255),  # red
+    (170, 80, 255),  # pink
+    (255, 190, 120),  # sky blue
 )
 
 

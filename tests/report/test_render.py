@@ -27,9 +27,12 @@ from fusion_core.render import (
 )
 from fusion_core.render.crop import bev_region, camera_region, crop
 from fusion_core.render.style import (
+    CLUSTER_PALETTE,
     DIMMED_COLOUR,
     GROUND_TRUTH_COLOUR,
     HAND_MADE_TAG_COLOUR,
+    ROLE_COLOURS,
+    ROLE_HUE_MARGIN_DEG,
     RULE_COLOURS,
     SELECTED_COLOUR,
     UNUSED_MASK_COLOUR,
@@ -388,3 +391,30 @@ def test_selected_object_is_drawn_in_the_selection_colour_in_3d(frame, cars, cle
         _is_colour(selected, class_colour("Car")).sum()
         < _is_colour(plain, class_colour("Car")).sum()
     )
+
+
+def _hue_deg(colour) -> float:
+    """Hue of a BGR colour, degrees."""
+    return 2.0 * float(cv2.cvtColor(np.uint8([[colour]]), cv2.COLOR_BGR2HSV)[0, 0, 0])
+
+
+def _hue_gap_deg(a, b) -> float:
+    gap = abs(_hue_deg(a) - _hue_deg(b)) % 360
+    return min(gap, 360 - gap)
+
+
+def test_every_role_has_its_own_hue_and_no_mask_colour_takes_one():
+    """Ground truth, each rule's tag: saturated, apart from each other; the mask and cluster
+    colours keep away from them all, so that an outline never vanishes on a mask."""
+    saturated = {
+        role: colour
+        for role, colour in ROLE_COLOURS.items()
+        if cv2.cvtColor(np.uint8([[colour]]), cv2.COLOR_BGR2HSV)[0, 0, 1] > 100
+    }
+    assert set(saturated) >= {"ground truth", *(rule.value for rule in Rule)}
+    roles = list(saturated.items())
+    for k, (role, colour) in enumerate(roles):
+        for other, other_colour in roles[k + 1 :]:
+            assert _hue_gap_deg(colour, other_colour) >= ROLE_HUE_MARGIN_DEG, (role, other)
+        for mask in CLUSTER_PALETTE:
+            assert _hue_gap_deg(colour, mask) >= ROLE_HUE_MARGIN_DEG, (role, mask)

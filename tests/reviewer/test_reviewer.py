@@ -32,6 +32,7 @@ from reviewer_window import (
 from fusion_core.geometry import rect_to_image
 from fusion_core.model import Rule
 from fusion_core.render import BevOptions, CameraOptions, render_bev, render_camera
+from fusion_core.render.style import ROLE_COLOURS
 from fusion_core.runs import RunFolder
 from fusion_core.whatif.margins import recorded_calls
 from fusion_core.whatif.redecide import RecordedRun
@@ -309,3 +310,10 @@ def test_sigterm_closes_the_window_as_quit_does(kitti_root, run_dir, tmp_path):
     assert process.returncode == 128 + signal.SIGTERM, stderr
     assert "Traceback" not in stderr and "terminated" in stderr
     assert not lock.exists()
+
+
+def test_the_window_shows_a_legend_of_the_role_colours(qtbot, kitti_root, run_dir):
+    window = open_window(qtbot, kitti_root, run_dir, frame_id="000008")
+    assert window.legend.isVisible()
+    for role, (b, g, r) in ROLE_COLOURS.items():
+        assert role in window.legend.text() and f"#{r:02x}{g:02x}{b:02x}" in window.legend.text()
