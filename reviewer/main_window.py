@@ -11,7 +11,7 @@ from dataclasses import replace
 from html import escape
 from pathlib import Path
 
-from PySide6.QtCore import Qt, QTimer, Signal
+from PySide6.QtCore import QEvent, Qt, QTimer, Signal
 from PySide6.QtGui import QAction, QCloseEvent, QKeySequence
 from PySide6.QtWidgets import (
     QDialog,
@@ -50,12 +50,15 @@ from reviewer.selection import Selection
 from reviewer.session_bridge import ReviewBridge
 
 WINDOW_SIZE_PX = (1600, 1000)
+REFUSAL_SHOWN_MS = 10_000  # how long the message bar says why a command did nothing
 
 
 class MessageBar(QWidget):
-    """A strip above the panels with the latest error; it stays until closed or replaced."""
+    """A strip over the top of ``parent`` with the latest message: it covers the panels, never
+    moves them, and goes when closed or replaced, when the window leaves the frame it is about,
+    or (``for_ms``) after that long."""
 
-    def __init__(self, parent: QWidget | None = None):
+    def __init__(self, parent: QWidget):
         super().__init__(parent)
         self.label = QLabel()
         self.label.setWordWrap(True)
@@ -69,14 +72,33 @@ class MessageBar(QWidget):
         layout.addWidget(close)
         self.setStyleSheet("MessageBar { background: #f8d7da; } QLabel { color: #58151c; }")
         self.setAttribute(Qt.WidgetAttribute.WA_StyledBackground)
+        self._expiry = QTimer(self, singleShot=True)
+        self._expiry.timeout.connect(self.hide)
+        parent.installEventFilter(self)
         self.hide()
 
-    def show_message(self, text: str) -> None:
+    def show_message(self, text: str, for_ms: int | None = None) -> None:
         self.label.setText(text)
+        self._place()
         self.show()
+        self.raise_()
+        if for_ms is None:
+            self._expiry.stop()
+        else:
+            self._expiry.start(for_ms)
 
     def text(self) -> str:
         return self.label.text() if self.isVisible() else ""
+
+    def eventFilter(self, watched, event) -> bool:
+        if event.type() == QEvent.Type.Resize and self.isVisible():
+            self._place()
+        return False
+
+    def _place(self) -> None:
+        width = self.parentWidget().width()
+        height = self.layout().heightForWidth(width)
+        self.setGeometry(0, 0, width, height if height > 0 else self.sizeHint().height())
 
 
 class MainWindow(QMainWindow):
@@ -131,12 +153,14 @@ class MainWindow(QMainWindow):
         else:
             self.navigator.set_frames(self.source.frame_ids)
             self.loader.scan_flags(self.source.frame_ids)
-            self.open_frame(self._first_frame(frame_id))
+            first, problem = self._first_frame(frame_id)
+            self.open_frame(first)
+            if problem is not None:
+                self.report_error(problem)
 
     # -- layout -------------------------------------------------------------------------------
 
     def _build_panels(self) -> None:
-        self.message_bar = MessageBar()
         self.navigator = FrameNavigator()
         self.camera = CameraPanel()
         self.bev = BevEditor(self.loader.bev_view)
@@ -192,8 +216,8 @@ class MainWindow(QMainWindow):
         body = QWidget()
         layout = QVBoxLayout(body)
         layout.setContentsMargins(4, 4, 4, 4)
-        layout.addWidget(self.message_bar)
         layout.addWidget(main, 1)
+        self.message_bar = MessageBar(body)
         self.setCentralWidget(body)
         self.statusBar().showMessage("loading…")
 
@@ -271,19 +295,20 @@ class MainWindow(QMainWindow):
         """Load ``frame_id`` and open its review (the current frame's is saved and closed);
         the panels keep the current frame until the new one arrives."""
         self._close_review()
+        self.message_bar.hide()  # what it said was about the frame left
         self.navigator.set_current(frame_id)
         self.statusBar().showMessage(f"loading frame {frame_id}…")
         self.loader.load(frame_id)
 
-    def _first_frame(self, frame_id: str | None) -> str:
+    def _first_frame(self, frame_id: str | None) -> tuple[str, str | None]:
+        """The frame to open first, and why it is not ``frame_id`` (None: it is)."""
         ids = self.source.frame_ids
         if frame_id is None:
-            return ids[0]
+            return ids[0], None
         wanted = f"{int(frame_id):06d}" if frame_id.isdigit() else frame_id
         if wanted not in ids:
-            self.report_error(f"{self.source.results}: no frame {frame_id} in this run")
-            return ids[0]
-        return wanted
+            return ids[0], f"{self.source.results}: no frame {frame_id} in this run"
+        return wanted, None
 
     def _frame_loaded(self, opened: FrameOpened) -> None:
         frame, review = opened.frame, opened.review
@@ -341,6 +366,7 @@ class MainWindow(QMainWindow):
             self.bev.set_editable(False)
         elif event.kind == "reloaded":
             self.bev.set_editable(True)
+            self.message_bar.hide()  # "held by …, read only" is no longer true
         self._changed_ids = event.label_ids
         self.loader.relabel(self.frame, self.review)
         self.navigator.set_review_state(self.review.frame_id, self._review_state())
@@ -388,8 +414,8 @@ class MainWindow(QMainWindow):
             self.review_actions.add_from_seed(nearest_point(self.frame.data, (x_m, z_m)))
 
     def _refused(self, message: str) -> None:
-        self.statusBar().showMessage(message, 10_000)
-        self.message_bar.show_message(message)
+        self.statusBar().showMessage(message, REFUSAL_SHOWN_MS)
+        self.message_bar.show_message(message, REFUSAL_SHOWN_MS)
 
     def _frame_failed(self, frame_id: str, message: str) -> None:
         self.frame = None

@@ -248,7 +248,10 @@ class ReviewSession:
         self._check_writable()
         if not self._lock.holds():
             holder = self._lock_lost()
-            raise FrameLockedError(f"{self.path}: the review was taken over by {holder}")
+            raise FrameLockedError(
+                f"{self.path}: the review was taken over by {holder}; what was not saved is "
+                "dropped: this session shows the file's review, read-only"
+            )
         write_review(self.path, self.made_from, self._history.review, self._journal)
         self._unsaved = False
 

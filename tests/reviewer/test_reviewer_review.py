@@ -279,3 +279,33 @@ def test_boxes_added_by_hand_and_from_a_point_are_shown_and_the_frame_goes_on(
     settle(qtbot, window)
     assert set(added) <= {r.object_id for r in window.frame.rows}
     assert window.actions["undo"].isEnabled() and window.errors == []
+
+
+def _panels(window: MainWindow):
+    """The outermost splitter: every panel of the window."""
+    return window.centralWidget().layout().itemAt(0).widget()
+
+
+def test_messages_cover_the_panels_and_go_when_no_longer_true(
+    qtbot, kitti_root, run_dir, monkeypatch
+):
+    """A held frame's message goes once taken over; the window that lost the lock shows the
+    file's review and says its edit was not saved; a refusal goes after a while."""
+    first = open_window(qtbot, kitti_root, run_dir, frame_id="000008")
+    second = open_window(qtbot, kitti_root, run_dir, frame_id="000008")
+    assert second.message_bar.isVisible() and not first.message_bar.isVisible()
+    assert _panels(second).geometry() == _panels(first).geometry()  # not pushed down
+    second.actions["take_over"].trigger()
+    settle(qtbot, second)
+    assert not second.message_bar.isVisible() and not second.review.read_only
+    label_id = first.frame.labels[0].label_id
+    first.selection.select(label_id)
+    first.actions["reject"].trigger()
+    settle(qtbot, first)
+    assert first.review.read_only and "not saved" in first.message_bar.text()
+    assert {r.object_id: r.state for r in first.frame.rows}[label_id] == "unreviewed"
+    monkeypatch.setattr("reviewer.main_window.REFUSAL_SHOWN_MS", 50)
+    second.selection.select(None)
+    second.review_actions.handlers()["accept"]()  # nothing selected: refused
+    assert "select a label first" in second.message_bar.text()
+    qtbot.waitUntil(lambda: not second.message_bar.isVisible(), timeout=5000)
