@@ -32,6 +32,7 @@ from reviewer.session_bridge import ReviewBridge, frame_review_state, open_revie
 
 FLAG_BATCH = 16  # frames per flag-scanning job
 LOW_PRIORITY = -1
+TAG_SCALE = 0.7  # the camera tags' font scale: about 12 image pixels high, legible shrunk
 
 
 @dataclass(frozen=True, slots=True)
@@ -54,6 +55,7 @@ class ViewRequest:
     selected: int | None
     ground_truth: bool = True
     proposals: bool = True
+    candidate: tuple[str, int] | None = None  # the dropped candidate chosen, drawn highlighted
 
 
 def error_text(error: BaseException) -> str:
@@ -273,8 +275,9 @@ class FrameLoader(QObject):
             dimmed=request.frame.rejected_ids,
             ground_truth=request.ground_truth,
             lidar=request.proposals,
+            candidate=request.candidate,
         )
-        camera_options = CameraOptions(mask_colours="object", **layers)
+        camera_options = CameraOptions(mask_colours="object", tag_scale=TAG_SCALE, **layers)
         bev_options = BevOptions(**layers)
 
         def answer(signal):

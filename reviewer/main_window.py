@@ -131,6 +131,7 @@ class MainWindow(QMainWindow):
         self._views_due: set[str] = set()
         self._scene_due = False
         self._changed_ids: frozenset[int] = frozenset()
+        self._candidate: tuple[str, int] | None = None  # the dropped candidate chosen
         self.source: FrameSource | None = source
         startup_error = None
         try:
@@ -296,6 +297,7 @@ class MainWindow(QMainWindow):
         the panels keep the current frame until the new one arrives."""
         self._close_review()
         self.message_bar.hide()  # what it said was about the frame left
+        self._candidate = None
         self.navigator.set_current(frame_id)
         self.statusBar().showMessage(f"loading frame {frame_id}…")
         self.loader.load(frame_id)
@@ -440,6 +442,8 @@ class MainWindow(QMainWindow):
     # -- selection and views ------------------------------------------------------------------
 
     def _selection_changed(self, object_id: int | None) -> None:
+        if object_id is not None:
+            self._candidate = None  # an object chosen instead
         self._show_selection(object_id)
 
     def _show_selection(self, object_id: int | None) -> None:
@@ -465,6 +469,7 @@ class MainWindow(QMainWindow):
             self.selection.object_id,
             ground_truth=self.layers.ground_truth,
             proposals=self.layers.lidar,
+            candidate=self._candidate,
         )
         self._generation = self.loader.render_views(request)
         self._views_due = {"camera", "bev"}
@@ -505,8 +510,11 @@ class MainWindow(QMainWindow):
         self.decision.show_sections(explain.explain_finding(finding))
 
     def _candidate_chosen(self, candidate: Candidate) -> None:
+        """A dropped candidate chosen: explained, and its input highlighted in the views."""
         if self.frame is not None:
             self.decision.show_sections(explain.explain_candidate(self.frame, candidate))
+            self._candidate = (candidate.stream, candidate.index)
+            self._render_views()
 
     def _step_object(self, delta: int) -> None:
         """The next (previous) object of the frame's review queue: closest decision first."""

@@ -96,6 +96,9 @@ def render_bev(
         box, fraction = data.fused[selected], options.heading_mark_fraction
         draw_bev_boxes(image, box, view, SELECTED_HALO_STYLE, fraction)
         draw_bev_boxes(image, box, view, options.style_of(options.selected), fraction)
+    candidate = options.candidate_box(data)
+    if candidate is not None:
+        draw_bev_boxes(image, candidate, view, SELECTED_HALO_STYLE, options.heading_mark_fraction)
     if selected is not None and options.points:  # on top of the outline they are judged by
         in_box = data.points_rect[data.points_in_fused[:, selected]][:, [0, 2]]
         colours = np.full((len(in_box), 3), SELECTED_COLOUR, np.uint8)

@@ -9,7 +9,7 @@ import numpy as np
 
 from fusion_core.geometry import BOX_EDGES, box_corners_rect, rect_to_image
 from fusion_core.model import Boxes3D, Detections2D
-from fusion_core.render.draw import draw_segments, draw_tag, splat_points
+from fusion_core.render.draw import draw_segments, draw_tag, splat_points, tag_rect
 from fusion_core.render.style import (
     HAND_MADE_TAG_COLOUR,
     RULE_COLOURS,
@@ -31,10 +31,12 @@ class CameraOptions(Layers):
     points farther than ``max_depth_m`` share the far colour, box edges are cut at rect
     z = ``near_m``. ``mask_colours``: "class" tints each mask in its class colour, "object" in
     the cluster colour of the fused object made from it (the colour of its points in the
-    bird's-eye view), grey where no fused object was."""
+    bird's-eye view), grey where no fused object was. ``tag_scale``: the tags' font scale
+    (0.4: about 7 px high)."""
 
     masks: bool = True
     tags: bool = True
+    tag_scale: float = 0.4
     mask_colours: str = "class"
     mask_opacity: float = 0.45
     point_radius_px: int = 1
@@ -71,18 +73,53 @@ def render_camera(data: ViewData, options: CameraOptions = CameraOptions()) -> n
         box = data.fused[selected]
         draw_wireframes(image, box, P, SELECTED_HALO_STYLE, options.near_m)
         draw_wireframes(image, box, P, options.style_of(options.selected), options.near_m)
+    _draw_candidate(image, data, options)
     if options.tags and data.result is not None:
-        starts, ends, owner = project_wireframes(data.fused.array7, P, options.near_m)
-        for i, obj in enumerate(data.result.objects):
-            ends_of_box = np.concatenate([starts[owner == i], ends[owner == i]])
-            if len(ends_of_box) == 0 or obj.object_id in options.dimmed:
-                continue
-            u, v = ends_of_box[:, 0].min(), ends_of_box[:, 1].min()
-            rule = None if obj.provenance is None else obj.provenance.rule
-            made = "by hand" if rule is None else rule.value
-            colour = HAND_MADE_TAG_COLOUR if rule is None else RULE_COLOURS[rule]
-            draw_tag(image, f"{obj.class_name} {made} {obj.score:.2f}", (u, v - 2), colour)
+        _draw_tags(image, data, options)
     return image
+
+
+def _draw_candidate(image: np.ndarray, data: ViewData, options: CameraOptions) -> None:
+    """The chosen input (:attr:`Layers.candidate`): a detection's mask outlined, a LiDAR
+    proposal's box over a halo, in the selection colour."""
+    box = options.candidate_box(data)
+    if box is not None:
+        draw_wireframes(image, box, data.frame.calib.P2, SELECTED_HALO_STYLE, options.near_m)
+    stream, row = options.candidate or ("", -1)
+    detections = data.detections
+    if stream == "camera" and detections is not None and detections.mask is not None:
+        if 0 <= row < len(detections):
+            _outline(image, detections.mask[row], SELECTED_COLOUR, 3)
+
+
+def _draw_tags(image: np.ndarray, data: ViewData, options: CameraOptions) -> None:
+    """Each fused object's tag (class, rule, score) above its projected box, the nearest
+    first; a farther tag that would cover a nearer one is left out (the selected object's is
+    always drawn)."""
+    starts, ends, owner = project_wireframes(data.fused.array7, data.frame.calib.P2, options.near_m)
+    drawn: list[tuple[int, int, int, int]] = []
+    order = np.argsort(data.fused.location[:, 2], kind="stable")
+    order = sorted(order, key=lambda i: data.result.objects[i].object_id != options.selected)
+    for i in order:
+        obj = data.result.objects[i]
+        ends_of_box = np.concatenate([starts[owner == i], ends[owner == i]])
+        if len(ends_of_box) == 0 or obj.object_id in options.dimmed:
+            continue
+        u, v = ends_of_box[:, 0].min(), ends_of_box[:, 1].min()
+        rule = None if obj.provenance is None else obj.provenance.rule
+        made = "by hand" if rule is None else rule.value
+        colour = HAND_MADE_TAG_COLOUR if rule is None else RULE_COLOURS[rule]
+        text = f"{obj.class_name} {made} {obj.score:.2f}"
+        plate = tag_rect(image, text, (u, v - 2), options.tag_scale)
+        if any(_overlap(plate, other) for other in drawn):
+            continue
+        draw_tag(image, text, (u, v - 2), colour, options.tag_scale)
+        drawn.append(plate)
+
+
+def _overlap(a: tuple[int, int, int, int], b: tuple[int, int, int, int]) -> bool:
+    """Whether two (left, top, right, bottom) pixel rectangles share a pixel."""
+    return a[0] < b[2] and b[0] < a[2] and a[1] < b[3] and b[1] < a[3]
 
 
 def tint_masks(

@@ -81,15 +81,31 @@ def draw_tag(
     scale: float = 0.4,
 ) -> None:
     """Draw ``text`` on a filled ``colour`` plate whose bottom-left corner is ``anchor_uv``,
-    moved inside the image where it would leave it."""
+    moved inside the image where it would leave it (:func:`tag_rect`)."""
+    left, top, right, bottom = tag_rect(image, text, anchor_uv, scale)
+    baseline = cv2.getTextSize(text, _FONT, scale, 1)[1]
+    cv2.rectangle(image, (left, top), (right, bottom), colour, cv2.FILLED)
+    cv2.putText(
+        image,
+        text,
+        (left + 2, bottom - baseline),
+        _FONT,
+        scale,
+        _text_colour_on(colour),
+        1,
+        cv2.LINE_AA,
+    )
+
+
+def tag_rect(
+    image: np.ndarray, text: str, anchor_uv: tuple[float, float], scale: float = 0.4
+) -> tuple[int, int, int, int]:
+    """(left, top, right, bottom) pixels of the plate :func:`draw_tag` draws for ``text``."""
     (text_w, text_h), baseline = cv2.getTextSize(text, _FONT, scale, 1)
     height, width = image.shape[:2]
     u = int(np.clip(anchor_uv[0], 0, max(width - text_w - 4, 0)))
     v = int(np.clip(anchor_uv[1], text_h + baseline + 2, height - 1))
-    cv2.rectangle(image, (u, v - text_h - baseline - 2), (u + text_w + 4, v), colour, cv2.FILLED)
-    cv2.putText(
-        image, text, (u + 2, v - baseline), _FONT, scale, _text_colour_on(colour), 1, cv2.LINE_AA
-    )
+    return u, v - text_h - baseline - 2, u + text_w + 4, v
 
 
 def _text_colour_on(colour: Colour) -> Colour:

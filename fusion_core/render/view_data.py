@@ -96,7 +96,9 @@ class Layers:
     """The layers every view can draw; each view's options add their own to these.
 
     ``selected``: the ``object_id`` of the fused object drawn highlighted (None: none);
-    ``dimmed``: those of the fused objects drawn dimmed (a review's rejected labels).
+    ``dimmed``: those of the fused objects drawn dimmed (a review's rejected labels);
+    ``candidate``: an input drawn highlighted, ``("camera", detection row)`` or
+    ``("lidar", proposal row)`` (a dropped candidate the reviewer chose; None: none).
     """
 
     points: bool = True
@@ -105,6 +107,14 @@ class Layers:
     ground_truth: bool = True
     selected: int | None = None
     dimmed: frozenset[int] = frozenset()
+    candidate: tuple[str, int] | None = None
+
+    def candidate_box(self, data: ViewData) -> Boxes3D | None:
+        """The LiDAR proposal chosen as :attr:`candidate` (None: none, or a camera one)."""
+        if self.candidate is None or self.candidate[0] != "lidar":
+            return None
+        row = self.candidate[1]
+        return data.proposals[row] if 0 <= row < len(data.proposals) else None
 
     def style_of(self, object_id: int) -> BoxStyle:
         """The style of fused object ``object_id``'s box: dimmed or fused."""

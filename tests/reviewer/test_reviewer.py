@@ -12,6 +12,7 @@ import signal
 import subprocess
 import sys
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import cv2
@@ -37,6 +38,7 @@ from fusion_core.runs import RunFolder
 from fusion_core.whatif.margins import recorded_calls
 from fusion_core.whatif.redecide import RecordedRun
 from reviewer.bev_editor import ZOOM_STEP
+from reviewer.loader import TAG_SCALE
 
 
 @pytest.fixture(scope="module")
@@ -53,7 +55,8 @@ def test_a_table_selection_is_shown_in_every_view_and_explained(qtbot, kitti_roo
     frame = window.frame
     data = frame.data
     # The camera and bird's-eye panels show the renderers' pictures with it highlighted.
-    camera = render_camera(data, CameraOptions(mask_colours="object", selected=row.object_id))
+    options = CameraOptions(mask_colours="object", tag_scale=TAG_SCALE, selected=row.object_id)
+    camera = render_camera(data, options)
     assert np.array_equal(window.camera.view.shown_image(), camera)
     bev = render_bev(data, window.loader.bev_view, BevOptions(selected=row.object_id))
     assert np.array_equal(window.bev.shown_image(), bev)
@@ -317,3 +320,25 @@ def test_the_window_shows_a_legend_of_the_role_colours(qtbot, kitti_root, run_di
     assert window.legend.isVisible()
     for role, (b, g, r) in ROLE_COLOURS.items():
         assert role in window.legend.text() and f"#{r:02x}{g:02x}{b:02x}" in window.legend.text()
+
+
+def test_a_chosen_dropped_candidate_is_highlighted_in_the_views(qtbot, kitti_root, run_dir):
+    window = open_window(qtbot, kitti_root, run_dir, frame_id="000008")
+    data = window.frame.data
+    proposal = next(c for c in window.frame.dropped if c.stream == "lidar")
+    for candidate in (proposal, replace(proposal, stream="camera", index=0)):
+        stream = candidate.stream
+        plain_camera = window.camera.view.shown_image()
+        plain_bev = window.bev.shown_image()
+        window.dropped.chosen.emit(candidate)
+        settle(qtbot, window)
+        layers = {"candidate": (stream, candidate.index), "dimmed": window.frame.rejected_ids}
+        camera = render_camera(
+            data, CameraOptions(mask_colours="object", tag_scale=TAG_SCALE, **layers)
+        )
+        assert np.array_equal(window.camera.view.shown_image(), camera)
+        assert not np.array_equal(camera, plain_camera)
+        if stream == "lidar":
+            bev = render_bev(data, window.loader.bev_view, BevOptions(**layers))
+            assert np.array_equal(window.bev.shown_image(), bev)
+            assert not np.array_equal(bev, plain_bev)
