@@ -341,7 +341,7 @@ class BevEditor(QGraphicsView):
 
 
 def _nudged(box: np.ndarray, event: QKeyEvent) -> np.ndarray | None:
-    """The box a nudge key asks for (see :data:`reviewer.shortcuts.BEV_EDITOR_KEYS`)."""
+    """The box a nudge key asks for (see :data:`reviewer.commands.BEV_EDITOR_KEYS`)."""
     modifiers = event.modifiers()
     step = COARSE if modifiers & Qt.KeyboardModifier.ShiftModifier else 1.0
     key = event.key()

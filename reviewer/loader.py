@@ -16,6 +16,7 @@ from pathlib import Path
 
 from PySide6.QtCore import QObject, QRunnable, Qt, QThread, QThreadPool, Signal, Slot
 
+from fusion_core.annotation.session import ReviewSession
 from fusion_core.errors import FusionReviewError
 from fusion_core.render import (
     BevOptions,
@@ -28,7 +29,7 @@ from fusion_core.render import (
 )
 from reviewer.frame_source import FrameFlags, FrameSource, LoadedFrame
 from reviewer.scene_server import SceneServer
-from reviewer.session_bridge import ReviewBridge, frame_review_state, open_review
+from reviewer.session_bridge import frame_inputs, frame_review_state, open_review, prepare
 
 FLAG_BATCH = 16  # frames per flag-scanning job
 LOW_PRIORITY = -1
@@ -41,7 +42,7 @@ class FrameOpened:
     ``problem`` saying why, naming the file; ``review_file``: an unusable review file)."""
 
     frame: LoadedFrame
-    review: ReviewBridge | None
+    review: ReviewSession | None
     problem: str | None = None
     review_file: Path | None = None
 
@@ -196,7 +197,10 @@ class FrameLoader(QObject):
                 self.frame_loaded.emit(opened)
                 if opened.review is not None:  # after the views it asked for
                     self._submit(
-                        opened.review.prepare, _ignore, self.render_failed.emit, LOW_PRIORITY
+                        lambda: prepare(opened.review),
+                        _ignore,
+                        self.render_failed.emit,
+                        LOW_PRIORITY,
                     )
             elif opened is not None and opened.review is not None:
                 opened.review.close()  # superseded while its answer travelled
@@ -215,9 +219,9 @@ class FrameLoader(QObject):
         opened = open_review(source.results, frame_id, source.dataset.root, self.annotator)
         if opened.session is None:
             return FrameOpened(source.load(frame_id), None, opened.problem, opened.review_file)
-        review = ReviewBridge(opened.session)
+        review = opened.session
         try:
-            frame = source.assemble(*review.frame_inputs(), review.labels, review.dropped)
+            frame = source.assemble(*frame_inputs(review), review.labels, review.dropped)
         except BaseException:
             review.close()
             raise
@@ -229,7 +233,7 @@ class FrameLoader(QObject):
     def _wanted(self, token: int) -> bool:
         return token == self._loads and not self._closing
 
-    def relabel(self, frame: LoadedFrame, review: ReviewBridge) -> None:
+    def relabel(self, frame: LoadedFrame, review: ReviewSession) -> None:
         """``frame`` with the review's labels as they stand now (after a correction); answered
         by :attr:`frame_relabelled`, the newest request only."""
         self._relabels += 1

@@ -7,7 +7,6 @@ and in the panels, and the window goes on with the others.
 
 from __future__ import annotations
 
-from dataclasses import replace
 from html import escape
 from pathlib import Path
 
@@ -30,24 +29,23 @@ from PySide6.QtWidgets import (
 from fusion_core.errors import FusionReviewError
 from fusion_core.evaluation.findings import Finding
 from fusion_core.model import Candidate
-from fusion_core.render import BevView, Layers
+from fusion_core.render import BevView
 from fusion_core.render.style import BACKGROUND_COLOUR, ROLE_COLOURS
 from fusion_core.whatif.margins import step
-from reviewer import explain, shortcuts
+from reviewer import commands, explain
 from reviewer.bev_editor import BevEditor
 from reviewer.camera_panel import CameraPanel
 from reviewer.decision_panel import DecisionPanel
 from reviewer.frame_lists import DroppedList, FindingsList
 from reviewer.frame_source import FrameFlags, FrameSource, LoadedFrame
 from reviewer.loader import FrameLoader, FrameOpened, ViewRequest
+from reviewer.model import CANDIDATE, FRAME, LAYERS, REVIEW, SELECTION, ModelEvent, ReviewerModel
 from reviewer.navigator import FrameNavigator
 from reviewer.object_table import ObjectTable
 from reviewer.open3d_viewer import open_viewer
 from reviewer.picking import nearest_point
 from reviewer.review_actions import ReviewActions
 from reviewer.scene3d_panel import Scene3DPanel
-from reviewer.selection import Selection
-from reviewer.session_bridge import ReviewBridge
 
 WINDOW_SIZE_PX = (1600, 1000)
 REFUSAL_SHOWN_MS = 10_000  # how long the message bar says why a command did nothing
@@ -123,24 +121,20 @@ class MainWindow(QMainWindow):
         super().__init__()
         self.setWindowTitle(f"fusion-review — {results}")
         self.resize(*WINDOW_SIZE_PX)
-        self.frame: LoadedFrame | None = None
+        self.model = ReviewerModel()
         self.errors: list[str] = []  # every error shown, oldest first
-        self.layers = Layers()
         self._pending_select = select
         self._generation = 0
         self._views_due: set[str] = set()
         self._scene_due = False
         self._changed_ids: frozenset[int] = frozenset()
-        self._candidate: tuple[str, int] | None = None  # the dropped candidate chosen
         self.source: FrameSource | None = source
         startup_error = None
         try:
             self.source = source or FrameSource(dataset, results, labels_dir)
         except FusionReviewError as error:
             startup_error = str(error)
-        self.selection = Selection(self)
         self.loader = FrameLoader(self.source, BevView(), annotator, self)
-        self.review: ReviewBridge | None = None
         self._settle_check = QTimer(self, singleShot=True, interval=0)
         self._settle_check.timeout.connect(self._check_settled)
         self._build_panels()
@@ -172,7 +166,7 @@ class MainWindow(QMainWindow):
         self.decision = DecisionPanel()
         self.review_actions = ReviewActions(
             self,
-            self.selection,
+            self.model,
             self.dropped.current_candidate,
             self.table.current_filter,
             self.bev.view_centre_m,
@@ -190,6 +184,7 @@ class MainWindow(QMainWindow):
         bev_layout.addWidget(self.bev, 1)
         self.legend = QLabel(legend_html())
         self.legend.setToolTip("what the colours of the views mean")
+        self.legend.setWordWrap(True)  # never widens the views' column
         self.legend.setStyleSheet(  # the views' own background, so that every swatch shows
             f"background: {_hex(BACKGROUND_COLOUR)}; color: #e0e0e0; padding: 2px 4px;"
         )
@@ -207,7 +202,8 @@ class MainWindow(QMainWindow):
         main.addWidget(self.navigator)
         main.addWidget(centre)
         main.addWidget(right)
-        main.setStretchFactor(1, 1)
+        main.setStretchFactor(1, 3)  # a larger window: the views and the table grow
+        main.setStretchFactor(2, 2)
         self._splitters = [  # each panel's starting share of its splitter
             (main, (0.1, 0.53, 0.37)),
             (centre, (0.35, 0.65)),
@@ -238,31 +234,33 @@ class MainWindow(QMainWindow):
             "quit": self.close,
             "reset_view": self.scene3d.reset_view,
             "open3d_viewer": self._open_viewer,
-            "toggle_ground_truth": lambda: self._toggle_layer("ground_truth"),
-            "toggle_proposals": lambda: self._toggle_layer("lidar"),
             "shortcuts": self.show_shortcuts,
         }
         self.actions: dict[str, QAction] = {}
-        menus = {name: self.menuBar().addMenu(f"&{name}") for name in shortcuts.MENUS}
+        menus = {name: self.menuBar().addMenu(f"&{name}") for name in commands.MENUS}
         toolbars = {}
         for menu in ("Go", "Edit"):
             toolbars[menu] = self.addToolBar(menu)
             toolbars[menu].setObjectName(menu.lower())
-        for command in shortcuts.COMMANDS:
-            action = QAction(command.text, self)
+        for command in commands.COMMANDS:
+            action = QAction(command.label, self)
             action.setShortcuts([QKeySequence(k) for k in command.keys])
-            action.setToolTip(f"{command.text} ({command.keys[0]}): {command.help}")
+            action.setToolTip(f"{command.label} ({command.keys[0]}): {command.help}")
             action.setStatusTip(command.help)
-            action.triggered.connect(lambda _checked=False, run=handlers[command.name]: run())
-            if command.name in ("toggle_ground_truth", "toggle_proposals"):
+            action.triggered.connect(lambda _checked=False, run=handlers[command.id]: run())
+            if command.checked is not None:
                 action.setCheckable(True)
-                action.setChecked(True)
+                action.setChecked(getattr(self.model.layers, command.checked))
             menus[command.menu].addAction(action)
             if command.toolbar:
                 toolbars[command.menu].addAction(action)
-            self.actions[command.name] = action
-        self.actions["open3d_viewer"].setEnabled(self.scene3d.viewer_button.isEnabled())
+            self.actions[command.id] = action
+        self._update_actions()
+
+    def _update_actions(self) -> None:
         self.review_actions.update_actions(self.actions)
+        viewer = self.scene3d.viewer_button.isEnabled()
+        self.actions["open3d_viewer"].setEnabled(viewer and self.model.frame is not None)
 
     def _connect(self) -> None:
         self.navigator.frame_requested.connect(self.open_frame)
@@ -277,15 +275,15 @@ class MainWindow(QMainWindow):
         self.loader.render_failed.connect(self._render_failed)
         self.loader.scene_failed.connect(self.report_error)
         self.loader.idle.connect(self._settle_check.start)
-        self.selection.changed.connect(self._selection_changed)
+        self.model.changed.connect(self._model_changed)
         for panel in (self.table, self.camera, self.bev, self.scene3d):
-            panel.picked.connect(self.selection.select)
+            panel.picked.connect(self.model.select)
         self.findings.chosen.connect(self._finding_chosen)
         self.dropped.chosen.connect(self._candidate_chosen)
         self.scene3d.viewer_requested.connect(self._open_viewer)
         self.bev.geometry_edited.connect(self.review_actions.set_box)
         self.bev.nudged.connect(self.review_actions.nudge)
-        self.bev.box_of = self._box_in_review
+        self.bev.box_of = self.model.box_of
         self.bev.point_chosen.connect(self._seed_point_chosen)
         self.review_actions.seed_wanted.connect(self.bev.set_seed_mode)
         self.review_actions.refused.connect(self._refused)
@@ -297,7 +295,6 @@ class MainWindow(QMainWindow):
         the panels keep the current frame until the new one arrives."""
         self._close_review()
         self.message_bar.hide()  # what it said was about the frame left
-        self._candidate = None
         self.navigator.set_current(frame_id)
         self.statusBar().showMessage(f"loading frame {frame_id}…")
         self.loader.load(frame_id)
@@ -312,29 +309,43 @@ class MainWindow(QMainWindow):
             return ids[0], f"{self.source.results}: no frame {frame_id} in this run"
         return wanted, None
 
+    @property
+    def frame(self) -> LoadedFrame | None:
+        """The frame shown (the model's)."""
+        return self.model.frame
+
+    def _model_changed(self, event: ModelEvent) -> None:
+        """Show what changed in the model."""
+        if event.kind == FRAME and self.model.frame is not None:
+            self._show_frame(self.model.frame)
+        elif event.kind == SELECTION:
+            self._show_selection(self.model.selected)
+        elif event.kind in (CANDIDATE, LAYERS) and self.model.frame is not None:
+            self._render_views(with_scene=event.kind == LAYERS)
+        elif event.kind == REVIEW and event.review is not None:
+            self._review_changed(event.review)
+        self._update_actions()
+
     def _frame_loaded(self, opened: FrameOpened) -> None:
         frame, review = opened.frame, opened.review
-        self.review = review
-        self.review_actions.review, self.review_actions.review_file = review, opened.review_file
+        self.model.open_review(review, opened.review_file)
         if opened.problem is not None:
             self.report_error(
                 f"{opened.problem} — frame {frame.frame_id} is shown without its review (view only)"
             )
-        if review is not None:
-            review.on_change(self._review_changed)
-            if review.read_only:
-                self.report_error(
-                    f"frame {frame.frame_id} is held by {review.holder}: this window may only "
-                    "read it (File → Take over the frame to edit)"
-                )
-        self.navigator.set_review_state(frame.frame_id, self._review_state())
-        self.bev.set_editable(review is not None and not review.read_only)
+        if self.model.read_only:
+            self.report_error(
+                f"frame {frame.frame_id} is held by {self.model.holder}: this window may only "
+                "read it (File → Take over the frame to edit)"
+            )
+        self.navigator.set_review_state(frame.frame_id, self.model.review_state)
+        self.bev.set_editable(self.model.writable)
         selected = self._pending_select
         self._pending_select = None
         if selected is not None and frame.label(selected) is None:
             self.report_error(f"frame {frame.frame_id}: no object {selected}")
             selected = None
-        self._show_frame(frame, selected)
+        self.model.show_frame(frame, selected)
         labels = "with ground truth" if frame.has_ground_truth else "no ground truth"
         self.bev_title.setText(f"Bird's-eye view — frame {frame.frame_id} ({labels})")
         self.camera.show_frame(frame)
@@ -343,65 +354,45 @@ class MainWindow(QMainWindow):
             f"findings, {len(frame.dropped)} dropped candidates"
         )
 
-    def _show_frame(self, frame: LoadedFrame, selected: int | None) -> None:
-        """Every panel on ``frame`` (its labels as they stand) with ``selected`` selected."""
-        self.frame = frame
-        self.review_actions.frame = frame
-        self.selection.blockSignals(True)
-        self.selection.select(selected)
-        self.selection.blockSignals(False)
+    def _show_frame(self, frame: LoadedFrame) -> None:
+        """Every panel on ``frame`` (its labels as they stand) with the model's selection."""
         self.table.set_rows(frame.rows, frame.config.matching.match_distance_m)
         self.findings.set_findings(frame.findings, frame.has_ground_truth)
         self.dropped.set_candidates(frame.dropped)
         self.tabs.setTabText(1, f"Findings ({len(frame.findings)})")
         self.tabs.setTabText(2, f"Dropped ({len(frame.dropped)})")
         self.bev.show_frame(frame)
-        self._show_selection(selected)
+        self._show_selection(self.model.selected)
 
     def _review_changed(self, event) -> None:
         """The session changed (a correction, undo, redo, a take-over): show its labels."""
         self.statusBar().showMessage(event.text, 8000)
         if event.kind == "read-only":
             self.report_error(
-                f"frame {self.review.frame_id}: {event.text}; this window may only read it now"
+                f"frame {self.frame.frame_id}: {event.text}; this window may only read it now"
             )
             self.bev.set_editable(False)
         elif event.kind == "reloaded":
             self.bev.set_editable(True)
             self.message_bar.hide()  # "held by …, read only" is no longer true
         self._changed_ids = event.label_ids
-        self.loader.relabel(self.frame, self.review)
-        self.navigator.set_review_state(self.review.frame_id, self._review_state())
-        self.review_actions.update_actions(self.actions)
+        self.loader.relabel(self.frame, self.model.review)
+        self.navigator.set_review_state(self.frame.frame_id, self.model.review_state)
 
     def _frame_relabelled(self, frame: LoadedFrame) -> None:
         if self.frame is None or frame.frame_id != self.frame.frame_id:
             return
-        selected = self.selection.object_id
+        selected = self.model.selected
         if frame.label(selected) is None:  # gone (unmatched, deleted): a label it became
             made = sorted(i for i in self._changed_ids if frame.label(i) is not None)
             selected = made[0] if made else None
-        self._show_frame(frame, selected)
-
-    def _review_state(self) -> str:
-        return "view only" if self.review is None else self.review.state
-
-    def _box_in_review(self, label_id: int):
-        """(7,) the label's box as the open review holds it now, None without one."""
-        if self.review is None or label_id not in {lab.label_id for lab in self.review.labels}:
-            return None
-        return self.review.session.label(label_id).box.array7[0]
+        self.model.relabelled(frame, selected)
 
     def _close_review(self) -> None:
         """Save and close the open review (its lock given back)."""
         self.review_actions.end_burst()
-        review, self.review = self.review, None
-        self.review_actions.review = None
-        self.review_actions.update_actions(self.actions)
-        if review is None:
-            return
         try:
-            review.close()
+            self.model.close_review()
         except FusionReviewError as error:
             self.report_error(str(error))
 
@@ -420,9 +411,7 @@ class MainWindow(QMainWindow):
         self.message_bar.show_message(message, REFUSAL_SHOWN_MS)
 
     def _frame_failed(self, frame_id: str, message: str) -> None:
-        self.frame = None
-        self.review_actions.frame = None
-        self.review_actions.update_actions(self.actions)
+        self.model.show_frame(None)
         self.report_error(message)
         self.navigator.set_failed(frame_id, message)
         text = f"frame {frame_id} could not be loaded:\n{message}"
@@ -436,15 +425,10 @@ class MainWindow(QMainWindow):
 
     def _flags_ready(self, flags: FrameFlags) -> None:
         self.navigator.set_flags(flags)
-        if self.review is None or flags.frame_id != self.review.frame_id:
+        if self.model.review is None or flags.frame_id != self.model.review.frame_id:
             self.navigator.set_review_state(flags.frame_id, flags.review)
 
     # -- selection and views ------------------------------------------------------------------
-
-    def _selection_changed(self, object_id: int | None) -> None:
-        if object_id is not None:
-            self._candidate = None  # an object chosen instead
-        self._show_selection(object_id)
 
     def _show_selection(self, object_id: int | None) -> None:
         """Every panel on ``object_id``; the views re-rendered with it highlighted."""
@@ -453,7 +437,6 @@ class MainWindow(QMainWindow):
             return
         self.table.select(object_id)
         self.bev.set_selected(object_id)
-        self.review_actions.update_actions(self.actions)
         label = frame.label(object_id)
         if label is not None:
             self.decision.show_sections(explain.explain_label(frame, label))
@@ -464,12 +447,13 @@ class MainWindow(QMainWindow):
     def _render_views(self, with_scene: bool = False) -> None:
         """Ask for the camera and bird's-eye views (and, once they are shown, the 3D scene:
         the two views a frame switch waits for go first)."""
+        model = self.model
         request = ViewRequest(
-            self.frame,
-            self.selection.object_id,
-            ground_truth=self.layers.ground_truth,
-            proposals=self.layers.lidar,
-            candidate=self._candidate,
+            model.frame,
+            model.selected,
+            ground_truth=model.layers.ground_truth,
+            proposals=model.layers.lidar,
+            candidate=model.candidate,
         )
         self._generation = self.loader.render_views(request)
         self._views_due = {"camera", "bev"}
@@ -496,16 +480,11 @@ class MainWindow(QMainWindow):
         self.views_shown.emit(self.frame.frame_id)
         if self._scene_due:
             self._scene_due = False
-            self.scene3d.show_frame(self.frame, self.selection.object_id, self.layers)
-
-    def _toggle_layer(self, name: str) -> None:
-        self.layers = replace(self.layers, **{name: not getattr(self.layers, name)})
-        if self.frame is not None:
-            self._render_views(with_scene=True)
+            self.scene3d.show_frame(self.frame, self.model.selected, self.model.layers)
 
     def _finding_chosen(self, finding: Finding) -> None:
         if finding.object_id is not None:
-            self.selection.select(finding.object_id)
+            self.model.select(finding.object_id)
         self.bev.center_on_metres((finding.box[0], finding.box[2]))
         self.decision.show_sections(explain.explain_finding(finding))
 
@@ -513,13 +492,12 @@ class MainWindow(QMainWindow):
         """A dropped candidate chosen: explained, and its input highlighted in the views."""
         if self.frame is not None:
             self.decision.show_sections(explain.explain_candidate(self.frame, candidate))
-            self._candidate = (candidate.stream, candidate.index)
-            self._render_views()
+            self.model.choose_candidate(candidate.stream, candidate.index)
 
     def _step_object(self, delta: int) -> None:
         """The next (previous) object of the frame's review queue: closest decision first."""
         if self.frame is not None:
-            self.selection.select(step(self.frame.review_order, self.selection.object_id, delta))
+            self.model.select(step(self.frame.review_order, self.model.selected, delta))
 
     def _step_finding(self, delta: int) -> None:
         self.tabs.setCurrentWidget(self.findings)
@@ -533,7 +511,7 @@ class MainWindow(QMainWindow):
 
     def _open_viewer(self) -> None:
         if self.frame is not None:
-            open_viewer(self.frame, self.layers)
+            open_viewer(self.frame, self.model.layers)
 
     # -- messages, shortcuts, closing -----------------------------------------------------------
 
@@ -597,22 +575,22 @@ def _hex(bgr: tuple[int, int, int]) -> str:
 
 
 def shortcut_sheet_html() -> str:
-    """The Help → Keyboard shortcuts sheet, from :mod:`reviewer.shortcuts`."""
+    """The Help → Keyboard shortcuts sheet, from :mod:`reviewer.commands`."""
     parts = [
         "<h3>Keyboard-only path through a frame</h3>",
         "<p>J next object · A accept · X reject · U unmatch · F fit · H flip · "
         "Page Down next frame</p>",
     ]
-    for menu in shortcuts.MENUS:
-        commands = [c for c in shortcuts.COMMANDS if c.menu == menu]
+    for menu in commands.MENUS:
         rows = "".join(
-            f"<tr><td><b>{' / '.join(c.keys)}</b></td><td>{c.text}</td><td>{c.help}</td></tr>"
-            for c in commands
+            f"<tr><td><b>{' / '.join(c.keys)}</b></td><td>{c.label}</td><td>{c.help}</td></tr>"
+            for c in commands.COMMANDS
+            if c.menu == menu
         )
         parts.append(f"<h4>{menu}</h4><table cellspacing=4>{rows}</table>")
     for title, keys in (
-        ("Bird's-eye editor (when it has the focus)", shortcuts.BEV_EDITOR_KEYS),
-        ("3D view", shortcuts.SCENE_KEYS),
+        ("Bird's-eye editor (when it has the focus)", commands.BEV_EDITOR_KEYS),
+        ("3D view", commands.SCENE_KEYS),
     ):
         rows = "".join(f"<tr><td><b>{k}</b></td><td>{what}</td></tr>" for k, what in keys)
         parts.append(f"<h4>{title}</h4><table cellspacing=4>{rows}</table>")

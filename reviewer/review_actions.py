@@ -1,6 +1,7 @@
-"""The window's corrections: each edit command of :mod:`reviewer.shortcuts` applied to the open
-frame's review through :mod:`reviewer.session_bridge`, with the small dialogs some need (a
-class, a camera detection, a LiDAR box); undo, redo, take-over, setting a bad file aside.
+"""The window's corrections: each edit command of :mod:`reviewer.commands` run on the
+:class:`~reviewer.model.ReviewerModel`, with the small dialogs some need (a class, a camera
+detection, a LiDAR box); the bird's-eye editor's gestures and nudges; setting a bad review file
+aside.
 
 Nothing here decides what a correction does: the session does, and refuses what it cannot do
 (the refusal is shown, nothing changes).
@@ -16,33 +17,46 @@ from PySide6.QtCore import QObject, QTimer, Signal
 from PySide6.QtGui import QAction
 from PySide6.QtWidgets import QComboBox, QDialog, QDialogButtonBox, QFormLayout, QInputDialog
 
+from fusion_core.annotation.operations import (
+    AcceptWhere,
+    AddBox,
+    AddFromCamera,
+    AddFromSeed,
+    Match,
+    RejectWhere,
+    SetBox,
+    SetClass,
+)
 from fusion_core.errors import FusionReviewError
 from fusion_core.model import Candidate
-from reviewer.frame_source import LoadedFrame
+from reviewer.commands import COMMANDS, Command
+from reviewer.model import ReviewerModel
 from reviewer.object_table import ANY
-from reviewer.selection import Selection
-from reviewer.session_bridge import ReviewBridge, label_filter, set_review_aside
+from reviewer.session_bridge import label_filter, set_review_aside
 
-#: commands that act on the selected label
-ON_SELECTED = ("accept", "reject", "unmatch", "fit", "flip", "delete", "change_class")
-#: commands that change the review
-EDITS = (
-    *ON_SELECTED,
-    "match",
-    "add_from_camera",
-    "add_from_seed",
-    "add_box",
-    "accept_shown",
-    "reject_shown",
-    "finish",
-)
 #: keyboard nudges with no pause longer than this are one undo step (a burst), milliseconds
 NUDGE_BURST_MS = 1000
 
 
+def _geometry(box7: np.ndarray) -> tuple[tuple[float, ...], tuple[float, ...], float]:
+    """(location, dimensions, rotation_y) of a (7,) rect box ``[x, y, z, h, w, l, ry]``."""
+    box7 = np.asarray(box7, np.float64)
+    return tuple(map(float, box7[:3])), tuple(map(float, box7[3:6])), float(box7[6])
+
+
+def set_box(label_id: int, box7: np.ndarray) -> SetBox:
+    """The operation giving a label the (7,) rect box ``box7``."""
+    return SetBox(label_id, *_geometry(box7))
+
+
+def add_box(class_name: str, box7: np.ndarray) -> AddBox:
+    """The operation adding a label of ``class_name`` with the (7,) rect box ``box7``."""
+    return AddBox(class_name, *_geometry(box7))
+
+
 class ReviewActions(QObject):
-    """Corrections of the window's current review. ``window`` parents the dialogs; the other
-    arguments say what is selected, chosen under Dropped, filtered in the table, and where the
+    """Corrections of the window's :class:`ReviewerModel`. ``window`` parents the dialogs; the
+    other arguments say what is chosen under Dropped, filtered in the table, and where the
     bird's-eye view is centred."""
 
     refused = Signal(str)  # why a command did nothing
@@ -51,78 +65,75 @@ class ReviewActions(QObject):
     def __init__(
         self,
         window,
-        selection: Selection,
+        model: ReviewerModel,
         chosen_candidate: Callable[[], Candidate | None],
         table_filter: Callable[[], tuple[str, str, str, float]],
         view_centre_m: Callable[[], tuple[float, float]],
     ):
         super().__init__(window)
         self._window = window
-        self._selection = selection
+        self.model = model
         self._chosen_candidate = chosen_candidate
         self._table_filter = table_filter
         self._view_centre_m = view_centre_m
-        self.review: ReviewBridge | None = None
-        self.frame: LoadedFrame | None = None
-        self.review_file: Path | None = None  # an unusable review file of the frame shown
         self._burst: int | None = None  # the label a burst of nudges is moving
         self._burst_end = QTimer(self, singleShot=True, interval=NUDGE_BURST_MS)
         self._burst_end.timeout.connect(self.end_burst)
 
     def handlers(self) -> dict[str, Callable[[], None]]:
-        on_selected = {name: (lambda n=name: self._on_selected(n)) for name in ON_SELECTED}
+        """What each command that acts on the review runs, by command id: its operation or
+        its effect on the model, or the dialog that asks for what it needs."""
+        run = {c.id: self._runner(c) for c in COMMANDS if c.operation or c.effect}
         return {
-            **on_selected,
+            **run,
+            "change_class": self.change_class,
             "match": self.match,
             "add_from_camera": self.add_from_camera,
             "add_from_seed": lambda: self.seed_wanted.emit(True),
             "add_box": self.add_box,
-            "accept_shown": lambda: self._bulk("accept_where"),
-            "reject_shown": lambda: self._bulk("reject_where"),
-            "finish": lambda: self._do(lambda r: r.finish()),
-            "undo": lambda: self._do(lambda r: r.undo()),
-            "redo": lambda: self._do(lambda r: r.redo()),
-            "save": lambda: self._do(lambda r: r.save()),
-            "take_over": lambda: self._do(lambda r: r.take_over(), writable=False),
+            "accept_shown": lambda: self._bulk(AcceptWhere),
+            "reject_shown": lambda: self._bulk(RejectWhere),
         }
 
     def update_actions(self, actions: dict[str, QAction]) -> None:
         """Enable what can be done now; undo and redo say what they would do."""
-        review = self.review
-        writable = review is not None and not review.read_only
-        selected = self.frame is not None and self.frame.label(self._selection.object_id)
-        for name in EDITS:
-            actions[name].setEnabled(writable and (name not in ON_SELECTED or bool(selected)))
-        actions["save"].setEnabled(writable)
-        actions["take_over"].setEnabled(review is not None and review.read_only)
-        actions["set_aside"].setEnabled(self.review_file is not None)
-        for name in ("undo", "redo"):
-            text = getattr(review, f"{name}_text")() if writable else None
-            actions[name].setEnabled(text is not None)
+        model = self.model
+        for command in COMMANDS:
+            actions[command.id].setEnabled(command.enabled(model))
+        for name, text in (("undo", model.undo_text()), ("redo", model.redo_text())):
             actions[name].setText(name.capitalize() + (f" {text}" if text else ""))
 
     # -- commands -------------------------------------------------------------------------
 
     def set_box(self, label_id: int, box7: np.ndarray) -> None:
         """The bird's-eye editor's gesture: the label's new box."""
-        self._do(lambda r: r.set_box(label_id, box7))
+        self._do(lambda m: m.apply(set_box(label_id, box7)))
 
     def nudge(self, label_id: int, box7: np.ndarray) -> None:
         """A key press of the bird's-eye editor: the label's new box, applied now; the nudges
         of one burst are one undo step."""
         if self._burst != label_id:
             self.end_burst()
-            self._do(lambda r: r.begin_group(f"nudge label {label_id}"), burst=True)
+            self._do(lambda m: m.begin_group(f"nudge label {label_id}"), burst=True)
             self._burst = label_id
         self._burst_end.start()
-        self._do(lambda r: r.set_box(label_id, box7), burst=True)
+        self._do(lambda m: m.apply(set_box(label_id, box7)), burst=True)
 
     def end_burst(self) -> None:
         """Close the undo step of the nudges so far (another command, a pause, a frame left)."""
         self._burst_end.stop()
         burst, self._burst = self._burst, None
-        if burst is not None and self.review is not None and not self.review.read_only:
-            self._do(lambda r: r.end_group(), burst=True)
+        if burst is not None and self.model.writable:
+            self._do(lambda m: m.end_group(), burst=True)
+
+    def change_class(self) -> None:
+        label = self.model.selected_label
+        if label is None:
+            self.refused.emit("change class: select a label first")
+            return
+        class_name = self._ask_class(f"Class of label {label.label_id}")
+        if class_name is not None:
+            self._do(lambda m: m.apply(SetClass(label.label_id, class_name)))
 
     def add_from_seed(self, point_index: int | None) -> None:
         """A box grown from scan point ``point_index`` (None: the click hit no point)."""
@@ -132,13 +143,13 @@ class ReviewActions(QObject):
             return
         class_name = self._ask_class("Add a box grown from a point")
         if class_name is not None:
-            self._do(lambda r: r.add_from_seed(class_name, point_index))
+            self._do(lambda m: m.apply(AddFromSeed(class_name, point_index)))
 
     def add_box(self) -> None:
         class_name = self._ask_class("Add a box by hand")
         if class_name is not None:
             x, z = self._view_centre_m()
-            self._do(lambda r: r.add_box(class_name, r.hand_box(class_name, x, z)))
+            self._do(lambda m: m.apply(add_box(class_name, m.hand_box(class_name, x, z))))
 
     def add_from_camera(self) -> None:
         candidate = self._chosen_candidate()
@@ -147,12 +158,12 @@ class ReviewActions(QObject):
         else:
             index = self._ask_input("Add from camera object", "camera")
         if index is not None:
-            self._do(lambda r: r.add_from_camera(index))
+            self._do(lambda m: m.apply(AddFromCamera(index)))
 
     def match(self) -> None:
         """Pair a camera object with a LiDAR box, both asked for (the selected label's own
         input first, and the one chosen under Dropped)."""
-        label = self.frame.label(self._selection.object_id) if self.frame else None
+        label = self.model.selected_label
         chosen = self._chosen_candidate()
         start = {"camera": None, "lidar": None}
         if label is not None and label.provenance is not None:
@@ -161,70 +172,53 @@ class ReviewActions(QObject):
             start[chosen.stream] = chosen.index
         pair = self._ask_pair(start)
         if pair is not None:
-            self._do(lambda r: r.match(*pair))
+            self._do(lambda m: m.apply(Match(*pair)))
 
     def set_aside(self) -> Path | None:
         """Rename the frame's unusable review file (its new path), so that it opens afresh."""
-        if self.review_file is None:
+        review_file = self.model.review_file
+        if review_file is None:
             return None
         try:
-            return set_review_aside(self.review_file)
+            return set_review_aside(review_file)
         except OSError as error:
-            self.refused.emit(f"{self.review_file}: cannot rename it ({error.strerror})")
+            self.refused.emit(f"{review_file}: cannot rename it ({error.strerror})")
             return None
 
     # -- helpers ----------------------------------------------------------------------------
 
-    def _on_selected(self, name: str) -> None:
-        label_id = self._selection.object_id
-        if self.frame is None or self.frame.label(label_id) is None:
-            self.refused.emit(f"{name.replace('_', ' ')}: select a label first")
-            return
-        if name == "change_class":
-            class_name = self._ask_class(f"Class of label {label_id}")
-            if class_name is not None:
-                self._do(lambda r: r.change_class(label_id, class_name))
-            return
-        self._do(lambda r: getattr(r, name)(label_id))
+    def _runner(self, command: Command) -> Callable[[], None]:
+        if command.operation is not None:
+            return lambda: self._do(lambda m: m.apply(command.operation(m)))
+        return lambda: self._do(command.effect)
 
-    def _bulk(self, method: str) -> None:
+    def _bulk(self, kind: type[AcceptWhere] | type[RejectWhere]) -> None:
         class_name, rule, state, min_score = self._table_filter()
         where = label_filter(
             *(None if value == ANY else value for value in (class_name, rule, state)), min_score
         )
-        self._do(lambda r: getattr(r, method)(where))
+        self._do(lambda m: m.apply(kind(where)))
 
-    def _do(
-        self,
-        correction: Callable[[ReviewBridge], None],
-        writable: bool = True,
-        burst: bool = False,
-    ) -> None:
-        """Run ``correction`` on the review (``burst``: a nudge; anything else ends the nudges'
+    def _do(self, change: Callable[[ReviewerModel], None], burst: bool = False) -> None:
+        """Make ``change`` to the model (``burst``: a nudge; anything else ends the nudges'
         undo step first); a refusal is said, not raised."""
         if not burst:
             self.end_burst()
-        if self.review is None:
-            self.refused.emit("this frame has no review open (see the message above)")
-            return
-        if writable and self.review.read_only:
-            self.refused.emit(f"read-only: {self.review.holder} holds this frame")
-            return
         try:
-            correction(self.review)
+            change(self.model)
         except FusionReviewError as error:
             self.refused.emit(str(error))
 
     def _ask_class(self, title: str) -> str | None:
-        classes = list(self.review.classes) if self.review else []
-        label = self.frame.label(self._selection.object_id) if self.frame else None
+        classes = list(self.model.classes)
+        label = self.model.selected_label
         current = classes.index(label.class_name) if label and label.class_name in classes else 0
         name, ok = QInputDialog.getItem(self._window, title, "Class:", classes, current, False)
         return name if ok else None
 
     def _inputs(self, stream: str) -> list[tuple[str, int]]:
         """(text, index) of the frame's camera detections or LiDAR boxes."""
-        data = self.frame.data
+        data = self.model.frame.data
         if stream == "camera":
             detections = data.detections
             rows = [] if detections is None else range(len(detections))

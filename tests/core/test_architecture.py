@@ -217,3 +217,31 @@ def test_the_checker_sees_qt_in_a_function(tmp_path, layered):
     layered["core/engine.py"] += "def show():\n    from PySide6.QtWidgets import QWidget\n"
     graph = import_graph(_fake_package(tmp_path, layered))
     assert "PySide6" in graph["pkg.core.engine"]
+
+
+#: the reviewer's modules that hold its state and logic: they import no Qt, directly or
+#: through the reviewer's other modules (docs/architecture.md, "The reviewer")
+QT_FREE_REVIEWER = (
+    "reviewer.model",
+    "reviewer.commands",
+    "reviewer.session_bridge",
+    "reviewer.frame_source",
+    "reviewer.explain",
+    "reviewer.picking",
+    "reviewer.box_edit",
+    "reviewer.orbit",
+)
+
+
+def test_the_reviewer_model_and_commands_import_no_qt():
+    graph = import_graph(PROJECT_ROOT / "reviewer")
+    assert set(QT_FREE_REVIEWER) <= set(graph)
+    qt = QT_MODULES - {"reviewer"}
+    for module in QT_FREE_REVIEWER:
+        seen, todo = set(), [module]
+        while todo:  # every module it reaches inside the reviewer
+            current = todo.pop()
+            seen.add(current)
+            todo += [t for t in graph.get(current, ()) if t in graph and t not in seen]
+        reached = {m: sorted(graph[m] & qt) for m in seen if graph[m] & qt}
+        assert reached == {}, module

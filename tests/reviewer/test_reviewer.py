@@ -51,7 +51,7 @@ def test_a_table_selection_is_shown_in_every_view_and_explained(qtbot, kitti_roo
     row = matched_row(window)
     click_table_row(qtbot, window, row.object_id)
     settle(qtbot, window)
-    assert window.selection.object_id == row.object_id
+    assert window.model.selected == row.object_id
     frame = window.frame
     data = frame.data
     # The camera and bird's-eye panels show the renderers' pictures with it highlighted.
@@ -89,7 +89,7 @@ def test_a_click_in_any_view_selects_the_object_there(qtbot, kitti_root, run_dir
     # bird's-eye view: a click on the box's centre
     where = window.bev.scene_to_widget((centre[0], centre[2]))
     qtbot.mouseClick(window.bev.viewport(), Qt.MouseButton.LeftButton, pos=where.toPoint())
-    assert window.selection.object_id == row.object_id
+    assert window.model.selected == row.object_id
     assert window.table.selected_id() == row.object_id
     # camera view: a click on nothing clears it, a click on the box's projected centre picks it
     view = window.camera.view
@@ -98,15 +98,15 @@ def test_a_click_in_any_view_selects_the_object_there(qtbot, kitti_root, run_dir
         Qt.MouseButton.LeftButton,
         pos=view.image_rect().topLeft().toPoint() + QPointF(2, 2).toPoint(),
     )
-    assert window.selection.object_id is None
+    assert window.model.selected is None
     (uv,), _ = rect_to_image(centre[None], data.frame.calib.P2)
     rect = view.image_rect()
     scale = rect.width() / data.frame.image_shape[1]
     point = QPointF(rect.left() + (uv[0] + 0.5) * scale, rect.top() + (uv[1] + 0.5) * scale)
     qtbot.mouseClick(view, Qt.MouseButton.LeftButton, pos=point.toPoint())
-    assert window.selection.object_id == row.object_id
+    assert window.model.selected == row.object_id
     # 3D view: a click on the box's projected centre
-    window.selection.select(None)
+    window.model.select(None)
     settle(qtbot, window)
     scene = window.scene3d
     width, height = scene.render_size_px
@@ -117,7 +117,7 @@ def test_a_click_in_any_view_selects_the_object_there(qtbot, kitti_root, run_dir
         rect.top() + (row_px + 0.5) * rect.height() / height,
     )
     qtbot.mouseClick(scene.view, Qt.MouseButton.LeftButton, pos=point.toPoint())
-    assert window.selection.object_id == row.object_id
+    assert window.model.selected == row.object_id
 
 
 def test_the_keyboard_walks_objects_by_decision_margin_and_frames(qtbot, kitti_root, run_dir):
@@ -134,16 +134,16 @@ def test_the_keyboard_walks_objects_by_decision_margin_and_frames(qtbot, kitti_r
     assert closeness == sorted(closeness)
     window.activateWindow()
     qtbot.keyClick(window, Qt.Key.Key_J)
-    assert window.selection.object_id == ids[0]
+    assert window.model.selected == ids[0]
     qtbot.keyClick(window, Qt.Key.Key_J)
-    assert window.selection.object_id == ids[1]
+    assert window.model.selected == ids[1]
     qtbot.keyClick(window, Qt.Key.Key_K)
-    assert window.selection.object_id == ids[0]
+    assert window.model.selected == ids[0]
     qtbot.keyClick(window, Qt.Key.Key_PageDown)
     settle(qtbot, window)
     assert window.frame.frame_id == "000010"
     assert window.navigator.current() == "000010"
-    assert window.selection.object_id is None
+    assert window.model.selected is None
 
 
 def test_the_table_filters_by_rule_and_score(qtbot, kitti_root, run_dir):
@@ -250,15 +250,15 @@ def test_keys_start_as_commands_and_esc_leaves_the_frame_id_box(qtbot, kitti_roo
     assert QApplication.focusWidget() is not jump
     ids = window.frame.review_order
     qtbot.keyClick(QApplication.focusWidget(), Qt.Key.Key_J)
-    assert window.selection.object_id == ids[0]
+    assert window.model.selected == ids[0]
     qtbot.mouseClick(jump, Qt.MouseButton.LeftButton)
     assert QApplication.focusWidget() is jump
     qtbot.keyClick(jump, Qt.Key.Key_J)
-    assert jump.text() == "j" and window.selection.object_id == ids[0]  # typed, not a command
+    assert jump.text() == "j" and window.model.selected == ids[0]  # typed, not a command
     qtbot.keyClick(jump, Qt.Key.Key_Escape)
     assert QApplication.focusWidget() is not jump and jump.text() == ""
     qtbot.keyClick(QApplication.focusWidget(), Qt.Key.Key_J)
-    assert window.selection.object_id == ids[1]
+    assert window.model.selected == ids[1]
 
 
 def _review_command(dataset: Path, results: Path, *options: str) -> list[str]:

@@ -38,7 +38,7 @@ def run_dir(made_run, tmp_path) -> Path:
 
 
 def _state_of(window: MainWindow, label_id: int) -> ReviewState:
-    return window.review.session.label(label_id).state
+    return window.model.review.label(label_id).state
 
 
 def _stored(run_dir: Path, frame_id: str):
@@ -81,7 +81,7 @@ def test_unmatch_gives_back_both_halves_with_their_provenance(qtbot, kitti_root,
     assert pair.provenance.match_distance_m > 4.0  # no car is that long: two objects
     camera, lidar = pair.provenance.camera_index, pair.provenance.lidar_index
     known = {lab.label_id for lab in window.frame.labels}
-    window.selection.select(pair.label_id)
+    window.model.select(pair.label_id)
     settle(qtbot, window)
     _press(qtbot, window, Qt.Key.Key_U)
     labels = {lab.label_id: lab for lab in window.frame.labels}
@@ -97,7 +97,7 @@ def test_unmatch_gives_back_both_halves_with_their_provenance(qtbot, kitti_root,
     assert all(lab.state is ReviewState.UNREVIEWED for lab in halves.values())
     assert {r.object_id for r in window.frame.rows} == set(labels)
     # The window selected one of them and explains its new provenance.
-    selected = labels[window.selection.object_id]
+    selected = labels[window.model.selected]
     assert selected in halves.values()
     assert f"Rule: {selected.provenance.rule.value}" in window.decision.text_shown()
     # Undo puts the pair back.
@@ -108,9 +108,9 @@ def test_unmatch_gives_back_both_halves_with_their_provenance(qtbot, kitti_root,
 def test_a_drag_in_the_bird_s_eye_editor_moves_the_box_in_the_session(qtbot, kitti_root, run_dir):
     window = open_window(qtbot, kitti_root, run_dir, frame_id="000008")
     row = matched_row(window)
-    window.selection.select(row.object_id)
+    window.model.select(row.object_id)
     settle(qtbot, window)
-    before = window.review.session.label(row.object_id).box.array7[0]
+    before = window.model.review.label(row.object_id).box.array7[0]
     bev = window.bev
     start = bev.scene_to_widget((before[0], before[2])).toPoint()
     end = bev.scene_to_widget((before[0] + 1.0, before[2] + 0.5)).toPoint()
@@ -122,7 +122,7 @@ def test_a_drag_in_the_bird_s_eye_editor_moves_the_box_in_the_session(qtbot, kit
         )
     qtbot.mouseRelease(viewport, Qt.MouseButton.LeftButton, pos=end)
     settle(qtbot, window)
-    label = window.review.session.label(row.object_id)
+    label = window.model.review.label(row.object_id)
     after = label.box.array7[0]
     metres_per_px = bev.bev_view.metres_per_pixel / bev.transform().m11()
     assert after[[0, 2]] - before[[0, 2]] == pytest.approx([1.0, 0.5], abs=2 * metres_per_px)
@@ -133,43 +133,43 @@ def test_a_drag_in_the_bird_s_eye_editor_moves_the_box_in_the_session(qtbot, kit
     assert np.array_equal(window.bev.shown_image(), expected)
     assert _stored(run_dir, "000008").label(row.object_id).box.array7[0] == pytest.approx(after)
     counts = {r.object_id: r.points_in_box for r in window.frame.rows}
-    assert counts[row.object_id] == window.review.session.point_count(row.object_id)
+    assert counts[row.object_id] == window.model.review.point_count(row.object_id)
     # keyboard nudges: every press applies, before the views are redrawn; a burst is one step
     bev.setFocus()
     for _ in range(10):
         qtbot.keyClick(bev, Qt.Key.Key_Right)
     qtbot.keyClick(bev, Qt.Key.Key_BracketRight)
     settle(qtbot, window)
-    nudged = window.review.session.label(row.object_id).box.array7[0]
+    nudged = window.model.review.label(row.object_id).box.array7[0]
     assert nudged[0] - after[0] == pytest.approx(1.0)
     assert nudged[6] - after[6] == pytest.approx(np.radians(1.0))
     assert np.array_equal(window.bev.selected_box(), nudged)
     assert window.errors == [] and window.message_bar.text() == ""
     _press(qtbot, window, Qt.Key.Key_Z, Qt.KeyboardModifier.ControlModifier)
-    assert window.review.session.label(row.object_id).box.array7[0] == pytest.approx(after)
+    assert window.model.review.label(row.object_id).box.array7[0] == pytest.approx(after)
     _press(qtbot, window, Qt.Key.Key_Z, Qt.KeyboardModifier.ControlModifier)  # the drag
-    assert window.review.session.label(row.object_id).box.array7[0] == pytest.approx(before)
+    assert window.model.review.label(row.object_id).box.array7[0] == pytest.approx(before)
 
 
 def test_corrections_survive_closing_and_reopening(qtbot, kitti_root, run_dir):
     window = open_window(qtbot, kitti_root, run_dir, frame_id="000010")
     first, second = [lab.label_id for lab in window.frame.labels][:2]
-    window.selection.select(first)
+    window.model.select(first)
     _press(qtbot, window, Qt.Key.Key_X)
-    window.selection.select(second)
+    window.model.select(second)
     _press(qtbot, window, Qt.Key.Key_H)  # flip heading
-    flipped = window.review.session.label(second).box.array7[0]
+    flipped = window.model.review.label(second).box.array7[0]
     window.close()
     assert not review_path(run_dir, "000010").with_suffix(".lock").exists()
     again = open_window(qtbot, kitti_root, run_dir, frame_id="000010")
-    assert again.review is not None and not again.review.read_only
-    assert again.review.session.label(first).state is ReviewState.REJECTED
-    assert again.review.session.label(second).box.array7[0] == pytest.approx(flipped)
+    assert again.model.review is not None and not again.model.read_only
+    assert again.model.review.label(first).state is ReviewState.REJECTED
+    assert again.model.review.label(second).box.array7[0] == pytest.approx(flipped)
     assert {r.object_id: r.state for r in again.frame.rows}[first] == "rejected"
     assert again.actions["undo"].isEnabled()  # the history came back with the journal
     again.actions["undo"].trigger()
     settle(qtbot, again)
-    assert again.review.session.label(second).state is ReviewState.UNREVIEWED
+    assert again.model.review.label(second).state is ReviewState.UNREVIEWED
 
 
 def test_a_corrupt_review_file_is_reported_and_kept(qtbot, kitti_root, run_dir):
@@ -178,7 +178,7 @@ def test_a_corrupt_review_file_is_reported_and_kept(qtbot, kitti_root, run_dir):
     path.write_text('{"schema": "fusion-review/review", "version": 2, "labels": [', "utf-8")
     window = open_window(qtbot, kitti_root, run_dir, frame_id="000010")
     assert str(path) in window.message_bar.text()
-    assert window.review is None and window.frame is not None  # shown, view only
+    assert window.model.review is None and window.frame is not None  # shown, view only
     assert window.camera.view.has_image()
     assert not window.actions["reject"].isEnabled()
     assert path.read_text("utf-8").endswith('"labels": [')  # never overwritten
@@ -186,20 +186,20 @@ def test_a_corrupt_review_file_is_reported_and_kept(qtbot, kitti_root, run_dir):
     settle(qtbot, window)
     kept = [p for p in path.parent.glob("000010.*.json")]
     assert len(kept) == 1 and kept[0].read_text("utf-8").endswith('"labels": [')
-    assert window.review is not None and not window.review.read_only
+    assert window.model.review is not None and not window.model.read_only
 
 
 def test_a_second_window_on_a_held_frame_says_who_holds_it(qtbot, kitti_root, run_dir):
     first = open_window(qtbot, kitti_root, run_dir, frame_id="000008")
     second = open_window(qtbot, kitti_root, run_dir, frame_id="000008")
-    assert second.review.read_only
-    holder = second.review.holder
+    assert second.model.read_only
+    holder = second.model.holder
     assert holder and "pid" in holder and holder in second.message_bar.text()
     assert not second.actions["accept"].isEnabled() and not second.bev.editable
     assert second.actions["take_over"].isEnabled()
-    assert not first.review.read_only
+    assert not first.model.read_only
     second.close()
-    assert first.review.session.holder is None  # the reader's close leaves the lock alone
+    assert first.model.review.holder is None  # the reader's close leaves the lock alone
 
 
 def test_a_box_lifted_off_the_ground_is_flagged_by_lint_in_the_object_table(
@@ -211,7 +211,7 @@ def test_a_box_lifted_off_the_ground_is_flagged_by_lint_in_the_object_table(
     window = open_window(qtbot, kitti_root, run_dir, frame_id="000008")
     row = matched_row(window)
     assert "off-ground" not in row.lint_flag
-    raised = window.review.session.label(row.object_id).box.array7[0].copy()
+    raised = window.model.review.label(row.object_id).box.array7[0].copy()
     raised[1] -= 1.0  # rect y points down
     window.review_actions.set_box(row.object_id, raised)
     settle(qtbot, window)
@@ -226,7 +226,7 @@ def test_a_box_lifted_off_the_ground_is_flagged_by_lint_in_the_object_table(
     )
     assert "off-ground" in shown.data(Qt.ItemDataRole.DisplayRole)
     assert "above the ground" in shown.data(Qt.ItemDataRole.ToolTipRole)
-    window.selection.select(row.object_id)
+    window.model.select(row.object_id)
     settle(qtbot, window)
     assert "above the ground" in window.decision.text_shown()  # in the details, not only a tip
     window.resize(1920, 1080)  # maximised: the lint column ends inside the table
@@ -258,7 +258,7 @@ def test_boxes_added_by_hand_and_from_a_point_are_shown_and_the_frame_goes_on(
     before = window.bev.shown_image()
     _press(qtbot, window, Qt.Key.Key_B, Qt.KeyboardModifier.ShiftModifier)
     row = matched_row(window)
-    inside = window.review.session.point_indices(row.object_id)
+    inside = window.model.review.point_indices(row.object_id)
     _press(qtbot, window, Qt.Key.Key_G, Qt.KeyboardModifier.ShiftModifier)
     x, _, z = window.frame.data.points_rect[inside[len(inside) // 2]]
     qtbot.mouseClick(
@@ -297,15 +297,15 @@ def test_messages_cover_the_panels_and_go_when_no_longer_true(
     assert _panels(second).geometry() == _panels(first).geometry()  # not pushed down
     second.actions["take_over"].trigger()
     settle(qtbot, second)
-    assert not second.message_bar.isVisible() and not second.review.read_only
+    assert not second.message_bar.isVisible() and not second.model.read_only
     label_id = first.frame.labels[0].label_id
-    first.selection.select(label_id)
+    first.model.select(label_id)
     first.actions["reject"].trigger()
     settle(qtbot, first)
-    assert first.review.read_only and "not saved" in first.message_bar.text()
+    assert first.model.read_only and "not saved" in first.message_bar.text()
     assert {r.object_id: r.state for r in first.frame.rows}[label_id] == "unreviewed"
     monkeypatch.setattr("reviewer.main_window.REFUSAL_SHOWN_MS", 50)
-    second.selection.select(None)
+    second.model.select(None)
     second.review_actions.handlers()["accept"]()  # nothing selected: refused
     assert "select a label first" in second.message_bar.text()
     qtbot.waitUntil(lambda: not second.message_bar.isVisible(), timeout=5000)

@@ -1,5 +1,8 @@
-"""Every command of the window with its menu, its keys and its help: one table that the menus,
-the toolbar and the shortcut sheet (Help → Keyboard shortcuts) are all made from.
+"""Every command of the window as one value: its id, menu label, keys, menu, help, when it is
+enabled (a test of the :class:`~reviewer.model.ReviewerModel`), and what it does — the session
+operation it makes, or the model change it asks for. Menus, toolbars, the shortcut sheet (Help →
+Keyboard shortcuts) and the user guide's shortcut table are all made from :data:`COMMANDS`;
+commands with neither (navigation, the ones that ask in a dialog) are the window's. Qt-free.
 
 The keyboard-only path through a frame: ``J`` next object, ``A`` accept, ``X`` reject, ``U``
 unmatch, ``F`` fit to points, ``H`` flip heading, ``Page Down`` next frame.
@@ -7,22 +10,68 @@ unmatch, ``F`` fit to points, ``H`` flip heading, ``Page Down`` next frame.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
+
+from fusion_core.annotation.operations import (
+    Accept,
+    Delete,
+    Finish,
+    FitToPoints,
+    FlipHeading,
+    Operation,
+    Reject,
+    Unmatch,
+)
+from fusion_core.errors import OperationError
+from reviewer.model import ReviewerModel
 
 MENUS = ("File", "Edit", "Go", "View", "Help")
 
 
+def always(_model: ReviewerModel) -> bool:
+    return True
+
+
+def writable(model: ReviewerModel) -> bool:
+    """A review is open and this window holds it."""
+    return model.writable
+
+
+def on_a_label(model: ReviewerModel) -> bool:
+    """Writable, with a label selected."""
+    return model.writable and model.selected_label is not None
+
+
+def _selected(model: ReviewerModel) -> int:
+    if model.selected_label is None:
+        raise OperationError("select a label first")
+    return model.selected
+
+
+def on_selected(kind: type[Operation]) -> Callable[[ReviewerModel], Operation]:
+    """The operation ``kind`` on the selected label (refused when none is)."""
+    return lambda model: kind(_selected(model))
+
+
 @dataclass(frozen=True, slots=True)
 class Command:
-    """A window command: ``name`` (the handler's key), menu ``text``, ``keys`` (Qt key sequence
-    strings, the first shown in menus), ``menu``, ``toolbar``: also a toolbar button, ``help``."""
+    """A window command: ``id``, menu ``label``, ``keys`` (Qt key sequence strings, the first
+    shown in menus), ``menu``, ``help``, ``toolbar``: also a toolbar button; ``enabled``: when
+    it may run; ``operation``: the session operation it applies, made from the model;
+    ``effect``: the model change it makes instead; ``checked``: a view layer it shows or hides
+    (a checkable item)."""
 
-    name: str
-    text: str
+    id: str
+    label: str
     keys: tuple[str, ...]
     menu: str
     help: str
     toolbar: bool = False
+    enabled: Callable[[ReviewerModel], bool] = always
+    operation: Callable[[ReviewerModel], Operation] | None = None
+    effect: Callable[[ReviewerModel], None] | None = None
+    checked: str | None = None
 
 
 COMMANDS: tuple[Command, ...] = (
@@ -54,8 +103,26 @@ COMMANDS: tuple[Command, ...] = (
     Command("previous_object", "Previous object", ("K",), "Go", "select the object before"),
     Command("next_finding", "Next finding", (".",), "Go", "show the next finding of the frame"),
     Command("previous_finding", "Previous finding", (",",), "Go", "show the finding before"),
-    Command("accept", "Accept", ("A",), "Edit", "the selected label is right as it is", True),
-    Command("reject", "Reject", ("X",), "Edit", "the selected label is a false positive", True),
+    Command(
+        "accept",
+        "Accept",
+        ("A",),
+        "Edit",
+        "the selected label is right as it is",
+        True,
+        on_a_label,
+        on_selected(Accept),
+    ),
+    Command(
+        "reject",
+        "Reject",
+        ("X",),
+        "Edit",
+        "the selected label is a false positive",
+        True,
+        on_a_label,
+        on_selected(Reject),
+    ),
     Command(
         "unmatch",
         "Unmatch",
@@ -64,6 +131,8 @@ COMMANDS: tuple[Command, ...] = (
         "split a false camera–LiDAR match into its camera object and its LiDAR box, each "
         "decided again by fusion's rescue and override rules",
         True,
+        on_a_label,
+        on_selected(Unmatch),
     ),
     Command(
         "match",
@@ -72,6 +141,7 @@ COMMANDS: tuple[Command, ...] = (
         "Edit",
         "pair a camera object with a LiDAR box as fusion pairs them",
         True,
+        writable,
     ),
     Command(
         "fit",
@@ -80,9 +150,28 @@ COMMANDS: tuple[Command, ...] = (
         "Edit",
         "refit the box to the points in and around it",
         True,
+        on_a_label,
+        on_selected(FitToPoints),
     ),
-    Command("flip", "Flip heading", ("H",), "Edit", "turn the box by 180°", True),
-    Command("change_class", "Change class…", ("C",), "Edit", "give the label another class", True),
+    Command(
+        "flip",
+        "Flip heading",
+        ("H",),
+        "Edit",
+        "turn the box by 180°",
+        True,
+        on_a_label,
+        on_selected(FlipHeading),
+    ),
+    Command(
+        "change_class",
+        "Change class…",
+        ("C",),
+        "Edit",
+        "give the label another class (KITTI's, the run's first)",
+        True,
+        on_a_label,
+    ),
     Command(
         "add_from_camera",
         "Add from camera object…",
@@ -90,6 +179,7 @@ COMMANDS: tuple[Command, ...] = (
         "Edit",
         "the box fusion's override makes of a camera detection (the one chosen under Dropped)",
         True,
+        writable,
     ),
     Command(
         "add_from_seed",
@@ -99,6 +189,7 @@ COMMANDS: tuple[Command, ...] = (
         "then click a point of the object in the bird's-eye view: a box fitted to the cluster "
         "grown from it",
         True,
+        writable,
     ),
     Command(
         "add_box",
@@ -107,14 +198,24 @@ COMMANDS: tuple[Command, ...] = (
         "Edit",
         "a box of the class's usual size at the centre of the bird's-eye view, to drag in place",
         True,
+        writable,
     ),
-    Command("delete", "Delete", ("Shift+Del",), "Edit", "remove the label (reject keeps it)"),
+    Command(
+        "delete",
+        "Delete",
+        ("Shift+Del",),
+        "Edit",
+        "remove the label (reject keeps it)",
+        enabled=on_a_label,
+        operation=on_selected(Delete),
+    ),
     Command(
         "accept_shown",
         "Accept all shown",
         ("Ctrl+Shift+A",),
         "Edit",
         "accept every unreviewed label the table's filter shows",
+        enabled=writable,
     ),
     Command(
         "reject_shown",
@@ -122,6 +223,7 @@ COMMANDS: tuple[Command, ...] = (
         ("Ctrl+Shift+X",),
         "Edit",
         "reject every label the table's filter shows",
+        enabled=writable,
     ),
     Command(
         "finish",
@@ -130,16 +232,46 @@ COMMANDS: tuple[Command, ...] = (
         "Edit",
         "every label decided: the frame is done",
         True,
+        writable,
+        lambda _model: Finish(),
     ),
-    Command("undo", "Undo", ("Ctrl+Z",), "Edit", "undo the last correction", True),
-    Command("redo", "Redo", ("Ctrl+Shift+Z", "Ctrl+Y"), "Edit", "redo what was undone", True),
-    Command("save", "Save", ("Ctrl+S",), "File", "write the review now (it autosaves anyway)"),
+    Command(
+        "undo",
+        "Undo",
+        ("Ctrl+Z",),
+        "Edit",
+        "undo the last correction",
+        True,
+        lambda model: model.undo_text() is not None,
+        effect=ReviewerModel.undo,
+    ),
+    Command(
+        "redo",
+        "Redo",
+        ("Ctrl+Shift+Z", "Ctrl+Y"),
+        "Edit",
+        "redo what was undone",
+        True,
+        lambda model: model.redo_text() is not None,
+        effect=ReviewerModel.redo,
+    ),
+    Command(
+        "save",
+        "Save",
+        ("Ctrl+S",),
+        "File",
+        "write the review now (it autosaves anyway)",
+        enabled=writable,
+        effect=ReviewerModel.save,
+    ),
     Command(
         "take_over",
         "Take over the frame",
         ("Ctrl+Shift+T",),
         "File",
         "edit a frame another session holds (that session becomes read-only)",
+        enabled=lambda model: model.read_only,
+        effect=ReviewerModel.take_over,
     ),
     Command(
         "set_aside",
@@ -147,6 +279,7 @@ COMMANDS: tuple[Command, ...] = (
         ("Ctrl+Shift+R",),
         "File",
         "rename an unusable (corrupt or stale) review file and start the frame's review afresh",
+        enabled=lambda model: model.review_file is not None,
     ),
     Command("quit", "Quit", ("Ctrl+Q",), "File", "close the window; the review is saved"),
     Command("reset_view", "Reset 3D view", ("R",), "View", "the 3D view's starting camera"),
@@ -157,8 +290,24 @@ COMMANDS: tuple[Command, ...] = (
         "View",
         "the frame in Open3D's own window (needs a display)",
     ),
-    Command("toggle_ground_truth", "Ground truth", ("G",), "View", "show or hide the labels"),
-    Command("toggle_proposals", "LiDAR proposals", ("L",), "View", "show or hide the LiDAR boxes"),
+    Command(
+        "toggle_ground_truth",
+        "Ground truth",
+        ("G",),
+        "View",
+        "show or hide the labels",
+        effect=lambda model: model.toggle_layer("ground_truth"),
+        checked="ground_truth",
+    ),
+    Command(
+        "toggle_proposals",
+        "LiDAR proposals",
+        ("L",),
+        "View",
+        "show or hide the LiDAR boxes",
+        effect=lambda model: model.toggle_layer("lidar"),
+        checked="lidar",
+    ),
     Command("shortcuts", "Keyboard shortcuts", ("F1",), "Help", "this sheet"),
 )
 
@@ -184,6 +333,6 @@ SCENE_KEYS: tuple[tuple[str, str], ...] = (
 )
 
 
-def command(name: str) -> Command:
-    """The command called ``name``."""
-    return next(c for c in COMMANDS if c.name == name)
+def command(command_id: str) -> Command:
+    """The command ``command_id``."""
+    return next(c for c in COMMANDS if c.id == command_id)

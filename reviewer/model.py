@@ -1,0 +1,197 @@
+"""The reviewer's state, Qt-free: the frame shown, its open review session, the selection,
+the dropped candidate chosen and the layers shown, each change told to the listeners of
+:attr:`ReviewerModel.changed`.
+
+The window, its panels and its commands hold none of it: they call the model and show what its
+events say (the shape of napari's ``ViewerModel``). Every correction is a session operation,
+applied here, so that nothing between a command and the session decides anything.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+import numpy as np
+
+from fusion_core.annotation.labels import Label
+from fusion_core.annotation.operations import Operation
+from fusion_core.annotation.session import ReviewEvent, ReviewSession, Signal
+from fusion_core.classes import label_classes
+from fusion_core.errors import FrameLockedError, OperationError
+from fusion_core.render import Layers
+from reviewer.frame_source import LoadedFrame
+
+#: what :attr:`ReviewerModel.changed` tells: the frame shown, the review opened or closed or
+#: changed (``review``: the session's own event), the selection, the candidate, the layers
+FRAME, REVIEW, SELECTION, CANDIDATE, LAYERS = "frame", "review", "selection", "candidate", "layers"
+
+
+@dataclass(frozen=True, slots=True)
+class ModelEvent:
+    """One change of the model: its ``kind`` (one of :data:`FRAME` …) and, for a change of
+    the review's labels, the session's event."""
+
+    kind: str
+    review: ReviewEvent | None = None
+
+
+class ReviewerModel:
+    """The state of one reviewer window (see the module docstring)."""
+
+    def __init__(self):
+        self.changed = Signal()
+        self.frame: LoadedFrame | None = None
+        self.review: ReviewSession | None = None
+        self.review_file: Path | None = None  # the frame's unusable review file, if that was it
+        self.selected: int | None = None
+        self.candidate: tuple[str, int] | None = None  # ("camera" | "lidar", input row)
+        self.layers = Layers()
+
+    # -- what it holds ----------------------------------------------------------------------
+
+    @property
+    def writable(self) -> bool:
+        """A review is open and this window holds its lock."""
+        return self.review is not None and not self.review.read_only
+
+    @property
+    def read_only(self) -> bool:
+        """A review is open that another session holds."""
+        return self.review is not None and self.review.read_only
+
+    @property
+    def holder(self) -> str | None:
+        """Who holds the frame when this window may only read it, in words."""
+        holder = None if self.review is None else self.review.holder
+        return None if holder is None else holder.describe()
+
+    @property
+    def review_state(self) -> str:
+        """The open review's state as the navigator says it (``view only`` without one)."""
+        return "view only" if self.review is None else str(self.review.state)
+
+    @property
+    def selected_label(self) -> Label | None:
+        """The selected label of the frame shown (None: nothing, or nothing that is a label)."""
+        return None if self.frame is None else self.frame.label(self.selected)
+
+    @property
+    def classes(self) -> tuple[str, ...]:
+        """The classes a label may have: those the run fuses first, then KITTI's others."""
+        if self.review is None:
+            return ()
+        return label_classes(self.review.inputs.config.decisions.classes)
+
+    def undo_text(self) -> str | None:
+        """What undo would undo (None: nothing it may)."""
+        return self.review.undo_text if self.writable and self.review.can_undo else None
+
+    def redo_text(self) -> str | None:
+        return self.review.redo_text if self.writable and self.review.can_redo else None
+
+    def box_of(self, label_id: int) -> np.ndarray | None:
+        """(7,) rect box of a label as the review holds it now (None: no review, no label)."""
+        if self.review is None or all(lab.label_id != label_id for lab in self.review.labels):
+            return None
+        return self.review.label(label_id).box.array7[0]
+
+    def hand_box(self, class_name: str, x_m: float, z_m: float) -> np.ndarray:
+        """(7,) a box of the class's usual size (its prior) standing on the ground at rect
+        (x, z), heading forward (+z): where a box drawn by hand starts."""
+        inputs = self._open_review().inputs
+        prior = inputs.fusion.priors.get(class_name)
+        if prior is None:
+            raise OperationError(f"class {class_name!r}: no usual size to draw a box of it")
+        h, w, length = prior.hwl_m
+        ground_y_m = float(inputs.config.lifting.camera_height_m)
+        return np.array([x_m, ground_y_m, z_m, h, w, length, -np.pi / 2])
+
+    # -- changes ----------------------------------------------------------------------------
+
+    def show_frame(self, frame: LoadedFrame | None, selected: int | None = None) -> None:
+        """Show ``frame`` (None: none could be read) with ``selected`` selected."""
+        self.frame, self.selected, self.candidate = frame, selected, None
+        self.changed.emit(ModelEvent(FRAME))
+
+    def open_review(self, review: ReviewSession | None, review_file: Path | None = None) -> None:
+        """The review of the frame shown (None: view only, ``review_file`` why, if a file)."""
+        self.review, self.review_file = review, review_file
+        if review is not None:
+            review.changed.connect(self._review_changed)
+        self.changed.emit(ModelEvent(REVIEW))
+
+    def close_review(self) -> None:
+        """Save and close the open review (its lock given back); a failure to save is raised
+        after the review is let go."""
+        review, self.review = self.review, None
+        if review is None:
+            return
+        review.changed.disconnect(self._review_changed)
+        self.changed.emit(ModelEvent(REVIEW))
+        review.close()
+
+    def relabelled(self, frame: LoadedFrame, selected: int | None) -> None:
+        """The frame shown again with its labels as they stand (after a correction)."""
+        self.frame, self.selected = frame, selected
+        self.changed.emit(ModelEvent(FRAME))
+
+    def select(self, object_id: int | None) -> None:
+        """Select a label (None: none); selecting the selected one tells nothing."""
+        if object_id == self.selected:
+            return
+        self.selected = object_id
+        if object_id is not None:
+            self.candidate = None
+        self.changed.emit(ModelEvent(SELECTION))
+
+    def choose_candidate(self, stream: str, index: int) -> None:
+        """Highlight a dropped candidate: ``stream``'s input row ``index``."""
+        self.candidate = (stream, index)
+        self.changed.emit(ModelEvent(CANDIDATE))
+
+    def toggle_layer(self, name: str) -> None:
+        """Show or hide one of the :class:`~fusion_core.render.Layers` (e.g. ``lidar``)."""
+        self.layers = replace(self.layers, **{name: not getattr(self.layers, name)})
+        self.changed.emit(ModelEvent(LAYERS))
+
+    def apply(self, operation: Operation) -> None:
+        """Apply a correction to the open review; a
+        :class:`~fusion_core.errors.FusionReviewError` when refused (nothing changes)."""
+        self._writable_review().apply(operation)
+
+    def undo(self) -> None:
+        self._writable_review().undo()
+
+    def redo(self) -> None:
+        self._writable_review().redo()
+
+    def save(self) -> None:
+        self._writable_review().save()
+
+    def begin_group(self, text: str) -> None:
+        """The corrections until :meth:`end_group` are one undo step called ``text``."""
+        self._writable_review().begin_group(text)
+
+    def end_group(self) -> None:
+        self._writable_review().end_group()
+
+    def take_over(self) -> None:
+        """Take the frame's lock from the session that holds it."""
+        self._open_review().take_over()
+
+    # -- internals --------------------------------------------------------------------------
+
+    def _open_review(self) -> ReviewSession:
+        if self.review is None:
+            raise OperationError("this frame has no review open (see the message above)")
+        return self.review
+
+    def _writable_review(self) -> ReviewSession:
+        review = self._open_review()
+        if review.read_only:
+            raise FrameLockedError(f"read-only: {self.holder} holds this frame")
+        return review
+
+    def _review_changed(self, event: ReviewEvent) -> None:
+        self.changed.emit(ModelEvent(REVIEW, event))

@@ -1,0 +1,149 @@
+"""The reviewer's model and its commands, with no Qt and no sample data: a stand-in review
+session and frame, so that only the model's own rules are under test."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import pytest
+
+from fusion_core.annotation.operations import Accept, Finish, Reject
+from fusion_core.annotation.session import ReviewEvent, Signal
+from fusion_core.errors import FrameLockedError, OperationError
+from reviewer.commands import COMMANDS, command
+from reviewer.model import CANDIDATE, LAYERS, REVIEW, SELECTION, ReviewerModel
+
+PROJECT_ROOT = Path(__file__).resolve().parents[2]
+
+
+@dataclass
+class _Holder:
+    def describe(self) -> str:
+        return "ann on host (pid 7)"
+
+
+@dataclass
+class _Session:
+    """What the model asks of a ReviewSession: it records what it was asked to do."""
+
+    labels: tuple = ()
+    holder: _Holder | None = None
+    can_undo: bool = False
+    undo_text: str = ""
+    can_redo: bool = False
+    redo_text: str = ""
+    done: list = field(default_factory=list)
+    changed: Signal = field(default_factory=Signal)
+
+    @property
+    def read_only(self) -> bool:
+        return self.holder is not None
+
+    def apply(self, operation) -> None:
+        self.done.append(operation)
+
+    def undo(self) -> None:
+        self.done.append("undo")
+
+    def close(self) -> None:
+        self.done.append("close")
+
+
+@dataclass
+class _Frame:
+    label_ids: tuple[int, ...]
+
+    def label(self, object_id):
+        return object_id if object_id in self.label_ids else None
+
+
+def _model(session: _Session | None = None, labels=(3, 5)) -> tuple[ReviewerModel, list]:
+    model = ReviewerModel()
+    heard = []
+    model.changed.connect(heard.append)
+    model.show_frame(_Frame(labels))
+    if session is not None:
+        model.open_review(session)
+    heard.clear()
+    return model, heard
+
+
+def test_the_model_and_its_commands_load_without_qt():
+    code = "import sys, reviewer.commands, reviewer.model; print('PySide6' in sys.modules)"
+    env = {**os.environ, "PYTHONPATH": str(PROJECT_ROOT)}
+    done = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True)
+    assert done.stdout.strip() == "False", done.stderr
+
+
+def test_selecting_tells_once_and_a_chosen_object_replaces_the_candidate():
+    model, heard = _model()
+    model.choose_candidate("lidar", 4)
+    model.select(3)
+    model.select(3)
+    assert [e.kind for e in heard] == [CANDIDATE, SELECTION]
+    assert model.selected == 3 and model.candidate is None
+    model.toggle_layer("lidar")
+    assert not model.layers.lidar and heard[-1].kind == LAYERS
+
+
+def test_the_session_s_events_are_the_model_s_until_it_is_closed():
+    session = _Session()
+    model, heard = _model(session)
+    event = ReviewEvent("applied", "reject label 3", frozenset({3}))
+    session.changed.emit(event)
+    assert heard[-1].kind == REVIEW and heard[-1].review is event
+    model.close_review()
+    assert session.done == ["close"] and model.review is None
+    session.changed.emit(event)
+    assert heard[-1].review is None  # the close, not the late event
+
+
+def test_corrections_go_to_the_session_and_a_read_only_one_refuses_them():
+    session = _Session()
+    model, _ = _model(session)
+    model.select(5)
+    reject = command("reject")
+    assert reject.enabled(model)
+    model.apply(reject.operation(model))
+    assert session.done == [Reject(5)]
+    session.holder = _Holder()
+    assert not command("reject").enabled(model) and command("take_over").enabled(model)
+    with pytest.raises(FrameLockedError, match="ann on host"):
+        model.apply(Accept(5))
+    assert session.done == [Reject(5)]
+    without = ReviewerModel()
+    with pytest.raises(OperationError, match="no review open"):
+        without.apply(Accept(5))
+
+
+def test_a_command_on_the_selection_needs_a_selected_label():
+    model, _ = _model(_Session())
+    assert not command("accept").enabled(model)
+    with pytest.raises(OperationError, match="select a label first"):
+        command("accept").operation(model)
+    model.select(9)  # not a label of the frame (a dropped candidate's id, say)
+    assert not command("accept").enabled(model)
+    model.select(3)
+    assert command("accept").enabled(model) and command("accept").operation(model) == Accept(3)
+    assert command("finish").operation(model) == Finish()
+
+
+def test_undo_is_enabled_by_the_session_and_says_what_it_undoes():
+    session = _Session()
+    model, _ = _model(session)
+    assert not command("undo").enabled(model) and model.undo_text() is None
+    session.can_undo, session.undo_text = True, "reject label 3"
+    assert command("undo").enabled(model) and model.undo_text() == "reject label 3"
+    command("undo").effect(model)
+    assert session.done == ["undo"]
+
+
+def test_every_command_has_its_own_id_and_keys():
+    ids = [c.id for c in COMMANDS]
+    keys = [k for c in COMMANDS for k in c.keys]
+    assert len(set(ids)) == len(ids) and len(set(keys)) == len(keys)
+    assert all(not (c.operation and c.effect) for c in COMMANDS)
