@@ -382,9 +382,10 @@ class MainWindow(QMainWindow):
     def _frame_relabelled(self, frame: LoadedFrame) -> None:
         if self.frame is None or frame.frame_id != self.frame.frame_id:
             return
-        selected = self.model.selected
-        if frame.label(selected) is None:  # gone (unmatched, deleted): a label it became
-            made = sorted(i for i in self._changed_ids if frame.label(i) is not None)
+        selected, shown = self.model.selected, self.model.frame
+        added = sorted(i for i in self._changed_ids if shown.label(i) is None)
+        made = [i for i in added if frame.label(i) is not None]
+        if made or frame.label(selected) is None:  # a label added, or one it became
             selected = made[0] if made else None
         self.model.relabelled(frame, selected)
 

@@ -257,6 +257,8 @@ def test_boxes_added_by_hand_and_from_a_point_are_shown_and_the_frame_goes_on(
     known = {r.object_id for r in window.frame.rows}
     before = window.bev.shown_image()
     _press(qtbot, window, Qt.Key.Key_B, Qt.KeyboardModifier.ShiftModifier)
+    (by_hand,) = {r.object_id for r in window.frame.rows} - known
+    assert window.model.selected == by_hand  # selected, to drag in place
     row = matched_row(window)
     inside = window.model.review.point_indices(row.object_id)
     _press(qtbot, window, Qt.Key.Key_G, Qt.KeyboardModifier.ShiftModifier)
