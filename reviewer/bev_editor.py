@@ -353,7 +353,10 @@ def _nudged(box: np.ndarray, event: QKeyEvent) -> np.ndarray | None:
     }
     if key in arrows:
         dx, dz = (step * NUDGE_M * v for v in arrows[key])
-        if modifiers & Qt.KeyboardModifier.ControlModifier:
+        control = modifiers & Qt.KeyboardModifier.ControlModifier
+        if modifiers & Qt.KeyboardModifier.AltModifier:  # up / down: elevation, or height
+            return box_edit.heightened(box, dz) if control else box_edit.lifted(box, dz)
+        if control:
             return box_edit.resized_by(box, dz, dx)  # up / down: length, right / left: width
         return box_edit.moved(box, dx, dz)
     turns = {

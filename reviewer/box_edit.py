@@ -75,3 +75,17 @@ def resized_by(box7: np.ndarray, d_length_m: float, d_width_m: float) -> np.ndar
     box[5] = max(box[5] + d_length_m, MIN_SIDE_M)
     box[4] = max(box[4] + d_width_m, MIN_SIDE_M)
     return box
+
+
+def lifted(box7: np.ndarray, up_m: float) -> np.ndarray:
+    """The box raised by ``up_m`` metres (lowered when negative): rect y points down."""
+    box = np.array(box7, np.float64)
+    box[1] -= up_m
+    return box
+
+
+def heightened(box7: np.ndarray, d_height_m: float) -> np.ndarray:
+    """The box made taller (shorter when negative) on the bottom it stands on."""
+    box = np.array(box7, np.float64)
+    box[3] = max(box[3] + d_height_m, MIN_SIDE_M)
+    return box

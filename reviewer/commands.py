@@ -4,8 +4,9 @@ operation it makes, or the model change it asks for. Menus, toolbars, the shortc
 Keyboard shortcuts) and the user guide's shortcut table are all made from :data:`COMMANDS`;
 commands with neither (navigation, the ones that ask in a dialog) are the window's. Qt-free.
 
-The keyboard-only path through a frame: ``J`` next object, ``A`` accept, ``X`` reject, ``U``
-unmatch, ``F`` fit to points, ``H`` flip heading, ``Page Down`` next frame.
+The keyboard-only path through a frame: ``J`` next object, ``A`` accept, ``X`` reject (each then
+selects the next object), ``1`` … ``9`` a class, ``U`` unmatch, ``F`` fit to points, ``H`` flip
+heading, ``Page Down`` next frame.
 """
 
 from __future__ import annotations
@@ -21,6 +22,7 @@ from fusion_core.annotation.operations import (
     FlipHeading,
     Operation,
     Reject,
+    SetClass,
     Unmatch,
 )
 from fusion_core.errors import OperationError
@@ -60,7 +62,8 @@ class Command:
     shown in menus), ``menu``, ``help``, ``toolbar``: also a toolbar button; ``enabled``: when
     it may run; ``operation``: the session operation it applies, made from the model;
     ``effect``: the model change it makes instead; ``checked``: a view layer it shows or hides
-    (a checkable item)."""
+    (a checkable item); ``text``: its menu label as the model stands (None: ``label``);
+    ``advance``: once applied, the next object of the review queue is selected."""
 
     id: str
     label: str
@@ -72,6 +75,36 @@ class Command:
     operation: Callable[[ReviewerModel], Operation] | None = None
     effect: Callable[[ReviewerModel], None] | None = None
     checked: str | None = None
+    text: Callable[[ReviewerModel], str] | None = None
+    advance: bool = False
+
+
+#: how many classes have a key of their own (1 … 9): those of :attr:`ReviewerModel.classes`
+CLASS_KEYS = 9
+
+
+def class_command(k: int) -> Command:
+    """Key ``k`` (1-based): the selected label becomes the k-th class of the model's list."""
+
+    def text(model: ReviewerModel) -> str:
+        return f"Class {k}: {model.classes[k - 1]}" if len(model.classes) >= k else f"Class {k}"
+
+    return Command(
+        f"class_{k}",
+        f"Class {k}",
+        (str(k),),
+        "Edit",
+        f"the selected label becomes class {k} of the class list (the run's classes first, "
+        "then KITTI's)",
+        enabled=lambda model: on_a_label(model) and len(model.classes) >= k,
+        operation=lambda model: SetClass(_selected(model), model.classes[k - 1]),
+        text=text,
+    )
+
+
+def _step_text(name: str, what: Callable[[ReviewerModel], str | None]):
+    """The menu label of undo or redo: what it would do."""
+    return lambda model: name + (f" {what(model)}" if what(model) else "")
 
 
 COMMANDS: tuple[Command, ...] = (
@@ -112,6 +145,7 @@ COMMANDS: tuple[Command, ...] = (
         True,
         on_a_label,
         on_selected(Accept),
+        advance=True,
     ),
     Command(
         "reject",
@@ -122,6 +156,7 @@ COMMANDS: tuple[Command, ...] = (
         True,
         on_a_label,
         on_selected(Reject),
+        advance=True,
     ),
     Command(
         "unmatch",
@@ -244,6 +279,7 @@ COMMANDS: tuple[Command, ...] = (
         True,
         lambda model: model.undo_text() is not None,
         effect=ReviewerModel.undo,
+        text=_step_text("Undo", ReviewerModel.undo_text),
     ),
     Command(
         "redo",
@@ -254,6 +290,7 @@ COMMANDS: tuple[Command, ...] = (
         True,
         lambda model: model.redo_text() is not None,
         effect=ReviewerModel.redo,
+        text=_step_text("Redo", ReviewerModel.redo_text),
     ),
     Command(
         "save",
@@ -308,6 +345,7 @@ COMMANDS: tuple[Command, ...] = (
         effect=lambda model: model.toggle_layer("lidar"),
         checked="lidar",
     ),
+    *(class_command(k) for k in range(1, CLASS_KEYS + 1)),
     Command("shortcuts", "Keyboard shortcuts", ("F1",), "Help", "this sheet"),
 )
 
@@ -322,6 +360,8 @@ BEV_EDITOR_KEYS: tuple[tuple[str, str], ...] = (
     ("Arrows (Shift: ×5)", "move the selected box 0.1 m"),
     ("[ and ] (Shift: ×5)", "rotate it 1°"),
     ("Ctrl+Arrows", "lengthen / shorten (up, down) or widen / narrow (right, left) it 0.1 m"),
+    ("Alt+Up / Alt+Down", "raise / lower it 0.1 m (its bottom's elevation)"),
+    ("Ctrl+Alt+Up / Ctrl+Alt+Down", "make it 0.1 m taller / shorter on the bottom it stands on"),
 )
 
 #: mouse gestures of the 3D view

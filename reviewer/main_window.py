@@ -34,6 +34,7 @@ from fusion_core.render.style import BACKGROUND_COLOUR, ROLE_COLOURS
 from fusion_core.whatif.margins import step
 from reviewer import commands, explain
 from reviewer.bev_editor import BevEditor
+from reviewer.box_form import BoxForm
 from reviewer.camera_panel import CameraPanel
 from reviewer.decision_panel import DecisionPanel
 from reviewer.frame_lists import DroppedList, FindingsList
@@ -164,6 +165,7 @@ class MainWindow(QMainWindow):
         self.findings = FindingsList()
         self.dropped = DroppedList()
         self.decision = DecisionPanel()
+        self.box_form = BoxForm()
         self.review_actions = ReviewActions(
             self,
             self.model,
@@ -197,6 +199,7 @@ class MainWindow(QMainWindow):
         centre.addWidget(views)
         right = QSplitter(Qt.Orientation.Vertical)
         right.addWidget(self.tabs)
+        right.addWidget(self.box_form)
         right.addWidget(self.decision)
         main = QSplitter(Qt.Orientation.Horizontal)
         main.addWidget(self.navigator)
@@ -207,7 +210,7 @@ class MainWindow(QMainWindow):
         self._splitters = [  # each panel's starting share of its splitter
             (main, (0.1, 0.53, 0.37)),
             (centre, (0.35, 0.65)),
-            (right, (0.46, 0.54)),
+            (right, (0.42, 0.08, 0.5)),
             (views, (0.47, 0.53)),
         ]
         body = QWidget()
@@ -283,10 +286,14 @@ class MainWindow(QMainWindow):
         self.scene3d.viewer_requested.connect(self._open_viewer)
         self.bev.geometry_edited.connect(self.review_actions.set_box)
         self.bev.nudged.connect(self.review_actions.nudge)
+        self.box_form.edited.connect(
+            lambda box: self.review_actions.set_box(self.model.selected, box)
+        )
         self.bev.box_of = self.model.box_of
         self.bev.point_chosen.connect(self._seed_point_chosen)
         self.review_actions.seed_wanted.connect(self.bev.set_seed_mode)
         self.review_actions.refused.connect(self._refused)
+        self.review_actions.advanced.connect(lambda: self._step_object(1))
 
     # -- frames -------------------------------------------------------------------------------
 
@@ -439,6 +446,7 @@ class MainWindow(QMainWindow):
         self.table.select(object_id)
         self.bev.set_selected(object_id)
         label = frame.label(object_id)
+        self.box_form.show_box(None if label is None else label.box.array7[0], self.model.writable)
         if label is not None:
             self.decision.show_sections(explain.explain_label(frame, label))
         else:
@@ -579,8 +587,8 @@ def shortcut_sheet_html() -> str:
     """The Help → Keyboard shortcuts sheet, from :mod:`reviewer.commands`."""
     parts = [
         "<h3>Keyboard-only path through a frame</h3>",
-        "<p>J next object · A accept · X reject · U unmatch · F fit · H flip · "
-        "Page Down next frame</p>",
+        "<p>J next object · A accept · X reject (each then the next object) · 1–9 a class · "
+        "U unmatch · F fit · H flip · Page Down next frame</p>",
     ]
     for menu in commands.MENUS:
         rows = "".join(

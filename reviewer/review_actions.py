@@ -61,6 +61,7 @@ class ReviewActions(QObject):
 
     refused = Signal(str)  # why a command did nothing
     seed_wanted = Signal(bool)  # the bird's-eye view should take its next click as a seed
+    advanced = Signal()  # a command that moves on was applied: the next object, please
 
     def __init__(
         self,
@@ -97,11 +98,10 @@ class ReviewActions(QObject):
 
     def update_actions(self, actions: dict[str, QAction]) -> None:
         """Enable what can be done now; undo and redo say what they would do."""
-        model = self.model
         for command in COMMANDS:
-            actions[command.id].setEnabled(command.enabled(model))
-        for name, text in (("undo", model.undo_text()), ("redo", model.redo_text())):
-            actions[name].setText(name.capitalize() + (f" {text}" if text else ""))
+            actions[command.id].setEnabled(command.enabled(self.model))
+            if command.text is not None:
+                actions[command.id].setText(command.text(self.model))
 
     # -- commands -------------------------------------------------------------------------
 
@@ -188,9 +188,14 @@ class ReviewActions(QObject):
     # -- helpers ----------------------------------------------------------------------------
 
     def _runner(self, command: Command) -> Callable[[], None]:
-        if command.operation is not None:
-            return lambda: self._do(lambda m: m.apply(command.operation(m)))
-        return lambda: self._do(command.effect)
+        if command.operation is None:
+            return lambda: self._do(command.effect)
+
+        def run() -> None:
+            if self._do(lambda m: m.apply(command.operation(m))) and command.advance:
+                self.advanced.emit()
+
+        return run
 
     def _bulk(self, kind: type[AcceptWhere] | type[RejectWhere]) -> None:
         class_name, rule, state, min_score = self._table_filter()
@@ -199,15 +204,17 @@ class ReviewActions(QObject):
         )
         self._do(lambda m: m.apply(kind(where)))
 
-    def _do(self, change: Callable[[ReviewerModel], None], burst: bool = False) -> None:
+    def _do(self, change: Callable[[ReviewerModel], None], burst: bool = False) -> bool:
         """Make ``change`` to the model (``burst``: a nudge; anything else ends the nudges'
-        undo step first); a refusal is said, not raised."""
+        undo step first); whether it was made (a refusal is said, not raised)."""
         if not burst:
             self.end_burst()
         try:
             change(self.model)
         except FusionReviewError as error:
             self.refused.emit(str(error))
+            return False
+        return True
 
     def _ask_class(self, title: str) -> str | None:
         classes = list(self.model.classes)

@@ -20,6 +20,7 @@ from fusion_core.annotation.labels import ReviewState
 from fusion_core.annotation.review_file import read_review, review_path
 from fusion_core.model import Rule
 from fusion_core.render import BevOptions, render_bev
+from reviewer import box_edit
 from reviewer.main_window import MainWindow
 from reviewer.object_table import HEADERS
 
@@ -67,6 +68,9 @@ def test_reject_undo_redo_from_the_keyboard(qtbot, kitti_root, run_dir):
     _press(qtbot, window, Qt.Key.Key_Z, Qt.KeyboardModifier.ControlModifier)
     assert _state_of(window, row.object_id) is ReviewState.UNREVIEWED
     assert {r.object_id: r.state for r in window.frame.rows}[row.object_id] == "unreviewed"
+    assert window.model.selected != row.object_id  # the reject moved on to the next object
+    window.model.select(row.object_id)
+    settle(qtbot, window)
     assert np.array_equal(window.bev.shown_image(), before)
     redo = Qt.KeyboardModifier.ControlModifier | Qt.KeyboardModifier.ShiftModifier
     _press(qtbot, window, Qt.Key.Key_Z, redo)
@@ -311,3 +315,56 @@ def test_messages_cover_the_panels_and_go_when_no_longer_true(
     second.review_actions.handlers()["accept"]()  # nothing selected: refused
     assert "select a label first" in second.message_bar.text()
     qtbot.waitUntil(lambda: not second.message_bar.isVisible(), timeout=5000)
+
+
+def test_height_and_elevation_are_fixed_by_typed_values_and_keys(qtbot, kitti_root, run_dir):
+    """A box whose bottom is 0.30 m off: typed right in the box form; Alt+arrows raise and
+    lower it, Ctrl+Alt+arrows change its height on the same bottom."""
+    window = open_window(qtbot, kitti_root, run_dir, frame_id="000008")
+    row = matched_row(window)
+    window.model.select(row.object_id)
+    settle(qtbot, window)
+    right = window.model.review.label(row.object_id).box.array7[0].copy()
+    window.review_actions.set_box(row.object_id, box_edit.lifted(right, 0.30))
+    settle(qtbot, window)
+    y_field = window.box_form.fields[1]
+    assert y_field.isEnabled() and y_field.value() == pytest.approx(right[1] - 0.30, abs=0.01)
+    y_field.setFocus()
+    y_field.lineEdit().selectAll()
+    qtbot.keyClicks(y_field, f"{right[1]:.2f}")
+    qtbot.keyClick(y_field, Qt.Key.Key_Return)
+    settle(qtbot, window)
+    fixed = window.model.review.label(row.object_id).box.array7[0]
+    assert fixed[1] == pytest.approx(round(right[1], 2))
+    assert np.array_equal(fixed[[0, 2, 3, 4, 5, 6]], right[[0, 2, 3, 4, 5, 6]])  # untouched
+    bev = window.bev
+    bev.setFocus()
+    alt = Qt.KeyboardModifier.AltModifier
+    for _ in range(3):
+        qtbot.keyClick(bev, Qt.Key.Key_Up, alt)
+    qtbot.keyClick(bev, Qt.Key.Key_Up, alt | Qt.KeyboardModifier.ControlModifier)
+    settle(qtbot, window)
+    nudged = window.model.review.label(row.object_id).box.array7[0]
+    assert fixed[1] - nudged[1] == pytest.approx(0.30)  # rect y points down
+    assert nudged[3] - fixed[3] == pytest.approx(0.10)
+
+
+def test_one_key_per_class_and_accept_moves_to_the_next_object(qtbot, kitti_root, run_dir):
+    window = open_window(qtbot, kitti_root, run_dir, frame_id="000008")
+    order = window.frame.review_order
+    window.model.select(order[0])
+    settle(qtbot, window)
+    classes = window.model.classes
+    assert window.actions["class_2"].text() == f"Class 2: {classes[1]}"
+    window.actions["class_2"].trigger()
+    settle(qtbot, window)
+    assert window.model.review.label(order[0]).class_name == classes[1]
+    assert window.model.selected == order[0]  # a class change stays on the object
+    for k, (command, state) in enumerate(
+        (("accept", ReviewState.ACCEPTED), ("reject", ReviewState.REJECTED)), start=1
+    ):
+        window.model.select(order[k])
+        window.actions[command].trigger()
+        settle(qtbot, window)
+        assert window.model.review.label(order[k]).state is state
+        assert window.model.selected == order[k + 1]  # moved on to the next of the queue
