@@ -2,9 +2,10 @@
 
 Prints, each on its own line:
 
-* the median frame switch: from asking for the next frame to its camera and bird's-eye views
-  drawn in the window (reading the frame, deriving what the views share, both renders; the
-  target is ≤ 300 ms), wall and this process's CPU time;
+* the median and the longest switch to the next frame, then to the previous one: from asking
+  for it to its camera and bird's-eye views drawn in the window (opening its review, the frame
+  prepared in the background while the one before was shown, both renders; the target is
+  ≤ 100 ms), wall and this process's CPU time;
 * the median 3D update while orbiting: a left-drag on the 3D view, one mouse move every 16 ms,
   from a render's request (decimated cloud) to its image in the view;
 * the full 3D render when the drag ends;
@@ -80,11 +81,16 @@ def settle(window: MainWindow) -> None:
         wait_for(window.settled)
 
 
-def frame_switches(window: MainWindow, frame_ids: list[str], switches: int) -> tuple[list, list]:
-    """Wall and CPU ms of each switch to the next frame (each after the last has settled)."""
+def frame_switches(
+    window: MainWindow, frame_ids: list[str], switches: int, step: int = 1
+) -> tuple[list, list]:
+    """Wall and CPU ms of each switch to the next frame (``step`` -1: the previous), each after
+    the last has settled (the adjacent frames prepared meanwhile, as while the annotator
+    looks)."""
     wall, cpu = [], []
+    start_at = frame_ids.index(window.frame.frame_id)
     for k in range(switches):
-        frame_id = frame_ids[(k + 1) % len(frame_ids)]
+        frame_id = frame_ids[(start_at + step * (k + 1)) % len(frame_ids)]
         shown: list[str] = []
         window.views_shown.connect(shown.append)
         start, start_cpu = time.perf_counter(), time.process_time()
@@ -144,11 +150,13 @@ def main() -> None:
         window.show()
         settle(window)
         frame_ids = window.source.frame_ids
-        wall, cpu = frame_switches(window, frame_ids, args.switches)
-        print(
-            f"frame switch, camera + bird's-eye drawn (median of {len(wall)}): "
-            f"{statistics.median(wall):.0f} ms wall, {statistics.median(cpu):.0f} ms CPU"
-        )
+        for name, step in (("next", 1), ("previous", -1)):
+            wall, cpu = frame_switches(window, frame_ids, args.switches, step)
+            print(
+                f"{name} frame, camera + bird's-eye drawn (median, max of {len(wall)}): "
+                f"{statistics.median(wall):.0f} ms, {max(wall):.0f} ms wall, "
+                f"{statistics.median(cpu):.0f} ms CPU"
+            )
         coarse, full_ms = orbit(window)
         print(
             f"3D update while orbiting, decimated cloud (median of {len(coarse)}): "
