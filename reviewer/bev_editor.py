@@ -11,6 +11,7 @@ them to rect (x, z) metres.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -101,7 +102,8 @@ class _Handles(QGraphicsItem):
 
 class BevEditor(QGraphicsView):
     picked = Signal(object)  # object id | None
-    geometry_edited = Signal(int, object)  # object id, (7,) rect box asked for
+    geometry_edited = Signal(int, object)  # object id, (7,) rect box asked for by a drag
+    nudged = Signal(int, object)  # object id, (7,) rect box asked for by a key press
     point_chosen = Signal(float, float)  # rect x, z of a click in seed mode
 
     def __init__(self, view: BevView, parent: QWidget | None = None):
@@ -109,7 +111,11 @@ class BevEditor(QGraphicsView):
         self.bev_view = view
         self.editable = False
         self.setScene(QGraphicsScene(self))
-        self.setSceneRect(QRectF(0, 0, view.width_px, view.height_px))
+        self.image_rect = QRectF(0, 0, view.width_px, view.height_px)
+        # room around the image, so that a zoom or pan near its edge is not held back
+        self.setSceneRect(
+            self.image_rect.adjusted(-view.width_px, -view.height_px, view.width_px, view.height_px)
+        )
         self._pixmap = self.scene().addPixmap(QPixmap())
         self._handles = _Handles(self)
         self.scene().addItem(self._handles)
@@ -127,6 +133,9 @@ class BevEditor(QGraphicsView):
         self._pan_from: QPointF | None = None
         self._user_moved = False  # zoomed or panned: new frames keep the user's view
         self._seed_mode = False  # the next click chooses a point, not an object
+        #: the (7,) box of an object as the review holds it now (None: as the frame shows
+        #: it): a nudge starts from it, not from a view that may not be redrawn yet
+        self.box_of: Callable[[int], np.ndarray | None] = lambda object_id: None
 
     # -- what it shows ------------------------------------------------------------------------
 
@@ -192,7 +201,7 @@ class BevEditor(QGraphicsView):
         grow = np.maximum(FIT_MIN_SIDE_M - (high - low), 0) / 2
         (c0, r0), (c1, r1) = self.to_scene(np.array([low - grow, high + grow]))
         region = QRectF(min(c0, c1), min(r0, r1), abs(c1 - c0), abs(r1 - r0))
-        self.fitInView(region.intersected(self.sceneRect()), Qt.AspectRatioMode.KeepAspectRatio)
+        self.fitInView(region.intersected(self.image_rect), Qt.AspectRatioMode.KeepAspectRatio)
 
     def center_on_metres(self, xz_m: tuple[float, float]) -> None:
         self.centerOn(QPointF(*self.to_scene(np.array([xz_m]))[0]))
@@ -287,11 +296,19 @@ class BevEditor(QGraphicsView):
         self._handles.update()
 
     def wheelEvent(self, event: QWheelEvent) -> None:
+        """Zoom about the point under the cursor: it stays where it is."""
         factor = ZOOM_STEP ** (event.angleDelta().y() / 120)
         scale = self.transform().m11() * factor
-        if MIN_SCALE <= scale <= MAX_SCALE:
-            self.scale(factor, factor)
-            self._user_moved = True
+        if not MIN_SCALE <= scale <= MAX_SCALE:
+            return
+        cursor = event.position()
+        under = self.mapToScene(cursor.toPoint())
+        self.setTransformationAnchor(QGraphicsView.ViewportAnchor.NoAnchor)
+        self.scale(factor, factor)
+        self.setTransformationAnchor(QGraphicsView.ViewportAnchor.AnchorUnderMouse)
+        centre = self.mapToScene(self.viewport().rect().center())
+        self.centerOn(centre + under - self.mapToScene(cursor.toPoint()))
+        self._user_moved = True
 
     def _gesture_at(self, point: QPointF, xz: np.ndarray) -> _Gesture | None:
         """The drag that a press at ``point`` (scene) starts on the selected box, if any."""
@@ -314,16 +331,17 @@ class BevEditor(QGraphicsView):
     # -- keyboard -----------------------------------------------------------------------------
 
     def keyPressEvent(self, event: QKeyEvent) -> None:
-        box = self.selected_box()
+        box = None if self._selected is None else self.box_of(self._selected)
+        box = self.selected_box() if box is None else box
         edited = None if box is None or not self.editable else _nudged(box, event)
         if edited is None:
             super().keyPressEvent(event)
             return
-        self.geometry_edited.emit(self._selected, edited)
+        self.nudged.emit(self._selected, edited)
 
 
 def _nudged(box: np.ndarray, event: QKeyEvent) -> np.ndarray | None:
-    """The box a nudge key asks for (see :data:`reviewer.shortcuts.BEV_EDITOR_KEYS`)."""
+    """The box a nudge key asks for (see :data:`reviewer.commands.BEV_EDITOR_KEYS`)."""
     modifiers = event.modifiers()
     step = COARSE if modifiers & Qt.KeyboardModifier.ShiftModifier else 1.0
     key = event.key()
@@ -335,7 +353,10 @@ def _nudged(box: np.ndarray, event: QKeyEvent) -> np.ndarray | None:
     }
     if key in arrows:
         dx, dz = (step * NUDGE_M * v for v in arrows[key])
-        if modifiers & Qt.KeyboardModifier.ControlModifier:
+        control = modifiers & Qt.KeyboardModifier.ControlModifier
+        if modifiers & Qt.KeyboardModifier.AltModifier:  # up / down: elevation, or height
+            return box_edit.heightened(box, dz) if control else box_edit.lifted(box, dz)
+        if control:
             return box_edit.resized_by(box, dz, dx)  # up / down: length, right / left: width
         return box_edit.moved(box, dx, dz)
     turns = {

@@ -16,6 +16,7 @@ from pathlib import Path
 
 from PySide6.QtCore import QObject, QRunnable, Qt, QThread, QThreadPool, Signal, Slot
 
+from fusion_core.annotation.session import ReviewSession
 from fusion_core.errors import FusionReviewError
 from fusion_core.render import (
     BevOptions,
@@ -28,10 +29,11 @@ from fusion_core.render import (
 )
 from reviewer.frame_source import FrameFlags, FrameSource, LoadedFrame
 from reviewer.scene_server import SceneServer
-from reviewer.session_bridge import ReviewBridge, frame_review_state, open_review
+from reviewer.session_bridge import frame_inputs, frame_review_state, open_review, prepare
 
 FLAG_BATCH = 16  # frames per flag-scanning job
 LOW_PRIORITY = -1
+TAG_SCALE = 0.7  # the camera tags' font scale: about 12 image pixels high, legible shrunk
 
 
 @dataclass(frozen=True, slots=True)
@@ -40,7 +42,7 @@ class FrameOpened:
     ``problem`` saying why, naming the file; ``review_file``: an unusable review file)."""
 
     frame: LoadedFrame
-    review: ReviewBridge | None
+    review: ReviewSession | None
     problem: str | None = None
     review_file: Path | None = None
 
@@ -54,6 +56,7 @@ class ViewRequest:
     selected: int | None
     ground_truth: bool = True
     proposals: bool = True
+    candidate: tuple[str, int] | None = None  # the dropped candidate chosen, drawn highlighted
 
 
 def error_text(error: BaseException) -> str:
@@ -194,7 +197,10 @@ class FrameLoader(QObject):
                 self.frame_loaded.emit(opened)
                 if opened.review is not None:  # after the views it asked for
                     self._submit(
-                        opened.review.prepare, _ignore, self.render_failed.emit, LOW_PRIORITY
+                        lambda: prepare(opened.review),
+                        _ignore,
+                        self.render_failed.emit,
+                        LOW_PRIORITY,
                     )
             elif opened is not None and opened.review is not None:
                 opened.review.close()  # superseded while its answer travelled
@@ -213,9 +219,9 @@ class FrameLoader(QObject):
         opened = open_review(source.results, frame_id, source.dataset.root, self.annotator)
         if opened.session is None:
             return FrameOpened(source.load(frame_id), None, opened.problem, opened.review_file)
-        review = ReviewBridge(opened.session)
+        review = opened.session
         try:
-            frame = source.assemble(*review.frame_inputs(), review.labels, review.dropped)
+            frame = source.assemble(*frame_inputs(review), review.labels, review.dropped)
         except BaseException:
             review.close()
             raise
@@ -227,7 +233,7 @@ class FrameLoader(QObject):
     def _wanted(self, token: int) -> bool:
         return token == self._loads and not self._closing
 
-    def relabel(self, frame: LoadedFrame, review: ReviewBridge) -> None:
+    def relabel(self, frame: LoadedFrame, review: ReviewSession) -> None:
         """``frame`` with the review's labels as they stand now (after a correction); answered
         by :attr:`frame_relabelled`, the newest request only."""
         self._relabels += 1
@@ -273,8 +279,9 @@ class FrameLoader(QObject):
             dimmed=request.frame.rejected_ids,
             ground_truth=request.ground_truth,
             lidar=request.proposals,
+            candidate=request.candidate,
         )
-        camera_options = CameraOptions(mask_colours="object", **layers)
+        camera_options = CameraOptions(mask_colours="object", tag_scale=TAG_SCALE, **layers)
         bev_options = BevOptions(**layers)
 
         def answer(signal):

@@ -25,6 +25,7 @@ from fusion_core.annotation.label_filter import LabelFilter
 from fusion_core.annotation.labels import Label, ReviewState, annotated_box
 from fusion_core.annotation.review import FrameReview, FrameState
 from fusion_core.box_ranges import value_problem
+from fusion_core.classes import label_classes
 from fusion_core.errors import OperationError
 from fusion_core.fusion import unless_overlapping
 from fusion_core.fusion.decisions import Draft, cluster_box
@@ -95,6 +96,8 @@ def operation_from_dict(data: Any) -> Operation:
 # --- review states -------------------------------------------------------------------------
 
 _ACCEPTABLE = (ReviewState.UNREVIEWED, ReviewState.REJECTED)
+#: a box that moves less than this (metres, radians) is the same box: float noise of a refit
+SAME_BOX_TOLERANCE = 1e-6
 
 
 @operation
@@ -323,7 +326,7 @@ def _silhouette(label: Label, inputs: ReviewInputs) -> Silhouette | None:
 
 def _reshaped(label: Label, box7: np.ndarray, before: np.ndarray) -> Label:
     """The label with its (7,) box ``before`` reshaped to ``box7``."""
-    if np.array_equal(box7, before):
+    if np.allclose(box7, before, rtol=0.0, atol=SAME_BOX_TOLERANCE):
         raise OperationError(f"label {label.label_id}: the box would not change")
     return _corrected(label, annotated_box(label.class_name, box7, float(label.box.score[0])))
 
@@ -352,10 +355,14 @@ def _check_geometry(operation: SetBox | AddBox) -> None:
                 raise OperationError(f"{operation.name}: {where}: {problem}")
 
 
-def _check_class(class_name: str, inputs: ReviewInputs) -> None:
-    classes = inputs.config.decisions.classes
+def _check_class(class_name: str, inputs: ReviewInputs, sized: bool = False) -> None:
+    """``class_name`` is one a label may have (:func:`~fusion_core.classes.label_classes`);
+    ``sized``: one with a size prior too (a box is fitted from it)."""
+    classes = label_classes(inputs.config.decisions.classes)
     if class_name not in classes:
         raise OperationError(f"class {class_name!r}: expected one of {', '.join(classes)}")
+    if sized and class_name not in inputs.fusion.priors:
+        raise OperationError(f"class {class_name!r}: no size prior to fit a box of it")
 
 
 # --- pairs of inputs -----------------------------------------------------------------------
@@ -541,7 +548,7 @@ class AddFromPoints(Operation):
     point_indices: tuple[int, ...]
 
     def _apply(self, review, inputs):
-        _check_class(self.class_name, inputs)
+        _check_class(self.class_name, inputs, sized=True)
         count = len(inputs.points_rect)
         rows = self.point_indices
         if not rows or min(rows) < 0 or max(rows) >= count:
@@ -565,7 +572,7 @@ class AddFromSeed(Operation):
     seed_index: int
 
     def _apply(self, review, inputs):
-        _check_class(self.class_name, inputs)
+        _check_class(self.class_name, inputs, sized=True)
         count = len(inputs.points_rect)
         if not 0 <= self.seed_index < count:
             raise OperationError(f"seed_index: expected a row of the scan, 0..{count - 1}")

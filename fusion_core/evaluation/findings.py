@@ -112,9 +112,9 @@ def frame_findings(
                     object_id=obj.object_id,
                 )
             )
+        if obj.provenance is None or obj.provenance.rule is Rule.MATCHED:
+            continue  # a box a reviewer drew is no decision of fusion's
         rule = obj.provenance.rule
-        if rule is Rule.MATCHED:
-            continue
         kind = _ONE_FRAME_KIND.get(rule, Kind.OVERRIDDEN)
         note = f"{rule.value}; " + against[row]
         findings.append(

@@ -97,8 +97,13 @@ def test_set_class_corrects_the_label(start8, inputs8):
     changed = after.label(label.label_id)
     assert changed.class_name == "Cyclist" and changed.state is ReviewState.CORRECTED
     np.testing.assert_array_equal(changed.box.array7, label.box.array7)
-    with pytest.raises(OperationError, match="expected one of Car, Pedestrian, Cyclist"):
-        ops.SetClass(label.label_id, "Truck").apply(start8, inputs8)
+    truck = ops.SetClass(label.label_id, "Truck").apply(start8, inputs8)  # any KITTI class
+    assert truck.label(label.label_id).class_name == "Truck"
+    kitti = "Car, Pedestrian, Cyclist, Van, Truck, Person_sitting, Tram, Misc, DontCare"
+    with pytest.raises(OperationError, match=f"expected one of {kitti}"):
+        ops.SetClass(label.label_id, "Lorry").apply(start8, inputs8)
+    with pytest.raises(OperationError, match="'DontCare': no size prior"):
+        ops.AddFromSeed("DontCare", 0).apply(start8, inputs8)
 
 
 def test_moving_a_box_moves_its_points_count_and_its_angles(start8, inputs8):
@@ -168,6 +173,20 @@ def test_fit_to_points_without_points_changes_nothing(start8, inputs8):
     away = ops.SetBox(label.label_id, location=(0.0, 1.6, -30.0)).apply(start8, inputs8)
     with pytest.raises(OperationError, match="too few points"):
         ops.FitToPoints(label.label_id).apply(away, inputs8)
+
+
+def test_a_fit_that_moves_the_box_by_float_noise_alone_is_refused(start8, inputs8):
+    """Refinement's arithmetic moves some fused boxes by ~1e-15 m: that is no correction."""
+    noise = []
+    for label in start8.labels:
+        try:
+            fitted = ops.FitToPoints(label.label_id).apply(start8, inputs8).label(label.label_id)
+        except OperationError as refused:
+            noise += ["would not change" in str(refused)]
+            continue
+        moved = np.abs(fitted.box.array7[0] - label.box.array7[0]).max()
+        assert moved > ops.SAME_BOX_TOLERANCE, f"label {label.label_id} corrected by {moved}"
+    assert any(noise), "the frame has boxes that refinement leaves where they are"
 
 
 def test_unmatch_decides_each_half_by_fusion_rules(start8, inputs8):

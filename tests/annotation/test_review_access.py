@@ -17,7 +17,8 @@ from fusion_core.annotation.review_file import lock_path, review_path
 from fusion_core.annotation.session import ReviewSession
 from fusion_core.cli import main
 from fusion_core.lockfile import LockFile
-from reviewer.session_bridge import ReviewBridge, open_review
+from reviewer.model import ReviewerModel
+from reviewer.session_bridge import open_review
 
 FRAME = "000008"
 
@@ -52,7 +53,10 @@ def test_a_review_in_a_read_only_run_folder_opens_read_only_with_its_corrections
             assert opened.problem is None and opened.session.labels[0].state is (
                 ReviewState.REJECTED
             )
-            assert "cannot write the lock" in ReviewBridge(opened.session).read_only_reason
+            model = ReviewerModel()
+            model.open_review(opened.session)
+            assert "cannot write the lock" in model.read_only_reason
+            assert model.holder is None  # nobody to take it over from
 
         as_other_user(check)
         assert not lock_path(review_path(run, FRAME)).exists()
@@ -69,8 +73,9 @@ def test_a_lock_another_user_cannot_read_opens_the_review_read_only(review_run):
         def check():
             opened = open_review(run, FRAME, None, "bob")
             assert opened.problem is None, opened.problem
-            bridge = ReviewBridge(opened.session)
-            assert bridge.read_only and "an unknown holder" in bridge.read_only_reason
+            model = ReviewerModel()
+            model.open_review(opened.session)
+            assert model.read_only and "an unknown holder" in model.read_only_reason
             assert opened.session.labels[0].state is ReviewState.REJECTED
             opened.session.close()
 

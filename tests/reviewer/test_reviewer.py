@@ -8,14 +8,19 @@ from __future__ import annotations
 import json
 import os
 import shutil
+import signal
 import subprocess
 import sys
+import time
+from dataclasses import replace
 from pathlib import Path
 
 import cv2
 import numpy as np
 import pytest
-from PySide6.QtCore import QPointF, Qt
+from PySide6.QtCore import QPoint, QPointF, Qt
+from PySide6.QtGui import QWheelEvent
+from PySide6.QtWidgets import QApplication
 from reviewer_window import (
     PROJECT_ROOT,
     click_table_row,
@@ -29,9 +34,12 @@ from waiting import TIMEOUT_S
 from fusion_core.geometry import rect_to_image
 from fusion_core.model import Rule
 from fusion_core.render import BevOptions, CameraOptions, render_bev, render_camera
+from fusion_core.render.style import ROLE_COLOURS
 from fusion_core.runs import RunFolder
 from fusion_core.whatif.margins import recorded_calls
 from fusion_core.whatif.redecide import RecordedRun
+from reviewer.bev_editor import ZOOM_STEP
+from reviewer.loader import TAG_SCALE
 
 
 @pytest.fixture(scope="module")
@@ -44,11 +52,12 @@ def test_a_table_selection_is_shown_in_every_view_and_explained(qtbot, kitti_roo
     row = matched_row(window)
     click_table_row(qtbot, window, row.object_id)
     settle(qtbot, window)
-    assert window.selection.object_id == row.object_id
+    assert window.model.selected == row.object_id
     frame = window.frame
     data = frame.data
     # The camera and bird's-eye panels show the renderers' pictures with it highlighted.
-    camera = render_camera(data, CameraOptions(mask_colours="object", selected=row.object_id))
+    options = CameraOptions(mask_colours="object", tag_scale=TAG_SCALE, selected=row.object_id)
+    camera = render_camera(data, options)
     assert np.array_equal(window.camera.view.shown_image(), camera)
     bev = render_bev(data, window.loader.bev_view, BevOptions(selected=row.object_id))
     assert np.array_equal(window.bev.shown_image(), bev)
@@ -81,7 +90,7 @@ def test_a_click_in_any_view_selects_the_object_there(qtbot, kitti_root, run_dir
     # bird's-eye view: a click on the box's centre
     where = window.bev.scene_to_widget((centre[0], centre[2]))
     qtbot.mouseClick(window.bev.viewport(), Qt.MouseButton.LeftButton, pos=where.toPoint())
-    assert window.selection.object_id == row.object_id
+    assert window.model.selected == row.object_id
     assert window.table.selected_id() == row.object_id
     # camera view: a click on nothing clears it, a click on the box's projected centre picks it
     view = window.camera.view
@@ -90,15 +99,15 @@ def test_a_click_in_any_view_selects_the_object_there(qtbot, kitti_root, run_dir
         Qt.MouseButton.LeftButton,
         pos=view.image_rect().topLeft().toPoint() + QPointF(2, 2).toPoint(),
     )
-    assert window.selection.object_id is None
+    assert window.model.selected is None
     (uv,), _ = rect_to_image(centre[None], data.frame.calib.P2)
     rect = view.image_rect()
     scale = rect.width() / data.frame.image_shape[1]
     point = QPointF(rect.left() + (uv[0] + 0.5) * scale, rect.top() + (uv[1] + 0.5) * scale)
     qtbot.mouseClick(view, Qt.MouseButton.LeftButton, pos=point.toPoint())
-    assert window.selection.object_id == row.object_id
+    assert window.model.selected == row.object_id
     # 3D view: a click on the box's projected centre
-    window.selection.select(None)
+    window.model.select(None)
     settle(qtbot, window)
     scene = window.scene3d
     width, height = scene.render_size_px
@@ -109,7 +118,7 @@ def test_a_click_in_any_view_selects_the_object_there(qtbot, kitti_root, run_dir
         rect.top() + (row_px + 0.5) * rect.height() / height,
     )
     qtbot.mouseClick(scene.view, Qt.MouseButton.LeftButton, pos=point.toPoint())
-    assert window.selection.object_id == row.object_id
+    assert window.model.selected == row.object_id
 
 
 def test_the_keyboard_walks_objects_by_decision_margin_and_frames(qtbot, kitti_root, run_dir):
@@ -126,16 +135,16 @@ def test_the_keyboard_walks_objects_by_decision_margin_and_frames(qtbot, kitti_r
     assert closeness == sorted(closeness)
     window.activateWindow()
     qtbot.keyClick(window, Qt.Key.Key_J)
-    assert window.selection.object_id == ids[0]
+    assert window.model.selected == ids[0]
     qtbot.keyClick(window, Qt.Key.Key_J)
-    assert window.selection.object_id == ids[1]
+    assert window.model.selected == ids[1]
     qtbot.keyClick(window, Qt.Key.Key_K)
-    assert window.selection.object_id == ids[0]
+    assert window.model.selected == ids[0]
     qtbot.keyClick(window, Qt.Key.Key_PageDown)
     settle(qtbot, window)
     assert window.frame.frame_id == "000010"
     assert window.navigator.current() == "000010"
-    assert window.selection.object_id is None
+    assert window.model.selected is None
 
 
 def test_the_table_filters_by_rule_and_score(qtbot, kitti_root, run_dir):
@@ -200,3 +209,137 @@ def test_screenshot_mode_saves_the_window_and_exits(kitti_root, run_dir, tmp_pat
     image = cv2.imread(str(png))
     assert image is not None and image.shape[0] >= 600 and image.shape[1] >= 1000
     assert len(np.unique(image.reshape(-1, 3), axis=0)) > 1000  # views drawn, not a blank
+
+
+def _wheel(widget, pos: QPointF, steps: int) -> None:
+    """``steps`` notches of the mouse wheel at ``pos`` (widget pixels; > 0: away from the user)."""
+    global_pos = widget.mapToGlobal(pos)
+    event = QWheelEvent(
+        pos,
+        global_pos,
+        QPoint(0, 0),
+        QPoint(0, 120 * steps),
+        Qt.MouseButton.NoButton,
+        Qt.KeyboardModifier.NoModifier,
+        Qt.ScrollPhase.NoScrollPhase,
+        False,
+    )
+    QApplication.sendEvent(widget, event)
+
+
+def test_the_wheel_zooms_the_bird_s_eye_view_about_the_cursor(qtbot, kitti_root, run_dir):
+    window = open_window(qtbot, kitti_root, run_dir, frame_id="000008")
+    bev = window.bev
+    viewport = bev.viewport()
+    for fraction in ((0.2, 0.25), (0.8, 0.7)):
+        pos = QPointF(viewport.width() * fraction[0], viewport.height() * fraction[1])
+        for steps in (2, 3, -4):
+            under = bev.to_metres(bev.mapToScene(pos.toPoint()))
+            scale = bev.transform().m11()
+            _wheel(viewport, pos, steps)
+            assert bev.transform().m11() == pytest.approx(scale * ZOOM_STEP**steps)
+            metres_per_px = bev.bev_view.metres_per_pixel / bev.transform().m11()
+            after = bev.to_metres(bev.mapToScene(pos.toPoint()))
+            assert np.linalg.norm(after - under) <= 2 * metres_per_px
+
+
+def test_keys_start_as_commands_and_esc_leaves_the_frame_id_box(qtbot, kitti_root, run_dir):
+    window = open_window(qtbot, kitti_root, run_dir, frame_id="000008")
+    window.activateWindow()
+    qtbot.waitUntil(lambda: QApplication.focusWidget() is not None)
+    jump = window.navigator.jump
+    assert QApplication.focusWidget() is not jump
+    ids = window.frame.review_order
+    qtbot.keyClick(QApplication.focusWidget(), Qt.Key.Key_J)
+    assert window.model.selected == ids[0]
+    qtbot.mouseClick(jump, Qt.MouseButton.LeftButton)
+    assert QApplication.focusWidget() is jump
+    qtbot.keyClick(jump, Qt.Key.Key_J)
+    assert jump.text() == "j" and window.model.selected == ids[0]  # typed, not a command
+    qtbot.keyClick(jump, Qt.Key.Key_Escape)
+    assert QApplication.focusWidget() is not jump and jump.text() == ""
+    qtbot.keyClick(QApplication.focusWidget(), Qt.Key.Key_J)
+    assert window.model.selected == ids[1]
+
+
+def _review_command(dataset: Path, results: Path, *options: str) -> list[str]:
+    return [
+        sys.executable,
+        "-m",
+        "fusion_core.cli",
+        "review",
+        str(dataset),
+        "--results",
+        str(results),
+        *options,
+    ]
+
+
+def _offscreen_env() -> dict[str, str]:
+    return {**os.environ, "PYTHONPATH": str(PROJECT_ROOT), "QT_QPA_PLATFORM": "offscreen"}
+
+
+@pytest.mark.parametrize("which", ["dataset", "results"])
+def test_a_folder_that_does_not_exist_is_refused_on_the_command_line(
+    kitti_root, run_dir, tmp_path, which
+):
+    missing = tmp_path / "nowhere"
+    dataset, results = (missing, run_dir) if which == "dataset" else (kitti_root, missing)
+    command = _review_command(dataset, results, "--screenshot", str(tmp_path / "shot.png"))
+    done = subprocess.run(command, env=_offscreen_env(), capture_output=True, text=True, timeout=60)
+    assert done.returncode == 2
+    assert done.stderr.startswith(f"fusion-review: error: {missing}")
+    assert done.stderr.count("\n") == 1 and not (tmp_path / "shot.png").exists()
+
+
+def test_sigterm_closes_the_window_as_quit_does(kitti_root, run_dir, tmp_path):
+    """The review saved and its lock given back, one line, exit status 143."""
+    run = Path(shutil.copytree(run_dir, tmp_path / "run"))
+    lock = run / "review" / "000008.lock"
+    process = subprocess.Popen(
+        _review_command(kitti_root, run, "--frame", "8"),
+        env=_offscreen_env(),
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        deadline = time.monotonic() + 120
+        while not lock.exists() and process.poll() is None and time.monotonic() < deadline:
+            time.sleep(0.05)
+        assert lock.exists(), "the window opened the frame's review"
+        process.send_signal(signal.SIGTERM)
+        _, stderr = process.communicate(timeout=60)
+    finally:
+        process.kill()
+    assert process.returncode == 128 + signal.SIGTERM, stderr
+    assert "Traceback" not in stderr and "terminated" in stderr
+    assert not lock.exists()
+
+
+def test_the_window_shows_a_legend_of_the_role_colours(qtbot, kitti_root, run_dir):
+    window = open_window(qtbot, kitti_root, run_dir, frame_id="000008")
+    assert window.legend.isVisible()
+    for role, (b, g, r) in ROLE_COLOURS.items():
+        assert role in window.legend.text() and f"#{r:02x}{g:02x}{b:02x}" in window.legend.text()
+
+
+def test_a_chosen_dropped_candidate_is_highlighted_in_the_views(qtbot, kitti_root, run_dir):
+    window = open_window(qtbot, kitti_root, run_dir, frame_id="000008")
+    data = window.frame.data
+    proposal = next(c for c in window.frame.dropped if c.stream == "lidar")
+    for candidate in (proposal, replace(proposal, stream="camera", index=0)):
+        stream = candidate.stream
+        plain_camera = window.camera.view.shown_image()
+        plain_bev = window.bev.shown_image()
+        window.dropped.chosen.emit(candidate)
+        settle(qtbot, window)
+        layers = {"candidate": (stream, candidate.index), "dimmed": window.frame.rejected_ids}
+        camera = render_camera(
+            data, CameraOptions(mask_colours="object", tag_scale=TAG_SCALE, **layers)
+        )
+        assert np.array_equal(window.camera.view.shown_image(), camera)
+        assert not np.array_equal(camera, plain_camera)
+        if stream == "lidar":
+            bev = render_bev(data, window.loader.bev_view, BevOptions(**layers))
+            assert np.array_equal(window.bev.shown_image(), bev)
+            assert not np.array_equal(bev, plain_bev)

@@ -1,0 +1,378 @@
+"""Every command of the window as one value: its id, menu label, keys, menu, help, when it is
+enabled (a test of the :class:`~reviewer.model.ReviewerModel`), and what it does — the session
+operation it makes, or the model change it asks for. Menus, toolbars, the shortcut sheet (Help →
+Keyboard shortcuts) and the user guide's shortcut table are all made from :data:`COMMANDS`;
+commands with neither (navigation, the ones that ask in a dialog) are the window's. Qt-free.
+
+The keyboard-only path through a frame: ``J`` next object, ``A`` accept, ``X`` reject (each then
+selects the next object), ``1`` … ``9`` a class, ``U`` unmatch, ``F`` fit to points, ``H`` flip
+heading, ``Page Down`` next frame.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+from fusion_core.annotation.operations import (
+    Accept,
+    Delete,
+    Finish,
+    FitToPoints,
+    FlipHeading,
+    Operation,
+    Reject,
+    SetClass,
+    Unmatch,
+)
+from fusion_core.errors import OperationError
+from reviewer.model import ReviewerModel
+
+MENUS = ("File", "Edit", "Go", "View", "Help")
+
+
+def always(_model: ReviewerModel) -> bool:
+    return True
+
+
+def writable(model: ReviewerModel) -> bool:
+    """A review is open and this window holds it."""
+    return model.writable
+
+
+def on_a_label(model: ReviewerModel) -> bool:
+    """Writable, with a label selected."""
+    return model.writable and model.selected_label is not None
+
+
+def _selected(model: ReviewerModel) -> int:
+    if model.selected_label is None:
+        raise OperationError("select a label first")
+    return model.selected
+
+
+def on_selected(kind: type[Operation]) -> Callable[[ReviewerModel], Operation]:
+    """The operation ``kind`` on the selected label (refused when none is)."""
+    return lambda model: kind(_selected(model))
+
+
+@dataclass(frozen=True, slots=True)
+class Command:
+    """A window command: ``id``, menu ``label``, ``keys`` (Qt key sequence strings, the first
+    shown in menus), ``menu``, ``help``, ``toolbar``: also a toolbar button; ``enabled``: when
+    it may run; ``operation``: the session operation it applies, made from the model;
+    ``effect``: the model change it makes instead; ``checked``: a view layer it shows or hides
+    (a checkable item); ``text``: its menu label as the model stands (None: ``label``);
+    ``advance``: once applied, the next object of the review queue is selected."""
+
+    id: str
+    label: str
+    keys: tuple[str, ...]
+    menu: str
+    help: str
+    toolbar: bool = False
+    enabled: Callable[[ReviewerModel], bool] = always
+    operation: Callable[[ReviewerModel], Operation] | None = None
+    effect: Callable[[ReviewerModel], None] | None = None
+    checked: str | None = None
+    text: Callable[[ReviewerModel], str] | None = None
+    advance: bool = False
+
+
+#: how many classes have a key of their own (1 … 9): those of :attr:`ReviewerModel.classes`
+CLASS_KEYS = 9
+
+
+def class_command(k: int) -> Command:
+    """Key ``k`` (1-based): the selected label becomes the k-th class of the model's list."""
+
+    def text(model: ReviewerModel) -> str:
+        return f"Class {k}: {model.classes[k - 1]}" if len(model.classes) >= k else f"Class {k}"
+
+    return Command(
+        f"class_{k}",
+        f"Class {k}",
+        (str(k),),
+        "Edit",
+        f"the selected label becomes class {k} of the class list (the run's classes first, "
+        "then KITTI's)",
+        enabled=lambda model: on_a_label(model) and len(model.classes) >= k,
+        operation=lambda model: SetClass(_selected(model), model.classes[k - 1]),
+        text=text,
+    )
+
+
+def _step_text(name: str, what: Callable[[ReviewerModel], str | None]):
+    """The menu label of undo or redo: what it would do."""
+    return lambda model: name + (f" {what(model)}" if what(model) else "")
+
+
+COMMANDS: tuple[Command, ...] = (
+    Command("previous_frame", "Previous frame", ("PgUp",), "Go", "open the frame before", True),
+    Command("next_frame", "Next frame", ("PgDown",), "Go", "open the frame after", True),
+    Command(
+        "previous_unreviewed",
+        "Previous unreviewed frame",
+        ("Shift+PgUp",),
+        "Go",
+        "the nearest frame before with labels left unreviewed",
+    ),
+    Command(
+        "next_unreviewed",
+        "Next unreviewed frame",
+        ("Shift+PgDown",),
+        "Go",
+        "the nearest frame after with labels left unreviewed",
+        True,
+    ),
+    Command("jump_to_frame", "Go to frame…", ("Ctrl+G",), "Go", "open a frame by its id"),
+    Command(
+        "next_object",
+        "Next object",
+        ("J",),
+        "Go",
+        "select the next object of the review queue: the closest decision first",
+    ),
+    Command("previous_object", "Previous object", ("K",), "Go", "select the object before"),
+    Command("next_finding", "Next finding", (".",), "Go", "show the next finding of the frame"),
+    Command("previous_finding", "Previous finding", (",",), "Go", "show the finding before"),
+    Command(
+        "accept",
+        "Accept",
+        ("A",),
+        "Edit",
+        "the selected label is right as it is",
+        True,
+        on_a_label,
+        on_selected(Accept),
+        advance=True,
+    ),
+    Command(
+        "reject",
+        "Reject",
+        ("X",),
+        "Edit",
+        "the selected label is a false positive",
+        True,
+        on_a_label,
+        on_selected(Reject),
+        advance=True,
+    ),
+    Command(
+        "unmatch",
+        "Unmatch",
+        ("U",),
+        "Edit",
+        "split a false camera–LiDAR match into its camera object and its LiDAR box, each "
+        "decided again by fusion's rescue and override rules",
+        True,
+        on_a_label,
+        on_selected(Unmatch),
+    ),
+    Command(
+        "match",
+        "Match…",
+        ("M",),
+        "Edit",
+        "pair a camera object with a LiDAR box as fusion pairs them",
+        True,
+        writable,
+    ),
+    Command(
+        "fit",
+        "Fit to points",
+        ("F",),
+        "Edit",
+        "refit the box to the points in and around it",
+        True,
+        on_a_label,
+        on_selected(FitToPoints),
+    ),
+    Command(
+        "flip",
+        "Flip heading",
+        ("H",),
+        "Edit",
+        "turn the box by 180°",
+        True,
+        on_a_label,
+        on_selected(FlipHeading),
+    ),
+    Command(
+        "change_class",
+        "Change class…",
+        ("C",),
+        "Edit",
+        "give the label another class (KITTI's, the run's first)",
+        True,
+        on_a_label,
+    ),
+    Command(
+        "add_from_camera",
+        "Add from camera object…",
+        ("Shift+C",),
+        "Edit",
+        "the box fusion's override makes of a camera detection (the one chosen under Dropped)",
+        True,
+        writable,
+    ),
+    Command(
+        "add_from_seed",
+        "Add grown from a point",
+        ("Shift+G",),
+        "Edit",
+        "then click a point of the object in the bird's-eye view: a box fitted to the cluster "
+        "grown from it",
+        True,
+        writable,
+    ),
+    Command(
+        "add_box",
+        "Add box by hand…",
+        ("Shift+B",),
+        "Edit",
+        "a box of the class's usual size at the centre of the bird's-eye view, to drag in place",
+        True,
+        writable,
+    ),
+    Command(
+        "delete",
+        "Delete",
+        ("Shift+Del",),
+        "Edit",
+        "remove the label (reject keeps it)",
+        enabled=on_a_label,
+        operation=on_selected(Delete),
+    ),
+    Command(
+        "accept_shown",
+        "Accept all shown",
+        ("Ctrl+Shift+A",),
+        "Edit",
+        "accept every unreviewed label the table's filter shows",
+        enabled=writable,
+    ),
+    Command(
+        "reject_shown",
+        "Reject all shown",
+        ("Ctrl+Shift+X",),
+        "Edit",
+        "reject every label the table's filter shows",
+        enabled=writable,
+    ),
+    Command(
+        "finish",
+        "Mark frame reviewed",
+        ("Ctrl+Return",),
+        "Edit",
+        "every label decided: the frame is done",
+        True,
+        writable,
+        lambda _model: Finish(),
+    ),
+    Command(
+        "undo",
+        "Undo",
+        ("Ctrl+Z",),
+        "Edit",
+        "undo the last correction",
+        True,
+        lambda model: model.undo_text() is not None,
+        effect=ReviewerModel.undo,
+        text=_step_text("Undo", ReviewerModel.undo_text),
+    ),
+    Command(
+        "redo",
+        "Redo",
+        ("Ctrl+Shift+Z", "Ctrl+Y"),
+        "Edit",
+        "redo what was undone",
+        True,
+        lambda model: model.redo_text() is not None,
+        effect=ReviewerModel.redo,
+        text=_step_text("Redo", ReviewerModel.redo_text),
+    ),
+    Command(
+        "save",
+        "Save",
+        ("Ctrl+S",),
+        "File",
+        "write the review now (it autosaves anyway)",
+        enabled=writable,
+        effect=ReviewerModel.save,
+    ),
+    Command(
+        "take_over",
+        "Take over the frame",
+        ("Ctrl+Shift+T",),
+        "File",
+        "edit a frame another session holds (that session becomes read-only)",
+        enabled=lambda model: model.holder is not None,  # not a folder it cannot write
+        effect=ReviewerModel.take_over,
+    ),
+    Command(
+        "set_aside",
+        "Set the review file aside",
+        ("Ctrl+Shift+R",),
+        "File",
+        "rename an unusable (corrupt or stale) review file and start the frame's review afresh",
+        enabled=lambda model: model.review_file is not None,
+    ),
+    Command("quit", "Quit", ("Ctrl+Q",), "File", "close the window; the review is saved"),
+    Command("reset_view", "Reset 3D view", ("R",), "View", "the 3D view's starting camera"),
+    Command(
+        "open3d_viewer",
+        "Open in Open3D viewer",
+        ("Ctrl+O",),
+        "View",
+        "the frame in Open3D's own window (needs a display)",
+    ),
+    Command(
+        "toggle_ground_truth",
+        "Ground truth",
+        ("G",),
+        "View",
+        "show or hide the labels",
+        effect=lambda model: model.toggle_layer("ground_truth"),
+        checked="ground_truth",
+    ),
+    Command(
+        "toggle_proposals",
+        "LiDAR proposals",
+        ("L",),
+        "View",
+        "show or hide the LiDAR boxes",
+        effect=lambda model: model.toggle_layer("lidar"),
+        checked="lidar",
+    ),
+    *(class_command(k) for k in range(1, CLASS_KEYS + 1)),
+    Command("shortcuts", "Keyboard shortcuts", ("F1",), "Help", "this sheet"),
+)
+
+#: keys of the bird's-eye editor while it has the focus (not window commands)
+BEV_EDITOR_KEYS: tuple[tuple[str, str], ...] = (
+    ("drag inside the box", "move it"),
+    ("drag a corner", "resize it, the opposite corner held"),
+    ("drag the round handle", "rotate it"),
+    ("click", "select the box under the cursor (after Add grown from a point: the seed point)"),
+    ("wheel / right-drag", "zoom / pan"),
+    ("double-click", "back to the frame's objects"),
+    ("Arrows (Shift: ×5)", "move the selected box 0.1 m"),
+    ("[ and ] (Shift: ×5)", "rotate it 1°"),
+    ("Ctrl+Arrows", "lengthen / shorten (up, down) or widen / narrow (right, left) it 0.1 m"),
+    ("Alt+Up / Alt+Down", "raise / lower it 0.1 m (its bottom's elevation)"),
+    ("Ctrl+Alt+Up / Ctrl+Alt+Down", "make it 0.1 m taller / shorter on the bottom it stands on"),
+)
+
+#: mouse gestures of the 3D view
+SCENE_KEYS: tuple[tuple[str, str], ...] = (
+    ("left-drag", "orbit"),
+    ("right- or middle-drag", "pan"),
+    ("wheel", "zoom"),
+    ("click", "select the box whose centre is nearest"),
+)
+
+
+def command(command_id: str) -> Command:
+    """The command ``command_id``."""
+    return next(c for c in COMMANDS if c.id == command_id)
