@@ -31,6 +31,14 @@ class LintRule(StrEnum):
     OFF_GROUND = "off-ground"  # the box floats above or is sunk into the fitted ground
     SIZE_PRIOR = "size-prior"  # a size outside the class's prior
     HEADING = "heading"  # the heading disagrees with the points' principal axis
+    # temporal rules, per track of a sequence (fusion_core/lint/temporal.py)
+    SIZE_CHANGES = "size-changes"  # a rigid object's size changes along its track
+    HEADING_FLIP = "heading-flip"  # the heading turns by about π between two frames
+    CLASS_FLIP = "class-flip"  # the class changes along the track
+    TRACK_GAP = "track-gap"  # frames without the track's box inside the track
+    SPEED = "speed"  # faster than the class can move
+    ACCELERATION = "acceleration"  # harder than the class can accelerate or brake
+    BOX_DRIFT = "box-drift"  # a static object's box moves while its points do not
 
 
 #: a finding's numbers, name → value: a number (metres, degrees, counts or fractions, as the

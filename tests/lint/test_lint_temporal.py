@@ -1,0 +1,103 @@
+"""Temporal lint on tracking sequence 0001 frames 31–50: each defect planted into one track of
+the ground truth (label_02, read through the sequence reader) is found by its rule, on the
+frame planted, and the untouched ground truth raises no alarm.
+
+The defects, each in its own copy: one frame's box 30 % longer (``size-changes``), turned by π
+(``heading-flip``), of another class (``class-flip``), a frame's box removed (``track-gap``),
+a box moved 10 m (``speed``) or 3 m (``acceleration``) in one frame, and a static car's box
+slid 3 m along its track, its points untouched (``box-drift``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from fusion_core.lint import LintRule, Severity
+from fusion_core.lint.temporal import TrackedBoxes, label_tracks, lint_tracks
+
+#: a car of 0001 seen in every one of the 20 frames, close and parked (its LiDAR points stay put)
+TRACK = 5
+PLANTED_AT = 10  # the frame position planted (frame 000041)
+
+
+@pytest.fixture(scope="module")
+def truth(tracking_dataset) -> TrackedBoxes:
+    return label_tracks(tracking_dataset, tracking_dataset.frame_ids)
+
+
+def _plant(tracked: TrackedBoxes, defect: str) -> TrackedBoxes:
+    boxes = list(tracked.boxes)
+    track_ids = list(tracked.track_ids)
+    for t, frame_boxes in enumerate(boxes):
+        rows = np.flatnonzero(track_ids[t] == TRACK)
+        if defect == "slid 3 m":  # every frame, growing along the track
+            location = frame_boxes.location.copy()
+            location[rows, 0] += 3.0 * t / (len(boxes) - 1)
+            boxes[t] = replace(frame_boxes, location=location)
+            continue
+        if t != PLANTED_AT:
+            continue
+        names = frame_boxes.class_name.astype("<U16")
+        location, dimensions = frame_boxes.location.copy(), frame_boxes.dimensions.copy()
+        rotation_y = frame_boxes.rotation_y.copy()
+        if defect == "30 % longer":
+            dimensions[rows, 2] *= 1.3
+        elif defect == "turned by π":
+            rotation_y[rows] = (rotation_y[rows] + 2 * np.pi) % (2 * np.pi) - np.pi
+        elif defect == "another class":
+            names[rows] = "Pedestrian"
+        elif defect == "moved 10 m":
+            location[rows, 2] += 10.0
+        elif defect == "moved 3 m":
+            location[rows, 2] += 3.0
+        elif defect == "removed":
+            track_ids[t] = np.where(track_ids[t] == TRACK, -1, track_ids[t])
+        boxes[t] = replace(
+            frame_boxes,
+            class_name=names,
+            location=location,
+            dimensions=dimensions,
+            rotation_y=rotation_y,
+        )
+    return replace(tracked, boxes=tuple(boxes), track_ids=tuple(track_ids))
+
+
+PLANTED = {
+    "30 % longer": LintRule.SIZE_CHANGES,
+    "turned by π": LintRule.HEADING_FLIP,
+    "another class": LintRule.CLASS_FLIP,
+    "removed": LintRule.TRACK_GAP,
+    "moved 10 m": LintRule.SPEED,
+    "moved 3 m": LintRule.ACCELERATION,
+}
+
+
+def test_untouched_ground_truth_raises_no_alarm(truth):
+    assert len(truth.tracks()) == 11
+    assert lint_tracks(truth) == []
+
+
+@pytest.mark.parametrize("defect", PLANTED)
+def test_a_planted_defect_is_found_on_its_frame(truth, defect):
+    findings = lint_tracks(_plant(truth, defect))
+    rule = PLANTED[defect]
+    found = [f for f in findings if f.rule is rule]
+    frame = truth.frame_ids[PLANTED_AT + (defect == "removed")]
+    assert [f.frame_id for f in found] == [frame], findings
+    assert found[0].severity is not Severity.INFO
+    row = found[0].object_id
+    t = truth.frame_ids.index(frame)
+    assert truth.track_ids[t][row] == TRACK  # the planted car's label
+    # nothing else alarms but what the defect implies of the same box
+    assert {f.frame_id for f in findings} == {frame}
+
+
+def test_a_static_cars_drifting_box_is_found(truth):
+    findings = lint_tracks(_plant(truth, "slid 3 m"))
+    drift = [f for f in findings if f.rule is LintRule.BOX_DRIFT]
+    assert len(drift) == 1 and drift[0].severity is Severity.ERROR
+    assert dict(drift[0].values)["points_moved_m"] < 1.0
+    assert dict(drift[0].values)["box_moved_m"] > 2.5
