@@ -18,11 +18,17 @@ from fusion_core.errors import DatasetError
 from fusion_core.evaluation.evaluate import resolve_labels_dir
 from fusion_core.fusion.priors import load_class_priors
 from fusion_core.io_utils import atomic_write_text
-from fusion_core.kitti import KittiDataset, has_frame_labels, read_frame_labels
+from fusion_core.kitti import (
+    KittiDataset,
+    has_frame_labels,
+    read_frame_labels,
+    read_tracking_file,
+)
 from fusion_core.lint.beams import HDL64E
 from fusion_core.lint.checks import FUSED, LABEL, lint_boxes
 from fusion_core.lint.findings import LintFinding, Severity, most_severe_first
 from fusion_core.lint.scene import FrameScene, fused_boxes, label_boxes
+from fusion_core.lint.temporal import label_tracks, lint_tracks, run_tracks
 from fusion_core.lint.thresholds import DEFAULT_THRESHOLDS, LintThresholds
 from fusion_core.model import Boxes3D, Frame
 from fusion_core.runs import RunFolder, RunFrame
@@ -105,7 +111,8 @@ def lint_run(
     progress: bool = False,
 ) -> LintReport:
     """Lint a run folder's fused objects, and with ``labels_dir`` the labels of its frames
-    (frames without a label file are linted for their fused objects alone). ``dataset_root``:
+    (frames without a label file are linted for their fused objects alone); a sequence run's
+    tracks by the temporal rules too (:mod:`.temporal`). ``dataset_root``:
     the run's dataset where it has moved since the run (default: the manifest's)."""
     run = RunFolder(run_root)
     manifest = run.manifest()
@@ -123,6 +130,8 @@ def lint_run(
         linted[FUSED] += len(outputs.result.objects)
         if labels is not None:
             linted[LABEL] += int((~class_is(labels.class_name, DONTCARE)).sum())
+    if run.tracks_path.is_file():  # a sequence run: its tracks linted over time
+        findings += lint_tracks(run_tracks(run, dataset))
     return LintReport(
         source=str(run.root),
         frame_ids=tuple(frame_ids),
@@ -142,7 +151,8 @@ def lint_labels(
     """Label QA: lint the label files of ``labels_dir`` against the dataset's scans (no camera:
     the support, ground, size and heading rules), every frame of the dataset with a label file.
     ``config``: its lifting settings fit the ground and cluster the points (default: the
-    paper's)."""
+    paper's). A sequence's tracking label file (``label_02/SSSS.txt``) is linted by the
+    temporal rules too."""
     config = config or FusionConfig()
     labels_path = resolve_labels_dir(labels_dir)
     dataset = KittiDataset(dataset_root)
@@ -158,6 +168,8 @@ def lint_labels(
         scene = FrameScene(frame, None, config.lifting, priors)
         findings += lint_boxes(scene, boxes, LABEL, thresholds)
         count += len(boxes)
+    if labels_path.is_file() and dataset.ego_poses() is not None:  # a sequence's label_02
+        findings += lint_tracks(label_tracks(dataset, frame_ids, read_tracking_file(labels_path)))
     return LintReport(
         source=str(labels_path),
         frame_ids=tuple(frame_ids),

@@ -21,7 +21,7 @@ from scipy.spatial import cKDTree
 
 from fusion_core.classes import DONTCARE
 from fusion_core.geometry import points_in_boxes_rect, wrap_angle
-from fusion_core.kitti import KittiDataset
+from fusion_core.kitti import KittiDataset, SequenceBoxes
 from fusion_core.lint.checks import FUSED, LABEL
 from fusion_core.lint.findings import Flag, LintFinding, LintRule, Severity
 from fusion_core.model import Boxes3D
@@ -137,15 +137,19 @@ class TrackedBoxes:
         return held
 
 
-def label_tracks(dataset: KittiDataset, frame_ids: Sequence[str], with_points: bool = True):
-    """The ground truth of ``frame_ids`` of a tracking dataset (``label_02``) as
-    :class:`TrackedBoxes`, each label's id its row in its frame (DontCare rows without a
-    track)."""
-    boxes = tuple(dataset.labels(f) for f in frame_ids)
-    track_ids = tuple(
-        np.where(b.class_name == DONTCARE, -1, dataset.track_ids(f))
-        for f, b in zip(frame_ids, boxes, strict=True)
-    )
+def label_tracks(
+    dataset: KittiDataset,
+    frame_ids: Sequence[str],
+    labels: SequenceBoxes | None = None,
+    with_points: bool = True,
+) -> TrackedBoxes:
+    """A sequence's labels of ``frame_ids`` as :class:`TrackedBoxes`: ``labels`` (a tracking
+    label file's boxes; default the dataset's ``label_02``), each label's id its row among its
+    frame's lines (DontCare rows without a track)."""
+    labels = dataset.sequence_labels if labels is None else labels
+    frames = [labels.frame(dataset.frame_index(f)) for f in frame_ids]
+    boxes = tuple(b for b, _ in frames)
+    track_ids = tuple(np.where(b.class_name == DONTCARE, -1, ids) for b, ids in frames)
     object_ids = tuple(np.arange(len(b)) for b in boxes)
     return _tracked(dataset, frame_ids, boxes, track_ids, object_ids, LABEL, with_points)
 
@@ -286,8 +290,9 @@ def _heading_flags(track: _Track, th: TemporalThresholds):
     if not flips.any():
         return
     majority = int(parity.sum() * 2 > len(parity))  # ties: the first frames' heading
+    kept = np.flatnonzero(parity == majority)
     for k in np.flatnonzero(parity != majority):
-        neighbour = k - 1 if k > 0 else k + 1
+        neighbour = kept[np.argmin(np.abs(kept - k))]
         degrees = float(np.degrees(abs(wrap_angle(track.yaw[k] - track.yaw[neighbour]))))
         yield (
             *track.at(k),

@@ -10,11 +10,14 @@ slid 3 m along its track, its points untouched (``box-drift``).
 
 from __future__ import annotations
 
+import json
 from dataclasses import replace
 
 import numpy as np
 import pytest
 
+from fusion_core.cli import main
+from fusion_core.kitti import SequenceBoxes, write_tracking_file
 from fusion_core.lint import LintRule, Severity
 from fusion_core.lint.temporal import TrackedBoxes, label_tracks, lint_tracks
 
@@ -101,3 +104,28 @@ def test_a_static_cars_drifting_box_is_found(truth):
     assert len(drift) == 1 and drift[0].severity is Severity.ERROR
     assert dict(drift[0].values)["points_moved_m"] < 1.0
     assert dict(drift[0].values)["box_moved_m"] > 2.5
+
+
+def test_lint_of_a_sequences_label_file_finds_a_planted_class_flip(
+    tracking_dataset, tmp_path, capsys
+):
+    """``fusion-review lint DATASET --labels label_02/SSSS.txt``: the temporal rules run beside
+    the per-frame ones, on the label file given."""
+    labels = tracking_dataset.sequence_labels
+    rows = np.flatnonzero((labels.track_id == TRACK) & (labels.frame_index == 41))
+    names = labels.boxes.class_name.astype("<U16")
+    names[rows] = "Pedestrian"
+    planted = SequenceBoxes(
+        labels.frame_index, labels.track_id, replace(labels.boxes, class_name=names)
+    )
+    path = write_tracking_file(tmp_path / "0001.txt", planted, with_score=False)
+    args = ["lint", str(tracking_dataset.root), "--labels", str(path)]
+    assert main([*args, "--json", str(tmp_path / "lint.json")]) == 1  # the flip is an error
+    out = capsys.readouterr().out
+    assert "class-flip" in out and "000041" in out
+    flips = [
+        f
+        for f in json.loads((tmp_path / "lint.json").read_text())["findings"]
+        if f["rule"] == "class-flip"
+    ]
+    assert [(f["frame_id"], f["class_name"]) for f in flips] == [("000041", "Pedestrian")]
