@@ -28,7 +28,7 @@ from fusion_core.lint.beams import HDL64E
 from fusion_core.lint.checks import FUSED, LABEL, lint_boxes
 from fusion_core.lint.findings import LintFinding, Severity, most_severe_first
 from fusion_core.lint.scene import FrameScene, fused_boxes, label_boxes
-from fusion_core.lint.temporal import label_tracks, lint_tracks, run_tracks
+from fusion_core.lint.temporal import label_tracks, lint_tracks, run_temporal_findings
 from fusion_core.lint.thresholds import DEFAULT_THRESHOLDS, LintThresholds
 from fusion_core.model import Boxes3D, Frame
 from fusion_core.runs import RunFolder, RunFrame
@@ -130,8 +130,7 @@ def lint_run(
         linted[FUSED] += len(outputs.result.objects)
         if labels is not None:
             linted[LABEL] += int((~class_is(labels.class_name, DONTCARE)).sum())
-    if run.tracks_path.is_file():  # a sequence run: its tracks linted over time
-        findings += lint_tracks(run_tracks(run, dataset))
+    findings += run_temporal_findings(run, dataset)  # a sequence run's tracks over time
     return LintReport(
         source=str(run.root),
         frame_ids=tuple(frame_ids),

@@ -28,6 +28,18 @@ from fusion_core.model import Boxes3D
 from fusion_core.runs import RunFolder
 from fusion_core.tracking.sequence import world_from_rect
 
+#: the rules of this module, the ones that read a track over time
+TEMPORAL_RULES = frozenset(
+    {
+        LintRule.SIZE_CHANGES,
+        LintRule.HEADING_FLIP,
+        LintRule.CLASS_FLIP,
+        LintRule.TRACK_GAP,
+        LintRule.SPEED,
+        LintRule.ACCELERATION,
+        LintRule.BOX_DRIFT,
+    }
+)
 #: classes of one rigid body, whose box keeps its l × w × h
 RIGID = frozenset({"Car", "Van", "Truck", "Tram"})
 #: classes one of which is easily taken for the other (a class flip between them is a warning)
@@ -168,6 +180,16 @@ def run_tracks(run: RunFolder, dataset: KittiDataset, with_points: bool = True):
     return _tracked(
         dataset, frame_ids, tuple(boxes), tuple(track_ids), tuple(object_ids), FUSED, with_points
     )
+
+
+def run_temporal_findings(
+    run: RunFolder, dataset: KittiDataset, thresholds: TemporalThresholds = DEFAULT_TEMPORAL
+) -> list[LintFinding]:
+    """The temporal findings of a sequence run's fused objects; none for a run without
+    ``tracks.json`` (object frames, a sequence pass not done)."""
+    if not run.tracks_path.is_file():
+        return []
+    return lint_tracks(run_tracks(run, dataset), thresholds)
 
 
 def _tracked(dataset, frame_ids, boxes, track_ids, object_ids, subject, with_points):

@@ -256,7 +256,7 @@ def _write_report(
     atomic_write_text(out / layout.GALLERY, gallery_page(entries, sum(counts.values()), counts))
     tracks = read_tracks(run)
     if tracks is not None:
-        atomic_write_text(out / layout.SEQUENCE, sequence_page(tracks, frame_ids))
+        atomic_write_text(out / layout.SEQUENCE, sequence_page(tracks, frame_ids, totals.lint))
     index = out / layout.INDEX
     text_of_index = _index(setup, run, totals, comparison, counts, chosen, surface, tracks)
     atomic_write_text(index, text_of_index)

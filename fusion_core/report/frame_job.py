@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import hashlib
 import json
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 from functools import partial
 from pathlib import Path
 
@@ -27,6 +27,7 @@ from fusion_core.evaluation.findings import Finding, frame_findings
 from fusion_core.io_utils import atomic_write_bytes, atomic_write_text
 from fusion_core.kitti import KittiDataset, has_frame_labels, read_frame_labels
 from fusion_core.lint import LintFinding, run_frame_findings
+from fusion_core.lint.temporal import run_temporal_findings
 from fusion_core.model import Boxes3D
 from fusion_core.render import (
     BevView,
@@ -84,6 +85,8 @@ class ReportContext:
     config: FusionConfig
     #: a sequence run's flicker calls: frame id → object id → the frames without its track
     flickers: dict[str, dict[int, tuple[int, ...]]]
+    #: a sequence run's temporal lint findings (of its tracks), by frame id
+    temporal_lint: dict[str, tuple[LintFinding, ...]] = field(default_factory=dict)
 
     @classmethod
     def open(cls, setup: ReportSetup) -> ReportContext:
@@ -95,7 +98,10 @@ class ReportContext:
             if call.rule == FLICKER:
                 frame_id = f"{call.frame:06d}"
                 flickers.setdefault(frame_id, {})[call.object_id] = call.frames
-        return cls(setup, dataset, run, run.manifest().fusion_config(), flickers)
+        temporal: dict[str, tuple[LintFinding, ...]] = {}
+        for finding in run_temporal_findings(run, dataset):
+            temporal[finding.frame_id] = (*temporal.get(finding.frame_id, ()), finding)
+        return cls(setup, dataset, run, run.manifest().fusion_config(), flickers, temporal)
 
 
 @dataclass(frozen=True, slots=True)
@@ -169,6 +175,7 @@ def process_frame(context: ReportContext, job: FrameJob) -> FrameSummary:
     calls = tuple(run_frame_calls(run, dataset, job.frame_id))
     if rendered:
         lint = run_frame_findings(frame, outputs, context.config, labels)
+        lint += context.temporal_lint.get(job.frame_id, ())
         data = ViewData(frame, outputs.camera, outputs.result, outputs.baseline, labels)
         views, finding_views = _render(setup, data, findings)
         atomic_write_text(
@@ -278,7 +285,8 @@ def _labels(setup: ReportSetup, dataset: KittiDataset, frame_id: str) -> Boxes3D
 
 def _signature(context: ReportContext, job: FrameJob) -> str:
     """A digest of everything the frame's page depends on: options, neighbours, input files
-    (its review file among them, where it has one), its flicker calls (a sequence run's)."""
+    (its review file among them, where it has one), its flicker calls and temporal lint
+    findings (a sequence run's)."""
     setup, run = context.setup, context.run
     label_path = _label_path(setup, context.dataset, job.frame_id)
     inputs = [*run.input_paths(job.frame_id), label_path, run.review_path(job.frame_id)]
@@ -288,7 +296,9 @@ def _signature(context: ReportContext, job: FrameJob) -> str:
     options = {k: v for k, v in asdict(setup).items() if k not in ignored}
     parts = [STAMP_VERSION, options, asdict(job), files]
     flickers = sorted(context.flickers.get(job.frame_id, {}).items())
-    document = json.dumps(parts + ([flickers] if flickers else []), default=str)
+    temporal = [f.to_dict() for f in context.temporal_lint.get(job.frame_id, ())]
+    extra = ([flickers] if flickers else []) + ([temporal] if temporal else [])
+    document = json.dumps(parts + extra, default=str)
     return hashlib.sha256(document.encode()).hexdigest()
 
 

@@ -7,7 +7,8 @@
   right; y left, drawn up): the ego path and every track's trajectory, its objects as dots in
   their rule's colour;
 - per track, its provenance: frames, hits and misses, the rule of each frame (and what confirmed
-  a ``track-confirmed`` object), its flickers, each frame linked to its object.
+  a ``track-confirmed`` object), its flickers, each frame linked to its object;
+- the temporal lint of the fused objects (a table, and a column of each track's provenance).
 
 Both figures are inline SVG, so the page needs no image files.
 """
@@ -20,6 +21,8 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from fusion_core.lint import FUSED, LintFinding, most_severe_first
+from fusion_core.lint.temporal import TEMPORAL_RULES
 from fusion_core.model import Rule
 from fusion_core.render.style import RULE_COLOURS, class_colour
 from fusion_core.report import layout
@@ -33,9 +36,18 @@ FLICKER_COLOUR = "#d62728"
 EGO_COLOUR = "#222222"
 
 
-def sequence_page(tracks: SequenceTracks, frame_ids: Sequence[str]) -> str:
-    """The page; ``frame_ids``: the frames the report has pages for (their links)."""
+def sequence_page(
+    tracks: SequenceTracks, frame_ids: Sequence[str], lint: Sequence[LintFinding] = ()
+) -> str:
+    """The page; ``frame_ids``: the frames the report has pages for (their links); ``lint``:
+    the run's lint findings, of which the page shows the fused objects' temporal ones."""
     pages = {int(f): f for f in frame_ids}
+    temporal = [
+        f for f in most_severe_first(lint) if f.subject == FUSED and f.rule in TEMPORAL_RULES
+    ]
+    lint_of: dict[tuple[int, int], list[LintFinding]] = {}
+    for f in temporal:
+        lint_of.setdefault((int(f.frame_id), f.object_id), []).append(f)
     confirmed = sum(c.rule == TRACK_CONFIRMED for c in tracks.calls)
     flickers = [c for c in tracks.calls if c.rule == FLICKER]
     t = tracks.temporal
@@ -79,8 +91,27 @@ def sequence_page(tracks: SequenceTracks, frame_ids: Sequence[str]) -> str:
                 for c in flickers
             ],
         ),
+        "<h2>Temporal lint</h2>",
+        "<p>What a track's objects over time say is wrong (<code>fusion-review lint</code>, "
+        "docs/lint.md, <em>Temporal rules</em>): a rigid object's size changing, a heading "
+        "flipped by π, a class flip, a gap, a speed or acceleration the class cannot reach, a "
+        "static object's box drifting.</p>",
+        table(
+            ["frame", "object", "track", "severity", "rule", "what"],
+            [
+                (
+                    _frame_link(pages, int(f.frame_id), f.object_id),
+                    f.object_id,
+                    _track_link(tracks.track_of(int(f.frame_id), f.object_id)),
+                    f.severity.value,
+                    f.rule.value,
+                    f.message,
+                )
+                for f in temporal
+            ],
+        ),
         "<h2>Tracks</h2>",
-        *(_provenance(tr, pages, tracks) for tr in tracks.tracks),
+        *(_provenance(tr, pages, tracks, lint_of) for tr in tracks.tracks),
     ]
     return page(
         f"Sequence {tracks.sequence}",
@@ -217,8 +248,14 @@ def _grid(low, high, at, width: int, height: int) -> list[str]:
     return lines
 
 
-def _provenance(tr: TrackSummary, pages: dict[int, str], tracks: SequenceTracks) -> str:
-    """One track's provenance: its frames with the rule of each, its gaps and flickers."""
+def _provenance(
+    tr: TrackSummary,
+    pages: dict[int, str],
+    tracks: SequenceTracks,
+    lint_of: dict[tuple[int, int], list[LintFinding]],
+) -> str:
+    """One track's provenance: its frames with the rule of each, its gaps and flickers, the
+    temporal lint of each frame's object."""
     confirmed = {
         c.frame: c.frames
         for c in tracks.calls
@@ -233,14 +270,17 @@ def _provenance(tr: TrackSummary, pages: dict[int, str], tracks: SequenceTracks)
             why = "confirmed by frames " + ", ".join(str(g) for g in confirmed[f])
         if f in tr.flickers:
             why = "flicker: alone among frames without this track"
-        rows.append((_frame_link(pages, f, object_id), object_id, rule, why))
+        flags = ", ".join(
+            f"{x.rule.value} {x.severity.value}" for x in lint_of.get((f, object_id), ())
+        )
+        rows.append((_frame_link(pages, f, object_id), object_id, rule, why, flags or None))
     return "\n".join(
         [
             f'<h3 id="track-{tr.track_id}">Track {tr.track_id}: {text(tr.class_name)}</h3>',
             f"<p>Frames {tr.frames[0]}–{tr.frames[-1]}: {len(tr.frames)} hits, "
             f"{len(gaps)} gaps ({text(', '.join(str(g) for g in gaps) or 'none')}); "
             f"rules: {text(rules)}.</p>",
-            table(["frame", "object", "rule", "why"], rows),
+            table(["frame", "object", "rule", "why", "lint"], rows),
         ]
     )
 

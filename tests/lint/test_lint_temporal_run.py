@@ -1,0 +1,83 @@
+"""Temporal lint of a sequence run (0001 frames 31–50, PointRCNN's boxes, no camera): a defect
+planted into a track of its fused objects is found; ``lint RUN`` and the report show the
+temporal findings (a frame page's lint, the sequence page's table and its tracks' lint column).
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+from dataclasses import replace
+from pathlib import Path
+
+import pytest
+
+from fusion_core.cli import main
+from fusion_core.config import PAPER_CONFIG
+from fusion_core.lint import FUSED, LintRule
+from fusion_core.lint.temporal import TEMPORAL_RULES, lint_tracks, run_tracks
+from fusion_core.model import Detections2D
+from fusion_core.report import build_report
+from fusion_core.runs import RunFolder
+from fusion_core.sources.coco_json import detections_path, write_detections
+
+
+@pytest.fixture(scope="module")
+def sequence_run(tracking_dataset, tmp_path_factory) -> Path:
+    root = tmp_path_factory.mktemp("temporal_lint_run")
+    for frame_id in tracking_dataset.frame_ids:
+        frame = tracking_dataset.frame(frame_id)
+        empty = Detections2D.empty(frame.image_shape)
+        write_detections(
+            detections_path(root / "camera", frame_id), empty, frame.image_shape, frame_id
+        )
+    pointrcnn = tracking_dataset.root / "detections" / "pointrcnn"
+    args = ["run", str(tracking_dataset.root), "--frames", "31-50"]
+    args += ["--camera", f"file2d:{root / 'camera'}", "--lidar", f"file3d:tracking={pointrcnn}"]
+    args += ["--config", str(PAPER_CONFIG.parent / "pointrcnn.toml"), "--out", str(root / "run")]
+    assert main(args) == 0
+    return root / "run"
+
+
+def test_a_box_moved_10_m_in_a_runs_track_is_found(sequence_run, tracking_dataset):
+    tracked = run_tracks(RunFolder(sequence_run), tracking_dataset, with_points=False)
+    before = lint_tracks(tracked)
+    track_id, observations = max(tracked.tracks().items(), key=lambda item: len(item[1]))
+    t, row = observations[len(observations) // 2]
+    location = tracked.boxes[t].location.copy()
+    location[row, 2] += 10.0
+    boxes = list(tracked.boxes)
+    boxes[t] = replace(boxes[t], location=location)
+    after = lint_tracks(replace(tracked, boxes=tuple(boxes)))
+    found = [f for f in after if f.rule is LintRule.SPEED and f not in before]
+    assert [(f.frame_id, f.object_id) for f in found] == [
+        (tracked.frame_ids[t], int(tracked.object_ids[t][row]))
+    ]
+
+
+def test_lint_of_a_sequence_run_and_its_report_show_the_temporal_findings(
+    sequence_run, tmp_path
+):
+    """Frames 40–44 of the run (its tracks' heading flips and gaps among them)."""
+    copy = Path(shutil.copytree(sequence_run, tmp_path / "run"))
+    for record in (copy / "frames").glob("*.json"):
+        if not 40 <= int(record.stem) <= 44:
+            record.unlink()
+    main(["lint", str(copy), "--json", str(tmp_path / "lint.json")])
+    findings = json.loads((tmp_path / "lint.json").read_text())["findings"]
+    temporal = [f for f in findings if f["rule"] in TEMPORAL_RULES]
+    assert temporal and all(f["subject"] == FUSED for f in temporal)
+    folder = RunFolder(copy)
+    for f in temporal:  # each on a tracked fused object of its frame
+        objects = folder.read_record(f["frame_id"]).result.objects
+        assert any(o.object_id == f["object_id"] and o.track_id is not None for o in objects)
+
+    out = tmp_path / "report"
+    build_report(folder.manifest().dataset, copy, out, scene3d=False, progress=False)
+    sequence = (out / "sequence.html").read_text()
+    assert "<h2>Temporal lint</h2>" in sequence
+    for f in temporal:
+        page = (out / "frames" / f"{f['frame_id']}.html").read_text()
+        assert f"<td>{f['rule']}</td>" in page
+        assert f"<td>{f['rule']}</td>" in sequence
+        assert f"{f['rule']} {f['severity']}" in sequence  # the track's lint column
