@@ -11,26 +11,20 @@ from dataclasses import replace
 from pathlib import Path
 
 import pytest
+from tracking_scene import write_empty_camera
 
 from fusion_core.cli import main
 from fusion_core.config import PAPER_CONFIG
 from fusion_core.lint import FUSED, LintRule
 from fusion_core.lint.temporal import TEMPORAL_RULES, lint_tracks, run_tracks
-from fusion_core.model import Detections2D
 from fusion_core.report import build_report
 from fusion_core.runs import RunFolder
-from fusion_core.sources.coco_json import detections_path, write_detections
 
 
 @pytest.fixture(scope="module")
 def sequence_run(tracking_dataset, tmp_path_factory) -> Path:
     root = tmp_path_factory.mktemp("temporal_lint_run")
-    for frame_id in tracking_dataset.frame_ids:
-        frame = tracking_dataset.frame(frame_id)
-        empty = Detections2D.empty(frame.image_shape)
-        write_detections(
-            detections_path(root / "camera", frame_id), empty, frame.image_shape, frame_id
-        )
+    write_empty_camera(tracking_dataset, root / "camera")
     pointrcnn = tracking_dataset.root / "detections" / "pointrcnn"
     args = ["run", str(tracking_dataset.root), "--frames", "31-50"]
     args += ["--camera", f"file2d:{root / 'camera'}", "--lidar", f"file3d:tracking={pointrcnn}"]
@@ -55,9 +49,7 @@ def test_a_box_moved_10_m_in_a_runs_track_is_found(sequence_run, tracking_datase
     ]
 
 
-def test_lint_of_a_sequence_run_and_its_report_show_the_temporal_findings(
-    sequence_run, tmp_path
-):
+def test_lint_of_a_sequence_run_and_its_report_show_the_temporal_findings(sequence_run, tmp_path):
     """Frames 40–44 of the run (its tracks' heading flips and gaps among them)."""
     copy = Path(shutil.copytree(sequence_run, tmp_path / "run"))
     for record in (copy / "frames").glob("*.json"):

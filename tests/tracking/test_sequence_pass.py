@@ -13,6 +13,7 @@ import shutil
 from pathlib import Path
 
 import pytest
+from tracking_scene import write_empty_camera
 
 from fusion_core.cli import main
 from fusion_core.config import PAPER_CONFIG, with_settings
@@ -20,7 +21,7 @@ from fusion_core.evaluation.findings import KIND_RANK, Kind, frame_findings
 from fusion_core.evaluation.overlaps import frame_overlaps
 from fusion_core.evaluation.paper_metrics import paper_metrics
 from fusion_core.kitti import read_label, read_tracking_file, write_label
-from fusion_core.model import Detections2D, Rule
+from fusion_core.model import Rule
 from fusion_core.render.style import RULE_COLOURS
 from fusion_core.report import build_report
 from fusion_core.report.pages import hex_colour, objects_table
@@ -28,7 +29,6 @@ from fusion_core.report.sequence_page import sequence_page
 from fusion_core.runs import RunFolder
 from fusion_core.runs.sequence_pass import track_run
 from fusion_core.runs.sequence_tracks import read_tracks
-from fusion_core.sources.coco_json import detections_path, write_detections
 from fusion_core.whatif.sweep import Sweep, what_if
 
 POINTRCNN_CONFIG = PAPER_CONFIG.parent / "pointrcnn.toml"
@@ -38,12 +38,8 @@ POINTRCNN_CONFIG = PAPER_CONFIG.parent / "pointrcnn.toml"
 def inputs(tracking_dataset, tmp_path_factory) -> dict[str, Path]:
     """Empty camera detections of every frame, and each frame's labels as a label_2 file."""
     root = tmp_path_factory.mktemp("sequence_inputs")
+    write_empty_camera(tracking_dataset, root / "camera")
     for frame_id in tracking_dataset.frame_ids:
-        frame = tracking_dataset.frame(frame_id)
-        empty = Detections2D.empty(frame.image_shape)
-        write_detections(
-            detections_path(root / "camera", frame_id), empty, frame.image_shape, frame_id
-        )
         write_label(root / "labels" / f"{frame_id}.txt", tracking_dataset.labels(frame_id))
     return {"camera": root / "camera", "labels": root / "labels"}
 
