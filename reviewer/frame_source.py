@@ -1,16 +1,20 @@
 """Where the reviewer reads a frame from: the dataset, the run folder and the labels (Qt-free).
 
 This module is the reviewer's one reader of a ``fusion-review run`` folder, of the report's
-findings and of the lint of the labels as they stand; everything the window shows of a frame
+findings and of the lint of the labels as they stand (a sequence run's temporal lint as the run
+found it, on the boxes not corrected since); everything the window shows of a frame
 comes from :meth:`FrameSource.load`, which runs on a worker thread.
 """
 
 from __future__ import annotations
 
 from collections import Counter
+from collections.abc import Sequence
 from dataclasses import dataclass, replace
 from functools import cached_property
 from pathlib import Path
+
+import numpy as np
 
 from fusion_core.annotation.labels import Label, labels_from_result
 from fusion_core.config import FusionConfig
@@ -18,6 +22,7 @@ from fusion_core.evaluation.evaluate import resolve_labels_dir
 from fusion_core.evaluation.findings import Finding, Kind, frame_findings
 from fusion_core.kitti import KittiDataset
 from fusion_core.lint import FUSED, LintFinding, Severity, most_severe_first, run_frame_findings
+from fusion_core.lint.temporal import lint_tracks, run_tracks
 from fusion_core.model import Boxes3D, Candidate, Detections2D, Frame, FusedObject, FusionResult
 from fusion_core.render import ViewData
 from fusion_core.runs import RunFolder, RunFrame
@@ -158,6 +163,40 @@ class FrameFlags:
         return sum((self.failures or {}).values())
 
 
+@dataclass(frozen=True, slots=True)
+class TemporalLint:
+    """A sequence run's temporal lint (:mod:`fusion_core.lint.temporal`), found on its fused
+    objects as the run wrote them: ``findings`` by frame id, each with the box (7,) it was
+    found on."""
+
+    findings: dict[str, tuple[tuple[LintFinding, np.ndarray], ...]]
+
+    @classmethod
+    def of_run(cls, run: RunFolder, dataset: KittiDataset) -> TemporalLint:
+        if not run.tracks_path.is_file():
+            return cls({})
+        tracked = run_tracks(run, dataset, with_points=False)
+        by_frame: dict[str, tuple[tuple[LintFinding, np.ndarray], ...]] = {}
+        for f in lint_tracks(tracked):
+            t = tracked.frame_ids.index(f.frame_id)
+            row = int(np.flatnonzero(tracked.object_ids[t] == f.object_id)[0])
+            by_frame[f.frame_id] = (
+                *by_frame.get(f.frame_id, ()),
+                (f, tracked.boxes[t].array7[row]),
+            )
+        return cls(by_frame)
+
+    def on(self, frame_id: str, labels: Sequence[Label]) -> list[LintFinding]:
+        """The frame's findings on the labels whose box is still the one they were found on
+        (a corrected box leaves its finding behind)."""
+        boxes = {lab.label_id: lab.box.array7[0] for lab in labels}
+        return [
+            f
+            for f, box in self.findings.get(frame_id, ())
+            if f.object_id in boxes and np.array_equal(boxes[f.object_id], box)
+        ]
+
+
 class FrameSource:
     """The frames of one run: the dataset they were fused from, the run folder, the labels.
 
@@ -174,6 +213,11 @@ class FrameSource:
         self.results = Path(results)
         self.frame_ids = self.run.frame_ids()
         self.config = self.run.manifest().fusion_config()
+
+    @cached_property
+    def temporal_lint(self) -> TemporalLint:
+        """The run's temporal lint findings (a sequence run's tracks; none otherwise)."""
+        return TemporalLint.of_run(self.run, self.dataset)
 
     def ground_truth(self, frame_id: str) -> Boxes3D | None:
         """The frame's labels (DontCare rows included), None where it has none."""
@@ -221,6 +265,7 @@ class FrameSource:
         findings = sorted(frame_findings(exported, ground_truth), key=lambda f: -f.severity)
         outputs = RunFrame(shown.boxes(), lidar, shown, camera)
         lint = [f for f in run_frame_findings(frame, outputs, self.config) if f.subject == FUSED]
+        lint += self.temporal_lint.on(frame.frame_id, labels)
         _derive_now(data)
         if queue is None:
             queue = object_queue(run_frame_calls(self.run, self.dataset, frame.frame_id))

@@ -15,10 +15,11 @@ from tracking_scene import write_empty_camera
 
 from fusion_core.cli import main
 from fusion_core.config import PAPER_CONFIG
-from fusion_core.lint import FUSED, LintRule
+from fusion_core.lint import FUSED, LintRule, Severity
 from fusion_core.lint.temporal import TEMPORAL_RULES, lint_tracks, run_tracks
 from fusion_core.report import build_report
 from fusion_core.runs import RunFolder
+from reviewer.frame_source import FrameSource
 
 
 @pytest.fixture(scope="module")
@@ -73,3 +74,29 @@ def test_lint_of_a_sequence_run_and_its_report_show_the_temporal_findings(sequen
         assert f"<td>{f['rule']}</td>" in page
         assert f"<td>{f['rule']}</td>" in sequence
         assert f"{f['rule']} {f['severity']}" in sequence  # the track's lint column
+
+
+def test_the_reviewers_object_table_flags_a_temporal_finding_until_its_box_is_corrected(
+    sequence_run, tracking_dataset
+):
+    """The lint column of a sequence run's frame shows its objects' temporal findings; a box
+    corrected since (here moved 0.5 m) is no longer the one they were found on."""
+    source = FrameSource(tracking_dataset.root, sequence_run)
+    finding = next(
+        f
+        for f in lint_tracks(run_tracks(RunFolder(sequence_run), tracking_dataset))
+        if f.severity is not Severity.INFO
+    )
+    loaded = source.load(finding.frame_id)
+    row = {r.object_id: r for r in loaded.rows}[finding.object_id]
+    assert finding.rule.value in row.lint_flag and finding.message in row.lint_detail
+    labels = []
+    for label in loaded.labels:
+        if label.label_id == finding.object_id:
+            location = label.box.location.copy()
+            location[0, 0] += 0.5
+            label = replace(label, box=replace(label.box, location=location))
+        labels.append(label)
+    moved = source.relabel(loaded, tuple(labels), loaded.dropped)
+    row = {r.object_id: r for r in moved.rows}[finding.object_id]
+    assert finding.rule.value not in row.lint_flag
