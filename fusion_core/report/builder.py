@@ -62,6 +62,7 @@ from fusion_core.report.plots import (
 )
 from fusion_core.report.reviews import ReviewProgress, run_has_reviews
 from fusion_core.report.sequence_page import sequence_page
+from fusion_core.report.track_review import sequence_review
 from fusion_core.runs import FrameFailure, RunFolder, map_frames
 from fusion_core.runs.backend import LOCAL, Backend
 from fusion_core.runs.folder import RANKED, remove_temp_files
@@ -256,7 +257,10 @@ def _write_report(
     atomic_write_text(out / layout.GALLERY, gallery_page(entries, sum(counts.values()), counts))
     tracks = read_tracks(run)
     if tracks is not None:
-        atomic_write_text(out / layout.SEQUENCE, sequence_page(tracks, frame_ids, totals.lint))
+        review = sequence_review(run, tracks, frame_ids) if setup.reviews else None
+        atomic_write_text(
+            out / layout.SEQUENCE, sequence_page(tracks, frame_ids, totals.lint, review)
+        )
     index = out / layout.INDEX
     text_of_index = _index(setup, run, totals, comparison, counts, chosen, surface, tracks)
     atomic_write_text(index, text_of_index)

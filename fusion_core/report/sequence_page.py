@@ -8,6 +8,8 @@
   their rule's colour;
 - per track, its provenance: frames, hits and misses, the rule of each frame (and what confirmed
   a ``track-confirmed`` object), its flickers, each frame linked to its object;
+- the review progress per track (:mod:`.track_review`): tracks reviewed, corrections by
+  operation, track operations beside frame operations;
 - the temporal lint of the fused objects (a table, and a column of each track's provenance).
 
 Both figures are inline SVG, so the page needs no image files.
@@ -28,6 +30,7 @@ from fusion_core.render.style import RULE_COLOURS, class_colour
 from fusion_core.report import layout
 from fusion_core.report.html import Raw, link, page, table, text
 from fusion_core.report.pages import hex_colour as _hex
+from fusion_core.report.track_review import SequenceReview
 from fusion_core.runs.sequence_tracks import SequenceTracks, TrackSummary
 from fusion_core.tracking.temporal import FLICKER, TRACK_CONFIRMED
 
@@ -37,10 +40,14 @@ EGO_COLOUR = "#222222"
 
 
 def sequence_page(
-    tracks: SequenceTracks, frame_ids: Sequence[str], lint: Sequence[LintFinding] = ()
+    tracks: SequenceTracks,
+    frame_ids: Sequence[str],
+    lint: Sequence[LintFinding] = (),
+    review: SequenceReview | None = None,
 ) -> str:
     """The page; ``frame_ids``: the frames the report has pages for (their links); ``lint``:
-    the run's lint findings, of which the page shows the fused objects' temporal ones."""
+    the run's lint findings, of which the page shows the fused objects' temporal ones;
+    ``review``: the review progress per track (none shown without)."""
     pages = {int(f): f for f in frame_ids}
     temporal = [
         f for f in most_severe_first(lint) if f.subject == FUSED and f.rule in TEMPORAL_RULES
@@ -91,6 +98,7 @@ def sequence_page(
                 for c in flickers
             ],
         ),
+        *([] if review is None else review_section(review)),
         "<h2>Temporal lint</h2>",
         "<p>What a track's objects over time say is wrong (<code>fusion-review lint</code>, "
         "docs/lint.md, <em>Temporal rules</em>): a rigid object's size changing, a heading "
@@ -119,6 +127,43 @@ def sequence_page(
         layout.STYLESHEET,
         [link(layout.INDEX, "index"), link(layout.GALLERY, "gallery")],
     )
+
+
+def review_section(review: SequenceReview) -> list[str]:
+    """The review progress per track: tracks reviewed, each track's review states and
+    corrections by operation, and the journal's track operations beside its frame operations."""
+
+    def counts(counter) -> str:
+        return ", ".join(f"{n} {name}" for name, n in sorted(counter.items())) or "none"
+
+    rows = [
+        (
+            _track_link(t.track_id),
+            t.class_name,
+            t.frames,
+            t.reviewed_frames,
+            "yes" if t.reviewed else "no",
+            counts(t.states),
+            counts(t.corrections),
+        )
+        for t in review.tracks
+    ]
+    body = [
+        "<h2>Review progress</h2>",
+        f"<p>{review.reviewed_tracks} of {len(review.tracks)} tracks reviewed (every frame of "
+        f"the track has its object reviewed). Journal entries: track operations "
+        f"{text(counts(review.track_operations))}; frame operations "
+        f"{text(counts(review.frame_operations))}; history gestures "
+        f"{text(counts(review.gestures))}.</p>",
+        table(["track", "class", "frames", "reviewed", "done", "states", "corrections"], rows),
+    ]
+    if review.unreadable:
+        body.append(
+            "<p>Review files not read: "
+            + text("; ".join(f"{f}: {why}" for f, why in sorted(review.unreadable.items())))
+            + "</p>"
+        )
+    return body
 
 
 def _rule_legend() -> str:

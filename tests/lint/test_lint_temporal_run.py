@@ -1,6 +1,7 @@
 """Temporal lint of a sequence run (0001 frames 31–50, PointRCNN's boxes, no camera): a defect
-planted into a track of its fused objects is found; ``lint RUN`` and the report show the
-temporal findings (a frame page's lint, the sequence page's table and its tracks' lint column).
+planted into a track of its fused objects is found; ``lint RUN``, the report (a frame page's
+lint, the sequence page's table and its tracks' lint column) and the reviewer's object table
+show the temporal findings. And the sequence page's review progress per track.
 """
 
 from __future__ import annotations
@@ -18,7 +19,10 @@ from fusion_core.config import PAPER_CONFIG
 from fusion_core.lint import FUSED, LintRule, Severity
 from fusion_core.lint.temporal import TEMPORAL_RULES, lint_tracks, run_tracks
 from fusion_core.report import build_report
+from fusion_core.report.sequence_page import sequence_page
+from fusion_core.report.track_review import sequence_review
 from fusion_core.runs import RunFolder
+from fusion_core.runs.sequence_tracks import read_tracks
 from reviewer.frame_source import FrameSource
 
 
@@ -100,3 +104,43 @@ def test_the_reviewers_object_table_flags_a_temporal_finding_until_its_box_is_co
     moved = source.relabel(loaded, tuple(labels), loaded.dropped)
     row = {r.object_id: r for r in moved.rows}[finding.object_id]
     assert finding.rule.value not in row.lint_flag
+
+
+def test_the_sequence_page_counts_review_progress_per_track(sequence_run, tmp_path):
+    """A script sets the class of one track's object in each of its frames (frame operations)
+    and rejects another track's in one frame; a track operation, under whatever name, is the
+    journal entry whose arguments name a track: counted apart, under its own name."""
+    copy = Path(shutil.copytree(sequence_run, tmp_path / "run"))
+    folder = RunFolder(copy)
+    tracks = read_tracks(folder)
+    first, second = sorted(tracks.tracks, key=lambda t: -len(t.frames))[:2]
+    operations = [
+        {"frame_id": str(f), "op": "set_class", "args": {"label_id": o, "class_name": "Van"}}
+        for f, o in zip(first.frames, first.object_ids, strict=True)
+    ]
+    frame, object_id = second.frames[0], second.object_ids[0]
+    operations.append({"frame_id": str(frame), "op": "reject", "args": {"label_id": object_id}})
+    (tmp_path / "script.json").write_text(json.dumps({"operations": operations}))
+    assert main(["apply", str(copy), str(tmp_path / "script.json")]) == 0
+    # a track operation of a kind this code does not know, in the journal of the first frame
+    path = folder.review_path(f"{first.frames[0]:06d}")
+    document = json.loads(path.read_text())
+    entry = {"op": "future_track_op", "args": {"track_id": first.track_id}}
+    document["journal"].append({**entry, "annotator": "test", "time": "2026-12-24T12:00:00Z"})
+    path.write_text(json.dumps(document))
+
+    review = sequence_review(folder, tracks, folder.frame_ids())
+    progress = {t.track_id: t for t in review.tracks}
+    assert progress[first.track_id].reviewed and review.reviewed_tracks == 1
+    assert progress[first.track_id].corrections == {
+        "set_class": len(first.frames),
+        "future_track_op": 1,
+    }
+    assert progress[second.track_id].states["rejected"] == 1
+    assert not progress[second.track_id].reviewed
+    assert review.frame_operations == {"set_class": len(first.frames), "reject": 1}
+    assert review.track_operations == {"future_track_op": 1}
+
+    page = sequence_page(tracks, folder.frame_ids(), review=review)
+    assert "<h2>Review progress</h2>" in page and "1 of " in page
+    assert "track operations 1 future_track_op; frame operations 1 reject, " in page
