@@ -28,7 +28,13 @@ from fusion_core.lint.beams import HDL64E
 from fusion_core.lint.checks import FUSED, LABEL, lint_boxes
 from fusion_core.lint.findings import LintFinding, Severity, most_severe_first
 from fusion_core.lint.scene import FrameScene, fused_boxes, label_boxes
-from fusion_core.lint.temporal import label_tracks, lint_tracks, run_temporal_findings
+from fusion_core.lint.temporal import (
+    DEFAULT_TEMPORAL,
+    MOTION_LIMITS,
+    label_tracks,
+    lint_tracks,
+    run_temporal_findings,
+)
 from fusion_core.lint.thresholds import DEFAULT_THRESHOLDS, LintThresholds
 from fusion_core.model import Boxes3D, Frame
 from fusion_core.runs import RunFolder, RunFrame
@@ -71,6 +77,8 @@ class LintReport:
             "frame_ids": list(self.frame_ids),
             "linted": dict(self.linted),
             "thresholds": asdict(self.thresholds),
+            "temporal_thresholds": asdict(DEFAULT_TEMPORAL),
+            "motion_limits": {name: asdict(limit) for name, limit in MOTION_LIMITS.items()},
             "beam_model": {
                 "elevations_deg": [round(e, 3) for e in HDL64E.elevations_deg],
                 "azimuth_step_deg": HDL64E.azimuth_step_deg,

@@ -129,3 +129,4 @@ def test_lint_of_a_sequences_label_file_finds_a_planted_class_flip(
         if f["rule"] == "class-flip"
     ]
     assert [(f["frame_id"], f["class_name"]) for f in flips] == [("000041", "Pedestrian")]
+    assert json.loads((tmp_path / "lint.json").read_text())["motion_limits"]["Car"]["speed_mps"] == 70
