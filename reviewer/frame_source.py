@@ -175,7 +175,7 @@ class TemporalLint:
     def of_run(cls, run: RunFolder, dataset: KittiDataset) -> TemporalLint:
         if not run.tracks_path.is_file():
             return cls({})
-        tracked = run_tracks(run, dataset, with_points=False)
+        tracked = run_tracks(run, dataset)
         by_frame: dict[str, tuple[tuple[LintFinding, np.ndarray], ...]] = {}
         for f in lint_tracks(tracked):
             t = tracked.frame_ids.index(f.frame_id)

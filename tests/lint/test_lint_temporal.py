@@ -123,10 +123,7 @@ def test_lint_of_a_sequences_label_file_finds_a_planted_class_flip(
     assert main([*args, "--json", str(tmp_path / "lint.json")]) == 1  # the flip is an error
     out = capsys.readouterr().out
     assert "class-flip" in out and "000041" in out
-    flips = [
-        f
-        for f in json.loads((tmp_path / "lint.json").read_text())["findings"]
-        if f["rule"] == "class-flip"
-    ]
+    report = json.loads((tmp_path / "lint.json").read_text())
+    flips = [f for f in report["findings"] if f["rule"] == "class-flip"]
     assert [(f["frame_id"], f["class_name"]) for f in flips] == [("000041", "Pedestrian")]
-    assert json.loads((tmp_path / "lint.json").read_text())["motion_limits"]["Car"]["speed_mps"] == 70
+    assert report["motion_limits"]["Car"]["speed_mps"] == 70
