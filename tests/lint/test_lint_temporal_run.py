@@ -55,7 +55,8 @@ def test_a_box_moved_10_m_in_a_runs_track_is_found(sequence_run, tracking_datase
 
 
 def test_lint_of_a_sequence_run_and_its_report_show_the_temporal_findings(sequence_run, tmp_path):
-    """Frames 40–44 of the run (its tracks' heading flips and gaps among them)."""
+    """Frames 40–44 of the run (its tracks' heading flips and gaps among them), one object
+    accepted: the sequence page has its review progress too."""
     copy = Path(shutil.copytree(sequence_run, tmp_path / "run"))
     for record in (copy / "frames").glob("*.json"):
         if not 40 <= int(record.stem) <= 44:
@@ -69,10 +70,14 @@ def test_lint_of_a_sequence_run_and_its_report_show_the_temporal_findings(sequen
         objects = folder.read_record(f["frame_id"]).result.objects
         assert any(o.object_id == f["object_id"] and o.track_id is not None for o in objects)
 
+    script = {"operations": [{"frame_id": "40", "op": "accept", "args": {"label_id": 0}}]}
+    (tmp_path / "script.json").write_text(json.dumps(script))
+    assert main(["apply", str(copy), str(tmp_path / "script.json")]) == 0
     out = tmp_path / "report"
     build_report(folder.manifest().dataset, copy, out, scene3d=False, progress=False)
     sequence = (out / "sequence.html").read_text()
     assert "<h2>Temporal lint</h2>" in sequence
+    assert "<h2>Review progress</h2>" in sequence and "frame operations 1 accept" in sequence
     for f in temporal:
         page = (out / "frames" / f"{f['frame_id']}.html").read_text()
         assert f"<td>{f['rule']}</td>" in page
