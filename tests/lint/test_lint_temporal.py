@@ -1,11 +1,12 @@
-"""Temporal lint on tracking sequence 0001 frames 31–50: each defect planted into one track of
-the ground truth (label_02, read through the sequence reader) is found by its rule, on the
-frame planted, and the untouched ground truth raises no alarm.
+"""Temporal lint on tracking sequence 0001 frames 31–50: each defect planted into the ground
+truth (label_02, read through the sequence reader) is found by its rule on the frame planted,
+and the untouched ground truth raises no alarm.
 
-The defects, each in its own copy: one frame's box 30 % longer (``size-changes``), turned by π
-(``heading-flip``), of another class (``class-flip``), a frame's box removed (``track-gap``),
-a box moved 10 m (``speed``) or 3 m (``acceleration``) in one frame, and a static car's box
-slid 3 m along its track, its points untouched (``box-drift``).
+The defects, each in its own copy, planted at frame 000041 into every track seen in frames
+000040–000042 (9 of the 11, 6 to 61 m away): the box 30 % longer (``size-changes``), turned by
+π (``heading-flip``), of another class (``class-flip``), removed (``track-gap``), moved 10 m
+(``speed``) or 3 m (``acceleration``); and a parked car's box slid 3 m along its track, its
+points untouched (``box-drift``).
 """
 
 from __future__ import annotations
@@ -21,7 +22,7 @@ from fusion_core.kitti import SequenceBoxes, write_tracking_file
 from fusion_core.lint import LintRule, Severity
 from fusion_core.lint.temporal import TrackedBoxes, label_tracks, lint_tracks
 
-#: a car of 0001 seen in every one of the 20 frames, close and parked (its LiDAR points stay put)
+#: a parked car of 0001, 6 m away at frame 000041, in 15 of the 20 frames (its points stay put)
 TRACK = 5
 PLANTED_AT = 10  # the frame position planted (frame 000041)
 
@@ -31,11 +32,17 @@ def truth(tracking_dataset) -> TrackedBoxes:
     return label_tracks(tracking_dataset, tracking_dataset.frame_ids)
 
 
-def _plant(tracked: TrackedBoxes, defect: str) -> TrackedBoxes:
+def _planted_tracks(tracked: TrackedBoxes) -> list[int]:
+    """The tracks with a box in the frame planted and in the frames either side of it."""
+    around = [set(tracked.track_ids[t].tolist()) for t in range(PLANTED_AT - 1, PLANTED_AT + 2)]
+    return sorted(set.intersection(*around) - {-1})
+
+
+def _plant(tracked: TrackedBoxes, defect: str, planted=(TRACK,)) -> TrackedBoxes:
     boxes = list(tracked.boxes)
     track_ids = list(tracked.track_ids)
     for t, frame_boxes in enumerate(boxes):
-        rows = np.flatnonzero(track_ids[t] == TRACK)
+        rows = np.flatnonzero(np.isin(track_ids[t], planted))
         if defect == "slid 3 m":  # every frame, growing along the track
             location = frame_boxes.location.copy()
             location[rows, 0] += 3.0 * t / (len(boxes) - 1)
@@ -57,7 +64,7 @@ def _plant(tracked: TrackedBoxes, defect: str) -> TrackedBoxes:
         elif defect == "moved 3 m":
             location[rows, 2] += 3.0
         elif defect == "removed":
-            track_ids[t] = np.where(track_ids[t] == TRACK, -1, track_ids[t])
+            track_ids[t] = np.where(np.isin(track_ids[t], planted), -1, track_ids[t])
         boxes[t] = replace(
             frame_boxes,
             class_name=names,
@@ -85,16 +92,15 @@ def test_untouched_ground_truth_raises_no_alarm(truth):
 
 @pytest.mark.parametrize("defect", PLANTED)
 def test_a_planted_defect_is_found_on_its_frame(truth, defect):
-    findings = lint_tracks(_plant(truth, defect))
-    rule = PLANTED[defect]
-    found = [f for f in findings if f.rule is rule]
+    planted = _planted_tracks(truth)
+    assert len(planted) == 9
+    findings = lint_tracks(_plant(truth, defect, planted))
     frame = truth.frame_ids[PLANTED_AT + (defect == "removed")]
-    assert [f.frame_id for f in found] == [frame], findings
-    assert found[0].severity is not Severity.INFO
-    row = found[0].object_id
     t = truth.frame_ids.index(frame)
-    assert truth.track_ids[t][row] == TRACK  # the planted car's label
-    # nothing else alarms but what the defect implies of the same box
+    found = {int(truth.track_ids[t][f.object_id]): f for f in findings if f.rule is PLANTED[defect]}
+    assert sorted(found) == planted, findings
+    assert all(f.frame_id == frame and f.severity is not Severity.INFO for f in found.values())
+    # nothing alarms elsewhere but what the defect implies of the same boxes
     assert {f.frame_id for f in findings} == {frame}
 
 
