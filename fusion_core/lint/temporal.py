@@ -166,20 +166,17 @@ def label_tracks(
     return _tracked(dataset, frame_ids, boxes, track_ids, object_ids, LABEL, with_points)
 
 
-def run_tracks(run: RunFolder, dataset: KittiDataset, with_points: bool = True):
+def run_tracks(run: RunFolder, dataset: KittiDataset, with_points: bool = True) -> TrackedBoxes:
     """A sequence run's fused objects as :class:`TrackedBoxes`, each with its track id of the
-    sequence pass and its object id."""
+    sequence pass (-1: none) and its object id."""
     frame_ids = run.frame_ids()
     boxes, track_ids, object_ids = [], [], []
     for frame_id in frame_ids:
         objects = run.read_record(frame_id).result.objects
-        boxes.append(Boxes3D.concatenate([o.box for o in objects]) if objects else None)
-        track_ids.append(np.array([-1 if o.track_id is None else o.track_id for o in objects]))
-        object_ids.append(np.array([o.object_id for o in objects], np.int64))
-    boxes = [Boxes3D.empty() if b is None else b for b in boxes]
-    return _tracked(
-        dataset, frame_ids, tuple(boxes), tuple(track_ids), tuple(object_ids), FUSED, with_points
-    )
+        boxes.append(Boxes3D.concatenate([o.box for o in objects]) if objects else Boxes3D.empty())
+        track_ids.append([-1 if o.track_id is None else o.track_id for o in objects])
+        object_ids.append([o.object_id for o in objects])
+    return _tracked(dataset, frame_ids, boxes, track_ids, object_ids, FUSED, with_points)
 
 
 def run_temporal_findings(
@@ -192,15 +189,24 @@ def run_temporal_findings(
     return lint_tracks(run_tracks(run, dataset), thresholds)
 
 
-def _tracked(dataset, frame_ids, boxes, track_ids, object_ids, subject, with_points):
+def _tracked(
+    dataset: KittiDataset,
+    frame_ids: Sequence[str],
+    boxes: Sequence[Boxes3D],
+    track_ids: Sequence,
+    object_ids: Sequence,
+    subject: str,
+    with_points: bool,
+) -> TrackedBoxes:
+    """:class:`TrackedBoxes` of the dataset's frames; :class:`DatasetError` without ego poses."""
+    world = world_from_rect(dataset, frame_ids)
     poses = dataset.ego_poses()
-    world = world_from_rect(dataset, frame_ids)  # DatasetError without ego poses
     frames = [dataset.frame(f) for f in frame_ids]
     return TrackedBoxes(
         tuple(frame_ids),
         np.array([poses.time(dataset.frame_index(f)) for f in frame_ids]),
         world,
-        boxes,
+        tuple(boxes),
         tuple(np.asarray(t, np.int64) for t in track_ids),
         tuple(np.asarray(o, np.int64) for o in object_ids),
         (lambda t: frames[t].points_velo) if with_points else None,
