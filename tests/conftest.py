@@ -34,6 +34,33 @@ def _shared_root() -> Path:
     return root
 
 
+#: whether the GUI extra (PySide6) is installed: without it the tests that open Qt widgets are
+#: not collected, and the header says so
+try:
+    import PySide6  # noqa: F401 - only whether it is there
+except ImportError:
+    HAS_QT = False
+else:
+    HAS_QT = True
+
+
+def _opens_qt(path: Path) -> bool:
+    text = path.read_text(encoding="utf-8")
+    return any(word in text for word in ("PySide6", "reviewer_window", "qtbot"))
+
+
+def pytest_ignore_collect(collection_path: Path, config) -> bool | None:
+    if not HAS_QT and collection_path.suffix == ".py" and collection_path.name.startswith("test_"):
+        return _opens_qt(collection_path) or None
+    return None
+
+
+def pytest_report_header(config) -> str | None:
+    if HAS_QT:
+        return None
+    return "PySide6 missing: the reviewer's window tests are left out (pip install -e '.[gui]')"
+
+
 def pytest_configure(config):
     config.addinivalue_line("markers", "data: needs the sample data of ../shared")
     config.addinivalue_line("markers", "ray: starts a local Ray instance (--backend ray)")

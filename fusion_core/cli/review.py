@@ -10,6 +10,7 @@ import argparse
 from pathlib import Path
 
 from fusion_core.annotation.journal import annotator_name
+from fusion_core.errors import ConfigError
 
 
 def register(subparsers) -> None:
@@ -40,8 +41,16 @@ def register(subparsers) -> None:
     parser.set_defaults(func=review)
 
 
+#: what to install where the reviewer's Qt is missing (a headless install has none)
+GUI_INSTALL = "the reviewer needs PySide6: pip install 'fusion-review[gui]'"
+
+
 def review(args: argparse.Namespace) -> int:
     annotator_name(args.annotator)  # a name no review could journal is refused before Qt starts
+    try:
+        import PySide6  # noqa: F401 - only whether it is there
+    except ImportError:
+        raise ConfigError(GUI_INSTALL) from None
     from reviewer.app import run_review
 
     return run_review(

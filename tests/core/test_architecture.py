@@ -116,13 +116,14 @@ def test_every_module_has_its_place_in_the_layers(graph):
 
 
 #: the one door from fusion_core to the reviewer: the ``review`` subcommand, which imports the
-#: application (and so Qt) inside the function that runs it, never at module level
+#: application (and so Qt, after asking whether PySide6 is installed) inside the function that
+#: runs it, never at module level
 REVIEWER_ENTRY = "fusion_core.cli.review"
 
 
 def test_fusion_core_imports_no_qt_and_not_the_reviewer(graph):
     reaching = {m: sorted(t & QT_MODULES) for m, t in graph.items() if t & QT_MODULES}
-    assert reaching == {REVIEWER_ENTRY: ["reviewer"]}
+    assert reaching == {REVIEWER_ENTRY: ["PySide6", "reviewer"]}
     module = ast.parse((PACKAGE_DIR / "cli" / "review.py").read_text(encoding="utf-8"))
     top_level = [
         node
