@@ -176,17 +176,28 @@ def test_fit_to_points_without_points_changes_nothing(start8, inputs8):
 
 
 def test_a_fit_that_moves_the_box_by_float_noise_alone_is_refused(start8, inputs8):
-    """Refinement's arithmetic moves some fused boxes by ~1e-15 m: that is no correction."""
-    noise = []
+    """A fit that lands where the box already is, but for float noise (1e-12 m here; refinement's
+    arithmetic made ~1e-15), is no correction: refused as changing nothing."""
+    refused = 0
     for label in start8.labels:
         try:
-            fitted = ops.FitToPoints(label.label_id).apply(start8, inputs8).label(label.label_id)
-        except OperationError as refused:
-            noise += ["would not change" in str(refused)]
+            fitted = ops.FitToPoints(label.label_id).apply(start8, inputs8)
+        except OperationError:
             continue
-        moved = np.abs(fitted.box.array7[0] - label.box.array7[0]).max()
+        fit = fitted.label(label.label_id)
+        box = fit.box.array7[0]
+        noisy = replace(fit, box=replace(fit.box, location=fit.box.location + 1e-12))
+        labels = tuple(noisy if lb.label_id == fit.label_id else lb for lb in fitted.labels)
+        nudged = replace(fitted, labels=labels)  # as the float noise of an edit would leave it
+        try:
+            again = ops.FitToPoints(label.label_id).apply(nudged, inputs8)
+        except OperationError as error:
+            assert "changes nothing" in str(error)
+            refused += 1
+            continue
+        moved = np.abs(again.label(label.label_id).box.array7[0] - box).max()
         assert moved > ops.SAME_BOX_TOLERANCE, f"label {label.label_id} corrected by {moved}"
-    assert any(noise), "the frame has boxes that refinement leaves where they are"
+    assert refused, "no fit of the frame came back to where it was"
 
 
 def test_unmatch_decides_each_half_by_fusion_rules(start8, inputs8):
