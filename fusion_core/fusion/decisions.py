@@ -15,7 +15,7 @@ A kept input becomes a :class:`Draft` (refinement still to come), a dropped one 
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -30,6 +30,10 @@ from fusion_core.fusion.pseudo3d import pseudo3d_box
 from fusion_core.fusion.refine import fit_center_bev, principal_yaw, resolve_heading
 from fusion_core.fusion.visibility import Visibility
 from fusion_core.model import Boxes3D, Calibration, Candidate, Detections2D, Provenance, Rule
+
+#: stands for the unmatched reason in an override made before the matching gives it
+#: (:func:`with_unmatched_reason` fills it in)
+UNMATCHED = "<unmatched>"
 
 
 @dataclass(frozen=True, slots=True)
@@ -218,6 +222,15 @@ def override_refusal(
         else f"camera score {score:.2f} < override_min_score {config.override_min_score:.2f}"
     )
     return Candidate("camera", index, name, score, f"{unmatched_reason}; {why}")
+
+
+def with_unmatched_reason(decision: Draft | Candidate, unmatched_reason: str) -> Draft | Candidate:
+    """An override made with the :data:`UNMATCHED` placeholder as its unmatched reason, with
+    ``unmatched_reason`` in its place: what :func:`override` makes with that reason."""
+    if isinstance(decision, Candidate):
+        return replace(decision, reason=decision.reason.replace(UNMATCHED, unmatched_reason))
+    detail = decision.provenance.detail.replace(UNMATCHED, unmatched_reason)
+    return replace(decision, provenance=replace(decision.provenance, detail=detail))
 
 
 def _grown_cluster(

@@ -16,7 +16,16 @@ import numpy as np
 
 from fusion_core.config import FusionConfig
 from fusion_core.errors import ConfigError
-from fusion_core.fusion.decisions import Draft, camera_could_see, matched, override, rescue
+from fusion_core.fusion.decisions import (
+    UNMATCHED,
+    Draft,
+    camera_could_see,
+    matched,
+    override,
+    override_refusal,
+    rescue,
+    with_unmatched_reason,
+)
 from fusion_core.fusion.growth import WholeScan
 from fusion_core.fusion.lifting import LiftedObject, lift
 from fusion_core.fusion.matching import Match, match_objects
@@ -127,6 +136,8 @@ class FrameFusion:
             frame.points_velo, frame.calib, self.in_view.ground, config.lifting.ground_clearance_m
         )
         self._refined: dict[bytes, tuple[np.ndarray, Refinement]] = {}
+        self._overrides: dict[int, Draft | Candidate] = {}
+        self._reasoned: dict[tuple[int, str], Draft | Candidate] = {}
 
     def matched(self, match: Match) -> Draft:
         """The draft of a matched pair (camera row, LiDAR row)."""
@@ -156,21 +167,39 @@ class FrameFusion:
     ) -> Draft | Candidate:
         """Camera row ``camera`` left unmatched (``unmatched_reason`` says why): an override box
         when confident enough (or ``forced``: an annotator's request), or dropped. Overlaps with
-        other objects are not checked here (:func:`unless_overlapping`)."""
-        frame = self.frame
-        return override(
-            camera,
-            self.detections,
-            self.lifted[camera],
-            self.priors[str(self.detections.class_name[camera])],
-            self.in_view,
-            frame.calib,
-            frame.image_shape,
-            self.config,
-            unmatched_reason,
-            self.scan,
-            forced,
-        )
+        other objects are not checked here (:func:`unless_overlapping`). The box is made once
+        per row (:meth:`forced_override`), its texts once per reason."""
+        decisions = self.config.decisions
+        refusal = override_refusal(camera, self.detections, decisions, unmatched_reason, forced)
+        if refusal is not None:
+            return refusal
+        key = (camera, unmatched_reason)
+        if key not in self._reasoned:
+            self._reasoned[key] = with_unmatched_reason(
+                self.forced_override(camera), unmatched_reason
+            )
+        return self._reasoned[key]
+
+    def forced_override(self, camera: int) -> Draft | Candidate:
+        """The override of camera row ``camera`` made ``forced``, its unmatched reason left as
+        :data:`~fusion_core.fusion.decisions.UNMATCHED`: a :class:`Draft`, or the
+        :class:`Candidate` of an object too poorly observed for a box; made once per row."""
+        if camera not in self._overrides:
+            frame = self.frame
+            self._overrides[camera] = override(
+                camera,
+                self.detections,
+                self.lifted[camera],
+                self.priors[str(self.detections.class_name[camera])],
+                self.in_view,
+                frame.calib,
+                frame.image_shape,
+                self.config,
+                UNMATCHED,
+                self.scan,
+                forced=True,
+            )
+        return self._overrides[camera]
 
     def finish(self, object_id: int, draft: Draft) -> FusedObject:
         """The fused object of a draft: refined, with alpha and its 2D box."""

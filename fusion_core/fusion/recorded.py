@@ -3,24 +3,25 @@
 :func:`capture` takes from a :class:`~fusion_core.fusion.engine.FrameFusion` everything the
 decisions read that the thresholds of :data:`REDECIDABLE_KEYS` cannot change: each camera
 detection's 2D box and score, each fused camera object's lift (centre or why none), the box an
-override would give it (made ``forced``, its unmatched reason left as :data:`UNMATCHED`), and
-every possible draft box (each fused LiDAR box, each override box) refined. A
-:class:`RecordedFusion` answers :func:`~fusion_core.fusion.engine.decide`'s questions from
-them under another config, with the engine's own rules: matching, combination, the occluders
-and visibility (from the camera masks, at the distances the new matches give), rescue, the
-override refusal, the overlap check and the finish are computed as a run computes them.
+override would give it (made ``forced``, its unmatched reason left as
+:data:`~fusion_core.fusion.decisions.UNMATCHED`), and every possible draft box (each fused LiDAR
+box, each override box) refined. A :class:`RecordedFusion` answers
+:func:`~fusion_core.fusion.engine.decide`'s questions from them under another config, with the
+engine's own rules: matching, combination, the occluders and visibility (from the camera masks,
+at the distances the new matches give), rescue, the override refusal, the overlap check and the
+finish are computed as a run computes them.
 """
 
 from __future__ import annotations
 
 import copy
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 import numpy as np
 
 from fusion_core.config import FusionConfig, config_to_dict
 from fusion_core.errors import ConfigError
-from fusion_core.fusion.decisions import Draft, override_refusal
+from fusion_core.fusion.decisions import Draft
 from fusion_core.fusion.engine import FrameFusion, _fused_rows, calibrated
 from fusion_core.fusion.matching import Match
 from fusion_core.fusion.visibility import Occluder, Visibility
@@ -40,9 +41,6 @@ REDECIDABLE_KEYS = (
     "decisions.override_min_score",
     "decisions.override_max_overlap_iou",
 )
-
-#: stands for the unmatched reason in a recorded override, which the matching gives later
-UNMATCHED = "<unmatched>"
 
 
 @dataclass(frozen=True, slots=True)
@@ -93,8 +91,8 @@ class DecisionInputs:
     fusion saw them (the masks are the run's camera file's); ``camera_class`` (N,) their
     classes; ``lifted`` and ``overrides`` by camera row of a fused class: the lift, and the
     forced override (a :class:`Draft`, or the :class:`Candidate` of an object too poorly
-    observed for a box), whose texts hold :data:`UNMATCHED`; ``refined``: every draft box a
-    decision can make, refined.
+    observed for a box), whose texts hold :data:`~fusion_core.fusion.decisions.UNMATCHED`;
+    ``refined``: every draft box a decision can make, refined.
     """
 
     camera_class: tuple[str, ...]
@@ -118,9 +116,7 @@ def capture(fusion: FrameFusion) -> DecisionInputs:
     """The decision inputs of a frame made ready for fusion (refinements already made by its
     decisions are reused)."""
     detections = fusion.detections
-    overrides = {
-        int(i): fusion.override(int(i), UNMATCHED, forced=True) for i in fusion.camera_rows
-    }
+    overrides = {int(i): fusion.forced_override(int(i)) for i in fusion.camera_rows}
     boxes = [fusion.boxes.array7[j] for j in fusion.lidar_rows]
     boxes += [d.box7 for d in overrides.values() if isinstance(d, Draft)]
     return DecisionInputs(
@@ -190,10 +186,10 @@ class RecordedFusion(FrameFusion):
         self.unfused = tuple(unfused)
         self.lifted = inputs.lifted
         self._overrides = inputs.overrides
+        self._reasoned: dict[tuple[int, str], Draft | Candidate] = {}
         self._refined = {r.box7.tobytes(): (r.refined7, r.refinement) for r in inputs.refined}
         self._occluders: dict[tuple[Match, ...], list[Occluder]] = {}
         self._seen: dict[tuple[int, tuple[Match, ...]], Visibility] = {}
-        self._reasoned: dict[tuple[int, str], Draft | Candidate] = {}
 
     def with_config(self, config: FusionConfig) -> RecordedFusion:
         """The same frame under another config (:func:`check_redecidable`), sharing the
@@ -219,17 +215,9 @@ class RecordedFusion(FrameFusion):
             self._seen[lidar, matches] = FrameFusion.visibility(self, lidar, occluders)
         return self._seen[lidar, matches]
 
-    def override(
-        self, camera: int, unmatched_reason: str, forced: bool = False
-    ) -> Draft | Candidate:
-        decisions = self.config.decisions
-        refusal = override_refusal(camera, self.detections, decisions, unmatched_reason, forced)
-        if refusal is not None:
-            return refusal
-        key = (camera, unmatched_reason)
-        if key not in self._reasoned:
-            self._reasoned[key] = _with_reason(self._overrides[camera], unmatched_reason)
-        return self._reasoned[key]
+    def forced_override(self, camera: int) -> Draft | Candidate:
+        """The recorded forced override of camera row ``camera``."""
+        return self._overrides[camera]
 
     def refined(self, box7: np.ndarray) -> tuple[np.ndarray, Refinement]:
         key = np.asarray(box7, np.float64).tobytes()
@@ -239,11 +227,3 @@ class RecordedFusion(FrameFusion):
                 "(the record was made by another version of the engine: rerun the frame)"
             )
         return self._refined[key]
-
-
-def _with_reason(decision: Draft | Candidate, unmatched_reason: str) -> Draft | Candidate:
-    """A recorded override with its :data:`UNMATCHED` placeholder replaced."""
-    if isinstance(decision, Candidate):
-        return replace(decision, reason=decision.reason.replace(UNMATCHED, unmatched_reason))
-    detail = decision.provenance.detail.replace(UNMATCHED, unmatched_reason)
-    return replace(decision, provenance=replace(decision.provenance, detail=detail))
