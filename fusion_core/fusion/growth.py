@@ -64,8 +64,11 @@ class WholeScan:
         ``center_rect``, and their (K,) heights above the ground. Only the points in a velo
         square around the centre are converted."""
         center_velo = rect_to_velo(np.asarray(center_rect, np.float64)[None], self.calib)[0]
-        xy = self.points_velo[:, :2]
-        square = (np.abs(xy - center_velo[:2].astype(xy.dtype)) <= radius_m + VELO_SLACK_M).all(1)
+        x, y = self.points_velo[:, 0], self.points_velo[:, 1]
+        cx, cy = center_velo[:2].astype(x.dtype)
+        half = radius_m + VELO_SLACK_M
+        # one test per axis: a row-wise all() over (N, 2) costs 30 times as much
+        square = (np.abs(x - cx) <= half) & (np.abs(y - cy) <= half)
         points = velo_to_rect(np.asarray(self.points_velo[square, :3], np.float64), self.calib)
         height = self.ground.height(points)
         reach = np.hypot(points[:, 0] - center_rect[0], points[:, 2] - center_rect[2])
