@@ -17,6 +17,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from fusion_core.config import FusionConfig, config_to_dict
+from fusion_core.cpus import one_blas_thread
 from fusion_core.errors import ConfigError, InputFileError
 from fusion_core.fusion.engine import FrameFusion, decide
 from fusion_core.fusion.recorded import capture
@@ -61,13 +62,15 @@ class FrameFuser:
         self.folder = RunFolder.create(setup.out)
 
     def __call__(self, frame_id: str) -> str:
-        """Fuse one frame and write its files; its id back."""
-        frame = self.dataset.frame(frame_id)
-        detections = self.camera(frame)
-        boxes = self.lidar(frame)
-        fusion = FrameFusion(frame, detections, boxes, self.setup.config)
-        result = decide(fusion)
-        self.folder.write_frame(frame, detections, boxes, result, capture(fusion))
+        """Fuse one frame and write its files; its id back. BLAS runs on one thread
+        (:func:`~fusion_core.cpus.one_blas_thread`)."""
+        with one_blas_thread():
+            frame = self.dataset.frame(frame_id)
+            detections = self.camera(frame)
+            boxes = self.lidar(frame)
+            fusion = FrameFusion(frame, detections, boxes, self.setup.config)
+            result = decide(fusion)
+            self.folder.write_frame(frame, detections, boxes, result, capture(fusion))
         return frame_id
 
 
