@@ -1,7 +1,8 @@
 """The ``fusion-review`` command line: one module per subcommand.
 
 Each subcommand module defines ``register(subparsers)``, which adds its parser and sets
-``func`` to a function taking the parsed arguments and returning an exit code.
+``func`` to a function taking the parsed arguments and returning an exit code. A command line
+naming a subcommand loads that subcommand's module alone (and what it imports).
 Bad input (:class:`FusionReviewError`) becomes one line on stderr and exit code 2; a worker
 process that died, one line and exit code 1. SIGTERM (what schedulers and ``timeout`` send)
 stops a command as Ctrl-C does: one line, workers stopped, exit code 143 (130 for Ctrl-C).
@@ -37,12 +38,16 @@ SUBCOMMANDS = (
 )
 
 
-def build_parser() -> argparse.ArgumentParser:
+def build_parser(argv: list[str] | None = None) -> argparse.ArgumentParser:
+    """The parser of every subcommand, or, when ``argv`` starts with one's name, of that one
+    alone: the same parse and messages, without loading the others (matplotlib, jsonschema,
+    trackeval cost a second of start-up on a loaded machine)."""
     parser = argparse.ArgumentParser(
         prog="fusion-review", description="Camera-LiDAR decision-fusion reviewer."
     )
     subparsers = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
-    for name in SUBCOMMANDS:
+    named = argv[0] if argv and argv[0] in SUBCOMMANDS else None
+    for name in (named,) if named else SUBCOMMANDS:
         importlib.import_module(f"fusion_core.cli.{name.replace('-', '_')}").register(subparsers)
     return parser
 
@@ -75,7 +80,8 @@ class _StderrHandler(logging.StreamHandler):
 
 
 def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
+    argv = sys.argv[1:] if argv is None else list(argv)
+    args = build_parser(argv).parse_args(argv)
     in_main_thread = threading.current_thread() is threading.main_thread()
     previous = signal.signal(signal.SIGTERM, _terminated) if in_main_thread else None
     stderr_handler = _StderrHandler()
