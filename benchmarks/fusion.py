@@ -4,7 +4,10 @@ Detections are computed first and not timed: YOLOv8n-seg-640 on every frame, wit
 PointPillars outputs on frame 000134 and Point-GNN's cars on the 16 val frames of the sample
 pack. Each frame is fused REPEATS times, each time on a fresh Frame over the same arrays, so
 the projection of the scan (step 1) is timed too. BLAS runs single-threaded: fusion's matrices
-are tiny and thread hand-offs only cost time. Target: ≤ 20 ms.
+are tiny and thread hand-offs only cost time. Target: ≤ 20 ms. A second line times what a run
+does per frame: the same fusion and its decision inputs recorded
+(:func:`~fusion_core.fusion.recorded.capture`: every possible override box, every draft box
+refined).
 
     .venv/bin/python benchmarks/fusion.py
 """
@@ -15,7 +18,10 @@ import numpy as np
 from threadpoolctl import threadpool_limits
 from timing import median_ms
 
-from fusion_core.fusion import fuse
+from fusion_core.config import FusionConfig
+from fusion_core.fusion import FrameFusion, fuse
+from fusion_core.fusion.engine import decide
+from fusion_core.fusion.recorded import capture
 from fusion_core.kitti import KittiDataset
 from fusion_core.model import Frame
 from fusion_core.samples import sample_root
@@ -55,14 +61,28 @@ def fuse_fresh(case) -> None:
     )
 
 
+def fuse_and_record(case) -> None:
+    """Fuse one case as :func:`fuse_fresh` does, and record its decision inputs, as a run does."""
+    frame, dets, boxes = case
+    fresh = Frame.from_arrays(frame.frame_id, frame.calib, frame.image, frame.points_velo)
+    fusion = FrameFusion(fresh, dets, boxes, FusionConfig())
+    decide(fusion)
+    capture(fusion)
+
+
 def main() -> None:
     frames = list(cases())
     with threadpool_limits(1):
         wall, cpu = median_ms(fuse_fresh, frames * REPEATS)
+        recorded_wall, recorded_cpu = median_ms(fuse_and_record, frames * REPEATS)
     print(f"frames: {len(frames)}, repeats: {REPEATS}")
     print(
         f"median fusion + refinement time per frame: {wall:.1f} ms wall, {cpu:.1f} ms CPU "
         "(target <= 20 ms)"
+    )
+    print(
+        f"median fusion + decision inputs recorded per frame: {recorded_wall:.1f} ms wall, "
+        f"{recorded_cpu:.1f} ms CPU"
     )
 
 
