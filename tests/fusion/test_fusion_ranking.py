@@ -8,10 +8,12 @@ from dataclasses import fields
 import numpy as np
 import pytest
 
-from fusion_core.config import load_config
+from fusion_core.config import FusionConfig, load_config
 from fusion_core.errors import ConfigError
-from fusion_core.fusion import fuse
+from fusion_core.fusion import FrameFusion, decisions, fuse
+from fusion_core.fusion.engine import decide
 from fusion_core.fusion.probability import load_rates, posterior, unconfirmed_probability
+from fusion_core.fusion.recorded import capture
 from fusion_core.model import Boxes3D, FusionResult, Rule
 from fusion_core.runs import FrameRecord
 from fusion_core.sources import camera_source, lidar_source
@@ -167,3 +169,19 @@ def test_a_rate_of_one_is_refused_naming_the_file(tmp_path):
 def test_a_result_without_ranking_ranks_its_decisions():
     empty = FusionResult("000000", (), ())
     assert len(empty.ranked_boxes()) == 0
+
+
+def test_each_override_box_is_made_once_per_frame(inputs_134, monkeypatch):
+    """The decisions, the ranking and the recorded decision inputs share each camera object's
+    override box: each lifted cluster is grown in the whole scan once per frame."""
+    grown = []
+    grow = decisions.grow_cluster
+    monkeypatch.setattr(
+        decisions, "grow_cluster", lambda seed, *rest: grown.append(len(seed)) or grow(seed, *rest)
+    )
+    fusion = FrameFusion(*inputs_134, FusionConfig())
+    decide(fusion)
+    recorded = capture(fusion)
+    lifted = [i for i, object_ in fusion.lifted.items() if object_.supported]
+    assert len(grown) == len(lifted) > 0
+    assert set(recorded.overrides) == set(fusion.lifted)
