@@ -9,13 +9,14 @@ RSS summed, as ``benchmarks/report.py`` measures it), and the speed of 2 workers
 ``--cached``: ``fusion-review run`` of the 33 shared frames on cached camera detections
 (``file2d:`` of a run's ``camera/`` folder: ``--camera-dir``, or one made first, untimed, by
 YOLOv8n-seg 640 live) with ``--lidar clusters``, ``resources/configs/clusters.toml`` and
-``--workers 1``, as a fresh process each time (start-up and imports included), ``--repeats``
-times; the median wall and CPU seconds (user + system, of the process) of each source tree:
-this one, and each ``--compare`` tree (another checkout, e.g. a ``git worktree`` of an older
-commit), their runs interleaved so that a shared machine's load falls on all alike.
+``--workers 1`` (``make demo``'s setup: the pipeline without the camera network, what fusion's
+own cost moves), as a fresh process each time (start-up and imports included), ``--repeat``
+times; the median and the best wall and CPU seconds (user + system, of the process) of each
+source tree: this one, and each ``--compare`` tree (another checkout, e.g. a ``git worktree`` of
+an older commit), their runs interleaved so that a shared machine's load falls on all alike.
 
     .venv/bin/python benchmarks/run.py [--frames 100] [--workers 1 2]
-    .venv/bin/python benchmarks/run.py --cached [--camera-dir DIR] [--compare TREE] [--repeats 5]
+    .venv/bin/python benchmarks/run.py --cached [--camera-dir DIR] [--compare TREE] [--repeat 3]
 """
 
 from __future__ import annotations
@@ -46,10 +47,10 @@ def main() -> None:
     parser.add_argument("--cached", action="store_true", help="the cached-detections case")
     parser.add_argument("--camera-dir", type=Path, help="a run's camera/ folder (--cached)")
     parser.add_argument("--compare", type=Path, nargs="*", default=[], help="other trees")
-    parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument("--repeat", type=int, default=3)
     args = parser.parse_args()
     if args.cached:
-        cached(args.camera_dir, [HERE, *args.compare], args.repeats)
+        cached(args.camera_dir, [HERE, *args.compare], args.repeat)
     else:
         live(args.frames, args.workers)
 
@@ -99,12 +100,12 @@ def cached(camera_dir: Path | None, trees: list[Path], repeats: int) -> None:
                 times[tree].append(_run(tree, kitti, f"file2d:{camera_dir.resolve()}", out))
         print(f"# {repeats} runs per tree, interleaved; camera detections {camera_dir}")
         for tree, runs in times.items():
-            wall = statistics.median(w for w, _ in runs)
-            cpu = statistics.median(c for _, c in runs)
+            walls, cpus = [w for w, _ in runs], [c for _, c in runs]
+            wall = statistics.median(walls)
             print(
                 f"run, {frames} frames, cached detections, 1 worker, {tree}: median {wall:.2f} s "
-                f"wall ({frames / wall:.1f} frames/s), {cpu:.2f} s CPU; wall "
-                f"{min(w for w, _ in runs):.2f}-{max(w for w, _ in runs):.2f} s"
+                f"wall ({frames / wall:.1f} frames/s), {statistics.median(cpus):.2f} s CPU; best "
+                f"{min(walls):.2f} s wall, {min(cpus):.2f} s CPU; wall up to {max(walls):.2f} s"
             )
 
 

@@ -183,6 +183,10 @@ class RefinementConfig:
     max_yaw_change_deg: float = setting(25.0, Range(0, 180))
     #: a re-fit moving the centre further than this is not trusted, metres
     max_center_shift_m: float = setting(1.0, NON_NEGATIVE)
+    #: fit the size too (:mod:`fusion_core.fusion.fit`, what ``fit_to_points`` does): the
+    #: visible sides and the class's size distribution, for detectors whose boxes take the
+    #: class's median size; the trust limits above then do not apply
+    fit_size: bool = False
 
 
 @dataclass(frozen=True, slots=True)
@@ -258,15 +262,15 @@ def with_settings(config: FusionConfig, settings: list[str]) -> FusionConfig:
         section, _, name = key.strip().partition(".")
         if not (equals and name and value.strip() and section in sections_of):
             raise ConfigError(
-                f"--set {assignment!r}: expected SECTION.KEY=VALUE with SECTION one of "
+                f"setting {assignment!r}: expected SECTION.KEY=VALUE with SECTION one of "
                 f"{', '.join(sorted(sections_of))}, e.g. matching.match_distance_m=1.5"
             )
         try:
             parsed = tomllib.loads(f"value = {value.strip()}")["value"]
         except tomllib.TOMLDecodeError:
-            raise ConfigError(f"--set {assignment!r}: VALUE must be a TOML value") from None
+            raise ConfigError(f"setting {assignment!r}: VALUE must be a TOML value") from None
         sections.setdefault(section, {})[name] = parsed
     try:
         return with_overrides(config, **sections)
     except ConfigError as exc:
-        raise ConfigError(f"--set: {exc}") from None
+        raise ConfigError(f"settings: {exc}") from None

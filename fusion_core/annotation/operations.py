@@ -14,7 +14,6 @@ provenance of a fused pair; fit to points is fusion's refinement. Boxes are in t
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, fields, replace
 from typing import Any, ClassVar
 
@@ -25,12 +24,13 @@ from fusion_core.annotation.inputs import ReviewInputs
 from fusion_core.annotation.label_filter import LabelFilter
 from fusion_core.annotation.labels import Label, ReviewState, annotated_box
 from fusion_core.annotation.review import FrameReview, FrameState
+from fusion_core.box_ranges import value_problem
 from fusion_core.errors import OperationError
 from fusion_core.fusion import unless_overlapping
 from fusion_core.fusion.decisions import Draft, cluster_box
+from fusion_core.fusion.fit import Silhouette, fit_box
 from fusion_core.fusion.growth import grow_cluster
 from fusion_core.fusion.matching import Match as FusionMatch
-from fusion_core.fusion.refine import refine_box
 from fusion_core.geometry import wrap_angle
 from fusion_core.model import Candidate, Rule
 
@@ -275,9 +275,10 @@ class FlipHeading(Operation):
 
 @operation
 class FitToPoints(Operation):
-    """Re-fit a label's box to the points in and around it, by fusion's refinement (DBSCAN,
-    PCA yaw, the least move that holds the points; size and height kept), whether or not the
-    run's config enables refinement."""
+    """Re-fit a label's box to the scan's points above the ground in and around it (in the
+    image or not): position, size and yaw from the sides the sensor sees and the class's size
+    distribution for what it does not (:func:`~fusion_core.fusion.fit.fit_box`), whether or
+    not the run's config enables refinement."""
 
     name: ClassVar[str] = "fit_to_points"
     label_id: int
@@ -285,8 +286,19 @@ class FitToPoints(Operation):
     def _apply(self, review, inputs):
         label = review.label(self.label_id)
         before = label.box.array7[0]
-        box7, refinement = refine_box(
-            before, inputs.fusion.in_view.object_points, inputs.config.refinement
+        prior = inputs.fusion.priors.get(label.class_name)
+        if prior is None:
+            raise OperationError(f"label {self.label_id}: no size prior for {label.class_name!r}")
+        ground = inputs.fusion.in_view.ground  # the whole scan: the LiDAR sees past the image
+        above = ground.height(inputs.points_rect) > inputs.config.lifting.ground_clearance_m
+        box7, refinement = fit_box(
+            before,
+            inputs.points_rect[above],
+            ground,
+            prior,
+            inputs.config.refinement,
+            _silhouette(label, inputs),
+            inputs.points_rect,
         )
         if not refinement.applied:
             raise OperationError(
@@ -297,6 +309,16 @@ class FitToPoints(Operation):
 
     def describe(self):
         return f"fit label {self.label_id} to its points"
+
+
+def _silhouette(label: Label, inputs: ReviewInputs) -> Silhouette | None:
+    """The top edge of the camera mask the label was fused from, if any."""
+    index = None if label.provenance is None else label.provenance.camera_index
+    masks = inputs.camera.mask
+    if index is None or masks is None or index >= len(masks):
+        return None
+    sigma = inputs.config.pseudo3d.edge_sigma_px
+    return Silhouette.of_mask(masks[index], inputs.frame.calib.P2, sigma)
 
 
 def _reshaped(label: Label, box7: np.ndarray, before: np.ndarray) -> Label:
@@ -313,15 +335,21 @@ def _corrected(label: Label, box) -> Label:
 
 
 def _check_geometry(operation: SetBox | AddBox) -> None:
-    """Finite numbers, positive dimensions."""
-    for key in ("location", "dimensions", "rotation_y"):
+    """Each given coordinate within its physical range (:mod:`fusion_core.box_ranges`)."""
+    given = {
+        "location": ("x", "y", "z"),
+        "dimensions": ("height", "width", "length"),
+        "rotation_y": ("rotation_y",),
+    }
+    for key, names in given.items():
         value = getattr(operation, key)
-        if value is not None and not all(map(math.isfinite, np.atleast_1d(value))):
-            raise OperationError(f"{operation.name}: {key} must be finite, got {value}")
-    if operation.dimensions is not None and min(operation.dimensions) <= 0:
-        raise OperationError(
-            f"{operation.name}: dimensions must be positive, got {operation.dimensions}"
-        )
+        if value is None:
+            continue
+        for index, (name, number) in enumerate(zip(names, np.atleast_1d(value), strict=True)):
+            problem = value_problem(name, float(number))
+            if problem is not None:
+                where = key if key == name else f"{key}[{index}] ({name})"
+                raise OperationError(f"{operation.name}: {where}: {problem}")
 
 
 def _check_class(class_name: str, inputs: ReviewInputs) -> None:
@@ -514,12 +542,13 @@ class AddFromPoints(Operation):
 
     def _apply(self, review, inputs):
         _check_class(self.class_name, inputs)
-        rows = np.array(self.point_indices, np.int64)
         count = len(inputs.points_rect)
-        if not len(rows) or rows.min() < 0 or rows.max() >= count:
+        rows = self.point_indices
+        if not rows or min(rows) < 0 or max(rows) >= count:
             raise OperationError(
                 f"point_indices: expected rows of the scan, 0..{count - 1}, at least one"
             )
+        rows = np.array(rows, np.int64)
         return _add_cluster(review, self.class_name, inputs.points_rect[np.unique(rows)], inputs)
 
     def describe(self):

@@ -34,6 +34,7 @@ SUBCOMMANDS = (
     "lint",
     "whatif",
     "queue",
+    "adapt",
     "review",
 )
 

@@ -117,15 +117,15 @@ def capture(fusion: FrameFusion) -> DecisionInputs:
     decisions are reused)."""
     detections = fusion.detections
     overrides = {int(i): fusion.forced_override(int(i)) for i in fusion.camera_rows}
-    boxes = [fusion.boxes.array7[j] for j in fusion.lidar_rows]
-    boxes += [d.box7 for d in overrides.values() if isinstance(d, Draft)]
+    boxes = [(fusion.boxes.array7[j], str(fusion.boxes.class_name[j])) for j in fusion.lidar_rows]
+    boxes += [(d.box7, d.class_name) for d in overrides.values() if isinstance(d, Draft)]
     return DecisionInputs(
         tuple(str(c) for c in detections.class_name),
         np.asarray(detections.score, np.float64),
         np.asarray(detections.xyxy, np.float64).reshape(-1, 4),
         {i: LiftSummary.of(lifted) for i, lifted in fusion.lifted.items()},
         overrides,
-        tuple(RefinedBox(b, *fusion.refined(b)) for b in boxes),
+        tuple(RefinedBox(b, *fusion.refined(b, c)) for b, c in boxes),
     )
 
 
@@ -219,7 +219,8 @@ class RecordedFusion(FrameFusion):
         """The recorded forced override of camera row ``camera``."""
         return self._overrides[camera]
 
-    def refined(self, box7: np.ndarray) -> tuple[np.ndarray, Refinement]:
+    def refined(self, box7: np.ndarray, class_name: str) -> tuple[np.ndarray, Refinement]:
+        """The recorded refinement of a draft box (of any ``class_name``: one per box)."""
         key = np.asarray(box7, np.float64).tobytes()
         if key not in self._refined:
             raise ConfigError(

@@ -14,30 +14,14 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
-from fusion_core.config import FusionConfig, config_from_dict
+from fusion_core.config import FusionConfig
 from fusion_core.errors import InputFileError
 from fusion_core.evaluation.overlaps import FrameOverlaps, frame_overlaps
 from fusion_core.fusion.engine import decide
 from fusion_core.fusion.recorded import RecordedFusion, check_redecidable
-from fusion_core.kitti import KittiDataset, read_label
+from fusion_core.kitti import KittiDataset, read_frame_labels
 from fusion_core.model import FusionResult
 from fusion_core.runs import RunFolder
-
-
-def run_config(folder: RunFolder) -> FusionConfig:
-    """The config a run was made with (its manifest's)."""
-    manifest = folder.manifest()
-    if "config" not in manifest:
-        raise InputFileError(folder.manifest_path, "no config: not written by `fusion-review run`")
-    return config_from_dict(manifest["config"])
-
-
-def run_dataset(folder: RunFolder) -> KittiDataset:
-    """The dataset a run fused, as its manifest names it."""
-    manifest = folder.manifest()
-    if "dataset" not in manifest:
-        raise InputFileError(folder.manifest_path, "no dataset: not written by `fusion-review run`")
-    return KittiDataset(manifest["dataset"], sequence=manifest.get("sequence"))
 
 
 class RecordedRun:
@@ -46,8 +30,9 @@ class RecordedRun:
 
     def __init__(self, folder: RunFolder, dataset: KittiDataset | None = None):
         self.folder = folder
-        self.config = run_config(folder)
-        self.dataset = dataset or run_dataset(folder)
+        manifest = folder.manifest()
+        self.config = manifest.fusion_config()
+        self.dataset = dataset or manifest.open_dataset()
         self._checked: set[FusionConfig] = set()
 
     def frame(self, frame_id: str) -> RecordedFusion:
@@ -105,6 +90,6 @@ class WhatIfTask:
 
     def __call__(self, frame_id: str) -> list[FrameOverlaps]:
         """The frame's overlaps with its labels under each config, in order."""
-        labels = read_label(self.plan.labels_dir / f"{frame_id}.txt")
+        labels = read_frame_labels(self.plan.labels_dir, frame_id)
         results = self.run.decide(frame_id, self.plan.configs)
         return [frame_overlaps(frame_id, labels, result.boxes()) for result in results]

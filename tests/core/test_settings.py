@@ -69,7 +69,7 @@ def test_a_bad_set_override_fails_before_anything_is_written(
     args = ["run", str(tmp_path / "kitti"), "--camera", "x", "--lidar", "y", "--out", str(out)]
     assert main([*args, "--set", f"{key}={value}"]) == 2
     error = capsys.readouterr().err
-    assert f"--set: {key}: expected {expected}, got " in error and error.count("\n") == 1
+    assert f"settings: {key}: expected {expected}, got " in error and error.count("\n") == 1
     assert not out.exists()
 
 
@@ -139,6 +139,10 @@ def test_the_shipped_configs_load_to_the_values_they_spell(path):
             expected[key] = str((path.parent / value).resolve()) if value else value
         else:
             expected[key].update(value)
+    calibration = expected["decisions"]["lidar_score_calibration"]
+    if isinstance(calibration, str):  # a score calibration file, its knots
+        knots = tomllib.loads((path.parent / calibration).read_text())["lidar_score_calibration"]
+        expected["decisions"]["lidar_score_calibration"] = knots
     assert config_to_dict(load_config(path)) == expected
 
 

@@ -1,0 +1,295 @@
+"""A box fitted to what the sensor sees of an object: position, size and yaw.
+
+Rect frame (x right, y down, z forward, metres), the LiDAR near the origin. Where refinement
+(:mod:`.refine`) keeps a box's size, :func:`fit_box` estimates it:
+
+* the evidence: the points above the ground in and around the box (the box grown to the
+  class's large sizes, so that a box too short still gathers its object), the DBSCAN cluster
+  the box itself holds most of (not a neighbour the grown box reaches);
+* the yaw: the edges of the L-shape rectangle of the footprint (the sides the sensor sees),
+  the one of its two axes nearer the box's heading taken as the length; a class whose
+  footprint is nearly square (a pedestrian) keeps its heading, which its few points cannot
+  give;
+* the size along each axis: a face turned to the sensor, spanning a few azimuth steps, shows
+  its whole extent, so an axis along it is *measured* (the class's size distribution and the
+  points' extent, a little short of the corners, combined by their precisions); an axis the
+  sensor looks along, or one far too short for a whole face (occluded), shows only a lower
+  bound, so its size is the class's distribution *given* that bound (the mean of the prior
+  normal truncated below at the points' extent); the height is measured from the ground to
+  the top of the points, short of the roof by half a beam step at that range, and by the top
+  edge of the object's camera mask (:class:`Silhouette`), which sees the roof the LiDAR
+  misses (glass, a roof at the sensor's height met at grazing incidence);
+* the position: the points' extents completed to the size away from the sensor
+  (:func:`~fusion_core.pointcloud.complete_extents`), the bottom on the road seen around the
+  object (the frame's ground plane where too little of it is seen).
+
+The class's distribution is the normal of :class:`~.priors.ClassPrior` (median and robust
+spread of the 7481 KITTI training labels).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from fusion_core.config import RefinementConfig
+from fusion_core.fusion.clustering import found_clusters
+from fusion_core.fusion.priors import ClassPrior
+from fusion_core.fusion.refine import grown_box, points_near_box, resolve_heading
+from fusion_core.geometry import points_in_boxes_rect, wrap_angle
+from fusion_core.model import Refinement
+from fusion_core.pointcloud import (
+    GroundPlane,
+    complete_extents,
+    extents_along,
+    fit_rectangle_lshape,
+)
+
+#: the box is grown to the class's size this many spreads above its median (and by refinement's
+#: ``box_margin_m`` on every side) to gather points: a box too short still gathers its object;
+#: a wider reach merges neighbours parked less than DBSCAN's eps apart into one cluster
+GATHER_SPREADS = 2.0
+#: the points' extent falls short of a visible face's true length by about this (metres): the
+#: beams hit a car's rounded corners and the last ray before the edge lies up to one azimuth
+#: step (0.09°, 3 cm at 20 m) and one mirror's width inside it
+EDGE_SHORTFALL_M = 0.15
+#: the standard deviation of a measured extent (metres): point spacing and the rounded corners
+MEASURED_SIGMA_M = 0.15
+#: the HDL-64E's vertical angle between beams (about 0.4°, radians): the highest beam on a roof
+#: lies up to one such step below its edge, half a step on average, uniformly spread
+BEAM_STEP_RAD = float(np.radians(0.4))
+#: the scanner's range noise (metres), what a height measured at short range is uncertain by
+RANGE_SIGMA_M = 0.03
+#: a measured height this many spreads above the class's median is not the object's: DBSCAN
+#: merged something above it (a branch, a sign); the class's median is taken instead
+MAX_EXCESS_SPREADS = 4.0
+#: a face is seen whole (its extent measured) where it spans at least this angle from the sensor
+#: (radians): 3 azimuth steps of the HDL-64E at 10 Hz (0.17° each), so that its ends are hit;
+#: at grazing incidence or long range fewer columns cross it and its ends are not found
+MIN_FACE_ANGLE_RAD = float(np.radians(3 * 0.17))
+#: a face's extent this many spreads below the class's median is not the whole face but the part
+#: that an occluder, the range or the ground left in view: a lower bound, not a measurement
+MAX_SHORTFALL_SPREADS = 2.5
+#: the top of the object is the points' height at this quantile (a stray point above it, a
+#: branch or a sign merged by DBSCAN, does not lift it)
+TOP_QUANTILE = 0.02
+#: a class whose median length is below this many times its width is nearly square in the
+#: bird's-eye view: its few points give no heading
+MIN_ASPECT_FOR_YAW = 1.5
+#: the road under an object is sought within this of the frame's ground plane (metres: a
+#: slope of 2 % lifts it 0.5 m at 25 m), in a ring this wide around the object's footprint
+#: (metres: the road beside it, past its own lowest points), from at least this many points
+ROAD_BAND_M = 0.5
+ROAD_RING_M = 1.5
+MIN_ROAD_POINTS = 10
+#: L-shape search settings (those of the clusters detector, resources/configs/clusters.toml)
+_LSHAPE = {"coarse_step_deg": 5.0, "step_deg": 1.0, "coarse_floor_m": 0.1, "floor_m": 0.01}
+
+
+@dataclass(frozen=True, slots=True)
+class Silhouette:
+    """The top edge of an object's camera mask: ``top_row`` (pixels, image_2 row of the mask's
+    highest pixel), ``p2`` (3, 4) the rect → image projection, ``sigma_px`` the edge's
+    uncertainty. The mask's top is the object's top seen from the camera, the near edge of the
+    roof (a car's) or the head (a pedestrian's)."""
+
+    top_row: float
+    p2: np.ndarray
+    sigma_px: float
+
+    @classmethod
+    def of_mask(cls, mask: np.ndarray, p2: np.ndarray, sigma_px: float) -> Silhouette | None:
+        """The silhouette of an (H, W) bool mask; None for an empty one or one cut by the
+        image's top border (its top not seen)."""
+        rows = np.flatnonzero(mask.any(axis=1))
+        if not len(rows) or rows[0] <= sigma_px:
+            return None
+        return cls(float(rows[0]), np.asarray(p2, np.float64), sigma_px)
+
+    def height_at(self, x: float, z: float, bottom_y: float) -> tuple[float, float] | None:
+        """(height above ``bottom_y``, its standard deviation) of the top edge seen at rect
+        BEV (x, z): the rect y whose projection is the top row there; None behind the camera
+        or below the bottom."""
+        p, v = self.p2, self.top_row
+        denom = v * p[2, 1] - p[1, 1]
+        if z <= 0 or abs(denom) < 1e-9:
+            return None
+        y = (
+            p[1, 0] * x + p[1, 2] * z + p[1, 3] - v * (p[2, 0] * x + p[2, 2] * z + p[2, 3])
+        ) / denom
+        depth = p[2, 0] * x + p[2, 1] * y + p[2, 2] * z + p[2, 3]
+        height = bottom_y - y
+        if height <= 0:
+            return None
+        return height, self.sigma_px * depth / abs(p[1, 1])
+
+
+def fit_box(
+    box7: np.ndarray,
+    object_points: np.ndarray,
+    ground: GroundPlane,
+    prior: ClassPrior,
+    config: RefinementConfig,
+    silhouette: Silhouette | None = None,
+    scan_points: np.ndarray | None = None,
+) -> tuple[np.ndarray, Refinement]:
+    """The (7,) rect box ``[x, y, z, h, w, l, ry]`` fitted, size included, to the frame's
+    (N, 3) rect points above ``ground``, and what was done; ``prior``: the box's class sizes;
+    ``silhouette``: the object's camera mask, whose top edge measures its top where the LiDAR
+    does not see it; ``scan_points``: the whole (M, 3) rect scan, whose road around the object
+    gives its bottom where the road is not the frame's plane (default: the plane). ``config``
+    gives the gathering margin, DBSCAN and the minimum number of
+    points."""
+    box7 = np.asarray(box7, np.float64)
+    gathered = points_near_box(object_points, _gathering_box(box7, prior), config.box_margin_m)
+    kept = gathered
+    if len(gathered) >= config.min_points:
+        kept = gathered[_object_cluster(gathered, box7, config)]
+    if len(kept) < config.min_points:
+        return box7, Refinement(
+            False,
+            f"too few points: {len(kept)} of {len(gathered)} gathered < refinement min_points "
+            f"{config.min_points}",
+            points_in=len(gathered),
+            points_kept=len(kept),
+        )
+    xz = kept[:, [0, 2]]
+    yaw = _fitted_yaw(xz, float(box7[6]), prior)
+    axes = np.array([[np.cos(yaw), -np.sin(yaw)], [np.sin(yaw), np.cos(yaw)]])  # length, width
+    extent = extents_along(xz, axes)
+    seen = _measured_axes(extent, (prior.hwl_m[2], prior.hwl_m[1]))
+    mu_h, mu_w, mu_l = prior.hwl_m
+    sd_h, sd_w, sd_l = prior.spread_hwl_m
+    length = _size(extent[0, 1] - extent[0, 0], mu_l, sd_l, seen[0])
+    width = _size(extent[1, 1] - extent[1, 0], mu_w, sd_w, seen[1])
+    centre = axes.T @ complete_extents(extent, (length, width)).mean(axis=1)
+    bottom = _bottom_y(centre, float(np.hypot(length, width)) / 2, ground, scan_points)
+    lidar_top = bottom - float(np.quantile(kept[:, 1], TOP_QUANTILE))
+    near = kept[int(np.argmin(np.hypot(kept[:, 0], kept[:, 2])))]
+    camera = None if silhouette is None else silhouette.height_at(near[0], near[2], bottom)
+    height = _height(lidar_top, centre, prior, camera)
+    fitted = np.array([centre[0], bottom, centre[1], height, width, length, yaw])
+    shift = float(np.linalg.norm(centre - box7[[0, 2]]))
+    yaw_change = float(wrap_angle(yaw - box7[6]))
+    note = (
+        f"fitted to {len(kept)} points: length {'measured' if seen[0] else 'from the prior'}, "
+        f"width {'measured' if seen[1] else 'from the prior'}; centre moved {shift:.2f} m"
+    )
+    applied = not np.allclose(fitted, box7)
+    return fitted, Refinement(applied, note, len(gathered), len(kept), yaw_change, shift)
+
+
+def _object_cluster(gathered: np.ndarray, box7: np.ndarray, config: RefinementConfig) -> np.ndarray:
+    """(K,) bool: the DBSCAN cluster of the (K, 3) gathered points with the most points inside
+    the (7,) box grown by ``config.box_margin_m`` (the object the box was drawn on)."""
+    labels, names, _ = found_clusters(gathered, config.cluster_eps_m, config.cluster_min_samples)
+    if not len(names):
+        return labels >= 0
+    inside = points_in_boxes_rect(gathered, grown_box(box7, config.box_margin_m)[None])[:, 0]
+    return labels == names[int(np.argmax([np.sum(inside & (labels == n)) for n in names]))]
+
+
+def _bottom_y(
+    centre: np.ndarray, reach: float, ground: GroundPlane, scan: np.ndarray | None
+) -> float:
+    """Rect y of the road under the (2,) BEV ``centre``: the median of the scan's points near
+    the frame's ``ground`` plane (within :data:`ROAD_BAND_M`) in a ring from ``reach`` to
+    ``reach`` + :data:`ROAD_RING_M` around it (the road the object stands on, which a distant
+    slope lifts off the plane), the plane's own where fewer than :data:`MIN_ROAD_POINTS`."""
+    plane = float(ground.ground_y(centre[:1], centre[1:])[0])
+    if scan is None:
+        return plane
+    distance = np.hypot(scan[:, 0] - centre[0], scan[:, 2] - centre[1])
+    ring = scan[(distance > reach) & (distance < reach + ROAD_RING_M)]
+    road = ring[np.abs(ground.height(ring)) < ROAD_BAND_M]
+    return float(np.median(road[:, 1])) if len(road) >= MIN_ROAD_POINTS else plane
+
+
+def _gathering_box(box7: np.ndarray, prior: ClassPrior) -> np.ndarray:
+    """The (7,) box grown to at least the class's large size (median + 2 spreads) per axis."""
+    large = np.asarray(prior.hwl_m) + GATHER_SPREADS * np.asarray(prior.spread_hwl_m)
+    grown = box7.copy()
+    grown[3:6] = np.maximum(box7[3:6], large)
+    return grown
+
+
+def _fitted_yaw(xz: np.ndarray, yaw: float, prior: ClassPrior) -> float:
+    """The heading of the L-shape rectangle's axis nearer ``yaw`` (modulo π), turned to the
+    side of ``yaw``; ``yaw`` itself for a nearly square class."""
+    _, width, length = prior.hwl_m
+    if length < MIN_ASPECT_FOR_YAW * width or len(xz) < 3:
+        return yaw
+    axes, _ = fit_rectangle_lshape(xz, **_LSHAPE)
+    candidates = [float(np.arctan2(-a[1], a[0])) for a in axes]
+    best = min(candidates, key=lambda c: abs((c - yaw + np.pi / 2) % np.pi - np.pi / 2))
+    return resolve_heading(best, yaw)
+
+
+def _measured_axes(extent: np.ndarray, sizes: tuple[float, float]) -> tuple[bool, bool]:
+    """Whether the sensor at the origin sees whole, along the (length, width) axes of the
+    (2, 2) extents, the face that shows that axis: the axis-0 extent is shown by a face normal
+    to axis 1, seen where the origin lies beyond it, and whole where the face of the class's
+    ``sizes`` (2,) (length, width) spans :data:`MIN_FACE_ANGLE_RAD` from there."""
+    near = np.where(extent[:, 0] > 0, extent[:, 0], np.where(extent[:, 1] < 0, -extent[:, 1], 0.0))
+    distance = max(float(np.hypot(*extent.mean(axis=1))), 1e-6)
+    cosine = near / distance  # of the ray's incidence on the face normal to each axis
+    length_seen = sizes[0] * cosine[1] / distance >= MIN_FACE_ANGLE_RAD
+    width_seen = sizes[1] * cosine[0] / distance >= MIN_FACE_ANGLE_RAD
+    return bool(length_seen), bool(width_seen)
+
+
+def _height(
+    extent: float,
+    centre: np.ndarray,
+    prior: ClassPrior,
+    camera: tuple[float, float] | None = None,
+) -> float:
+    """The height from the points' vertical ``extent`` above the ground at the (2,) BEV
+    ``centre``, the ``camera``'s (height, its standard deviation) where there is one, and the
+    class's normal. The LiDAR top is short of the roof by half a beam step at that range
+    (uncertain by a step's uniform spread and the range noise); it is a measurement only where
+    plausible for a whole object: far too short, the roof was not seen (glass, or a roof near
+    the sensor's height met at grazing incidence) and it is a lower bound; far too tall,
+    something above was merged and it is no evidence."""
+    median, spread = prior.hwl_m[0], prior.spread_hwl_m[0]
+    step = float(np.linalg.norm(centre)) * math.tan(BEAM_STEP_RAD)
+    observed = extent + step / 2
+    tall = extent > median + MAX_EXCESS_SPREADS * spread
+    short = observed < median - MAX_SHORTFALL_SPREADS * spread
+    values, weights = [median], [max(spread, 1e-3) ** -2]
+    if not (tall or short):
+        values.append(observed)
+        weights.append(math.hypot(step / math.sqrt(12), RANGE_SIGMA_M) ** -2)
+    if camera is not None:
+        values.append(camera[0])
+        weights.append(camera[1] ** -2)
+    if len(values) == 1 and short:
+        return _size(extent, median, spread, False)
+    estimate = float(np.average(values, weights=weights))
+    return estimate if tall else max(extent, estimate)
+
+
+def _size(
+    extent: float,
+    median: float,
+    spread: float,
+    measured: bool,
+    shortfall: float = EDGE_SHORTFALL_M,
+    sigma: float = MEASURED_SIGMA_M,
+) -> float:
+    """A size from the points' ``extent`` along it and the class's normal (``median``,
+    ``spread``): measured, the two combined by their precisions (the extent raised by its
+    ``shortfall``, uncertain by ``sigma``); unseen, or implausibly short for a whole face, the
+    prior's mean above the extent (a truncated normal)."""
+    spread = max(spread, 1e-3)
+    if measured and extent + shortfall >= median - MAX_SHORTFALL_SPREADS * spread:
+        w_prior, w_seen = spread**-2, sigma**-2
+        return max(extent, (median * w_prior + (extent + shortfall) * w_seen) / (w_prior + w_seen))
+    alpha = (extent - median) / spread
+    tail = 0.5 * math.erfc(alpha / math.sqrt(2))
+    if tail < 1e-12:
+        return extent
+    density = math.exp(-0.5 * alpha * alpha) / math.sqrt(2 * math.pi)
+    return max(extent, median + spread * density / tail)

@@ -1,0 +1,113 @@
+"""The fit of position, size and yaw: the sides the sensor sees, the class's sizes for the rest."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from fusion_scene import (
+    CAMERA_HEIGHT_M,
+    IMAGE_SHAPE,
+    frame_of,
+    ground,
+    kitti_calib,
+    lidar_boxes,
+    solid_box,
+)
+
+from fusion_core.config import FusionConfig, RefinementConfig, with_overrides
+from fusion_core.fusion import fuse
+from fusion_core.fusion.fit import Silhouette, fit_box
+from fusion_core.fusion.priors import ClassPrior
+from fusion_core.fusion.refine import refine_box
+from fusion_core.geometry import box_corners_rect, iou_3d
+from fusion_core.model import Detections2D
+from fusion_core.pointcloud import GroundPlane
+
+CAR = ClassPrior((1.5, 1.63, 3.88), (0.104, 0.089, 0.445))  # resources/class_priors.toml
+GROUND = GroundPlane.level(CAMERA_HEIGHT_M)
+
+
+def _visible_faces(box7, step=0.08):
+    """(N, 3) rect points on the vertical faces of the (7,) box that face the origin, from
+    0.3 m above the ground to the roof (what the LiDAR sees of it, the ground removed)."""
+    x, y, z, h, w, length, yaw = box7
+    length_axis = np.array([np.cos(yaw), -np.sin(yaw)])
+    width_axis = np.array([np.sin(yaw), np.cos(yaw)])
+    centre = np.array([x, z])
+    faces = []
+    sides = (
+        (length_axis, length / 2, (h - 0.3, w, 0.05)),
+        (width_axis, w / 2, (h - 0.3, 0.05, length)),
+    )
+    for axis, half, size in sides:
+        for sign in (-1, 1):
+            face_centre = centre + sign * half * axis
+            if face_centre @ (sign * axis) < 0:  # the origin lies beyond this face
+                mid = (face_centre[0], y - 0.3 - (h - 0.3) / 2, face_centre[1])
+                faces.append(solid_box(mid, size, yaw, step))
+    return np.vstack(faces)
+
+
+def test_an_l_shaped_car_gets_its_size_position_and_yaw():
+    truth = np.array([5.0, CAMERA_HEIGHT_M, 15.0, 1.45, 1.55, 3.1, -1.9])  # side and rear seen
+    points = _visible_faces(truth)
+    assert len(points) > 100 and np.ptp(box_corners_rect(truth[None])[0][:, 0]) > 1
+    wrong = truth + np.array([0.2, 0.0, 0.3, 0.05, 0.05, 1.3, -0.1])  # 4.4 m long, 6° off
+    fitted, refinement = fit_box(wrong, points, GROUND, CAR, RefinementConfig())
+    assert refinement.applied
+    assert iou_3d(fitted[None], truth[None])[0, 0] >= 0.7  # the strict criterion for a car
+    assert abs(fitted[5] - truth[5]) < 0.25  # the length is measured from the side seen
+    kept, _ = refine_box(wrong, points, RefinementConfig())  # the size-keeping refinement
+    assert iou_3d(kept[None], truth[None])[0, 0] < 0.7
+
+
+def test_a_car_seen_from_behind_takes_its_unseen_length_from_the_class():
+    truth = np.array([0.2, CAMERA_HEIGHT_M, 20.0, 1.5, 1.7, 4.4, -np.pi / 2])
+    points = _visible_faces(truth)
+    assert np.ptp(points[:, 2]) < 0.1  # only the rear is seen
+    wrong = truth + np.array([0.0, 0.0, 0.3, 0.0, 0.0, -1.4, 0.0])  # 3 m long: its rear 1 m off
+    fitted, _ = fit_box(wrong, points, GROUND, CAR, RefinementConfig())
+    assert abs(fitted[4] - truth[4]) < 0.1  # the width is seen
+    assert abs(fitted[5] - CAR.hwl_m[2]) < 0.1  # the length is not: the class's typical one
+    rear = truth[2] - truth[5] / 2
+    assert abs(fitted[2] - fitted[5] / 2 - rear) < 0.1  # the rear stays where it was seen
+
+
+def test_fusion_fits_the_size_with_refinement_fit_size(kitti_root):
+    truth = np.array([5.0, CAMERA_HEIGHT_M, 15.0, 1.45, 1.55, 3.1, -1.9])
+    points = np.vstack([ground(), _visible_faces(truth)])
+    frame = frame_of(kitti_calib(kitti_root), points)
+    wrong = truth + np.array([0.2, 0.0, 0.3, 0.05, 0.05, 1.3, -0.1])  # 4.4 m long
+    centre = wrong[:3] - np.array([0.0, wrong[3] / 2, 0.0])
+    boxes = lidar_boxes(["Car"], [centre], [wrong[3:6]], [wrong[6]], [0.9])
+    lengths = {}
+    for fit_size in (False, True):
+        config = with_overrides(FusionConfig(), refinement={"fit_size": fit_size})
+        [car] = fuse(frame, Detections2D.empty(IMAGE_SHAPE), boxes, config).objects
+        lengths[fit_size] = float(car.box.dimensions[0, 2])
+        assert iou_3d(car.box.array7, truth[None])[0, 0] >= (0.7 if fit_size else 0.0)
+    assert lengths[False] == pytest.approx(4.4)  # refinement keeps the size
+    assert abs(lengths[True] - truth[5]) < 0.3
+
+
+def test_the_mask_s_top_edge_gives_the_height_the_lidar_misses(kitti_root):
+    # a 1.7 m car at 33 m whose LiDAR points reach only 0.9 m (glass, a roof met at grazing
+    # incidence): the camera's top edge gives its top
+    calib = kitti_calib(kitti_root)
+    bottom, top, x, z = 1.55, 1.55 - 1.7, 6.0, 32.0
+    row = (calib.P2 @ np.array([x, top, z, 1.0]))[:2] / (calib.P2 @ np.array([x, top, z, 1.0]))[2]
+    mask = np.zeros(IMAGE_SHAPE, bool)
+    mask[int(round(row[1])) :, 600:700] = True
+    silhouette = Silhouette.of_mask(mask, calib.P2, 2.0)
+    height, sigma = silhouette.height_at(x, z, bottom)
+    assert height == pytest.approx(1.7, abs=0.05) and 0 < sigma < 0.15
+    cut = np.zeros(IMAGE_SHAPE, bool)
+    cut[:50, 600:700] = True
+    assert Silhouette.of_mask(cut, calib.P2, 2.0) is None  # its top is outside the image
+    truth = np.array([x, bottom, z, 1.7, 1.6, 4.0, -np.pi / 2])
+    low = _visible_faces(truth)
+    low = low[low[:, 1] > bottom - 0.9]  # the points up to 0.9 m
+    ground_plane = GroundPlane.level(bottom)
+    fitted, _ = fit_box(truth, low, ground_plane, CAR, RefinementConfig(), silhouette)
+    alone, _ = fit_box(truth, low, ground_plane, CAR, RefinementConfig())
+    assert abs(fitted[3] - 1.7) < 0.1 < abs(alone[3] - 1.7)
