@@ -8,6 +8,7 @@ detector (conftest).
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import signal
@@ -70,11 +71,19 @@ def test_an_interrupted_run_leaves_no_process_and_resumes_byte_identical(
     out = tmp_path / "out"
     log = tmp_path / "log.txt"
     process = start(run_args(shared_links, out, "--workers", "2"), log)
-    wait_until(lambda: frames_done(out) >= 3, process)
+    wait_until(lambda: frames_done(out) >= 1, process)
     family = descendants(process.pid)
     workers = [pid for pid in family if is_worker(pid)]
     assert len(workers) == 2
+    # the workers held while the signal is sent: frames without camera detections take a few
+    # ms each, and the run would otherwise end before it, mid-way no more
+    for pid in workers:
+        os.kill(pid, signal.SIGSTOP)
+    assert frames_done(out) < len(FAULT_FRAMES)
     os.kill(process.pid if target == "main" else workers[0], signum)
+    for pid in workers:
+        with contextlib.suppress(ProcessLookupError):
+            os.kill(pid, signal.SIGCONT)
     assert process.wait(timeout=TIMEOUT_S) == status
     assert_gone(family)
     text = log.read_text()
