@@ -32,7 +32,8 @@ import numpy as np
 from tqdm import tqdm
 
 from fusion_core.annotation.kitti_labels import complete_boxes, write_kitti_labels
-from fusion_core.annotation.openlabel import FrameLabels, sample_schema_path, write_openlabel
+from fusion_core.annotation.openlabel.checks import sample_schema_path
+from fusion_core.annotation.openlabel.export import FrameLabels, write_openlabel
 from fusion_core.annotation.session import labels_as_they_stand
 from fusion_core.classes import DONTCARE, class_is
 from fusion_core.errors import InputFileError, OutputFileError

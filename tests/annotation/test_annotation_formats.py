@@ -20,14 +20,14 @@ from fusion_core.annotation.kitti_labels import (
     write_kitti_labels,
 )
 from fusion_core.annotation.labels import Label, ReviewState, labels_from_result
-from fusion_core.annotation.openlabel import (
+from fusion_core.annotation.openlabel.checks import check_openlabel
+from fusion_core.annotation.openlabel.export import (
     CAMERA,
     FrameLabels,
-    check_openlabel,
     openlabel_document,
-    read_openlabel,
     write_openlabel,
 )
+from fusion_core.annotation.openlabel.imports import read_openlabel
 from fusion_core.classes import DONTCARE, class_is
 from fusion_core.cli import main
 from fusion_core.errors import LabelError, OpenLabelError, OutputFileError
@@ -313,7 +313,7 @@ def test_openlabel_cuboid_in_the_lidar_frame_imports_in_the_camera_frame(reviewe
 
 
 def labels_from_document(document) -> tuple[Label, ...]:
-    from fusion_core.annotation.openlabel import labels_from_openlabel
+    from fusion_core.annotation.openlabel.imports import labels_from_openlabel
 
     (labels,) = labels_from_openlabel(document, "test document").frames.values()
     return labels

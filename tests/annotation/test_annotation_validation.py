@@ -14,7 +14,8 @@ import pytest
 
 from fusion_core.annotation import operations as ops
 from fusion_core.annotation.labels import Label, ReviewState
-from fusion_core.annotation.openlabel import FrameLabels, labels_from_openlabel, openlabel_document
+from fusion_core.annotation.openlabel.export import FrameLabels, openlabel_document
+from fusion_core.annotation.openlabel.imports import labels_from_openlabel
 from fusion_core.annotation.review_file import read_review, review_path
 from fusion_core.cli import main
 from fusion_core.errors import LabelError, OpenLabelError, OperationError, ReviewFileError
