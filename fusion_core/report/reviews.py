@@ -1,4 +1,5 @@
-"""A run's reviews as the report sees them: each frame's review state and its reviewed boxes.
+"""A run's reviews as the report sees them: each frame's review state and its reviewed boxes,
+and the index's review progress.
 
 A frame without a review file stands unreviewed, its labels the fused objects as they are; its
 reviewed boxes are then those fused objects, so the reviewed labels can be evaluated over every
@@ -19,6 +20,7 @@ from fusion_core.annotation.review import FrameState
 from fusion_core.annotation.review_file import read_review
 from fusion_core.annotation.session import labels_as_they_stand
 from fusion_core.model import Boxes3D, Detections2D, Frame
+from fusion_core.report.html import table
 from fusion_core.runs import RunFolder
 
 
@@ -97,3 +99,22 @@ class ReviewProgress:
         self.operations.update(dict(summary.operations))
         self.annotators.update(dict(summary.annotators))
         self.reviewed_frames += summary.has_file
+
+
+def review_progress_section(progress: ReviewProgress, frames: int) -> list[str]:
+    """The index's review section: frames by state, labels by state, corrections, annotators;
+    ``frames``: the run's frames in the report."""
+    rest = ""
+    if progress.reviewed_frames < frames:
+        rest = "; the rest stand unreviewed, their labels the fused objects"
+    return [
+        "<h2>Review</h2>",
+        f"<p>{progress.reviewed_frames} of {frames} frames have a review{rest}. Corrections are "
+        "the review journals' entries, by operation.</p>",
+        '<div class="tables">',
+        table(["frame state", "frames"], sorted(progress.frame_states.items())),
+        table(["label state", "labels"], sorted(progress.label_states.items())),
+        table(["correction", "count"], progress.operations.most_common()),
+        table(["annotator", "operations"], progress.annotators.most_common()),
+        "</div>",
+    ]

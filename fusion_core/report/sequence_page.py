@@ -10,6 +10,8 @@
   a ``track-confirmed`` object), its flickers, each frame linked to its object.
 
 Both figures are inline SVG, so the page needs no image files.
+
+:func:`tracks_section` is the index's link to it.
 """
 
 from __future__ import annotations
@@ -268,3 +270,14 @@ def _rule_hex(rule: str) -> str:
 
 def _points(screen: Sequence[tuple[float, float]]) -> str:
     return " ".join(f"{x:.1f},{y:.1f}" for x, y in screen)
+
+
+def tracks_section(tracks: SequenceTracks) -> list[str]:
+    """The index's tracks: how many, their flickers, and the link to the sequence page."""
+    flickers = sum(c.rule == FLICKER for c in tracks.calls)
+    return [
+        "<h2>Tracks</h2>",
+        f"<p>{len(tracks.tracks)} tracks over the sequence, {flickers} flicker findings: "
+        f"{link(layout.SEQUENCE, 'the sequence page').markup} (timeline, trajectories, "
+        "each track's provenance).</p>",
+    ]
