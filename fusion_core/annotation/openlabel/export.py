@@ -1,6 +1,6 @@
 """ASAM OpenLABEL 1.0 export of labelled frames: :func:`write_openlabel`.
 
-What an export holds (docs/formats.md, "OpenLABEL export"):
+What an export holds (docs/formats.md, "ASAM OpenLABEL 1.0"):
 
 * streams ``image_2`` (camera) and ``velodyne`` (lidar), each with a coordinate system of its
   name. ``image_2``'s is KITTI's rect frame (the one P2 projects into the image), the root;
