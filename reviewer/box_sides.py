@@ -80,7 +80,9 @@ def project(
     return np.stack([across[near], up[near]], axis=1), inside
 
 
-def handle_at(box7: np.ndarray, view: str, at: tuple[float, float], tolerance_m: float) -> str | None:
+def handle_at(
+    box7: np.ndarray, view: str, at: tuple[float, float], tolerance_m: float
+) -> str | None:
     """The handle of ``view`` at ``at`` = (across, up) metres: the nearest edge within
     ``tolerance_m`` (:data:`TOP`, :data:`BOTTOM`, :data:`PLUS` the right end or side,
     :data:`MINUS` the left), else :data:`BODY` inside the box, else None."""
@@ -124,6 +126,7 @@ def dragged(
         box[[0, 2]] += sign * (size - box[size_index]) / 2 * across_axis
         box[size_index] = size
     else:
-        raise ValueError(f"handle: expected one of {TOP, BOTTOM, PLUS, MINUS, BODY}, got {handle!r}")
+        raise ValueError(
+            f"handle: expected one of {TOP, BOTTOM, PLUS, MINUS, BODY}, got {handle!r}"
+        )
     return box
-

@@ -47,6 +47,7 @@ from reviewer.open3d_viewer import open_viewer
 from reviewer.picking import nearest_point
 from reviewer.review_actions import ReviewActions
 from reviewer.scene3d_panel import Scene3DPanel
+from reviewer.side_views import BoxSidePanel
 
 WINDOW_SIZE_PX = (1600, 1000)
 REFUSAL_SHOWN_MS = 10_000  # how long the message bar says why a command did nothing
@@ -166,6 +167,7 @@ class MainWindow(QMainWindow):
         self.dropped = DroppedList()
         self.decision = DecisionPanel()
         self.box_form = BoxForm()
+        self.sides = BoxSidePanel()
         self.review_actions = ReviewActions(
             self,
             self.model,
@@ -200,6 +202,7 @@ class MainWindow(QMainWindow):
         right = QSplitter(Qt.Orientation.Vertical)
         right.addWidget(self.tabs)
         right.addWidget(self.box_form)
+        right.addWidget(self.sides)
         right.addWidget(self.decision)
         main = QSplitter(Qt.Orientation.Horizontal)
         main.addWidget(self.navigator)
@@ -210,7 +213,7 @@ class MainWindow(QMainWindow):
         self._splitters = [  # each panel's starting share of its splitter
             (main, (0.1, 0.53, 0.37)),
             (centre, (0.35, 0.65)),
-            (right, (0.42, 0.08, 0.5)),
+            (right, (0.34, 0.08, 0.28, 0.3)),
             (views, (0.47, 0.53)),
         ]
         body = QWidget()
@@ -289,6 +292,9 @@ class MainWindow(QMainWindow):
         self.box_form.edited.connect(
             lambda box: self.review_actions.set_box(self.model.selected, box)
         )
+        self.sides.edited.connect(lambda box: self.review_actions.set_box(self.model.selected, box))
+        self.sides.nudged.connect(lambda box: self.review_actions.nudge(self.model.selected, box))
+        self.sides.set_current_box(lambda: self.model.box_of(self.model.selected))
         self.bev.box_of = self.model.box_of
         self.bev.point_chosen.connect(self._seed_point_chosen)
         self.review_actions.seed_wanted.connect(self.bev.set_seed_mode)
@@ -447,7 +453,9 @@ class MainWindow(QMainWindow):
         self.table.select(object_id)
         self.bev.set_selected(object_id)
         label = frame.label(object_id)
-        self.box_form.show_box(None if label is None else label.box.array7[0], self.model.writable)
+        box = None if label is None else label.box.array7[0]
+        self.box_form.show_box(box, self.model.writable)
+        self.sides.show_box(box, frame.data.points_rect, self.model.writable)
         if label is not None:
             self.decision.show_sections(explain.explain_label(frame, label))
         else:

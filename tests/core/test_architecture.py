@@ -240,6 +240,7 @@ QT_FREE_REVIEWER = (
     "reviewer.explain",
     "reviewer.picking",
     "reviewer.box_edit",
+    "reviewer.box_sides",
     "reviewer.orbit",
 )
 

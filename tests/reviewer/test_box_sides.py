@@ -87,9 +87,7 @@ def test_an_end_dragged_out_lengthens_the_box_with_the_other_end_held(view):
 
 def test_the_body_moves_along_the_heading_in_the_side_view_and_across_it_in_the_front():
     forward = box_sides.dragged(BOX, SIDE, BODY, 1.0, 0.2)
-    assert _front_of(forward) - _front_of(BOX) == pytest.approx(
-        [np.cos(BOX[6]), -np.sin(BOX[6])]
-    )
+    assert _front_of(forward) - _front_of(BOX) == pytest.approx([np.cos(BOX[6]), -np.sin(BOX[6])])
     assert forward[1] == pytest.approx(BOX[1] - 0.2)
     left = box_sides.dragged(BOX, FRONT, BODY, 1.0, 0.0)
     assert left[[0, 2]] - BOX[[0, 2]] == pytest.approx([np.sin(BOX[6]), np.cos(BOX[6])])

@@ -368,3 +368,43 @@ def test_one_key_per_class_and_accept_moves_to_the_next_object(qtbot, kitti_root
         settle(qtbot, window)
         assert window.model.review.label(order[k]).state is state
         assert window.model.selected == order[k + 1]  # moved on to the next of the queue
+
+
+def test_a_bottom_0_30_m_off_is_dragged_down_in_the_side_view_in_one_undo_step(
+    qtbot, kitti_root, run_dir
+):
+    """The car whose bottom floats 0.30 m over the ground: its bottom edge dragged down in the
+    side view sets it right, the top held; one undo step; arrows in the front view move it
+    across its heading."""
+    window = open_window(qtbot, kitti_root, run_dir, frame_id="000008")
+    row = matched_row(window)
+    window.model.select(row.object_id)
+    settle(qtbot, window)
+    right = window.model.review.label(row.object_id).box.array7[0].copy()
+    lifted = box_edit.lifted(right, 0.30)
+    window.review_actions.set_box(row.object_id, lifted)
+    settle(qtbot, window)
+    side = window.sides.side
+    assert side.shown_box() == pytest.approx(lifted)
+    grab = side.to_widget(0.0, -lifted[1]).toPoint()
+    drop = side.to_widget(0.0, -right[1]).toPoint()
+    qtbot.mousePress(side, Qt.MouseButton.LeftButton, pos=grab)
+    qtbot.mouseMove(side, drop)
+    qtbot.mouseRelease(side, Qt.MouseButton.LeftButton, pos=drop)
+    settle(qtbot, window)
+    fixed = window.model.review.label(row.object_id).box.array7[0]
+    pixel_m = abs(side.to_metres(QPoint(0, 1))[1] - side.to_metres(QPoint(0, 0))[1])
+    assert fixed[1] == pytest.approx(right[1], abs=pixel_m)
+    assert -fixed[1] + fixed[3] == pytest.approx(-lifted[1] + lifted[3])  # the top held
+    assert np.array_equal(fixed[[0, 2, 4, 5, 6]], lifted[[0, 2, 4, 5, 6]])
+    assert window.sides.side.shown_box() == pytest.approx(fixed)  # the views follow
+    _press(qtbot, window, Qt.Key.Key_Z, Qt.KeyboardModifier.ControlModifier)
+    assert window.model.review.label(row.object_id).box.array7[0] == pytest.approx(lifted)
+    front = window.sides.front
+    front.setFocus()
+    for _ in range(3):
+        qtbot.keyClick(front, Qt.Key.Key_Right)
+    settle(qtbot, window)
+    moved = window.model.review.label(row.object_id).box.array7[0]
+    width_axis = np.array([np.sin(lifted[6]), np.cos(lifted[6])])
+    assert moved[[0, 2]] - lifted[[0, 2]] == pytest.approx(0.3 * width_axis)
