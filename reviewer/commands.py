@@ -364,6 +364,22 @@ BEV_EDITOR_KEYS: tuple[tuple[str, str], ...] = (
     ("Ctrl+Alt+Up / Ctrl+Alt+Down", "make it 0.1 m taller / shorter on the bottom it stands on"),
 )
 
+#: keys and gestures of the side and front views of the selected box
+SIDE_VIEW_KEYS: tuple[tuple[str, str], ...] = (
+    (
+        "drag the top or the bottom edge",
+        "move that edge up or down, the other held: the height, the elevation",
+    ),
+    ("drag an end (side view) or a side (front view)", "lengthen / widen it, the other held"),
+    ("drag inside the box", "move it along the view's axis and up"),
+    (
+        "Left / Right (Shift: ×5)",
+        "move it 0.1 m along its heading (side view) or across it (front view)",
+    ),
+    ("Up / Down (Shift: ×5)", "raise / lower it 0.1 m"),
+    ("[ and ] (Shift: ×5)", "rotate it 1°"),
+)
+
 #: mouse gestures of the 3D view
 SCENE_KEYS: tuple[tuple[str, str], ...] = (
     ("left-drag", "orbit"),
@@ -371,6 +387,30 @@ SCENE_KEYS: tuple[tuple[str, str], ...] = (
     ("wheel", "zoom"),
     ("click", "select the box whose centre is nearest"),
 )
+
+
+def shortcut_sections() -> list[tuple[str, list[tuple[str, str]]]]:
+    """The shortcut sheet's sections: a title and its (keys, what they do) rows — the window's
+    commands menu by menu, then the keys of the views that have the focus."""
+    classes = (
+        f"1 … {CLASS_KEYS}",
+        "Class: the selected label becomes that class of the list (the menu item names it; the "
+        "run's classes first, then KITTI's)",
+    )
+    sections = []
+    for menu in MENUS:
+        rows = [
+            (" / ".join(c.keys), f"{c.label.rstrip('…')}: {c.help}")
+            for c in COMMANDS
+            if c.menu == menu and not c.id.startswith("class_")
+        ]
+        sections.append((menu, [*rows, classes] if menu == "Edit" else rows))
+    return [
+        *sections,
+        ("Bird's-eye editor (when it has the focus)", list(BEV_EDITOR_KEYS)),
+        ("Side and front views of the selected box (when one has the focus)", list(SIDE_VIEW_KEYS)),
+        ("3D view", list(SCENE_KEYS)),
+    ]
 
 
 def command(command_id: str) -> Command:

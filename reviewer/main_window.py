@@ -599,17 +599,9 @@ def shortcut_sheet_html() -> str:
         "<p>J next object · A accept · X reject (each then the next object) · 1–9 a class · "
         "U unmatch · F fit · H flip · Page Down next frame</p>",
     ]
-    for menu in commands.MENUS:
+    for title, keys in commands.shortcut_sections():
         rows = "".join(
-            f"<tr><td><b>{' / '.join(c.keys)}</b></td><td>{c.label}</td><td>{c.help}</td></tr>"
-            for c in commands.COMMANDS
-            if c.menu == menu
+            f"<tr><td><b>{escape(k)}</b></td><td>{escape(what)}</td></tr>" for k, what in keys
         )
-        parts.append(f"<h4>{menu}</h4><table cellspacing=4>{rows}</table>")
-    for title, keys in (
-        ("Bird's-eye editor (when it has the focus)", commands.BEV_EDITOR_KEYS),
-        ("3D view", commands.SCENE_KEYS),
-    ):
-        rows = "".join(f"<tr><td><b>{k}</b></td><td>{what}</td></tr>" for k, what in keys)
-        parts.append(f"<h4>{title}</h4><table cellspacing=4>{rows}</table>")
+        parts.append(f"<h4>{escape(title)}</h4><table cellspacing=4>{rows}</table>")
     return "".join(parts)
