@@ -31,7 +31,7 @@ from PySide6.QtWidgets import QGraphicsItem, QGraphicsScene, QGraphicsView, QWid
 
 from fusion_core.render import BevView
 from fusion_core.render.style import BACKGROUND_COLOUR
-from reviewer import box_edit
+from reviewer import box_edit, zoom
 from reviewer.frame_source import LoadedFrame
 from reviewer.image_view import bgr_of, pixmap_of
 from reviewer.picking import footprint_distance_m, pick_in_bev
@@ -202,6 +202,14 @@ class BevEditor(QGraphicsView):
         (c0, r0), (c1, r1) = self.to_scene(np.array([low - grow, high + grow]))
         region = QRectF(min(c0, c1), min(r0, r1), abs(c1 - c0), abs(r1 - r0))
         self.fitInView(region.intersected(self.image_rect), Qt.AspectRatioMode.KeepAspectRatio)
+
+    def zoom_to(self, box7: np.ndarray) -> None:
+        """Show the square about the (7,) rect box (:func:`reviewer.zoom.bev_region`); new
+        frames keep it, as a zoom by hand."""
+        self._user_moved = True
+        (c0, r0), (c1, r1) = self.to_scene(np.array(zoom.bev_region(box7)))
+        region = QRectF(min(c0, c1), min(r0, r1), abs(c1 - c0), abs(r1 - r0))
+        self.fitInView(region, Qt.AspectRatioMode.KeepAspectRatio)
 
     def center_on_metres(self, xz_m: tuple[float, float]) -> None:
         self.centerOn(QPointF(*self.to_scene(np.array([xz_m]))[0]))

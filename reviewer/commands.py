@@ -319,6 +319,21 @@ COMMANDS: tuple[Command, ...] = (
         enabled=lambda model: model.review_file is not None,
     ),
     Command("quit", "Quit", ("Ctrl+Q",), "File", "close the window; the review is saved"),
+    Command(
+        "zoom_to_selected",
+        "Zoom to selected",
+        ("Z",),
+        "View",
+        "the camera, bird's-eye and 3D views close about the selected box",
+        enabled=lambda model: model.selected_label is not None,
+    ),
+    Command(
+        "whole_frame",
+        "Whole frame",
+        ("Shift+Z",),
+        "View",
+        "the camera, bird's-eye and 3D views on the whole frame again",
+    ),
     Command("reset_view", "Reset 3D view", ("R",), "View", "the 3D view's starting camera"),
     Command(
         "open3d_viewer",

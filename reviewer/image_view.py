@@ -38,6 +38,7 @@ class ImageView(QWidget):
         self.setSizePolicy(QSizePolicy.Policy.Expanding, QSizePolicy.Policy.Expanding)
         self.setMinimumSize(160, 100)
         self._pixmap: QPixmap | None = None
+        self._region: QRectF | None = None  # the part of the image shown (None: all of it)
         self._placeholder = placeholder
         self._press: QPointF | None = None
         self._last: QPointF | None = None
@@ -55,20 +56,31 @@ class ImageView(QWidget):
         """The (H, W, 3) uint8 BGR image shown, None when there is none."""
         return None if self._pixmap is None else bgr_of(self._pixmap)
 
+    def set_region(self, region: tuple[float, float, float, float] | None) -> None:
+        """Show only (c0, r0, c1, r1) pixels of the image (None: all of it)."""
+        corners = None if region is None else (QPointF(*region[:2]), QPointF(*region[2:]))
+        self._region = None if corners is None else QRectF(*corners)
+        self.update()
+
+    def _source(self) -> QRectF:
+        """The part of the image painted, image pixels."""
+        return QRectF(self._pixmap.rect()) if self._region is None else self._region
+
     def image_rect(self) -> QRectF:
-        """Where the image is painted, widget coordinates."""
+        """Where the image (its :meth:`set_region` part) is painted, widget coordinates."""
         if self._pixmap is None:
             return QRectF()
-        size = self._pixmap.size().scaled(self.size(), Qt.AspectRatioMode.KeepAspectRatio)
+        size = self._source().size().scaled(self.size(), Qt.AspectRatioMode.KeepAspectRatio)
         left = (self.width() - size.width()) / 2
         top = (self.height() - size.height()) / 2
         return QRectF(left, top, size.width(), size.height())
 
     def to_image(self, point: QPointF) -> tuple[float, float]:
         """Widget point → image pixel (col, row), pixel centres at integers."""
-        rect = self.image_rect()
-        scale = self._pixmap.width() / rect.width()
-        return (point.x() - rect.left()) * scale - 0.5, (point.y() - rect.top()) * scale - 0.5
+        rect, source = self.image_rect(), self._source()
+        scale = source.width() / rect.width()
+        col = source.left() + (point.x() - rect.left()) * scale - 0.5
+        return col, source.top() + (point.y() - rect.top()) * scale - 0.5
 
     def paintEvent(self, event: QPaintEvent) -> None:
         painter = QPainter(self)
@@ -81,7 +93,7 @@ class ImageView(QWidget):
             )
             return
         painter.setRenderHint(QPainter.RenderHint.SmoothPixmapTransform)
-        painter.drawPixmap(self.image_rect(), self._pixmap, QRectF(self._pixmap.rect()))
+        painter.drawPixmap(self.image_rect(), self._pixmap, self._source())
 
     def mousePressEvent(self, event: QMouseEvent) -> None:
         self._press = self._last = event.position()
@@ -95,7 +107,7 @@ class ImageView(QWidget):
         if (event.position() - self._press).manhattanLength() > 3:
             self._moved = True
         if self._moved:
-            scale = self._pixmap.width() / self.image_rect().width()
+            scale = self._source().width() / self.image_rect().width()
             self.dragged.emit(event.buttons(), delta.x() * scale, delta.y() * scale)
 
     def mouseReleaseEvent(self, event: QMouseEvent) -> None:

@@ -32,7 +32,7 @@ from fusion_core.model import Candidate
 from fusion_core.render import BevView
 from fusion_core.render.style import BACKGROUND_COLOUR, ROLE_COLOURS
 from fusion_core.whatif.margins import step
-from reviewer import commands, explain
+from reviewer import commands, explain, zoom
 from reviewer.bev_editor import BevEditor
 from reviewer.box_form import BoxForm
 from reviewer.camera_panel import CameraPanel
@@ -239,6 +239,8 @@ class MainWindow(QMainWindow):
             "set_aside": self._set_review_aside,
             "quit": self.close,
             "reset_view": self.scene3d.reset_view,
+            "zoom_to_selected": self._zoom_to_selected,
+            "whole_frame": self._whole_frame,
             "open3d_viewer": self._open_viewer,
             "shortcuts": self.show_shortcuts,
         }
@@ -526,6 +528,20 @@ class MainWindow(QMainWindow):
         if ok and text.strip():
             self.navigator.jump.setText(text)
             self.navigator.jump.returnPressed.emit()
+
+    def _zoom_to_selected(self) -> None:
+        box = self.model.box_of(self.model.selected)
+        if box is None and self.model.selected_label is not None:  # view only: as fused
+            box = self.model.selected_label.box.array7[0]
+        if box is not None:
+            self.camera.zoom_to(box)
+            self.bev.zoom_to(box)
+            self.scene3d.set_camera(zoom.orbit_on(self.scene3d.camera, box))
+
+    def _whole_frame(self) -> None:
+        self.camera.zoom_to(None)
+        self.bev.fit()
+        self.scene3d.reset_view()
 
     def _open_viewer(self) -> None:
         if self.frame is not None:

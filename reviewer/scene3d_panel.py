@@ -113,7 +113,11 @@ class Scene3DPanel(QWidget):
         self._request(coarse=False)
 
     def reset_view(self) -> None:
-        self.camera = OrbitCamera.from_viewpoint(Viewpoint())
+        self.set_camera(OrbitCamera.from_viewpoint(Viewpoint()))
+
+    def set_camera(self, camera: OrbitCamera) -> None:
+        """Look through ``camera`` (e.g. one zoomed to the selected box)."""
+        self.camera = camera
         self._request(coarse=False)
 
     def has_image(self) -> bool:

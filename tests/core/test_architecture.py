@@ -241,6 +241,7 @@ QT_FREE_REVIEWER = (
     "reviewer.picking",
     "reviewer.box_edit",
     "reviewer.box_sides",
+    "reviewer.zoom",
     "reviewer.orbit",
 )
 

@@ -18,6 +18,7 @@ from reviewer_window import click_table_row, make_run, matched_row, open_window,
 
 from fusion_core.annotation.labels import ReviewState
 from fusion_core.annotation.review_file import read_review, review_path
+from fusion_core.geometry import project_boxes_to_image
 from fusion_core.model import Rule
 from fusion_core.render import BevOptions, render_bev
 from reviewer import box_edit
@@ -408,3 +409,33 @@ def test_a_bottom_0_30_m_off_is_dragged_down_in_the_side_view_in_one_undo_step(
     moved = window.model.review.label(row.object_id).box.array7[0]
     width_axis = np.array([np.sin(lifted[6]), np.cos(lifted[6])])
     assert moved[[0, 2]] - lifted[[0, 2]] == pytest.approx(0.3 * width_axis)
+
+
+def test_z_zooms_every_view_to_the_selected_box_and_shift_z_shows_the_whole_frame(
+    qtbot, kitti_root, run_dir
+):
+    window = open_window(qtbot, kitti_root, run_dir, frame_id="000008")
+    far = max(window.frame.labels, key=lambda label: label.box.array7[0, 2])  # small in view
+    window.model.select(far.label_id)
+    settle(qtbot, window)
+    box = window.model.box_of(far.label_id)
+    whole_bev = window.bev.mapToScene(window.bev.viewport().rect()).boundingRect()
+    _press(qtbot, window, Qt.Key.Key_Z)
+    view = window.camera.view
+    c0, r0, c1, r1 = project_boxes_to_image(
+        box[None], window.frame.data.frame.calib.P2, window.frame.data.frame.image.shape[:2]
+    )[0]
+    col, row_px = view.to_image(view.image_rect().center())  # clicks still land on the image
+    assert c0 <= col <= c1 and r0 <= row_px <= r1
+    shown = (
+        view.to_image(view.image_rect().topLeft()),
+        view.to_image(view.image_rect().bottomRight()),
+    )
+    assert shown[1][0] - shown[0][0] < view.shown_image().shape[1] / 2  # zoomed in
+    assert window.bev.view_centre_m() == pytest.approx((box[0], box[2]), abs=0.2)
+    zoomed_bev = window.bev.mapToScene(window.bev.viewport().rect()).boundingRect()
+    assert zoomed_bev.width() < whole_bev.width() / 2
+    target = window.scene3d.camera.target_m
+    assert target == pytest.approx((box[0], box[1] - box[3] / 2, box[2]))
+    _press(qtbot, window, Qt.Key.Key_Z, Qt.KeyboardModifier.ShiftModifier)
+    assert view.to_image(view.image_rect().topLeft()) == pytest.approx((-0.5, -0.5))
