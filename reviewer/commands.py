@@ -14,14 +14,17 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass
 
+from fusion_core.annotation.label_filter import LabelFilter
 from fusion_core.annotation.operations import (
     Accept,
+    AcceptWhere,
     Delete,
     Finish,
     FitToPoints,
     FlipHeading,
     Operation,
     Reject,
+    RejectWhere,
     SetClass,
     Unmatch,
 )
@@ -56,14 +59,28 @@ def on_selected(kind: type[Operation]) -> Callable[[ReviewerModel], Operation]:
     return lambda model: kind(_selected(model))
 
 
+def on_targets(
+    one: type[Operation], many: type[AcceptWhere] | type[RejectWhere]
+) -> Callable[[ReviewerModel], Operation]:
+    """``one`` on the selected label, or ``many`` on the labels chosen together (one step)."""
+
+    def operation(model: ReviewerModel) -> Operation:
+        if len(model.targets) > 1:
+            return many(LabelFilter(label_ids=model.targets))
+        return one(_selected(model))
+
+    return operation
+
+
 @dataclass(frozen=True, slots=True)
 class Command:
     """A window command: ``id``, menu ``label``, ``keys`` (Qt key sequence strings, the first
     shown in menus), ``menu``, ``help``, ``toolbar``: also a toolbar button; ``enabled``: when
-    it may run; ``operation``: the session operation it applies, made from the model;
-    ``effect``: the model change it makes instead; ``checked``: a view layer it shows or hides
-    (a checkable item); ``text``: its menu label as the model stands (None: ``label``);
-    ``advance``: once applied, the next object of the review queue is selected."""
+    it may run; ``operation``: the session operation it applies, made from the model (a tuple
+    of them: one undo step); ``effect``: the model change it makes instead; ``checked``: a view
+    layer it shows or hides (a checkable item); ``text``: its menu label as the model stands
+    (None: ``label``); ``advance``: once applied, the next object of the review queue is
+    selected."""
 
     id: str
     label: str
@@ -72,7 +89,7 @@ class Command:
     help: str
     toolbar: bool = False
     enabled: Callable[[ReviewerModel], bool] = always
-    operation: Callable[[ReviewerModel], Operation] | None = None
+    operation: Callable[[ReviewerModel], Operation | tuple[Operation, ...]] | None = None
     effect: Callable[[ReviewerModel], None] | None = None
     checked: str | None = None
     text: Callable[[ReviewerModel], str] | None = None
@@ -97,8 +114,19 @@ def class_command(k: int) -> Command:
         f"the selected label becomes class {k} of the class list (the run's classes first, "
         "then KITTI's)",
         enabled=lambda model: on_a_label(model) and len(model.classes) >= k,
-        operation=lambda model: SetClass(_selected(model), model.classes[k - 1]),
+        operation=lambda model: set_classes(model, model.classes[k - 1]),
         text=text,
+    )
+
+
+def set_classes(model: ReviewerModel, class_name: str) -> Operation | tuple[Operation, ...]:
+    """The selected label becomes ``class_name``; for labels selected together, each that is
+    not that class yet (one undo step)."""
+    if len(model.targets) == 1:
+        return SetClass(_selected(model), class_name)
+    labels = [model.frame.label(i) for i in model.targets]
+    return tuple(
+        SetClass(lab.label_id, class_name) for lab in labels if lab.class_name != class_name
     )
 
 
@@ -141,10 +169,10 @@ COMMANDS: tuple[Command, ...] = (
         "Accept",
         ("A",),
         "Edit",
-        "the selected label is right as it is",
+        "the selected label (or the labels selected together) is right as it is",
         True,
         on_a_label,
-        on_selected(Accept),
+        on_targets(Accept, AcceptWhere),
         advance=True,
     ),
     Command(
@@ -152,10 +180,10 @@ COMMANDS: tuple[Command, ...] = (
         "Reject",
         ("X",),
         "Edit",
-        "the selected label is a false positive",
+        "the selected label (or the labels selected together) is a false positive",
         True,
         on_a_label,
-        on_selected(Reject),
+        on_targets(Reject, RejectWhere),
         advance=True,
     ),
     Command(

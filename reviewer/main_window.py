@@ -286,6 +286,7 @@ class MainWindow(QMainWindow):
         self.model.changed.connect(self._model_changed)
         for panel in (self.table, self.camera, self.bev, self.scene3d):
             panel.picked.connect(self.model.select)
+        self.table.chosen.connect(self.model.choose)
         self.findings.chosen.connect(self._finding_chosen)
         self.dropped.chosen.connect(self._candidate_chosen)
         self.scene3d.viewer_requested.connect(self._open_viewer)
@@ -452,7 +453,7 @@ class MainWindow(QMainWindow):
         frame = self.frame
         if frame is None:
             return
-        self.table.select(object_id)
+        self.table.select(object_id, self.model.chosen)
         self.bev.set_selected(object_id)
         label = frame.label(object_id)
         box = None if label is None else label.box.array7[0]

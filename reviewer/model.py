@@ -18,7 +18,7 @@ from fusion_core.annotation.labels import Label
 from fusion_core.annotation.operations import Operation
 from fusion_core.annotation.session import ReviewEvent, ReviewSession, Signal
 from fusion_core.classes import label_classes
-from fusion_core.errors import FrameLockedError, OperationError
+from fusion_core.errors import FrameLockedError, FusionReviewError, OperationError
 from fusion_core.render import Layers
 from reviewer.frame_source import LoadedFrame
 
@@ -45,6 +45,7 @@ class ReviewerModel:
         self.review: ReviewSession | None = None
         self.review_file: Path | None = None  # the frame's unusable review file, if that was it
         self.selected: int | None = None
+        self.chosen: frozenset[int] = frozenset()  # labels selected together (with ``selected``)
         self.candidate: tuple[str, int] | None = None  # ("camera" | "lidar", input row)
         self.layers = Layers()
 
@@ -83,6 +84,14 @@ class ReviewerModel:
         return None if self.frame is None else self.frame.label(self.selected)
 
     @property
+    def targets(self) -> tuple[int, ...]:
+        """The labels a command for "the selection" acts on: the labels chosen together, in id
+        order, else the selected one (empty: none)."""
+        if len(self.chosen) > 1:
+            return tuple(sorted(self.chosen))
+        return () if self.selected_label is None else (self.selected,)
+
+    @property
     def classes(self) -> tuple[str, ...]:
         """The classes a label may have: those the run fuses first, then KITTI's others."""
         if self.review is None:
@@ -118,6 +127,7 @@ class ReviewerModel:
     def show_frame(self, frame: LoadedFrame | None, selected: int | None = None) -> None:
         """Show ``frame`` (None: none could be read) with ``selected`` selected."""
         self.frame, self.selected, self.candidate = frame, selected, None
+        self.chosen = frozenset()
         self.changed.emit(ModelEvent(FRAME))
 
     def open_review(self, review: ReviewSession | None, review_file: Path | None = None) -> None:
@@ -143,13 +153,42 @@ class ReviewerModel:
         self.changed.emit(ModelEvent(FRAME))
 
     def select(self, object_id: int | None) -> None:
-        """Select a label (None: none); selecting the selected one tells nothing."""
+        """Select a label (None: none); selecting the selected one tells nothing. A label
+        outside the labels chosen together ends that choice."""
+        if object_id not in self.chosen:
+            self.chosen = frozenset()
         if object_id == self.selected:
             return
         self.selected = object_id
         if object_id is not None:
             self.candidate = None
         self.changed.emit(ModelEvent(SELECTION))
+
+    def choose(self, label_ids: frozenset[int]) -> None:
+        """Select these labels together (a multi-selection; one or none: no such choice)."""
+        chosen = frozenset(label_ids) if len(label_ids) > 1 else frozenset()
+        if chosen != self.chosen:
+            self.chosen = chosen
+            self.changed.emit(ModelEvent(SELECTION))
+
+    def apply_all(self, operations: tuple[Operation, ...], text: str) -> None:
+        """Apply ``operations`` as one undo step called ``text``; when one is refused, those
+        before it are undone (nothing changes) and the refusal raised."""
+        review = self._writable_review()
+        if not operations:
+            raise OperationError(f"{text}: nothing to change")
+        applied = 0
+        review.begin_group(text)
+        try:
+            for operation in operations:
+                review.apply(operation)
+                applied += 1
+        except FusionReviewError:
+            review.end_group()
+            if applied:
+                review.undo()
+            raise
+        review.end_group()
 
     def choose_candidate(self, stream: str, index: int) -> None:
         """Highlight a dropped candidate: ``stream``'s input row ``index``."""

@@ -151,6 +151,7 @@ class ObjectTable(QWidget):
     """The filter bar over the sortable table; emits :attr:`picked` with the object id."""
 
     picked = Signal(object)  # object id | None
+    chosen = Signal(object)  # frozenset of the object ids selected together (Ctrl-, Shift-click)
 
     def __init__(self, parent: QWidget | None = None):
         super().__init__(parent)
@@ -162,7 +163,7 @@ class ObjectTable(QWidget):
         self.view.setSortingEnabled(True)
         self.view.sortByColumn(0, Qt.SortOrder.AscendingOrder)
         self.view.setSelectionBehavior(QAbstractItemView.SelectionBehavior.SelectRows)
-        self.view.setSelectionMode(QAbstractItemView.SelectionMode.SingleSelection)
+        self.view.setSelectionMode(QAbstractItemView.SelectionMode.ExtendedSelection)
         self.view.setEditTriggers(QAbstractItemView.EditTrigger.NoEditTriggers)
         self.view.verticalHeader().hide()
         self.view.verticalHeader().setDefaultSectionSize(20)
@@ -192,6 +193,7 @@ class ObjectTable(QWidget):
         layout.setContentsMargins(0, 0, 0, 0)
         layout.addLayout(bar)
         layout.addWidget(self.view, 1)
+        self.view.selectionModel().selectionChanged.connect(self._selection_changed)
         self.view.selectionModel().currentRowChanged.connect(self._current_changed)
         self._set_choices(())
 
@@ -206,20 +208,32 @@ class ObjectTable(QWidget):
         proxy = self.proxy
         return proxy.class_name, proxy.rule, proxy.state, proxy.min_score
 
-    def select(self, object_id: int | None) -> None:
-        """Show ``object_id`` selected (no signal back)."""
+    def select(self, object_id: int | None, together: frozenset[int] = frozenset()) -> None:
+        """Show ``object_id`` selected, with the objects ``together`` (no signal back)."""
         selection = self.view.selectionModel()
-        selection.blockSignals(True)
         index = self._proxy_index(object_id)
+        shown = {i.data(ID_ROLE) for i in selection.selectedRows()}
+        current = selection.currentIndex()
+        if (
+            index is not None
+            and current.isValid()
+            and index.row() == current.row()
+            and together <= shown
+        ):
+            return  # as the table shows it already (a click in it, still going on)
+        selection.blockSignals(True)
+        rows = QItemSelectionModel.SelectionFlag.Rows
         if index is None:
             selection.clearSelection()
             selection.setCurrentIndex(QModelIndex(), QItemSelectionModel.SelectionFlag.Clear)
         else:
-            flags = (
-                QItemSelectionModel.SelectionFlag.ClearAndSelect
-                | QItemSelectionModel.SelectionFlag.Rows
+            selection.setCurrentIndex(
+                index, QItemSelectionModel.SelectionFlag.ClearAndSelect | rows
             )
-            selection.setCurrentIndex(index, flags)
+            for other in together - {object_id}:
+                other_index = self._proxy_index(other)
+                if other_index is not None:
+                    selection.select(other_index, QItemSelectionModel.SelectionFlag.Select | rows)
             self.view.scrollTo(index)
         selection.blockSignals(False)
         self.view.viewport().update()
@@ -260,6 +274,10 @@ class ObjectTable(QWidget):
             self.state_box.currentData() or ANY,
             self.min_score.value(),
         )
+
+    def _selection_changed(self, *_args) -> None:
+        rows = self.view.selectionModel().selectedRows()
+        self.chosen.emit(frozenset(index.data(ID_ROLE) for index in rows))
 
     def _current_changed(self, current: QModelIndex, _previous: QModelIndex) -> None:
         self.picked.emit(current.data(ID_ROLE) if current.isValid() else None)

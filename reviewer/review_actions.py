@@ -191,8 +191,17 @@ class ReviewActions(QObject):
         if command.operation is None:
             return lambda: self._do(command.effect)
 
+        def change(model: ReviewerModel) -> None:
+            made = command.operation(model)
+            if isinstance(made, tuple):
+                model.apply_all(
+                    made, f"{command.label} labels {', '.join(map(str, model.targets))}"
+                )
+            else:
+                model.apply(made)
+
         def run() -> None:
-            if self._do(lambda m: m.apply(command.operation(m))) and command.advance:
+            if self._do(change) and command.advance:
                 self.advanced.emit()
 
         return run

@@ -14,7 +14,8 @@ class LabelFilter:
     """Which labels a bulk accept or reject takes: all conditions given must hold (an empty
     filter takes every label). ``rules``: provenance rules (a hand-made label has none, so it
     matches no rule); ``states``: review states; score and match distance (metres) ranges are
-    inclusive, and a label without a match distance fails a distance condition."""
+    inclusive, and a label without a match distance fails a distance condition; ``label_ids``:
+    only these labels (a reviewer's multi-selection)."""
 
     classes: tuple[str, ...] = ()
     rules: tuple[str, ...] = ()
@@ -23,6 +24,7 @@ class LabelFilter:
     max_score: float | None = None
     min_match_distance_m: float | None = None
     max_match_distance_m: float | None = None
+    label_ids: tuple[int, ...] = ()
 
     def __post_init__(self):
         for key, allowed in (("rules", Rule), ("states", ReviewState)):
@@ -38,7 +40,8 @@ class LabelFilter:
         score = float(label.box.score[0])
         distance = None if provenance is None else provenance.match_distance_m
         return (
-            (not self.classes or label.class_name in self.classes)
+            (not self.label_ids or label.label_id in self.label_ids)
+            and (not self.classes or label.class_name in self.classes)
             and (not self.rules or (provenance is not None and provenance.rule in self.rules))
             and (not self.states or label.state in self.states)
             and _within(score, self.min_score, self.max_score)
@@ -57,6 +60,8 @@ class LabelFilter:
             for key in ("classes", "rules", "states")
             if getattr(self, key)
         ]
+        if self.label_ids:
+            parts.append(f"labels {', '.join(map(str, self.label_ids))}")
         for what, low, high in (
             ("score", self.min_score, self.max_score),
             ("match distance", self.min_match_distance_m, self.max_match_distance_m),

@@ -11,7 +11,8 @@ from pathlib import Path
 
 import pytest
 
-from fusion_core.annotation.operations import Accept, Finish, Reject
+from fusion_core.annotation.label_filter import LabelFilter
+from fusion_core.annotation.operations import Accept, Finish, Reject, RejectWhere, SetClass
 from fusion_core.annotation.session import ReviewEvent, Signal
 from fusion_core.errors import FrameLockedError, OperationError
 from reviewer.commands import COMMANDS, command
@@ -47,8 +48,18 @@ class _Session:
     def read_only(self) -> bool:
         return self.why_read_only is not None
 
+    refuses: object = None  # an operation it refuses
+
     def apply(self, operation) -> None:
+        if operation == self.refuses:
+            raise OperationError(f"refused {operation}")
         self.done.append(operation)
+
+    def begin_group(self, text: str) -> None:
+        self.done.append(f"begin {text}")
+
+    def end_group(self) -> None:
+        self.done.append("end")
 
     def undo(self) -> None:
         self.done.append("undo")
@@ -151,3 +162,31 @@ def test_every_command_has_its_own_id_and_keys():
     keys = [k for c in COMMANDS for k in c.keys]
     assert len(set(ids)) == len(ids) and len(set(keys)) == len(keys)
     assert all(not (c.operation and c.effect) for c in COMMANDS)
+
+
+def test_labels_selected_together_are_rejected_in_one_operation_until_another_is_selected():
+    session = _Session()
+    model, heard = _model(session, labels=(3, 5, 8))
+    model.select(5)
+    model.choose(frozenset({5, 3}))
+    assert heard[-1].kind == SELECTION and model.targets == (3, 5)
+    assert command("reject").operation(model) == RejectWhere(LabelFilter(label_ids=(3, 5)))
+    model.select(3)  # one of them becomes the current one: still together
+    assert model.targets == (3, 5)
+    model.select(8)
+    assert model.targets == (8,) and command("reject").operation(model) == Reject(8)
+    model.choose(frozenset({8}))  # one row: no choice together
+    assert model.chosen == frozenset()
+
+
+def test_operations_applied_together_are_one_step_and_a_refusal_undoes_those_before_it():
+    session = _Session(refuses=SetClass(5, "Van"))
+    model, _ = _model(session)
+    model.apply_all((SetClass(3, "Van"),), "class")
+    assert session.done == ["begin class", SetClass(3, "Van"), "end"]
+    session.done.clear()
+    with pytest.raises(OperationError, match="refused"):
+        model.apply_all((SetClass(3, "Van"), SetClass(5, "Van")), "class")
+    assert session.done == ["begin class", SetClass(3, "Van"), "end", "undo"]
+    with pytest.raises(OperationError, match="nothing to change"):
+        model.apply_all((), "class")

@@ -23,7 +23,7 @@ from fusion_core.model import Rule
 from fusion_core.render import BevOptions, render_bev
 from reviewer import box_edit
 from reviewer.main_window import MainWindow
-from reviewer.object_table import HEADERS
+from reviewer.object_table import HEADERS, ID_ROLE
 
 
 @pytest.fixture(scope="module")
@@ -439,3 +439,37 @@ def test_z_zooms_every_view_to_the_selected_box_and_shift_z_shows_the_whole_fram
     assert target == pytest.approx((box[0], box[1] - box[3] / 2, box[2]))
     _press(qtbot, window, Qt.Key.Key_Z, Qt.KeyboardModifier.ShiftModifier)
     assert view.to_image(view.image_rect().topLeft()) == pytest.approx((-0.5, -0.5))
+
+
+def test_rows_ctrl_clicked_together_are_rejected_and_given_a_class_in_one_undo_step(
+    qtbot, kitti_root, run_dir
+):
+    window = open_window(qtbot, kitti_root, run_dir, frame_id="000008")
+    first, second = (label.label_id for label in window.frame.labels[:2])
+    click_table_row(qtbot, window, first)
+    view = window.table.view
+    for row in range(window.table.proxy.rowCount()):
+        index = window.table.proxy.index(row, 0)
+        if index.data(ID_ROLE) == second:
+            qtbot.mouseClick(
+                view.viewport(),
+                Qt.MouseButton.LeftButton,
+                Qt.KeyboardModifier.ControlModifier,
+                view.visualRect(index).center(),
+            )
+    settle(qtbot, window)
+    assert window.model.targets == tuple(sorted((first, second)))
+    view.setFocus()
+    _press(qtbot, window, Qt.Key.Key_X)
+    assert {_state_of(window, i) for i in (first, second)} == {ReviewState.REJECTED}
+    _press(qtbot, window, Qt.Key.Key_Z, Qt.KeyboardModifier.ControlModifier)
+    assert {_state_of(window, i) for i in (first, second)} == {ReviewState.UNREVIEWED}
+    window.model.select(first)
+    window.model.choose(frozenset({first, second}))
+    settle(qtbot, window)
+    van = window.model.classes.index("Van") + 1
+    _press(qtbot, window, getattr(Qt.Key, f"Key_{van}"))
+    classes = {window.model.review.label(i).class_name for i in (first, second)}
+    assert classes == {"Van"}
+    _press(qtbot, window, Qt.Key.Key_Z, Qt.KeyboardModifier.ControlModifier)
+    assert {window.model.review.label(i).class_name for i in (first, second)} == {"Car"}
