@@ -115,6 +115,9 @@ class BoxSideView(QWidget):
         painter.setPen(QColor("#c0c0c0"))
         label = "side (front →)" if self.view == SIDE else "front (its left →)"
         painter.drawText(6, 16, label)
+        box = self.shown_box()
+        size = f"l {box[5]:.2f}" if self.view == SIDE else f"w {box[4]:.2f}"
+        painter.drawText(6, self.height() - 6, f"{size}  h {box[3]:.2f}  bottom y {box[1]:.2f} m")
 
     def _draw_box(self, painter: QPainter, box7: np.ndarray, colour: QColor, handles: bool):
         shown = self._extent_of(box7)
