@@ -14,14 +14,17 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass
 
+from fusion_core.annotation.label_filter import LabelFilter
 from fusion_core.annotation.operations import (
     Accept,
+    AcceptWhere,
     Delete,
     Finish,
     FitToPoints,
     FlipHeading,
     Operation,
     Reject,
+    RejectWhere,
     SetClass,
     Unmatch,
 )
@@ -56,14 +59,28 @@ def on_selected(kind: type[Operation]) -> Callable[[ReviewerModel], Operation]:
     return lambda model: kind(_selected(model))
 
 
+def on_targets(
+    one: type[Operation], many: type[AcceptWhere] | type[RejectWhere]
+) -> Callable[[ReviewerModel], Operation]:
+    """``one`` on the selected label, or ``many`` on the labels chosen together (one step)."""
+
+    def operation(model: ReviewerModel) -> Operation:
+        if len(model.targets) > 1:
+            return many(LabelFilter(label_ids=model.targets))
+        return one(_selected(model))
+
+    return operation
+
+
 @dataclass(frozen=True, slots=True)
 class Command:
     """A window command: ``id``, menu ``label``, ``keys`` (Qt key sequence strings, the first
     shown in menus), ``menu``, ``help``, ``toolbar``: also a toolbar button; ``enabled``: when
-    it may run; ``operation``: the session operation it applies, made from the model;
-    ``effect``: the model change it makes instead; ``checked``: a view layer it shows or hides
-    (a checkable item); ``text``: its menu label as the model stands (None: ``label``);
-    ``advance``: once applied, the next object of the review queue is selected."""
+    it may run; ``operation``: the session operation it applies, made from the model (a tuple
+    of them: one undo step); ``effect``: the model change it makes instead; ``checked``: a view
+    layer it shows or hides (a checkable item); ``text``: its menu label as the model stands
+    (None: ``label``); ``advance``: once applied, the next object of the review queue is
+    selected."""
 
     id: str
     label: str
@@ -72,7 +89,7 @@ class Command:
     help: str
     toolbar: bool = False
     enabled: Callable[[ReviewerModel], bool] = always
-    operation: Callable[[ReviewerModel], Operation] | None = None
+    operation: Callable[[ReviewerModel], Operation | tuple[Operation, ...]] | None = None
     effect: Callable[[ReviewerModel], None] | None = None
     checked: str | None = None
     text: Callable[[ReviewerModel], str] | None = None
@@ -97,8 +114,19 @@ def class_command(k: int) -> Command:
         f"the selected label becomes class {k} of the class list (the run's classes first, "
         "then KITTI's)",
         enabled=lambda model: on_a_label(model) and len(model.classes) >= k,
-        operation=lambda model: SetClass(_selected(model), model.classes[k - 1]),
+        operation=lambda model: set_classes(model, model.classes[k - 1]),
         text=text,
+    )
+
+
+def set_classes(model: ReviewerModel, class_name: str) -> Operation | tuple[Operation, ...]:
+    """The selected label becomes ``class_name``; for labels selected together, each that is
+    not that class yet (one undo step)."""
+    if len(model.targets) == 1:
+        return SetClass(_selected(model), class_name)
+    labels = [model.frame.label(i) for i in model.targets]
+    return tuple(
+        SetClass(lab.label_id, class_name) for lab in labels if lab.class_name != class_name
     )
 
 
@@ -141,10 +169,10 @@ COMMANDS: tuple[Command, ...] = (
         "Accept",
         ("A",),
         "Edit",
-        "the selected label is right as it is",
+        "the selected label (or the labels selected together) is right as it is",
         True,
         on_a_label,
-        on_selected(Accept),
+        on_targets(Accept, AcceptWhere),
         advance=True,
     ),
     Command(
@@ -152,10 +180,10 @@ COMMANDS: tuple[Command, ...] = (
         "Reject",
         ("X",),
         "Edit",
-        "the selected label is a false positive",
+        "the selected label (or the labels selected together) is a false positive",
         True,
         on_a_label,
-        on_selected(Reject),
+        on_targets(Reject, RejectWhere),
         advance=True,
     ),
     Command(
@@ -319,6 +347,21 @@ COMMANDS: tuple[Command, ...] = (
         enabled=lambda model: model.review_file is not None,
     ),
     Command("quit", "Quit", ("Ctrl+Q",), "File", "close the window; the review is saved"),
+    Command(
+        "zoom_to_selected",
+        "Zoom to selected",
+        ("Z",),
+        "View",
+        "the camera, bird's-eye and 3D views close about the selected box",
+        enabled=lambda model: model.selected_label is not None,
+    ),
+    Command(
+        "whole_frame",
+        "Whole frame",
+        ("Shift+Z",),
+        "View",
+        "the camera, bird's-eye and 3D views on the whole frame again",
+    ),
     Command("reset_view", "Reset 3D view", ("R",), "View", "the 3D view's starting camera"),
     Command(
         "open3d_viewer",
@@ -364,6 +407,22 @@ BEV_EDITOR_KEYS: tuple[tuple[str, str], ...] = (
     ("Ctrl+Alt+Up / Ctrl+Alt+Down", "make it 0.1 m taller / shorter on the bottom it stands on"),
 )
 
+#: keys and gestures of the side and front views of the selected box
+SIDE_VIEW_KEYS: tuple[tuple[str, str], ...] = (
+    (
+        "drag the top or the bottom edge",
+        "move that edge up or down, the other held: the height, the elevation",
+    ),
+    ("drag an end (side view) or a side (front view)", "lengthen / widen it, the other held"),
+    ("drag inside the box", "move it along the view's axis and up"),
+    (
+        "Left / Right (Shift: ×5)",
+        "move it 0.1 m along its heading (side view) or across it (front view)",
+    ),
+    ("Up / Down (Shift: ×5)", "raise / lower it 0.1 m"),
+    ("[ and ] (Shift: ×5)", "rotate it 1°"),
+)
+
 #: mouse gestures of the 3D view
 SCENE_KEYS: tuple[tuple[str, str], ...] = (
     ("left-drag", "orbit"),
@@ -371,6 +430,30 @@ SCENE_KEYS: tuple[tuple[str, str], ...] = (
     ("wheel", "zoom"),
     ("click", "select the box whose centre is nearest"),
 )
+
+
+def shortcut_sections() -> list[tuple[str, list[tuple[str, str]]]]:
+    """The shortcut sheet's sections: a title and its (keys, what they do) rows — the window's
+    commands menu by menu, then the keys of the views that have the focus."""
+    classes = (
+        f"1 … {CLASS_KEYS}",
+        "Class: the selected label becomes that class of the list (the menu item names it; the "
+        "run's classes first, then KITTI's)",
+    )
+    sections = []
+    for menu in MENUS:
+        rows = [
+            (" / ".join(c.keys), f"{c.label.rstrip('…')}: {c.help}")
+            for c in COMMANDS
+            if c.menu == menu and not c.id.startswith("class_")
+        ]
+        sections.append((menu, [*rows, classes] if menu == "Edit" else rows))
+    return [
+        *sections,
+        ("Bird's-eye editor (when it has the focus)", list(BEV_EDITOR_KEYS)),
+        ("Side and front views of the selected box (when one has the focus)", list(SIDE_VIEW_KEYS)),
+        ("3D view", list(SCENE_KEYS)),
+    ]
 
 
 def command(command_id: str) -> Command:

@@ -32,7 +32,7 @@ from fusion_core.model import Candidate
 from fusion_core.render import BevView
 from fusion_core.render.style import BACKGROUND_COLOUR, ROLE_COLOURS
 from fusion_core.whatif.margins import step
-from reviewer import commands, explain
+from reviewer import commands, explain, zoom
 from reviewer.bev_editor import BevEditor
 from reviewer.box_form import BoxForm
 from reviewer.camera_panel import CameraPanel
@@ -47,6 +47,7 @@ from reviewer.open3d_viewer import open_viewer
 from reviewer.picking import nearest_point
 from reviewer.review_actions import ReviewActions
 from reviewer.scene3d_panel import Scene3DPanel
+from reviewer.side_views import BoxSidePanel
 
 WINDOW_SIZE_PX = (1600, 1000)
 REFUSAL_SHOWN_MS = 10_000  # how long the message bar says why a command did nothing
@@ -166,6 +167,7 @@ class MainWindow(QMainWindow):
         self.dropped = DroppedList()
         self.decision = DecisionPanel()
         self.box_form = BoxForm()
+        self.sides = BoxSidePanel()
         self.review_actions = ReviewActions(
             self,
             self.model,
@@ -200,6 +202,7 @@ class MainWindow(QMainWindow):
         right = QSplitter(Qt.Orientation.Vertical)
         right.addWidget(self.tabs)
         right.addWidget(self.box_form)
+        right.addWidget(self.sides)
         right.addWidget(self.decision)
         main = QSplitter(Qt.Orientation.Horizontal)
         main.addWidget(self.navigator)
@@ -210,7 +213,7 @@ class MainWindow(QMainWindow):
         self._splitters = [  # each panel's starting share of its splitter
             (main, (0.1, 0.53, 0.37)),
             (centre, (0.35, 0.65)),
-            (right, (0.42, 0.08, 0.5)),
+            (right, (0.34, 0.08, 0.28, 0.3)),
             (views, (0.47, 0.53)),
         ]
         body = QWidget()
@@ -236,6 +239,8 @@ class MainWindow(QMainWindow):
             "set_aside": self._set_review_aside,
             "quit": self.close,
             "reset_view": self.scene3d.reset_view,
+            "zoom_to_selected": self._zoom_to_selected,
+            "whole_frame": self._whole_frame,
             "open3d_viewer": self._open_viewer,
             "shortcuts": self.show_shortcuts,
         }
@@ -281,6 +286,7 @@ class MainWindow(QMainWindow):
         self.model.changed.connect(self._model_changed)
         for panel in (self.table, self.camera, self.bev, self.scene3d):
             panel.picked.connect(self.model.select)
+        self.table.chosen.connect(self.model.choose)
         self.findings.chosen.connect(self._finding_chosen)
         self.dropped.chosen.connect(self._candidate_chosen)
         self.scene3d.viewer_requested.connect(self._open_viewer)
@@ -289,6 +295,9 @@ class MainWindow(QMainWindow):
         self.box_form.edited.connect(
             lambda box: self.review_actions.set_box(self.model.selected, box)
         )
+        self.sides.edited.connect(lambda box: self.review_actions.set_box(self.model.selected, box))
+        self.sides.nudged.connect(lambda box: self.review_actions.nudge(self.model.selected, box))
+        self.sides.set_current_box(lambda: self.model.box_of(self.model.selected))
         self.bev.box_of = self.model.box_of
         self.bev.point_chosen.connect(self._seed_point_chosen)
         self.review_actions.seed_wanted.connect(self.bev.set_seed_mode)
@@ -444,10 +453,12 @@ class MainWindow(QMainWindow):
         frame = self.frame
         if frame is None:
             return
-        self.table.select(object_id)
+        self.table.select(object_id, self.model.chosen)
         self.bev.set_selected(object_id)
         label = frame.label(object_id)
-        self.box_form.show_box(None if label is None else label.box.array7[0], self.model.writable)
+        box = None if label is None else label.box.array7[0]
+        self.box_form.show_box(box, self.model.writable)
+        self.sides.show_box(box, frame.data.points_rect, self.model.writable)
         if label is not None:
             self.decision.show_sections(explain.explain_label(frame, label))
         else:
@@ -518,6 +529,20 @@ class MainWindow(QMainWindow):
         if ok and text.strip():
             self.navigator.jump.setText(text)
             self.navigator.jump.returnPressed.emit()
+
+    def _zoom_to_selected(self) -> None:
+        box = self.model.box_of(self.model.selected)
+        if box is None and self.model.selected_label is not None:  # view only: as fused
+            box = self.model.selected_label.box.array7[0]
+        if box is not None:
+            self.camera.zoom_to(box)
+            self.bev.zoom_to(box)
+            self.scene3d.set_camera(zoom.orbit_on(self.scene3d.camera, box))
+
+    def _whole_frame(self) -> None:
+        self.camera.zoom_to(None)
+        self.bev.fit()
+        self.scene3d.reset_view()
 
     def _open_viewer(self) -> None:
         if self.frame is not None:
@@ -591,17 +616,9 @@ def shortcut_sheet_html() -> str:
         "<p>J next object · A accept · X reject (each then the next object) · 1–9 a class · "
         "U unmatch · F fit · H flip · Page Down next frame</p>",
     ]
-    for menu in commands.MENUS:
+    for title, keys in commands.shortcut_sections():
         rows = "".join(
-            f"<tr><td><b>{' / '.join(c.keys)}</b></td><td>{c.label}</td><td>{c.help}</td></tr>"
-            for c in commands.COMMANDS
-            if c.menu == menu
+            f"<tr><td><b>{escape(k)}</b></td><td>{escape(what)}</td></tr>" for k, what in keys
         )
-        parts.append(f"<h4>{menu}</h4><table cellspacing=4>{rows}</table>")
-    for title, keys in (
-        ("Bird's-eye editor (when it has the focus)", commands.BEV_EDITOR_KEYS),
-        ("3D view", commands.SCENE_KEYS),
-    ):
-        rows = "".join(f"<tr><td><b>{k}</b></td><td>{what}</td></tr>" for k, what in keys)
-        parts.append(f"<h4>{title}</h4><table cellspacing=4>{rows}</table>")
+        parts.append(f"<h4>{escape(title)}</h4><table cellspacing=4>{rows}</table>")
     return "".join(parts)

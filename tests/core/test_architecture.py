@@ -241,6 +241,8 @@ QT_FREE_REVIEWER = (
     "reviewer.explain",
     "reviewer.picking",
     "reviewer.box_edit",
+    "reviewer.box_sides",
+    "reviewer.zoom",
     "reviewer.orbit",
 )
 
