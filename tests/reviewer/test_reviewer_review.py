@@ -18,11 +18,12 @@ from reviewer_window import click_table_row, make_run, matched_row, open_window,
 
 from fusion_core.annotation.labels import ReviewState
 from fusion_core.annotation.review_file import read_review, review_path
+from fusion_core.geometry import project_boxes_to_image
 from fusion_core.model import Rule
 from fusion_core.render import BevOptions, render_bev
 from reviewer import box_edit
 from reviewer.main_window import MainWindow
-from reviewer.object_table import HEADERS
+from reviewer.object_table import HEADERS, ID_ROLE
 
 
 @pytest.fixture(scope="module")
@@ -368,3 +369,107 @@ def test_one_key_per_class_and_accept_moves_to_the_next_object(qtbot, kitti_root
         settle(qtbot, window)
         assert window.model.review.label(order[k]).state is state
         assert window.model.selected == order[k + 1]  # moved on to the next of the queue
+
+
+def test_a_bottom_0_30_m_off_is_dragged_down_in_the_side_view_in_one_undo_step(
+    qtbot, kitti_root, run_dir
+):
+    """The car whose bottom floats 0.30 m over the ground: its bottom edge dragged down in the
+    side view sets it right, the top held; one undo step; arrows in the front view move it
+    across its heading."""
+    window = open_window(qtbot, kitti_root, run_dir, frame_id="000008")
+    row = matched_row(window)
+    window.model.select(row.object_id)
+    settle(qtbot, window)
+    right = window.model.review.label(row.object_id).box.array7[0].copy()
+    lifted = box_edit.lifted(right, 0.30)
+    window.review_actions.set_box(row.object_id, lifted)
+    settle(qtbot, window)
+    side = window.sides.side
+    assert side.shown_box() == pytest.approx(lifted)
+    grab = side.to_widget(0.0, -lifted[1]).toPoint()
+    drop = side.to_widget(0.0, -right[1]).toPoint()
+    qtbot.mousePress(side, Qt.MouseButton.LeftButton, pos=grab)
+    qtbot.mouseMove(side, drop)
+    qtbot.mouseRelease(side, Qt.MouseButton.LeftButton, pos=drop)
+    settle(qtbot, window)
+    fixed = window.model.review.label(row.object_id).box.array7[0]
+    pixel_m = abs(side.to_metres(QPoint(0, 1))[1] - side.to_metres(QPoint(0, 0))[1])
+    assert fixed[1] == pytest.approx(right[1], abs=pixel_m)
+    assert -fixed[1] + fixed[3] == pytest.approx(-lifted[1] + lifted[3])  # the top held
+    assert np.array_equal(fixed[[0, 2, 4, 5, 6]], lifted[[0, 2, 4, 5, 6]])
+    assert window.sides.side.shown_box() == pytest.approx(fixed)  # the views follow
+    _press(qtbot, window, Qt.Key.Key_Z, Qt.KeyboardModifier.ControlModifier)
+    assert window.model.review.label(row.object_id).box.array7[0] == pytest.approx(lifted)
+    front = window.sides.front
+    front.setFocus()
+    for _ in range(3):
+        qtbot.keyClick(front, Qt.Key.Key_Right)
+    settle(qtbot, window)
+    moved = window.model.review.label(row.object_id).box.array7[0]
+    width_axis = np.array([np.sin(lifted[6]), np.cos(lifted[6])])
+    assert moved[[0, 2]] - lifted[[0, 2]] == pytest.approx(0.3 * width_axis)
+
+
+def test_z_zooms_every_view_to_the_selected_box_and_shift_z_shows_the_whole_frame(
+    qtbot, kitti_root, run_dir
+):
+    window = open_window(qtbot, kitti_root, run_dir, frame_id="000008")
+    far = max(window.frame.labels, key=lambda label: label.box.array7[0, 2])  # small in view
+    window.model.select(far.label_id)
+    settle(qtbot, window)
+    box = window.model.box_of(far.label_id)
+    whole_bev = window.bev.mapToScene(window.bev.viewport().rect()).boundingRect()
+    _press(qtbot, window, Qt.Key.Key_Z)
+    view = window.camera.view
+    c0, r0, c1, r1 = project_boxes_to_image(
+        box[None], window.frame.data.frame.calib.P2, window.frame.data.frame.image.shape[:2]
+    )[0]
+    col, row_px = view.to_image(view.image_rect().center())  # clicks still land on the image
+    assert c0 <= col <= c1 and r0 <= row_px <= r1
+    shown = (
+        view.to_image(view.image_rect().topLeft()),
+        view.to_image(view.image_rect().bottomRight()),
+    )
+    assert shown[1][0] - shown[0][0] < view.shown_image().shape[1] / 2  # zoomed in
+    assert window.bev.view_centre_m() == pytest.approx((box[0], box[2]), abs=0.2)
+    zoomed_bev = window.bev.mapToScene(window.bev.viewport().rect()).boundingRect()
+    assert zoomed_bev.width() < whole_bev.width() / 2
+    target = window.scene3d.camera.target_m
+    assert target == pytest.approx((box[0], box[1] - box[3] / 2, box[2]))
+    _press(qtbot, window, Qt.Key.Key_Z, Qt.KeyboardModifier.ShiftModifier)
+    assert view.to_image(view.image_rect().topLeft()) == pytest.approx((-0.5, -0.5))
+
+
+def test_rows_ctrl_clicked_together_are_rejected_and_given_a_class_in_one_undo_step(
+    qtbot, kitti_root, run_dir
+):
+    window = open_window(qtbot, kitti_root, run_dir, frame_id="000008")
+    first, second = (label.label_id for label in window.frame.labels[:2])
+    click_table_row(qtbot, window, first)
+    view = window.table.view
+    for row in range(window.table.proxy.rowCount()):
+        index = window.table.proxy.index(row, 0)
+        if index.data(ID_ROLE) == second:
+            qtbot.mouseClick(
+                view.viewport(),
+                Qt.MouseButton.LeftButton,
+                Qt.KeyboardModifier.ControlModifier,
+                view.visualRect(index).center(),
+            )
+    settle(qtbot, window)
+    assert window.model.targets == tuple(sorted((first, second)))
+    view.setFocus()
+    _press(qtbot, window, Qt.Key.Key_X)
+    assert {_state_of(window, i) for i in (first, second)} == {ReviewState.REJECTED}
+    _press(qtbot, window, Qt.Key.Key_Z, Qt.KeyboardModifier.ControlModifier)
+    assert {_state_of(window, i) for i in (first, second)} == {ReviewState.UNREVIEWED}
+    window.model.select(first)
+    window.model.choose(frozenset({first, second}))
+    settle(qtbot, window)
+    van = window.model.classes.index("Van") + 1
+    _press(qtbot, window, getattr(Qt.Key, f"Key_{van}"))
+    classes = {window.model.review.label(i).class_name for i in (first, second)}
+    assert classes == {"Van"}
+    _press(qtbot, window, Qt.Key.Key_Z, Qt.KeyboardModifier.ControlModifier)
+    assert {window.model.review.label(i).class_name for i in (first, second)} == {"Car"}
