@@ -23,11 +23,13 @@ from fusion_core.runs.frame_record import (
 
 def label_to_dict(label: Label) -> dict[str, Any]:
     provenance = label.provenance
+    track = {} if label.track_id is None else {"track_id": label.track_id}
     return {
         "label_id": label.label_id,
         "state": str(label.state),
         "box": box_to_dict(label.box),
         "provenance": None if provenance is None else provenance_to_dict(provenance),
+        **track,
     }
 
 
@@ -50,6 +52,7 @@ def label_from_dict(data: dict[str, Any]) -> Label:
         box,
         ReviewState(data["state"]),
         None if provenance is None else provenance_from_dict(provenance),
+        None if data.get("track_id") is None else _integer(data["track_id"], "track_id"),
     )
 
 

@@ -35,12 +35,15 @@ class Label:
     ``object_id``; added labels count on from the largest id). ``box``: a length-1
     :class:`Boxes3D`, rect frame (its ``score`` is the fused score, 1.0 for a hand-made box).
     ``provenance``: why fusion made it, or how it was added (None for a box drawn by hand).
+    ``track_id``: the track it belongs to in a sequence run (its fused object's, after the
+    sequence pass; track operations set it), None outside a track.
     """
 
     label_id: int
     box: Boxes3D
     state: ReviewState
     provenance: Provenance | None
+    track_id: int | None = None
 
     @property
     def class_name(self) -> str:
@@ -55,7 +58,8 @@ class Label:
 def labels_from_result(result: FusionResult) -> tuple[Label, ...]:
     """The starting labels of a review: one unreviewed label per fused object."""
     return tuple(
-        Label(o.object_id, o.box, ReviewState.UNREVIEWED, o.provenance) for o in result.objects
+        Label(o.object_id, o.box, ReviewState.UNREVIEWED, o.provenance, o.track_id)
+        for o in result.objects
     )
 
 

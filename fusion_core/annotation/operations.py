@@ -24,7 +24,7 @@ from fusion_core.annotation.inputs import ReviewInputs
 from fusion_core.annotation.label_filter import LabelFilter
 from fusion_core.annotation.labels import Label, ReviewState, annotated_box
 from fusion_core.annotation.review import FrameReview, FrameState
-from fusion_core.box_ranges import value_problem
+from fusion_core.box_ranges import box_problem, value_problem
 from fusion_core.classes import label_classes
 from fusion_core.errors import OperationError
 from fusion_core.fusion import unless_overlapping
@@ -334,7 +334,7 @@ def _reshaped(label: Label, box7: np.ndarray, before: np.ndarray) -> Label:
 def _corrected(label: Label, box) -> Label:
     """The label with an annotator's new box or class: corrected (an added label stays added)."""
     state = ReviewState.ADDED if label.state is ReviewState.ADDED else ReviewState.CORRECTED
-    return Label(label.label_id, box, state, label.provenance)
+    return replace(label, box=box, state=state)
 
 
 def _check_geometry(operation: SetBox | AddBox) -> None:
@@ -640,3 +640,83 @@ class Delete(Operation):
 
     def describe(self):
         return f"delete label {self.label_id}"
+
+
+# --- a track operation's part in one frame ---------------------------------------------------
+
+
+@dataclass(frozen=True, slots=True)
+class LabelChange:
+    """One label's part in a track operation: ``kind`` ``change`` (the label's class, box or
+    track, each None where it stays), ``add`` (a new label: ``label_id`` is the id it takes,
+    the frame's next; class and box required) or ``reject``. ``box``: (7,) rect
+    ``[x, y, z, h, w, l, ry]``."""
+
+    label_id: int
+    kind: str = "change"
+    class_name: str | None = None
+    box: tuple[float, float, float, float, float, float, float] | None = None
+    track_id: int | None = None
+
+
+@operation
+class TrackEdit(Operation):
+    """A track operation's part in this frame (:mod:`~fusion_core.annotation.tracks`): the
+    changes it planned, with concrete boxes, so that the frame's journal replays alone.
+    ``text``: the track operation in words; ``op_id``: the same in every frame it touched (what
+    undoes it as one)."""
+
+    name: ClassVar[str] = "track_edit"
+    text: str
+    op_id: str
+    changes: tuple[LabelChange, ...]
+
+    def _apply(self, review, inputs):
+        if not self.changes:
+            raise OperationError(f"{self.text}: nothing to change in frame {review.frame_id}")
+        for change in self.changes:
+            review = _changed(review, change, inputs)
+        return review
+
+    def describe(self):
+        return f"{self.text} [{self.op_id}]"
+
+
+def _changed(review: FrameReview, change: LabelChange, inputs: ReviewInputs) -> FrameReview:
+    if change.kind == "reject":
+        label = review.label(change.label_id)
+        if label.state is ReviewState.REJECTED:
+            return review
+        return review.with_labels(replace(label, state=ReviewState.REJECTED))
+    if change.kind not in ("change", "add"):
+        raise OperationError(
+            f"label {change.label_id}: kind {change.kind!r}: expected change, add or reject"
+        )
+    if change.class_name is not None:
+        _check_class(change.class_name, inputs)
+    if change.kind == "add":
+        if change.label_id < review.next_label_id or change.class_name is None or not change.box:
+            raise OperationError(
+                f"label {change.label_id}: an added label needs a new id, a class and a box"
+            )
+        box = _checked_box(change.label_id, change.class_name, change.box, 1.0)
+        label = Label(change.label_id, box, ReviewState.ADDED, None, change.track_id)
+        return review.with_labels(label)
+    label = review.label(change.label_id)
+    if change.class_name is not None or change.box is not None:
+        box7 = label.box.array7[0] if change.box is None else change.box
+        class_name = change.class_name or label.class_name
+        box = _checked_box(label.label_id, class_name, box7, float(label.box.score[0]))
+        label = _corrected(label, box)
+    if change.track_id is not None:
+        label = replace(label, track_id=change.track_id)
+    return review.with_labels(label)
+
+
+def _checked_box(label_id: int, class_name: str, box7, score: float):
+    """The annotated box, each field within its physical range."""
+    box = annotated_box(class_name, np.asarray(box7, np.float64), score)
+    problem = box_problem(box)
+    if problem is not None:
+        raise OperationError(f"label {label_id}: box {problem[0]}: {problem[1]}")
+    return box

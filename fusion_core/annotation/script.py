@@ -1,10 +1,13 @@
 """Batch corrections: a JSON script of operations on a run's frames, applied headless.
 
 ``{"operations": [{"frame_id": "000008", "op": "reject", "args": {"label_id": 3}}, ...]}``
-(docs/formats.md). Each operation is validated and applied exactly as in an interactive session
-and journalled under the script's annotator; the frames' review files are written only once
-every operation has applied, so a script with a bad operation changes nothing, and the error
-names the operation's index and what was wrong. They are written as one batch
+(docs/formats.md); a track operation (:mod:`~fusion_core.annotation.tracks`) names no frame:
+``{"op": "track_set_class", "args": {"track_id": 4, "class_name": "Car"}}``, and makes one
+journal entry in each frame it touches. Each operation is validated and applied exactly as in
+an interactive session and journalled under the script's annotator; the frames' review files
+are written only once every operation has applied, so a script with a bad operation changes
+nothing, and the error names the operation's index and what was wrong. They are written as one
+batch
 (:mod:`~fusion_core.annotation.batch`): a failed write, or a process killed while writing,
 leaves every frame with the script or none.
 """
@@ -12,26 +15,38 @@ leaves every frame with the script or none.
 from __future__ import annotations
 
 import json
+import secrets
 from dataclasses import dataclass
 from pathlib import Path
 
+import numpy as np
+
 from fusion_core.annotation import batch
-from fusion_core.annotation.operations import Operation, operation_from_dict
-from fusion_core.annotation.review_file import lock_path
+from fusion_core.annotation.operations import Operation, TrackEdit, operation_from_dict
+from fusion_core.annotation.review_file import lock_path, review_path
 from fusion_core.annotation.session import ReviewSession
+from fusion_core.annotation.tracks import (
+    SequenceView,
+    TrackOperation,
+    is_track_operation,
+    track_operation_from_dict,
+)
 from fusion_core.errors import FrameLockedError, InputFileError, OperationError
 from fusion_core.io_utils import atomic_write_text, read_json_object
 from fusion_core.kitti import is_frame_id
 from fusion_core.runs import RunFolder
+from fusion_core.tracking import world_from_rect
+from fusion_core.tracking.world import tracking_from_rect
 
 
 @dataclass(frozen=True, slots=True)
 class ScriptStep:
-    """Operation ``index`` of a script: ``operation`` on frame ``frame_id``."""
+    """Operation ``index`` of a script: ``operation`` on frame ``frame_id``, or a track
+    operation (``frame_id`` None) on the frames that hold its track."""
 
     index: int
-    frame_id: str
-    operation: Operation
+    frame_id: str | None
+    operation: Operation | TrackOperation
 
 
 def read_script(path: str | Path) -> list[ScriptStep]:
@@ -44,6 +59,12 @@ def read_script(path: str | Path) -> list[ScriptStep]:
     steps = []
     for index, item in enumerate(data["operations"]):
         where = f"operations[{index}]"
+        if is_track_operation(item) and "frame_id" not in item:
+            try:
+                steps.append(ScriptStep(index, None, track_operation_from_dict(item)))
+            except OperationError as error:
+                raise InputFileError(path, f"{where}: {error}") from None
+            continue
         if not isinstance(item, dict) or not isinstance(item.get("frame_id"), str | int):
             raise InputFileError(path, f'{where}: expected {{"frame_id": ..., "op": ..., ...}}')
         frame_id = str(item["frame_id"])
@@ -59,10 +80,13 @@ def read_script(path: str | Path) -> list[ScriptStep]:
 
 def write_script(path: str | Path, steps: list[ScriptStep]) -> Path:
     """Write the steps as a corrections script (one operation a line), atomically."""
-    lines = [
-        f"  {json.dumps({'frame_id': step.frame_id, **step.operation.to_dict()})}" for step in steps
-    ]
+    lines = [f"  {json.dumps(_entry(step))}" for step in steps]
     return atomic_write_text(path, '{"operations": [\n' + ",\n".join(lines) + "\n]}\n")
+
+
+def _entry(step: ScriptStep) -> dict:
+    frame = {} if step.frame_id is None else {"frame_id": step.frame_id}
+    return frame | step.operation.to_dict()
 
 
 def apply_script(
@@ -82,42 +106,115 @@ def apply_script(
     index, and what was wrong.
     """
     run = RunFolder(run_root)
-    known = set(run.frame_ids())
+    known = run.frame_ids()
     for step in steps:
-        if step.frame_id not in known:
+        if step.frame_id is not None and step.frame_id not in known:
             raise InputFileError(
                 script, f"operations[{step.index}]: frame {step.frame_id} is not in {run.root}"
             )
-    sessions: dict[str, ReviewSession] = {}
-    try:
+    counts: dict[str, int] = {}
+    with _Sessions(run_root, annotator, dataset_root) as sessions:
         for step in steps:
-            session = sessions.get(step.frame_id)
-            if session is None:
-                session = ReviewSession.open(
-                    run_root, step.frame_id, annotator, dataset_root, autosave=False
-                )
-                sessions[step.frame_id] = session
-                if session.read_only:
-                    raise FrameLockedError(
-                        f"{lock_path(session.path)}: {session.why_read_only}; nothing was applied"
-                    )
+            where = f"operations[{step.index}] ("
             try:
-                session.apply(step.operation)
+                if step.frame_id is None:
+                    view = sessions.view(known)
+                    parts = step.operation.plan(view, f"{step.index}-{secrets.token_hex(4)}")
+                    if not parts:
+                        raise OperationError(f"{step.operation.describe()}: nothing changes")
+                else:
+                    parts = {step.frame_id: step.operation}
+                    where += f"frame {step.frame_id}, "
+                for frame_id, operation in parts.items():
+                    sessions.get(frame_id).apply(operation)
+                    counts[frame_id] = counts.get(frame_id, 0) + 1
             except OperationError as error:
                 raise InputFileError(
-                    script,
-                    f"operations[{step.index}] (frame {step.frame_id}, {step.operation.name}): "
-                    f"{error}; nothing was applied",
+                    script, f"{where}{step.operation.name}): {error}; nothing was applied"
                 ) from None
+        sessions.commit()
+    return counts
+
+
+def undo_track_operation(
+    run_root: str | Path,
+    op_id: str,
+    annotator: str | None = None,
+    dataset_root: str | Path | None = None,
+) -> list[str]:
+    """Undo the track operation ``op_id`` in every frame it touched, as one batch; the frames.
+
+    Refused (:class:`OperationError`, nothing changed) unless it is the last step of each of
+    those frames (a later correction there is undone first)."""
+    run = RunFolder(run_root)
+    with _Sessions(run_root, annotator, dataset_root) as sessions:
+        touched = []
+        for frame_id in run.frame_ids():
+            if not review_path(run_root, frame_id).exists():
+                continue
+            session = sessions.get(frame_id)
+            if any(
+                e.op == TrackEdit.name and e.args.get("op_id") == op_id for e in session.journal
+            ):
+                touched.append(frame_id)
+                if not session.can_undo or not session.undo_text.endswith(f"[{op_id}]"):
+                    raise OperationError(
+                        f"frame {frame_id}: track operation {op_id} is not its last step; undo "
+                        "its later corrections first"
+                    )
+        if not touched:
+            raise OperationError(f"no frame of {run.root} holds track operation {op_id}")
+        for frame_id in touched:
+            sessions.get(frame_id).undo()
+        sessions.commit()
+    return touched
+
+
+class _Sessions:
+    """The sessions a script opens, one per frame, on first use (its lock taken, refused when
+    another session holds it), committed as one batch and closed."""
+
+    def __init__(self, run_root, annotator, dataset_root):
+        self.run_root, self.annotator, self.dataset_root = run_root, annotator, dataset_root
+        self.sessions: dict[str, ReviewSession] = {}
+        self._poses: np.ndarray | None = None
+
+    def get(self, frame_id: str) -> ReviewSession:
+        session = self.sessions.get(frame_id)
+        if session is None:
+            session = ReviewSession.open(
+                self.run_root, frame_id, self.annotator, self.dataset_root, autosave=False
+            )
+            self.sessions[frame_id] = session
+            if session.read_only:
+                raise FrameLockedError(
+                    f"{lock_path(session.path)}: {session.why_read_only}; nothing was applied"
+                )
+        return session
+
+    def view(self, frame_ids: list[str]) -> SequenceView:
+        """Every frame's review as it stands now."""
+        sessions = [self.get(f) for f in frame_ids]
+        if self._poses is None:
+            dataset = RunFolder(self.run_root).manifest().open_dataset(self.dataset_root)
+            self._poses = tracking_from_rect(world_from_rect(dataset, frame_ids))
+        return SequenceView(
+            tuple(frame_ids),
+            {s.frame_id: s.review for s in sessions},
+            {s.frame_id: s.inputs for s in sessions},
+            self._poses,
+        )
+
+    def commit(self) -> None:
         try:
-            files = dict(session.pending() for session in sessions.values())
+            files = dict(session.pending() for session in self.sessions.values())
         except FrameLockedError as error:  # taken over while the script applied
             raise FrameLockedError(f"{error}; nothing was applied") from None
         batch.commit(files)
-    finally:
-        for session in sessions.values():
+
+    def __enter__(self) -> _Sessions:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        for session in self.sessions.values():
             session.close()
-    counts: dict[str, int] = {}
-    for step in steps:
-        counts[step.frame_id] = counts.get(step.frame_id, 0) + 1
-    return counts

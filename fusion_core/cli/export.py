@@ -109,7 +109,7 @@ def export(args: argparse.Namespace) -> int:
                     staged / f"{item.frame.frame_id}.txt", item.labels, item.frame, item.camera
                 )
     elif args.format == "kitti-tracking":
-        atomic_write_text(target, format_tracking_lines(_tracked(run, frames()), False))
+        atomic_write_text(target, format_tracking_lines(_tracked(frames()), False))
     else:
         schema = args.schema or sample_schema_path()
         if schema is None:
@@ -126,22 +126,14 @@ def export(args: argparse.Namespace) -> int:
     return 0
 
 
-def _tracked(run: RunFolder, frames: Iterator[FrameLabels]) -> SequenceBoxes:
-    """The frames' exported labels as complete boxes, each with its fused object's track id."""
+def _tracked(frames: Iterator[FrameLabels]) -> SequenceBoxes:
+    """The frames' exported labels as complete boxes, each with its track id (its fused
+    object's, or the one a track operation gave it; a label of no track an id of its own)."""
     parts, pending = [], []
     for item in frames:
-        objects = run.read_record(item.frame.frame_id).result.objects
-        track_of = {o.object_id: o.track_id for o in objects}
         exported = [label for label in item.labels if label.exported]
         boxes = complete_boxes(exported, item.frame, item.camera)
-        ids = [
-            -1
-            if class_is(label.class_name, DONTCARE)
-            else track_of.get(label.label_id)
-            if label.provenance is not None
-            else None
-            for label in exported
-        ]
+        ids = [-1 if class_is(lb.class_name, DONTCARE) else lb.track_id for lb in exported]
         pending.append(ids)
         parts.append((int(item.frame.frame_id), boxes))
     next_id = 1 + max((i for ids in pending for i in ids if i is not None), default=-1)

@@ -13,14 +13,15 @@ import shutil
 from pathlib import Path
 
 import pytest
+from sequence_run import POINTRCNN_CONFIG, run_sequence, sequence_inputs
 
 from fusion_core.cli import main
-from fusion_core.config import PAPER_CONFIG, with_settings
+from fusion_core.config import with_settings
 from fusion_core.evaluation.findings import KIND_RANK, Kind, frame_findings
 from fusion_core.evaluation.overlaps import frame_overlaps
 from fusion_core.evaluation.paper_metrics import paper_metrics
-from fusion_core.kitti import read_label, read_tracking_file, write_label
-from fusion_core.model import Detections2D, Rule
+from fusion_core.kitti import read_label, read_tracking_file
+from fusion_core.model import Rule
 from fusion_core.render.style import RULE_COLOURS
 from fusion_core.report import build_report
 from fusion_core.report.pages import hex_colour, objects_table
@@ -28,33 +29,12 @@ from fusion_core.report.sequence_page import sequence_page
 from fusion_core.runs import RunFolder
 from fusion_core.runs.sequence_pass import track_run
 from fusion_core.runs.sequence_tracks import read_tracks
-from fusion_core.sources.coco_json import detections_path, write_detections
 from fusion_core.whatif.sweep import Sweep, what_if
-
-POINTRCNN_CONFIG = PAPER_CONFIG.parent / "pointrcnn.toml"
 
 
 @pytest.fixture(scope="module")
 def inputs(tracking_dataset, tmp_path_factory) -> dict[str, Path]:
-    """Empty camera detections of every frame, and each frame's labels as a label_2 file."""
-    root = tmp_path_factory.mktemp("sequence_inputs")
-    for frame_id in tracking_dataset.frame_ids:
-        frame = tracking_dataset.frame(frame_id)
-        empty = Detections2D.empty(frame.image_shape)
-        write_detections(
-            detections_path(root / "camera", frame_id), empty, frame.image_shape, frame_id
-        )
-        write_label(root / "labels" / f"{frame_id}.txt", tracking_dataset.labels(frame_id))
-    return {"camera": root / "camera", "labels": root / "labels"}
-
-
-def run_sequence(dataset, inputs, out: Path, *settings: str) -> Path:
-    pointrcnn = dataset.root / "detections" / "pointrcnn"
-    sets = [arg for s in settings for arg in ("--set", s)]
-    args = ["run", str(dataset.root), "--frames", "31-50", "--camera", f"file2d:{inputs['camera']}"]
-    args += ["--lidar", f"file3d:tracking={pointrcnn}", "--config", str(POINTRCNN_CONFIG)]
-    assert main([*args, *sets, "--out", str(out)]) == 0
-    return out
+    return sequence_inputs(tracking_dataset, tmp_path_factory.mktemp("sequence_inputs"))
 
 
 @pytest.fixture(scope="module")

@@ -1,0 +1,203 @@
+"""Track operations on a sequence run (0001 frames 31–50, PointRCNN, no camera): each changes
+every frame of its track through an ``apply`` script, as one batch, one journal entry a frame
+that replays alone, and is undone as one."""
+
+from __future__ import annotations
+
+import json
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+from sequence_run import run_sequence, sequence_inputs
+
+from fusion_core.annotation.operations import TrackEdit
+from fusion_core.annotation.script import apply_script, read_script, undo_track_operation
+from fusion_core.annotation.session import ReviewSession, labels_as_they_stand
+from fusion_core.errors import InputFileError, OperationError
+from fusion_core.runs import RunFolder
+from fusion_core.tracking import world_from_rect
+from fusion_core.tracking.world import to_tracking, tracking_from_rect
+
+
+@pytest.fixture(scope="module")
+def sequence_run(tracking_dataset, tmp_path_factory) -> Path:
+    inputs = sequence_inputs(tracking_dataset, tmp_path_factory.mktemp("inputs"))
+    return run_sequence(tracking_dataset, inputs, tmp_path_factory.mktemp("run") / "run")
+
+
+@pytest.fixture
+def run(sequence_run, tmp_path) -> Path:
+    return Path(shutil.copytree(sequence_run, tmp_path / "run"))
+
+
+def apply(run: Path, *operations: dict) -> dict[str, int]:
+    path = run.parent / "script.json"
+    path.write_text(json.dumps({"operations": list(operations)}))
+    return apply_script(run, read_script(path), "tester", script=path)
+
+
+def track(run: Path, track_id: int) -> dict[str, object]:
+    """Frame id → the exported label of the track, as the review files stand."""
+    held = {}
+    for frame_id in RunFolder(run).frame_ids():
+        labels = [
+            lb
+            for lb in labels_as_they_stand(run, frame_id)
+            if lb.track_id == track_id and lb.exported
+        ]
+        assert len(labels) <= 1
+        if labels:
+            held[frame_id] = labels[0]
+    return held
+
+
+def states(run: Path, dataset, labels: dict) -> dict[str, np.ndarray]:
+    """Frame id → the label's (7,) tracking-frame state."""
+    frame_ids = RunFolder(run).frame_ids()
+    poses = tracking_from_rect(world_from_rect(dataset, frame_ids))
+    return {
+        f: to_tracking(lb.box.array7[0], poses[frame_ids.index(f)])[0] for f, lb in labels.items()
+    }
+
+
+def test_set_class_changes_every_frame_commits_as_one_and_undoes_as_one(run):
+    before = track(run, 3)
+    assert len(before) == 20  # track 3 spans the run
+    counts = apply(run, {"op": "track_set_class", "args": {"track_id": 3, "class_name": "Van"}})
+    assert counts == {f: 1 for f in before}
+    after = track(run, 3)
+    assert {lb.class_name for lb in after.values()} == {"Van"}
+    assert {lb.state for lb in after.values()} == {"corrected"}
+    op_ids = set()
+    for frame_id in before:
+        with ReviewSession.open(run, frame_id, "tester") as session:
+            assert session.history_restored  # the frame's journal replays alone
+            (entry,) = session.journal
+            assert entry.op == TrackEdit.name
+            op_ids.add(entry.args["op_id"])
+    (op_id,) = op_ids
+    # a later correction in one frame: undo is refused, nothing changes
+    label = before["000040"].label_id
+    apply(run, {"frame_id": "000040", "op": "reject", "args": {"label_id": label}})
+    with pytest.raises(OperationError, match="000040.*not its last step"):
+        undo_track_operation(run, op_id, "tester")
+    assert {lb.class_name for lb in track(run, 3).values()} == {"Van"}
+    with ReviewSession.open(run, "000040", "tester") as session:
+        session.undo()
+    assert sorted(undo_track_operation(run, op_id, "tester")) == sorted(before)
+    assert {f: lb.class_name for f, lb in track(run, 3).items()} == {f: "Car" for f in before}
+
+
+def test_a_failing_track_operation_changes_no_frame(run):
+    with pytest.raises(InputFileError, match=r"operations\[1\] \(track_merge\).*both hold"):
+        apply(
+            run,
+            {"op": "track_set_class", "args": {"track_id": 3, "class_name": "Van"}},
+            {"op": "track_merge", "args": {"track_id": 4, "into": 3}},
+        )
+    assert not list(run.glob("review/*.json"))
+    assert {lb.class_name for lb in track(run, 3).values()} == {"Car"}
+
+
+def test_split_then_merge_gives_the_track_back(run):
+    whole = track(run, 0)  # frames 31–38
+    apply(run, {"op": "track_split", "args": {"track_id": 0, "frame_id": "000035"}})
+    head, new = track(run, 0), track(run, 16)  # 16: the next free id
+    assert sorted(head) == [f for f in sorted(whole) if f < "000035"]
+    assert sorted(new) == [f for f in sorted(whole) if f >= "000035"]
+    apply(run, {"op": "track_merge", "args": {"track_id": 16, "into": 0}})
+    assert {f: lb.label_id for f, lb in track(run, 0).items()} == {
+        f: lb.label_id for f, lb in whole.items()
+    }
+    assert not track(run, 16)
+
+
+def test_set_size_and_fit_size_give_every_frame_one_size(run):
+    apply(run, {"op": "track_set_size", "args": {"track_id": 5, "size": [4.2, 1.7, 1.5]}})
+    sizes = {tuple(lb.box.array7[0, 3:6]) for lb in track(run, 5).values()}
+    assert sizes == {(1.5, 1.7, 4.2)}  # (h, w, l)
+    apply(run, {"op": "track_fit_size", "args": {"track_id": 5}})
+    sizes = {tuple(lb.box.array7[0, 3:6]) for lb in track(run, 5).values()}
+    ((h, w, length),) = sizes
+    assert 3.2 < length < 5.0 and 1.4 < w < 2.1 and 1.2 < h < 1.9  # a car's
+
+
+def test_interpolate_is_constant_velocity_in_the_world_and_turns_the_shorter_way(
+    run, tracking_dataset
+):
+    labels = track(run, 3)
+    start, end = labels["000031"], labels["000041"]
+    near_pi = float(np.pi - 0.05)
+    apply(
+        run,
+        {
+            "frame_id": "000031",
+            "op": "set_box",
+            "args": {"label_id": start.label_id, "rotation_y": near_pi},
+        },
+        {
+            "frame_id": "000041",
+            "op": "set_box",
+            "args": {"label_id": end.label_id, "rotation_y": -near_pi},
+        },
+        {"op": "track_interpolate", "args": {"track_id": 3, "start": "000031", "end": "000041"}},
+    )
+    got = states(run, tracking_dataset, track(run, 3))
+    a, b = got["000031"], got["000041"]
+    for k in range(1, 10):
+        s = got[f"{31 + k:06d}"]
+        np.testing.assert_allclose(s[:3], a[:3] + k / 10 * (b[:3] - a[:3]), atol=1e-6)
+        # the turn between the keyframes is ~0.1 rad across ±π, not ~2π − 0.1 through 0
+        assert abs(np.cos(s[3])) > 0.99
+        np.testing.assert_allclose(s[4:], a[4:], atol=1e-6)
+
+
+def test_copy_to_the_next_frame_moves_by_the_tracks_velocity_in_the_world(run, tracking_dataset):
+    labels = track(run, 0)  # frames 31–38: frame 39 holds none of it
+    assert "000039" not in labels
+    apply(run, {"op": "track_copy", "args": {"track_id": 0, "frame_id": "000038", "step": 1}})
+    after = track(run, 0)
+    assert after["000039"].state == "added" and after["000039"].class_name == "Car"
+    got = states(run, tracking_dataset, after)
+    np.testing.assert_allclose(
+        got["000039"][:3] - got["000038"][:3], got["000038"][:3] - got["000037"][:3], atol=1e-6
+    )
+    # the ego car drives on: in its own rect frame the copy is not the box it came from
+    moved = after["000039"].box.array7[0, :3] - after["000038"].box.array7[0, :3]
+    world_step = got["000039"][:3] - got["000038"][:3]
+    assert np.linalg.norm(moved - world_step) > 0.3
+
+
+def test_propagate_carries_a_correction_to_the_end_of_the_track(run, tracking_dataset):
+    labels = track(run, 5)
+    fixed = labels["000040"]
+    moved = fixed.box.array7[0, :3] + [0.3, 0.0, 0.4]
+    apply(
+        run,
+        {
+            "frame_id": "000040",
+            "op": "set_box",
+            "args": {
+                "label_id": fixed.label_id,
+                "location": moved.tolist(),
+                "dimensions": [1.6, 1.8, 4.5],
+            },
+        },
+        {"op": "track_propagate", "args": {"track_id": 5, "frame_id": "000040"}},
+    )
+    after = track(run, 5)
+    was, now = states(run, tracking_dataset, labels), states(run, tracking_dataset, after)
+
+    def offset(f):  # the box's move in the object's own frame (along, across)
+        d, c, s = now[f][[0, 2]] - was[f][[0, 2]], np.cos(was[f][3]), np.sin(was[f][3])
+        return np.array([d[0] * c - d[1] * s, d[0] * s + d[1] * c])
+
+    later = [f for f in after if f > "000040"]
+    assert len(later) == 10
+    for frame_id in later:
+        np.testing.assert_allclose(offset(frame_id), offset("000040"), atol=1e-5)
+        np.testing.assert_allclose(after[frame_id].box.array7[0, 3:6], (1.6, 1.8, 4.5))
+    for frame_id in (f for f in after if f < "000040"):
+        np.testing.assert_array_equal(after[frame_id].box.array7, labels[frame_id].box.array7)

@@ -1,0 +1,37 @@
+"""A run over tracking sequence 0001 frames 31–50, made cheaply: PointRCNN's boxes
+(pointrcnn.toml, calibrated scores) and empty camera detections (where the camera is not the
+point: every box is LiDAR-only, rescued or dropped by its calibrated score)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from fusion_core.cli import main
+from fusion_core.config import PAPER_CONFIG
+from fusion_core.kitti import write_label
+from fusion_core.model import Detections2D
+from fusion_core.sources.coco_json import detections_path, write_detections
+
+POINTRCNN_CONFIG = PAPER_CONFIG.parent / "pointrcnn.toml"
+
+
+def sequence_inputs(dataset, root: Path) -> dict[str, Path]:
+    """Empty camera detections of every frame, and each frame's labels as a label_2 file."""
+    for frame_id in dataset.frame_ids:
+        frame = dataset.frame(frame_id)
+        empty = Detections2D.empty(frame.image_shape)
+        write_detections(
+            detections_path(root / "camera", frame_id), empty, frame.image_shape, frame_id
+        )
+        write_label(root / "labels" / f"{frame_id}.txt", dataset.labels(frame_id))
+    return {"camera": root / "camera", "labels": root / "labels"}
+
+
+def run_sequence(dataset, inputs, out: Path, *settings: str) -> Path:
+    """``fusion-review run`` of frames 31–50 into ``out``, with ``--set`` ``settings``."""
+    pointrcnn = dataset.root / "detections" / "pointrcnn"
+    sets = [arg for s in settings for arg in ("--set", s)]
+    args = ["run", str(dataset.root), "--frames", "31-50", "--camera", f"file2d:{inputs['camera']}"]
+    args += ["--lidar", f"file3d:tracking={pointrcnn}", "--config", str(POINTRCNN_CONFIG)]
+    assert main([*args, *sets, "--out", str(out)]) == 0
+    return out
