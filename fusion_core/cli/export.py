@@ -28,17 +28,14 @@ import sys
 from collections.abc import Iterator
 from pathlib import Path
 
-import numpy as np
 from tqdm import tqdm
 
-from fusion_core.annotation.kitti_labels import complete_boxes, write_kitti_labels
+from fusion_core.annotation.kitti_labels import write_kitti_labels
+from fusion_core.annotation.kitti_tracking import write_tracking_labels
 from fusion_core.annotation.openlabel import FrameLabels, sample_schema_path, write_openlabel
 from fusion_core.annotation.session import labels_as_they_stand
-from fusion_core.classes import DONTCARE, class_is
 from fusion_core.errors import InputFileError, OutputFileError
-from fusion_core.io_utils import atomic_folder, atomic_write_text
-from fusion_core.kitti import SequenceBoxes, format_tracking_lines
-from fusion_core.model import Boxes3D
+from fusion_core.io_utils import atomic_folder
 from fusion_core.runs import RunFolder
 
 FORMATS = ("kitti", "openlabel", "kitti-tracking")
@@ -109,7 +106,7 @@ def export(args: argparse.Namespace) -> int:
                     staged / f"{item.frame.frame_id}.txt", item.labels, item.frame, item.camera
                 )
     elif args.format == "kitti-tracking":
-        atomic_write_text(target, format_tracking_lines(_tracked(frames()), False))
+        write_tracking_labels(target, frames())
     else:
         schema = args.schema or sample_schema_path()
         if schema is None:
@@ -124,29 +121,6 @@ def export(args: argparse.Namespace) -> int:
         f"({counts['rejected']} rejected left out)"
     )
     return 0
-
-
-def _tracked(frames: Iterator[FrameLabels]) -> SequenceBoxes:
-    """The frames' exported labels as complete boxes, each with its track id (its fused
-    object's, or the one a track operation gave it; a label of no track an id of its own)."""
-    parts, pending = [], []
-    for item in frames:
-        exported = [label for label in item.labels if label.exported]
-        boxes = complete_boxes(exported, item.frame, item.camera)
-        ids = [-1 if class_is(lb.class_name, DONTCARE) else lb.track_id for lb in exported]
-        pending.append(ids)
-        parts.append((int(item.frame.frame_id), boxes))
-    next_id = 1 + max((i for ids in pending for i in ids if i is not None), default=-1)
-    track_ids = []
-    for ids in pending:
-        for i in ids:
-            track_ids.append(next_id if i is None else i)
-            next_id += i is None
-    return SequenceBoxes(
-        np.repeat([f for f, _ in parts], [len(b) for _, b in parts]).astype(np.int64),
-        np.array(track_ids, np.int64),
-        Boxes3D.concatenate([b for _, b in parts]),
-    )
 
 
 def _frame_ids(run: RunFolder) -> list[str]:

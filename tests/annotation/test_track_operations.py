@@ -12,9 +12,12 @@ import numpy as np
 import pytest
 from sequence_run import run_sequence, sequence_inputs
 
+from fusion_core.annotation.kitti_tracking import read_tracking_labels, write_tracking_labels
+from fusion_core.annotation.openlabel import FrameLabels
 from fusion_core.annotation.operations import TrackEdit
 from fusion_core.annotation.script import apply_script, read_script, undo_track_operation
 from fusion_core.annotation.session import ReviewSession, labels_as_they_stand
+from fusion_core.cli import main
 from fusion_core.errors import InputFileError, OperationError
 from fusion_core.runs import RunFolder
 from fusion_core.tracking import world_from_rect
@@ -201,3 +204,34 @@ def test_propagate_carries_a_correction_to_the_end_of_the_track(run, tracking_da
         np.testing.assert_allclose(after[frame_id].box.array7[0, 3:6], (1.6, 1.8, 4.5))
     for frame_id in (f for f in after if f < "000040"):
         np.testing.assert_array_equal(after[frame_id].box.array7, labels[frame_id].box.array7)
+
+
+def test_kitti_tracking_export_carries_the_track_operations_and_reads_back_the_same(
+    run, tracking_dataset, tmp_path
+):
+    apply(run, {"op": "track_split", "args": {"track_id": 0, "frame_id": "000035"}})
+    out = tmp_path / "export"
+    assert main(["export", str(run), "--format", "kitti-tracking", "--out", str(out)]) == 0
+    path = out / "label_02" / "0001.txt"
+    imported = read_tracking_labels(path)
+    folder = RunFolder(run)
+    for frame_id in folder.frame_ids():
+        mine = [lb for lb in labels_as_they_stand(run, frame_id) if lb.exported]
+        theirs = imported.get(frame_id, ())
+        assert len(theirs) == len(mine)
+        for a, b in zip(mine, theirs, strict=True):
+            # a label of no track gets an id of its own, one no track has
+            assert b.track_id == a.track_id if a.track_id is not None else b.track_id > 16
+        assert [lb.class_name for lb in theirs] == [lb.class_name for lb in mine]
+    assert {f for f, labels in imported.items() for lb in labels if lb.track_id == 16} == {
+        f"{i:06d}" for i in range(35, 39)
+    }
+    # the labels read back write the same file again
+    frames = [
+        FrameLabels(
+            tracking_dataset.frame(f), labels, folder.read(tracking_dataset.frame(f)).camera
+        )
+        for f, labels in imported.items()
+    ]
+    again = write_tracking_labels(tmp_path / "again.txt", frames)
+    assert again.read_text() == path.read_text()
