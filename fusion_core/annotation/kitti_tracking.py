@@ -17,7 +17,7 @@ import numpy as np
 
 from fusion_core.annotation.kitti_labels import complete_boxes
 from fusion_core.annotation.labels import Label, ReviewState
-from fusion_core.annotation.openlabel import FrameLabels
+from fusion_core.annotation.openlabel.export import FrameLabels
 from fusion_core.classes import DONTCARE, class_is
 from fusion_core.io_utils import atomic_write_text
 from fusion_core.kitti import SequenceBoxes, format_tracking_lines, read_tracking_file

@@ -13,7 +13,7 @@ import pytest
 from sequence_run import run_sequence, sequence_inputs
 
 from fusion_core.annotation.kitti_tracking import read_tracking_labels, write_tracking_labels
-from fusion_core.annotation.openlabel import FrameLabels
+from fusion_core.annotation.openlabel.export import FrameLabels
 from fusion_core.annotation.operations import TrackEdit
 from fusion_core.annotation.script import apply_script, read_script, undo_track_operation
 from fusion_core.annotation.session import ReviewSession, labels_as_they_stand
