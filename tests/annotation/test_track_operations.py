@@ -13,7 +13,9 @@ import pytest
 from sequence_run import run_sequence, sequence_inputs
 
 from fusion_core.annotation.kitti_tracking import read_tracking_labels, write_tracking_labels
-from fusion_core.annotation.openlabel.export import FrameLabels
+from fusion_core.annotation.openlabel.checks import sample_schema_path
+from fusion_core.annotation.openlabel.export import FrameLabels, write_openlabel
+from fusion_core.annotation.openlabel.imports import read_openlabel
 from fusion_core.annotation.operations import TrackEdit
 from fusion_core.annotation.script import apply_script, read_script, undo_track_operation
 from fusion_core.annotation.session import ReviewSession, labels_as_they_stand
@@ -235,3 +237,58 @@ def test_kitti_tracking_export_carries_the_track_operations_and_reads_back_the_s
     ]
     again = write_tracking_labels(tmp_path / "again.txt", frames)
     assert again.read_text() == path.read_text()
+
+
+def test_openlabel_export_has_one_object_per_track_and_reads_back_the_same(
+    run, tracking_dataset, tmp_path
+):
+    van = track(run, 3)["000040"].label_id
+    apply(
+        run,
+        {"op": "track_split", "args": {"track_id": 0, "frame_id": "000035"}},
+        {"frame_id": "000040", "op": "set_class", "args": {"label_id": van, "class_name": "Van"}},
+    )
+    out = tmp_path / "export"
+    schema = sample_schema_path()
+    args = ["export", str(run), "--format", "openlabel", "--schema", str(schema)]
+    assert main([*args, "--out", str(out)]) == 0
+    path = out / "openlabel.json"
+    objects = json.loads(path.read_text())["openlabel"]["objects"]
+    frames = RunFolder(run).frame_ids()
+    for track_id in (0, 3, 16):
+        held = sorted(int(f) for f in track(run, track_id))
+        intervals = objects[str(track_id)]["frame_intervals"]
+        spanned = [n for i in intervals for n in range(i["frame_start"], i["frame_end"] + 1)]
+        if track_id == 3:  # its frame 40 is a Van: an object of its own, the same track
+            assert held == [int(f) for f in frames]
+            held.remove(40)
+        assert spanned == held
+    imported = read_openlabel(path, schema=schema)
+    for frame_id in frames:
+        mine = [lb for lb in labels_as_they_stand(run, frame_id) if lb.exported]
+        assert [lb.track_id for lb in imported.frames[frame_id]] == [lb.track_id for lb in mine]
+        assert [lb.class_name for lb in imported.frames[frame_id]] == [lb.class_name for lb in mine]
+    again = [
+        FrameLabels(
+            tracking_dataset.frame(f), labels, RunFolder(run).read(tracking_dataset.frame(f)).camera
+        )
+        for f, labels in imported.frames.items()
+    ]
+    assert write_openlabel(tmp_path / "again.json", again, schema).read_text() == path.read_text()
+
+
+def test_the_shared_kitti_tracking_example_imports_with_its_tracks(shared_root):
+    (example,) = (shared_root / "schemas" / "examples").glob("*tracking*")
+    imported = read_openlabel(example, camera="CAM_LEFT")
+    tracks = {}
+    for frame_id, labels in imported.frames.items():
+        for label in labels:
+            if label.class_name == "Car":  # (the ego car and DontCare regions are no tracks)
+                tracks.setdefault(label.track_id, []).append(int(frame_id))
+    assert None not in tracks and len(tracks) > 5
+    objects = json.loads(example.read_text())["openlabel"]["objects"]
+    for track_id, numbers in tracks.items():
+        intervals = objects[str(track_id)]["frame_intervals"]
+        assert (
+            numbers[0] == intervals[0]["frame_start"] and numbers[-1] == intervals[-1]["frame_end"]
+        )

@@ -8,9 +8,11 @@ What an export holds (docs/formats.md, "OpenLABEL export"):
   ``image_2``'s ``stream_properties.intrinsics_pinhole`` holds P2 and the image size. Both are
   the first frame's; a frame whose calibration differs carries its own in ``frame_properties``.
 * one frame per KITTI frame, numbered by its id; ``frame_properties.streams`` names its files.
-* one object per exported label (every state but rejected), ``type`` its class, with, in that
-  frame's ``object_data``: the cuboid ``box3d`` and the 2D box ``box2d`` in ``image_2``, and
-  element data ``label_id``, ``score``, ``truncated``, ``occluded``, ``alpha`` (num),
+* one object per track (uid its track id, ``frame_intervals`` the frames it is in: the shared
+  KITTI tracking example's model), and one per exported label of no track (uids counted on
+  from the largest track id); ``type`` its class, with, in each frame's ``object_data``: the
+  cuboid ``box3d`` and the 2D box ``box2d`` in ``image_2``, and element data ``label_id``,
+  ``track_id`` (a tracked label's), ``score``, ``truncated``, ``occluded``, ``alpha`` (num),
   ``review_state`` (text) and the fusion provenance as ``provenance.*`` (text / num / boolean /
   vec; refinement as ``provenance.refinement.*``). An object allows no other keys.
 
@@ -64,6 +66,7 @@ def openlabel_document(frames: Iterable[FrameLabels]) -> dict[str, Any]:
     first: Frame | None = None
     numbers: list[int] = []
     objects: dict[str, Any] = {}
+    lives: dict[str, list[int]] = {}  # each object's frame numbers
     document_frames: dict[str, Any] = {}
     for item in frames:
         number = _frame_number(item.frame.frame_id)
@@ -78,12 +81,7 @@ def openlabel_document(frames: Iterable[FrameLabels]) -> dict[str, Any]:
         exported = [label for label in item.labels if label.exported]
         boxes = complete_boxes(exported, item.frame, item.camera, DECIMALS)
         for index, label in enumerate(exported):
-            uid = str(len(objects))
-            objects[uid] = {
-                "name": f"{item.frame.frame_id}/{label.label_id}",
-                "type": label.class_name,
-                "frame_intervals": [{"frame_start": number, "frame_end": number}],
-            }
+            uid = _object_of(label, item.frame.frame_id, number, objects, lives)
             frame_objects[uid] = {"object_data": _object_data(label, boxes[index])}
         document_frames[str(number)] = {
             "frame_properties": _frame_properties(item.frame, first),
@@ -91,6 +89,12 @@ def openlabel_document(frames: Iterable[FrameLabels]) -> dict[str, Any]:
         }
     if first is None:
         raise ValueError("an OpenLABEL export needs at least one frame")
+    uids = _numbered_uids(objects)
+    for uid, frames_of in lives.items():
+        objects[uid]["frame_intervals"] = _intervals_of(frames_of)
+    objects = {uids[uid]: obj for uid, obj in objects.items()}
+    for frame in document_frames.values():
+        frame["objects"] = {uids[uid]: obj for uid, obj in frame["objects"].items()}
     return {
         "openlabel": {
             "metadata": {
@@ -120,6 +124,38 @@ def openlabel_document(frames: Iterable[FrameLabels]) -> dict[str, Any]:
             "objects": objects,
         }
     }
+
+
+def _object_of(
+    label: Label, frame_id: str, number: int, objects: dict[str, Any], lives: dict[str, list[int]]
+) -> str:
+    """The (provisional) uid of the label's object: its track's, which lives over the track's
+    frames (an object per class where a track has several), else one of its own; the object
+    declared on first sight."""
+    if label.track_id is None:
+        uid, name = f"label {frame_id}/{label.label_id}", f"{frame_id}/{label.label_id}"
+    else:
+        uid = name = f"track {label.track_id}"
+        if uid in objects and objects[uid]["type"] != label.class_name:  # a track of two classes
+            uid = f"{uid} {label.class_name}"
+    if uid not in objects:
+        objects[uid] = {"name": name, "type": label.class_name}
+    lives.setdefault(uid, []).append(number)
+    return uid
+
+
+def _numbered_uids(objects: Mapping[str, Any]) -> dict[str, str]:
+    """Provisional uid → the object's uid in the file: a track's its id (its first class's
+    object), the others counted on from the largest track id, in order of first sight."""
+    tracks = [int(uid.split()[1]) for uid in objects if uid.startswith("track ")]
+    following = max(tracks, default=-1) + 1
+    uids = {}
+    for uid in objects:
+        if uid.startswith("track ") and len(uid.split()) == 2:
+            uids[uid] = uid.split()[1]
+        else:
+            uids[uid], following = str(following), following + 1
+    return uids
 
 
 def write_openlabel(
@@ -188,6 +224,7 @@ def _object_data(label: Label, box: Boxes3D) -> dict[str, Any]:
         "occluded": int(box.occluded[0]),
         "alpha": float(box.alpha[0]),
         "review_state": str(label.state),
+        "track_id": label.track_id,
     }
     if label.provenance is not None:
         values.update(_flattened(provenance_to_dict(label.provenance), PROVENANCE))

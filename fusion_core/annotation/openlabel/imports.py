@@ -141,6 +141,7 @@ class _Entry:
     array7: np.ndarray
     values: dict[str, Any]  # element data by name: num, text, boolean, vec
     box2d: np.ndarray
+    track: int | None  # its object's uid, for an object that lives over several frames
 
 
 def _cuboid_entries(
@@ -187,7 +188,13 @@ def _cuboid_entries(
         if isinstance(box, str):
             skipped.append(f"{where}: {box}")
             continue
-        yield _Entry(uid, field, where, obj.get("type", ""), box, values, box2d)
+        track = int(uid) if uid.isdigit() and _frames_spanned(obj) > 1 else None
+        yield _Entry(uid, field, where, obj.get("type", ""), box, values, box2d, track)
+
+
+def _frames_spanned(obj: Mapping[str, Any]) -> int:
+    """How many frames the object's intervals cover (0 without intervals)."""
+    return sum(end - start + 1 for start, end in _pairs(obj.get("frame_intervals", [])))
 
 
 def _named_values(data: Mapping[str, Any], field: str, source: str | Path) -> dict[str, Any]:
@@ -305,7 +312,18 @@ def _label(entry: _Entry, label_id: int, state: ReviewState, source: str | Path)
         if field in _ELEMENT_NUMBERS:
             fail(source, f"{entry.field}.num[{field}]", problem)
         fail(source, entry.cuboid, f"{field} (in the camera's rect frame): {problem}")
-    return Label(label_id, box, review_state, _provenance(entry, source))
+    return Label(label_id, box, review_state, _provenance(entry, source), _track_id(entry, source))
+
+
+def _track_id(entry: _Entry, source: str | Path) -> int | None:
+    """The label's track: its ``track_id`` element data, else its object's uid where the object
+    lives over several frames (a track, as in KITTI tracking's OpenLABEL), else None."""
+    value = entry.values.get("track_id", entry.track)
+    if value is None:
+        return None
+    if not is_number(value) or not float(value).is_integer() or value < 0:
+        fail(source, f"{entry.field}.num[track_id]", f"expected a track id ≥ 0, got {value!r}")
+    return int(value)
 
 
 def _label_id(entry: _Entry, source: str | Path) -> int | None:
