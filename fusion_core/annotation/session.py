@@ -415,8 +415,12 @@ def _check_made_from(stored: ReviewFile, current: MadeFrom) -> None:
 
 def _replayed(replayed: FrameReview, stored: ReviewFile) -> bool:
     """Whether a replay rebuilt the stored review (its labels only, for a file migrated from a
-    schema that did not store the rest)."""
+    schema that did not store the rest; their track ids only where the file holds some: a file
+    written before labels kept their tracks takes the replay's)."""
     mine, theirs = review_to_dict(replayed), review_to_dict(stored.review)
+    if not any("track_id" in label for label in theirs["labels"]):
+        for label in mine["labels"]:
+            label.pop("track_id", None)
     if stored.version != VERSION:
         return mine["labels"] == theirs["labels"]
     return mine == theirs

@@ -292,3 +292,17 @@ def test_the_shared_kitti_tracking_example_imports_with_its_tracks(shared_root):
         assert (
             numbers[0] == intervals[0]["frame_start"] and numbers[-1] == intervals[-1]["frame_end"]
         )
+
+
+def test_a_review_file_from_before_track_ids_takes_them_from_its_replay(run):
+    labels = track(run, 3)
+    label = labels["000040"].label_id
+    apply(run, {"frame_id": "000040", "op": "accept", "args": {"label_id": label}})
+    path = run / "review" / "000040.json"
+    document = json.loads(path.read_text())
+    for stored in document["labels"]:
+        del stored["track_id"]
+    path.write_text(json.dumps(document))
+    with ReviewSession.open(run, "000040", "tester") as session:
+        assert session.history_restored
+        assert session.label(label).track_id == 3 and session.label(label).state == "accepted"
