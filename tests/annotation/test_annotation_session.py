@@ -93,7 +93,24 @@ CASES = [
     Case("add_box", lambda s: ops.AddBox("Cyclist", (3.0, 1.6, 12.0), (1.7, 0.6, 1.8), 1.0)),
     Case("delete", lambda s: ops.Delete(s.labels[-1].label_id)),
     Case("finish", lambda s: ops.Finish(), lambda s: [ops.AcceptWhere()]),
+    Case("track_edit", lambda s: _track_edit(s)),
 ]
+
+
+def _track_edit(session) -> ops.TrackEdit:
+    """A track operation's part in a frame: a label's class and track, a label added, one
+    rejected."""
+    first, second = session.labels[0].label_id, session.labels[1].label_id
+    added = (3.0, 1.6, 12.0, 1.5, 1.6, 4.0, 0.0)
+    return ops.TrackEdit(
+        "a track operation",
+        "0-test",
+        (
+            ops.LabelChange(first, class_name="Pedestrian", track_id=7),
+            ops.LabelChange(session.review.next_label_id, "add", "Car", added, 2),
+            ops.LabelChange(second, "reject"),
+        ),
+    )
 
 
 def test_the_cases_cover_every_operation():
