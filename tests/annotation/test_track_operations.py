@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 from sequence_run import run_sequence, sequence_inputs
 
+from fusion_core.annotation.effort import total
 from fusion_core.annotation.kitti_tracking import read_tracking_labels, write_tracking_labels
 from fusion_core.annotation.openlabel.checks import sample_schema_path
 from fusion_core.annotation.openlabel.export import FrameLabels, write_openlabel
@@ -19,6 +20,7 @@ from fusion_core.annotation.openlabel.imports import read_openlabel
 from fusion_core.annotation.operations import TrackEdit
 from fusion_core.annotation.script import apply_script, read_script, undo_track_operation
 from fusion_core.annotation.session import ReviewSession, labels_as_they_stand
+from fusion_core.annotation.track_effort import measure_track_effort
 from fusion_core.cli import main
 from fusion_core.errors import InputFileError, OperationError
 from fusion_core.runs import RunFolder
@@ -27,8 +29,12 @@ from fusion_core.tracking.world import to_tracking, tracking_from_rect
 
 
 @pytest.fixture(scope="module")
-def sequence_run(tracking_dataset, tmp_path_factory) -> Path:
-    inputs = sequence_inputs(tracking_dataset, tmp_path_factory.mktemp("inputs"))
+def inputs(tracking_dataset, tmp_path_factory) -> dict[str, Path]:
+    return sequence_inputs(tracking_dataset, tmp_path_factory.mktemp("inputs"))
+
+
+@pytest.fixture(scope="module")
+def sequence_run(tracking_dataset, inputs, tmp_path_factory) -> Path:
     return run_sequence(tracking_dataset, inputs, tmp_path_factory.mktemp("run") / "run")
 
 
@@ -306,3 +312,25 @@ def test_a_review_file_from_before_track_ids_takes_them_from_its_replay(run):
     with ReviewSession.open(run, "000040", "tester") as session:
         assert session.history_restored
         assert session.label(label).track_id == 3 and session.label(label).state == "accepted"
+
+
+def test_track_effort_deletes_a_track_rejected_in_every_frame_and_ends_exact(
+    sequence_run, inputs, tracking_dataset, tmp_path
+):
+    effort = measure_track_effort(
+        sequence_run, tracking_dataset.layout.labels_path, inputs["labels"], tmp_path / "work"
+    )
+    deleted = [op.track_id for op in effort.track_script if op.name == "track_delete"]
+    assert deleted
+    for track_id in deleted:  # every frame of it rejected frame by frame: one operation now
+        frames = track(sequence_run, track_id)
+        rejects = {
+            (f.frame_id, op.label_id)
+            for f in effort.frame_by_frame.fused
+            for op in f.operations
+            if op.name == "reject"
+        }
+        assert all((f, lb.label_id) in rejects for f, lb in frames.items())
+    assert effort.with_tracks < effort.without_tracks
+    assert total(effort.after.fused)["exact"]
+    assert track(sequence_run, deleted[0]) and not track(effort.corrected, deleted[0])
