@@ -31,7 +31,7 @@ def main() -> None:
     inputs = sequence_inputs(dataset, work / "inputs")
     run = run_sequence(dataset, inputs, work / "run")
     labels = dataset.layout.labels_path
-    effort = measure_track_effort(run, labels, inputs["labels"], work / "effort")
+    effort = measure_track_effort(run, labels, work / "effort")
     print("track script:", "; ".join(op.describe() for op in effort.track_script) or "none")
     after = total(effort.after.fused)
     print(

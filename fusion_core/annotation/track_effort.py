@@ -135,17 +135,17 @@ def track_script(
 def measure_track_effort(
     run_root: str | Path,
     labels_path: str | Path,
-    labels_dir: str | Path,
     work_dir: str | Path,
     dataset_root: str | Path | None = None,
 ) -> TrackEffort:
     """The effort on the run with and without track operations, against the tracking label
-    file ``labels_path`` (its label_2 form in ``labels_dir``, which the frame-by-frame effort
-    reads). ``work_dir`` (new) receives ``frames/`` (the frame-by-frame effort's copies) and
-    ``tracks/N/`` for each script tried: ``run`` (the run after it) and ``effort`` (its
-    corrected copies); ``tracks/0`` is the script without interpolations."""
+    file ``labels_path`` (``label_02/SSSS.txt``). ``work_dir`` (new) receives ``frames/`` (the
+    frame-by-frame effort's copies) and ``tracks/N/`` for each script tried: ``run`` (the run
+    after it) and ``effort`` (its corrected copies); ``tracks/0`` is the script without
+    interpolations."""
     work_dir = Path(work_dir)
     ground_truth = read_tracking_file(labels_path)
+    labels_dir = Path(labels_path)  # a tracking label file stands for a label_2 folder
     before = measure_effort(run_root, labels_dir, work_dir / "frames", dataset_root=dataset_root)
     rejected = {
         (frame.frame_id, op.label_id)

@@ -24,6 +24,7 @@ from fusion_core.annotation.effort import (
     total,
 )
 from fusion_core.annotation.script import apply_script, write_script
+from fusion_core.annotation.track_effort import measure_track_effort
 from fusion_core.cli.dataset import add_dataset_argument
 from fusion_core.cli.eval import class_list, positive_int
 from fusion_core.evaluation.evaluate import resolve_labels_dir
@@ -86,6 +87,12 @@ def register(subparsers) -> None:
     parser.add_argument(
         "--workers", type=positive_int, default=1, metavar="N", help="processes (default 1)"
     )
+    parser.add_argument(
+        "--tracks",
+        action="store_true",
+        help="also the effort with track operations first (a sequence run; --gt its "
+        "label_02/SSSS.txt)",
+    )
     parser.set_defaults(func=run)
 
 
@@ -103,6 +110,16 @@ def run(args: argparse.Namespace) -> int:
             progress=True,
         )
     print(effort_markdown(effort), end="")
+    if args.tracks:
+        with tempfile.TemporaryDirectory(prefix="fusion-review-effort-") as scratch:
+            tracked = measure_track_effort(args.run, labels_dir, scratch, args.dataset)
+        left = tracked.with_tracks - len(tracked.track_script)
+        print(
+            f"With track operations: {tracked.with_tracks} corrections "
+            f"({len(tracked.track_script)} track operations: "
+            f"{'; '.join(op.describe() for op in tracked.track_script) or 'none'}; then {left} "
+            f"frame operations), frame by frame {tracked.without_tracks}."
+        )
     steps = effort_steps(effort.fused)
     for path, frames in ((args.script, effort.fused), (args.baseline_script, effort.baseline)):
         if path:

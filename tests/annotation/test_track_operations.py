@@ -315,11 +315,9 @@ def test_a_review_file_from_before_track_ids_takes_them_from_its_replay(run):
 
 
 def test_track_effort_deletes_a_track_rejected_in_every_frame_and_ends_exact(
-    sequence_run, inputs, tracking_dataset, tmp_path
+    sequence_run, tracking_dataset, tmp_path
 ):
-    effort = measure_track_effort(
-        sequence_run, tracking_dataset.layout.labels_path, inputs["labels"], tmp_path / "work"
-    )
+    effort = measure_track_effort(sequence_run, tracking_dataset.layout.labels_path, tmp_path / "w")
     deleted = [op.track_id for op in effort.track_script if op.name == "track_delete"]
     assert deleted
     for track_id in deleted:  # every frame of it rejected frame by frame: one operation now
