@@ -1,0 +1,334 @@
+"""Track operations on a sequence run (0001 frames 31–50, PointRCNN, no camera): each changes
+every frame of its track through an ``apply`` script, as one batch, one journal entry a frame
+that replays alone, and is undone as one."""
+
+from __future__ import annotations
+
+import json
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+from sequence_run import run_sequence, sequence_inputs
+
+from fusion_core.annotation.effort import total
+from fusion_core.annotation.kitti_tracking import read_tracking_labels, write_tracking_labels
+from fusion_core.annotation.openlabel.checks import sample_schema_path
+from fusion_core.annotation.openlabel.export import FrameLabels, write_openlabel
+from fusion_core.annotation.openlabel.imports import read_openlabel
+from fusion_core.annotation.operations import TrackEdit
+from fusion_core.annotation.script import apply_script, read_script, undo_track_operation
+from fusion_core.annotation.session import ReviewSession, labels_as_they_stand
+from fusion_core.annotation.track_effort import measure_track_effort
+from fusion_core.cli import main
+from fusion_core.errors import InputFileError, OperationError
+from fusion_core.runs import RunFolder
+from fusion_core.tracking import world_from_rect
+from fusion_core.tracking.world import to_tracking, tracking_from_rect
+
+
+@pytest.fixture(scope="module")
+def inputs(tracking_dataset, tmp_path_factory) -> dict[str, Path]:
+    return sequence_inputs(tracking_dataset, tmp_path_factory.mktemp("inputs"))
+
+
+@pytest.fixture(scope="module")
+def sequence_run(tracking_dataset, inputs, tmp_path_factory) -> Path:
+    return run_sequence(tracking_dataset, inputs, tmp_path_factory.mktemp("run") / "run")
+
+
+@pytest.fixture
+def run(sequence_run, tmp_path) -> Path:
+    return Path(shutil.copytree(sequence_run, tmp_path / "run"))
+
+
+def apply(run: Path, *operations: dict) -> dict[str, int]:
+    path = run.parent / "script.json"
+    path.write_text(json.dumps({"operations": list(operations)}))
+    return apply_script(run, read_script(path), "tester", script=path)
+
+
+def track(run: Path, track_id: int) -> dict[str, object]:
+    """Frame id → the exported label of the track, as the review files stand."""
+    held = {}
+    for frame_id in RunFolder(run).frame_ids():
+        labels = [
+            lb
+            for lb in labels_as_they_stand(run, frame_id)
+            if lb.track_id == track_id and lb.exported
+        ]
+        assert len(labels) <= 1
+        if labels:
+            held[frame_id] = labels[0]
+    return held
+
+
+def states(run: Path, dataset, labels: dict) -> dict[str, np.ndarray]:
+    """Frame id → the label's (7,) tracking-frame state."""
+    frame_ids = RunFolder(run).frame_ids()
+    poses = tracking_from_rect(world_from_rect(dataset, frame_ids))
+    return {
+        f: to_tracking(lb.box.array7[0], poses[frame_ids.index(f)])[0] for f, lb in labels.items()
+    }
+
+
+def test_set_class_changes_every_frame_commits_as_one_and_undoes_as_one(run):
+    before = track(run, 3)
+    assert len(before) == 20  # track 3 spans the run
+    counts = apply(run, {"op": "track_set_class", "args": {"track_id": 3, "class_name": "Van"}})
+    assert counts == {f: 1 for f in before}
+    after = track(run, 3)
+    assert {lb.class_name for lb in after.values()} == {"Van"}
+    assert {lb.state for lb in after.values()} == {"corrected"}
+    op_ids = set()
+    for frame_id in before:
+        with ReviewSession.open(run, frame_id, "tester") as session:
+            assert session.history_restored  # the frame's journal replays alone
+            (entry,) = session.journal
+            assert entry.op == TrackEdit.name
+            op_ids.add(entry.args["op_id"])
+    (op_id,) = op_ids
+    # a later correction in one frame: undo is refused, nothing changes
+    label = before["000040"].label_id
+    apply(run, {"frame_id": "000040", "op": "reject", "args": {"label_id": label}})
+    with pytest.raises(OperationError, match="000040.*not its last step"):
+        undo_track_operation(run, op_id, "tester")
+    assert {lb.class_name for lb in track(run, 3).values()} == {"Van"}
+    with ReviewSession.open(run, "000040", "tester") as session:
+        session.undo()
+    assert sorted(undo_track_operation(run, op_id, "tester")) == sorted(before)
+    assert {f: lb.class_name for f, lb in track(run, 3).items()} == {f: "Car" for f in before}
+
+
+def test_a_failing_track_operation_changes_no_frame(run):
+    with pytest.raises(InputFileError, match=r"operations\[1\] \(track_merge\).*both hold"):
+        apply(
+            run,
+            {"op": "track_set_class", "args": {"track_id": 3, "class_name": "Van"}},
+            {"op": "track_merge", "args": {"track_id": 4, "into": 3}},
+        )
+    assert not list(run.glob("review/*.json"))
+    assert {lb.class_name for lb in track(run, 3).values()} == {"Car"}
+
+
+def test_split_then_merge_gives_the_track_back(run):
+    whole = track(run, 0)  # frames 31–38
+    apply(run, {"op": "track_split", "args": {"track_id": 0, "frame_id": "000035"}})
+    head, new = track(run, 0), track(run, 16)  # 16: the next free id
+    assert sorted(head) == [f for f in sorted(whole) if f < "000035"]
+    assert sorted(new) == [f for f in sorted(whole) if f >= "000035"]
+    apply(run, {"op": "track_merge", "args": {"track_id": 16, "into": 0}})
+    assert {f: lb.label_id for f, lb in track(run, 0).items()} == {
+        f: lb.label_id for f, lb in whole.items()
+    }
+    assert not track(run, 16)
+
+
+def test_set_size_and_fit_size_give_every_frame_one_size(run):
+    apply(run, {"op": "track_set_size", "args": {"track_id": 5, "size": [4.2, 1.7, 1.5]}})
+    sizes = {tuple(lb.box.array7[0, 3:6]) for lb in track(run, 5).values()}
+    assert sizes == {(1.5, 1.7, 4.2)}  # (h, w, l)
+    apply(run, {"op": "track_fit_size", "args": {"track_id": 5}})
+    sizes = {tuple(lb.box.array7[0, 3:6]) for lb in track(run, 5).values()}
+    ((h, w, length),) = sizes
+    assert 3.2 < length < 5.0 and 1.4 < w < 2.1 and 1.2 < h < 1.9  # a car's
+
+
+def test_interpolate_is_constant_velocity_in_the_world_and_turns_the_shorter_way(
+    run, tracking_dataset
+):
+    labels = track(run, 3)
+    start, end = labels["000031"], labels["000041"]
+    near_pi = float(np.pi - 0.05)
+    apply(
+        run,
+        {
+            "frame_id": "000031",
+            "op": "set_box",
+            "args": {"label_id": start.label_id, "rotation_y": near_pi},
+        },
+        {
+            "frame_id": "000041",
+            "op": "set_box",
+            "args": {"label_id": end.label_id, "rotation_y": -near_pi},
+        },
+        {"op": "track_interpolate", "args": {"track_id": 3, "start": "000031", "end": "000041"}},
+    )
+    got = states(run, tracking_dataset, track(run, 3))
+    a, b = got["000031"], got["000041"]
+    for k in range(1, 10):
+        s = got[f"{31 + k:06d}"]
+        np.testing.assert_allclose(s[:3], a[:3] + k / 10 * (b[:3] - a[:3]), atol=1e-6)
+        # the turn between the keyframes is ~0.1 rad across ±π, not ~2π − 0.1 through 0
+        assert abs(np.cos(s[3])) > 0.99
+        np.testing.assert_allclose(s[4:], a[4:], atol=1e-6)
+
+
+def test_copy_to_the_next_frame_moves_by_the_tracks_velocity_in_the_world(run, tracking_dataset):
+    labels = track(run, 0)  # frames 31–38: frame 39 holds none of it
+    assert "000039" not in labels
+    apply(run, {"op": "track_copy", "args": {"track_id": 0, "frame_id": "000038", "step": 1}})
+    after = track(run, 0)
+    assert after["000039"].state == "added" and after["000039"].class_name == "Car"
+    got = states(run, tracking_dataset, after)
+    np.testing.assert_allclose(
+        got["000039"][:3] - got["000038"][:3], got["000038"][:3] - got["000037"][:3], atol=1e-6
+    )
+    # the ego car drives on: in its own rect frame the copy is not the box it came from
+    moved = after["000039"].box.array7[0, :3] - after["000038"].box.array7[0, :3]
+    world_step = got["000039"][:3] - got["000038"][:3]
+    assert np.linalg.norm(moved - world_step) > 0.3
+
+
+def test_propagate_carries_a_correction_to_the_end_of_the_track(run, tracking_dataset):
+    labels = track(run, 5)
+    fixed = labels["000040"]
+    moved = fixed.box.array7[0, :3] + [0.3, 0.0, 0.4]
+    apply(
+        run,
+        {
+            "frame_id": "000040",
+            "op": "set_box",
+            "args": {
+                "label_id": fixed.label_id,
+                "location": moved.tolist(),
+                "dimensions": [1.6, 1.8, 4.5],
+            },
+        },
+        {"op": "track_propagate", "args": {"track_id": 5, "frame_id": "000040"}},
+    )
+    after = track(run, 5)
+    was, now = states(run, tracking_dataset, labels), states(run, tracking_dataset, after)
+
+    def offset(f):  # the box's move in the object's own frame (along, across)
+        d, c, s = now[f][[0, 2]] - was[f][[0, 2]], np.cos(was[f][3]), np.sin(was[f][3])
+        return np.array([d[0] * c - d[1] * s, d[0] * s + d[1] * c])
+
+    later = [f for f in after if f > "000040"]
+    assert len(later) == 10
+    for frame_id in later:
+        np.testing.assert_allclose(offset(frame_id), offset("000040"), atol=1e-5)
+        np.testing.assert_allclose(after[frame_id].box.array7[0, 3:6], (1.6, 1.8, 4.5))
+    for frame_id in (f for f in after if f < "000040"):
+        np.testing.assert_array_equal(after[frame_id].box.array7, labels[frame_id].box.array7)
+
+
+def test_kitti_tracking_export_carries_the_track_operations_and_reads_back_the_same(
+    run, tracking_dataset, tmp_path
+):
+    apply(run, {"op": "track_split", "args": {"track_id": 0, "frame_id": "000035"}})
+    out = tmp_path / "export"
+    assert main(["export", str(run), "--format", "kitti-tracking", "--out", str(out)]) == 0
+    path = out / "label_02" / "0001.txt"
+    imported = read_tracking_labels(path)
+    folder = RunFolder(run)
+    for frame_id in folder.frame_ids():
+        mine = [lb for lb in labels_as_they_stand(run, frame_id) if lb.exported]
+        theirs = imported.get(frame_id, ())
+        assert len(theirs) == len(mine)
+        for a, b in zip(mine, theirs, strict=True):
+            # a label of no track gets an id of its own, one no track has
+            assert b.track_id == a.track_id if a.track_id is not None else b.track_id > 16
+        assert [lb.class_name for lb in theirs] == [lb.class_name for lb in mine]
+    assert {f for f, labels in imported.items() for lb in labels if lb.track_id == 16} == {
+        f"{i:06d}" for i in range(35, 39)
+    }
+    # the labels read back write the same file again
+    frames = [
+        FrameLabels(
+            tracking_dataset.frame(f), labels, folder.read(tracking_dataset.frame(f)).camera
+        )
+        for f, labels in imported.items()
+    ]
+    again = write_tracking_labels(tmp_path / "again.txt", frames)
+    assert again.read_text() == path.read_text()
+
+
+def test_openlabel_export_has_one_object_per_track_and_reads_back_the_same(
+    run, tracking_dataset, tmp_path
+):
+    van = track(run, 3)["000040"].label_id
+    apply(
+        run,
+        {"op": "track_split", "args": {"track_id": 0, "frame_id": "000035"}},
+        {"frame_id": "000040", "op": "set_class", "args": {"label_id": van, "class_name": "Van"}},
+    )
+    out = tmp_path / "export"
+    schema = sample_schema_path()
+    args = ["export", str(run), "--format", "openlabel", "--schema", str(schema)]
+    assert main([*args, "--out", str(out)]) == 0
+    path = out / "openlabel.json"
+    objects = json.loads(path.read_text())["openlabel"]["objects"]
+    frames = RunFolder(run).frame_ids()
+    for track_id in (0, 3, 16):
+        held = sorted(int(f) for f in track(run, track_id))
+        intervals = objects[str(track_id)]["frame_intervals"]
+        spanned = [n for i in intervals for n in range(i["frame_start"], i["frame_end"] + 1)]
+        if track_id == 3:  # its frame 40 is a Van: an object of its own, the same track
+            assert held == [int(f) for f in frames]
+            held.remove(40)
+        assert spanned == held
+    imported = read_openlabel(path, schema=schema)
+    for frame_id in frames:
+        mine = [lb for lb in labels_as_they_stand(run, frame_id) if lb.exported]
+        assert [lb.track_id for lb in imported.frames[frame_id]] == [lb.track_id for lb in mine]
+        assert [lb.class_name for lb in imported.frames[frame_id]] == [lb.class_name for lb in mine]
+    again = [
+        FrameLabels(
+            tracking_dataset.frame(f), labels, RunFolder(run).read(tracking_dataset.frame(f)).camera
+        )
+        for f, labels in imported.frames.items()
+    ]
+    assert write_openlabel(tmp_path / "again.json", again, schema).read_text() == path.read_text()
+
+
+def test_the_shared_kitti_tracking_example_imports_with_its_tracks(shared_root):
+    (example,) = (shared_root / "schemas" / "examples").glob("*tracking*")
+    imported = read_openlabel(example, camera="CAM_LEFT")
+    tracks = {}
+    for frame_id, labels in imported.frames.items():
+        for label in labels:
+            if label.class_name == "Car":  # (the ego car and DontCare regions are no tracks)
+                tracks.setdefault(label.track_id, []).append(int(frame_id))
+    assert None not in tracks and len(tracks) > 5
+    objects = json.loads(example.read_text())["openlabel"]["objects"]
+    for track_id, numbers in tracks.items():
+        intervals = objects[str(track_id)]["frame_intervals"]
+        assert (
+            numbers[0] == intervals[0]["frame_start"] and numbers[-1] == intervals[-1]["frame_end"]
+        )
+
+
+def test_a_review_file_from_before_track_ids_takes_them_from_its_replay(run):
+    labels = track(run, 3)
+    label = labels["000040"].label_id
+    apply(run, {"frame_id": "000040", "op": "accept", "args": {"label_id": label}})
+    path = run / "review" / "000040.json"
+    document = json.loads(path.read_text())
+    for stored in document["labels"]:
+        del stored["track_id"]
+    path.write_text(json.dumps(document))
+    with ReviewSession.open(run, "000040", "tester") as session:
+        assert session.history_restored
+        assert session.label(label).track_id == 3 and session.label(label).state == "accepted"
+
+
+def test_track_effort_deletes_a_track_rejected_in_every_frame_and_ends_exact(
+    sequence_run, tracking_dataset, tmp_path
+):
+    effort = measure_track_effort(sequence_run, tracking_dataset.layout.labels_path, tmp_path / "w")
+    deleted = [op.track_id for op in effort.track_script if op.name == "track_delete"]
+    assert deleted
+    for track_id in deleted:  # every frame of it rejected frame by frame: one operation now
+        frames = track(sequence_run, track_id)
+        rejects = {
+            (f.frame_id, op.label_id)
+            for f in effort.frame_by_frame.fused
+            for op in f.operations
+            if op.name == "reject"
+        }
+        assert all((f, lb.label_id) in rejects for f, lb in frames.items())
+    assert effort.with_tracks < effort.without_tracks
+    assert total(effort.after.fused)["exact"]
+    assert track(sequence_run, deleted[0]) and not track(effort.corrected, deleted[0])
