@@ -31,7 +31,7 @@ from fusion_core.annotation.operations import (
 from fusion_core.errors import OperationError
 from reviewer.model import ReviewerModel
 
-MENUS = ("File", "Edit", "Go", "View", "Help")
+MENUS = ("File", "Edit", "Track", "Go", "View", "Help")
 
 
 def always(_model: ReviewerModel) -> bool:
@@ -46,6 +46,17 @@ def writable(model: ReviewerModel) -> bool:
 def on_a_label(model: ReviewerModel) -> bool:
     """Writable, with a label selected."""
     return model.writable and model.selected_label is not None
+
+
+def on_a_track(model: ReviewerModel) -> bool:
+    """Writable, with a track selected (a sequence run's)."""
+    return model.writable and model.track is not None
+
+
+def track_command(command_id: str, label: str, keys: tuple[str, ...], help: str) -> Command:
+    """A track operation of the Track menu: over every frame of the selected track, one batch,
+    one undo step (the window's track actions run it)."""
+    return Command(command_id, label, keys, "Track", help, enabled=on_a_track)
 
 
 def _selected(model: ReviewerModel) -> int:
@@ -389,6 +400,51 @@ COMMANDS: tuple[Command, ...] = (
         checked="lidar",
     ),
     *(class_command(k) for k in range(1, CLASS_KEYS + 1)),
+    track_command(
+        "track_set_class",
+        "Set the track's class…",
+        ("Ctrl+Alt+C",),
+        "every frame's label of the selected track gets the class chosen",
+    ),
+    track_command(
+        "track_delete",
+        "Delete the track",
+        ("Ctrl+Alt+X",),
+        "the selected track is a false positive: its label rejected in every frame",
+    ),
+    track_command(
+        "track_split",
+        "Split the track here",
+        ("Ctrl+Alt+S",),
+        "the selected track's labels from this frame on become a new track",
+    ),
+    track_command(
+        "track_interpolate",
+        "Interpolate the gap",
+        ("Ctrl+Alt+I",),
+        "fill the selected track's gap this frame lies in from the boxes at its ends (world "
+        "frame, constant velocity)",
+    ),
+    track_command(
+        "track_copy_next",
+        "Copy to next frame",
+        ("Ctrl+Alt+Right",),
+        "the selected track's box of this frame, moved by its velocity and the ego motion, "
+        "into the next frame",
+    ),
+    track_command(
+        "track_copy_previous",
+        "Copy to previous frame",
+        ("Ctrl+Alt+Left",),
+        "the same, into the frame before",
+    ),
+    track_command(
+        "track_propagate",
+        "Propagate forward",
+        ("Ctrl+Alt+P",),
+        "this frame's correction of the selected track (offset, turn, size, class) carried "
+        "to the end of the track",
+    ),
     Command("shortcuts", "Keyboard shortcuts", ("F1",), "Help", "this sheet"),
 )
 

@@ -48,6 +48,7 @@ from reviewer.picking import nearest_point
 from reviewer.review_actions import ReviewActions
 from reviewer.scene3d_panel import Scene3DPanel
 from reviewer.side_views import BoxSidePanel
+from reviewer.track_actions import TrackActions
 
 WINDOW_SIZE_PX = (1600, 1000)
 REFUSAL_SHOWN_MS = 10_000  # how long the message bar says why a command did nothing
@@ -175,6 +176,7 @@ class MainWindow(QMainWindow):
             self.table.current_filter,
             self.bev.view_centre_m,
         )
+        self.tracks = TrackActions(self, self.model, self.bev)
         self.tabs = QTabWidget()
         self.tabs.addTab(self.table, "Objects")
         self.tabs.addTab(self.findings, "Findings")
@@ -199,6 +201,10 @@ class MainWindow(QMainWindow):
         centre = QSplitter(Qt.Orientation.Vertical)
         centre.addWidget(self.camera)
         centre.addWidget(views)
+        timeline = QSplitter(Qt.Orientation.Horizontal)
+        timeline.addWidget(self.tracks.strip)
+        timeline.addWidget(self.tracks.panel)
+        centre.addWidget(timeline)
         right = QSplitter(Qt.Orientation.Vertical)
         right.addWidget(self.tabs)
         right.addWidget(self.box_form)
@@ -212,7 +218,8 @@ class MainWindow(QMainWindow):
         main.setStretchFactor(2, 2)
         self._splitters = [  # each panel's starting share of its splitter
             (main, (0.1, 0.53, 0.37)),
-            (centre, (0.35, 0.65)),
+            (centre, (0.32, 0.5, 0.18)),
+            (timeline, (0.75, 0.25)),
             (right, (0.34, 0.08, 0.28, 0.3)),
             (views, (0.47, 0.53)),
         ]
@@ -225,8 +232,10 @@ class MainWindow(QMainWindow):
         self.statusBar().showMessage("loading…")
 
     def _build_commands(self) -> None:
+        frame_handlers = self.review_actions.handlers()
         handlers = {
-            **self.review_actions.handlers(),
+            **frame_handlers,
+            **self.tracks.handlers(undo=frame_handlers["undo"]),
             "previous_frame": lambda: self.navigator.step(-1),
             "next_frame": lambda: self.navigator.step(1),
             "previous_unreviewed": lambda: self.navigator.step(-1, unreviewed=True),
@@ -302,6 +311,7 @@ class MainWindow(QMainWindow):
         self.bev.point_chosen.connect(self._seed_point_chosen)
         self.review_actions.seed_wanted.connect(self.bev.set_seed_mode)
         self.review_actions.refused.connect(self._refused)
+        self.tracks.refused.connect(self._refused)
         self.review_actions.advanced.connect(lambda: self._step_object(1))
 
     # -- frames -------------------------------------------------------------------------------

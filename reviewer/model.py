@@ -23,8 +23,16 @@ from fusion_core.render import Layers
 from reviewer.frame_source import LoadedFrame
 
 #: what :attr:`ReviewerModel.changed` tells: the frame shown, the review opened or closed or
-#: changed (``review``: the session's own event), the selection, the candidate, the layers
-FRAME, REVIEW, SELECTION, CANDIDATE, LAYERS = "frame", "review", "selection", "candidate", "layers"
+#: changed (``review``: the session's own event), the selection, the candidate, the layers, the
+#: track selected (of a sequence run)
+FRAME, REVIEW, SELECTION, CANDIDATE, LAYERS, TRACK = (
+    "frame",
+    "review",
+    "selection",
+    "candidate",
+    "layers",
+    "track",
+)
 
 
 @dataclass(frozen=True, slots=True)
@@ -48,6 +56,7 @@ class ReviewerModel:
         self.chosen: frozenset[int] = frozenset()  # labels selected together (with ``selected``)
         self.candidate: tuple[str, int] | None = None  # ("camera" | "lidar", input row)
         self.layers = Layers()
+        self.track: int | None = None  # the track selected, kept through frames
 
     # -- what it holds ----------------------------------------------------------------------
 
@@ -163,6 +172,13 @@ class ReviewerModel:
         if object_id is not None:
             self.candidate = None
         self.changed.emit(ModelEvent(SELECTION))
+
+    def select_track(self, track_id: int | None) -> None:
+        """Select a track of a sequence run (None: none); it stays selected from frame to
+        frame, its label there selected where it has one."""
+        if track_id != self.track:
+            self.track = track_id
+            self.changed.emit(ModelEvent(TRACK))
 
     def choose(self, label_ids: frozenset[int]) -> None:
         """Select these labels together (a multi-selection; one or none: no such choice)."""

@@ -1,0 +1,240 @@
+"""The window's tracks: the timeline, the track panel and the trail kept on the model's frame,
+selection and track, and the Track menu's operations run over every frame of the track.
+
+One selection through frames: selecting a label selects its track (:attr:`ReviewerModel.track`);
+a frame shown selects the track's label there, where it has one. A track operation
+(:mod:`fusion_core.annotation.tracks`) is applied to the frames' sessions and committed as one
+batch (:func:`~fusion_core.annotation.script.apply_script`; the window's own session is saved
+and closed first, so that the batch takes every frame's lock), then the frame is opened again;
+Undo, when the frame's last step is a track operation's part, undoes it in every frame as one
+(:func:`~fusion_core.annotation.script.undo_track_operation`).
+"""
+
+from __future__ import annotations
+
+import re
+from collections.abc import Callable
+
+from PySide6.QtCore import QObject, Signal
+from PySide6.QtWidgets import QInputDialog
+
+from fusion_core.annotation.operations import TrackEdit
+from fusion_core.annotation.script import ScriptStep, apply_script, undo_track_operation
+from fusion_core.annotation.tracks import (
+    TrackCopy,
+    TrackDelete,
+    TrackInterpolate,
+    TrackOperation,
+    TrackPropagate,
+    TrackSetClass,
+    TrackSplit,
+)
+from fusion_core.errors import FusionReviewError, OperationError
+from fusion_core.runs.sequence_tracks import read_tracks
+from fusion_core.tracking import world_from_rect
+from fusion_core.tracking.world import tracking_from_rect
+from reviewer.model import FRAME, REVIEW, SELECTION, TRACK, ModelEvent, ReviewerModel
+from reviewer.timeline import TimelineStrip, TrackPanel, TrailItem
+from reviewer.track_view import TrackRow, TrackTimeline, labels_of_run, trail_footprints
+
+_OP_ID = re.compile(r"\[([^\[\]]+)\]$")
+
+
+class TrackActions(QObject):
+    """The tracks of the run ``window`` shows (see the module docstring)."""
+
+    refused = Signal(str)  # why a track command did nothing
+
+    def __init__(self, window, model: ReviewerModel, bev):
+        super().__init__(window)
+        self._window, self.model = window, model
+        self.strip, self.panel = TimelineStrip(), TrackPanel()
+        self.trail = TrailItem(bev)
+        bev.scene().addItem(self.trail)
+        self.timeline = TrackTimeline((), ())
+        self._labels: dict[str, tuple] = {}
+        self._poses = None  # (T, 4, 4) rect → tracking frame of each frame, once read
+        self._tracks = None
+        self.strip.cell_chosen.connect(self.go_to)
+        self.strip.frame_chosen.connect(lambda frame_id: self.go_to(frame_id, self.model.track))
+        model.changed.connect(self._model_changed)
+
+    def handlers(self, undo: Callable[[], None]) -> dict[str, Callable[[], None]]:
+        """The Track menu's commands, and Undo (``undo``: the frame's own undo)."""
+        return {
+            "track_set_class": self.set_class,
+            "track_delete": lambda: self.run(lambda row, f: TrackDelete(row.track_id)),
+            "track_split": lambda: self.run(lambda row, f: TrackSplit(row.track_id, f)),
+            "track_interpolate": lambda: self.run(self._interpolation),
+            "track_copy_next": lambda: self.run(lambda r, f: TrackCopy(r.track_id, f, 1), 1),
+            "track_copy_previous": lambda: self.run(lambda r, f: TrackCopy(r.track_id, f, -1), -1),
+            "track_propagate": lambda: self.run(lambda r, f: TrackPropagate(r.track_id, f)),
+            "undo": lambda: self.undo(undo),
+        }
+
+    # -- what it shows --------------------------------------------------------------------
+
+    def refresh(self) -> None:
+        """The timeline again from every frame's labels as they stand (the frame shown: its
+        open review's)."""
+        source = self._window.source
+        if source is None:
+            return
+        frame_ids = source.frame_ids
+        self._labels = labels_of_run(source.run, frame_ids)
+        if self.model.review is not None:
+            self._labels[self.model.review.frame_id] = self.model.review.labels
+        if self._tracks is None:
+            try:
+                self._tracks = read_tracks(source.run)
+            except FusionReviewError as error:
+                self.refused.emit(str(error))
+        self.timeline = TrackTimeline.of(frame_ids, self._labels, self._tracks)
+        self.strip.show_timeline(self.timeline)
+        self.strip.setVisible(bool(self.timeline.rows))
+        self.panel.setVisible(bool(self.timeline.rows))
+        self._show_track()
+
+    def _model_changed(self, event: ModelEvent) -> None:
+        model = self.model
+        if event.kind == REVIEW and event.review is not None or event.kind == FRAME:
+            self.refresh()
+        if model.frame is None:
+            return
+        frame_id = model.frame.frame_id
+        if event.kind in (FRAME, SELECTION) and model.selected is not None:
+            model.select_track(self.timeline.track_of(frame_id, model.selected))
+        elif event.kind == FRAME and model.track is not None:
+            model.select(self._row().labels.get(frame_id) if self._row() else None)
+        if event.kind in (FRAME, SELECTION, TRACK):
+            self._show_track()
+
+    def _row(self) -> TrackRow | None:
+        return self.timeline.row(self.model.track)
+
+    def _show_track(self) -> None:
+        frame = self.model.frame
+        row = self._row()
+        self.strip.set_current(None if frame is None else frame.frame_id, self.model.track)
+        self.panel.show_track(None if row is None else row.describe())
+        self.trail.show_trail(
+            [] if row is None or frame is None else self._trail(row, frame.frame_id)
+        )
+
+    def _trail(self, row: TrackRow, frame_id: str):
+        if self._poses is None:
+            source = self._window.source
+            try:
+                self._poses = tracking_from_rect(world_from_rect(source.dataset, source.frame_ids))
+            except FusionReviewError:
+                return []
+        boxes = {}
+        for other, label_id in row.labels.items():
+            label = next(lb for lb in self._labels[other] if lb.label_id == label_id)
+            boxes[other] = label.box.array7[0]
+        return trail_footprints(self.timeline, row.track_id, frame_id, boxes, self._poses)
+
+    # -- going about ----------------------------------------------------------------------
+
+    def go_to(self, frame_id: str, track_id: int | None) -> None:
+        """Show frame ``frame_id`` with track ``track_id`` selected (its label there, if any)."""
+        self.model.select_track(track_id)
+        frame = self.model.frame
+        if frame is not None and frame.frame_id == frame_id:
+            row = self._row()
+            self.model.select(None if row is None else row.labels.get(frame_id))
+        else:
+            self.model.select(None)
+            self._window.open_frame(frame_id)
+
+    # -- track operations -----------------------------------------------------------------
+
+    def set_class(self, class_name: str | None = None) -> None:
+        """Every frame's label of the selected track becomes ``class_name`` (None: asked)."""
+        row = self._row()
+        if row is None:
+            return
+        if class_name is None:
+            classes = list(self.model.classes)
+            current = classes.index(row.classes[0]) if row.classes[0] in classes else 0
+            class_name, ok = QInputDialog.getItem(
+                self._window,
+                "Track class",
+                f"Class of track {row.track_id}:",
+                classes,
+                current,
+                False,
+            )
+            if not ok:
+                return
+        self.run(lambda r, f: TrackSetClass(r.track_id, class_name))
+
+    def _interpolation(self, row: TrackRow, frame_id: str) -> TrackOperation:
+        ends = row.gap_around(frame_id, self.timeline.frame_ids)
+        if ends is None:
+            raise OperationError(f"frame {frame_id} lies in no gap of track {row.track_id}")
+        return TrackInterpolate(row.track_id, *ends)
+
+    def run(self, make: Callable[[TrackRow, str], TrackOperation], then: int = 0) -> None:
+        """Apply the operation ``make`` makes of the selected track and the frame shown over
+        every frame it touches, as one batch; then show the frame ``then`` frames on."""
+        row, frame = self._row(), self.model.frame
+        if row is None or frame is None:
+            self.refused.emit("select an object of a track first")
+            return
+        try:
+            operation = make(row, frame.frame_id)
+        except OperationError as error:
+            self.refused.emit(str(error))
+            return
+        source = self._window.source
+        frame_ids = source.frame_ids
+        index = frame_ids.index(frame.frame_id) + then
+        shown = frame_ids[index] if 0 <= index < len(frame_ids) else frame.frame_id
+
+        def apply() -> None:
+            step = ScriptStep(0, None, operation)
+            apply_script(
+                source.results, [step], self._annotator(), source.dataset.root, "track operation"
+            )
+
+        self._batch(apply, shown)
+
+    def undo(self, frame_undo: Callable[[], None]) -> None:
+        """Undo the frame's last step: a track operation's part is undone in every frame it
+        touched (one step), anything else by ``frame_undo``."""
+        op_id = self._last_track_operation()
+        if op_id is None:
+            frame_undo()
+            return
+        source = self._window.source
+        self._batch(
+            lambda: undo_track_operation(
+                source.results, op_id, self._annotator(), source.dataset.root
+            ),
+            self.model.frame.frame_id,
+        )
+
+    def _last_track_operation(self) -> str | None:
+        """The op id of the track operation the frame's undo would undo (None: none)."""
+        text = self.model.undo_text()
+        found = None if text is None else _OP_ID.search(text)
+        if found is None:
+            return None
+        op_id = found.group(1)
+        journal = self.model.review.journal
+        if any(e.op == TrackEdit.name and e.args.get("op_id") == op_id for e in journal):
+            return op_id
+        return None
+
+    def _batch(self, change: Callable[[], object], frame_id: str) -> None:
+        """Close the window's review, make ``change`` to the run's reviews, show ``frame_id``."""
+        try:
+            self.model.close_review()
+            change()
+        except FusionReviewError as error:
+            self.refused.emit(str(error))
+        self._window.open_frame(frame_id)
+
+    def _annotator(self) -> str | None:
+        return self._window.loader.annotator

@@ -1,0 +1,188 @@
+"""Qt-free: a sequence run's tracks as the timeline and the track panel show them — which
+tracks, the frames that hold each after review, its gaps and flickers, and the selected track's
+trail in the bird's-eye view.
+
+A track's frames are those whose exported labels carry its ``track_id`` as the reviews stand
+(a deleted track's rejected labels hold no frame); its rules and flickers are what the run's
+sequence pass recorded (``tracks.json``). Frame ids are the sequence's frame numbers.
+"""
+
+from __future__ import annotations
+
+from collections import Counter
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from fusion_core.annotation import batch
+from fusion_core.annotation.labels import Label
+from fusion_core.annotation.review import FrameReview
+from fusion_core.annotation.review_file import read_review, review_path
+from fusion_core.errors import FusionReviewError
+from fusion_core.geometry import bev_corners
+from fusion_core.runs import RunFolder
+from fusion_core.runs.sequence_tracks import SequenceTracks
+from fusion_core.tracking.world import to_rect, to_tracking
+
+#: what a cell of the timeline is: the track's label is there, a gap inside its span, a frame
+#: where its object is a flicker (a label there or not), nothing
+HELD, GAP, FLICKER = "held", "gap", "flicker"
+
+
+@dataclass(frozen=True, slots=True)
+class TrackRow:
+    """One track: ``labels`` frame id → the label id holding it there (frame order),
+    ``classes`` the labels' classes (most frequent first), ``size_lwh_m`` the median
+    l × w × h of its boxes, ``gaps`` the frames inside its span without a label of it,
+    ``flickers`` the frames the sequence pass called a flicker, ``rules`` frame id → the rule
+    that made its object there."""
+
+    track_id: int
+    labels: dict[str, int]
+    classes: tuple[str, ...]
+    size_lwh_m: tuple[float, float, float]
+    gaps: tuple[str, ...]
+    flickers: tuple[str, ...]
+    rules: dict[str, str]
+
+    @property
+    def frames(self) -> tuple[str, ...]:
+        return tuple(self.labels)
+
+    def cell(self, frame_id: str) -> str | None:
+        """What the timeline shows at ``frame_id``: :data:`FLICKER`, :data:`HELD`,
+        :data:`GAP` or None."""
+        if frame_id in self.flickers:
+            return FLICKER
+        if frame_id in self.labels:
+            return HELD
+        return GAP if frame_id in self.gaps else None
+
+    def gap_around(self, frame_id: str, frame_ids: Sequence[str]) -> tuple[str, str] | None:
+        """The keyframes (start, end) of the gap ``frame_id`` lies in (None: it is in none)."""
+        if frame_id not in self.gaps:
+            return None
+        before = [f for f in frame_ids if f < frame_id and f in self.labels]
+        after = [f for f in frame_ids if f > frame_id and f in self.labels]
+        return before[-1], after[0]
+
+    def describe(self) -> str:
+        """The track panel's text: id, class, frames, size, rules."""
+        frames = self.frames
+        span = f"{frames[0]}–{frames[-1]}" if frames else "none"
+        length, width, height = self.size_lwh_m
+        rules = Counter(self.rules.values())
+        lines = [
+            f"Track {self.track_id}: {' / '.join(self.classes) or '—'}",
+            f"frames {span} ({len(frames)} held, {len(self.gaps)} in gaps, "
+            f"{len(self.flickers)} flickers)",
+            f"size {length:.2f} × {width:.2f} × {height:.2f} m (l × w × h, median)",
+            "rules " + (", ".join(f"{r} ×{n}" for r, n in rules.most_common()) or "—"),
+        ]
+        return "\n".join(lines)
+
+
+@dataclass(frozen=True, slots=True)
+class TrackTimeline:
+    """The tracks of a sequence run's frames ``frame_ids`` (increasing), in the order of their
+    first frame."""
+
+    frame_ids: tuple[str, ...]
+    rows: tuple[TrackRow, ...]
+
+    @classmethod
+    def of(
+        cls,
+        frame_ids: Sequence[str],
+        labels: Mapping[str, Sequence[Label]],
+        tracks: SequenceTracks | None,
+    ) -> TrackTimeline:
+        """From each frame's labels as they stand (``labels`` frame id → labels) and the run's
+        ``tracks.json`` (None: a run without one; no rules or flickers)."""
+        frame_ids = tuple(frame_ids)
+        held: dict[int, dict[str, Label]] = {}
+        for frame_id in frame_ids:
+            for label in labels.get(frame_id, ()):
+                if label.track_id is not None and label.exported:
+                    held.setdefault(label.track_id, {})[frame_id] = label
+        recorded = {} if tracks is None else {t.track_id: t for t in tracks.tracks}
+        rows = []
+        for track_id, by_frame in held.items():
+            first, last = frame_ids.index(min(by_frame)), frame_ids.index(max(by_frame))
+            gaps = tuple(f for f in frame_ids[first : last + 1] if f not in by_frame)
+            summary = recorded.get(track_id)
+            names = {int(f): f for f in frame_ids}
+            rules = {} if summary is None else dict(zip(summary.frames, summary.rules, strict=True))
+            hwl = np.array([lb.box.array7[0][3:6] for lb in by_frame.values()])
+            h, w, length = np.median(hwl, axis=0)
+            rows.append(
+                TrackRow(
+                    track_id,
+                    {f: lb.label_id for f, lb in by_frame.items()},
+                    tuple(
+                        c
+                        for c, _n in Counter(
+                            lb.class_name for lb in by_frame.values()
+                        ).most_common()
+                    ),
+                    (float(length), float(w), float(h)),
+                    gaps,
+                    ()
+                    if summary is None
+                    else tuple(names[f] for f in summary.flickers if f in names),
+                    {names[f]: r for f, r in rules.items() if f in names and names[f] in by_frame},
+                )
+            )
+        rows.sort(key=lambda r: (frame_ids.index(r.frames[0]), r.track_id))
+        return cls(frame_ids, tuple(rows))
+
+    def row(self, track_id: int | None) -> TrackRow | None:
+        return next((r for r in self.rows if r.track_id == track_id), None)
+
+    def track_of(self, frame_id: str, label_id: int | None) -> int | None:
+        """The track that label ``label_id`` of frame ``frame_id`` holds (None: none)."""
+        return next(
+            (
+                r.track_id
+                for r in self.rows
+                if label_id is not None and r.labels.get(frame_id) == label_id
+            ),
+            None,
+        )
+
+
+def trail_footprints(
+    timeline: TrackTimeline, track_id: int, frame_id: str, boxes: Mapping[str, np.ndarray], poses
+) -> list[tuple[int, np.ndarray]]:
+    """The track's boxes of the other frames as footprints in frame ``frame_id``'s bird's-eye
+    view: (frame offset, (4, 2) rect (x, z) corners, m), past first. ``boxes``: frame id → (7,)
+    rect box of the track there; ``poses``: (T, 4, 4) each frame's rect → tracking frame, in
+    ``timeline.frame_ids`` order."""
+    index = timeline.frame_ids.index
+    here = poses[index(frame_id)]
+    trail = []
+    for other, box7 in boxes.items():
+        if other == frame_id:
+            continue
+        state = to_tracking(np.asarray(box7)[None], poses[index(other)])
+        moved = to_rect(state, here)[0]
+        trail.append((index(other) - index(frame_id), bev_corners(moved[None])[0]))
+    return sorted(trail, key=lambda t: t[0])
+
+
+def labels_of_run(run: RunFolder, frame_ids: Sequence[str]) -> dict[str, tuple[Label, ...]]:
+    """Each frame's labels as its review file stands (the fused ones where it has none), read
+    without locking or checking the review against its inputs (opening the frame does); a frame
+    whose review cannot be read holds none."""
+    labels = {}
+    for frame_id in frame_ids:
+        path = batch.current(review_path(run.root, frame_id))
+        try:
+            if path.exists():
+                labels[frame_id] = read_review(path).review.labels
+            else:
+                labels[frame_id] = FrameReview.start(run.read_record(frame_id).result).labels
+        except FusionReviewError:
+            labels[frame_id] = ()
+    return labels
