@@ -244,6 +244,7 @@ QT_FREE_REVIEWER = (
     "reviewer.box_sides",
     "reviewer.zoom",
     "reviewer.orbit",
+    "reviewer.track_view",
 )
 
 

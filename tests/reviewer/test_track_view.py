@@ -1,0 +1,98 @@
+"""The reviewer's track view-model, Qt-free, on a sequence run (0001 frames 31–50, PointRCNN,
+no camera): the tracks and their frames as the labels' track ids stand after review, the gaps a
+correction makes, the flickers of ``tracks.json``, and the trail of a parked car in one frame."""
+
+from __future__ import annotations
+
+import json
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+from sequence_run import run_sequence, sequence_inputs
+
+from fusion_core.annotation.operations import Reject
+from fusion_core.annotation.script import apply_script, read_script
+from fusion_core.annotation.session import ReviewSession
+from fusion_core.geometry import bev_corners
+from fusion_core.runs import RunFolder
+from fusion_core.runs.sequence_tracks import read_tracks
+from fusion_core.tracking import world_from_rect
+from fusion_core.tracking.world import tracking_from_rect
+from reviewer.track_view import FLICKER, GAP, HELD, TrackTimeline, labels_of_run, trail_footprints
+
+
+@pytest.fixture(scope="module")
+def sequence_run(tracking_dataset, tmp_path_factory) -> Path:
+    inputs = sequence_inputs(tracking_dataset, tmp_path_factory.mktemp("inputs"))
+    return run_sequence(tracking_dataset, inputs, tmp_path_factory.mktemp("run") / "run")
+
+
+@pytest.fixture
+def run(sequence_run, tmp_path) -> Path:
+    return Path(shutil.copytree(sequence_run, tmp_path / "run"))
+
+
+def timeline_of(run: Path) -> TrackTimeline:
+    folder = RunFolder(run)
+    ids = folder.frame_ids()
+    return TrackTimeline.of(ids, labels_of_run(folder, ids), read_tracks(folder))
+
+
+def test_the_timeline_holds_every_tracked_label_and_the_recorded_flickers(sequence_run):
+    timeline = timeline_of(sequence_run)
+    recorded = read_tracks(RunFolder(sequence_run))
+    assert {r.track_id for r in timeline.rows} == {t.track_id for t in recorded.tracks}
+    for summary in recorded.tracks:
+        row = timeline.row(summary.track_id)
+        assert [int(f) for f in row.frames] == list(summary.frames)  # unreviewed: as fused
+        assert [int(f) for f in row.flickers] == list(summary.flickers)
+        assert all(row.cell(f) == FLICKER for f in row.flickers)
+    assert any(r.flickers for r in timeline.rows)  # the run has one to show
+    track3 = timeline.row(3)
+    assert len(track3.frames) == 20 and track3.gaps == ()
+    assert timeline.track_of("000040", track3.labels["000040"]) == 3
+    assert "Track 3: Car" in track3.describe() and "rescued ×20" in track3.describe()
+
+
+def test_the_timeline_follows_the_reviews_a_rejected_label_is_a_gap_a_split_a_new_track(run):
+    session = ReviewSession.open(run, "000040", "tester")
+    session.apply(Reject(timeline_of(run).row(3).labels["000040"]))
+    session.close()
+    row = timeline_of(run).row(3)
+    assert "000040" not in row.frames and row.gaps == ("000040",)
+    assert row.cell("000040") == GAP and row.cell("000041") == HELD
+    assert row.gap_around("000040", timeline_of(run).frame_ids) == ("000039", "000041")
+    assert row.gap_around("000041", timeline_of(run).frame_ids) is None
+
+    script = run.parent / "split.json"
+    split = {"op": "track_split", "args": {"track_id": 3, "frame_id": "000045"}}
+    script.write_text(json.dumps({"operations": [split]}))
+    apply_script(run, read_script(script), "tester")
+    after = timeline_of(run)
+    assert after.row(3).frames[-1] == "000044"
+    new = [r for r in after.rows if r.frames[0] == "000045" and r.track_id > 15]
+    assert len(new) == 1 and new[0].frames[-1] == "000050"
+
+
+def test_a_parked_cars_trail_lies_on_its_box_once_ego_motion_is_removed(
+    sequence_run, tracking_dataset
+):
+    folder = RunFolder(sequence_run)
+    ids = folder.frame_ids()
+    labels = labels_of_run(folder, ids)
+    timeline = TrackTimeline.of(ids, labels, read_tracks(folder))
+    row = timeline.row(3)  # a car parked along the street, seen over the 20 frames
+    boxes = {
+        f: next(lb for lb in labels[f] if lb.label_id == i).box.array7[0]
+        for f, i in row.labels.items()
+    }
+    poses = tracking_from_rect(world_from_rect(tracking_dataset, ids))
+    trail = trail_footprints(timeline, 3, "000040", boxes, poses)
+    assert [offset for offset, _ in trail] == [i - 9 for i in range(20) if i != 9]
+    here = bev_corners(boxes["000040"][None])[0].mean(axis=0)
+    centres = np.array([corners.mean(axis=0) for _, corners in trail])
+    as_seen = np.array([b[[0, 2]] for f, b in boxes.items() if f != "000040"])
+    assert np.abs(as_seen - here).max() > 5  # the ego drove past it
+    assert np.linalg.norm(centres - here, axis=1).max() < 1.0
