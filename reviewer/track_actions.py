@@ -55,6 +55,7 @@ class TrackActions(QObject):
         self._labels: dict[str, tuple] = {}
         self._poses = None  # (T, 4, 4) rect → tracking frame of each frame, once read
         self._tracks = None
+        self._reselect: tuple[str, int] | None = None  # (frame id, label id) to select again
         self.strip.cell_chosen.connect(self.go_to)
         self.strip.frame_chosen.connect(lambda frame_id: self.go_to(frame_id, self.model.track))
         model.changed.connect(self._model_changed)
@@ -102,6 +103,10 @@ class TrackActions(QObject):
         if model.frame is None:
             return
         frame_id = model.frame.frame_id
+        if event.kind == FRAME and self._reselect is not None:
+            (changed, label_id), self._reselect = self._reselect, None
+            if changed == frame_id and model.frame.label(label_id) is not None:
+                model.select(label_id)  # the frame a batch changed: its object kept
         if event.kind in (FRAME, SELECTION) and model.selected is not None:
             model.select_track(self.timeline.track_of(frame_id, model.selected))
         elif event.kind == FRAME and model.track is not None:
@@ -228,7 +233,10 @@ class TrackActions(QObject):
         return None
 
     def _batch(self, change: Callable[[], object], frame_id: str) -> None:
-        """Close the window's review, make ``change`` to the run's reviews, show ``frame_id``."""
+        """Close the window's review, make ``change`` to the run's reviews, show ``frame_id``
+        (the frame shown: with its object selected again, in the track it now holds)."""
+        if self.model.selected is not None:
+            self._reselect = (self.model.frame.frame_id, self.model.selected)
         try:
             self.model.close_review()
             change()

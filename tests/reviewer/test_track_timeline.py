@@ -1,0 +1,98 @@
+"""The timeline and the Track menu in the reviewer window, on a sequence run (0001 frames
+31–50, PointRCNN, no camera): a click on a cell goes to its frame with its track's object
+selected, the keys step through frames keeping the track, and track operations change every
+frame of the track as one batch, undone by one Undo."""
+
+from __future__ import annotations
+
+import shutil
+from pathlib import Path
+
+import pytest
+from PySide6.QtCore import Qt
+from reviewer_window import open_window, settle
+from sequence_run import run_sequence, sequence_inputs
+
+from fusion_core.annotation.session import labels_as_they_stand
+from fusion_core.runs import RunFolder
+
+
+@pytest.fixture(scope="module")
+def sequence_run(tracking_dataset, tmp_path_factory) -> Path:
+    inputs = sequence_inputs(tracking_dataset, tmp_path_factory.mktemp("inputs"))
+    return run_sequence(tracking_dataset, inputs, tmp_path_factory.mktemp("run") / "run")
+
+
+@pytest.fixture
+def window(qtbot, sequence_run, tracking_dataset, tmp_path):
+    run = Path(shutil.copytree(sequence_run, tmp_path / "run"))
+    return open_window(qtbot, tracking_dataset.root, run, frame_id="35", annotator="tester")
+
+
+def track_labels(window, track_id: int) -> dict[str, object]:
+    """Frame id → the track's exported label, as the review files stand."""
+    run = window.source.results
+    held = {}
+    for frame_id in RunFolder(run).frame_ids():
+        labels = labels_as_they_stand(run, frame_id)
+        held.update((frame_id, lb) for lb in labels if lb.track_id == track_id and lb.exported)
+    return held
+
+
+def go(qtbot, window, frame_id: str) -> None:
+    qtbot.waitUntil(lambda: window.frame.frame_id == frame_id, timeout=60_000)
+    settle(qtbot, window)
+
+
+def test_a_click_on_a_cell_and_the_keys_scrub_with_the_track_selected(qtbot, window):
+    strip = window.tracks.strip
+    assert window.frame.frame_id == "000035" and strip.isVisible()
+    track3 = window.tracks.timeline.row(3)
+    qtbot.mouseClick(strip, Qt.MouseButton.LeftButton, pos=strip.cell_rect("000040", 3).center())
+    go(qtbot, window, "000040")
+    assert window.model.track == 3 and window.model.selected == track3.labels["000040"]
+    assert window.tracks.panel.text().startswith("Track 3: Car")
+    assert len(window.tracks.trail.footprints) == 19  # its other frames' boxes
+    qtbot.keyClick(strip, Qt.Key.Key_Right)
+    go(qtbot, window, "000041")
+    assert window.model.selected == track3.labels["000041"]  # the track kept through frames
+    qtbot.keyClick(strip, Qt.Key.Key_Home)
+    go(qtbot, window, "000031")
+    assert window.model.selected == track3.labels["000031"]
+    selected = window.table.view.selectionModel().selectedRows()
+    assert [i.data() for i in selected] == [str(track3.labels["000031"])]
+
+
+def test_set_the_tracks_class_changes_every_frame_and_one_undo_takes_it_back(qtbot, window):
+    row = window.tracks.timeline.row(3)
+    window.tracks.go_to("000035", 3)
+    assert window.actions["track_set_class"].isEnabled()
+    window.tracks.set_class("Van")
+    go(qtbot, window, "000035")
+    vans = track_labels(window, 3)
+    assert len(vans) == 20 and {lb.class_name for lb in vans.values()} == {"Van"}
+    assert window.model.selected_label.class_name == "Van"  # the window shows it
+    assert window.tracks.panel.text().startswith("Track 3: Van")
+    window.actions["undo"].trigger()
+    go(qtbot, window, "000035")
+    assert {lb.class_name for lb in track_labels(window, 3).values()} == {"Car"}
+    assert window.tracks.timeline.row(3).frames == row.frames
+
+
+def test_delete_split_and_copy_from_the_track_menu(qtbot, window):
+    window.tracks.go_to("000035", 3)
+    window.actions["track_split"].trigger()
+    go(qtbot, window, "000035")
+    assert sorted(track_labels(window, 3)) == [f"{i:06d}" for i in range(31, 35)]
+    new = window.model.track  # the object shown is now the new track's
+    assert new not in (3, None) and len(track_labels(window, new)) == 16
+    window.actions["track_delete"].trigger()
+    go(qtbot, window, "000035")
+    assert track_labels(window, new) == {}
+    assert window.tracks.timeline.row(new) is None
+    window.tracks.go_to("000034", 3)
+    go(qtbot, window, "000034")
+    window.actions["track_copy_next"].trigger()  # frame 35 of track 3 back, by its velocity
+    go(qtbot, window, "000035")
+    assert "000035" in track_labels(window, 3) and window.model.track == 3
+    assert window.model.selected_label.track_id == 3
