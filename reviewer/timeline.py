@@ -24,7 +24,7 @@ COLOURS = {
     GAP: QColor("#e0a030"),
     FLICKER: QColor("#d9534f"),
     "current": QColor(255, 255, 255, 60),
-    "selected": QColor(255, 230, 120, 70),
+    "selected": QColor(255, 217, 102, 120),
     "background": QColor("#202020"),
     "text": QColor("#d0d0d0"),
 }
