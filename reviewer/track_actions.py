@@ -35,7 +35,7 @@ from fusion_core.tracking import world_from_rect
 from fusion_core.tracking.world import tracking_from_rect
 from reviewer.model import FRAME, REVIEW, SELECTION, TRACK, ModelEvent, ReviewerModel
 from reviewer.timeline import TimelineStrip, TrackPanel, TrailItem
-from reviewer.track_view import TrackRow, TrackTimeline, labels_of_run, trail_footprints
+from reviewer.track_view import RunLabels, TrackRow, TrackTimeline, trail_footprints
 
 _OP_ID = re.compile(r"\[([^\[\]]+)\]$")
 
@@ -54,7 +54,8 @@ class TrackActions(QObject):
         self.timeline = TrackTimeline((), ())
         self._labels: dict[str, tuple] = {}
         self._poses = None  # (T, 4, 4) rect → tracking frame of each frame, once read
-        self._tracks = None
+        self._tracks = None  # the run's tracks.json (None: not a sequence run, or unread)
+        self._run_labels: RunLabels | None = None
         self._reselect: tuple[str, int] | None = None  # (frame id, label id) to select again
         self.strip.cell_chosen.connect(self.go_to)
         self.strip.frame_chosen.connect(lambda frame_id: self.go_to(frame_id, self.model.track))
@@ -81,15 +82,20 @@ class TrackActions(QObject):
         source = self._window.source
         if source is None:
             return
-        frame_ids = source.frame_ids
-        self._labels = labels_of_run(source.run, frame_ids)
-        if self.model.review is not None:
-            self._labels[self.model.review.frame_id] = self.model.review.labels
-        if self._tracks is None:
+        if self._run_labels is None:  # the first: is it a sequence run?
+            self._run_labels = RunLabels(source.run)
             try:
                 self._tracks = read_tracks(source.run)
             except FusionReviewError as error:
                 self.refused.emit(str(error))
+        if self._tracks is None:  # no tracks to show
+            self.strip.hide()
+            self.panel.hide()
+            return
+        frame_ids = source.frame_ids
+        self._labels = self._run_labels.read(frame_ids)
+        if self.model.review is not None:
+            self._labels[self.model.review.frame_id] = self.model.review.labels
         self.timeline = TrackTimeline.of(frame_ids, self._labels, self._tracks)
         self.strip.show_timeline(self.timeline)
         self.strip.setVisible(bool(self.timeline.rows))
@@ -98,7 +104,7 @@ class TrackActions(QObject):
 
     def _model_changed(self, event: ModelEvent) -> None:
         model = self.model
-        if event.kind == REVIEW and event.review is not None or event.kind == FRAME:
+        if event.kind == FRAME or (event.kind == REVIEW and event.review is not None):
             self.refresh()
         if model.frame is None:
             return

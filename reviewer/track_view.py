@@ -171,18 +171,36 @@ def trail_footprints(
     return sorted(trail, key=lambda t: t[0])
 
 
-def labels_of_run(run: RunFolder, frame_ids: Sequence[str]) -> dict[str, tuple[Label, ...]]:
+class RunLabels:
     """Each frame's labels as its review file stands (the fused ones where it has none), read
-    without locking or checking the review against its inputs (opening the frame does); a frame
-    whose review cannot be read holds none."""
-    labels = {}
-    for frame_id in frame_ids:
-        path = batch.current(review_path(run.root, frame_id))
+    without locking or checking the review against its inputs (opening the frame does); a file
+    is read again only when it changed (its size and time), so that a long drive costs a stat a
+    frame. A frame whose review cannot be read holds none."""
+
+    def __init__(self, run: RunFolder):
+        self.run = run
+        self._read: dict[str, tuple[tuple[int, int] | None, tuple[Label, ...]]] = {}
+
+    def read(self, frame_ids: Sequence[str]) -> dict[str, tuple[Label, ...]]:
+        labels = {}
+        for frame_id in frame_ids:
+            path = batch.current(review_path(self.run.root, frame_id))
+            try:
+                stat = path.stat()
+                stamp = (stat.st_mtime_ns, stat.st_size)
+            except FileNotFoundError:
+                stamp = None
+            known = self._read.get(frame_id)
+            if known is None or known[0] != stamp:
+                known = (stamp, self._labels(frame_id, path, stamp is not None))
+                self._read[frame_id] = known
+            labels[frame_id] = known[1]
+        return labels
+
+    def _labels(self, frame_id: str, path, reviewed: bool) -> tuple[Label, ...]:
         try:
-            if path.exists():
-                labels[frame_id] = read_review(path).review.labels
-            else:
-                labels[frame_id] = FrameReview.start(run.read_record(frame_id).result).labels
+            if reviewed:
+                return read_review(path).review.labels
+            return FrameReview.start(self.run.read_record(frame_id).result).labels
         except FusionReviewError:
-            labels[frame_id] = ()
-    return labels
+            return ()

@@ -20,7 +20,7 @@ from fusion_core.runs import RunFolder
 from fusion_core.runs.sequence_tracks import read_tracks
 from fusion_core.tracking import world_from_rect
 from fusion_core.tracking.world import tracking_from_rect
-from reviewer.track_view import FLICKER, GAP, HELD, TrackTimeline, labels_of_run, trail_footprints
+from reviewer.track_view import FLICKER, GAP, HELD, RunLabels, TrackTimeline, trail_footprints
 
 
 @pytest.fixture(scope="module")
@@ -34,10 +34,11 @@ def run(sequence_run, tmp_path) -> Path:
     return Path(shutil.copytree(sequence_run, tmp_path / "run"))
 
 
-def timeline_of(run: Path) -> TrackTimeline:
+def timeline_of(run: Path, labels: RunLabels | None = None) -> TrackTimeline:
     folder = RunFolder(run)
     ids = folder.frame_ids()
-    return TrackTimeline.of(ids, labels_of_run(folder, ids), read_tracks(folder))
+    labels = labels or RunLabels(folder)
+    return TrackTimeline.of(ids, labels.read(ids), read_tracks(folder))
 
 
 def test_the_timeline_holds_every_tracked_label_and_the_recorded_flickers(sequence_run):
@@ -57,10 +58,11 @@ def test_the_timeline_holds_every_tracked_label_and_the_recorded_flickers(sequen
 
 
 def test_the_timeline_follows_the_reviews_a_rejected_label_is_a_gap_a_split_a_new_track(run):
+    reader = RunLabels(RunFolder(run))  # one reader: what changed since is read again
     session = ReviewSession.open(run, "000040", "tester")
-    session.apply(Reject(timeline_of(run).row(3).labels["000040"]))
+    session.apply(Reject(timeline_of(run, reader).row(3).labels["000040"]))
     session.close()
-    row = timeline_of(run).row(3)
+    row = timeline_of(run, reader).row(3)
     assert "000040" not in row.frames and row.gaps == ("000040",)
     assert row.cell("000040") == GAP and row.cell("000041") == HELD
     assert row.gap_around("000040", timeline_of(run).frame_ids) == ("000039", "000041")
@@ -70,7 +72,7 @@ def test_the_timeline_follows_the_reviews_a_rejected_label_is_a_gap_a_split_a_ne
     split = {"op": "track_split", "args": {"track_id": 3, "frame_id": "000045"}}
     script.write_text(json.dumps({"operations": [split]}))
     apply_script(run, read_script(script), "tester")
-    after = timeline_of(run)
+    after = timeline_of(run, reader)
     assert after.row(3).frames[-1] == "000044"
     new = [r for r in after.rows if r.frames[0] == "000045" and r.track_id > 15]
     assert len(new) == 1 and new[0].frames[-1] == "000050"
@@ -81,7 +83,7 @@ def test_a_parked_cars_trail_lies_on_its_box_once_ego_motion_is_removed(
 ):
     folder = RunFolder(sequence_run)
     ids = folder.frame_ids()
-    labels = labels_of_run(folder, ids)
+    labels = RunLabels(folder).read(ids)
     timeline = TrackTimeline.of(ids, labels, read_tracks(folder))
     row = timeline.row(3)  # a car parked along the street, seen over the 20 frames
     boxes = {
