@@ -96,3 +96,21 @@ def test_delete_split_and_copy_from_the_track_menu(qtbot, window):
     go(qtbot, window, "000035")
     assert "000035" in track_labels(window, 3) and window.model.track == 3
     assert window.model.selected_label.track_id == 3
+
+
+def test_a_rejected_box_is_a_gap_that_interpolate_fills_from_its_ends(qtbot, window):
+    window.tracks.go_to("000035", 3)
+    before = track_labels(window, 3)["000035"].box.array7[0]
+    window.actions["reject"].trigger()  # the box of frame 35 is wrong: out (then the next object)
+    settle(qtbot, window)
+    row = window.tracks.timeline.row(3)
+    assert row.gaps == ("000035",)
+    strip = window.tracks.strip
+    qtbot.mouseClick(strip, Qt.MouseButton.LeftButton, pos=strip.cell_rect("000035", 3).center())
+    assert window.model.track == 3 and window.model.selected is None  # the gap: no object
+    window.actions["track_interpolate"].trigger()
+    go(qtbot, window, "000035")
+    filled = track_labels(window, 3)["000035"]
+    assert filled.label_id != row.labels.get("000035") and filled.state.value == "added"
+    assert abs(filled.box.array7[0][[0, 2]] - before[[0, 2]]).max() < 0.5  # a parked car
+    assert window.tracks.timeline.row(3).gaps == ()
