@@ -8,6 +8,7 @@ from __future__ import annotations
 import shutil
 from pathlib import Path
 
+import numpy as np
 import pytest
 from PySide6.QtCore import Qt
 from reviewer_window import open_window, settle
@@ -114,3 +115,17 @@ def test_a_rejected_box_is_a_gap_that_interpolate_fills_from_its_ends(qtbot, win
     assert filled.label_id != row.labels.get("000035") and filled.state.value == "added"
     assert abs(filled.box.array7[0][[0, 2]] - before[[0, 2]]).max() < 0.5  # a parked car
     assert window.tracks.timeline.row(3).gaps == ()
+
+
+def test_a_box_moved_in_one_frame_is_propagated_to_the_end_of_the_track(qtbot, window):
+    window.tracks.go_to("000035", 3)
+    before = {f: lb.box.array7[0] for f, lb in track_labels(window, 3).items()}
+    moved = before["000035"] + np.array([0.3, 0, 0, 0, 0, 0, 0])  # 0.3 m to the right
+    window.review_actions.set_box(window.model.selected, moved)
+    settle(qtbot, window)
+    window.actions["track_propagate"].trigger()
+    go(qtbot, window, "000035")
+    after = {f: lb.box.array7[0] for f, lb in track_labels(window, 3).items()}
+    shifts = {f: np.linalg.norm(after[f][[0, 2]] - before[f][[0, 2]]) for f in before}
+    assert all(shifts[f] < 1e-6 for f in before if f < "000035")  # the frames before: as they were
+    assert all(abs(shifts[f] - 0.3) < 0.02 for f in before if f >= "000035")
