@@ -235,7 +235,7 @@ class MainWindow(QMainWindow):
         frame_handlers = self.review_actions.handlers()
         handlers = {
             **frame_handlers,
-            **self.tracks.handlers(undo=frame_handlers["undo"]),
+            **self.tracks.handlers(frame_handlers["undo"], frame_handlers["redo"]),
             "previous_frame": lambda: self.navigator.step(-1),
             "next_frame": lambda: self.navigator.step(1),
             "previous_unreviewed": lambda: self.navigator.step(-1, unreviewed=True),

@@ -61,8 +61,10 @@ class TrackActions(QObject):
         self.strip.frame_chosen.connect(lambda frame_id: self.go_to(frame_id, self.model.track))
         model.changed.connect(self._model_changed)
 
-    def handlers(self, undo: Callable[[], None]) -> dict[str, Callable[[], None]]:
-        """The Track menu's commands, and Undo (``undo``: the frame's own undo)."""
+    def handlers(
+        self, undo: Callable[[], None], redo: Callable[[], None]
+    ) -> dict[str, Callable[[], None]]:
+        """The Track menu's commands, and Undo and Redo (``undo``, ``redo``: the frame's own)."""
         return {
             "track_set_class": self.set_class,
             "track_delete": lambda: self.run(lambda row, f: TrackDelete(row.track_id)),
@@ -72,6 +74,7 @@ class TrackActions(QObject):
             "track_copy_previous": lambda: self.run(lambda r, f: TrackCopy(r.track_id, f, -1), -1),
             "track_propagate": lambda: self.run(lambda r, f: TrackPropagate(r.track_id, f)),
             "undo": lambda: self.undo(undo),
+            "redo": lambda: self.redo(redo),
         }
 
     # -- what it shows --------------------------------------------------------------------
@@ -214,7 +217,7 @@ class TrackActions(QObject):
     def undo(self, frame_undo: Callable[[], None]) -> None:
         """Undo the frame's last step: a track operation's part is undone in every frame it
         touched (one step), anything else by ``frame_undo``."""
-        op_id = self._last_track_operation()
+        op_id = self._track_operation(self.model.undo_text())
         if op_id is None:
             frame_undo()
             return
@@ -226,9 +229,20 @@ class TrackActions(QObject):
             self.model.frame.frame_id,
         )
 
-    def _last_track_operation(self) -> str | None:
-        """The op id of the track operation the frame's undo would undo (None: none)."""
-        text = self.model.undo_text()
+    def redo(self, frame_redo: Callable[[], None]) -> None:
+        """Redo the frame's step undone, unless it is a track operation's part: that one is
+        refused (redone here it would be redone in this frame alone); do it again instead."""
+        if self._track_operation(self.model.redo_text()) is None:
+            frame_redo()
+        else:
+            self.refused.emit(
+                f"redo: {self.model.redo_text()} is a track operation; do it again from the "
+                "Track menu (Redo would change this frame alone)"
+            )
+
+    def _track_operation(self, text: str | None) -> str | None:
+        """The op id of the track operation whose part an undo or redo step ``text`` names
+        (None: none)."""
         found = None if text is None else _OP_ID.search(text)
         if found is None:
             return None

@@ -77,6 +77,9 @@ def test_set_the_tracks_class_changes_every_frame_and_one_undo_takes_it_back(qtb
     window.actions["undo"].trigger()
     go(qtbot, window, "000035")
     assert {lb.class_name for lb in track_labels(window, 3).values()} == {"Car"}
+    window.actions["redo"].trigger()  # refused: it would redo this frame alone
+    assert "track operation" in window.message_bar.text()
+    assert {lb.class_name for lb in track_labels(window, 3).values()} == {"Car"}
     assert window.tracks.timeline.row(3).frames == row.frames
 
 
