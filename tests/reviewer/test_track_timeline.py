@@ -10,7 +10,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from PySide6.QtCore import Qt
+from PySide6.QtCore import QEvent, QPointF, Qt
+from PySide6.QtGui import QMouseEvent
+from PySide6.QtWidgets import QApplication
 from reviewer_window import open_window, settle
 from sequence_run import run_sequence, sequence_inputs
 
@@ -62,6 +64,18 @@ def test_a_click_on_a_cell_and_the_keys_scrub_with_the_track_selected(qtbot, win
     assert window.model.selected == track3.labels["000031"]
     selected = window.table.view.selectionModel().selectedRows()
     assert [i.data() for i in selected] == [str(track3.labels["000031"])]
+    drag_to = QPointF(strip.cell_rect("000045", 3).center())  # a drag along the strip scrubs
+    held = QMouseEvent(
+        QEvent.Type.MouseMove,
+        drag_to,
+        strip.mapToGlobal(drag_to),
+        Qt.MouseButton.NoButton,
+        Qt.MouseButton.LeftButton,
+        Qt.KeyboardModifier.NoModifier,
+    )
+    QApplication.sendEvent(strip, held)
+    go(qtbot, window, "000045")
+    assert window.model.track == 3 and window.model.selected == track3.labels["000045"]
 
 
 def test_set_the_tracks_class_changes_every_frame_and_one_undo_takes_it_back(qtbot, window):
