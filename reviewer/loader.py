@@ -5,19 +5,31 @@ bird's-eye views (a thread pool), and the Open3D 3D view (a process of its own,
 Requests are answered by signals on the GUI thread. The newest request wins: an answer to a
 frame or a render that was asked for before a newer one of its kind is dropped, not shown.
 :attr:`FrameLoader.idle` is emitted whenever no work is left (the screenshot mode waits on it).
+
+While a frame is shown, its neighbours are prepared behind the work asked for: read with their
+labels as their review files hold them, and their camera and bird's-eye views drawn. Opening one
+then only opens its review: the prepared frame is used when the review's labels are those it was
+made from (else the frame is derived again), and the views drawn of that very
+:class:`LoadedFrame` are shown at once. A correction makes a new :class:`LoadedFrame` and drops
+the frame's prepared one, so nothing prepared can show labels that no longer stand.
 """
 
 from __future__ import annotations
 
+import json
 import traceback
+from collections import OrderedDict
 from collections.abc import Callable
-from dataclasses import dataclass, replace
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 
-from PySide6.QtCore import QObject, QRunnable, Qt, QThread, QThreadPool, Signal, Slot
+from PySide6.QtCore import QObject, QRunnable, Qt, QThread, QThreadPool, QTimer, Signal, Slot
 
+from fusion_core.annotation.codec import label_to_dict
+from fusion_core.annotation.labels import Label
 from fusion_core.annotation.session import ReviewSession
 from fusion_core.errors import FusionReviewError
+from fusion_core.model import Candidate
 from fusion_core.render import (
     BevOptions,
     BevView,
@@ -29,11 +41,18 @@ from fusion_core.render import (
 )
 from reviewer.frame_source import FrameFlags, FrameSource, LoadedFrame
 from reviewer.scene_server import SceneServer
-from reviewer.session_bridge import frame_inputs, frame_review_state, open_review, prepare
+from reviewer.session_bridge import (
+    frame_inputs,
+    frame_review_state,
+    open_review,
+    prepare,
+    review_as_it_stands,
+)
 
 FLAG_BATCH = 16  # frames per flag-scanning job
 LOW_PRIORITY = -1
 TAG_SCALE = 0.7  # the camera tags' font scale: about 12 image pixels high, legible shrunk
+VIEWS_KEPT = 24  # drawn views kept (camera and bird's-eye of a frame, selection, layers)
 
 
 @dataclass(frozen=True, slots=True)
@@ -45,6 +64,7 @@ class FrameOpened:
     review: ReviewSession | None
     problem: str | None = None
     review_file: Path | None = None
+    prepared: bool = False  # the frame prepared in the background while another was shown
 
 
 @dataclass(frozen=True, slots=True)
@@ -57,6 +77,25 @@ class ViewRequest:
     ground_truth: bool = True
     proposals: bool = True
     candidate: tuple[str, int] | None = None  # the dropped candidate chosen, drawn highlighted
+
+    def key(self) -> tuple:
+        """What the drawn views depend on besides the frame itself."""
+        return (
+            self.frame.frame_id,
+            self.selected,
+            self.ground_truth,
+            self.proposals,
+            self.candidate,
+        )
+
+
+def labels_key(labels: tuple[Label, ...], dropped: tuple[Candidate, ...]) -> str:
+    """The labels and the inputs that are no label, as one comparable value."""
+    return json.dumps(
+        [[label_to_dict(label) for label in labels], [asdict(c) for c in dropped]],
+        default=str,
+        sort_keys=True,
+    )
 
 
 def error_text(error: BaseException) -> str:
@@ -170,6 +209,11 @@ class FrameLoader(QObject):
         self._relay.failed.connect(self._finish)
         self._pending = 0
         self._generation = 0
+        self._prepared: dict[str, tuple[LoadedFrame, str]] = {}  # frame id: frame, labels key
+        self._neighbours: set[str] = set()  # the frames to prepare
+        self._views: OrderedDict[tuple, tuple[LoadedFrame, object]] = OrderedDict()
+        self._layers = ViewRequest(None, None)  # the layers of the views asked for last
+        self.prepared_opens = 0  # frames opened from what was prepared (for tests, benchmarks)
         self._scene_thread = QThread(self)
         self._scene_worker = _SceneWorker()
         self._scene_worker.moveToThread(self._scene_thread)
@@ -194,6 +238,7 @@ class FrameLoader(QObject):
 
         def done(opened: FrameOpened | None) -> None:
             if opened is not None and token == self._loads:
+                self.prepared_opens += opened.prepared
                 self.frame_loaded.emit(opened)
                 if opened.review is not None:  # after the views it asked for
                     self._submit(
@@ -202,6 +247,7 @@ class FrameLoader(QObject):
                         self.render_failed.emit,
                         LOW_PRIORITY,
                     )
+                self._prepare_neighbours(frame_id)
             elif opened is not None and opened.review is not None:
                 opened.review.close()  # superseded while its answer travelled
 
@@ -221,14 +267,19 @@ class FrameLoader(QObject):
             return FrameOpened(source.load(frame_id), None, opened.problem, opened.review_file)
         review = opened.session
         try:
-            frame = source.assemble(*frame_inputs(review), review.labels, review.dropped)
+            prepared, key = self._prepared.get(frame_id, (None, None))
+            if prepared is not None and key != labels_key(review.labels, review.dropped):
+                prepared = None  # its review changed since (another window's correction)
+            frame = prepared or source.assemble(
+                *frame_inputs(review), review.labels, review.dropped
+            )
         except BaseException:
             review.close()
             raise
         if not self._wanted(token):
             review.close()
             return None
-        return FrameOpened(frame, review)
+        return FrameOpened(frame, review, prepared=prepared is not None)
 
     def _wanted(self, token: int) -> bool:
         return token == self._loads and not self._closing
@@ -238,6 +289,7 @@ class FrameLoader(QObject):
         by :attr:`frame_relabelled`, the newest request only."""
         self._relabels += 1
         wanted = self._relabels
+        self._prepared.pop(frame.frame_id, None)  # prepared from labels that no longer stand
         labels, dropped = review.labels, review.dropped
 
         def done(relabelled: LoadedFrame) -> None:
@@ -247,6 +299,38 @@ class FrameLoader(QObject):
         self._submit(
             lambda: self.source.relabel(frame, labels, dropped), done, self.render_failed.emit
         )
+
+    def _prepare_neighbours(self, frame_id: str) -> None:
+        """Prepare the frames before and after ``frame_id`` (and forget the others): each read
+        with its review's labels as they stand, then its views drawn, behind the work asked for."""
+        ids = self.source.frame_ids
+        at = ids.index(frame_id)
+        wanted = {ids[(at + step) % len(ids)] for step in (1, -1)} - {frame_id}
+        self._neighbours = wanted
+        for gone in set(self._prepared) - wanted:
+            del self._prepared[gone]
+        for neighbour in sorted(wanted - set(self._prepared)):
+            self._submit(
+                lambda neighbour=neighbour: self._read_prepared(neighbour),
+                lambda prepared, neighbour=neighbour: self._prepared_read(neighbour, prepared),
+                _ignore,  # an unreadable frame says so when it is opened
+                LOW_PRIORITY,
+            )
+
+    def _read_prepared(self, frame_id: str) -> tuple[LoadedFrame, str]:
+        source = self.source
+        frame = source.dataset.frame(frame_id)
+        outputs = source.run.read(frame)
+        labels, dropped = review_as_it_stands(source.results, frame_id, outputs.result)
+        loaded = source.assemble(
+            frame, outputs.camera, outputs.result, outputs.baseline, labels, dropped
+        )
+        return loaded, labels_key(labels, dropped)
+
+    def _prepared_read(self, frame_id: str, prepared: tuple[LoadedFrame, str]) -> None:
+        if frame_id in self._neighbours:  # still next to the frame shown
+            self._prepared[frame_id] = prepared
+            self._draw(replace(self._layers, frame=prepared[0]), None, LOW_PRIORITY)
 
     def scan_flags(self, frame_ids: list[str]) -> None:
         """The navigator's flags of every frame, in batches behind the frames and views."""
@@ -269,20 +353,12 @@ class FrameLoader(QObject):
     # -- camera and bird's-eye views -----------------------------------------------------------
 
     def render_views(self, request: ViewRequest) -> int:
-        """Render the camera and bird's-eye views of ``request`` (two jobs side by side);
-        returns the request's generation, which the answers carry."""
+        """Render the camera and bird's-eye views of ``request`` (two jobs side by side, or
+        views already drawn of that very frame); returns the request's generation, which the
+        answers carry."""
         self._generation += 1
         generation = self._generation
-        data, selected = request.frame.data, request.selected
-        layers = dict(
-            selected=selected,
-            dimmed=request.frame.rejected_ids,
-            ground_truth=request.ground_truth,
-            lidar=request.proposals,
-            candidate=request.candidate,
-        )
-        camera_options = CameraOptions(mask_colours="object", tag_scale=TAG_SCALE, **layers)
-        bev_options = BevOptions(**layers)
+        self._layers = replace(request, frame=None, selected=None, candidate=None)
 
         def answer(signal):
             def emit(image):
@@ -291,17 +367,48 @@ class FrameLoader(QObject):
 
             return emit
 
-        self._submit(
-            lambda: render_camera(data, camera_options),
-            answer(self.camera_rendered),
-            self.render_failed.emit,
-        )
-        self._submit(
-            lambda: render_bev(data, self.bev_view, bev_options),
-            answer(self.bev_rendered),
-            self.render_failed.emit,
+        self._draw(
+            request, {"camera": answer(self.camera_rendered), "bev": answer(self.bev_rendered)}
         )
         return generation
+
+    def _draw(self, request: ViewRequest, answers: dict[str, Callable] | None, priority=0) -> None:
+        """Draw the camera and bird's-eye views of ``request``, keep them, and pass each to
+        ``answers[view]`` (None: only keep them). Views kept of the same :class:`LoadedFrame`
+        are answered from the GUI thread's next turn, without drawing."""
+        frame, selected = request.frame, request.selected
+        layers = dict(
+            selected=selected,
+            dimmed=frame.rejected_ids,
+            ground_truth=request.ground_truth,
+            lidar=request.proposals,
+            candidate=request.candidate,
+        )
+        camera_options = CameraOptions(mask_colours="object", tag_scale=TAG_SCALE, **layers)
+        bev_options = BevOptions(**layers)
+        bev_view = self.bev_view
+        work = {
+            "camera": lambda: render_camera(frame.data, camera_options),
+            "bev": lambda: render_bev(frame.data, bev_view, bev_options),
+        }
+        for view, render in work.items():
+            key = (view, bev_view if view == "bev" else None, *request.key())
+            kept_frame, image = self._views.get(key, (None, None))
+            answer = _ignore if answers is None else answers[view]
+            if kept_frame is frame:
+                self._views.move_to_end(key)
+                if answers is not None:
+                    self._pending += 1
+                    QTimer.singleShot(0, lambda a=answer, i=image: self._finish(a, i))
+                continue
+
+            def keep(image, key=key, answer=answer):
+                self._views[key] = (frame, image)
+                while len(self._views) > VIEWS_KEPT:
+                    self._views.popitem(last=False)
+                answer(image)
+
+            self._submit(render, keep, self.render_failed.emit, priority)
 
     # -- 3D -----------------------------------------------------------------------------------
 

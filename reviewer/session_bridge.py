@@ -11,11 +11,12 @@ from pathlib import Path
 
 from fusion_core.annotation import batch
 from fusion_core.annotation.label_filter import LabelFilter
-from fusion_core.annotation.review import FrameState
+from fusion_core.annotation.labels import Label
+from fusion_core.annotation.review import FrameReview, FrameState
 from fusion_core.annotation.review_file import read_review, review_path, set_aside
 from fusion_core.annotation.session import ReviewSession
 from fusion_core.errors import FusionReviewError, ReviewFileError
-from fusion_core.model import Boxes3D, Detections2D, Frame, FusionResult
+from fusion_core.model import Boxes3D, Candidate, Detections2D, Frame, FusionResult
 
 #: the states a frame's review is in, as the navigator names them
 UNREVIEWED, REVIEWED, UNREADABLE = (
@@ -46,6 +47,21 @@ def open_review(
     except FusionReviewError as error:
         return OpenedReview(None, str(error))
     return OpenedReview(session)
+
+
+def review_as_it_stands(
+    run_root: Path, frame_id: str, result: FusionResult
+) -> tuple[tuple[Label, ...], tuple[Candidate, ...]]:
+    """A frame's labels and the inputs that are no label as its review file holds them, read
+    without its lock (fusion's own, from ``result``, where it has none or one not readable)."""
+    path = batch.current(review_path(run_root, frame_id))
+    review = FrameReview.start(result)
+    if path.is_file():
+        try:
+            review = read_review(path).review
+        except ReviewFileError:
+            pass  # opening the frame says what is wrong with it
+    return review.labels, review.dropped
 
 
 def set_review_aside(review_file: Path) -> Path:
