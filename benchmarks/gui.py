@@ -1,21 +1,25 @@
-"""The reviewer's responsiveness, offscreen, on real scans: frame switch and 3D orbit.
+"""The reviewer's responsiveness on real scans: frame switch, selection and 3D orbit.
 
-Prints, each on its own line:
+Offscreen by default; ``--maximised`` shows a real window maximised (run it on an X server,
+e.g. Xvfb with a window manager, with ``QT_QPA_PLATFORM=xcb``). Prints, each on its own line,
+the median and the longest (wall ms):
 
-* the median and the longest switch to the next frame, then to the previous one: from asking
-  for it to its camera and bird's-eye views drawn in the window (opening its review, the frame
-  prepared in the background while the one before was shown, both renders; the target is
-  ≤ 100 ms), wall and this process's CPU time;
-* the median 3D update while orbiting: a left-drag on the 3D view, one mouse move every 16 ms,
-  from a render's request (decimated cloud) to its image in the view;
-* the full 3D render when the drag ends;
-* the machine's load average, as other jobs share its cores.
+* the switch to the next frame, then to the previous one: from asking for it to its camera and
+  bird's-eye views drawn (its review opened, the frame and its views prepared in the background
+  while the one before was shown; how many came from what was prepared), and this process's
+  median CPU time;
+* a selection (each object of the frame's review queue in turn): to the camera and bird's-eye
+  views drawn, then to the 3D view drawn too;
+* the 3D update while orbiting: a left-drag on the 3D view, one mouse move every 16 ms, from a
+  render's request (decimated cloud) to its image in the view, and the frames a second that
+  makes; the full 3D render when the drag ends;
+* the window's size and the machine's load average, as other jobs share its cores.
 
 The run is made once with ``fusion-review run`` (YOLOv8n-seg 320 int8 live + the clusters
 detector) on the first ``--frames`` shared frames, in a temporary folder (``--run DIR``: reuse
 or make it there).
 
-    .venv/bin/python benchmarks/gui.py [--frames 8] [--switches 16] [--run DIR]
+    .venv/bin/python benchmarks/gui.py [--frames 8] [--switches 16] [--run DIR] [--maximised]
 """
 
 from __future__ import annotations
@@ -104,6 +108,37 @@ def frame_switches(
     return wall, cpu
 
 
+def selections(window: MainWindow, count: int) -> tuple[list[float], list[float]]:
+    """Wall ms of ``count`` selections, each object of a frame in turn (then of the next
+    frame): to its camera and bird's-eye views drawn, and to the 3D view drawn too."""
+    views, with_3d = [], []
+    frame_ids = window.source.frame_ids
+    for frame_id in frame_ids[frame_ids.index(window.frame.frame_id) :] + frame_ids:
+        if window.frame.frame_id != frame_id:
+            window.open_frame(frame_id)
+            while window.frame.frame_id != frame_id or not window.is_settled():
+                wait_for(window.settled)
+        for row in window.frame.rows[: count - len(views)]:
+            shown: list[str] = []
+            window.views_shown.connect(shown.append)
+            start = time.perf_counter()
+            window.model.select(row.object_id)
+            while not shown:
+                QApplication.processEvents(QEventLoop.ProcessEventsFlag.WaitForMoreEvents)
+            views.append(1e3 * (time.perf_counter() - start))
+            window.views_shown.disconnect(shown.append)
+            settle(window)
+            with_3d.append(1e3 * (time.perf_counter() - start))
+        if len(views) == count:
+            break
+    return views, with_3d
+
+
+def spread(values: list[float]) -> str:
+    """``median, max`` of wall ms."""
+    return f"median {statistics.median(values):.0f} ms, max {max(values):.0f} ms"
+
+
 def orbit(window: MainWindow) -> tuple[list[float], float]:
     """A left-drag across the 3D view: the ms of each decimated update, then of the full
     render on release."""
@@ -139,7 +174,9 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--frames", type=int, default=8)
     parser.add_argument("--switches", type=int, default=16)
+    parser.add_argument("--selections", type=int, default=8)
     parser.add_argument("--run", type=Path, help="run folder to reuse or make")
+    parser.add_argument("--maximised", action="store_true", help="a real window, maximised")
     args = parser.parse_args()
     kitti = sample_root() / "kitti"
     with tempfile.TemporaryDirectory(prefix="gui-bench-") as scratch:
@@ -147,23 +184,32 @@ def main() -> None:
         make_run(kitti, run, args.frames)
         app = QApplication.instance() or QApplication([])
         window = MainWindow(kitti, run)
-        window.show()
+        window.showMaximized() if args.maximised else window.show()
         settle(window)
         frame_ids = window.source.frame_ids
         for name, step in (("next", 1), ("previous", -1)):
+            before = window.loader.prepared_opens
             wall, cpu = frame_switches(window, frame_ids, args.switches, step)
+            prepared = window.loader.prepared_opens - before
             print(
-                f"{name} frame, camera + bird's-eye drawn (median, max of {len(wall)}): "
-                f"{statistics.median(wall):.0f} ms, {max(wall):.0f} ms wall, "
-                f"{statistics.median(cpu):.0f} ms CPU"
+                f"{name} frame, camera + bird's-eye drawn ({len(wall)}, {prepared} prepared): "
+                f"{spread(wall)} wall, median {statistics.median(cpu):.0f} ms CPU"
             )
+        views, with_3d = selections(window, args.selections)
+        print(f"selection, camera + bird's-eye drawn ({len(views)}): {spread(views)}")
+        print(f"selection, with the 3D view drawn ({len(with_3d)}): {spread(with_3d)}")
         coarse, full_ms = orbit(window)
         print(
-            f"3D update while orbiting, decimated cloud (median of {len(coarse)}): "
-            f"{statistics.median(coarse):.0f} ms"
+            f"3D update while orbiting, decimated cloud ({len(coarse)}): {spread(coarse)}, "
+            f"{1e3 / statistics.median(coarse):.1f} frames/s"
         )
         print(f"3D full render on release: {full_ms:.0f} ms")
-        print(f"load average of the machine (1 min) at the end: {os.getloadavg()[0]:.1f}")
+        size = window.size()
+        print(
+            f"window {size.width()} × {size.height()} ({app.platformName()}), 3D render "
+            f"{' × '.join(map(str, window.scene3d.render_size_px))}; load average (1 min) at the "
+            f"end: {os.getloadavg()[0]:.1f}"
+        )
         window.close()
         app.processEvents()
 
