@@ -8,8 +8,8 @@ the median and the longest (wall ms):
   bird's-eye views drawn (its review opened, the frame and its views prepared in the background
   while the one before was shown; how many came from what was prepared), and this process's
   median CPU time;
-* a selection (each object of the frame's review queue in turn): to the camera and bird's-eye
-  views drawn, then to the 3D view drawn too;
+* a selection (each object of a frame in turn): to the camera and bird's-eye views drawn, to
+  the 3D view's first image of it (decimated cloud), and to its full image;
 * the 3D update while orbiting: a left-drag on the 3D view, one mouse move every 16 ms, from a
   render's request (decimated cloud) to its image in the view, and the frames a second that
   makes; the full 3D render when the drag ends;
@@ -108,30 +108,34 @@ def frame_switches(
     return wall, cpu
 
 
-def selections(window: MainWindow, count: int) -> tuple[list[float], list[float]]:
+def selections(window: MainWindow, count: int) -> dict[str, list[float]]:
     """Wall ms of ``count`` selections, each object of a frame in turn (then of the next
-    frame): to its camera and bird's-eye views drawn, and to the 3D view drawn too."""
-    views, with_3d = [], []
+    frame): to its camera and bird's-eye views drawn, to its 3D view's first image (decimated)
+    and to its full one."""
+    times: dict[str, list[float]] = {"views": [], "3D first": [], "3D full": []}
     frame_ids = window.source.frame_ids
     for frame_id in frame_ids[frame_ids.index(window.frame.frame_id) :] + frame_ids:
         if window.frame.frame_id != frame_id:
             window.open_frame(frame_id)
             while window.frame.frame_id != frame_id or not window.is_settled():
                 wait_for(window.settled)
-        for row in window.frame.rows[: count - len(views)]:
-            shown: list[str] = []
+        for row in window.frame.rows[: count - len(times["views"])]:
+            shown: list = []
             window.views_shown.connect(shown.append)
+            window.scene3d.image_shown.connect(shown.append)
             start = time.perf_counter()
             window.model.select(row.object_id)
-            while not shown:
-                QApplication.processEvents(QEventLoop.ProcessEventsFlag.WaitForMoreEvents)
-            views.append(1e3 * (time.perf_counter() - start))
+            for stage, wanted in (("views", 1), ("3D first", 2)):
+                while len(shown) < wanted:
+                    QApplication.processEvents(QEventLoop.ProcessEventsFlag.WaitForMoreEvents)
+                times[stage].append(1e3 * (time.perf_counter() - start))
             window.views_shown.disconnect(shown.append)
+            window.scene3d.image_shown.disconnect(shown.append)
             settle(window)
-            with_3d.append(1e3 * (time.perf_counter() - start))
-        if len(views) == count:
+            times["3D full"].append(1e3 * (time.perf_counter() - start))
+        if len(times["views"]) == count:
             break
-    return views, with_3d
+    return times
 
 
 def spread(values: list[float]) -> str:
@@ -195,9 +199,8 @@ def main() -> None:
                 f"{name} frame, camera + bird's-eye drawn ({len(wall)}, {prepared} prepared): "
                 f"{spread(wall)} wall, median {statistics.median(cpu):.0f} ms CPU"
             )
-        views, with_3d = selections(window, args.selections)
-        print(f"selection, camera + bird's-eye drawn ({len(views)}): {spread(views)}")
-        print(f"selection, with the 3D view drawn ({len(with_3d)}): {spread(with_3d)}")
+        for stage, wall in selections(window, args.selections).items():
+            print(f"selection, {stage} drawn ({len(wall)}): {spread(wall)}")
         coarse, full_ms = orbit(window)
         print(
             f"3D update while orbiting, decimated cloud ({len(coarse)}): {spread(coarse)}, "

@@ -2,7 +2,8 @@
 on the loader's 3D thread) shown as an image; the mouse orbits, pans and zooms it.
 
 While the mouse moves, the view is re-rendered with the decimated cloud, one render at a time
-(the newest camera waits while one is in flight); on release, with the full cloud. A button
+(the newest camera waits while one is in flight); on release, with the full cloud. A new scene
+(a frame, a selection, a layer) is shown with the decimated cloud first, then the full one. A button
 opens the frame in Open3D's own viewer where there is a display.
 """
 
@@ -40,6 +41,7 @@ def has_display() -> bool:
 class Scene3DPanel(QWidget):
     picked = Signal(object)  # object id | None
     viewer_requested = Signal()
+    image_shown = Signal(bool)  # a render of the scene shown: decimated?
 
     def __init__(self, loader: FrameLoader, parent: QWidget | None = None):
         super().__init__(parent)
@@ -91,7 +93,7 @@ class Scene3DPanel(QWidget):
         message: str = "",
     ) -> None:
         """Build the frame's scene (the box ``layers`` on, ``selected`` highlighted) and
-        render it; None: show ``message`` instead."""
+        render it, decimated then in full; None: show ``message`` instead."""
         self._frame, self._selected, self._layers = frame, selected, layers
         self._scene_id += 1
         if frame is None:
@@ -109,7 +111,8 @@ class Scene3DPanel(QWidget):
             height_px=height,
         )
         self._loader.build_scene(frame, options)
-        self._in_flight = None  # answers about the old scene are ignored
+        self._in_flight = self._wanted = None  # answers about the old scene are ignored
+        self._request(coarse=True)  # the new scene soon, then in full
         self._request(coarse=False)
 
     def reset_view(self) -> None:
@@ -154,6 +157,7 @@ class Scene3DPanel(QWidget):
             self.update_ms.append(1e3 * (time.perf_counter() - sent))
         self.view.set_image(image)
         self._in_flight = None
+        self.image_shown.emit(coarse)
         if self._wanted is not None:
             self._request(self._wanted)
 
