@@ -52,7 +52,7 @@ from reviewer.session_bridge import (
 FLAG_BATCH = 16  # frames per flag-scanning job
 LOW_PRIORITY = -1
 TAG_SCALE = 0.7  # the camera tags' font scale: about 12 image pixels high, legible shrunk
-VIEWS_KEPT = 24  # drawn views kept (camera and bird's-eye of a frame, selection, layers)
+VIEWS_KEPT = 16  # drawn views kept (camera or bird's-eye of a frame, selection, layers)
 
 
 @dataclass(frozen=True, slots=True)
@@ -90,10 +90,9 @@ class ViewRequest:
 
 
 def labels_key(labels: tuple[Label, ...], dropped: tuple[Candidate, ...]) -> str:
-    """The labels and the inputs that are no label, as one comparable value."""
+    """The labels and the inputs that are no label, as one comparable value (their JSON)."""
     return json.dumps(
         [[label_to_dict(label) for label in labels], [asdict(c) for c in dropped]],
-        default=str,
         sort_keys=True,
     )
 
@@ -212,7 +211,7 @@ class FrameLoader(QObject):
         self._prepared: dict[str, tuple[LoadedFrame, str]] = {}  # frame id: frame, labels key
         self._neighbours: set[str] = set()  # the frames to prepare
         self._views: OrderedDict[tuple, tuple[LoadedFrame, object]] = OrderedDict()
-        self._layers = ViewRequest(None, None)  # the layers of the views asked for last
+        self._layers = (True, True)  # ground truth, proposals: as the views asked for last
         self.prepared_opens = 0  # frames opened from what was prepared (for tests, benchmarks)
         self._scene_thread = QThread(self)
         self._scene_worker = _SceneWorker()
@@ -330,7 +329,7 @@ class FrameLoader(QObject):
     def _prepared_read(self, frame_id: str, prepared: tuple[LoadedFrame, str]) -> None:
         if frame_id in self._neighbours:  # still next to the frame shown
             self._prepared[frame_id] = prepared
-            self._draw(replace(self._layers, frame=prepared[0]), None, LOW_PRIORITY)
+            self._draw(ViewRequest(prepared[0], None, *self._layers), None, LOW_PRIORITY)
 
     def scan_flags(self, frame_ids: list[str]) -> None:
         """The navigator's flags of every frame, in batches behind the frames and views."""
@@ -358,7 +357,7 @@ class FrameLoader(QObject):
         answers carry."""
         self._generation += 1
         generation = self._generation
-        self._layers = replace(request, frame=None, selected=None, candidate=None)
+        self._layers = (request.ground_truth, request.proposals)
 
         def answer(signal):
             def emit(image):
