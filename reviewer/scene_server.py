@@ -3,8 +3,9 @@
 Open3D's offscreen render holds Python's GIL for its whole length (hundreds of milliseconds on
 a CPU renderer), so on a thread of the reviewer's process it would freeze the window. The
 server process holds the one renderer (:func:`fusion_core.render.build_scene3d`); the client,
-called from the loader's 3D thread, sends it a frame's scene once and then viewpoints, and
-waits for each image without holding the GIL.
+called from the loader's 3D thread, sends it a frame's scene once and then viewpoints (and, for
+another selection of the same frame, only the scene's options), and waits for each image
+without holding the GIL.
 """
 
 from __future__ import annotations
@@ -27,9 +28,15 @@ class SceneServer:
     def __init__(self):
         self._process: multiprocessing.Process | None = None
         self._connection: Connection | None = None
+        self._sent: ViewData | None = None  # the data the server holds
 
     def build(self, data: ViewData, options: SceneOptions) -> None:
-        """Build the scene of ``data`` (its scan and boxes; no image, no masks are sent)."""
+        """Build the scene of ``data`` (its scan and boxes; no image, no masks are sent; the
+        same ``data`` again, e.g. another selection: only the options, the server's derived
+        points reused)."""
+        if data is self._sent and self._process is not None and self._process.is_alive():
+            self._call(BUILD, None, options)
+            return
         frame = data.frame
         scan = Frame.from_arrays(
             frame.frame_id,
@@ -38,7 +45,9 @@ class SceneServer:
             np.asarray(frame.points_velo),
         )
         light = ViewData(scan, None, data.result, data.lidar, data.ground_truth)
+        self._sent = None
         self._call(BUILD, light, options)
+        self._sent = data
 
     def render(self, viewpoint: Viewpoint, coarse: bool) -> np.ndarray:
         """(H, W, 3) uint8 BGR: the scene last built, seen from ``viewpoint``."""
@@ -71,6 +80,7 @@ class SceneServer:
         return answer
 
     def _start(self) -> None:
+        self._sent = None
         context = multiprocessing.get_context("spawn")
         self._connection, theirs = context.Pipe()
         self._process = context.Process(target=_serve, args=(theirs,), daemon=True)
@@ -81,7 +91,7 @@ class SceneServer:
 def _serve(connection: Connection) -> None:
     """The server's loop: build a scene, render it, until told to quit. Errors go back as
     messages (a render that fails must not end the server)."""
-    scene = None
+    scene = data = None
     while True:
         try:
             request = connection.recv()
@@ -91,7 +101,8 @@ def _serve(connection: Connection) -> None:
             return
         try:
             if request[0] == BUILD:
-                scene = build_scene3d(*request[1:])
+                data = request[1] or data  # None: the data last sent
+                scene = build_scene3d(data, request[2])
                 connection.send((True, None))
             elif scene is None:
                 connection.send((False, "no 3D scene was built"))
