@@ -50,7 +50,8 @@ from reviewer.session_bridge import (
 )
 
 FLAG_BATCH = 16  # frames per flag-scanning job
-LOW_PRIORITY = -1
+LOW_PRIORITY = -1  # behind the work asked for: preparing the frames next to the one shown
+FLAGS_PRIORITY = -2  # behind those: the navigator's flags of every frame
 TAG_SCALE = 0.7  # the camera tags' font scale: about 12 image pixels high, legible shrunk
 VIEWS_KEPT = 16  # drawn views kept (camera or bird's-eye of a frame, selection, layers)
 
@@ -339,7 +340,7 @@ class FrameLoader(QObject):
                 lambda batch=batch: [self._flags(i) for i in batch],
                 lambda flags: [self.flags_ready.emit(f) for f in flags],
                 self.render_failed.emit,
-                LOW_PRIORITY,
+                FLAGS_PRIORITY,
             )
 
     def _flags(self, frame_id: str) -> FrameFlags:
