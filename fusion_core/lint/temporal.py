@@ -397,7 +397,7 @@ def _motion_flags(track: _Track, th: TemporalThresholds):
                 LintRule.SPEED,
                 Severity.ERROR,
                 f"moved {step[k_step]:.1f} m in {dt[k_step]:.2f} s: at least "
-                f"{speed[k_step]:.0f} m/s, a {track.class_name} reaches {limit.speed_mps:.0f}",
+                f"{speed[k_step]:.0f} m/s, a {track.class_name} reaches {limit.speed_mps:.0f} m/s",
                 (
                     ("step_m", round(float(step[k_step]), 2)),
                     ("dt_s", round(float(dt[k_step]), 3)),
@@ -418,7 +418,7 @@ def _motion_flags(track: _Track, th: TemporalThresholds):
                 LintRule.ACCELERATION,
                 Severity.ERROR,
                 f"at least {acceleration[k]:.0f} m/s² about this frame: a {track.class_name} "
-                f"reaches {limit.acceleration_mps2:.0f}",
+                f"reaches {limit.acceleration_mps2:.0f} m/s²",
                 (
                     ("acceleration_mps2", round(float(acceleration[k]), 1)),
                     ("limit_mps2", limit.acceleration_mps2),

@@ -68,7 +68,7 @@ def sequence_page(
     )
     body = [
         f"<p>Sequence {text(tracks.sequence)}, frames {tracks.frames[0]}–{tracks.frames[-1]}: "
-        f"{len(tracks.tracks)} tracks, {confirmed} objects kept by "
+        f"{len(tracks.tracks)} tracks, {confirmed} object{'' if confirmed == 1 else 's'} kept by "
         f"<code>{TRACK_CONFIRMED}</code>, {len(flickers)} <code>{FLICKER}</code> findings. "
         f"Temporal rule: {text(rule)}.</p>",
         _rule_legend(),
