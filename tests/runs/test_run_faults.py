@@ -92,7 +92,9 @@ def test_an_interrupted_run_leaves_no_process_and_resumes_byte_identical(
         line = text.rstrip("\n").split("\n")[-1]
         assert line.startswith(last_line)
         if target == "worker":
-            assert " on frame 0000" in line and "run the same command again to resume" in line
+            # held by SIGSTOP, the killed worker was on a frame (named) or between two
+            assert " on frame 0000" in line or " between frames" in line
+            assert "run the same command again to resume" in line
     assert frames_done(out) < len(FAULT_FRAMES)
 
     # a writer killed mid-file leaves its temp file behind
