@@ -29,6 +29,7 @@ from fusion_core.annotation.operations import (
     Unmatch,
 )
 from fusion_core.errors import OperationError
+from fusion_core.render.style import POINT_COLOUR_MODES
 from reviewer.model import ReviewerModel
 
 MENUS = ("File", "Edit", "Track", "Go", "View", "Help")
@@ -105,6 +106,19 @@ class Command:
     checked: str | None = None
     text: Callable[[ReviewerModel], str] | None = None
     advance: bool = False
+
+
+def layer_command(command_id: str, label: str, key: str, layer: str, what: str) -> Command:
+    """A View menu item that shows or hides one :class:`~fusion_core.render.Layers` switch."""
+    return Command(
+        command_id,
+        label,
+        (key,),
+        "View",
+        f"show or hide {what}",
+        effect=lambda model: model.toggle_layer(layer),
+        checked=layer,
+    )
 
 
 #: how many classes have a key of their own (1 … 9): those of :attr:`ReviewerModel.classes`
@@ -381,23 +395,26 @@ COMMANDS: tuple[Command, ...] = (
         "View",
         "the frame in Open3D's own window (needs a display)",
     ),
-    Command(
-        "toggle_ground_truth",
-        "Ground truth",
-        ("G",),
-        "View",
-        "show or hide the labels",
-        effect=lambda model: model.toggle_layer("ground_truth"),
-        checked="ground_truth",
+    layer_command("toggle_masks", "Masks", "Shift+M", "masks", "the camera's instance masks"),
+    layer_command("toggle_points", "LiDAR dots", "D", "points", "the LiDAR points in every view"),
+    layer_command("toggle_tags", "Tags", "T", "tags", "the camera view's class, rule, score tags"),
+    layer_command("toggle_ground_truth", "Ground truth", "G", "ground_truth", "the labels"),
+    layer_command("toggle_proposals", "LiDAR proposals", "L", "lidar", "the LiDAR boxes"),
+    layer_command(
+        "toggle_candidates",
+        "Dropped candidates",
+        "Shift+D",
+        "candidates",
+        "the dropped candidate chosen in the decision panel, highlighted",
     ),
     Command(
-        "toggle_proposals",
-        "LiDAR proposals",
-        ("L",),
+        "point_colours",
+        "Point colours",
+        ("P",),
         "View",
-        "show or hide the LiDAR boxes",
-        effect=lambda model: model.toggle_layer("lidar"),
-        checked="lidar",
+        "colour the points by the next of " + ", ".join(POINT_COLOUR_MODES),
+        effect=ReviewerModel.cycle_point_colours,
+        text=lambda model: f"Point colours: {model.layers.point_colours}",
     ),
     *(class_command(k) for k in range(1, CLASS_KEYS + 1)),
     track_command(

@@ -34,6 +34,7 @@ from fusion_core.render import (
     BevOptions,
     BevView,
     CameraOptions,
+    Layers,
     SceneOptions,
     Viewpoint,
     render_bev,
@@ -71,23 +72,17 @@ class FrameOpened:
 @dataclass(frozen=True, slots=True)
 class ViewRequest:
     """What the camera and bird's-eye views are asked to draw: a frame, its selection, and
-    which layers (its rejected labels are drawn dimmed)."""
+    the layers shown (the model's: which, the point colours; its rejected labels are drawn
+    dimmed)."""
 
     frame: LoadedFrame
     selected: int | None
-    ground_truth: bool = True
-    proposals: bool = True
+    layers: Layers = Layers()
     candidate: tuple[str, int] | None = None  # the dropped candidate chosen, drawn highlighted
 
     def key(self) -> tuple:
         """What the drawn views depend on besides the frame itself."""
-        return (
-            self.frame.frame_id,
-            self.selected,
-            self.ground_truth,
-            self.proposals,
-            self.candidate,
-        )
+        return (self.frame.frame_id, self.selected, self.layers, self.candidate)
 
 
 def labels_key(labels: tuple[Label, ...], dropped: tuple[Candidate, ...]) -> str:
@@ -212,7 +207,7 @@ class FrameLoader(QObject):
         self._prepared: dict[str, tuple[LoadedFrame, str]] = {}  # frame id: frame, labels key
         self._neighbours: set[str] = set()  # the frames to prepare
         self._views: OrderedDict[tuple, tuple[LoadedFrame, object]] = OrderedDict()
-        self._layers = (True, True)  # ground truth, proposals: as the views asked for last
+        self._layers = Layers()  # as the views asked for last
         self.prepared_opens = 0  # frames opened from what was prepared (for tests, benchmarks)
         self._scene_thread = QThread(self)
         self._scene_worker = _SceneWorker()
@@ -330,7 +325,7 @@ class FrameLoader(QObject):
     def _prepared_read(self, frame_id: str, prepared: tuple[LoadedFrame, str]) -> None:
         if frame_id in self._neighbours:  # still next to the frame shown
             self._prepared[frame_id] = prepared
-            self._draw(ViewRequest(prepared[0], None, *self._layers), None, LOW_PRIORITY)
+            self._draw(ViewRequest(prepared[0], None, self._layers), None, LOW_PRIORITY)
 
     def scan_flags(self, frame_ids: list[str]) -> None:
         """The navigator's flags of every frame, in batches behind the frames and views."""
@@ -358,7 +353,7 @@ class FrameLoader(QObject):
         answers carry."""
         self._generation += 1
         generation = self._generation
-        self._layers = (request.ground_truth, request.proposals)
+        self._layers = request.layers
 
         def answer(signal):
             def emit(image):
@@ -377,15 +372,11 @@ class FrameLoader(QObject):
         ``answers[view]`` (None: only keep them). Views kept of the same :class:`LoadedFrame`
         are answered from the GUI thread's next turn, without drawing."""
         frame, selected = request.frame, request.selected
-        layers = dict(
-            selected=selected,
-            dimmed=frame.rejected_ids,
-            ground_truth=request.ground_truth,
-            lidar=request.proposals,
-            candidate=request.candidate,
+        shown = dict(selected=selected, dimmed=frame.rejected_ids, candidate=request.candidate)
+        camera_options = request.layers.options(
+            CameraOptions, mask_colours="object", tag_scale=TAG_SCALE, **shown
         )
-        camera_options = CameraOptions(mask_colours="object", tag_scale=TAG_SCALE, **layers)
-        bev_options = BevOptions(**layers)
+        bev_options = request.layers.options(BevOptions, **shown)
         bev_view = self.bev_view
         work = {
             "camera": lambda: render_camera(frame.data, camera_options),

@@ -482,8 +482,7 @@ class MainWindow(QMainWindow):
         request = ViewRequest(
             model.frame,
             model.selected,
-            ground_truth=model.layers.ground_truth,
-            proposals=model.layers.lidar,
+            model.layers,
             candidate=model.candidate,
         )
         self._generation = self.loader.render_views(request)

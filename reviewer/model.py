@@ -20,6 +20,7 @@ from fusion_core.annotation.session import ReviewEvent, ReviewSession, Signal
 from fusion_core.classes import label_classes
 from fusion_core.errors import FrameLockedError, FusionReviewError, OperationError
 from fusion_core.render import Layers
+from fusion_core.render.style import POINT_COLOUR_MODES
 from reviewer.frame_source import LoadedFrame
 
 #: what :attr:`ReviewerModel.changed` tells: the frame shown, the review opened or closed or
@@ -214,6 +215,14 @@ class ReviewerModel:
     def toggle_layer(self, name: str) -> None:
         """Show or hide one of the :class:`~fusion_core.render.Layers` (e.g. ``lidar``)."""
         self.layers = replace(self.layers, **{name: not getattr(self.layers, name)})
+        self.changed.emit(ModelEvent(LAYERS))
+
+    def cycle_point_colours(self) -> None:
+        """Colour the points by the next of
+        :data:`~fusion_core.render.style.POINT_COLOUR_MODES` (after the last: the first)."""
+        at = POINT_COLOUR_MODES.index(self.layers.point_colours)
+        mode = POINT_COLOUR_MODES[(at + 1) % len(POINT_COLOUR_MODES)]
+        self.layers = replace(self.layers, point_colours=mode)
         self.changed.emit(ModelEvent(LAYERS))
 
     def apply(self, operation: Operation) -> None:

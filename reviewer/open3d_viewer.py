@@ -8,17 +8,18 @@ import multiprocessing
 import numpy as np
 
 from fusion_core.render.scene3d import box_line_set
-from fusion_core.render.style import depth_colours
+from fusion_core.render.style import point_colours
 from fusion_core.render.view_data import Layers
 from reviewer.frame_source import LoadedFrame
 
 
 def open_viewer(frame: LoadedFrame, layers: Layers) -> multiprocessing.Process:
-    """Start the viewer on ``frame``'s points (coloured by depth) and the box layers of
+    """Start the viewer on ``frame``'s points (coloured as ``layers`` say) and the box layers of
     ``layers``, styled as in the other views; returns its process."""
     data = frame.data
     rect = data.points_rect
-    colours = depth_colours(rect[:, 2])[:, ::-1] / 255.0
+    reflectance = data.frame.points_velo[:, 3]
+    colours = point_colours(rect, reflectance, layers.point_colours)[:, ::-1] / 255.0
     line_sets = []
     for _, boxes, style in layers.box_layers(data):
         if len(boxes):

@@ -102,9 +102,8 @@ class Scene3DPanel(QWidget):
             return
         self.title.setText(f"3D — frame {frame.frame_id}")
         width, height = self.render_size_px
-        options = SceneOptions(
-            ground_truth=layers.ground_truth,
-            lidar=layers.lidar,
+        options = layers.options(
+            SceneOptions,
             selected=selected,
             dimmed=frame.rejected_ids,
             width_px=width,

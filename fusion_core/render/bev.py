@@ -20,6 +20,7 @@ from fusion_core.render.style import (
     BoxStyle,
     class_colour,
     cluster_colour,
+    point_colours,
 )
 from fusion_core.render.view_data import Layers, ViewData
 
@@ -129,7 +130,8 @@ def draw_bev_boxes(
 
 
 def _draw_points(image: np.ndarray, data: ViewData, view: BevView, options: BevOptions) -> None:
-    """The points in view, grey by reflectance; those inside a fused box in its cluster colour."""
+    """The points in view by ``options.point_colours`` (depth, the view's own axis: grey by
+    reflectance); those inside a fused box in its cluster colour."""
     xz = data.points_rect[:, [0, 2]]
     inside = (
         (xz[:, 0] >= view.x_range_m[0])
@@ -138,8 +140,12 @@ def _draw_points(image: np.ndarray, data: ViewData, view: BevView, options: BevO
         & (xz[:, 1] < view.z_range_m[1])
     )
     xz, reflectance = xz[inside], data.frame.points_velo[inside, 3]
-    grey = (110 + 120 * np.clip(reflectance, 0, 1)).astype(np.uint8)
-    colours = np.repeat(grey[:, None], 3, axis=1)
+    if options.point_colours == "depth":
+        grey = (110 + 120 * np.clip(reflectance, 0, 1)).astype(np.uint8)
+        colours = np.repeat(grey[:, None], 3, axis=1)
+    else:
+        rect = data.points_rect[inside]
+        colours = point_colours(rect, reflectance, options.point_colours)
     pixels, fused = view.to_pixel(xz), data.fused
     in_any = np.zeros(len(xz), bool)
     if options.clusters and len(fused):

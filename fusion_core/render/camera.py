@@ -20,22 +20,20 @@ from fusion_core.render.style import (
     Colour,
     class_colour,
     cluster_colour,
-    depth_colours,
+    point_colours,
 )
 from fusion_core.render.view_data import Layers, ViewData
 
 
 @dataclass(frozen=True, slots=True)
 class CameraOptions(Layers):
-    """Which layers the camera view draws (:class:`Layers`, the masks, the tags), and how;
+    """Which layers the camera view draws (:class:`Layers`), and how;
     points farther than ``max_depth_m`` share the far colour, box edges are cut at rect
     z = ``near_m``. ``mask_colours``: "class" tints each mask in its class colour, "object" in
     the cluster colour of the fused object made from it (the colour of its points in the
     bird's-eye view), grey where no fused object was. ``tag_scale``: the tags' font scale
     (0.4: about 7 px high)."""
 
-    masks: bool = True
-    tags: bool = True
     tag_scale: float = 0.4
     mask_colours: str = "class"
     mask_opacity: float = 0.45
@@ -47,7 +45,7 @@ class CameraOptions(Layers):
 def render_camera(data: ViewData, options: CameraOptions = CameraOptions()) -> np.ndarray:
     """(H, W, 3) uint8 BGR: the frame's image_2 with the layers of ``options`` drawn on a copy.
 
-    Drawn bottom to top: masks, points (coloured by depth, rect z), ground truth, LiDAR
+    Drawn bottom to top: masks, points (coloured by ``options.point_colours``), ground truth, LiDAR
     proposals, fused boxes, tags (class, rule, score above each fused box's projection). The
     selected object's mask is outlined, its points and its box drawn in the selection colour.
     """
@@ -63,9 +61,15 @@ def render_camera(data: ViewData, options: CameraOptions = CameraOptions()) -> n
     if options.points:
         projected = data.frame.projected
         order = np.argsort(-projected.depth)  # far first, so near points stay on top
-        colours = depth_colours(projected.depth[order], options.max_depth_m)
+        rows = projected.index[order]
+        colours = point_colours(
+            projected.points_rect[order],
+            data.frame.points_velo[rows, 3],
+            options.point_colours,
+            options.max_depth_m,
+        )
         if selected is not None:
-            colours[data.points_in_fused[projected.index[order], selected]] = SELECTED_COLOUR
+            colours[data.points_in_fused[rows, selected]] = SELECTED_COLOUR
         splat_points(image, projected.uv[order], colours, options.point_radius_px)
     for _, boxes, style in options.box_layers(data):
         draw_wireframes(image, boxes, P, style, options.near_m)
@@ -85,7 +89,7 @@ def _draw_candidate(image: np.ndarray, data: ViewData, options: CameraOptions) -
     box = options.candidate_box(data)
     if box is not None:
         draw_wireframes(image, box, data.frame.calib.P2, SELECTED_HALO_STYLE, options.near_m)
-    stream, row = options.candidate or ("", -1)
+    stream, row = options.chosen_candidate or ("", -1)
     detections = data.detections
     if stream == "camera" and detections is not None and detections.mask is not None:
         if 0 <= row < len(detections):

@@ -26,7 +26,7 @@ from fusion_core.render.style import (
     FUSED_STYLE,
     SELECTED_COLOUR,
     BoxStyle,
-    depth_colours,
+    point_colours,
 )
 from fusion_core.render.view_data import Layers, ViewData
 
@@ -96,9 +96,9 @@ def render_scene3d(
     """(options.height_px, options.width_px, 3) uint8 BGR render of the frame's 3D scene (rect
     frame) seen from ``viewpoint``.
 
-    Points are coloured by depth (rect z, as in the camera view); boxes are line sets styled as
-    in the other views (fused thick, LiDAR proposals dashed, ground truth in its fixed colour);
-    the selected object's box and points are in the selection colour.
+    Points are coloured by ``options.point_colours`` (as in the camera view); boxes are line
+    sets styled as in the other views (fused thick, LiDAR proposals dashed, ground truth in its
+    fixed colour); the selected object's box and points are in the selection colour.
     """
     return render_scene3d_views(data, [viewpoint], options)[0]
 
@@ -150,7 +150,8 @@ def build_scene3d(data: ViewData, options: SceneOptions = SceneOptions()) -> Sce
     _GENERATION[0] += 1
     if options.points:
         rect = data.points_rect
-        bgr = depth_colours(rect[:, 2], options.max_depth_m)
+        reflectance = data.frame.points_velo[:, 3]
+        bgr = point_colours(rect, reflectance, options.point_colours, options.max_depth_m)
         selected = data.row_of(options.selected)
         if selected is not None:
             bgr[data.points_in_fused[:, selected]] = SELECTED_COLOUR

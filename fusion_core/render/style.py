@@ -103,10 +103,38 @@ def cluster_colour(index: int) -> Colour:
     return CLUSTER_PALETTE[index % len(CLUSTER_PALETTE)]
 
 
-_DEPTH_LUT = cv2.applyColorMap(np.arange(256, dtype=np.uint8)[:, None], cv2.COLORMAP_TURBO)[:, 0]
+#: (256, 3) uint8 BGR: the turbo colormap every point colouring reads, low blue to high red
+COLOUR_SCALE = cv2.applyColorMap(np.arange(256, dtype=np.uint8)[:, None], cv2.COLORMAP_TURBO)[:, 0]
+
+#: what points may be coloured by: rect z, height above the camera (rect −y), the scan's
+#: reflectance column, distance from the camera (rect x, y, z); the first is the default
+POINT_COLOUR_MODES = ("depth", "height", "intensity", "distance")
+HEIGHT_RANGE_M = (-2.0, 1.0)  # rect −y coloured from blue (below the road) to red (above roofs)
 
 
 def depth_colours(depth_m: np.ndarray, max_depth_m: float = 60.0) -> np.ndarray:
     """(N,) depths in metres → (N, 3) uint8 BGR on the turbo colormap: near red, far blue."""
-    scaled = 1.0 - np.clip(np.asarray(depth_m, np.float64) / max_depth_m, 0.0, 1.0)
-    return _DEPTH_LUT[(scaled * 255).astype(np.intp)]
+    return _on_scale(1.0 - np.asarray(depth_m, np.float64) / max_depth_m)
+
+
+def point_colours(
+    points_rect: np.ndarray, reflectance: np.ndarray, mode: str, max_depth_m: float = 60.0
+) -> np.ndarray:
+    """(N, 3) rect points and their (N,) reflectance (0 … 1) → (N, 3) uint8 BGR coloured by
+    ``mode`` (one of :data:`POINT_COLOUR_MODES`): depth and distance near red, far blue (beyond
+    ``max_depth_m`` all blue); height (over :data:`HEIGHT_RANGE_M`) and intensity high red."""
+    if mode == "depth":
+        return depth_colours(points_rect[:, 2], max_depth_m)
+    if mode == "distance":
+        return depth_colours(np.linalg.norm(points_rect, axis=1), max_depth_m)
+    if mode == "height":
+        low, high = HEIGHT_RANGE_M
+        return _on_scale((-points_rect[:, 1] - low) / (high - low))
+    if mode == "intensity":
+        return _on_scale(np.asarray(reflectance, np.float64))
+    raise ValueError(f"mode: expected one of {', '.join(POINT_COLOUR_MODES)}, got {mode!r}")
+
+
+def _on_scale(fraction: np.ndarray) -> np.ndarray:
+    """(N,) values, 0 … 1 (clipped) → (N, 3) uint8 BGR along :data:`COLOUR_SCALE`."""
+    return COLOUR_SCALE[(np.clip(fraction, 0.0, 1.0) * 255).astype(np.intp)]

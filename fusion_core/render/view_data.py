@@ -2,8 +2,9 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from functools import cached_property
+from typing import TypeVar
 
 import numpy as np
 
@@ -15,8 +16,11 @@ from fusion_core.render.style import (
     FUSED_STYLE,
     GROUND_TRUTH_STYLE,
     LIDAR_STYLE,
+    POINT_COLOUR_MODES,
     BoxStyle,
 )
+
+L = TypeVar("L", bound="Layers")
 
 
 @dataclass(frozen=True, eq=False)
@@ -95,6 +99,9 @@ class ViewData:
 class Layers:
     """The layers every view can draw; each view's options add their own to these.
 
+    ``masks`` and ``tags``: the camera view's (the others have none); ``candidates``: the
+    dropped candidate chosen is drawn; ``point_colours``: what the points are coloured by,
+    one of :data:`~fusion_core.render.style.POINT_COLOUR_MODES`;
     ``selected``: the ``object_id`` of the fused object drawn highlighted (None: none);
     ``dimmed``: those of the fused objects drawn dimmed (a review's rejected labels);
     ``candidate``: an input drawn highlighted, ``("camera", detection row)`` or
@@ -105,15 +112,29 @@ class Layers:
     fused: bool = True
     lidar: bool = True
     ground_truth: bool = True
+    masks: bool = True
+    tags: bool = True
+    candidates: bool = True
+    point_colours: str = POINT_COLOUR_MODES[0]
     selected: int | None = None
     dimmed: frozenset[int] = frozenset()
     candidate: tuple[str, int] | None = None
 
+    def options(self, kind: type[L], **overrides) -> L:
+        """These layers as the options ``kind`` of one view (a subclass), ``overrides`` set."""
+        return kind(**{f.name: getattr(self, f.name) for f in fields(Layers)} | overrides)
+
+    @property
+    def chosen_candidate(self) -> tuple[str, int] | None:
+        """The candidate drawn highlighted: :attr:`candidate` while ``candidates`` is on."""
+        return self.candidate if self.candidates else None
+
     def candidate_box(self, data: ViewData) -> Boxes3D | None:
         """The LiDAR proposal chosen as :attr:`candidate` (None: none, or a camera one)."""
-        if self.candidate is None or self.candidate[0] != "lidar":
+        candidate = self.chosen_candidate
+        if candidate is None or candidate[0] != "lidar":
             return None
-        row = self.candidate[1]
+        row = candidate[1]
         return data.proposals[row] if 0 <= row < len(data.proposals) else None
 
     def style_of(self, object_id: int) -> BoxStyle:

@@ -28,9 +28,11 @@ from fusion_core.render import (
 from fusion_core.render.crop import bev_region, camera_region, crop
 from fusion_core.render.style import (
     CLUSTER_PALETTE,
+    COLOUR_SCALE,
     DIMMED_COLOUR,
     GROUND_TRUTH_COLOUR,
     HAND_MADE_TAG_COLOUR,
+    HEIGHT_RANGE_M,
     ROLE_COLOURS,
     ROLE_HUE_MARGIN_DEG,
     RULE_COLOURS,
@@ -38,6 +40,7 @@ from fusion_core.render.style import (
     UNUSED_MASK_COLOUR,
     class_colour,
     cluster_colour,
+    point_colours,
 )
 
 FRAME_ID = "000008"  # six labelled cars at 5–35 m
@@ -418,3 +421,68 @@ def test_every_role_has_its_own_hue_and_no_mask_colour_takes_one():
             assert _hue_gap_deg(colour, other_colour) >= ROLE_HUE_MARGIN_DEG, (role, other)
         for mask in CLUSTER_PALETTE:
             assert _hue_gap_deg(colour, mask) >= ROLE_HUE_MARGIN_DEG, (role, mask)
+
+
+def _scale_positions(colours: np.ndarray) -> np.ndarray:
+    """(N, 3) BGR colours of the point colour scale → (N,) their places along it (0 … 255)."""
+    return np.array([np.flatnonzero((COLOUR_SCALE == c).all(axis=1))[0] for c in colours])
+
+
+def test_point_colours_follow_the_quantity_chosen_along_the_colour_scale():
+    up = np.linspace(-3.0, 2.0, 50)  # rect −y: from below the road to above a truck's roof
+    ahead = np.linspace(1.0, 80.0, 50)
+    low, high = HEIGHT_RANGE_M
+    points = np.stack([np.zeros(50), -up, np.full(50, 10.0)], axis=1)
+    height = _scale_positions(point_colours(points, np.zeros(50), "height"))
+    assert np.all(np.diff(height) >= 0) and height[up <= low].max() < height[up >= high].min()
+    sideways = np.stack([ahead, np.zeros(50), np.full(50, 1.0)], axis=1)  # rect z fixed at 1 m
+    distance = _scale_positions(point_colours(sideways, np.zeros(50), "distance"))
+    depth = _scale_positions(point_colours(sideways, np.zeros(50), "depth"))
+    assert np.all(np.diff(distance) <= 0) and distance[0] > distance[-1]  # near red, far blue
+    assert len(set(depth)) == 1  # depth is rect z alone
+    reflectance = np.linspace(0.0, 1.0, 50)
+    intensity = _scale_positions(point_colours(points[:1].repeat(50, 0), reflectance, "intensity"))
+    assert np.all(np.diff(intensity) >= 0) and intensity[0] < intensity[-1]
+    with pytest.raises(ValueError, match="mode: expected one of depth"):
+        point_colours(points, reflectance, "colourful")
+
+
+def test_every_view_colours_its_points_by_the_scan_s_reflectance_when_asked(frame):
+    """Intensity reads the scan's reflectance column: the camera dots take its colours, and the
+    bird's-eye and 3D views change with the mode."""
+    dots = dict(masks=False, fused=False, lidar=False, ground_truth=False, tags=False)
+    data = ViewData(frame)
+    image = render_camera(data, CameraOptions(point_colours="intensity", **dots))
+    projected = frame.projected
+    near = np.argsort(projected.depth)[:50]  # the nearest are drawn on top of the others
+    cols, rows = np.rint(projected.uv[near]).astype(int).T
+    inside = (rows < image.shape[0]) & (cols < image.shape[1])
+    near, cols, rows = near[inside], cols[inside], rows[inside]
+    wanted = point_colours(
+        projected.points_rect[near], frame.points_velo[projected.index[near], 3], "intensity"
+    )
+    assert (image[rows, cols] == wanted).all(axis=1).mean() > 0.9
+    assert not np.array_equal(image, render_camera(data, CameraOptions(**dots)))
+    for mode in ("height", "intensity"):
+        bev = render_bev(data, options=BevOptions(point_colours=mode))
+        assert not np.array_equal(bev, render_bev(data))
+    small = dict(width_px=160, height_px=100)
+    by_height = render_scene3d(data, options=SceneOptions(point_colours="height", **small))
+    assert not np.array_equal(by_height, render_scene3d(data, options=SceneOptions(**small)))
+
+
+def test_layer_switches_hide_the_masks_tags_and_chosen_candidate(frame, cars):
+    data = ViewData(frame, lidar=cars)
+    chosen = CameraOptions(candidate=("lidar", 0), points=False, masks=False)
+    assert not np.array_equal(
+        render_camera(data, chosen), render_camera(data, replace(chosen, candidate=None))
+    )
+    assert np.array_equal(
+        render_camera(data, replace(chosen, candidates=False)),
+        render_camera(data, replace(chosen, candidate=None)),
+    )
+    bev = BevOptions(candidate=("lidar", 0))
+    assert np.array_equal(
+        render_bev(data, options=replace(bev, candidates=False)),
+        render_bev(data, options=replace(bev, candidate=None)),
+    )
