@@ -6,7 +6,7 @@ from __future__ import annotations
 import os
 import subprocess
 import sys
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import pytest
@@ -15,6 +15,7 @@ from fusion_core.annotation.label_filter import LabelFilter
 from fusion_core.annotation.operations import Accept, Finish, Reject, RejectWhere, SetClass
 from fusion_core.annotation.session import ReviewEvent, Signal
 from fusion_core.errors import FrameLockedError, OperationError
+from fusion_core.render.style import POINT_COLOUR_MODES
 from reviewer.commands import COMMANDS, command
 from reviewer.model import CANDIDATE, LAYERS, REVIEW, SELECTION, ReviewerModel
 
@@ -190,3 +191,31 @@ def test_operations_applied_together_are_one_step_and_a_refusal_undoes_those_bef
     assert session.done == ["begin class", SetClass(3, "Van"), "end", "undo"]
     with pytest.raises(OperationError, match="nothing to change"):
         model.apply_all((), "class")
+
+
+def test_each_layer_command_switches_its_layer_alone_and_the_point_colours_cycle():
+    model, heard = _model()
+    toggles = [c for c in COMMANDS if c.checked is not None]
+    assert {c.checked for c in toggles} == {
+        "masks",
+        "points",
+        "tags",
+        "ground_truth",
+        "lidar",
+        "candidates",
+    }
+    for toggle in toggles:
+        before = model.layers
+        toggle.effect(model)
+        assert not getattr(model.layers, toggle.checked)
+        assert replace(model.layers, **{toggle.checked: True}) == before  # that one alone
+        assert heard[-1].kind == LAYERS
+    cycle = command("point_colours")
+    assert cycle.text(model) == "Point colours: depth"  # the default: as before
+    seen = []
+    for _ in POINT_COLOUR_MODES:
+        cycle.effect(model)
+        seen.append(model.layers.point_colours)
+    assert seen == [*POINT_COLOUR_MODES[1:], "depth"] and heard[-1].kind == LAYERS
+    assert cycle.text(model) == "Point colours: depth"
+    assert not model.layers.masks  # the layers switched off stay off
