@@ -58,12 +58,16 @@ def start(args: list[str], log: Path, sigint=signal.SIG_DFL) -> subprocess.Popen
         )
 
 
-def wait_until(condition, process: subprocess.Popen, timeout_s: float = TIMEOUT_S) -> None:
+def wait_until(
+    condition, process: subprocess.Popen, timeout_s: float = TIMEOUT_S, poll_s: float = 0.05
+) -> None:
+    """Until ``condition()`` holds, asked every ``poll_s``: a failure when ``process`` ends
+    first or ``timeout_s`` passes."""
     deadline = time.monotonic() + timeout_s
     while not condition():
         assert process.poll() is None, "the command ended before the moment to interrupt it"
         assert time.monotonic() < deadline, "the command made no progress"
-        time.sleep(0.05)
+        time.sleep(poll_s)
 
 
 def descendants(pid: int) -> list[int]:

@@ -77,13 +77,10 @@ def test_an_interrupted_run_leaves_no_process_and_resumes_byte_identical(
     assert len(workers) == 2
     # the workers held while the signal is sent: frames without camera detections take a few
     # ms each, and the run would otherwise end before it, mid-way no more
-    for pid in workers:
-        os.kill(pid, signal.SIGSTOP)
+    _hold(workers)
     assert frames_done(out) < len(FAULT_FRAMES)
     os.kill(process.pid if target == "main" else workers[0], signum)
-    for pid in workers:
-        with contextlib.suppress(ProcessLookupError):
-            os.kill(pid, signal.SIGCONT)
+    _release(workers)
     assert process.wait(timeout=TIMEOUT_S) == status
     assert_gone(family)
     text = log.read_text()
@@ -114,10 +111,16 @@ def test_a_run_started_with_sigint_ignored_goes_on_after_ctrl_c_and_stops_on_sig
     process = start(run_args(shared_links, out, "--workers", "2"), log, sigint=signal.SIG_IGN)
     wait_until(lambda: frames_done(out) >= 1, process)
     family = descendants(process.pid)
-    process.send_signal(signal.SIGINT)
+    workers = [pid for pid in family if is_worker(pid)]
+    _hold(workers)  # frames take a few ms: held, the run cannot end between two signals
     done = frames_done(out)
-    wait_until(lambda: frames_done(out) > done, process)  # it goes on
+    process.send_signal(signal.SIGINT)
+    _release(workers)
+    wait_until(lambda: frames_done(out) > done, process, poll_s=0.005)  # it goes on
+    _hold(workers)
+    assert frames_done(out) < len(FAULT_FRAMES)
     process.send_signal(signal.SIGTERM)
+    _release(workers)
     assert process.wait(timeout=TIMEOUT_S) == 128 + signal.SIGTERM
     assert_gone(family)
     assert log.read_text().rstrip("\n").split("\n")[-1] == "fusion-review: terminated"
@@ -206,3 +209,14 @@ def test_what_workers_log_is_printed_on_lines_of_its_own(
         f"{detections / f'00000{i}.txt'}: no such file; frame 00000{i} has no detections"
         for i in range(3)
     ]
+
+
+def _hold(pids: list[int]) -> None:
+    for pid in pids:
+        os.kill(pid, signal.SIGSTOP)
+
+
+def _release(pids: list[int]) -> None:
+    for pid in pids:
+        with contextlib.suppress(ProcessLookupError):
+            os.kill(pid, signal.SIGCONT)
