@@ -13,6 +13,7 @@ from pathlib import Path
 
 import pytest
 from cli_processes import FAULT_FRAMES
+from sequence_run import run_sequence, sequence_inputs
 
 from fusion_core.kitti import KittiDataset
 from fusion_core.model import Boxes3D, Detections2D, Frame
@@ -99,6 +100,20 @@ def kitti_dataset(kitti_root) -> KittiDataset:
 def tracking_dataset(shared_root) -> KittiDataset:
     """kitti_tracking: tracking training sequence 0001, frames 31–50, with label_02 and oxts."""
     return KittiDataset(shared_root / "kitti_tracking")
+
+
+@pytest.fixture(scope="session")
+def sequence_run_inputs(tracking_dataset, tmp_path_factory) -> dict[str, Path]:
+    """``sequence_run``'s inputs: empty camera detections and label_2 files of 0001's frames."""
+    return sequence_inputs(tracking_dataset, tmp_path_factory.mktemp("sequence-inputs"))
+
+
+@pytest.fixture(scope="session")
+def sequence_run(tracking_dataset, sequence_run_inputs, tmp_path_factory) -> Path:
+    """A run over tracking 0001 frames 31–50 (PointRCNN, no camera: ``sequence_run.py``), its
+    sequence pass done. Read it only; copy it to write reviews in."""
+    out = tmp_path_factory.mktemp("sequence-run") / "run"
+    return run_sequence(tracking_dataset, sequence_run_inputs, out)
 
 
 @pytest.fixture(scope="session")

@@ -10,7 +10,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from sequence_run import run_sequence, sequence_inputs
 
 from fusion_core.annotation.effort import total
 from fusion_core.annotation.kitti_tracking import read_tracking_labels, write_tracking_labels
@@ -26,16 +25,6 @@ from fusion_core.errors import InputFileError, OperationError
 from fusion_core.runs import RunFolder
 from fusion_core.tracking import world_from_rect
 from fusion_core.tracking.world import to_tracking, tracking_from_rect
-
-
-@pytest.fixture(scope="module")
-def inputs(tracking_dataset, tmp_path_factory) -> dict[str, Path]:
-    return sequence_inputs(tracking_dataset, tmp_path_factory.mktemp("inputs"))
-
-
-@pytest.fixture(scope="module")
-def sequence_run(tracking_dataset, inputs, tmp_path_factory) -> Path:
-    return run_sequence(tracking_dataset, inputs, tmp_path_factory.mktemp("run") / "run")
 
 
 @pytest.fixture

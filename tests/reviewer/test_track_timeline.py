@@ -14,16 +14,9 @@ from PySide6.QtCore import QEvent, QPointF, Qt
 from PySide6.QtGui import QMouseEvent
 from PySide6.QtWidgets import QApplication
 from reviewer_window import open_window, settle
-from sequence_run import run_sequence, sequence_inputs
 
 from fusion_core.annotation.session import labels_as_they_stand
 from fusion_core.runs import RunFolder
-
-
-@pytest.fixture(scope="module")
-def sequence_run(tracking_dataset, tmp_path_factory) -> Path:
-    inputs = sequence_inputs(tracking_dataset, tmp_path_factory.mktemp("inputs"))
-    return run_sequence(tracking_dataset, inputs, tmp_path_factory.mktemp("run") / "run")
 
 
 @pytest.fixture

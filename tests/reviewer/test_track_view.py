@@ -10,7 +10,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from sequence_run import run_sequence, sequence_inputs
 
 from fusion_core.annotation.operations import Reject
 from fusion_core.annotation.script import apply_script, read_script
@@ -21,12 +20,6 @@ from fusion_core.runs.sequence_tracks import read_tracks
 from fusion_core.tracking import world_from_rect
 from fusion_core.tracking.world import tracking_from_rect
 from reviewer.track_view import FLICKER, GAP, HELD, RunLabels, TrackTimeline, trail_footprints
-
-
-@pytest.fixture(scope="module")
-def sequence_run(tracking_dataset, tmp_path_factory) -> Path:
-    inputs = sequence_inputs(tracking_dataset, tmp_path_factory.mktemp("inputs"))
-    return run_sequence(tracking_dataset, inputs, tmp_path_factory.mktemp("run") / "run")
 
 
 @pytest.fixture

@@ -13,7 +13,7 @@ import shutil
 from pathlib import Path
 
 import pytest
-from sequence_run import POINTRCNN_CONFIG, run_sequence, sequence_inputs
+from sequence_run import POINTRCNN_CONFIG, run_sequence
 
 from fusion_core.cli import main
 from fusion_core.config import with_settings
@@ -30,16 +30,6 @@ from fusion_core.runs import RunFolder
 from fusion_core.runs.sequence_pass import track_run
 from fusion_core.runs.sequence_tracks import read_tracks
 from fusion_core.whatif.sweep import Sweep, what_if
-
-
-@pytest.fixture(scope="module")
-def inputs(tracking_dataset, tmp_path_factory) -> dict[str, Path]:
-    return sequence_inputs(tracking_dataset, tmp_path_factory.mktemp("sequence_inputs"))
-
-
-@pytest.fixture(scope="module")
-def sequence_run(tracking_dataset, inputs, tmp_path_factory) -> Path:
-    return run_sequence(tracking_dataset, inputs, tmp_path_factory.mktemp("run") / "run")
 
 
 def test_confirmed_objects_are_dropped_candidates_with_their_confirming_frames(sequence_run):
@@ -129,13 +119,14 @@ def _setup(run: Path) -> list[str]:
     ids=["temporal key", "fusion key"],
 )
 def test_whatif_equals_a_run_with_the_same_settings(
-    sequence_run, tracking_dataset, inputs, tmp_path, setting
+    sequence_run, tracking_dataset, sequence_run_inputs, tmp_path, setting
 ):
     key, value = setting.split("=")
     section, name = key.split(".")
     own = str(getattr(getattr(RunFolder(sequence_run).manifest().fusion_config(), section), name))
     sweeps = [Sweep.parse(f"{key}={value},{own.lower()}")]
     frames = RunFolder(sequence_run).frame_ids()
+    inputs = sequence_run_inputs
     swept = what_if(RunFolder(sequence_run), inputs["labels"], sweeps, frames, classes=["Car"])
     real = RunFolder(run_sequence(tracking_dataset, inputs, tmp_path / "real", setting))
     labels = inputs["labels"]  # as the what-if reads them
