@@ -7,7 +7,8 @@ a frame shown selects the track's label there, where it has one. A track operati
 batch (:func:`~fusion_core.annotation.script.apply_script`; the window's own session is saved
 and closed first, so that the batch takes every frame's lock), then the frame is opened again;
 Undo, when the frame's last step is a track operation's part, undoes it in every frame as one
-(:func:`~fusion_core.annotation.script.undo_track_operation`).
+(:func:`~fusion_core.annotation.script.undo_track_operation`), and Redo redoes it so
+(:func:`~fusion_core.annotation.script.redo_track_operation`).
 """
 
 from __future__ import annotations
@@ -19,7 +20,12 @@ from PySide6.QtCore import QObject, Signal
 from PySide6.QtWidgets import QInputDialog
 
 from fusion_core.annotation.operations import TrackEdit
-from fusion_core.annotation.script import ScriptStep, apply_script, undo_track_operation
+from fusion_core.annotation.script import (
+    ScriptStep,
+    apply_script,
+    redo_track_operation,
+    undo_track_operation,
+)
 from fusion_core.annotation.tracks import (
     TrackCopy,
     TrackDelete,
@@ -217,28 +223,26 @@ class TrackActions(QObject):
     def undo(self, frame_undo: Callable[[], None]) -> None:
         """Undo the frame's last step: a track operation's part is undone in every frame it
         touched (one step), anything else by ``frame_undo``."""
-        op_id = self._track_operation(self.model.undo_text())
+        self._step(self.model.undo_text(), frame_undo, undo_track_operation)
+
+    def redo(self, frame_redo: Callable[[], None]) -> None:
+        """Redo the frame's step undone: a track operation's part is redone in every frame it
+        touched (one step; refused when one of them changed since), anything else by
+        ``frame_redo``."""
+        self._step(self.model.redo_text(), frame_redo, redo_track_operation)
+
+    def _step(self, text: str | None, frame_step: Callable[[], None], track_step) -> None:
+        """Undo or redo the step ``text`` names: ``track_step`` (the library's undo or redo of a
+        track operation) when it is a track operation's part, else ``frame_step``."""
+        op_id = self._track_operation(text)
         if op_id is None:
-            frame_undo()
+            frame_step()
             return
         source = self._window.source
         self._batch(
-            lambda: undo_track_operation(
-                source.results, op_id, self._annotator(), source.dataset.root
-            ),
+            lambda: track_step(source.results, op_id, self._annotator(), source.dataset.root),
             self.model.frame.frame_id,
         )
-
-    def redo(self, frame_redo: Callable[[], None]) -> None:
-        """Redo the frame's step undone, unless it is a track operation's part: that one is
-        refused (redone here it would be redone in this frame alone); do it again instead."""
-        if self._track_operation(self.model.redo_text()) is None:
-            frame_redo()
-        else:
-            self.refused.emit(
-                f"redo: {self.model.redo_text()} is a track operation; do it again from the "
-                "Track menu (Redo would change this frame alone)"
-            )
 
     def _track_operation(self, text: str | None) -> str | None:
         """The op id of the track operation whose part an undo or redo step ``text`` names
@@ -257,12 +261,15 @@ class TrackActions(QObject):
         (the frame shown: with its object selected again, in the track it now holds)."""
         if self.model.selected is not None:
             self._reselect = (self.model.frame.frame_id, self.model.selected)
+        refusal = None
         try:
             self.model.close_review()
             change()
         except FusionReviewError as error:
-            self.refused.emit(str(error))
+            refusal = str(error)
         self._window.open_frame(frame_id)
+        if refusal is not None:  # said once the frame is opened (which clears what was said)
+            self.refused.emit(refusal)
 
     def _annotator(self) -> str | None:
         return self._window.loader.annotator

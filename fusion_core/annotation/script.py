@@ -146,6 +146,27 @@ def undo_track_operation(
 
     Refused (:class:`OperationError`, nothing changed) unless it is the last step of each of
     those frames (a later correction there is undone first)."""
+    return _step_track_operation(run_root, op_id, annotator, dataset_root, redo=False)
+
+
+def redo_track_operation(
+    run_root: str | Path,
+    op_id: str,
+    annotator: str | None = None,
+    dataset_root: str | Path | None = None,
+) -> list[str]:
+    """Redo the track operation ``op_id`` undone, in every frame it touched, as one batch (one
+    ``redo`` entry a frame: each journal still replays alone); the frames.
+
+    Refused (:class:`OperationError`, nothing changed) unless it is the step each of those
+    frames would redo: a frame changed since the undo (a correction made there, or an earlier
+    step undone too) cannot take it back."""
+    return _step_track_operation(run_root, op_id, annotator, dataset_root, redo=True)
+
+
+def _step_track_operation(run_root, op_id, annotator, dataset_root, redo: bool) -> list[str]:
+    """Undo (or redo) the track operation ``op_id`` in every frame whose journal holds its part,
+    all or none."""
     run = RunFolder(run_root)
     with _Sessions(run_root, annotator, dataset_root) as sessions:
         touched = []
@@ -157,7 +178,13 @@ def undo_track_operation(
                 e.op == TrackEdit.name and e.args.get("op_id") == op_id for e in session.journal
             ):
                 touched.append(frame_id)
-                if not session.can_undo or not session.undo_text.endswith(f"[{op_id}]"):
+                tag = f"[{op_id}]"
+                if redo and not (session.can_redo and session.redo_text.endswith(tag)):
+                    raise OperationError(
+                        f"frame {frame_id}: track operation {op_id} is not the step to redo there "
+                        "(the frame changed since it was undone); nothing was redone"
+                    )
+                if not redo and not (session.can_undo and session.undo_text.endswith(tag)):
                     raise OperationError(
                         f"frame {frame_id}: track operation {op_id} is not its last step; undo "
                         "its later corrections first"
@@ -165,7 +192,8 @@ def undo_track_operation(
         if not touched:
             raise OperationError(f"no frame of {run.root} holds track operation {op_id}")
         for frame_id in touched:
-            sessions.get(frame_id).undo()
+            session = sessions.get(frame_id)
+            (session.redo if redo else session.undo)()
         sessions.commit()
     return touched
 

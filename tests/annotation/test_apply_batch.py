@@ -7,9 +7,10 @@ import errno
 import json
 import os
 import shutil
-import signal
-from contextlib import contextmanager
+from functools import partial
 from pathlib import Path
+
+from save_faults import SAVE_CALLS, failing_call, killed_before_call
 
 from fusion_core.annotation import operations as ops
 from fusion_core.annotation.labels import ReviewState
@@ -22,9 +23,6 @@ from fusion_core.lockfile import GUARD
 from reviewer.session_bridge import frame_review_state
 
 FRAMES = ("000008", "000010")
-#: the system calls of a save: a kill may cut it off before any, a full disk or a failing
-#: device makes the first three fail
-SAVE_CALLS = ("fsync", "replace", "link", "rename", "unlink", "rmdir")
 FAILING_CALLS = SAVE_CALLS[:3]
 #: a bound on the calls of one apply (locks, staged files, commit, renames, releases)
 MAX_CALLS = 40
@@ -77,31 +75,6 @@ def _settled(run: Path) -> list[bool]:
     return applied
 
 
-@contextmanager
-def _failing_call(k: int, fail, names=SAVE_CALLS):
-    """Call ``fail(name)`` before the ``k``-th call of the ``os`` functions ``names`` (counted
-    across all of them); the calls made, (name, first path), are in the yielded list."""
-    originals = {name: getattr(os, name) for name in names}
-    calls: list[tuple[str, Path]] = []
-
-    def wrap(name):
-        def call(*args, **kwargs):
-            calls.append((name, Path(args[0]) if isinstance(args[0], str | Path) else Path()))
-            if len(calls) == k:
-                fail(name)
-            return originals[name](*args, **kwargs)
-
-        return call
-
-    for name in names:
-        setattr(os, name, wrap(name))
-    try:
-        yield calls
-    finally:
-        for name, original in originals.items():
-            setattr(os, name, original)
-
-
 def _no_space(name: str):
     code = errno.ENOSPC if name == "fsync" else errno.EIO
     raise OSError(code, os.strerror(code))
@@ -110,7 +83,7 @@ def _no_space(name: str):
 def test_a_save_that_fails_anywhere_applies_all_or_nothing(review_run, tmp_path, capsys):
     for k in range(1, MAX_CALLS):
         run, script = _prepare(review_run, tmp_path / str(k))
-        with _failing_call(k, _no_space, FAILING_CALLS) as calls:
+        with failing_call(k, _no_space, FAILING_CALLS) as calls:
             status = main(["apply", str(run), str(script)])
         error = capsys.readouterr().err
         if len(calls) < k:  # no call left to fail: it applied
@@ -130,31 +103,16 @@ def test_a_save_that_fails_anywhere_applies_all_or_nothing(review_run, tmp_path,
         raise AssertionError(f"apply made more than {MAX_CALLS} calls")
 
 
-def _kill_self(name: str):
-    os.kill(os.getpid(), signal.SIGKILL)
-
-
 def test_a_process_killed_anywhere_while_applying_leaves_all_or_nothing(review_run, tmp_path):
     """A SIGKILL before each system call of the save (the child kills itself there), then the
     frames as readers see them, and as the next session leaves them."""
     for k in range(1, MAX_CALLS):
         run, script = _prepare(review_run, tmp_path / str(k))
         steps = read_script(script)
-        pid = os.fork()
-        if pid == 0:  # the child: apply, killed before its k-th call
-            status = 3
-            try:
-                with _failing_call(k, _kill_self):
-                    apply_script(run, steps, "batch", script=script)
-                status = 0
-            finally:
-                os._exit(status)
-        _, status = os.waitpid(pid, 0)
-        if os.WIFEXITED(status):
-            assert os.WEXITSTATUS(status) == 0
+        apply = partial(apply_script, run, steps, "batch", script=script)
+        if not killed_before_call(k, apply):
             assert _applied(run) == [True, True] == _settled(run)
             break
-        assert os.WTERMSIG(status) == signal.SIGKILL
         seen = _applied(run)
         assert seen in ([True, True], [False, False]), f"killed before call {k}: {seen}"
         assert _settled(run) == seen
@@ -169,7 +127,7 @@ def test_a_process_killed_anywhere_while_applying_leaves_all_or_nothing(review_r
 def test_readers_see_a_committed_batch_whole_before_it_is_put_in_place(review_run, tmp_path):
     run, script = _prepare(review_run, tmp_path)
     dry_run = Path(shutil.copytree(run, tmp_path / "dry"))
-    with _failing_call(0, _no_space) as calls:
+    with failing_call(0, _no_space) as calls:
         apply_script(dry_run, read_script(script), "dry", script=script)
     # the first rename of a staged file over its frame's file: after the commit record
     first = 1 + next(
@@ -183,7 +141,7 @@ def test_readers_see_a_committed_batch_whole_before_it_is_put_in_place(review_ru
     def stop(name: str):
         raise KeyboardInterrupt  # the process stops between the commit and the renames
 
-    with _failing_call(first, stop):
+    with failing_call(first, stop):
         try:
             apply_script(run, read_script(script), "batch", script=script)
         except KeyboardInterrupt:

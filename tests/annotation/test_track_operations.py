@@ -6,18 +6,28 @@ from __future__ import annotations
 
 import json
 import shutil
+from functools import partial
 from pathlib import Path
 
 import numpy as np
 import pytest
+from save_faults import failing_call, killed_before_call
 
+from fusion_core.annotation import operations as ops
 from fusion_core.annotation.effort import total
+from fusion_core.annotation.journal import REDO, UNDO
 from fusion_core.annotation.kitti_tracking import read_tracking_labels, write_tracking_labels
+from fusion_core.annotation.labels import ReviewState
 from fusion_core.annotation.openlabel.checks import sample_schema_path
 from fusion_core.annotation.openlabel.export import FrameLabels, write_openlabel
 from fusion_core.annotation.openlabel.imports import read_openlabel
 from fusion_core.annotation.operations import TrackEdit
-from fusion_core.annotation.script import apply_script, read_script, undo_track_operation
+from fusion_core.annotation.script import (
+    apply_script,
+    read_script,
+    redo_track_operation,
+    undo_track_operation,
+)
 from fusion_core.annotation.session import ReviewSession, labels_as_they_stand
 from fusion_core.annotation.track_effort import measure_track_effort
 from fusion_core.cli import main
@@ -88,6 +98,104 @@ def test_set_class_changes_every_frame_commits_as_one_and_undoes_as_one(run):
         session.undo()
     assert sorted(undo_track_operation(run, op_id, "tester")) == sorted(before)
     assert {f: lb.class_name for f, lb in track(run, 3).items()} == {f: "Car" for f in before}
+
+
+def _op_id(run: Path, frame_id: str) -> str:
+    """The op id of the last track operation frame ``frame_id``'s journal holds."""
+    with ReviewSession.open(run, frame_id, "tester") as session:
+        return [e for e in session.journal if e.op == TrackEdit.name][-1].args["op_id"]
+
+
+def test_redo_of_a_track_operation_redoes_it_in_every_frame_and_frame_steps_around_it(run):
+    before = track(run, 3)
+    label = before["000040"].label_id
+    other = next(lb.label_id for lb in labels_as_they_stand(run, "000040") if lb.track_id == 5)
+    apply(run, {"frame_id": "000040", "op": "reject", "args": {"label_id": other}})
+    apply(run, {"op": "track_set_class", "args": {"track_id": 3, "class_name": "Van"}})
+    op_id = _op_id(run, "000040")
+    with pytest.raises(OperationError, match="000031.*not the step to redo"):
+        redo_track_operation(run, op_id, "tester")  # nothing undone yet
+    undo_track_operation(run, op_id, "tester")
+    assert sorted(redo_track_operation(run, op_id, "tester")) == sorted(before)
+    assert {lb.class_name for lb in track(run, 3).values()} == {"Van"}
+    for frame_id in before:
+        with ReviewSession.open(run, frame_id, "tester") as session:
+            assert session.history_restored  # the frame's journal replays alone
+            assert [e.op for e in session.journal][-3:] == [TrackEdit.name, UNDO, REDO]
+            assert session.undo_text.endswith(f"[{op_id}]") and not session.can_redo
+    # the frame's own steps, before and after the track operation's, undo and redo around it
+    with ReviewSession.open(run, "000040", "tester") as session:
+        session.apply(ops.Reject(label))
+        session.undo()
+        session.redo()
+        session.undo()
+    undo_track_operation(run, op_id, "tester")
+    with ReviewSession.open(run, "000040", "tester") as session:
+        session.undo()  # the reject before the track operation
+        assert session.label(other).state is not ReviewState.REJECTED
+        session.redo()
+        assert session.label(other).state is ReviewState.REJECTED
+    assert sorted(redo_track_operation(run, op_id, "tester")) == sorted(before)
+    assert {lb.class_name for lb in track(run, 3).values()} == {"Van"}
+
+
+def test_redo_of_a_track_operation_is_refused_when_a_frame_changed_since_the_undo(run):
+    before = track(run, 3)
+    apply(run, {"op": "track_set_class", "args": {"track_id": 3, "class_name": "Van"}})
+    op_id = _op_id(run, "000040")
+    undo_track_operation(run, op_id, "tester")
+    label = before["000045"].label_id
+    apply(run, {"frame_id": "000045", "op": "reject", "args": {"label_id": label}})
+    with pytest.raises(OperationError, match=r"^frame 000045: .*not the step to redo.*changed"):
+        redo_track_operation(run, op_id, "tester")
+    assert {lb.class_name for lb in track(run, 3).values()} == {"Car"}  # no frame redone
+    with ReviewSession.open(run, "000031", "tester") as session:
+        assert session.redo_text.endswith(f"[{op_id}]")  # still to redo there
+
+
+def test_a_redo_killed_anywhere_in_its_batch_redoes_every_frame_or_none(run, tmp_path):
+    """A SIGKILL before system calls of the redo's batch (its staged files, commit record and
+    renames; kills while the locks are taken are the batch tests'): the frames as readers see
+    them, as the next session leaves them, and a redo again redoes what was left."""
+    frames = sorted(track(run, 11))
+    assert len(frames) == 3  # a short track: few calls to kill before
+    apply(run, {"op": "track_set_class", "args": {"track_id": 11, "class_name": "Van"}})
+    op_id = _op_id(run, frames[0])
+    undo_track_operation(run, op_id, "tester")
+
+    def redone(copy: Path) -> list[bool]:
+        return [
+            any(
+                lb.track_id == 11 and lb.class_name == "Van" for lb in labels_as_they_stand(copy, f)
+            )
+            for f in frames
+        ]
+
+    with failing_call(0, None) as calls:
+        redo_track_operation(Path(shutil.copytree(run, tmp_path / "dry")), op_id, "dry")
+    in_batch = [k for k, (_, path) in enumerate(calls, 1) if ".batch-" in str(path)]
+    # the staged files put in place, after the batch's commit record
+    renames = [
+        k
+        for k in in_batch
+        if calls[k - 1][0] == "replace" and not calls[k - 1][1].name.endswith(".tmp")
+    ]
+    assert in_batch[0] < renames[0] - 1, calls  # staged files, then the record, then renames
+    # every fourth call of the batch, each around its commit, and each after a frame of the
+    # track is put in place (before the next)
+    after_frames = {k + 1 for k in renames if calls[k - 1][1].stem in frames}
+    kills = {*in_batch[::4], renames[0] - 1, renames[0], *after_frames, in_batch[-1] + 1}
+    for k in sorted(kills):
+        copy = Path(shutil.copytree(run, tmp_path / str(k)))
+        assert killed_before_call(k, partial(redo_track_operation, copy, op_id, "killed"))
+        seen = redone(copy)
+        assert seen in ([True] * 3, [False] * 3), f"killed before call {k}: {seen}"
+        for frame_id in frames:  # the next sessions complete or roll back the batch
+            ReviewSession.open(copy, frame_id, "next").close()
+        assert redone(copy) == seen
+        if not seen[0]:
+            redo_track_operation(copy, op_id, "rerun")
+            assert redone(copy) == [True] * 3
 
 
 def test_a_failing_track_operation_changes_no_frame(run):

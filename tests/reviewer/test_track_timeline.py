@@ -1,7 +1,7 @@
 """The timeline and the Track menu in the reviewer window, on a sequence run (0001 frames
 31–50, PointRCNN, no camera): a click on a cell goes to its frame with its track's object
 selected, the keys step through frames keeping the track, and track operations change every
-frame of the track as one batch, undone by one Undo."""
+frame of the track as one batch, undone by one Undo and redone by one Redo."""
 
 from __future__ import annotations
 
@@ -15,6 +15,8 @@ from PySide6.QtGui import QMouseEvent
 from PySide6.QtWidgets import QApplication
 from reviewer_window import open_window, settle
 
+from fusion_core.annotation.operations import Reject
+from fusion_core.annotation.script import ScriptStep, apply_script
 from fusion_core.annotation.session import labels_as_they_stand
 from fusion_core.runs import RunFolder
 
@@ -71,7 +73,9 @@ def test_a_click_on_a_cell_and_the_keys_scrub_with_the_track_selected(qtbot, win
     assert window.model.track == 3 and window.model.selected == track3.labels["000045"]
 
 
-def test_set_the_tracks_class_changes_every_frame_and_one_undo_takes_it_back(qtbot, window):
+def test_set_the_tracks_class_changes_every_frame_one_undo_takes_it_back_one_redo_again(
+    qtbot, window
+):
     row = window.tracks.timeline.row(3)
     window.tracks.go_to("000035", 3)
     assert window.actions["track_set_class"].isEnabled()
@@ -84,10 +88,21 @@ def test_set_the_tracks_class_changes_every_frame_and_one_undo_takes_it_back(qtb
     window.actions["undo"].trigger()
     go(qtbot, window, "000035")
     assert {lb.class_name for lb in track_labels(window, 3).values()} == {"Car"}
-    window.actions["redo"].trigger()  # refused: it would redo this frame alone
-    assert "track operation" in window.message_bar.text()
-    assert {lb.class_name for lb in track_labels(window, 3).values()} == {"Car"}
-    assert window.tracks.timeline.row(3).frames == row.frames
+    assert window.actions["redo"].isEnabled()
+    window.actions["redo"].trigger()  # in every frame of the track again
+    go(qtbot, window, "000035")
+    assert {lb.class_name for lb in track_labels(window, 3).values()} == {"Van"}
+    assert window.tracks.panel.text().startswith("Track 3: Van")
+    window.actions["undo"].trigger()
+    go(qtbot, window, "000035")
+    # another frame of the track changed since the undo: redo is refused, nothing changes
+    label = track_labels(window, 3)["000045"].label_id
+    apply_script(window.source.results, [ScriptStep(0, "000045", Reject(label))], "other")
+    window.actions["redo"].trigger()
+    go(qtbot, window, "000035")
+    assert "frame 000045" in window.message_bar.text()
+    assert "Van" not in {lb.class_name for lb in track_labels(window, 3).values()}
+    assert window.tracks.timeline.row(3).frames == tuple(f for f in row.frames if f != "000045")
 
 
 def test_delete_split_and_copy_from_the_track_menu(qtbot, window):
