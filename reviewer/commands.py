@@ -416,6 +416,20 @@ COMMANDS: tuple[Command, ...] = (
         effect=ReviewerModel.cycle_point_colours,
         text=lambda model: f"Point colours: {model.layers.point_colours}",
     ),
+    Command(
+        "follow_ego",
+        "3D camera follows the ego vehicle",
+        ("E",),
+        "View",
+        "as frames change, the 3D camera keeps its place relative to the ego vehicle, or (the "
+        "other) stays where it was in the world, so that the scene stands still (a sequence's "
+        "ego poses)",
+        effect=ReviewerModel.toggle_follow_ego,
+        text=lambda model: (
+            "3D camera: "
+            + ("follows the ego vehicle" if model.follow_ego else "fixed in the world")
+        ),
+    ),
     *(class_command(k) for k in range(1, CLASS_KEYS + 1)),
     track_command(
         "track_set_class",

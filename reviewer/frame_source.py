@@ -87,7 +87,8 @@ class LoadedFrame:
     ``data.result.objects``; ``findings``: those of the exported labels, most severe first
     (rescued and overridden objects only, without labels); ``config``: the run's fusion setup;
     ``lint``: the lint findings of the labels as they stand; ``queue``: the fused objects'
-    ids by decision margin, closest first.
+    ids by decision margin, closest first; ``world_from_rect``: (4, 4) the frame's rect → the
+    drive's world (its ego pose; None without ego poses).
     """
 
     frame_id: str
@@ -97,6 +98,7 @@ class LoadedFrame:
     config: FusionConfig
     lint: tuple[LintFinding, ...] = ()
     queue: tuple[int, ...] = ()
+    world_from_rect: np.ndarray | None = None
 
     @property
     def review_order(self) -> tuple[int, ...]:
@@ -270,8 +272,24 @@ class FrameSource:
         if queue is None:
             queue = object_queue(run_frame_calls(self.run, self.dataset, frame.frame_id))
         return LoadedFrame(
-            frame.frame_id, data, labels, tuple(findings), self.config, tuple(lint), queue
+            frame.frame_id,
+            data,
+            labels,
+            tuple(findings),
+            self.config,
+            tuple(lint),
+            queue,
+            self.world_from_rect(frame),
         )
+
+    def world_from_rect(self, frame: Frame) -> np.ndarray | None:
+        """(4, 4) ``frame``'s rect → the drive's world, through its ego pose (None: the dataset
+        has no ego poses, or none of this frame)."""
+        poses = self.dataset.ego_poses()
+        if poses is None:
+            return None
+        index = self.dataset.frame_index(frame.frame_id)
+        return poses.world_from_rect(index, frame.calib.rect_to_velo) if index in poses else None
 
     def relabel(
         self, loaded: LoadedFrame, labels: tuple[Label, ...], dropped: tuple[Candidate, ...]

@@ -40,7 +40,16 @@ from reviewer.decision_panel import DecisionPanel
 from reviewer.frame_lists import DroppedList, FindingsList
 from reviewer.frame_source import FrameFlags, FrameSource, LoadedFrame
 from reviewer.loader import FrameLoader, FrameOpened, ViewRequest
-from reviewer.model import CANDIDATE, FRAME, LAYERS, REVIEW, SELECTION, ModelEvent, ReviewerModel
+from reviewer.model import (
+    CANDIDATE,
+    FOLLOW,
+    FRAME,
+    LAYERS,
+    REVIEW,
+    SELECTION,
+    ModelEvent,
+    ReviewerModel,
+)
 from reviewer.navigator import FrameNavigator
 from reviewer.object_table import ObjectTable
 from reviewer.open3d_viewer import open_viewer
@@ -350,6 +359,8 @@ class MainWindow(QMainWindow):
             self._render_views(with_scene=event.kind == LAYERS)
         elif event.kind == REVIEW and event.review is not None:
             self._review_changed(event.review)
+        elif event.kind == FOLLOW:
+            self.scene3d.follow_ego = self.model.follow_ego
         self._update_actions()
 
     def _frame_loaded(self, opened: FrameOpened) -> None:

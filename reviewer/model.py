@@ -25,14 +25,15 @@ from reviewer.frame_source import LoadedFrame
 
 #: what :attr:`ReviewerModel.changed` tells: the frame shown, the review opened or closed or
 #: changed (``review``: the session's own event), the selection, the candidate, the layers, the
-#: track selected (of a sequence run)
-FRAME, REVIEW, SELECTION, CANDIDATE, LAYERS, TRACK = (
+#: track selected (of a sequence run), the 3D camera's following of the ego vehicle
+FRAME, REVIEW, SELECTION, CANDIDATE, LAYERS, TRACK, FOLLOW = (
     "frame",
     "review",
     "selection",
     "candidate",
     "layers",
     "track",
+    "follow",
 )
 
 
@@ -58,6 +59,9 @@ class ReviewerModel:
         self.candidate: tuple[str, int] | None = None  # ("camera" | "lidar", input row)
         self.layers = Layers()
         self.track: int | None = None  # the track selected, kept through frames
+        #: the 3D camera keeps its place relative to the ego vehicle as frames change (False:
+        #: it stays where it was in the world, through the drive's ego poses)
+        self.follow_ego = True
 
     # -- what it holds ----------------------------------------------------------------------
 
@@ -216,6 +220,11 @@ class ReviewerModel:
         """Show or hide one of the :class:`~fusion_core.render.Layers` (e.g. ``lidar``)."""
         self.layers = replace(self.layers, **{name: not getattr(self.layers, name)})
         self.changed.emit(ModelEvent(LAYERS))
+
+    def toggle_follow_ego(self) -> None:
+        """The 3D camera follows the ego vehicle, or stays fixed in the world (the other)."""
+        self.follow_ego = not self.follow_ego
+        self.changed.emit(ModelEvent(FOLLOW))
 
     def cycle_point_colours(self) -> None:
         """Colour the points by the next of

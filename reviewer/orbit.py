@@ -1,4 +1,5 @@
-"""The 3D view's camera as the mouse moves it (Qt-free): orbit about a target, pan, zoom."""
+"""The 3D view's camera as the mouse moves it (Qt-free): orbit about a target, pan, zoom; and
+as the frame changes, following the ego vehicle or fixed in the world."""
 
 from __future__ import annotations
 
@@ -69,3 +70,30 @@ class OrbitCamera:
     def zoomed(self, factor: float) -> OrbitCamera:
         """Nearer (factor < 1) or farther (factor > 1) from the target."""
         return replace(self, distance_m=max(MIN_DISTANCE_M, self.distance_m * factor))
+
+    def carried(self, new_from_old: np.ndarray) -> OrbitCamera:
+        """The same camera in another frame of reference: its eye and target mapped by the
+        (4, 4) rigid transform ``new_from_old`` (its field of view kept; the view's up stays
+        that frame's −y)."""
+        view = self.viewpoint()
+        eye, target = (
+            tuple(float(v) for v in new_from_old[:3, :3] @ np.asarray(p) + new_from_old[:3, 3])
+            for p in (view.eye_m, view.target_m)
+        )
+        return OrbitCamera.from_viewpoint(Viewpoint(eye, target, view.vertical_fov_deg))
+
+
+def camera_for_frame(
+    camera: OrbitCamera,
+    world_from_rect_old: np.ndarray | None,
+    world_from_rect_new: np.ndarray | None,
+    follow_ego: bool,
+) -> OrbitCamera:
+    """The 3D camera once the frame shown changes from old to new (each scan is in its own
+    frame's rect frame; ``world_from_rect_*``: (4, 4) that frame's rect → the drive's world,
+    through its ego pose). ``follow_ego``: the same pose in the new frame's rect frame, so that
+    it moves with the ego vehicle; else carried to where it was in the world, so that the scene
+    stays still and the ego vehicle moves through it. Kept as it is without both poses."""
+    if follow_ego or world_from_rect_old is None or world_from_rect_new is None:
+        return camera
+    return camera.carried(np.linalg.solve(world_from_rect_new, world_from_rect_old))

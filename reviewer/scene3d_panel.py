@@ -4,7 +4,8 @@ on the loader's 3D thread) shown as an image; the mouse orbits, pans and zooms i
 While the mouse moves, the view is re-rendered with the decimated cloud, one render at a time
 (the newest camera waits while one is in flight); on release, with the full cloud. A new scene
 (a frame, a selection, a layer) is shown with the decimated cloud first, then the full one. A button
-opens the frame in Open3D's own viewer where there is a display.
+opens the frame in Open3D's own viewer where there is a display. As frames change the camera
+follows the ego vehicle, or stays where it was in the world (:attr:`Scene3DPanel.follow_ego`).
 """
 
 from __future__ import annotations
@@ -21,7 +22,7 @@ from fusion_core.render import Layers, SceneOptions, Viewpoint
 from reviewer.frame_source import LoadedFrame
 from reviewer.image_view import ImageView
 from reviewer.loader import FrameLoader
-from reviewer.orbit import OrbitCamera
+from reviewer.orbit import OrbitCamera, camera_for_frame
 from reviewer.picking import pick_in_scene
 
 MAX_RENDER_PIXELS = 400_000  # the render follows the panel's size up to this many pixels
@@ -66,6 +67,8 @@ class Scene3DPanel(QWidget):
         layout.addLayout(top)
         layout.addWidget(self.view, 1)
         self.camera = OrbitCamera.from_viewpoint(Viewpoint())
+        self.follow_ego = True  # as frames change (else the camera stays put in the world)
+        self._placed_in: tuple[str, np.ndarray | None] | None = None  # the camera's frame, pose
         self.update_ms: list[float] = []  # time of each coarse update while dragging
         self._frame: LoadedFrame | None = None
         self._scene_id = 0
@@ -101,6 +104,10 @@ class Scene3DPanel(QWidget):
             self.title.setText("3D")
             return
         self.title.setText(f"3D — frame {frame.frame_id}")
+        if self._placed_in is not None and self._placed_in[0] != frame.frame_id:
+            old = self._placed_in[1]
+            self.camera = camera_for_frame(self.camera, old, frame.world_from_rect, self.follow_ego)
+        self._placed_in = (frame.frame_id, frame.world_from_rect)
         width, height = self.render_size_px
         options = layers.options(
             SceneOptions,

@@ -1,5 +1,5 @@
-"""The reviewer's Qt-free geometry: the bird's-eye gestures on a box, the orbit camera, picking
-by footprint."""
+"""The reviewer's Qt-free geometry: the bird's-eye gestures on a box, the orbit camera (and as
+the frame changes), picking by footprint."""
 
 from __future__ import annotations
 
@@ -8,8 +8,9 @@ import pytest
 
 from fusion_core.geometry import bev_corners
 from fusion_core.render import Viewpoint
+from fusion_core.tracking import world_from_rect
 from reviewer import box_edit
-from reviewer.orbit import OrbitCamera
+from reviewer.orbit import OrbitCamera, camera_for_frame
 from reviewer.picking import footprint_distance_m
 
 BOX = np.array([2.0, 1.6, 15.0, 1.5, 1.6, 4.0, 0.6])  # rect bottom centre, h, w, l, ry
@@ -73,3 +74,24 @@ def test_footprint_distance_is_zero_inside_and_to_the_nearest_edge_outside():
     distance = footprint_distance_m(np.stack([BOX, BOX]), inside)
     assert distance == pytest.approx([0.0, 0.0])
     assert footprint_distance_m(BOX[None], outside)[0] == pytest.approx(0.3)
+
+
+def test_a_camera_fixed_in_the_world_keeps_the_scene_still_and_one_following_keeps_the_ego(
+    tracking_dataset,
+):
+    """0001 frames 31 → 50 (the ego vehicle drives on): points fixed in the world stay on the
+    same pixels under a camera not following the ego; under one following it, points fixed to
+    the ego vehicle do."""
+    old, new = world_from_rect(tracking_dataset, ["000031", "000050"])
+    camera = OrbitCamera.from_viewpoint(Viewpoint()).orbited(0.7, 0.2)
+    still = camera_for_frame(camera, old, new, follow_ego=False)
+    ahead = np.array([[x, 1.7, z] for x in (-6.0, 0.0, 6.0) for z in (8.0, 20.0, 35.0)])
+    seen = np.hstack([ahead, np.ones((len(ahead), 1))]) @ np.linalg.solve(new, old).T
+    assert np.linalg.norm(seen[:, :3] - ahead, axis=1).min() > 5.0  # it has driven on
+    pixels = camera.viewpoint().project(ahead, 640, 400)
+    # within 2 px: the view's up stays the new frame's −y, the ego's pitch and roll not followed
+    assert still.viewpoint().project(seen[:, :3], 640, 400) == pytest.approx(pixels, abs=2.0)
+    jumped = camera.viewpoint().project(seen[:, :3], 640, 400) - pixels  # had it not moved
+    assert np.nanmax(np.abs(jumped)) > 50.0
+    assert camera_for_frame(camera, old, new, follow_ego=True) == camera
+    assert camera_for_frame(camera, None, new, follow_ego=False) == camera  # no ego poses

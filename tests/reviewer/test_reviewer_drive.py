@@ -1,0 +1,47 @@
+"""Stepping through a drive in the reviewer window, on a sequence run (0001 frames 31–50): the
+3D camera following the ego vehicle, or fixed in the world."""
+
+from __future__ import annotations
+
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+from reviewer_window import open_window, settle
+
+
+@pytest.fixture
+def window(qtbot, sequence_run, tracking_dataset, tmp_path):
+    run = Path(shutil.copytree(sequence_run, tmp_path / "run"))
+    return open_window(qtbot, tracking_dataset.root, run, frame_id="35", annotator="tester")
+
+
+def next_frame(qtbot, window, frame_id: str) -> None:
+    window.actions["next_frame"].trigger()
+    qtbot.waitUntil(lambda: window.frame.frame_id == frame_id, timeout=60_000)
+    settle(qtbot, window)
+
+
+def in_world(window) -> np.ndarray:
+    """(2, 3) the 3D camera's eye and target in the drive's world frame."""
+    view = window.scene3d.camera.viewpoint()
+    points = np.array([[*view.eye_m, 1.0], [*view.target_m, 1.0]])
+    return (points @ window.frame.world_from_rect.T)[:, :3]
+
+
+def test_the_3d_camera_stays_put_in_the_world_unless_it_follows_the_ego(qtbot, window):
+    follow = window.actions["follow_ego"]
+    assert follow.text() == "3D camera: follows the ego vehicle"  # as it starts
+    follow.trigger()
+    assert follow.text() == "3D camera: fixed in the world"
+    before, world = window.scene3d.camera, in_world(window)
+    next_frame(qtbot, window, "000036")
+    assert window.scene3d.camera != before  # moved in the frame's rect ...
+    assert in_world(window) == pytest.approx(world, abs=1e-6)  # ... to stay where it was
+    follow.trigger()
+    assert follow.text() == "3D camera: follows the ego vehicle"
+    before, world = window.scene3d.camera, in_world(window)
+    next_frame(qtbot, window, "000037")
+    assert window.scene3d.camera == before  # the same place relative to the ego vehicle
+    assert np.linalg.norm(in_world(window) - world, axis=1).min() > 0.1  # which drove on
