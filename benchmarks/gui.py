@@ -19,7 +19,18 @@ The run is made once with ``fusion-review run`` (YOLOv8n-seg 320 int8 live + the
 detector) on the first ``--frames`` shared frames, in a temporary folder (``--run DIR``: reuse
 or make it there).
 
+``--drive`` measures a drive instead: a sequence run of tracking 0001 frames 31–50 (YOLOv8n-seg
+640 live + PointRCNN's boxes, ``pointrcnn.toml``; its sequence pass done), the longest track
+selected so that its trail is drawn in the bird's-eye view and the timeline marks the frame:
+
+* playback (Play, at the drive's 10 Hz or as fast as frames are ready) from the first frame to
+  the last: each step's wall ms from asking for the frame to its camera and bird's-eye views
+  drawn (the 3D view follows as it can), how many steps opened a prepared frame, and the frames
+  a second it made;
+* the timeline scrubbed with its → key, a frame at a time, each once the one before is drawn.
+
     .venv/bin/python benchmarks/gui.py [--frames 8] [--switches 16] [--run DIR] [--maximised]
+    .venv/bin/python benchmarks/gui.py --drive [--run DIR] [--maximised]
 """
 
 from __future__ import annotations
@@ -35,6 +46,7 @@ os.environ.setdefault("QT_QPA_PLATFORM", "offscreen")
 
 from PySide6.QtCore import QEventLoop, QPointF, Qt, QTimer  # noqa: E402
 from PySide6.QtGui import QMouseEvent  # noqa: E402
+from PySide6.QtTest import QTest  # noqa: E402
 from PySide6.QtWidgets import QApplication  # noqa: E402
 
 from fusion_core.cli import main as cli  # noqa: E402
@@ -46,30 +58,27 @@ PROJECT_ROOT = Path(__file__).resolve().parents[1]
 DRAG_STEP_MS, DRAG_MOVES, DRAG_STEP_PX = 16, 120, 4
 
 
-def make_run(kitti: Path, out: Path, frames: int) -> None:
+def fuse(dataset: Path, out: Path, frames: str, camera: str, lidar: str, config: str) -> None:
+    """``fusion-review run`` of ``frames`` into ``out`` (a run already there is reused)."""
     if (out / "run.json").is_file():
         return
-    ids = KittiDataset(kitti).frame_ids[:frames]
-    model = sample_root() / "models" / "yolov8n-seg-320-int8.onnx"
-    config = PROJECT_ROOT / "resources" / "configs" / "clusters.toml"
-    status = cli(
-        [
-            "run",
-            str(kitti),
-            "--frames",
-            ",".join(ids),
-            "--camera",
-            f"yolo:{model}",
-            "--lidar",
-            "clusters",
-            "--config",
-            str(config),
-            "--out",
-            str(out),
-        ]
-    )
+    config_path = PROJECT_ROOT / "resources" / "configs" / config
+    args = ["run", str(dataset), "--frames", frames, "--camera", camera, "--lidar", lidar]
+    status = cli([*args, "--config", str(config_path), "--out", str(out)])
     if status != 0:
         raise SystemExit(f"fusion-review run failed ({status})")
+
+
+def make_run(kitti: Path, out: Path, frames: int) -> None:
+    ids = ",".join(KittiDataset(kitti).frame_ids[:frames])
+    model = sample_root() / "models" / "yolov8n-seg-320-int8.onnx"
+    fuse(kitti, out, ids, f"yolo:{model}", "clusters", "clusters.toml")
+
+
+def make_drive_run(tracking: Path, out: Path) -> None:
+    model = sample_root() / "models" / "yolov8n-seg-640.onnx"
+    pointrcnn = f"file3d:tracking={tracking / 'detections' / 'pointrcnn'}"
+    fuse(tracking, out, "31-50", f"yolo:{model}", pointrcnn, "pointrcnn.toml")
 
 
 def wait_for(signal, timeout_ms: int = 120_000) -> None:
@@ -138,6 +147,67 @@ def selections(window: MainWindow, count: int) -> dict[str, list[float]]:
     return times
 
 
+def select_longest_track(window: MainWindow, frame_id: str) -> int:
+    """Show ``frame_id`` with the run's longest track selected (its trail drawn); its id."""
+    rows = window.tracks.timeline.rows
+    if not rows:
+        raise SystemExit(f"{window.source.results}: no tracks to play along")
+    track = max(rows, key=lambda row: len(row.frames))
+    window.tracks.go_to(frame_id, track.track_id)
+    while window.frame.frame_id != frame_id or not window.is_settled():
+        wait_for(window.settled)
+    window.tracks.go_to(frame_id, track.track_id)  # its label there selected
+    settle(window)
+    return track.track_id
+
+
+def play(window: MainWindow) -> tuple[list[float], int, float]:
+    """Play from the frame shown to the last: each step's wall ms, how many opened a prepared
+    frame, and the frames a second."""
+    playback, before = window.playback, window.loader.prepared_opens
+    playback.step_ms.clear()
+    start = time.perf_counter()
+    window.actions["play"].trigger()
+    while playback.playing:
+        QApplication.processEvents(QEventLoop.ProcessEventsFlag.WaitForMoreEvents)
+    elapsed = time.perf_counter() - start
+    steps = list(playback.step_ms)
+    return steps, window.loader.prepared_opens - before, len(steps) / elapsed
+
+
+def scrub(window: MainWindow) -> tuple[list[float], int]:
+    """The timeline's → key from the frame shown to the last, each press once the frame before
+    is drawn: the wall ms of each to its views drawn, and how many opened a prepared frame."""
+    strip, before = window.tracks.strip, window.loader.prepared_opens
+    frame_ids = window.source.frame_ids
+    wall = []
+    for frame_id in frame_ids[frame_ids.index(window.frame.frame_id) + 1 :]:
+        shown: list[str] = []
+        window.views_shown.connect(shown.append)
+        start = time.perf_counter()
+        QTest.keyClick(strip, Qt.Key.Key_Right)
+        while frame_id not in shown:
+            QApplication.processEvents(QEventLoop.ProcessEventsFlag.WaitForMoreEvents)
+        wall.append(1e3 * (time.perf_counter() - start))
+        window.views_shown.disconnect(shown.append)
+        settle(window)
+    return wall, window.loader.prepared_opens - before
+
+
+def drive(window: MainWindow) -> None:
+    """The ``--drive`` measures, printed."""
+    first = window.source.frame_ids[0]
+    track_id = select_longest_track(window, first)
+    steps, prepared, rate = play(window)
+    print(
+        f"playback, track {track_id} selected ({len(steps)} steps, {prepared} prepared): "
+        f"{spread(steps)} per frame, {rate:.1f} frames/s"
+    )
+    select_longest_track(window, first)
+    wall, prepared = scrub(window)
+    print(f"timeline scrubbed with → ({len(wall)}, {prepared} prepared): {spread(wall)}")
+
+
 def spread(values: list[float]) -> str:
     """``median, max`` of wall ms."""
     return f"median {statistics.median(values):.0f} ms, max {max(values):.0f} ms"
@@ -181,15 +251,23 @@ def main() -> None:
     parser.add_argument("--selections", type=int, default=8)
     parser.add_argument("--run", type=Path, help="run folder to reuse or make")
     parser.add_argument("--maximised", action="store_true", help="a real window, maximised")
+    parser.add_argument("--drive", action="store_true", help="playback of tracking 0001 31–50")
     args = parser.parse_args()
-    kitti = sample_root() / "kitti"
+    kitti = sample_root() / ("kitti_tracking" if args.drive else "kitti")
     with tempfile.TemporaryDirectory(prefix="gui-bench-") as scratch:
         run = args.run or Path(scratch) / "run"
-        make_run(kitti, run, args.frames)
+        if args.drive:
+            make_drive_run(kitti, run)
+        else:
+            make_run(kitti, run, args.frames)
         app = QApplication.instance() or QApplication([])
         window = MainWindow(kitti, run)
         window.showMaximized() if args.maximised else window.show()
         settle(window)
+        if args.drive:
+            drive(window)
+            report(window, app)
+            return
         frame_ids = window.source.frame_ids
         for name, step in (("next", 1), ("previous", -1)):
             before = window.loader.prepared_opens
@@ -207,14 +285,19 @@ def main() -> None:
             f"{1e3 / statistics.median(coarse):.1f} frames/s"
         )
         print(f"3D full render on release: {full_ms:.0f} ms")
-        size = window.size()
-        print(
-            f"window {size.width()} × {size.height()} ({app.platformName()}), 3D render "
-            f"{' × '.join(map(str, window.scene3d.render_size_px))}; load average (1 min) at the "
-            f"end: {os.getloadavg()[0]:.1f}"
-        )
-        window.close()
-        app.processEvents()
+        report(window, app)
+
+
+def report(window: MainWindow, app: QApplication) -> None:
+    """The window's size and the machine's load, printed; the window closed."""
+    size = window.size()
+    print(
+        f"window {size.width()} × {size.height()} ({app.platformName()}), 3D render "
+        f"{' × '.join(map(str, window.scene3d.render_size_px))}; load average (1 min) at the "
+        f"end: {os.getloadavg()[0]:.1f}"
+    )
+    window.close()
+    app.processEvents()
 
 
 if __name__ == "__main__":

@@ -180,6 +180,14 @@ COMMANDS: tuple[Command, ...] = (
     ),
     Command("jump_to_frame", "Go to frame…", ("Ctrl+G",), "Go", "open a frame by its id"),
     Command(
+        "play",
+        "Play / Pause",
+        ("Space",),
+        "Go",
+        "step through the frames at the drive's 10 Hz, or as fast as they are ready; again, or "
+        "another frame asked for: pause",
+    ),
+    Command(
         "next_object",
         "Next object",
         ("J",),
@@ -419,7 +427,7 @@ COMMANDS: tuple[Command, ...] = (
     Command(
         "follow_ego",
         "3D camera follows the ego vehicle",
-        ("E",),
+        ("Shift+F",),
         "View",
         "as frames change, the 3D camera keeps its place relative to the ego vehicle, or (the "
         "other) stays where it was in the world, so that the scene stands still (a sequence's "

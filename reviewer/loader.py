@@ -175,6 +175,7 @@ class FrameLoader(QObject):
     render_failed = Signal(str)  # message
     scene_rendered = Signal(object, object)  # key, image
     scene_failed = Signal(str)
+    frame_prepared = Signal(str)  # frame id: read, and its views drawn, behind the one shown
     idle = Signal()
 
     _scene_build = Signal(object, object)
@@ -206,9 +207,18 @@ class FrameLoader(QObject):
         self._generation = 0
         self._prepared: dict[str, tuple[LoadedFrame, str]] = {}  # frame id: frame, labels key
         self._neighbours: set[str] = set()  # the frames to prepare
+        self._shown_at: int | None = None  # the index of the frame opened last
+        self._to_prepare: list[str] = []  # the neighbours to prepare, in this order
+        self._preparing = False  # one is being prepared
+        #: prepare only the frame onwards (a drive played: the one behind would only slow it)
+        self.onwards_only = False
         self._views: OrderedDict[tuple, tuple[LoadedFrame, object]] = OrderedDict()
         self._layers = Layers()  # as the views asked for last
         self.prepared_opens = 0  # frames opened from what was prepared (for tests, benchmarks)
+        self._ready: set[str] = set()  # the prepared frames whose views are drawn too
+        #: the label a prepared frame's views are drawn selected (the window's selected track's
+        #: label there), so that they are those the frame shows when opened
+        self.selection_of: Callable[[LoadedFrame], int | None] = lambda _frame: None
         self._scene_thread = QThread(self)
         self._scene_worker = _SceneWorker()
         self._scene_worker.moveToThread(self._scene_thread)
@@ -285,6 +295,7 @@ class FrameLoader(QObject):
         self._relabels += 1
         wanted = self._relabels
         self._prepared.pop(frame.frame_id, None)  # prepared from labels that no longer stand
+        self._ready.discard(frame.frame_id)
         labels, dropped = review.labels, review.dropped
 
         def done(relabelled: LoadedFrame) -> None:
@@ -297,20 +308,41 @@ class FrameLoader(QObject):
 
     def _prepare_neighbours(self, frame_id: str) -> None:
         """Prepare the frames before and after ``frame_id`` (and forget the others): each read
-        with its review's labels as they stand, then its views drawn, behind the work asked for."""
+        with its review's labels as they stand, then its views drawn, behind the work asked for;
+        the one onwards in the direction of the last step first (a drive played, scrubbed), or
+        only that one (:attr:`onwards_only`)."""
         ids = self.source.frame_ids
         at = ids.index(frame_id)
-        wanted = {ids[(at + step) % len(ids)] for step in (1, -1)} - {frame_id}
+        onwards = -1 if self._shown_at is not None and self._shown_at > at else 1
+        self._shown_at = at
+        steps = (onwards,) if self.onwards_only else (onwards, -onwards)
+        order = [ids[(at + step) % len(ids)] for step in steps]
+        wanted = set(order) - {frame_id}
         self._neighbours = wanted
         for gone in set(self._prepared) - wanted:
             del self._prepared[gone]
-        for neighbour in sorted(wanted - set(self._prepared)):
-            self._submit(
-                lambda neighbour=neighbour: self._read_prepared(neighbour),
-                lambda prepared, neighbour=neighbour: self._prepared_read(neighbour, prepared),
-                _ignore,  # an unreadable frame says so when it is opened
-                LOW_PRIORITY,
-            )
+        self._ready &= wanted
+        self._to_prepare = [f for f in dict.fromkeys(order) if f in wanted - set(self._prepared)]
+        if not self._preparing:
+            self._prepare_next()
+
+    def _prepare_next(self) -> None:
+        """Prepare the first frame still to prepare, one at a time (the onwards one is ready
+        sooner for not sharing the interpreter with the other)."""
+        self._preparing = bool(self._to_prepare)
+        if not self._to_prepare:
+            return
+        neighbour = self._to_prepare.pop(0)
+
+        def failed(_message: str) -> None:  # an unreadable frame says so when it is opened
+            self._prepare_next()
+
+        self._submit(
+            lambda: self._read_prepared(neighbour),
+            lambda prepared: self._prepared_read(neighbour, prepared),
+            failed,
+            LOW_PRIORITY,
+        )
 
     def _read_prepared(self, frame_id: str) -> tuple[LoadedFrame, str]:
         source = self.source
@@ -323,9 +355,27 @@ class FrameLoader(QObject):
         return loaded, labels_key(labels, dropped)
 
     def _prepared_read(self, frame_id: str, prepared: tuple[LoadedFrame, str]) -> None:
-        if frame_id in self._neighbours:  # still next to the frame shown
-            self._prepared[frame_id] = prepared
-            self._draw(ViewRequest(prepared[0], None, self._layers), None, LOW_PRIORITY)
+        if frame_id not in self._neighbours:  # no longer next to the frame shown
+            self._prepare_next()
+            return
+        self._prepared[frame_id] = prepared
+        frame, drawn = prepared[0], []
+
+        def view_drawn(_image) -> None:
+            drawn.append(_image)
+            if len(drawn) < 2:
+                return
+            if self._prepared.get(frame_id, (None,))[0] is frame:
+                self._ready.add(frame_id)
+                self.frame_prepared.emit(frame_id)
+            self._prepare_next()
+
+        request = ViewRequest(frame, self.selection_of(frame), self._layers)
+        self._draw(request, {"camera": view_drawn, "bev": view_drawn}, LOW_PRIORITY)
+
+    def is_prepared(self, frame_id: str) -> bool:
+        """Whether ``frame_id`` is read and its views drawn, ready to be shown at once."""
+        return frame_id in self._ready
 
     def scan_flags(self, frame_ids: list[str]) -> None:
         """The navigator's flags of every frame, in batches behind the frames and views."""

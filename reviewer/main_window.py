@@ -54,6 +54,7 @@ from reviewer.navigator import FrameNavigator
 from reviewer.object_table import ObjectTable
 from reviewer.open3d_viewer import open_viewer
 from reviewer.picking import nearest_point
+from reviewer.playback import Playback
 from reviewer.review_actions import ReviewActions
 from reviewer.scene3d_panel import Scene3DPanel
 from reviewer.side_views import BoxSidePanel
@@ -186,6 +187,13 @@ class MainWindow(QMainWindow):
             self.bev.view_centre_m,
         )
         self.tracks = TrackActions(self, self.model, self.bev)
+        self.playback = Playback(
+            lambda: [] if self.source is None else self.source.frame_ids,
+            lambda: None if self.frame is None else self.frame.frame_id,
+            self.open_frame,
+            self.loader.is_prepared,
+            self,
+        )
         self.tabs = QTabWidget()
         self.tabs.addTab(self.table, "Objects")
         self.tabs.addTab(self.findings, "Findings")
@@ -261,6 +269,7 @@ class MainWindow(QMainWindow):
             "whole_frame": self._whole_frame,
             "open3d_viewer": self._open_viewer,
             "shortcuts": self.show_shortcuts,
+            "play": self.playback.toggle,
         }
         self.actions: dict[str, QAction] = {}
         menus = {name: self.menuBar().addMenu(f"&{name}") for name in commands.MENUS}
@@ -295,6 +304,10 @@ class MainWindow(QMainWindow):
         self.loader.frame_loaded.connect(self._frame_loaded)
         self.loader.frame_relabelled.connect(self._frame_relabelled)
         self.loader.frame_failed.connect(self._frame_failed)
+        self.loader.frame_failed.connect(lambda frame_id, _: self.playback.failed(frame_id))
+        self.views_shown.connect(self.playback.shown)
+        self.loader.frame_prepared.connect(self.playback.prepared)
+        self.playback.playing_changed.connect(self._playing)
         self.loader.flags_ready.connect(self._flags_ready)
         self.loader.camera_rendered.connect(self._camera_rendered)
         self.loader.bev_rendered.connect(self._bev_rendered)
@@ -328,6 +341,7 @@ class MainWindow(QMainWindow):
     def open_frame(self, frame_id: str) -> None:
         """Load ``frame_id`` and open its review (the current frame's is saved and closed);
         the panels keep the current frame until the new one arrives."""
+        self.playback.opened(frame_id)
         self._close_review()
         self.message_bar.hide()  # what it said was about the frame left
         self.navigator.set_current(frame_id)
@@ -379,6 +393,8 @@ class MainWindow(QMainWindow):
         self.navigator.set_review_state(frame.frame_id, self.model.review_state)
         self.bev.set_editable(self.model.writable)
         selected = self._pending_select
+        if selected is None:  # the selected track's label there, as prepared
+            selected = self.tracks.label_in(frame)
         self._pending_select = None
         if selected is not None and frame.label(selected) is None:
             self.report_error(f"frame {frame.frame_id}: no object {selected}")
@@ -444,6 +460,10 @@ class MainWindow(QMainWindow):
     def _seed_point_chosen(self, x_m: float, z_m: float) -> None:
         if self.frame is not None:
             self.review_actions.add_from_seed(nearest_point(self.frame.data, (x_m, z_m)))
+
+    def _playing(self, playing: bool) -> None:
+        """While a drive plays, only the frame onwards is prepared."""
+        self.loader.onwards_only = playing
 
     def _refused(self, message: str) -> None:
         self.statusBar().showMessage(message, REFUSAL_SHOWN_MS)

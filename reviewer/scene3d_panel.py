@@ -4,8 +4,7 @@ on the loader's 3D thread) shown as an image; the mouse orbits, pans and zooms i
 While the mouse moves, the view is re-rendered with the decimated cloud, one render at a time
 (the newest camera waits while one is in flight); on release, with the full cloud. A new scene
 (a frame, a selection, a layer) is shown with the decimated cloud first, then the full one. A button
-opens the frame in Open3D's own viewer where there is a display. As frames change the camera
-follows the ego vehicle, or stays where it was in the world (:attr:`Scene3DPanel.follow_ego`).
+opens the frame in Open3D's own viewer where there is a display.
 """
 
 from __future__ import annotations
@@ -67,7 +66,9 @@ class Scene3DPanel(QWidget):
         layout.addLayout(top)
         layout.addWidget(self.view, 1)
         self.camera = OrbitCamera.from_viewpoint(Viewpoint())
-        self.follow_ego = True  # as frames change (else the camera stays put in the world)
+        #: as frames change, the camera keeps its place relative to the ego vehicle (False: it
+        #: stays where it was in the world, through the frames' ego poses)
+        self.follow_ego = True
         self._placed_in: tuple[str, np.ndarray | None] | None = None  # the camera's frame, pose
         self.update_ms: list[float] = []  # time of each coarse update while dragging
         self._frame: LoadedFrame | None = None

@@ -39,6 +39,7 @@ from fusion_core.errors import FusionReviewError, OperationError
 from fusion_core.runs.sequence_tracks import read_tracks
 from fusion_core.tracking import world_from_rect
 from fusion_core.tracking.world import tracking_from_rect
+from reviewer.frame_source import LoadedFrame
 from reviewer.model import FRAME, REVIEW, SELECTION, TRACK, ModelEvent, ReviewerModel
 from reviewer.timeline import TimelineStrip, TrackPanel, TrailItem
 from reviewer.track_view import RunLabels, TrackRow, TrackTimeline, trail_footprints
@@ -66,6 +67,7 @@ class TrackActions(QObject):
         self.strip.cell_chosen.connect(self.go_to)
         self.strip.frame_chosen.connect(lambda frame_id: self.go_to(frame_id, self.model.track))
         model.changed.connect(self._model_changed)
+        window.loader.selection_of = self.label_in  # the frames prepared: with their label
 
     def handlers(
         self, undo: Callable[[], None], redo: Callable[[], None]
@@ -128,6 +130,12 @@ class TrackActions(QObject):
             model.select(self._row().labels.get(frame_id) if self._row() else None)
         if event.kind in (FRAME, SELECTION, TRACK):
             self._show_track()
+
+    def label_in(self, frame: LoadedFrame) -> int | None:
+        """The selected track's label in ``frame`` (None: no track selected, or none there)."""
+        row = self._row()
+        label_id = None if row is None else row.labels.get(frame.frame_id)
+        return label_id if label_id is not None and frame.label(label_id) is not None else None
 
     def _row(self) -> TrackRow | None:
         return self.timeline.row(self.model.track)

@@ -1,9 +1,10 @@
 """Stepping through a drive in the reviewer window, on a sequence run (0001 frames 31–50): the
-3D camera following the ego vehicle, or fixed in the world."""
+3D camera following the ego vehicle, or fixed in the world; playback."""
 
 from __future__ import annotations
 
 import shutil
+import time
 from pathlib import Path
 
 import numpy as np
@@ -45,3 +46,27 @@ def test_the_3d_camera_stays_put_in_the_world_unless_it_follows_the_ego(qtbot, w
     next_frame(qtbot, window, "000037")
     assert window.scene3d.camera == before  # the same place relative to the ego vehicle
     assert np.linalg.norm(in_world(window) - world, axis=1).min() > 0.1  # which drove on
+
+
+def test_play_steps_through_the_drive_to_its_end_and_another_frame_asked_for_pauses(
+    qtbot, window
+):
+    window.open_frame("000046")
+    qtbot.waitUntil(lambda: window.frame.frame_id == "000046", timeout=60_000)
+    settle(qtbot, window)
+    shown: list[tuple[str, float]] = []
+    window.views_shown.connect(lambda frame_id: shown.append((frame_id, time.perf_counter())))
+    prepared = window.loader.prepared_opens
+    window.actions["play"].trigger()
+    assert window.playback.playing
+    qtbot.waitUntil(lambda: not window.playback.playing, timeout=60_000)
+    assert window.frame.frame_id == "000050"  # the run's last frame: it stopped there
+    assert [frame_id for frame_id, _ in shown] == ["000047", "000048", "000049", "000050"]
+    assert len(window.playback.step_ms) == 4
+    assert window.loader.prepared_opens - prepared == 4  # each step waited for its frame prepared
+    gaps = np.diff([at for _, at in shown])
+    assert gaps.min() >= 0.09  # never faster than the drive's 10 Hz (less the drawing's jitter)
+    window.actions["play"].trigger()  # at the last frame: from the first
+    qtbot.waitUntil(lambda: window.frame.frame_id == "000031", timeout=60_000)
+    window.actions["next_frame"].trigger()  # another frame asked for: pause
+    assert not window.playback.playing
