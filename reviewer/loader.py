@@ -11,7 +11,10 @@ labels as their review files hold them, and their camera and bird's-eye views dr
 then only opens its review: the prepared frame is used when the review's labels are those it was
 made from (else the frame is derived again), and the views drawn of that very
 :class:`LoadedFrame` are shown at once. A correction makes a new :class:`LoadedFrame` and drops
-the frame's prepared one, so nothing prepared can show labels that no longer stand.
+the frame's prepared one, so nothing prepared can show labels that no longer stand. Preparing
+starts once the frame opened has its views answered, one neighbour at a time, the one onwards in
+the direction of travel first (Python's threads share one interpreter: work beside the frame
+being shown slows it); :attr:`FrameLoader.frame_prepared` says when one is ready.
 """
 
 from __future__ import annotations
@@ -23,7 +26,7 @@ from collections.abc import Callable
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 
-from PySide6.QtCore import QObject, QRunnable, Qt, QThread, QThreadPool, QTimer, Signal, Slot
+from PySide6.QtCore import QObject, QRunnable, Qt, QThread, QThreadPool, Signal, Slot
 
 from fusion_core.annotation.codec import label_to_dict
 from fusion_core.annotation.labels import Label
@@ -111,6 +114,8 @@ class _Relay(QObject):
 
     done = Signal(object, object)  # callback, result
     failed = Signal(object, str)  # callback, message
+    soon = Signal(object, object)  # callback, result: at the GUI thread's next turn, before it
+    # repaints (a posted call goes before Qt's low-priority update requests; a zero timer after)
 
 
 class _Job(QRunnable):
@@ -203,6 +208,7 @@ class FrameLoader(QObject):
         self._relay = _Relay(self)
         self._relay.done.connect(self._finish)
         self._relay.failed.connect(self._finish)
+        self._relay.soon.connect(self._finish, Qt.ConnectionType.QueuedConnection)
         self._pending = 0
         self._generation = 0
         self._prepared: dict[str, tuple[LoadedFrame, str]] = {}  # frame id: frame, labels key
@@ -245,14 +251,9 @@ class FrameLoader(QObject):
             if opened is not None and token == self._loads:
                 self.prepared_opens += opened.prepared
                 self.frame_loaded.emit(opened)
-                if opened.review is not None:  # after the views it asked for
-                    self._submit(
-                        lambda: prepare(opened.review),
-                        _ignore,
-                        self.render_failed.emit,
-                        LOW_PRIORITY,
-                    )
-                self._prepare_neighbours(frame_id)
+                # after the views it asked for are answered: work that would share the
+                # interpreter with showing them
+                self._soon(lambda: token == self._loads and self._prepare_behind(opened))
             elif opened is not None and opened.review is not None:
                 opened.review.close()  # superseded while its answer travelled
 
@@ -285,6 +286,14 @@ class FrameLoader(QObject):
             review.close()
             return None
         return FrameOpened(frame, review, prepared=prepared is not None)
+
+    def _prepare_behind(self, opened: FrameOpened) -> None:
+        """Behind the work asked for: the review's fusion state, and the frames next to it."""
+        if opened.review is not None:
+            self._submit(
+                lambda: prepare(opened.review), _ignore, self.render_failed.emit, LOW_PRIORITY
+            )
+        self._prepare_neighbours(opened.frame.frame_id)
 
     def _wanted(self, token: int) -> bool:
         return token == self._loads and not self._closing
@@ -439,8 +448,7 @@ class FrameLoader(QObject):
             if kept_frame is frame:
                 self._views.move_to_end(key)
                 if answers is not None:
-                    self._pending += 1
-                    QTimer.singleShot(0, lambda a=answer, i=image: self._finish(a, i))
+                    self._soon(lambda answer=answer, image=image: answer(image))
                 continue
 
             def keep(image, key=key, answer=answer):
@@ -497,6 +505,12 @@ class FrameLoader(QObject):
     ) -> None:
         self._pending += 1
         (pool or self._pool).start(_Job(work, on_done, on_error, self._relay), priority)
+
+    def _soon(self, call: Callable[[], object]) -> None:
+        """Call ``call`` at the GUI thread's next turn, after the calls posted before it and
+        before the window repaints."""
+        self._pending += 1
+        self._relay.soon.emit(lambda _none: call(), None)
 
     def _finish(self, callback: Callable, result) -> None:
         try:
