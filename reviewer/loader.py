@@ -368,7 +368,12 @@ class FrameLoader(QObject):
             self._prepare_next()
             return
         self._prepared[frame_id] = prepared
-        frame, drawn = prepared[0], []
+        self._draw_prepared(prepared[0], then=self._prepare_next)
+
+    def _draw_prepared(self, frame: LoadedFrame, then: Callable[[], None] = lambda: None) -> None:
+        """Draw a prepared frame's views with the selection it will show; then it is ready."""
+        frame_id, drawn = frame.frame_id, []
+        self._ready.discard(frame_id)
 
         def view_drawn(_image) -> None:
             drawn.append(_image)
@@ -377,10 +382,16 @@ class FrameLoader(QObject):
             if self._prepared.get(frame_id, (None,))[0] is frame:
                 self._ready.add(frame_id)
                 self.frame_prepared.emit(frame_id)
-            self._prepare_next()
+            then()
 
         request = ViewRequest(frame, self.selection_of(frame), self._layers)
         self._draw(request, {"camera": view_drawn, "bev": view_drawn}, LOW_PRIORITY)
+
+    def selection_changed(self) -> None:
+        """:attr:`selection_of` answers otherwise now (another track selected): the prepared
+        frames' views are drawn again with it."""
+        for frame, _key in list(self._prepared.values()):
+            self._draw_prepared(frame)
 
     def is_prepared(self, frame_id: str) -> bool:
         """Whether ``frame_id`` is read and its views drawn, ready to be shown at once."""

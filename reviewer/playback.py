@@ -48,7 +48,7 @@ class Playback(QObject):
         self._waiting: str | None = None  # the next frame, due but not yet prepared
         self._due = QTimer(self, singleShot=True, timerType=Qt.TimerType.PreciseTimer)
         self._due.timeout.connect(self._step)
-        self._gave_up = QTimer(self, singleShot=True, interval=MAX_WAIT_MS)
+        self._gave_up = QTimer(self, singleShot=True)
         self._gave_up.timeout.connect(lambda: self._waiting and self._ask(self._waiting))
 
     def toggle(self) -> None:
@@ -105,7 +105,7 @@ class Playback(QObject):
             self._ask(ids[at + 1])
         else:
             self._waiting = ids[at + 1]
-            self._gave_up.start()
+            self._gave_up.start(MAX_WAIT_MS)
 
     def _ask(self, frame_id: str) -> None:
         self._gave_up.stop()

@@ -130,6 +130,8 @@ class TrackActions(QObject):
             model.select(self._row().labels.get(frame_id) if self._row() else None)
         if event.kind in (FRAME, SELECTION, TRACK):
             self._show_track()
+        if event.kind == TRACK:
+            self._window.loader.selection_changed()  # the frames prepared: with its label
 
     def label_in(self, frame: LoadedFrame) -> int | None:
         """The selected track's label in ``frame`` (None: no track selected, or none there)."""
@@ -172,7 +174,6 @@ class TrackActions(QObject):
             row = self._row()
             self.model.select(None if row is None else row.labels.get(frame_id))
         else:
-            self.model.select(None)
             self._window.open_frame(frame_id)
 
     # -- track operations -----------------------------------------------------------------

@@ -9,7 +9,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from reviewer_window import open_window, settle
+from PySide6.QtCore import Qt
+from reviewer_window import SETTLE_MS, open_window, settle
+
+from reviewer import loader, playback
 
 
 @pytest.fixture
@@ -49,8 +52,9 @@ def test_the_3d_camera_stays_put_in_the_world_unless_it_follows_the_ego(qtbot, w
 
 
 def test_play_steps_through_the_drive_to_its_end_and_another_frame_asked_for_pauses(
-    qtbot, window
+    qtbot, window, monkeypatch
 ):
+    monkeypatch.setattr(playback, "MAX_WAIT_MS", SETTLE_MS)  # each step waits for its frame
     window.open_frame("000046")
     qtbot.waitUntil(lambda: window.frame.frame_id == "000046", timeout=60_000)
     settle(qtbot, window)
@@ -64,9 +68,32 @@ def test_play_steps_through_the_drive_to_its_end_and_another_frame_asked_for_pau
     assert [frame_id for frame_id, _ in shown] == ["000047", "000048", "000049", "000050"]
     assert len(window.playback.step_ms) == 4
     assert window.loader.prepared_opens - prepared == 4  # each step waited for its frame prepared
-    gaps = np.diff([at for _, at in shown])
-    assert gaps.min() >= 0.09  # never faster than the drive's 10 Hz (less the drawing's jitter)
+    asked = [at - ms / 1e3 for (_, at), ms in zip(shown, window.playback.step_ms, strict=True)]
+    assert np.diff(asked).min() >= 0.099  # never faster than the drive's 10 Hz (1 ms: the timer)
     window.actions["play"].trigger()  # at the last frame: from the first
     qtbot.waitUntil(lambda: window.frame.frame_id == "000031", timeout=60_000)
     window.actions["next_frame"].trigger()  # another frame asked for: pause
     assert not window.playback.playing
+
+
+def test_the_timeline_steps_to_a_frame_prepared_with_the_tracks_object_selected(
+    qtbot, window, monkeypatch
+):
+    track3 = window.tracks.timeline.row(3)
+    window.tracks.go_to("000035", 3)
+    settle(qtbot, window)
+    qtbot.waitUntil(lambda: window.loader.is_prepared("000036"), timeout=SETTLE_MS)
+    drawn: list[str] = []
+    render_camera = loader.render_camera
+    monkeypatch.setattr(
+        loader,
+        "render_camera",
+        lambda data, options: drawn.append(data.frame.frame_id) or render_camera(data, options),
+    )
+    opened = window.loader.prepared_opens
+    qtbot.keyClick(window.tracks.strip, Qt.Key.Key_Right)
+    qtbot.waitUntil(lambda: window.frame.frame_id == "000036", timeout=SETTLE_MS)
+    settle(qtbot, window)
+    assert window.model.selected == track3.labels["000036"]
+    assert window.loader.prepared_opens == opened + 1
+    assert "000036" not in drawn  # its views were drawn, with the object selected, beforehand
