@@ -91,10 +91,7 @@ def explain_finding(finding: Finding) -> list[Section]:
     if finding.iou is not None:
         lines.append(f"3D IoU with its label {finding.iou:.2f}")
     if finding.object_id is None:
-        box = Boxes3D.create(
-            [finding.class_name], [finding.box[:3]], [finding.box[3:6]], [finding.box[6]]
-        )
-        lines += ["no fused object was associated with this label", *_box_lines(box)]
+        lines += ["no fused object was associated with this label", *_box_lines(finding.box)]
     return [Section(title, tuple(lines))]
 
 

@@ -515,7 +515,7 @@ class MainWindow(QMainWindow):
     def _finding_chosen(self, finding: Finding) -> None:
         if finding.object_id is not None:
             self.model.select(finding.object_id)
-        self.bev.center_on_metres((finding.box[0], finding.box[2]))
+        self.bev.center_on_metres(tuple(finding.box.location[0, [0, 2]]))
         self.decision.show_sections(explain.explain_finding(finding))
 
     def _candidate_chosen(self, candidate: Candidate) -> None:

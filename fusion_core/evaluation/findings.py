@@ -60,20 +60,24 @@ _ONE_FRAME_KIND = {Rule.RESCUED: Kind.RESCUED, Rule.TRACK_CONFIRMED: Kind.TRACK_
 
 @dataclass(frozen=True, slots=True)
 class Finding:
-    """One object to review. ``box``: the (7,) rect box shown (the label for a miss, else the
-    fused box); ``object_id``: the fused object's id, None for a miss; ``range_m``: bird's-eye
-    distance from the camera; ``iou``: 3D IoU with the associated label, None if none."""
+    """One object to review. ``box``: the length-1 :class:`Boxes3D` shown, rect frame (the
+    label for a miss, else the fused box); ``object_id``: the fused object's id, None for a
+    miss; ``range_m``: bird's-eye distance from the camera; ``iou``: 3D IoU with the associated
+    label, None if none."""
 
     frame_id: str
     kind: Kind
     severity: float
-    class_name: str
-    box: tuple[float, ...]
+    box: Boxes3D
     range_m: float
     note: str
     score: float | None = None
     iou: float | None = None
     object_id: int | None = None
+
+    @property
+    def class_name(self) -> str:
+        return str(self.box.class_name[0])
 
 
 def bev_range_m(boxes: Boxes3D) -> np.ndarray:
@@ -227,8 +231,7 @@ def _finding(
         frame_id=frame_id,
         kind=kind,
         severity=KIND_RANK[kind] + float(np.clip(badness, 0.0, 0.999)),
-        class_name=str(boxes.class_name[row]),
-        box=tuple(float(v) for v in boxes.array7[row]),
+        box=boxes[row],
         range_m=float(bev_range_m(boxes)[row]),
         note=note,
         score=float(boxes.score[row]) if with_score else None,

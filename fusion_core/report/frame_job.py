@@ -238,9 +238,7 @@ def _render(
     the frame and for each finding (in :data:`layout.VIEWS` order)."""
     frame_id = data.frame.frame_id
     bev_view = BevView()
-    boxes = [
-        Boxes3D.create([f.class_name], [f.box[:3]], [f.box[3:6]], [f.box[6]]) for f in findings
-    ]
+    boxes = [f.box for f in findings]
     images = {"camera": render_camera(data), "bev": render_bev(data, bev_view)}
     chases: list[np.ndarray] = []
     if setup.scene3d:  # one scene, seen whole and from behind each finding's box

@@ -160,7 +160,7 @@ def test_findings_name_each_kind_of_failure(dataset):
         ]
     )
     by_kind = {f.kind: f for f in findings}
-    assert by_kind[Kind.MISSED].box == pytest.approx(gt.array7[1])
+    assert by_kind[Kind.MISSED].box.array7[0] == pytest.approx(gt.array7[1])
     assert by_kind[Kind.CONFUSION].note == "Pedestrian on a labelled Car"
     assert by_kind[Kind.LOW_IOU].iou < 0.7 and by_kind[Kind.LOW_IOU].object_id == 2
     assert by_kind[Kind.FALSE_POSITIVE].object_id == 5
