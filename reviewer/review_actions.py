@@ -26,6 +26,7 @@ from fusion_core.annotation.operations import (
     RejectWhere,
     SetBox,
     SetClass,
+    geometry_fields,
 )
 from fusion_core.errors import FusionReviewError
 from fusion_core.model import Candidate
@@ -38,20 +39,14 @@ from reviewer.session_bridge import label_filter, set_review_aside
 NUDGE_BURST_MS = 1000
 
 
-def _geometry(box7: np.ndarray) -> tuple[tuple[float, ...], tuple[float, ...], float]:
-    """(location, dimensions, rotation_y) of a (7,) rect box ``[x, y, z, h, w, l, ry]``."""
-    box7 = np.asarray(box7, np.float64)
-    return tuple(map(float, box7[:3])), tuple(map(float, box7[3:6])), float(box7[6])
-
-
 def set_box(label_id: int, box7: np.ndarray) -> SetBox:
     """The operation giving a label the (7,) rect box ``box7``."""
-    return SetBox(label_id, *_geometry(box7))
+    return SetBox(label_id, **geometry_fields(box7))
 
 
 def add_box(class_name: str, box7: np.ndarray) -> AddBox:
     """The operation adding a label of ``class_name`` with the (7,) rect box ``box7``."""
-    return AddBox(class_name, *_geometry(box7))
+    return AddBox(class_name, **geometry_fields(box7))
 
 
 class ReviewActions(QObject):

@@ -52,6 +52,7 @@ from fusion_core.annotation.operations import (
     Reject,
     SetBox,
     SetClass,
+    geometry_fields,
 )
 from fusion_core.annotation.review_file import lock_path
 from fusion_core.annotation.script import ScriptStep
@@ -265,7 +266,7 @@ def _corrections(session: ReviewSession, seen: Agreement, exact_geometry: bool) 
     for gt_row in free:
         if seen.counted[gt_row] and gt_row not in pairs.values():
             class_name = str(seen.target_class[gt_row])
-            operations.append(AddBox(class_name, **_box_of(seen.gt, gt_row)))
+            operations.append(AddBox(class_name, **geometry_fields(seen.gt.array7[gt_row])))
     return operations
 
 
@@ -276,7 +277,7 @@ def _geometry(
     ``gt_row``: none when it does already (unless ``exact``), fit to points when that reaches
     it, else its box set to the object's."""
     box7 = np.round(label.box.array7[0], LABEL_DECIMALS)
-    set_box = SetBox(label.label_id, **_box_of(seen.gt, gt_row))
+    set_box = SetBox(label.label_id, **geometry_fields(seen.gt.array7[gt_row]))
     if exact:
         return None if np.array_equal(box7, seen.gt.array7[gt_row]) else set_box
     if seen.meets_every_criterion(gt_row, box7):
@@ -289,15 +290,6 @@ def _geometry(
     if fitted is not None and seen.meets_every_criterion(gt_row, np.round(fitted, LABEL_DECIMALS)):
         return fit
     return set_box
-
-
-def _box_of(gt: Boxes3D, row: int) -> dict:
-    """A ground-truth object's geometry as the arguments of ``set_box`` / ``add_box``."""
-    return {
-        "location": tuple(float(v) for v in gt.location[row]),
-        "dimensions": tuple(float(v) for v in gt.dimensions[row]),
-        "rotation_y": float(gt.rotation_y[row]),
-    }
 
 
 def _cheapest_pairs(seen: Agreement, wrong: np.ndarray, free: np.ndarray) -> dict[int, int]:

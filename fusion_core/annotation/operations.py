@@ -337,6 +337,17 @@ def _corrected(label: Label, box) -> Label:
     return replace(label, box=box, state=state)
 
 
+def geometry_fields(box7: np.ndarray) -> dict[str, tuple[float, float, float] | float]:
+    """A (7,) rect box ``[x, y, z, h, w, l, ry]`` as the geometry fields of :class:`SetBox` and
+    :class:`AddBox`: ``location``, ``dimensions``, ``rotation_y``."""
+    box7 = np.asarray(box7, np.float64)
+    return {
+        "location": tuple(map(float, box7[:3])),
+        "dimensions": tuple(map(float, box7[3:6])),
+        "rotation_y": float(box7[6]),
+    }
+
+
 def _check_geometry(operation: SetBox | AddBox) -> None:
     """Each given coordinate within its physical range (:mod:`fusion_core.box_ranges`)."""
     given = {
