@@ -1,48 +1,69 @@
-"""The annotator's effort with track operations: a track script, then frame by frame.
+"""The annotator's effort with track operations: the shortest track script found, then frame by
+frame.
 
 A sequence run's labels are paired with the ground truth's tracks (``label_02``) frame by frame
-(3D IoU ≥ :data:`PAIR_IOU`, Hungarian). From the pairs, a track script
-(:mod:`~fusion_core.annotation.tracks`), in this order:
+(3D IoU ≥ :data:`PAIR_IOU`, Hungarian), and the frame-by-frame script
+(:func:`~fusion_core.annotation.effort.measure_effort`) read for what it corrects. The first
+track script (:mod:`~fusion_core.annotation.tracks`):
 
-* ``track_delete`` for each track the frame-by-frame script rejects in every frame;
-* ``track_split`` where a track's labels pair with another object's track than before;
-* ``track_merge`` of the tracks that pair with one object's track (none sharing a frame);
+* ``track_delete`` of each track the frame-by-frame script rejects in every frame;
+* ``track_split`` where a track's labels pair with another object's track than before, and
+  ``track_merge`` of the tracks that pair with one object's track (none sharing a frame);
 * ``track_set_class`` where the track's class is not its object's;
-* ``track_interpolate`` over each gap of the merged track inside the object's frames, each kept
-  only where it lowers the corrections still needed after it (an interpolated box that misses
-  its object needs a geometry correction still: nothing saved).
+* a ``track_add`` of one keyframe (the object's box) for each box the frame-by-frame script
+  adds, joining the object's track (a new one where no label holds the object): the cost of
+  ``add_box``, but the box carries its track.
 
-The script is applied to a copy of the run; :func:`~fusion_core.annotation.effort.
-measure_effort` then finds the frame-by-frame corrections still needed. Beside it, the
-frame-by-frame effort on the run as it stands. Both are counted in corrections (every operation
-but ``accept``).
+Then, per track, the alternatives that may do with fewer (:func:`_choices`): delete it whole, or
+its wrong head or tail; fill a run of added boxes from its own boxes or one or two keyframes;
+interpolate over a run of boxes that miss, set its size to its object's or fit it. Each choice is
+tried on a copy of the run, the frames it changes corrected again frame by frame, and its best
+alternative kept only where it lowers the total (track operations by their
+:attr:`~fusion_core.annotation.tracks.TrackOperation.corrections`, then the frame-by-frame
+corrections still needed). Beside it, the frame-by-frame effort on the run as it stands; both
+counted in corrections (every operation but ``accept``).
 """
 
 from __future__ import annotations
 
 import shutil
 from collections import Counter, defaultdict
-from dataclasses import dataclass
+from collections.abc import Iterator
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 
-from fusion_core.annotation.effort import RunEffort, measure_effort, total
-from fusion_core.annotation.operations import Reject
+from fusion_core.annotation.effort import (
+    EFFORT_ANNOTATOR,
+    KIND_OF,
+    RunEffort,
+    correct_frame,
+    measure_effort,
+    review_classes,
+    total,
+)
+from fusion_core.annotation.inputs import load_inputs
+from fusion_core.annotation.operations import AddBox
 from fusion_core.annotation.script import ScriptStep, apply_script
 from fusion_core.annotation.session import labels_as_they_stand
 from fusion_core.annotation.tracks import (
+    Keyframe,
+    TrackAdd,
     TrackDelete,
+    TrackFitSize,
     TrackInterpolate,
     TrackMerge,
     TrackOperation,
     TrackSetClass,
+    TrackSetSize,
     TrackSplit,
 )
 from fusion_core.classes import DONTCARE, class_is
+from fusion_core.errors import InputFileError
 from fusion_core.geometry import iou_3d
-from fusion_core.kitti import SequenceBoxes, read_tracking_file
+from fusion_core.kitti import SequenceBoxes, read_frame_labels, read_tracking_file
 from fusion_core.runs import RunFolder
 
 #: the 3D IoU at which a label is taken for an object of a ground-truth track
@@ -60,37 +81,58 @@ class TrackEffort:
     corrected: Path
 
     @property
+    def track_corrections(self) -> int:
+        """The track script's cost (a keyframe drawn is a correction)."""
+        return sum(op.corrections for op in self.track_script)
+
+    @property
     def with_tracks(self) -> int:
-        return len(self.track_script) + total(self.after.fused)["corrections"]
+        return self.track_corrections + total(self.after.fused)["corrections"]
 
     @property
     def without_tracks(self) -> int:
         return total(self.frame_by_frame.fused)["corrections"]
 
 
-def track_script(
-    run_root: str | Path, ground_truth: SequenceBoxes, rejected: set[tuple[str, int]]
-) -> list[TrackOperation]:
-    """The track operations (module docstring) from the run's labels as they stand;
-    ``rejected``: the (frame id, label id) the frame-by-frame script rejects."""
-    folder = RunFolder(run_root)
-    frame_ids = folder.frame_ids()
-    paired: dict[int, list[tuple[str, int]]] = defaultdict(list)  # track → (frame, gt track)
-    frames_of: dict[int, list[str]] = defaultdict(list)
-    kept: set[int] = set()  # tracks with a label the frame-by-frame script does not reject
-    classes: dict[int, Counter] = defaultdict(Counter)
-    for frame_id in frame_ids:
+@dataclass
+class _Drive:
+    """What the frame-by-frame script corrects on a run, by track and by ground-truth track.
+
+    ``frames_of``: track → its frame ids; ``pairs``: track → (frame id, ground-truth track);
+    ``fixed``: track → frame id → the kinds of correction its label there gets; ``added``:
+    ground-truth track → frame id → its box (7,) that ``add_box`` draws."""
+
+    frame_ids: list[str]
+    frames_of: dict[int, list[str]] = field(default_factory=lambda: defaultdict(list))
+    pairs: dict[int, list[tuple[str, int]]] = field(default_factory=lambda: defaultdict(list))
+    classes: dict[int, Counter] = field(default_factory=lambda: defaultdict(Counter))
+    fixed: dict[int, dict[str, set[str]]] = field(default_factory=lambda: defaultdict(dict))
+    added: dict[int, dict[str, np.ndarray]] = field(default_factory=lambda: defaultdict(dict))
+
+
+def _drive(run_root: Path, ground_truth: SequenceBoxes, before: RunEffort) -> _Drive:
+    drive = _Drive(RunFolder(run_root).frame_ids())
+    operations = {frame.frame_id: frame.operations for frame in before.fused}
+    for frame_id in drive.frame_ids:
         labels = [lb for lb in labels_as_they_stand(run_root, frame_id) if lb.exported]
-        for label in labels:
-            if label.track_id is not None:
-                frames_of[label.track_id].append(frame_id)
-                if (frame_id, label.label_id) not in rejected:
-                    kept.add(label.track_id)
-                classes[label.track_id][label.class_name] += 1
         rows = np.flatnonzero(
             (ground_truth.frame_index == int(frame_id))
             & ~class_is(ground_truth.boxes.class_name, DONTCARE)
         )
+        track_of = {lb.label_id: lb.track_id for lb in labels}
+        for label in labels:
+            if label.track_id is not None:
+                drive.frames_of[label.track_id].append(frame_id)
+                drive.classes[label.track_id][label.class_name] += 1
+        for op in operations[frame_id]:
+            kind = KIND_OF[op.name]
+            if isinstance(op, AddBox) and rows.size:
+                box7 = np.array([*op.location, *op.dimensions, op.rotation_y])
+                nearest = np.argmin(np.abs(ground_truth.boxes.array7[rows] - box7).sum(axis=1))
+                drive.added[int(ground_truth.track_id[rows[nearest]])][frame_id] = box7
+            elif kind != "accept" and track_of.get(getattr(op, "label_id", None)) is not None:
+                kinds = drive.fixed[track_of[op.label_id]].setdefault(frame_id, set())
+                kinds.add(kind)
         tracked = [lb for lb in labels if lb.track_id is not None]
         if not rows.size or not tracked:
             continue
@@ -99,13 +141,24 @@ def track_script(
         )
         for i, j in zip(*linear_sum_assignment(-ious), strict=True):
             if ious[i, j] >= PAIR_IOU:
-                paired[tracked[i].track_id].append((frame_id, int(ground_truth.track_id[rows[j]])))
-    gone = sorted(set(frames_of) - kept)
+                pair = (frame_id, int(ground_truth.track_id[rows[j]]))
+                drive.pairs[tracked[i].track_id].append(pair)
+    return drive
+
+
+def track_script(drive: _Drive, ground_truth: SequenceBoxes) -> tuple[list, dict[int, int]]:
+    """The first track script (module docstring) and the track each ground-truth track is
+    held by after it."""
+    gone = sorted(
+        t
+        for t, frames in drive.frames_of.items()
+        if all("reject" in drive.fixed[t].get(f, ()) for f in frames)
+    )
     script: list[TrackOperation] = [TrackDelete(t) for t in gone]
-    next_id = max(frames_of, default=-1) + 1
+    next_id = max(drive.frames_of, default=-1) + 1
     pieces: dict[int, list[int]] = defaultdict(list)  # gt track → its tracks, in order
-    for track in sorted(set(paired) - set(gone)):
-        pairs = sorted(paired[track])
+    for track in sorted(set(drive.pairs) - set(gone)):
+        pairs = sorted(drive.pairs[track])
         current, gt = track, pairs[0][1]
         pieces[gt].append(current)
         for frame_id, other in pairs[1:]:
@@ -113,23 +166,158 @@ def track_script(
                 script.append(TrackSplit(current, frame_id))
                 current, gt, next_id = next_id, other, next_id + 1
                 pieces[gt].append(current)
-    gt_class = {
-        int(t): str(c)
-        for t, c in zip(ground_truth.track_id, ground_truth.boxes.class_name, strict=True)
-    }
+    gt_class = _gt_classes(ground_truth)
+    held_by = {}
     for gt, tracks in pieces.items():
-        first = tracks[0]
+        first = held_by[gt] = tracks[0]
         for other in tracks[1:]:
             script.append(TrackMerge(other, first))
-        majority = classes[tracks[0]].most_common(1)[0][0]
+        majority = drive.classes[first].most_common(1)[0][0]
         if majority != gt_class[gt]:
             script.append(TrackSetClass(first, gt_class[gt]))
-        held = sorted({f for t in tracks for f, g in paired[t] if g == gt})
-        gt_frames = set(ground_truth.frame_index[ground_truth.track_id == gt].tolist())
-        for a, b in zip(held, held[1:], strict=False):
-            if int(b) - int(a) > 1 and any(int(a) < f < int(b) for f in gt_frames):
-                script.append(TrackInterpolate(first, a, b))
-    return script
+    for gt, boxes in sorted(drive.added.items()):
+        if gt not in held_by:
+            held_by[gt], next_id = next_id, next_id + 1
+        for frame_id, box7 in sorted(boxes.items()):
+            script.append(_drawn(frame_id, frame_id, [(frame_id, box7)], held_by[gt], gt_class[gt]))
+    return script, held_by
+
+
+def _gt_classes(ground_truth: SequenceBoxes) -> dict[int, str]:
+    """Ground-truth track → its class."""
+    names = ground_truth.boxes.class_name
+    return {int(t): str(c) for t, c in zip(ground_truth.track_id, names, strict=True)}
+
+
+def _drawn(start, end, keyframes, track_id, class_name) -> TrackAdd:
+    keys = tuple(Keyframe(f, tuple(float(v) for v in box)) for f, box in keyframes)
+    return TrackAdd(start, end, keys, track_id, class_name)
+
+
+@dataclass(frozen=True, slots=True)
+class _Choice:
+    """Alternatives to the script's operations ``replaced``: each a list of operations put in
+    their place (at the end of the script)."""
+
+    replaced: tuple[TrackOperation, ...]
+    alternatives: tuple[tuple[TrackOperation, ...], ...]
+
+
+def _choices(drive: _Drive, ground_truth: SequenceBoxes, script, held_by) -> Iterator[_Choice]:
+    """The per-track alternatives to try (module docstring), deletions first."""
+    deleted = {op.track_id for op in script if isinstance(op, TrackDelete)}
+    for track, frames in sorted(drive.frames_of.items()):
+        fixed = drive.fixed[track]
+        if track in deleted or len(fixed) < 2:
+            continue
+        options = [(TrackDelete(track),)]
+        rejected = ["reject" in fixed.get(f, ()) for f in frames]
+        head = rejected.index(False) if False in rejected else len(frames)
+        tail = rejected[::-1].index(False)
+        if head >= 2:
+            options.append((TrackDelete(track, None, frames[head - 1]),))
+        if tail >= 2:
+            options.append((TrackDelete(track, frames[-tail], None),))
+        yield _Choice((), tuple(options))
+    for track, frames in sorted(drive.frames_of.items()):
+        geometry = [f for f in frames if "geometry" in drive.fixed[track].get(f, ())]
+        if track in deleted or len(geometry) < 2:
+            continue
+        options = [(TrackFitSize(track),)]
+        gt = next((g for g, t in held_by.items() if t == track), None)
+        if gt is not None:
+            rows = ground_truth.track_id == gt
+            length, width, height = np.median(ground_truth.boxes.array7[rows][:, [5, 4, 3]], 0)
+            options.append((TrackSetSize(track, (float(length), float(width), float(height))),))
+        for run in _runs(geometry, frames):
+            at = frames.index(run[0]), frames.index(run[-1])
+            if len(run) >= 2 and at[0] > 0 and at[1] + 1 < len(frames):
+                options.append((TrackInterpolate(track, frames[at[0] - 1], frames[at[1] + 1]),))
+        yield _Choice((), tuple(options))
+    class_of = _gt_classes(ground_truth)
+    for gt, boxes in sorted(drive.added.items()):
+        track = held_by[gt]
+        for run in _runs(sorted(boxes), drive.frame_ids):
+            if len(run) < 2:
+                continue
+            first, last = run[0], run[-1]
+            singles = tuple(_drawn(f, f, [(f, boxes[f])], track, class_of[gt]) for f in run)
+            options = [
+                (_drawn(first, last, keys, track, class_of[gt]),)
+                for keys in (
+                    [(first, boxes[first])],
+                    [(last, boxes[last])],
+                    [(run[len(run) // 2], boxes[run[len(run) // 2]])],
+                    [(first, boxes[first]), (last, boxes[last])],
+                )
+            ]
+            if track in drive.frames_of:
+                options.insert(0, (_drawn(first, last, [], track, class_of[gt]),))
+            yield _Choice(singles, tuple(options))
+
+
+def _runs(frames: list[str], order: list[str]) -> list[list[str]]:
+    """``frames`` in runs of neighbours in ``order``."""
+    runs: list[list[str]] = []
+    for frame_id in frames:
+        if runs and order.index(frame_id) == order.index(runs[-1][-1]) + 1:
+            runs[-1].append(frame_id)
+        else:
+            runs.append([frame_id])
+    return runs
+
+
+class _Trials:
+    """Scripts tried on copies of the run (``work/N``): the cost of each, the frames whose
+    labels it leaves otherwise than the best so far corrected again frame by frame."""
+
+    def __init__(self, run_root: Path, labels_path: Path, work: Path, dataset_root):
+        self.run_root, self.work, self.dataset_root = run_root, work, dataset_root
+        self.ground_truth = {
+            f: read_frame_labels(labels_path, f) for f in RunFolder(run_root).frame_ids()
+        }
+        config = load_inputs(run_root, next(iter(self.ground_truth)), dataset_root)[0].config
+        self.classes = review_classes(config)
+        self.where = {"annotator": EFFORT_ANNOTATOR, "dataset_root": dataset_root}
+        self.tried = 0
+        self.labels: dict[str, tuple] = {}  # the best's labels, per frame
+        self.cost: dict[str, int] = {}  # the best's frame-by-frame corrections, per frame
+
+    def run(self, script: list[TrackOperation]) -> tuple[int, dict, dict] | None:
+        """(total corrections, labels, frame costs) after ``script``; None where it fails."""
+        copy = self.work / str(self.tried)
+        self.tried += 1
+        shutil.copytree(self.run_root, copy, ignore=shutil.ignore_patterns("*.lock", "*.tmp"))
+        try:
+            _apply(copy, script, self.dataset_root)
+        except InputFileError:  # an alternative that cannot be done here
+            return None
+        labels, cost = {}, dict(self.cost)
+        for frame_id in self.ground_truth:
+            labels[frame_id] = _signature(copy, frame_id)
+            if self.labels.get(frame_id) != labels[frame_id]:
+                truth = self.ground_truth[frame_id]
+                corrected = correct_frame(copy, frame_id, truth, self.classes, **self.where)
+                cost[frame_id] = corrected.corrections
+        shutil.rmtree(copy)
+        return sum(op.corrections for op in script) + sum(cost.values()), labels, cost
+
+    def keep(self, result: tuple[int, dict, dict]) -> int:
+        total_, self.labels, self.cost = result
+        return total_
+
+
+def _signature(run_root: Path, frame_id: str) -> tuple:
+    return tuple(
+        (lb.label_id, lb.state, lb.class_name, lb.track_id, tuple(lb.box.array7[0].round(6)))
+        for lb in labels_as_they_stand(run_root, frame_id)
+    )
+
+
+def _apply(run_root: Path, script, dataset_root) -> None:
+    if script:
+        steps = [ScriptStep(i, None, op) for i, op in enumerate(script)]
+        apply_script(run_root, steps, EFFORT_ANNOTATOR, dataset_root, script="track script")
 
 
 def measure_track_effort(
@@ -140,40 +328,30 @@ def measure_track_effort(
 ) -> TrackEffort:
     """The effort on the run with and without track operations, against the tracking label
     file ``labels_path`` (``label_02/SSSS.txt``). ``work_dir`` (new) receives ``frames/`` (the
-    frame-by-frame effort's copies) and ``tracks/N/`` for each script tried: ``run`` (the run
-    after it) and ``effort`` (its corrected copies); ``tracks/0`` is the script without
-    interpolations."""
-    work_dir = Path(work_dir)
+    frame-by-frame effort's copies), ``trials/`` (emptied as it goes) and ``tracks/``: ``run``
+    (the run after the track script found) and ``effort`` (its corrected copies)."""
+    run_root, work_dir = Path(run_root), Path(work_dir)
     ground_truth = read_tracking_file(labels_path)
     labels_dir = Path(labels_path)  # a tracking label file stands for a label_2 folder
     before = measure_effort(run_root, labels_dir, work_dir / "frames", dataset_root=dataset_root)
-    rejected = {
-        (frame.frame_id, op.label_id)
-        for frame in before.fused
-        for op in frame.operations
-        if op.name == Reject.name
-    }
-    candidates = track_script(run_root, ground_truth, rejected)
-    script = [op for op in candidates if not isinstance(op, TrackInterpolate)]
-    best, where = _after(run_root, script, labels_dir, work_dir / "tracks/0", dataset_root), 0
-    for n, fill in enumerate(op for op in candidates if isinstance(op, TrackInterpolate)):
-        trial = _after(
-            run_root, [*script, fill], labels_dir, work_dir / f"tracks/{n + 1}", dataset_root
-        )
-        if _corrections(trial) + 1 < _corrections(best):
-            script, best, where = [*script, fill], trial, n + 1
-    return TrackEffort(tuple(script), best, before, work_dir / f"tracks/{where}/effort/fused")
-
-
-def _corrections(effort: RunEffort) -> int:
-    return total(effort.fused)["corrections"]
-
-
-def _after(run_root, script, labels_dir, work_dir: Path, dataset_root) -> RunEffort:
-    """The frame-by-frame effort after the track script, on a copy in ``work_dir/run``."""
-    copy = work_dir / "run"
+    drive = _drive(run_root, ground_truth, before)
+    script, held_by = track_script(drive, ground_truth)
+    trials = _Trials(run_root, labels_dir, work_dir / "trials", dataset_root)
+    first = trials.run(script)
+    if first is None:  # a drawn box that cannot join its track: the script without adds
+        script = [op for op in script if not isinstance(op, TrackAdd)]
+        first = trials.run(script)
+    best = trials.keep(first)
+    for choice in _choices(drive, ground_truth, script, held_by):
+        base = [op for op in script if op not in choice.replaced]
+        tried = [(option, trials.run([*base, *option])) for option in choice.alternatives]
+        tried = [(option, result) for option, result in tried if result is not None]
+        if tried:
+            option, result = min(tried, key=lambda t: t[1][0])
+            if result[0] < best:
+                script, best = [*base, *option], trials.keep(result)
+    copy = work_dir / "tracks" / "run"
     shutil.copytree(run_root, copy, ignore=shutil.ignore_patterns("*.lock", "*.tmp"))
-    if script:
-        steps = [ScriptStep(i, None, op) for i, op in enumerate(script)]
-        apply_script(copy, steps, "effort", dataset_root, script="track script")
-    return measure_effort(copy, labels_dir, work_dir / "effort", dataset_root=dataset_root)
+    _apply(copy, script, dataset_root)
+    after = measure_effort(copy, labels_dir, work_dir / "tracks/effort", dataset_root=dataset_root)
+    return TrackEffort(tuple(script), after, before, work_dir / "tracks/effort/fused")

@@ -109,6 +109,11 @@ class TrackOperation:
     def describe(self) -> str:
         raise NotImplementedError
 
+    @property
+    def corrections(self) -> int:
+        """What it costs the annotator, in corrections: one (a box drawn is one more)."""
+        return 1
+
     to_dict = Operation.to_dict
 
 
@@ -244,17 +249,168 @@ def object_points(inputs: ReviewInputs, box7: np.ndarray) -> np.ndarray:
 
 @track_operation
 class TrackDelete(TrackOperation):
-    """The track is a false positive: every frame's label rejected (kept, not exported)."""
+    """The track is a false positive from frame ``start`` to ``end`` (both included; None: its
+    first or last): each of those frames' label rejected (kept, not exported). A wrong head or
+    tail of a track, or all of it."""
 
     name: ClassVar[str] = "track_delete"
     track_id: int
+    start: str | None = None
+    end: str | None = None
 
     def _changes(self, view):
         track = view.track(self.track_id)
-        return {f: [LabelChange(lb.label_id, "reject")] for f, lb in track.items()}
+        low, high = _bounds(self.start, self.end)
+        changes = {
+            f: [LabelChange(lb.label_id, "reject")]
+            for f, lb in track.items()
+            if low <= int(f) <= high
+        }
+        if not changes:
+            raise OperationError(
+                f"track {self.track_id} has no frame from {self.start} to {self.end}"
+            )
+        return changes
 
     def describe(self):
-        return f"delete track {self.track_id}"
+        if self.start is None and self.end is None:
+            return f"delete track {self.track_id}"
+        return f"delete track {self.track_id} from frame {self.start or 'its first'} to " + (
+            self.end or "its last"
+        )
+
+
+def _bounds(start: str | None, end: str | None) -> tuple[float, float]:
+    """The frame indices ``start`` to ``end``, an open end unbounded."""
+    return (-np.inf if start is None else int(start)), (np.inf if end is None else int(end))
+
+
+@track_operation
+class TrackAssign(TrackOperation):
+    """Label ``label_id`` of frame ``frame_id`` (e.g. one ``add_box`` made) joins track
+    ``track_id``; refused where the frame holds a label of that track already."""
+
+    name: ClassVar[str] = "track_assign"
+    frame_id: str
+    label_id: int
+    track_id: int
+
+    def _changes(self, view):
+        review = view.reviews.get(self.frame_id)
+        if review is None:
+            raise OperationError(f"frame {self.frame_id} is not in the run")
+        label = review.label(self.label_id)
+        held = [lb for lb in _held(review, self.track_id) if lb.label_id != self.label_id]
+        if held:
+            raise OperationError(
+                f"frame {self.frame_id}: track {self.track_id} holds label {held[0].label_id}"
+            )
+        if label.track_id == self.track_id:
+            return {}
+        return {self.frame_id: [LabelChange(self.label_id, track_id=self.track_id)]}
+
+    def describe(self):
+        return f"assign label {self.label_id} of frame {self.frame_id} to track {self.track_id}"
+
+
+@dataclass(frozen=True, slots=True)
+class Keyframe:
+    """A box drawn in one frame: ``box`` (7,) rect ``[x, y, z, h, w, l, ry]`` of ``frame_id``."""
+
+    frame_id: str
+    box: tuple[float, float, float, float, float, float, float]
+
+
+@track_operation
+class TrackAdd(TrackOperation):
+    """The track's boxes in the frames from ``start`` to ``end`` (both included) that hold
+    none of it, from its ``keyframes`` (boxes drawn) and, for a track that exists, its boxes.
+
+    Each frame between two of those references is interpolated in the tracking frame
+    (:func:`interpolated`); one beyond them is copied from the nearest, moved by the velocity
+    of the two nearest on that side (ego motion compensated; none with one: a parked object).
+    ``track_id``: the track the boxes join (None: a new one, the next free id); ``class_name``:
+    theirs (None: the track's, required for a new one). A keyframe in a frame the track holds
+    sets its box there. Costs one correction a keyframe (one with none: a copy).
+    """
+
+    name: ClassVar[str] = "track_add"
+    start: str
+    end: str
+    keyframes: tuple[Keyframe, ...] = ()
+    track_id: int | None = None
+    class_name: str | None = None
+
+    def _changes(self, view):
+        held = self._held(view)
+        class_name = self.class_name or next((lb.class_name for lb in held.values()), None)
+        if class_name is None:
+            raise OperationError("track_add: class_name: required for a new track")
+        low, high = _bounds(self.start, self.end)
+        frames = [f for f in view.frame_ids if low <= int(f) <= high]
+        drawn = {k.frame_id: np.asarray(k.box, np.float64) for k in self.keyframes}
+        outside = sorted(set(drawn) - set(frames))
+        if outside or not frames:
+            raise OperationError(
+                f"track_add: keyframe {outside[0]} is not among the run's frames from "
+                f"{self.start} to {self.end}"
+                if outside
+                else f"track_add: the run has no frame from {self.start} to {self.end}"
+            )
+        references = {f: view.state(f, lb.box.array7[0]) for f, lb in held.items()}
+        references |= {f: view.state(f, box) for f, box in drawn.items()}
+        if not references:
+            raise OperationError("track_add: a new track needs a keyframe")
+        track_id = view.next_track_id() if self.track_id is None else self.track_id
+        changes = {}
+        for frame_id in frames:
+            if frame_id in held and frame_id not in drawn:
+                continue
+            box7 = drawn.get(frame_id)
+            if box7 is None:
+                box7 = view.box(frame_id, filled(references, int(frame_id)))
+            changes[frame_id] = _placed(view, track_id, frame_id, box7, class_name)
+        if not any(changes.values()):
+            raise OperationError(
+                f"track_add: the track holds every frame from {self.start} to {self.end}"
+            )
+        return changes
+
+    def _held(self, view: SequenceView) -> dict[str, Label]:
+        if self.track_id is None:
+            return {}
+        try:
+            return view.track(self.track_id)
+        except OperationError:  # no frame holds it: a new track of that id
+            return {}
+
+    @property
+    def corrections(self) -> int:
+        return max(1, len(self.keyframes))
+
+    def describe(self):
+        which = "a new track" if self.track_id is None else f"track {self.track_id}"
+        drawn = f"{len(self.keyframes)} keyframe{'s' * (len(self.keyframes) != 1)}"
+        return f"add {which} from frame {self.start} to {self.end} ({drawn})"
+
+
+def filled(references: dict[str, np.ndarray], frame: int) -> np.ndarray:
+    """(7,) the state at frame index ``frame`` from the states of other frames (frame id →
+    state): interpolated between the nearest on either side, else copied from the nearest and
+    moved at the velocity of the two nearest (metres per frame; none with one)."""
+    order = sorted(references, key=int)
+    before = [f for f in order if int(f) < frame]
+    after = [f for f in order if int(f) > frame]
+    if before and after:
+        a, b = before[-1], after[0]
+        share = (frame - int(a)) / (int(b) - int(a))
+        return interpolated(references[a], references[b], share)
+    side = before[::-1] if before else after  # nearest first
+    state = references[side[0]].copy()
+    if len(side) > 1:
+        velocity = (state[:3] - references[side[1]][:3]) / (int(side[0]) - int(side[1]))
+        state[:3] += velocity * (frame - int(side[0]))
+    return state
 
 
 @track_operation

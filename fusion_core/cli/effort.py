@@ -113,10 +113,11 @@ def run(args: argparse.Namespace) -> int:
     if args.tracks:
         with tempfile.TemporaryDirectory(prefix="fusion-review-effort-") as scratch:
             tracked = measure_track_effort(args.run, labels_dir, scratch, args.dataset)
-        left = tracked.with_tracks - len(tracked.track_script)
+        left = tracked.with_tracks - tracked.track_corrections
         print(
             f"With track operations: {tracked.with_tracks} corrections "
-            f"({len(tracked.track_script)} track operations: "
+            f"({len(tracked.track_script)} track operations costing "
+            f"{tracked.track_corrections}: "
             f"{'; '.join(op.describe() for op in tracked.track_script) or 'none'}; then {left} "
             f"frame operations), frame by frame {tracked.without_tracks}."
         )

@@ -15,12 +15,15 @@ import contextlib
 import io
 import tempfile
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
 
+from fusion_core.classes import DONTCARE, class_is
 from fusion_core.errors import ConfigError
+from fusion_core.evaluation.paper_metrics import HARD, in_camera_view
+from fusion_core.evaluation.rules import too_hard
 from fusion_core.geometry import bev_iou, iou_3d
 from fusion_core.kitti import SequenceBoxes, format_tracking_lines
 
@@ -32,6 +35,8 @@ TRACKEVAL_INSTALL = (
 )
 #: the classes KITTI's tracking benchmark scores
 TRACKING_CLASSES = ("car", "pedestrian")
+#: HOTA's localisation thresholds α (trackeval's: 0.05, 0.10, …, 0.95)
+ALPHAS = tuple(round(0.05 * k, 2) for k in range(1, 20))
 _SEQUENCE = "0000"
 _TRACKER = "tracker"
 
@@ -41,7 +46,8 @@ class TrackingScores:
     """One class's tracking metrics (fractions in [0, 1], MOTA ≤ 1; counts as ints).
 
     ``hota``, ``deta``, ``assa``, ``loca``: averaged over the similarity thresholds
-    0.05 … 0.95; ``mota``, ``motp``, ``id_switches``, ``fragmentations`` at similarity 0.5, as
+    :data:`ALPHAS`, 0.05 … 0.95; ``hota_alpha``: HOTA at each of them (:meth:`hota_at`);
+    ``mota``, ``motp``, ``id_switches``, ``fragmentations`` at similarity 0.5, as
     ``idf1``; ``gt_boxes``, ``gt_tracks``: the ground truth that was scored.
     """
 
@@ -56,6 +62,15 @@ class TrackingScores:
     idf1: float
     gt_boxes: int
     gt_tracks: int
+    hota_alpha: tuple[float, ...]
+
+    def hota_at(self, alpha: float) -> float:
+        """HOTA at the one localisation threshold ``alpha`` (one of :data:`ALPHAS`): its
+        detections and associations counted where the similarity is ≥ ``alpha``."""
+        matches = [i for i, a in enumerate(ALPHAS) if abs(a - alpha) < 1e-9]
+        if not matches:
+            raise ValueError(f"alpha must be one of {ALPHAS}, got {alpha!r}")
+        return self.hota_alpha[matches[0]]
 
 
 def evaluate_tracking(
@@ -126,6 +141,19 @@ def evaluate_tracking(
     return scores
 
 
+def counted_only(gt: SequenceBoxes) -> SequenceBoxes:
+    """The ground truth with each object ``eval`` does not count (outside the camera's view,
+    or beyond KITTI's hard limits: e.g. under 25 px tall, which the tracking benchmark scores)
+    made a distractor, occlusion 3: trackeval then scores neither it nor a box matched to it,
+    as it treats a Van for Car. DontCare rows are left as they are."""
+    boxes = gt.boxes
+    ignored = (~in_camera_view(boxes) | too_hard(boxes, HARD)) & ~class_is(
+        boxes.class_name, DONTCARE
+    )
+    occluded = np.where(ignored, 3, boxes.occluded)
+    return SequenceBoxes(gt.frame_index, gt.track_id, replace(boxes, occluded=occluded))
+
+
 def _length(gt: SequenceBoxes, tracked: SequenceBoxes) -> int:
     return int(max([*gt.frame_index, *tracked.frame_index, -1])) + 1
 
@@ -144,6 +172,7 @@ def _scores(result: Mapping[str, Mapping[str, object]]) -> TrackingScores:
         idf1=float(identity["IDF1"]),
         gt_boxes=int(clear["CLR_TP"] + clear["CLR_FN"]),
         gt_tracks=int(clear["MT"] + clear["PT"] + clear["ML"]),
+        hota_alpha=tuple(float(v) for v in hota["HOTA"]),
     )
 
 
