@@ -22,6 +22,8 @@ from fusion_core.annotation.session import ReviewSession, labels_as_they_stand
 from fusion_core.annotation.track_effort import measure_track_effort
 from fusion_core.cli import main
 from fusion_core.errors import InputFileError, OperationError
+from fusion_core.evaluation.tracking import counted_only, evaluate_tracking
+from fusion_core.kitti import SequenceBoxes, read_tracking_file
 from fusion_core.runs import RunFolder
 from fusion_core.tracking import world_from_rect
 from fusion_core.tracking.world import to_tracking, tracking_from_rect
@@ -55,11 +57,14 @@ def track(run: Path, track_id: int) -> dict[str, object]:
 
 def states(run: Path, dataset, labels: dict) -> dict[str, np.ndarray]:
     """Frame id → the label's (7,) tracking-frame state."""
+    return {f: state(run, dataset, f, lb.box.array7[0]) for f, lb in labels.items()}
+
+
+def state(run: Path, dataset, frame_id: str, box7) -> np.ndarray:
+    """(7,) the tracking-frame state of a rect box of frame ``frame_id``."""
     frame_ids = RunFolder(run).frame_ids()
     poses = tracking_from_rect(world_from_rect(dataset, frame_ids))
-    return {
-        f: to_tracking(lb.box.array7[0], poses[frame_ids.index(f)])[0] for f, lb in labels.items()
-    }
+    return to_tracking(np.asarray(box7), poses[frame_ids.index(frame_id)])[0]
 
 
 def test_set_class_changes_every_frame_commits_as_one_and_undoes_as_one(run):
@@ -203,6 +208,111 @@ def test_propagate_carries_a_correction_to_the_end_of_the_track(run, tracking_da
         np.testing.assert_array_equal(after[frame_id].box.array7, labels[frame_id].box.array7)
 
 
+def gt_box(dataset, track_id: int, frame: int) -> list[float]:
+    """The label_02 box (7,) rect of object ``track_id`` in frame ``frame``."""
+    truth = read_tracking_file(dataset.layout.labels_path)
+    (row,) = np.flatnonzero((truth.track_id == track_id) & (truth.frame_index == frame))
+    return truth.boxes.array7[row].tolist()
+
+
+def test_track_add_fills_a_tracks_missing_head_from_one_keyframe_and_its_own_box(
+    run, tracking_dataset
+):
+    held = track(run, 7)  # object 10 of label_02, held from frame 37 on
+    assert min(held) == "000037"
+    keyframe = {"frame_id": "000034", "box": gt_box(tracking_dataset, 10, 34)}
+    args = {"start": "000034", "end": "000036", "keyframes": [keyframe], "track_id": 7}
+    counts = apply(run, {"op": "track_add", "args": args})
+    assert counts == {"000034": 1, "000035": 1, "000036": 1}  # one entry a frame
+    after = track(run, 7)
+    assert {f: after[f].state for f in ("000034", "000035", "000036")} == dict.fromkeys(
+        ("000034", "000035", "000036"), "added"
+    )
+    np.testing.assert_allclose(after["000034"].box.array7[0], keyframe["box"], atol=1e-9)
+    got = states(run, tracking_dataset, after)
+    a, b = got["000034"], got["000037"]  # the keyframe and the track's own first box
+    for k, frame_id in ((1, "000035"), (2, "000036")):
+        np.testing.assert_allclose(got[frame_id][:3], a[:3] + k / 3 * (b[:3] - a[:3]), atol=1e-6)
+    # one operation: undone as one in the three frames
+    with ReviewSession.open(run, "000035", "tester") as session:
+        op_id = session.journal[-1].args["op_id"]
+    assert undo_track_operation(run, op_id, "tester") == ["000034", "000035", "000036"]
+    assert sorted(track(run, 7)) == sorted(held)
+
+
+def test_track_add_of_a_new_track_from_two_keyframes_keeps_their_velocity_beyond_them(
+    run, tracking_dataset
+):
+    # object 11 of label_02: no label holds it before frame 38
+    first, second = (gt_box(tracking_dataset, 11, f) for f in (31, 33))
+    keyframes = [{"frame_id": "000031", "box": first}, {"frame_id": "000033", "box": second}]
+    args = {"start": "000031", "end": "000036", "keyframes": keyframes, "class_name": "Car"}
+    apply(run, {"op": "track_add", "args": args})
+    (new_id,) = {
+        lb.track_id
+        for f in ("000031", "000036")
+        for lb in labels_as_they_stand(run, f)
+        if lb.state == "added"
+    }
+    assert new_id == 16  # the next free id
+    added = track(run, new_id)
+    assert sorted(added) == [f"{f:06d}" for f in range(31, 37)]
+    assert {lb.class_name for lb in added.values()} == {"Car"}
+    got = states(run, tracking_dataset, added)
+    step = (got["000033"][:3] - got["000031"][:3]) / 2
+    for frame in range(32, 37):
+        expected = got["000031"][:3] + (frame - 31) * step
+        np.testing.assert_allclose(got[f"{frame:06d}"][:3], expected, atol=1e-6)
+    truth = state(run, tracking_dataset, "000036", gt_box(tracking_dataset, 11, 36))
+    assert np.linalg.norm(got["000036"][:3] - truth[:3]) < 0.5  # a parked car's
+
+
+def test_track_add_refuses_a_new_track_without_a_keyframe_or_a_class(run):
+    with pytest.raises(InputFileError, match="class_name: required for a new track"):
+        apply(run, {"op": "track_add", "args": {"start": "000031", "end": "000033"}})
+    with pytest.raises(InputFileError, match="keyframe 000040 is not among"):
+        keyframe = {"frame_id": "000040", "box": [0, 1.6, 10, 1.5, 1.6, 4, 0]}
+        args = {"start": "000031", "end": "000033", "keyframes": [keyframe], "track_id": 0}
+        apply(run, {"op": "track_add", "args": args})
+    assert not list(run.glob("review/*.json"))
+
+
+def test_track_delete_of_a_range_rejects_the_tracks_tail_alone(run):
+    before = track(run, 4)
+    apply(run, {"op": "track_delete", "args": {"track_id": 4, "start": "000049"}})
+    after = track(run, 4)
+    assert sorted(after) == [f for f in sorted(before) if f < "000049"]
+    for frame_id in ("000049", "000050"):
+        (label,) = [
+            lb
+            for lb in labels_as_they_stand(run, frame_id)
+            if lb.label_id == before[frame_id].label_id
+        ]
+        assert label.state == "rejected"
+    with pytest.raises(InputFileError, match="track 4 has no frame from 000051 to None"):
+        apply(run, {"op": "track_delete", "args": {"track_id": 4, "start": "000051"}})
+
+
+def test_a_box_added_by_hand_is_assigned_to_a_track(run, tracking_dataset):
+    box = gt_box(tracking_dataset, 5, 44)  # object 5: track 1 holds it until frame 43
+    add = {"location": box[:3], "dimensions": box[3:6], "rotation_y": box[6], "class_name": "Car"}
+    apply(run, {"frame_id": "000044", "op": "add_box", "args": add})
+    (label,) = [lb for lb in labels_as_they_stand(run, "000044") if lb.state == "added"]
+    assert label.track_id is None
+    assign = {"frame_id": "000044", "label_id": label.label_id, "track_id": 1}
+    apply(run, {"op": "track_assign", "args": assign})
+    assert track(run, 1)["000044"].label_id == label.label_id
+    other = next(lb for lb in labels_as_they_stand(run, "000043") if lb.track_id not in (1, None))
+    with pytest.raises(InputFileError, match="frame 000043: track 1 holds label"):
+        apply(
+            run,
+            {
+                "op": "track_assign",
+                "args": {**assign, "frame_id": "000043", "label_id": other.label_id},
+            },
+        )
+
+
 def test_kitti_tracking_export_carries_the_track_operations_and_reads_back_the_same(
     run, tracking_dataset, tmp_path
 ):
@@ -303,21 +413,27 @@ def test_a_review_file_from_before_track_ids_takes_them_from_its_replay(run):
         assert session.label(label).track_id == 3 and session.label(label).state == "accepted"
 
 
-def test_track_effort_deletes_a_track_rejected_in_every_frame_and_ends_exact(
+def test_track_effort_finds_fewer_corrections_and_leaves_tracks_without_id_switches(
     sequence_run, tracking_dataset, tmp_path
 ):
-    effort = measure_track_effort(sequence_run, tracking_dataset.layout.labels_path, tmp_path / "w")
-    deleted = [op.track_id for op in effort.track_script if op.name == "track_delete"]
-    assert deleted
-    for track_id in deleted:  # every frame of it rejected frame by frame: one operation now
-        frames = track(sequence_run, track_id)
-        rejects = {
-            (f.frame_id, op.label_id)
-            for f in effort.frame_by_frame.fused
-            for op in f.operations
-            if op.name == "reject"
-        }
-        assert all((f, lb.label_id) in rejects for f, lb in frames.items())
+    labels = tracking_dataset.layout.labels_path
+    effort = measure_track_effort(sequence_run, labels, tmp_path / "w")
+    names = {op.name for op in effort.track_script}
+    assert {"track_delete", "track_add"} <= names
     assert effort.with_tracks < effort.without_tracks
-    assert total(effort.after.fused)["exact"]
-    assert track(sequence_run, deleted[0]) and not track(effort.corrected, deleted[0])
+    assert effort.with_tracks == effort.track_corrections + total(effort.after.fused)["corrections"]
+    assert total(effort.after.fused)["exact"]  # per-frame F1 1 at every criterion
+    assert not any(op.name == "add_box" for f in effort.after.fused for op in f.operations)
+    out = tmp_path / "export"
+    assert (
+        main(["export", str(effort.corrected), "--format", "kitti-tracking", "--out", str(out)])
+        == 0
+    )
+    truth = read_tracking_file(labels)
+    shown = (truth.frame_index >= 31) & (truth.frame_index <= 50)
+    truth = SequenceBoxes(truth.frame_index[shown], truth.track_id[shown], truth.boxes[shown])
+    tracked = read_tracking_file(out / "label_02" / "0001.txt")
+    car = evaluate_tracking({"0001": (counted_only(truth), tracked)}, "3d", ("car",))["car"]
+    # every counted object found at the criterion's 3D IoU 0.7, each by one track
+    assert (car.hota_at(0.7), car.id_switches, car.mota) == (1.0, 0, 1.0)
+    assert car.hota < 1.0  # averaged up to α = 0.95: the boxes are right, not the labels' own

@@ -12,7 +12,7 @@ import pytest
 import trackeval
 
 from fusion_core.errors import ConfigError
-from fusion_core.evaluation.tracking import evaluate_tracking
+from fusion_core.evaluation.tracking import counted_only, evaluate_tracking
 from fusion_core.kitti import SequenceBoxes
 from fusion_core.model import Boxes3D
 
@@ -153,3 +153,35 @@ def test_without_trackeval_the_error_says_how_to_install_it(monkeypatch):
     monkeypatch.setitem(sys.modules, "trackeval", None)  # as if not installed
     with pytest.raises(ConfigError, match="pip install --no-deps trackeval"):
         evaluate_tracking({}, "2d", ("car",))
+
+
+def test_hota_at_one_threshold_counts_boxes_above_it_alone():
+    gt = tracked(GT_ROWS)
+    # cars 1 and 2 found by one track each, every 2D box 10 px off: IoU 0.82–0.85
+    shifted = tracked(
+        [
+            r[:5] + (r[5] + 10, r[6], r[7] + 10) + r[8:]
+            for r in GT_ROWS
+            if r[2] == "Car" and r[3] == 0
+        ]
+    )
+    car = evaluate_tracking({"0000": (gt, shifted)}, "2d", ["car"])["car"]
+    assert car.hota_at(0.7) == 1.0 and car.hota_at(0.8) == 1.0
+    assert car.hota_at(0.9) == 0.0 and car.hota < 0.9
+    assert car.hota == pytest.approx(np.mean(car.hota_alpha))
+    with pytest.raises(ValueError, match="alpha must be one of"):
+        car.hota_at(0.72)
+
+
+def test_counted_only_leaves_out_an_object_eval_does_not_count():
+    # a car 20 px tall: under the hard limit of eval (25 px) but scored by the tracking benchmark
+    small = [(f, 5, "Car", 0, 0, 750, 180, 790, 200, 12.0, 60.0) for f in range(6)]
+    gt = tracked(GT_ROWS + small)
+    perfect = tracked([r for r in GT_ROWS if r[2] == "Car" and r[3] == 0])
+    everything = evaluate_tracking({"0000": (gt, perfect)}, "2d", ["car"])["car"]
+    counted = evaluate_tracking({"0000": (counted_only(gt), perfect)}, "2d", ["car"])["car"]
+    assert everything.hota < 1.0 and everything.gt_tracks == 3
+    assert (counted.hota, counted.id_switches, counted.gt_tracks) == (1.0, 0, 2)
+    # a box on it is no false positive either
+    found = tracked([r for r in GT_ROWS if r[2] == "Car" and r[3] == 0] + small)
+    assert evaluate_tracking({"0000": (counted_only(gt), found)}, "2d", ["car"])["car"].hota == 1.0
