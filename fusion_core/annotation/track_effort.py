@@ -14,11 +14,12 @@ track script (:mod:`~fusion_core.annotation.tracks`):
   adds, joining the object's track (a new one where no label holds the object): the cost of
   ``add_box``, but the box carries its track.
 
-Then, per track, the alternatives that may do with fewer (:func:`_choices`): delete it whole, or
-its wrong head or tail; fill a run of added boxes from its own boxes or one or two keyframes;
-interpolate over a run of boxes that miss, set its size to its object's or fit it. Each choice is
-tried on a copy of the run, the frames it changes corrected again frame by frame, and its best
-alternative kept only where it lowers the total (track operations by their
+Then, per track in id order, the alternatives that may do with fewer (:func:`_choices`): delete
+it whole, or its wrong head or tail; interpolate over a run of boxes that miss, set its size to
+its object's or fit it; then each run of added boxes filled from the track's own boxes or one or
+two keyframes. Each alternative is tried on a copy of the run, the frames it changes corrected
+again frame by frame, and a choice's best alternative kept only where it lowers the total
+(greedily: each choice is tried on the script the earlier ones left; track operations by their
 :attr:`~fusion_core.annotation.tracks.TrackOperation.corrections`, then the frame-by-frame
 corrections still needed). Beside it, the frame-by-frame effort on the run as it stands; both
 counted in corrections (every operation but ``accept``).
@@ -196,44 +197,41 @@ def _drawn(start, end, keyframes, track_id, class_name) -> TrackAdd:
 
 @dataclass(frozen=True, slots=True)
 class _Choice:
-    """Alternatives to the script's operations ``replaced``: each a list of operations put in
-    their place (at the end of the script)."""
+    """Alternatives for track ``track`` to the script's operations ``replaced``: each a list of
+    operations put in their place (at the end of the script)."""
 
+    track: int
     replaced: tuple[TrackOperation, ...]
     alternatives: tuple[tuple[TrackOperation, ...], ...]
 
 
-def _choices(drive: _Drive, ground_truth: SequenceBoxes, script, held_by) -> Iterator[_Choice]:
-    """The per-track alternatives to try (module docstring), deletions first."""
-    deleted = {op.track_id for op in script if isinstance(op, TrackDelete)}
+def _choices(drive: _Drive, ground_truth: SequenceBoxes, held_by) -> Iterator[_Choice]:
+    """The per-track alternatives to try (module docstring): the tracks' own, then the runs of
+    added boxes."""
+    object_of = {t: g for g, t in held_by.items()}
     for track, frames in sorted(drive.frames_of.items()):
         fixed = drive.fixed[track]
-        if track in deleted or len(fixed) < 2:
+        rejected = ["reject" in fixed.get(f, ()) for f in frames]
+        if len(fixed) < 2 or all(rejected):  # all: deleted by the first script
             continue
         options = [(TrackDelete(track),)]
-        rejected = ["reject" in fixed.get(f, ()) for f in frames]
-        head = rejected.index(False) if False in rejected else len(frames)
-        tail = rejected[::-1].index(False)
+        head, tail = rejected.index(False), rejected[::-1].index(False)
         if head >= 2:
             options.append((TrackDelete(track, None, frames[head - 1]),))
         if tail >= 2:
             options.append((TrackDelete(track, frames[-tail], None),))
-        yield _Choice((), tuple(options))
-    for track, frames in sorted(drive.frames_of.items()):
-        geometry = [f for f in frames if "geometry" in drive.fixed[track].get(f, ())]
-        if track in deleted or len(geometry) < 2:
-            continue
-        options = [(TrackFitSize(track),)]
-        gt = next((g for g, t in held_by.items() if t == track), None)
-        if gt is not None:
-            rows = ground_truth.track_id == gt
-            length, width, height = np.median(ground_truth.boxes.array7[rows][:, [5, 4, 3]], 0)
-            options.append((TrackSetSize(track, (float(length), float(width), float(height))),))
+        geometry = [f for f in frames if "geometry" in fixed.get(f, ())]
+        if len(geometry) >= 2:
+            options.append((TrackFitSize(track),))
+            if track in object_of:
+                rows = ground_truth.track_id == object_of[track]
+                size = np.median(ground_truth.boxes.array7[rows][:, [5, 4, 3]], axis=0)  # l w h
+                options.append((TrackSetSize(track, tuple(float(v) for v in size)),))
         for run in _runs(geometry, frames):
             at = frames.index(run[0]), frames.index(run[-1])
             if len(run) >= 2 and at[0] > 0 and at[1] + 1 < len(frames):
                 options.append((TrackInterpolate(track, frames[at[0] - 1], frames[at[1] + 1]),))
-        yield _Choice((), tuple(options))
+        yield _Choice(track, (), tuple(options))
     class_of = _gt_classes(ground_truth)
     for gt, boxes in sorted(drive.added.items()):
         track = held_by[gt]
@@ -253,7 +251,7 @@ def _choices(drive: _Drive, ground_truth: SequenceBoxes, script, held_by) -> Ite
             ]
             if track in drive.frames_of:
                 options.insert(0, (_drawn(first, last, [], track, class_of[gt]),))
-            yield _Choice(singles, tuple(options))
+            yield _Choice(track, singles, tuple(options))
 
 
 def _runs(frames: list[str], order: list[str]) -> list[list[str]]:
@@ -342,7 +340,9 @@ def measure_track_effort(
         script = [op for op in script if not isinstance(op, TrackAdd)]
         first = trials.run(script)
     best = trials.keep(first)
-    for choice in _choices(drive, ground_truth, script, held_by):
+    for choice in _choices(drive, ground_truth, held_by):
+        if TrackDelete(choice.track) in script:  # deleted whole by an earlier choice
+            continue
         base = [op for op in script if op not in choice.replaced]
         tried = [(option, trials.run([*base, *option])) for option in choice.alternatives]
         tried = [(option, result) for option, result in tried if result is not None]

@@ -275,9 +275,8 @@ class TrackDelete(TrackOperation):
     def describe(self):
         if self.start is None and self.end is None:
             return f"delete track {self.track_id}"
-        return f"delete track {self.track_id} from frame {self.start or 'its first'} to " + (
-            self.end or "its last"
-        )
+        start = "its first frame" if self.start is None else f"frame {self.start}"
+        return f"delete track {self.track_id} from {start} to {self.end or 'its last frame'}"
 
 
 def _bounds(start: str | None, end: str | None) -> tuple[float, float]:
