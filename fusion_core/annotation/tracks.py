@@ -267,16 +267,17 @@ class TrackDelete(TrackOperation):
             if low <= int(f) <= high
         }
         if not changes:
-            raise OperationError(
-                f"track {self.track_id} has no frame from {self.start} to {self.end}"
-            )
+            raise OperationError(f"track {self.track_id} has no frame {self._span()}")
         return changes
+
+    def _span(self) -> str:
+        start = "its first frame" if self.start is None else f"frame {self.start}"
+        return f"from {start} to {self.end or 'its last frame'}"
 
     def describe(self):
         if self.start is None and self.end is None:
             return f"delete track {self.track_id}"
-        start = "its first frame" if self.start is None else f"frame {self.start}"
-        return f"delete track {self.track_id} from {start} to {self.end or 'its last frame'}"
+        return f"delete track {self.track_id} {self._span()}"
 
 
 def _bounds(start: str | None, end: str | None) -> tuple[float, float]:
@@ -349,12 +350,12 @@ class TrackAdd(TrackOperation):
         frames = [f for f in view.frame_ids if low <= int(f) <= high]
         drawn = {k.frame_id: np.asarray(k.box, np.float64) for k in self.keyframes}
         outside = sorted(set(drawn) - set(frames))
-        if outside or not frames:
+        if not frames:
+            raise OperationError(f"track_add: the run has no frame from {self.start} to {self.end}")
+        if outside:
             raise OperationError(
                 f"track_add: keyframe {outside[0]} is not among the run's frames from "
                 f"{self.start} to {self.end}"
-                if outside
-                else f"track_add: the run has no frame from {self.start} to {self.end}"
             )
         references = {f: view.state(f, lb.box.array7[0]) for f, lb in held.items()}
         references |= {f: view.state(f, box) for f, box in drawn.items()}

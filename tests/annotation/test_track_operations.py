@@ -289,7 +289,7 @@ def test_track_delete_of_a_range_rejects_the_tracks_tail_alone(run):
             if lb.label_id == before[frame_id].label_id
         ]
         assert label.state == "rejected"
-    with pytest.raises(InputFileError, match="track 4 has no frame from 000051 to None"):
+    with pytest.raises(InputFileError, match="track 4 has no frame from frame 000051 to its last"):
         apply(run, {"op": "track_delete", "args": {"track_id": 4, "start": "000051"}})
 
 
