@@ -2,13 +2,15 @@
 reviewed under the setting the reviewed frames would have needed the fewest corrections under.
 
 The labels of the frames marked reviewed are the truth. Every setting of a bounded grid (rescue
-on or off, the rescue and override score thresholds, each with the run's own value) decides the
-reviewed frames again from their records; the setting of fewest decision corrections (false
-positives and negatives at BEV centre distance ≤ 2 m) is learnt. Its expected gain, by
-leave-one-out on the reviewed frames, is printed first; only when it is positive are the frames
-without a review file decided again and written, each object's provenance saying "adapted:
-setting S from N reviewed frames", and RUN/adapted.json says what changed. Review files are
-never touched.
+on or off, the rescue and override score thresholds, each with the run's own value), under the
+run's LiDAR score calibration and under the one re-estimated from the reviewed frames, decides
+them again from their records; the setting of fewest decision corrections (false positives and
+negatives at BEV centre distance ≤ 2 m) is learnt. Its expected gain, by leave-one-out on the
+reviewed frames (in a sequence run, by windows of consecutive frames), is printed first; only
+when it is positive are the frames without a review file decided again and written, with the
+streams' confirmation rates re-estimated too, each object's provenance saying "adapted: setting
+S from N reviewed frames", and RUN/adapted.json says what changed. Review files are never
+touched.
 """
 
 from __future__ import annotations

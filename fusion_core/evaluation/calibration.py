@@ -46,26 +46,35 @@ def scored_outcomes(
     frames: Sequence[FrameOverlaps], classes: Sequence[str] = EVALUATED_CLASSES
 ) -> tuple[np.ndarray, np.ndarray]:
     """(scores, right) (N,) of the counted detections of ``classes`` over ``frames``."""
-    scores, right = [], []
+    scores, right = [np.zeros(0)], [np.zeros(0, bool)]
     for frame in frames:
-        for name in classes:
-            rows = np.flatnonzero(class_is(frame.det.class_name, name))
-            same = class_is(frame.gt.class_name, name)
-            best = _best(frame.iou_3d[np.ix_(same, rows)])
-            neighbour = NEIGHBOUR_CLASS.get(name)
-            near = _best(
-                frame.iou_3d[np.ix_(class_is(frame.gt.class_name, neighbour), rows)]
-                if neighbour
-                else np.zeros((0, len(rows)))
-            )
-            is_right = best >= RIGHT_IOU[name]
-            ignored = (near >= IGNORE_OVERLAP) | (frame.dontcare_fraction[rows] >= IGNORE_OVERLAP)
-            counted = is_right | ~ignored
-            scores.append(frame.det.score[rows][counted])
-            right.append(is_right[counted])
-    if not scores:
-        return np.zeros(0), np.zeros(0, bool)
+        counted, is_right = judged(frame, classes)
+        scores.append(frame.det.score[counted])
+        right.append(is_right[counted])
     return np.concatenate(scores), np.concatenate(right)
+
+
+def judged(
+    frame: FrameOverlaps, classes: Sequence[str] = EVALUATED_CLASSES
+) -> tuple[np.ndarray, np.ndarray]:
+    """(counted, right) (D,) bool of each of ``frame``'s detections (one of another class is
+    not counted)."""
+    counted = np.zeros(len(frame.det), bool)
+    right = np.zeros(len(frame.det), bool)
+    for name in classes:
+        rows = np.flatnonzero(class_is(frame.det.class_name, name))
+        same = class_is(frame.gt.class_name, name)
+        best = _best(frame.iou_3d[np.ix_(same, rows)])
+        neighbour = NEIGHBOUR_CLASS.get(name)
+        near = _best(
+            frame.iou_3d[np.ix_(class_is(frame.gt.class_name, neighbour), rows)]
+            if neighbour
+            else np.zeros((0, len(rows)))
+        )
+        right[rows] = best >= RIGHT_IOU[name]
+        ignored = (near >= IGNORE_OVERLAP) | (frame.dontcare_fraction[rows] >= IGNORE_OVERLAP)
+        counted[rows] = right[rows] | ~ignored
+    return counted, right
 
 
 def reliability(scores: np.ndarray, right: np.ndarray, bins: int = 10) -> Reliability:

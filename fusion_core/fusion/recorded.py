@@ -41,6 +41,10 @@ REDECIDABLE_KEYS = (
     "decisions.override_min_score",
     "decisions.override_max_overlap_iou",
 )
+#: what else a record can be decided again under: the LiDAR score calibration (the scores the
+#: thresholds read) and the confirmation rates (the fused probabilities of the ranking), which
+#: ``adapt`` re-estimates from reviewed frames
+ESTIMATED_KEYS = ("decisions.lidar_score_calibration", "camera_rates", "lidar_rates")
 
 
 @dataclass(frozen=True, slots=True)
@@ -131,14 +135,16 @@ def capture(fusion: FrameFusion) -> DecisionInputs:
 
 def check_redecidable(recorded: FusionConfig, config: FusionConfig) -> None:
     """ConfigError unless ``config`` differs from the ``recorded`` run's only in
-    :data:`REDECIDABLE_KEYS`; the message names the keys that differ and what can change."""
+    :data:`REDECIDABLE_KEYS` and :data:`ESTIMATED_KEYS`; the message names the keys that differ
+    and what can change."""
     old, new = _flat(config_to_dict(recorded)), _flat(config_to_dict(config))
-    fixed = [key for key in new if new[key] != old.get(key) and key not in REDECIDABLE_KEYS]
+    free = REDECIDABLE_KEYS + ESTIMATED_KEYS
+    fixed = [key for key in new if new[key] != old.get(key) and key not in free]
     if fixed:
         raise ConfigError(
             f"{', '.join(fixed)}: cannot be decided again from a run's records (the lifting, "
             "the override boxes or the refinement would change: rerun `fusion-review run`); "
-            f"what can: {', '.join(REDECIDABLE_KEYS)}"
+            f"what can: {', '.join(free)}"
         )
 
 
@@ -155,7 +161,8 @@ def _flat(config: dict) -> dict:
 
 class RecordedFusion(FrameFusion):
     """A frame's fusion answered from its :class:`DecisionInputs` under ``config``, which may
-    differ from the recorded run's in :data:`REDECIDABLE_KEYS` only (:func:`check_redecidable`).
+    differ from the recorded run's in :data:`REDECIDABLE_KEYS` and :data:`ESTIMATED_KEYS` only
+    (:func:`check_redecidable`).
 
     ``frame`` gives the calibration and image size; ``masks`` (N, H, W) bool the camera masks;
     ``lidar`` the LiDAR boxes as the source gave them (rect). Matching, the matched drafts,
@@ -174,6 +181,7 @@ class RecordedFusion(FrameFusion):
     ):
         self.frame, self.config = frame, config
         self.detections = inputs.detections(masks)
+        self._lidar = lidar
         self.boxes = calibrated(lidar, config)
         unfused: list[Candidate] = []
         detections = self.detections
@@ -193,9 +201,13 @@ class RecordedFusion(FrameFusion):
 
     def with_config(self, config: FusionConfig) -> RecordedFusion:
         """The same frame under another config (:func:`check_redecidable`), sharing the
-        occluders and visibilities computed so far."""
+        occluders and visibilities computed so far (the LiDAR scores calibrated again where
+        its calibration differs)."""
         other = copy.copy(self)
         other.config = config
+        knots = config.decisions.lidar_score_calibration
+        if knots != self.config.decisions.lidar_score_calibration:
+            other.boxes = calibrated(self._lidar, config)
         return other
 
     def occluders(self, matches: list[Match]) -> list[Occluder]:

@@ -4,9 +4,12 @@ the unreviewed frames decided again without touching a review."""
 from __future__ import annotations
 
 import json
+from collections import Counter
+from pathlib import Path
 
 import numpy as np
 import pytest
+from sequence_run import POINTRCNN_CONFIG
 
 from fusion_core.annotation import operations as ops
 from fusion_core.annotation.session import ReviewSession
@@ -14,17 +17,21 @@ from fusion_core.cli import main
 from fusion_core.errors import ConfigError
 from fusion_core.evaluation.overlaps import frame_overlaps
 from fusion_core.evaluation.paper_metrics import paper_metrics
+from fusion_core.fusion.probability import ConfirmationRates, load_rates, posterior
 from fusion_core.kitti import read_label
 from fusion_core.runs import RunFolder
 from fusion_core.whatif.adapt import (
     ADAPTED,
+    BLOCK_FRAMES,
     Adaptation,
+    blocks,
     choose,
     corrections_table,
     learn,
     search_grid,
     write_adapted,
 )
+from fusion_core.whatif.estimates import PRIOR_WEIGHT, estimate, evidence, rates_estimate
 from fusion_core.whatif.margins import (
     expected_corrections,
     frames_by_expected_corrections,
@@ -78,7 +85,7 @@ def test_adapt_writes_nothing_without_gain_and_never_touches_a_review(run_copy, 
     review = (RunFolder(run_copy).review_path("000008")).read_bytes()
     records = {f: RunFolder(run_copy).record_path(f).read_bytes() for f in FRAMES}
     assert main(["adapt", str(run_copy), "--min-reviewed", "1"]) == 0
-    assert "expected gain by leave-one-out +0 (no change)" in capsys.readouterr().out
+    assert "expected gain by leave-one-out +0 over 1 blocks (no change)" in capsys.readouterr().out
     assert RunFolder(run_copy).review_path("000008").read_bytes() == review
     assert {f: RunFolder(run_copy).record_path(f).read_bytes() for f in FRAMES} == records
 
@@ -120,3 +127,113 @@ def test_frames_by_margin_follow_the_review_queue(review_run):
     first = review_queue(calls)[0].frame_id
     assert frames_by_margin(calls, FRAMES)[0] == first
     assert frames_by_margin([], FRAMES) == FRAMES
+
+
+def test_choose_leaves_out_a_block_of_frames_whole():
+    # frames 0 and 1 are one block (a drive's neighbours): setting 1 wins on both and loses on
+    # frame 2; frame by frame each of 0 and 1 is "confirmed" by the other (+2 each, −1 for
+    # frame 2), the block by nothing: left out, frame 2 alone keeps the run's setting
+    table = np.array([[2, 0], [2, 0], [0, 1]])
+    assert choose(table, 0) == (1, 3)
+    assert choose(table, 0, [[0, 1], [2]]) == (1, -1)
+
+
+def test_a_sequence_run_is_left_out_by_windows_of_frames(sequence_run, review_run):
+    reviewed = ["000031", "000038", "000040", "000049", "000050"]  # windows 20-39 and 40-59
+    assert blocks(RecordedRun(RunFolder(sequence_run)), reviewed) == [[0, 1], [2, 3, 4]]
+    assert BLOCK_FRAMES == 20 and blocks(RecordedRun(RunFolder(review_run)), FRAMES) == [[0], [1]]
+
+
+def test_re_estimates_move_from_the_shipped_values_by_the_weight_of_the_evidence(sequence_run):
+    run = RecordedRun(RunFolder(sequence_run))
+    frame_ids = run.folder.frame_ids()
+    found = [evidence(run, f, run.dataset.labels(f)) for f in frame_ids]
+    shipped = run.config.decisions.lidar_score_calibration
+    assert estimate(run.config, []).calibration == shipped  # nothing reviewed: as shipped
+    for k in (5, 10, 20):
+        estimates = estimate(run.config, found[:k])
+        raw, p = np.array(estimates.calibration).T
+        assert raw.tolist() == [x for x, _ in shipped] and np.all(np.diff(p) >= 0)
+        # a knot moves at most the weight of the boxes near it of the way to what they show,
+        # and (one standard error of their fraction) at most 1 / (4 √W) by chance alone
+        gap = np.abs(p - np.array(shipped)[:, 1])
+        assert gap.max() <= 1.0 and estimates.boxes == sum(len(f.scores) for f in found[:k])
+    # PointRCNN on 0001: the shipped calibration (fitted on the 20 other drives) says 0.55 at
+    # 3.47; the 20 frames' boxes near it are right more often, and the estimate follows them
+    # part of the way only
+    scores = np.concatenate([f.scores for f in found])
+    right = np.concatenate([f.right for f in found])
+    near = (scores > 1.817) & (scores < 5.971)
+    estimated = dict(estimate(run.config, found).calibration)[3.473]
+    assert abs(estimated - 0.55) < abs(right[near].mean() - 0.55)
+    unshrunk = dict(estimate(run.config, found, weight=1e-9).calibration)[3.473]
+    assert abs(unshrunk - 0.55) > abs(estimated - 0.55)
+
+
+def test_rates_follow_the_reviewed_candidates_shrunk_by_their_count():
+    shipped = {"Car": ConfirmationRates(0.6, 0.1, 30, 40)}
+    counts = Counter({("Car", True, True): 10, ("Car", False, False): 20})
+    rates = rates_estimate(shipped, counts, PRIOR_WEIGHT)["Car"]
+    # 10 of 10 right candidates confirmed, 0 of 20 wrong ones: a third and two fifths of the way
+    assert rates.detection_rate == pytest.approx((30 * 0.6 + 10) / 40)
+    assert rates.false_alarm_rate == pytest.approx(30 * 0.1 / 50)
+    assert (rates.right, rates.wrong) == (40, 60)
+    assert rates_estimate(shipped, Counter(), PRIOR_WEIGHT)["Car"] == shipped["Car"]
+
+
+@pytest.fixture(scope="module")
+def camera_sequence_run(tracking_dataset, models_dir, tmp_path_factory):
+    """0001 frames 31-50 fused with YOLOv8n-seg-640 live and PointRCNN (pointrcnn.toml), as
+    docs/results.md's adapt figures."""
+    out = tmp_path_factory.mktemp("adapt-0001") / "run"
+    pointrcnn = tracking_dataset.root / "detections" / "pointrcnn"
+    args = ["run", str(tracking_dataset.root), "--sequence", "0001", "--frames", "31-50"]
+    args += ["--camera", f"yolo:{models_dir / 'yolov8n-seg-640.onnx'}"]
+    args += ["--lidar", f"file3d:tracking={pointrcnn}", "--config", str(POINTRCNN_CONFIG)]
+    assert main([*args, "--out", str(out)]) == 0
+    return RecordedRun(RunFolder(out))
+
+
+def test_on_0001_adapt_never_makes_more_corrections(camera_sequence_run):
+    run = camera_sequence_run
+    frame_ids = run.folder.frame_ids()
+    truths = {f: run.dataset.labels(f) for f in frame_ids}
+    results = {f: run.folder.read_record(f).result for f in frame_ids}
+    orders = (
+        frames_by_margin(run_calls(run, frame_ids), frame_ids),
+        frames_by_expected_corrections(results),
+    )
+    for order in orders:
+        for k in (5, 10):
+            adaptation = learn(run, {f: truths[f] for f in order[:k]})
+            used = adaptation.chosen if adaptation.changes else adaptation.own
+            rest = {f: truths[f] for f in order[k:]}
+            settings = [adaptation.settings[adaptation.own], adaptation.settings[used]]
+            before, after = corrections_table(run, rest, settings).sum(axis=0)
+            assert after <= before, (k, adaptation.summary())
+
+
+def test_adapted_frames_are_ranked_with_the_re_estimated_rates(run_copy):
+    run = RecordedRun(RunFolder(run_copy))
+    truths = {f: run.dataset.labels(f) for f in FRAMES}
+    estimates = estimate(run.config, [evidence(run, f, truths[f]) for f in FRAMES])
+    settings, own = search_grid(run, ("decisions.override_min_score=0.99",))
+    adaptation = Adaptation(settings, own, FRAMES * 3, np.zeros((6, 2), int), 1, 2, estimates)
+    assert write_adapted(run, adaptation, ["000010"]) == ["000010"]
+    written = json.loads((run_copy / ADAPTED).read_text())
+    camera_rates = load_rates(written["camera_rates"])
+    assert Path(written["camera_rates"]).parent == run_copy
+    assert camera_rates == estimates.camera_rates != load_rates(run.config.camera_rates)
+    assert [tuple(k) for k in written["lidar_score_calibration"]] == list(
+        settings[1].config.decisions.lidar_score_calibration
+    )
+    result = run.folder.read_record("000010").result
+    for candidate in result.ranked:  # an unconfirmed LiDAR box the camera saw: the new rates
+        if candidate.lidar_index is not None and candidate.camera_index is None:
+            if candidate.camera_view:
+                lidar_score = float(run.frame("000010").boxes.score[candidate.lidar_index])
+                rates = camera_rates[str(candidate.box.class_name[0])]
+                assert candidate.probability == pytest.approx(
+                    posterior(lidar_score, rates.silence_likelihood_ratio)
+                )
+    assert "confirmation rates re-estimated from 6 reviewed frames" in adaptation.note
