@@ -371,6 +371,14 @@ COMMANDS: tuple[Command, ...] = (
         "rename an unusable (corrupt or stale) review file and start the frame's review afresh",
         enabled=lambda model: model.review_file is not None,
     ),
+    Command(
+        "adapt",
+        "Adapt the frames not yet reviewed…",
+        ("Ctrl+Shift+L",),
+        "File",
+        "decide the frames without a review again under the setting the reviewed frames teach "
+        "(the leave-one-out expectation is shown first, and asked); reviews are kept",
+    ),
     Command("quit", "Quit", ("Ctrl+Q",), "File", "close the window; the review is saved"),
     Command(
         "zoom_to_selected",

@@ -33,6 +33,7 @@ from fusion_core.render import BevView
 from fusion_core.render.style import BACKGROUND_COLOUR, ROLE_COLOURS
 from fusion_core.whatif.margins import step
 from reviewer import commands, explain, zoom
+from reviewer.adapt_action import AdaptAction
 from reviewer.bev_editor import BevEditor
 from reviewer.box_form import BoxForm
 from reviewer.camera_panel import CameraPanel
@@ -177,6 +178,7 @@ class MainWindow(QMainWindow):
             self.bev.view_centre_m,
         )
         self.tracks = TrackActions(self, self.model, self.bev)
+        self.adapting = AdaptAction(self, self.model, self.source)
         self.tabs = QTabWidget()
         self.tabs.addTab(self.table, "Objects")
         self.tabs.addTab(self.findings, "Findings")
@@ -236,6 +238,7 @@ class MainWindow(QMainWindow):
         handlers = {
             **frame_handlers,
             **self.tracks.handlers(frame_handlers["undo"], frame_handlers["redo"]),
+            **self.adapting.handlers(),
             "previous_frame": lambda: self.navigator.step(-1),
             "next_frame": lambda: self.navigator.step(1),
             "previous_unreviewed": lambda: self.navigator.step(-1, unreviewed=True),
@@ -312,6 +315,8 @@ class MainWindow(QMainWindow):
         self.review_actions.seed_wanted.connect(self.bev.set_seed_mode)
         self.review_actions.refused.connect(self._refused)
         self.tracks.refused.connect(self._refused)
+        self.adapting.refused.connect(self._refused)
+        self.adapting.done.connect(self._adapted)
         self.review_actions.advanced.connect(lambda: self._step_object(1))
 
     # -- frames -------------------------------------------------------------------------------
@@ -433,6 +438,10 @@ class MainWindow(QMainWindow):
     def _seed_point_chosen(self, x_m: float, z_m: float) -> None:
         if self.frame is not None:
             self.review_actions.add_from_seed(nearest_point(self.frame.data, (x_m, z_m)))
+
+    def _adapted(self, line: str) -> None:
+        self.statusBar().showMessage(line, 10000)
+        self.loader.scan_flags(self.source.frame_ids)  # the frames decided again
 
     def _refused(self, message: str) -> None:
         self.statusBar().showMessage(message, REFUSAL_SHOWN_MS)

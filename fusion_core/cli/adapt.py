@@ -18,13 +18,11 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from fusion_core.annotation.review import FrameState
-from fusion_core.annotation.review_file import read_review
 from fusion_core.cli.dataset import add_dataset_argument
 from fusion_core.cli.eval import positive_int
-from fusion_core.report.reviews import frame_review
+from fusion_core.report.reviews import reviewed_labels
 from fusion_core.runs import RunFolder
-from fusion_core.whatif.adapt import MIN_REVIEWED, learn, write_adapted
+from fusion_core.whatif.adapt import MIN_REVIEWED, learn, unreviewed, write_adapted
 from fusion_core.whatif.redecide import RecordedRun
 
 
@@ -52,23 +50,12 @@ def register(subparsers) -> None:
 def run(args: argparse.Namespace) -> int:
     folder = RunFolder(args.run)
     recorded = RecordedRun(folder, folder.manifest().open_dataset(args.dataset))
-    frame_ids = folder.frame_ids()
-    reviewed = [f for f in frame_ids if _is_reviewed(folder, f)]
-    truths = {}
-    for frame_id in reviewed:
-        frame = recorded.dataset.frame(frame_id)
-        camera = folder.read_camera(frame)
-        truths[frame_id] = frame_review(folder, frame, camera, recorded.dataset.root)[1]
-    adaptation = learn(recorded, truths, min_reviewed=args.min_reviewed)
+    adaptation = learn(
+        recorded, reviewed_labels(folder, recorded.dataset), min_reviewed=args.min_reviewed
+    )
     print(adaptation.summary())
     if not adaptation.changes or args.dry_run:
         return 0
-    pending = [f for f in frame_ids if not folder.review_path(f).is_file()]
-    written = write_adapted(recorded, adaptation, pending)
+    written = write_adapted(recorded, adaptation, unreviewed(folder))
     print(f"{len(written)} unreviewed frames decided again: {adaptation.note}")
     return 0
-
-
-def _is_reviewed(folder: RunFolder, frame_id: str) -> bool:
-    path = folder.review_path(frame_id)
-    return path.is_file() and read_review(path).review.state is FrameState.REVIEWED

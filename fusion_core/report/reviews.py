@@ -19,6 +19,7 @@ from fusion_core.annotation.labels import Label, ReviewState
 from fusion_core.annotation.review import FrameState
 from fusion_core.annotation.review_file import read_review
 from fusion_core.annotation.session import labels_as_they_stand
+from fusion_core.kitti import KittiDataset
 from fusion_core.model import Boxes3D, Detections2D, Frame
 from fusion_core.report.html import table
 from fusion_core.runs import RunFolder
@@ -44,6 +45,18 @@ def run_has_reviews(run: RunFolder, frame_ids: list[str]) -> bool:
     """Whether any of the run's frames has a review file (files set aside beside them, e.g.
     ``NNNNNN.corrupt-*.json``, are no frame's review)."""
     return any(batch.current(run.review_path(frame_id)).is_file() for frame_id in frame_ids)
+
+
+def reviewed_labels(run: RunFolder, dataset: KittiDataset) -> dict[str, Boxes3D]:
+    """The reviewed boxes (:func:`frame_review`) of each of the run's frames marked reviewed,
+    by frame id in the run's order: what ``adapt`` takes as the truth."""
+    labels = {}
+    for frame_id in run.frame_ids():
+        path = batch.current(run.review_path(frame_id))
+        if path.is_file() and read_review(path).review.state is FrameState.REVIEWED:
+            frame = dataset.frame(frame_id)
+            labels[frame_id] = frame_review(run, frame, run.read_camera(frame), dataset.root)[1]
+    return labels
 
 
 def frame_review(

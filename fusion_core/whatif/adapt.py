@@ -40,6 +40,7 @@ from fusion_core.fusion.engine import decide
 from fusion_core.io_utils import atomic_write_text
 from fusion_core.lockfile import folder_lock
 from fusion_core.model import Boxes3D, FusionResult
+from fusion_core.runs import RunFolder
 from fusion_core.whatif.estimates import Estimates, estimate, evidence, rates_toml
 from fusion_core.whatif.redecide import RecordedRun
 from fusion_core.whatif.sweep import Setting, Sweep, grid
@@ -241,6 +242,12 @@ def redecide(
         )
         decided[frame_id] = replace(result, objects=objects)
     return decided
+
+
+def unreviewed(folder: RunFolder, keep: Sequence[str] = ()) -> list[str]:
+    """The frames of the run ``folder`` without a review file (none of ``keep``, e.g. a frame
+    open in the reviewer): those ``adapt`` decides again."""
+    return [f for f in folder.frame_ids() if f not in keep and not folder.review_path(f).is_file()]
 
 
 def write_adapted(run: RecordedRun, adaptation: Adaptation, frame_ids: Sequence[str]) -> list[str]:
