@@ -57,8 +57,10 @@ MIN_REVIEWED = 5
 ADAPTED = "adapted.json"
 #: the criterion under which a label is the same object as the truth (geometry aside)
 CRITERION = "center_2m"
-#: a sequence run's frames are left out by windows of this many (2 s at KITTI's 10 Hz: the ego
-#: car moves 20-30 m in town, the objects of one window are largely those of the next)
+#: a sequence run's frames are left out by windows of this many (2 s at KITTI's 10 Hz): within
+#: one, the same objects are seen from nearly the same place, so each frame's decisions repeat
+#: its neighbours'; the next window sees them 20-30 m further on (in town), at other ranges and
+#: angles, where the decisions that depend on range and visibility are other ones
 BLOCK_FRAMES = 20
 #: what the grid's second half sets: the calibration re-estimated from the reviewed frames
 RECALIBRATED = "decisions.lidar_score_calibration=re-estimated"
@@ -94,7 +96,12 @@ class Adaptation:
     def note(self) -> str:
         """The provenance detail of a re-decided object."""
         sets = " ".join(self.settings[self.chosen].sets)
-        rates = "; confirmation rates re-estimated" if self.estimates else ""
+        estimates = self.estimates
+        rates = (
+            "; confirmation rates re-estimated"
+            if estimates and (estimates.camera_rates or estimates.lidar_rates)
+            else ""
+        )
         return f"adapted: setting {sets}{rates} from {len(self.reviewed)} reviewed frames"
 
     def config(self, camera_rates: str = "", lidar_rates: str = "") -> FusionConfig:
@@ -137,20 +144,24 @@ def learn(
     base = corrections_table(run, truths, settings, classes)
     evidence_of = [evidence(run, f, truths[f]) for f in reviewed]
 
-    def recalibrated(rows: Sequence[int]) -> tuple[tuple[Setting, ...], np.ndarray]:
-        """The grid under the calibration re-estimated from the frames ``rows``, and the
-        (F, 2S) corrections of both grids."""
-        knots = estimate(run.config, [evidence_of[i] for i in rows]).calibration
+    def recalibrated(knots) -> tuple[tuple[Setting, ...], np.ndarray]:
+        """The grid under the calibration ``knots``, and the (F, 2S) corrections of both
+        grids (the (F, S) of the run's where they are the run's)."""
         if knots == run.config.decisions.lidar_score_calibration:
             return (), base
         again = tuple(_with_calibration(s, knots) for s in settings)
         return again, np.hstack([base, corrections_table(run, truths, again, classes)])
 
-    again, table = recalibrated(range(len(reviewed)))
-    groups = blocks(run, reviewed)
-    folds = [recalibrated([i for i in range(len(reviewed)) if i not in g])[1] for g in groups]
-    chosen, gain = _best(table.sum(axis=0), own), _held_out_gain(folds, groups, own)
     estimates = estimate(run.config, evidence_of)
+    again, table = recalibrated(estimates.calibration)
+    groups = blocks(run, reviewed)
+    folds = [
+        recalibrated(
+            estimate(run.config, [e for i, e in enumerate(evidence_of) if i not in g]).calibration
+        )[1]
+        for g in groups
+    ]
+    chosen, gain = _best(table.sum(axis=0), own), _held_out_gain(folds, groups, own)
     return Adaptation(settings + again, own, reviewed, table, chosen, gain, estimates, len(groups))
 
 
