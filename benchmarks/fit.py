@@ -7,7 +7,10 @@ Pedestrian / Cyclist): the labels `fusion-review effort` fixes with ``fit_to_poi
 ``set_box``. Each is fitted once (``FitToPoints`` on the label as fusion wrote it) and its 3D IoU
 with the object compared with the strict and the loose (0.5 / 0.25 / 0.25) thresholds. Prints
 per run: cases, resolved strict, resolved loose, the median IoU before and after; with
-``--verbose`` one line a case.
+``--verbose`` one line a case; with ``--oracle``, for the cases one fit leaves below the strict
+criterion, how many it would resolve with one group of the fitted box's fields replaced by the
+truth's (the centre, the bottom, the height, the footprint's width and length, the yaw): which
+cue, made exact, would pay most.
 """
 
 from __future__ import annotations
@@ -28,10 +31,20 @@ from fusion_core.runs import RunFolder
 STRICT = {"Car": 0.7, "Pedestrian": 0.5, "Cyclist": 0.5}
 LOOSE = {"Car": 0.5, "Pedestrian": 0.25, "Cyclist": 0.25}
 REACH_M = 2.0
+#: the fitted box's fields (x, y, z, h, w, l, ry) that ``--oracle`` replaces by the truth's
+ORACLE_FIELDS = {
+    "centre": [0, 2],
+    "bottom": [1],
+    "height": [3],
+    "footprint size": [4, 5],
+    "centre and footprint size": [0, 2, 4, 5],
+    "yaw": [6],
+}
 
 
-def cases(run_root: Path, gt_dir: Path, verbose: bool) -> list[tuple[str, float, float]]:
-    """(class, IoU before, IoU after) of every geometry case of the run."""
+def cases(run_root: Path, gt_dir: Path, verbose: bool) -> list[tuple]:
+    """(class, IoU before, IoU after, (7,) fitted box or None, (7,) truth) of every geometry
+    case of the run."""
     found = []
     for frame_id in RunFolder(run_root).frame_ids():
         inputs, _ = load_inputs(run_root, frame_id)
@@ -61,7 +74,15 @@ def cases(run_root: Path, gt_dir: Path, verbose: bool) -> list[tuple[str, float,
                     f"{frame_id} {cls:10s} {before:.2f} -> {after:.2f}  "
                     f"gt {np.round(gt.array7[row], 2)}  box {np.round(box[0], 2)}  fit {shown}"
                 )
-            found.append((cls, before, after))
+            found.append(
+                (
+                    cls,
+                    before,
+                    after,
+                    None if fitted is None else fitted.box.array7[0],
+                    gt.array7[row],
+                )
+            )
     return found
 
 
@@ -70,18 +91,35 @@ def main() -> None:
     parser.add_argument("runs", nargs="+", type=Path)
     parser.add_argument("--gt", type=Path, required=True)
     parser.add_argument("--verbose", action="store_true")
+    parser.add_argument("--oracle", action="store_true")
     args = parser.parse_args()
     for run in args.runs:
         found = cases(run, args.gt, args.verbose)
-        strict = sum(after >= STRICT[c] for c, _, after in found)
-        loose = sum(after >= LOOSE[c] for c, _, after in found)
-        before = np.median([b for _, b, _ in found]) if found else float("nan")
-        after = np.median([a for _, _, a in found]) if found else float("nan")
+        strict = sum(after >= STRICT[c] for c, _, after, *_ in found)
+        loose = sum(after >= LOOSE[c] for c, _, after, *_ in found)
+        before = np.median([b for _, b, *_ in found]) if found else float("nan")
+        after = np.median([a for _, _, a, *_ in found]) if found else float("nan")
         print(
             f"{run}: {len(found)} geometry cases; one fit resolves {strict} strict "
             f"({100 * strict / max(len(found), 1):.0f} %), {loose} loose "
             f"({100 * loose / max(len(found), 1):.0f} %); median 3D IoU {before:.2f} -> {after:.2f}"
         )
+        if args.oracle:
+            print(oracle(found))
+
+
+def oracle(found: list[tuple]) -> str:
+    """How many of the cases left below the strict criterion each exact cue would resolve."""
+    left = [(c, f, t) for c, _, after, f, t in found if after < STRICT[c] and f is not None]
+    counts = []
+    for name, fields in ORACLE_FIELDS.items():
+        resolved = 0
+        for cls, fitted, truth in left:
+            box = fitted.copy()
+            box[fields] = truth[fields]
+            resolved += float(iou_3d(box[None], truth[None])[0, 0]) >= STRICT[cls]
+        counts.append(f"{name} {resolved}")
+    return f"  of {len(left)} unresolved, exact " + ", ".join(counts)
 
 
 if __name__ == "__main__":
