@@ -148,16 +148,22 @@ def test_re_estimates_move_from_the_shipped_values_by_the_weight_of_the_evidence
     run = RecordedRun(RunFolder(sequence_run))
     frame_ids = run.folder.frame_ids()
     found = [evidence(run, f, run.dataset.labels(f)) for f in frame_ids]
-    shipped = run.config.decisions.lidar_score_calibration
-    assert estimate(run.config, []).calibration == shipped  # nothing reviewed: as shipped
+    shipped = np.array(run.config.decisions.lidar_score_calibration)
+    assert estimate(run.config, []).calibration == run.config.decisions.lidar_score_calibration
+    detection = [load_rates(run.config.camera_rates)["Car"].detection_rate]
     for k in (5, 10, 20):
         estimates = estimate(run.config, found[:k])
         raw, p = np.array(estimates.calibration).T
-        assert raw.tolist() == [x for x, _ in shipped] and np.all(np.diff(p) >= 0)
-        # a knot moves at most the weight of the boxes near it of the way to what they show,
-        # and (one standard error of their fraction) at most 1 / (4 √W) by chance alone
-        gap = np.abs(p - np.array(shipped)[:, 1])
-        assert gap.max() <= 1.0 and estimates.boxes == sum(len(f.scores) for f in found[:k])
+        assert raw.tolist() == shipped[:, 0].tolist() and np.all(np.diff(p) >= 0)
+        # a knot moves at most n / (n + W) of the way to any outcome, n the boxes' weight on it
+        scores = np.concatenate([f.scores for f in found[:k]])
+        basis = np.eye(len(raw))
+        n = np.stack([np.interp(scores, raw, basis[j]) for j in range(len(raw))], 1).sum(0)
+        assert np.all(np.abs(p - shipped[:, 1]) <= n / (n + PRIOR_WEIGHT) + 1e-4)
+        detection.append(estimates.camera_rates["Car"].detection_rate)
+    # the run has no camera detections: the camera confirms none of the cars it could see, and
+    # its detection rate falls with every reviewed frame, but 5 frames keep a third of it
+    assert detection == sorted(detection, reverse=True) and detection[1] > detection[0] / 3
     # PointRCNN on 0001: the shipped calibration (fitted on the 20 other drives) says 0.55 at
     # 3.47; the 20 frames' boxes near it are right more often, and the estimate follows them
     # part of the way only
