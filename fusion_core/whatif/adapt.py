@@ -161,7 +161,7 @@ def learn(
         )[1]
         for g in groups
     ]
-    chosen, gain = _best(table.sum(axis=0), own), _held_out_gain(folds, groups, own)
+    chosen, gain = choose(table, own, groups, folds)
     return Adaptation(settings + again, own, reviewed, table, chosen, gain, estimates, len(groups))
 
 
@@ -205,26 +205,24 @@ def corrections_table(
 
 
 def choose(
-    table: np.ndarray, own: int, groups: Sequence[Sequence[int]] | None = None
+    table: np.ndarray,
+    own: int,
+    groups: Sequence[Sequence[int]] | None = None,
+    folds: Sequence[np.ndarray] | None = None,
 ) -> tuple[int, int]:
     """The setting of fewest corrections over the (F, S) ``table``'s frames, the run's ``own``
     first among equals, and its expected gain, leaving out each of ``groups`` (rows; default
-    each frame alone) in turn: its corrections under ``own`` less those under the setting
-    chosen from the other rows, summed."""
+    each frame alone) in turn: its corrections under ``own`` less those under the setting of
+    fewest corrections over the other rows, summed; each group's ``folds`` table (F, S'), what
+    was learnt without it (a calibration estimated from the other rows), replaces ``table``
+    there (default ``table`` itself)."""
     groups = [[i] for i in range(len(table))] if groups is None else groups
-    return _best(table.sum(axis=0), own), _held_out_gain([table] * len(groups), groups, own)
-
-
-def _held_out_gain(tables: Sequence[np.ndarray], groups: Sequence[Sequence[int]], own: int) -> int:
-    """Summed over the ``groups`` of rows, each with its own (F, S) table (what was learnt
-    without it): the group's corrections under ``own`` less those under the setting of fewest
-    corrections over the other rows."""
     gain = 0
-    for table, group in zip(tables, groups, strict=True):
-        rest = np.delete(table, list(group), axis=0)
-        pick = _best(rest.sum(axis=0), own)
-        gain += int(table[list(group), own].sum() - table[list(group), pick].sum())
-    return gain
+    for fold, group in zip(folds or [table] * len(groups), groups, strict=True):
+        rows = list(group)
+        pick = _best(np.delete(fold, rows, axis=0).sum(axis=0), own)
+        gain += int(fold[rows, own].sum() - fold[rows, pick].sum())
+    return _best(table.sum(axis=0), own), gain
 
 
 def redecide(
