@@ -114,12 +114,20 @@ class Adaptation:
         )
 
     def summary(self) -> str:
-        """One line: the corrections of the reviewed frames, own and learnt, and the gain."""
+        """One line: the corrections of the reviewed frames, own and learnt, what the estimates
+        were made from, and the gain."""
         totals = self.corrections.sum(axis=0)
+        estimates = self.estimates
+        made = (
+            f"; calibration and rates re-estimated from {estimates.boxes} LiDAR boxes and "
+            f"{estimates.candidates} candidates"
+            if estimates
+            else ""
+        )
         return (
             f"{len(self.reviewed)} reviewed frames: {totals[self.own]} decision corrections "
             f"under the run's setting, {totals[self.chosen]} under "
-            f"{' '.join(self.settings[self.chosen].sets) or 'the same'}; expected gain by "
+            f"{' '.join(self.settings[self.chosen].sets) or 'the same'}{made}; expected gain by "
             f"leave-one-out {self.expected_gain:+d} over {self.blocks} blocks "
             f"({'adapting' if self.changes else 'no change'})"
         )

@@ -61,8 +61,9 @@ class Evidence:
 
 @dataclass(frozen=True, slots=True)
 class Estimates:
-    """The re-estimated ``calibration`` knots and ``camera_rates`` / ``lidar_rates``, and the
-    ``observations``: judged LiDAR boxes, and candidates the other stream could see."""
+    """The re-estimated ``calibration`` knots and ``camera_rates`` / ``lidar_rates``, and what
+    they were made from: ``boxes`` judged LiDAR boxes, ``candidates`` the other stream could
+    see."""
 
     calibration: tuple[tuple[float, float], ...]
     camera_rates: StreamRates

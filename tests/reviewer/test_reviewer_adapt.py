@@ -44,6 +44,8 @@ def test_the_plan_learns_from_the_reviewed_frames_and_leaves_the_shown_one(run_c
     plan = adapting.plan_adaptation(folder, dataset, None, min_reviewed=1)
     assert plan.pending == ("000010",) and not plan.changes  # one frame: nothing left out
     assert "expected gain by leave-one-out +0 over 1 blocks (no change)" in plan.question
+    boxes = plan.adaptation.estimates.boxes  # the reviewed frame's clusters boxes, judged
+    assert boxes > 0 and f"re-estimated from {boxes} LiDAR boxes" in plan.question
 
 
 def test_adapt_without_gain_says_so_and_asks_nothing(qtbot, kitti_root, run_copy, monkeypatch):
