@@ -2,7 +2,8 @@
 with the selected box's handles drawn over it.
 
 Drag inside the selected box to move it, a corner to resize it (the opposite corner held), the
-round handle in front of it to rotate it; the keyboard nudges it. The editor changes nothing
+round handle in front of it to rotate it; the keyboard nudges it along the view's axes (arrows)
+or the box's own (W / S along its heading, Q / E across it). The editor changes nothing
 itself: it emits :attr:`BevEditor.geometry_edited` with the box the gesture asks for, and the
 window passes that request on to the review session. Scene coordinates are bird's-eye image
 pixels + ½ (a pixmap's pixel (c, r) covers [c, c + 1] × [r, r + 1]); :class:`BevView` maps
@@ -348,11 +349,23 @@ class BevEditor(QGraphicsView):
         self.nudged.emit(self._selected, edited)
 
 
+#: keys that move the box along its own axes: (forward, left) steps; no window command has them
+AXIS_NUDGES = {
+    Qt.Key.Key_W: (1.0, 0.0),
+    Qt.Key.Key_S: (-1.0, 0.0),
+    Qt.Key.Key_Q: (0.0, 1.0),
+    Qt.Key.Key_E: (0.0, -1.0),
+}
+
+
 def _nudged(box: np.ndarray, event: QKeyEvent) -> np.ndarray | None:
     """The box a nudge key asks for (see :data:`reviewer.commands.BEV_EDITOR_KEYS`)."""
     modifiers = event.modifiers()
     step = COARSE if modifiers & Qt.KeyboardModifier.ShiftModifier else 1.0
     key = event.key()
+    if key in AXIS_NUDGES and not modifiers & ~Qt.KeyboardModifier.ShiftModifier:
+        forward, left = (step * NUDGE_M * v for v in AXIS_NUDGES[key])
+        return box_edit.moved_along(box, forward, left)
     arrows = {
         Qt.Key.Key_Up: (0.0, 1.0),
         Qt.Key.Key_Down: (0.0, -1.0),

@@ -28,6 +28,14 @@ def moved(box7: np.ndarray, dx_m: float, dz_m: float) -> np.ndarray:
     return box
 
 
+def moved_along(box7: np.ndarray, forward_m: float, left_m: float) -> np.ndarray:
+    """The box shifted along its own axes: ``forward_m`` along its heading (the length axis),
+    ``left_m`` across it, to its left seen from above (the width axis), metres."""
+    length_axis, width_axis = axes(np.asarray(box7, np.float64)[6])
+    dx, dz = forward_m * length_axis + left_m * width_axis
+    return moved(box7, dx, dz)
+
+
 def rotated(box7: np.ndarray, angle_rad: float) -> np.ndarray:
     """The box turned about its centre: rotation_y + ``angle_rad``, wrapped to [−π, π)."""
     box = np.array(box7, np.float64)

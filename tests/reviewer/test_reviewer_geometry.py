@@ -51,6 +51,20 @@ def test_rotating_towards_a_point_faces_the_box_front_to_it():
     assert box_edit.moved(BOX, 1.0, -2.0)[[0, 2]] == pytest.approx(BOX[[0, 2]] + [1.0, -2.0])
 
 
+@pytest.mark.parametrize("rotation_y", [0.0, 0.6, -2.3])
+def test_a_nudge_along_the_box_s_axes_moves_it_forward_and_to_its_left(rotation_y):
+    box = BOX.copy()
+    box[6] = rotation_y
+    forward = np.array([np.cos(rotation_y), 0.0, -np.sin(rotation_y)])  # KITTI's heading, rect
+    left = np.cross([0.0, -1.0, 0.0], forward)  # up × forward; rect y points down
+    moved = box_edit.moved_along(box, 0.5, -0.2)
+    assert moved[[0, 2]] - box[[0, 2]] == pytest.approx(0.5 * forward[[0, 2]] - 0.2 * left[[0, 2]])
+    assert np.array_equal(moved[[1, 3, 4, 5, 6]], box[[1, 3, 4, 5, 6]])
+    # a box length forward, its back corners stand where its front ones were
+    ahead = box_edit.corners(box_edit.moved_along(box, box[5], 0.0))
+    assert ahead[[3, 2]] == pytest.approx(box_edit.corners(box)[[0, 1]])
+
+
 def test_the_orbit_camera_starts_where_the_viewpoint_is_and_keeps_its_distance():
     viewpoint = Viewpoint()
     camera = OrbitCamera.from_viewpoint(viewpoint)

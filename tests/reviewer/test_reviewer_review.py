@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from PySide6.QtCore import QPoint, Qt
+from PySide6.QtGui import QKeySequence
 from PySide6.QtWidgets import QInputDialog
 from reviewer_window import click_table_row, make_run, matched_row, open_window, settle
 
@@ -22,6 +23,8 @@ from fusion_core.geometry import project_boxes_to_image
 from fusion_core.model import Rule
 from fusion_core.render import BevOptions, render_bev
 from reviewer import box_edit
+from reviewer.bev_editor import AXIS_NUDGES
+from reviewer.commands import COMMANDS
 from reviewer.main_window import MainWindow
 from reviewer.object_table import HEADERS, ID_ROLE
 
@@ -154,6 +157,38 @@ def test_a_drag_in_the_bird_s_eye_editor_moves_the_box_in_the_session(qtbot, kit
     assert window.model.review.label(row.object_id).box.array7[0] == pytest.approx(after)
     _press(qtbot, window, Qt.Key.Key_Z, Qt.KeyboardModifier.ControlModifier)  # the drag
     assert window.model.review.label(row.object_id).box.array7[0] == pytest.approx(before)
+
+
+def test_w_s_q_e_nudge_the_box_along_its_own_axes_in_the_bird_s_eye_view(
+    qtbot, kitti_root, run_dir
+):
+    """At a yaw that is no view axis, W / S move the box along its heading and Q / E across it,
+    pressed at typing speed; the burst is one undo step, and no window command takes the keys."""
+    taken = {QKeySequence(k) for c in COMMANDS for k in c.keys}
+    assert not taken & {QKeySequence(key) for key in AXIS_NUDGES}
+    window = open_window(qtbot, kitti_root, run_dir, frame_id="000008")
+    row = matched_row(window)
+    window.model.select(row.object_id)
+    settle(qtbot, window)
+    box = window.model.review.label(row.object_id).box.array7[0].copy()
+    box[6] = 0.7  # rad: the heading points between the view's axes
+    window.review_actions.set_box(row.object_id, box)
+    settle(qtbot, window)
+    bev = window.bev
+    bev.setFocus()
+    presses = [Qt.Key.Key_W] * 6 + [Qt.Key.Key_S] + [Qt.Key.Key_Q] * 3 + [Qt.Key.Key_E]
+    for key in presses:
+        qtbot.keyClick(bev, key, delay=100)
+    qtbot.keyClick(bev, Qt.Key.Key_W, Qt.KeyboardModifier.ShiftModifier, delay=100)  # ×5
+    settle(qtbot, window)
+    nudged = window.model.review.label(row.object_id).box.array7[0]
+    heading = np.array([np.cos(0.7), -np.sin(0.7)])  # rect (x, z), as KITTI defines rotation_y
+    left = np.array([np.sin(0.7), np.cos(0.7)])  # a quarter turn from it, seen from above
+    assert nudged[[0, 2]] - box[[0, 2]] == pytest.approx(1.0 * heading + 0.2 * left)
+    assert nudged[[1, 3, 4, 5, 6]] == pytest.approx(box[[1, 3, 4, 5, 6]])
+    assert np.array_equal(window.bev.selected_box(), nudged)
+    _press(qtbot, window, Qt.Key.Key_Z, Qt.KeyboardModifier.ControlModifier)
+    assert window.model.review.label(row.object_id).box.array7[0] == pytest.approx(box)
 
 
 def test_corrections_survive_closing_and_reopening(qtbot, kitti_root, run_dir):
