@@ -498,6 +498,14 @@ SIDE_VIEW_KEYS: tuple[tuple[str, str], ...] = (
     ("[ and ] (Shift: ×5)", "rotate it 1°"),
 )
 
+#: mouse gestures of the camera view
+CAMERA_KEYS: tuple[tuple[str, str], ...] = (
+    ("click", "select the object whose mask (else projected box) is under the cursor"),
+    ("wheel", "zoom about the cursor"),
+    ("right- or middle-drag", "pan"),
+    ("double-click", "the whole image again"),
+)
+
 #: mouse gestures of the 3D view
 SCENE_KEYS: tuple[tuple[str, str], ...] = (
     ("left-drag", "orbit"),
@@ -525,6 +533,7 @@ def shortcut_sections() -> list[tuple[str, list[tuple[str, str]]]]:
         sections.append((menu, [*rows, classes] if menu == "Edit" else rows))
     return [
         *sections,
+        ("Camera view", list(CAMERA_KEYS)),
         ("Bird's-eye editor (when it has the focus)", list(BEV_EDITOR_KEYS)),
         ("Side and front views of the selected box (when one has the focus)", list(SIDE_VIEW_KEYS)),
         ("3D view", list(SCENE_KEYS)),

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 from PySide6.QtCore import QPointF, QRectF, Qt, Signal
-from PySide6.QtGui import QImage, QMouseEvent, QPainter, QPaintEvent, QPixmap
+from PySide6.QtGui import QImage, QMouseEvent, QPainter, QPaintEvent, QPixmap, QWheelEvent
 from PySide6.QtWidgets import QSizePolicy, QWidget
 
 
@@ -31,7 +31,8 @@ class ImageView(QWidget):
     clicked = Signal(float, float)  # col, row of a click that did not drag
     dragged = Signal(object, float, float)  # buttons, d col, d row since the last move
     released = Signal()
-    wheeled = Signal(float)  # wheel steps, + away from the user
+    wheeled = Signal(float, float, float)  # wheel steps (+ away from the user), col, row
+    double_clicked = Signal()
 
     def __init__(self, placeholder: str = "", parent: QWidget | None = None):
         super().__init__(parent)
@@ -61,6 +62,14 @@ class ImageView(QWidget):
         corners = None if region is None else (QPointF(*region[:2]), QPointF(*region[2:]))
         self._region = None if corners is None else QRectF(*corners)
         self.update()
+
+    def region(self) -> tuple[float, float, float, float] | None:
+        """The (c0, r0, c1, r1) pixels of the image shown, None: all of it."""
+        return None if self._region is None else self._region.getCoords()
+
+    def image_shape(self) -> tuple[int, int] | None:
+        """(H, W) of the image shown, None when there is none."""
+        return None if self._pixmap is None else (self._pixmap.height(), self._pixmap.width())
 
     def _source(self) -> QRectF:
         """The part of the image painted, image pixels."""
@@ -123,5 +132,9 @@ class ImageView(QWidget):
             self.released.emit()
         self._press = self._last = None
 
-    def wheelEvent(self, event) -> None:
-        self.wheeled.emit(event.angleDelta().y() / 120)
+    def mouseDoubleClickEvent(self, event: QMouseEvent) -> None:
+        self.double_clicked.emit()
+
+    def wheelEvent(self, event: QWheelEvent) -> None:
+        if self._pixmap is not None:
+            self.wheeled.emit(event.angleDelta().y() / 120, *self.to_image(event.position()))

@@ -176,7 +176,7 @@ class Scene3DPanel(QWidget):
             self.camera = self.camera.panned(-d_col / height, d_row / height)
         self._request(coarse=True)
 
-    def _wheeled(self, steps: float) -> None:
+    def _wheeled(self, steps: float, _col: float, _row: float) -> None:
         self.camera = self.camera.zoomed(ZOOM_PER_STEP**steps)
         self._request(coarse=True)
         self._settle.start()

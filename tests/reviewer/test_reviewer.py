@@ -19,7 +19,7 @@ import cv2
 import numpy as np
 import pytest
 from PySide6.QtCore import QPoint, QPointF, Qt
-from PySide6.QtGui import QWheelEvent
+from PySide6.QtGui import QMouseEvent, QWheelEvent
 from PySide6.QtWidgets import QApplication
 from reviewer_window import (
     PROJECT_ROOT,
@@ -40,6 +40,8 @@ from fusion_core.whatif.margins import recorded_calls
 from fusion_core.whatif.redecide import RecordedRun
 from reviewer.bev_editor import ZOOM_STEP
 from reviewer.loader import TAG_SCALE
+
+NO_KEYS = Qt.KeyboardModifier.NoModifier
 
 
 @pytest.fixture(scope="module")
@@ -241,6 +243,45 @@ def test_the_wheel_zooms_the_bird_s_eye_view_about_the_cursor(qtbot, kitti_root,
             metres_per_px = bev.bev_view.metres_per_pixel / bev.transform().m11()
             after = bev.to_metres(bev.mapToScene(pos.toPoint()))
             assert np.linalg.norm(after - under) <= 2 * metres_per_px
+
+
+def _right_drag(widget, start: QPointF, end: QPointF, moves: int = 5) -> None:
+    """A drag with the right button from ``start`` to ``end`` (widget pixels)."""
+    right, none = Qt.MouseButton.RightButton, Qt.MouseButton.NoButton
+
+    def send(kind, point, button, buttons):
+        event = QMouseEvent(kind, point, widget.mapToGlobal(point), button, buttons, NO_KEYS)
+        QApplication.sendEvent(widget, event)
+
+    send(QMouseEvent.Type.MouseButtonPress, start, right, right)
+    for t in np.linspace(0, 1, moves + 1)[1:]:
+        send(QMouseEvent.Type.MouseMove, start + (end - start) * t, none, right)
+    send(QMouseEvent.Type.MouseButtonRelease, end, right, none)
+
+
+def test_the_camera_view_zooms_about_the_cursor_pans_and_shows_it_all_again(
+    qtbot, kitti_root, run_dir
+):
+    window = open_window(qtbot, kitti_root, run_dir, frame_id="000008")
+    view = window.camera.view
+    height, width = view.image_shape()
+    shown = view.image_rect()
+    pos = QPointF(shown.left() + 0.3 * shown.width(), shown.top() + 0.4 * shown.height())
+    under = view.to_image(pos)
+    _wheel(view, pos, 3)
+    c0, r0, c1, r1 = view.region()
+    assert (c1 - c0, r1 - r0) == pytest.approx((width, height) / np.float64(1.25**3))
+    assert view.to_image(pos) == pytest.approx(under, abs=0.5)  # it stayed under the cursor
+    # a right-drag pans: what was under the cursor follows it; it selects nothing
+    end = pos + QPointF(-80, -30)
+    _right_drag(view, pos, end)
+    assert view.to_image(end) == pytest.approx(under, abs=0.5)
+    assert window.model.selected is None
+    qtbot.mouseDClick(view, Qt.MouseButton.LeftButton, pos=pos.toPoint())
+    assert view.region() is None
+    _wheel(view, pos, 2)
+    _wheel(view, pos, -3)  # out past the whole image: all of it
+    assert view.region() is None
 
 
 def test_keys_start_as_commands_and_esc_leaves_the_frame_id_box(qtbot, kitti_root, run_dir):

@@ -48,3 +48,25 @@ def test_the_3d_camera_looks_at_the_box_s_centre_from_nearby():
     assert camera.target_m == pytest.approx((2.0, 1.6 - 0.75, 15.0))
     assert camera.distance_m < start.distance_m
     assert (camera.azimuth_rad, camera.elevation_rad) == (start.azimuth_rad, start.elevation_rad)
+
+
+def test_a_zoom_about_a_pixel_keeps_it_where_it_is_shown_and_stays_inside_the_image():
+    about = (900.0, 100.0)
+    region = zoom.zoomed_about(None, SHAPE, about, 2.0)
+    c0, r0, c1, r1 = region
+    assert (c1 - c0, r1 - r0) == pytest.approx((SHAPE[1] / 2, SHAPE[0] / 2))
+    # the pixel is at the same fraction of the region as it was of the whole image
+    assert ((about[0] - c0) / (c1 - c0), (about[1] - r0) / (r1 - r0)) == pytest.approx(
+        (about[0] / SHAPE[1], about[1] / SHAPE[0])
+    )
+    deep = zoom.zoomed_about(region, SHAPE, (1240.0, 370.0), 100.0)  # at the corner
+    assert deep[3] - deep[1] == pytest.approx(zoom.MIN_IMAGE_PX)
+    assert deep[2] <= SHAPE[1] and deep[3] <= SHAPE[0]
+    assert zoom.zoomed_about(region, SHAPE, about, 0.4) is None  # out past the whole image
+
+
+def test_a_pan_moves_the_region_and_stops_at_the_image_s_edge():
+    region = (100.0, 50.0, 500.0, 170.0)
+    assert zoom.panned(region, SHAPE, 30.0, -20.0) == pytest.approx((130, 30, 530, 150))
+    assert zoom.panned(region, SHAPE, -1000.0, 1000.0) == pytest.approx((0, 255, 400, 375))
+    assert zoom.panned(None, SHAPE, 30.0, 0.0) is None
