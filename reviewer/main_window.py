@@ -604,13 +604,14 @@ class MainWindow(QMainWindow):
 
 
 def legend_html() -> str:
-    """One line of colour swatches: what each role's colour means in every view."""
-    swatches = [
-        f"<span style='color:{_hex(colour)}'>&#9632;</span>&nbsp;{escape(role)}"
+    """One line of colour swatches: what each role's colour means in every view. It wraps
+    between entries only, never inside a name."""
+    swatches = [  # hyphens made non-breaking (U+2011): nowrap alone still breaks after them
+        f"<span style='color:{_hex(colour)}'>&#9632;</span> {escape(role).replace('-', '&#8209;')}"
         for role, colour in ROLE_COLOURS.items()
     ]
-    swatches.append("&#9476;&nbsp;LiDAR proposal (dashed, class colour)")
-    return "&nbsp;&nbsp; ".join(swatches)
+    swatches.append("&#9476; LiDAR proposal (dashed, class colour)")
+    return " &nbsp; ".join(f"<span style='white-space:nowrap'>{s}</span>" for s in swatches)
 
 
 def _hex(bgr: tuple[int, int, int]) -> str:

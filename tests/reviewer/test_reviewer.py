@@ -19,8 +19,8 @@ import cv2
 import numpy as np
 import pytest
 from PySide6.QtCore import QPoint, QPointF, Qt
-from PySide6.QtGui import QMouseEvent, QWheelEvent
-from PySide6.QtWidgets import QApplication
+from PySide6.QtGui import QMouseEvent, QTextDocument, QWheelEvent
+from PySide6.QtWidgets import QApplication, QLabel
 from reviewer_window import (
     PROJECT_ROOT,
     click_table_row,
@@ -357,11 +357,36 @@ def test_sigterm_closes_the_window_as_quit_does(kitti_root, run_dir, tmp_path):
     assert not lock.exists()
 
 
+def _legend_lines(legend: QLabel, width_px: int) -> list[str]:
+    """The lines the legend's text is broken into at ``width_px``, in the label's font."""
+    document = QTextDocument()
+    document.setDefaultFont(legend.font())
+    document.setHtml(legend.text())
+    document.setTextWidth(width_px)
+    document.size()  # laid out
+    block, lines = document.begin(), []
+    while block.isValid():
+        layout = block.layout()
+        for k in range(layout.lineCount()):
+            line = layout.lineAt(k)
+            lines.append(block.text()[line.textStart() : line.textStart() + line.textLength()])
+        block = block.next()
+    return lines
+
+
 def test_the_window_shows_a_legend_of_the_role_colours(qtbot, kitti_root, run_dir):
     window = open_window(qtbot, kitti_root, run_dir, frame_id="000008")
-    assert window.legend.isVisible()
-    for role, (b, g, r) in ROLE_COLOURS.items():
-        assert role in window.legend.text() and f"#{r:02x}{g:02x}{b:02x}" in window.legend.text()
+    legend = window.legend
+    assert legend.isVisible()
+    for b, g, r in ROLE_COLOURS.values():
+        assert f"#{r:02x}{g:02x}{b:02x}" in legend.text()
+    # at any width its longest entry fits in, a line breaks between entries (each starts with
+    # its swatch), never inside a name
+    for width in range(320, max(legend.width(), 1200), 20):
+        lines = _legend_lines(legend, width)
+        assert all(line.lstrip()[0] in "\u25a0\u2504" for line in lines), (width, lines)
+        shown = " ".join(lines).replace("\xa0", " ").replace("\u2011", "-")
+        assert all(role in shown for role in ROLE_COLOURS), (width, lines)
 
 
 def test_a_chosen_dropped_candidate_is_highlighted_in_the_views(qtbot, kitti_root, run_dir):
