@@ -55,6 +55,7 @@ LOW_PRIORITY = -1  # behind the work asked for: preparing the frames next to the
 FLAGS_PRIORITY = -2  # behind those: the navigator's flags of every frame
 TAG_SCALE = 0.7  # the camera tags' font scale: about 12 image pixels high, legible shrunk
 VIEWS_KEPT = 16  # drawn views kept (camera or bird's-eye of a frame, selection, layers)
+PREVIEW_SHARE = 0.5  # the sides of a 3D render while the view moves, a share of the full one's
 
 
 @dataclass(frozen=True, slots=True)
@@ -128,8 +129,9 @@ class _Job(QRunnable):
 
 
 class _SceneWorker(QObject):
-    """Talks to the 3D rendering process from a thread of its own (waiting on it releases the
-    GIL, so the window stays live while it renders)."""
+    """Talks to the 3D rendering processes from a thread of its own (waiting on them releases
+    the GIL, so the window stays live while they render): one for full renders, one for the
+    coarse ones while the view follows the mouse (:data:`PREVIEW_SHARE` of the size)."""
 
     rendered = Signal(object, object)  # key, (H, W, 3) uint8 BGR
     failed = Signal(object, str)  # key (None for a build), message
@@ -137,12 +139,17 @@ class _SceneWorker(QObject):
     def __init__(self):
         super().__init__()
         self._server = SceneServer()
+        self._preview = SceneServer(preview_share=PREVIEW_SHARE)
         self._built = False
 
     @Slot(object, object)
     def build(self, frame: LoadedFrame, options: SceneOptions) -> None:
+        """Both servers build the scene at once (each in its process); the full one's answer
+        is read by its first render, so that the preview need not wait for it."""
         try:
-            self._server.build(frame.data, options)
+            for server in (self._preview, self._server):
+                server.send_build(frame.data, options)
+            self._preview.wait()
             self._built = True
         except Exception as error:
             self._built = False
@@ -150,6 +157,7 @@ class _SceneWorker(QObject):
 
     @Slot()
     def close(self) -> None:
+        self._preview.close()
         self._server.close()
 
     @Slot(object, object, bool)
@@ -158,7 +166,8 @@ class _SceneWorker(QObject):
             self.failed.emit(key, "no 3D scene to render")
             return
         try:
-            self.rendered.emit(key, self._server.render(viewpoint, coarse))
+            server = self._preview if coarse else self._server
+            self.rendered.emit(key, server.render(viewpoint))
         except Exception as error:
             self.failed.emit(key, error_text(error))
 

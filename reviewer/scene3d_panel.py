@@ -1,8 +1,9 @@
 """The 3D view: an Open3D offscreen render of the frame (:func:`fusion_core.render.build_scene3d`,
 on the loader's 3D thread) shown as an image; the mouse orbits, pans and zooms it.
 
-While the mouse moves, the view is re-rendered with the decimated cloud, one render at a time
-(the newest camera waits while one is in flight); on release, with the full cloud. A new scene
+While the mouse moves, the view is re-rendered with the decimated cloud at half the size, scaled
+up (the loader's preview process), one render at a time (the newest camera waits while one is
+in flight); on release, with the full cloud at the full size. A new scene
 (a frame, a selection, a layer) is shown with the decimated cloud first, then the full one. A button
 opens the frame in Open3D's own viewer where there is a display.
 """

@@ -15,7 +15,7 @@ import os
 import sys
 import tempfile
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -79,8 +79,9 @@ class Viewpoint:
 @dataclass(frozen=True, slots=True)
 class SceneOptions(Layers):
     """Which layers the 3D view draws (:class:`Layers`), the image size, the point size, the
-    depth of the far colour, the dash length of dashed box edges (metres) and the most points
-    of the coarse cloud that :meth:`Scene3D.render` shows while a view follows the mouse."""
+    depth of the far colour, the dash length of dashed box edges (metres), the most points of
+    the coarse cloud that :meth:`Scene3D.render` shows while a view follows the mouse, and a
+    factor of the box lines' widths."""
 
     width_px: int = 640
     height_px: int = 400
@@ -88,6 +89,18 @@ class SceneOptions(Layers):
     max_depth_m: float = 60.0
     dash_m: float = 0.25
     coarse_points: int = 20_000
+    line_scale: float = 1.0
+
+    def scaled(self, share: float) -> SceneOptions:
+        """These options for an image ``share`` of this one's sides (at least 16 pixels), its
+        points and lines as much thinner: scaled up to this size, it looks the same."""
+        return replace(
+            self,
+            width_px=max(16, round(self.width_px * share)),
+            height_px=max(16, round(self.height_px * share)),
+            point_size_px=max(1.0, self.point_size_px * share),
+            line_scale=self.line_scale * share,
+        )
 
 
 def render_scene3d(
@@ -172,7 +185,7 @@ def build_scene3d(data: ViewData, options: SceneOptions = SceneOptions()) -> Sce
             line_set = box_line_set(boxes, style, options.dash_m)
             material = rendering.MaterialRecord()
             material.shader = "unlitLine"
-            material.line_width = 2.0 * style.thickness_px
+            material.line_width = max(1.0, 2.0 * style.thickness_px * options.line_scale)
             scene.add_geometry(name, line_set, material)
     return Scene3D(_GENERATION[0])
 

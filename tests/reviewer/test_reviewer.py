@@ -23,6 +23,7 @@ from PySide6.QtGui import QMouseEvent, QTextDocument, QWheelEvent
 from PySide6.QtWidgets import QApplication, QLabel
 from reviewer_window import (
     PROJECT_ROOT,
+    SETTLE_MS,
     click_table_row,
     make_run,
     matched_row,
@@ -282,6 +283,35 @@ def test_the_camera_view_zooms_about_the_cursor_pans_and_shows_it_all_again(
     _wheel(view, pos, 2)
     _wheel(view, pos, -3)  # out past the whole image: all of it
     assert view.region() is None
+
+
+def test_an_orbit_shows_previews_as_the_mouse_moves_and_the_full_render_on_release(
+    qtbot, kitti_root, run_dir
+):
+    window = open_window(qtbot, kitti_root, run_dir, frame_id="000008")
+    panel, view = window.scene3d, window.scene3d.view
+    full_before = view.shown_image()
+    shown: list[tuple[bool, np.ndarray]] = []
+    panel.image_shown.connect(lambda coarse: shown.append((coarse, view.shown_image())))
+    left, none = Qt.MouseButton.LeftButton, Qt.MouseButton.NoButton
+    centre = QPointF(view.width() / 2, view.height() / 2)
+
+    def send(kind, point, button, buttons):
+        event = QMouseEvent(kind, point, view.mapToGlobal(point), button, buttons, NO_KEYS)
+        QApplication.sendEvent(view, event)
+
+    send(QMouseEvent.Type.MouseButtonPress, centre, left, left)
+    for k in range(1, 4):
+        send(QMouseEvent.Type.MouseMove, centre + QPointF(30 * k, 0), none, left)
+        qtbot.waitUntil(lambda k=k: len(shown) >= k, timeout=SETTLE_MS)
+    send(QMouseEvent.Type.MouseButtonRelease, centre + QPointF(90, 0), left, none)
+    settle(qtbot, window)
+    previews = [image for coarse, image in shown if coarse]
+    assert len(previews) >= 3 and shown[-1][0] is False
+    width, height = panel.render_size_px
+    assert all(image.shape == (height, width, 3) for _, image in shown)  # scaled up
+    full = shown[-1][1]
+    assert not np.array_equal(full, previews[-1]) and not np.array_equal(full, full_before)
 
 
 def test_keys_start_as_commands_and_esc_leaves_the_frame_id_box(qtbot, kitti_root, run_dir):
