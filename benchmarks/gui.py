@@ -110,11 +110,12 @@ def frame_switches(
 
 def selections(window: MainWindow, count: int) -> dict[str, list[float]]:
     """Wall ms of ``count`` selections, each object of a frame in turn (then of the next
-    frame): to its camera and bird's-eye views drawn, to its 3D view's first image (decimated)
-    and to its full one."""
+    frame, and round the frames again until there are ``count``): to its camera and bird's-eye
+    views drawn, to its 3D view's first image (decimated) and to its full one."""
     times: dict[str, list[float]] = {"views": [], "3D first": [], "3D full": []}
     frame_ids = window.source.frame_ids
-    for frame_id in frame_ids[frame_ids.index(window.frame.frame_id) :] + frame_ids:
+    start = frame_ids.index(window.frame.frame_id)
+    for frame_id in (frame_ids[start:] + frame_ids[:start]) * count:  # round again if need be
         if window.frame.frame_id != frame_id:
             window.open_frame(frame_id)
             while window.frame.frame_id != frame_id or not window.is_settled():

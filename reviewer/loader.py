@@ -17,6 +17,7 @@ the frame's prepared one, so nothing prepared can show labels that no longer sta
 from __future__ import annotations
 
 import json
+import threading
 import traceback
 from collections import OrderedDict
 from collections.abc import Callable
@@ -38,6 +39,7 @@ from fusion_core.render import (
     SceneOptions,
     Viewpoint,
     render_bev,
+    render_bev_base,
     render_camera,
 )
 from reviewer.frame_source import FrameFlags, FrameSource, LoadedFrame
@@ -55,6 +57,7 @@ LOW_PRIORITY = -1  # behind the work asked for: preparing the frames next to the
 FLAGS_PRIORITY = -2  # behind those: the navigator's flags of every frame
 TAG_SCALE = 0.7  # the camera tags' font scale: about 12 image pixels high, legible shrunk
 VIEWS_KEPT = 16  # drawn views kept (camera or bird's-eye of a frame, selection, layers)
+BASES_KEPT = 4  # bird's-eye bases kept (grid and points of a frame): the shown, its neighbours
 PREVIEW_SHARE = 0.5  # the sides of a 3D render while the view moves, a share of the full one's
 
 
@@ -216,6 +219,8 @@ class FrameLoader(QObject):
         self._prepared: dict[str, tuple[LoadedFrame, str]] = {}  # frame id: frame, labels key
         self._neighbours: set[str] = set()  # the frames to prepare
         self._views: OrderedDict[tuple, tuple[LoadedFrame, object]] = OrderedDict()
+        self._bev_bases: OrderedDict[tuple, tuple[LoadedFrame, object]] = OrderedDict()
+        self._bases_lock = threading.Lock()  # the bases are drawn on the pool's threads
         self._layers = Layers()  # as the views asked for last
         self.prepared_opens = 0  # frames opened from what was prepared (for tests, benchmarks)
         self._scene_thread = QThread(self)
@@ -389,7 +394,9 @@ class FrameLoader(QObject):
         bev_view = self.bev_view
         work = {
             "camera": lambda: render_camera(frame.data, camera_options),
-            "bev": lambda: render_bev(frame.data, bev_view, bev_options),
+            "bev": lambda: render_bev(
+                frame.data, bev_view, bev_options, self._bev_base(frame, bev_view, bev_options)
+            ),
         }
         for view, render in work.items():
             key = (view, bev_view if view == "bev" else None, *request.key())
@@ -409,6 +416,20 @@ class FrameLoader(QObject):
                 answer(image)
 
             self._submit(render, keep, self.render_failed.emit, priority)
+
+    def _bev_base(self, frame: LoadedFrame, view: BevView, options: BevOptions):
+        """The frame's bird's-eye grid and points (:func:`render_bev_base`), drawn once for
+        every selection of it (on a worker thread; kept for :data:`BASES_KEPT` frames)."""
+        key = (view, replace(options, selected=None, candidate=None))
+        with self._bases_lock:
+            kept_frame, base = self._bev_bases.get(key, (None, None))
+        if kept_frame is not frame:
+            base = render_bev_base(frame.data, view, options)
+            with self._bases_lock:
+                self._bev_bases[key] = (frame, base)
+                while len(self._bev_bases) > BASES_KEPT:
+                    self._bev_bases.popitem(last=False)
+        return base
 
     # -- 3D -----------------------------------------------------------------------------------
 

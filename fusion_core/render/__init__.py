@@ -1,7 +1,9 @@
 """Renderers shared by the GUI and the reports; each maps data to an (H, W, 3) uint8 BGR image.
 
 * :func:`~fusion_core.render.camera.render_camera`: image_2 with masks, points and boxes;
-* :func:`~fusion_core.render.bev.render_bev`: the bird's-eye view (:class:`BevView` maps pixels);
+* :func:`~fusion_core.render.bev.render_bev`: the bird's-eye view (:class:`BevView` maps pixels;
+  :func:`~fusion_core.render.bev.render_bev_base`: its grid and points, drawn once for many
+  selections);
 * :func:`~fusion_core.render.scene3d.render_scene3d`: the Open3D offscreen 3D scene
   (:func:`~fusion_core.render.scene3d.render_scene3d_views`: several viewpoints of one scene;
   :func:`~fusion_core.render.scene3d.build_scene3d`: a scene kept for an interactive view);
@@ -12,7 +14,7 @@ the layer switches every view shares (:class:`Layers`) and its inputs in
 :mod:`~fusion_core.render.view_data`.
 """
 
-from fusion_core.render.bev import BevOptions, BevView, render_bev
+from fusion_core.render.bev import BevOptions, BevView, render_bev, render_bev_base
 from fusion_core.render.camera import CameraOptions, render_camera
 from fusion_core.render.scene3d import (
     Scene3D,
@@ -35,6 +37,7 @@ __all__ = [
     "Viewpoint",
     "build_scene3d",
     "render_bev",
+    "render_bev_base",
     "render_camera",
     "render_scene3d",
     "render_scene3d_views",

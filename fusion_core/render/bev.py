@@ -76,7 +76,10 @@ class BevOptions(Layers):
 
 
 def render_bev(
-    data: ViewData, view: BevView = BevView(), options: BevOptions = BevOptions()
+    data: ViewData,
+    view: BevView = BevView(),
+    options: BevOptions = BevOptions(),
+    base: np.ndarray | None = None,
 ) -> np.ndarray:
     """(view.height_px, view.width_px, 3) uint8 BGR bird's-eye image of the frame.
 
@@ -84,12 +87,10 @@ def render_bev(
     ground truth, LiDAR proposals, fused boxes with heading marks, match lines from each lifted
     camera centre to its LiDAR box centre labelled with the distance. The selected object's box
     is drawn over a halo of the selection colour, its points larger in that colour on top.
+    ``base``: :func:`render_bev_base` of the same data, view and options, drawn already (the
+    rest is drawn on a copy of it: another selection need not draw the points again).
     """
-    image = np.full((view.height_px, view.width_px, 3), BACKGROUND_COLOUR, np.uint8)
-    if options.grid:
-        _draw_grid(image, view, options.grid_step_m)
-    if options.points:
-        _draw_points(image, data, view, options)
+    image = render_bev_base(data, view, options) if base is None else base.copy()
     for _, boxes, style in options.box_layers(data):
         draw_bev_boxes(image, boxes, view, style, options.heading_mark_fraction)
     selected = data.row_of(options.selected)
@@ -107,6 +108,17 @@ def render_bev(
     if options.matches:
         _draw_matches(image, data, view, options.dimmed)
     _draw_ego(image, view)
+    return image
+
+
+def render_bev_base(data: ViewData, view: BevView, options: BevOptions) -> np.ndarray:
+    """The bottom of :func:`render_bev`, which neither the selection nor the chosen candidate
+    changes: the grid and the points (the selected object's are drawn over them later)."""
+    image = np.full((view.height_px, view.width_px, 3), BACKGROUND_COLOUR, np.uint8)
+    if options.grid:
+        _draw_grid(image, view, options.grid_step_m)
+    if options.points:
+        _draw_points(image, data, view, options)
     return image
 
 

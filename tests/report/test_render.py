@@ -20,6 +20,7 @@ from fusion_core.render import (
     Viewpoint,
     build_scene3d,
     render_bev,
+    render_bev_base,
     render_camera,
     render_scene3d,
     render_scene3d_views,
@@ -283,6 +284,19 @@ def test_selected_object_is_highlighted_in_the_bird_s_eye_view(frame, cars, clea
     )
     reach_px = (np.hypot(*clear_car.dimensions[0, 1:]) / 2) / view.metres_per_pixel + 6
     assert changed.any() and not changed[far > reach_px].any()
+
+
+def test_a_bird_s_eye_base_drawn_once_serves_every_selection(frame, cars):
+    """The grid and points drawn once (:func:`render_bev_base`) and the rest drawn over a copy
+    give the very image drawn whole, whatever is selected, dimmed or chosen."""
+    data, view = ViewData(frame, result=_fused_cars(cars)), BevView()
+    options = BevOptions(dimmed=frozenset({11}))
+    base = render_bev_base(data, view, options)
+    kept = base.copy()
+    for selected, candidate in ((None, None), (10, None), (12, ("lidar", 0)), (11, None)):
+        asked = replace(options, selected=selected, candidate=candidate)
+        assert np.array_equal(render_bev(data, view, asked, base), render_bev(data, view, asked))
+    assert np.array_equal(base, kept)  # drawn on a copy
 
 
 def test_selected_object_is_highlighted_in_the_camera_view(frame, cars, clear_car):
