@@ -420,7 +420,7 @@ class FrameLoader(QObject):
     def _bev_base(self, frame: LoadedFrame, view: BevView, options: BevOptions):
         """The frame's bird's-eye grid and points (:func:`render_bev_base`), drawn once for
         every selection of it (on a worker thread; kept for :data:`BASES_KEPT` frames)."""
-        key = (view, replace(options, selected=None, candidate=None))
+        key = (frame.frame_id, view, replace(options, selected=None, candidate=None))
         with self._bases_lock:
             kept_frame, base = self._bev_bases.get(key, (None, None))
         if kept_frame is not frame:
