@@ -7,6 +7,7 @@ and in the panels, and the window goes on with the others.
 
 from __future__ import annotations
 
+import gc
 from html import escape
 from pathlib import Path
 
@@ -129,6 +130,7 @@ class MainWindow(QMainWindow):
         self._pending_select = select
         self._generation = 0
         self._views_due: set[str] = set()
+        self.views_shown.connect(_freeze_startup_objects, Qt.ConnectionType.SingleShotConnection)
         self._scene_due = False
         self._changed_ids: frozenset[int] = frozenset()
         self.source: FrameSource | None = source
@@ -601,6 +603,14 @@ class MainWindow(QMainWindow):
         self._close_review()
         self.loader.shutdown()
         super().closeEvent(event)
+
+
+def _freeze_startup_objects() -> None:
+    """Once the first frame is shown: what the start made (modules, widgets) is kept out of the
+    garbage collector's full passes, which then scan only what came since (a pause of about
+    60 ms otherwise lands in a selection or a frame switch now and then)."""
+    gc.collect()
+    gc.freeze()
 
 
 def legend_html() -> str:
