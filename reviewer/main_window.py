@@ -132,6 +132,7 @@ class MainWindow(QMainWindow):
         self._views_due: set[str] = set()
         self.views_shown.connect(_freeze_startup_objects, Qt.ConnectionType.SingleShotConnection)
         self._scene_due = False
+        self._details_due = False  # the side views and the decision panel wait for the views
         self._changed_ids: frozenset[int] = frozenset()
         self.source: FrameSource | None = source
         startup_error = None
@@ -461,21 +462,30 @@ class MainWindow(QMainWindow):
     # -- selection and views ------------------------------------------------------------------
 
     def _show_selection(self, object_id: int | None) -> None:
-        """Every panel on ``object_id``; the views re-rendered with it highlighted."""
+        """Every panel on ``object_id``; the views re-rendered with it highlighted (asked for
+        first: they are drawn on the workers while the panels here are filled; the side views
+        and the decision panel, the slowest to fill, once the views are shown)."""
         frame = self.frame
         if frame is None:
             return
+        self._render_views(with_scene=True)
         self.table.select(object_id, self.model.chosen)
         self.bev.set_selected(object_id)
         label = frame.label(object_id)
+        self.box_form.show_box(None if label is None else label.box.array7[0], self.model.writable)
+        self._details_due = True
+
+    def _show_details(self) -> None:
+        """The side views and the decision panel on the selection."""
+        frame, self._details_due = self.frame, False
+        label = None if frame is None else frame.label(self.model.selected)
         box = None if label is None else label.box.array7[0]
-        self.box_form.show_box(box, self.model.writable)
-        self.sides.show_box(box, frame.data.points_rect, self.model.writable)
+        if frame is not None:
+            self.sides.show_box(box, frame.data.points_rect, self.model.writable)
         if label is not None:
             self.decision.show_sections(explain.explain_label(frame, label))
         else:
             self.decision.show_hint("Select an object to see why fusion made it.")
-        self._render_views(with_scene=True)
 
     def _render_views(self, with_scene: bool = False) -> None:
         """Ask for the camera and bird's-eye views (and, once they are shown, the 3D scene:
@@ -503,6 +513,8 @@ class MainWindow(QMainWindow):
 
     def _render_failed(self, message: str) -> None:
         self._scene_due = False
+        if self._details_due:
+            self._show_details()
         self.report_error(message)
 
     def _view_shown(self, view: str) -> None:
@@ -510,6 +522,8 @@ class MainWindow(QMainWindow):
         if self._views_due:
             return
         self.views_shown.emit(self.frame.frame_id)
+        if self._details_due:
+            self._show_details()
         if self._scene_due:
             self._scene_due = False
             self.scene3d.show_frame(self.frame, self.model.selected, self.model.layers)
