@@ -1,6 +1,7 @@
 """Everything slow happens here, off the GUI thread: reading frames, rendering the camera and
-bird's-eye views (a thread pool), and the Open3D 3D view (a process of its own,
-:mod:`reviewer.scene_server`, talked to from one thread).
+bird's-eye views (a thread pool), and the Open3D 3D view (two processes of its own, one for the
+full renders and one for the previews while the view moves, :mod:`reviewer.scene_server`,
+talked to from one thread).
 
 Requests are answered by signals on the GUI thread. The newest request wins: an answer to a
 frame or a render that was asked for before a newer one of its kind is dropped, not shown.
