@@ -481,8 +481,10 @@ BEV_EDITOR_KEYS: tuple[tuple[str, str], ...] = (
     ("click", "select the box under the cursor (after Add grown from a point: the seed point)"),
     ("wheel / right-drag", "zoom / pan"),
     ("double-click", "back to the frame's objects"),
-    ("Arrows (Shift: ×5)", "move the selected box 0.1 m"),
-    ("[ and ] (Shift: ×5)", "rotate it 1°"),
+    ("Arrows (Shift: ×5)", "move the selected box 0.1 m along the view's axes"),
+    ("W / S (Shift: ×5)", "move it 0.1 m forward / back along its heading"),
+    ("Q / E (Shift: ×5)", "move it 0.1 m to its left / right, across its heading"),
+    ("[ and ] (Shift: ×5)", "rotate it 1° about its centre"),
     ("Ctrl+Arrows", "lengthen / shorten (up, down) or widen / narrow (right, left) it 0.1 m"),
     ("Alt+Up / Alt+Down", "raise / lower it 0.1 m (its bottom's elevation)"),
     ("Ctrl+Alt+Up / Ctrl+Alt+Down", "make it 0.1 m taller / shorter on the bottom it stands on"),
@@ -502,6 +504,14 @@ SIDE_VIEW_KEYS: tuple[tuple[str, str], ...] = (
     ),
     ("Up / Down (Shift: ×5)", "raise / lower it 0.1 m"),
     ("[ and ] (Shift: ×5)", "rotate it 1°"),
+)
+
+#: mouse gestures of the camera view
+CAMERA_KEYS: tuple[tuple[str, str], ...] = (
+    ("click", "select the object whose mask (else projected box) is under the cursor"),
+    ("wheel", "zoom about the cursor"),
+    ("right- or middle-drag", "pan"),
+    ("double-click", "the whole image again"),
 )
 
 #: mouse gestures of the 3D view
@@ -531,6 +541,7 @@ def shortcut_sections() -> list[tuple[str, list[tuple[str, str]]]]:
         sections.append((menu, [*rows, classes] if menu == "Edit" else rows))
     return [
         *sections,
+        ("Camera view", list(CAMERA_KEYS)),
         ("Bird's-eye editor (when it has the focus)", list(BEV_EDITOR_KEYS)),
         ("Side and front views of the selected box (when one has the focus)", list(SIDE_VIEW_KEYS)),
         ("3D view", list(SCENE_KEYS)),

@@ -1,8 +1,9 @@
 """The 3D view: an Open3D offscreen render of the frame (:func:`fusion_core.render.build_scene3d`,
 on the loader's 3D thread) shown as an image; the mouse orbits, pans and zooms it.
 
-While the mouse moves, the view is re-rendered with the decimated cloud, one render at a time
-(the newest camera waits while one is in flight); on release, with the full cloud. A new scene
+While the mouse moves, the view is re-rendered with the decimated cloud at half the size, scaled
+up (the loader's preview process), one render at a time (the newest camera waits while one is
+in flight); on release, with the full cloud at the full size. A new scene
 (a frame, a selection, a layer) is shown with the decimated cloud first, then the full one. A button
 opens the frame in Open3D's own viewer where there is a display.
 """
@@ -176,7 +177,7 @@ class Scene3DPanel(QWidget):
             self.camera = self.camera.panned(-d_col / height, d_row / height)
         self._request(coarse=True)
 
-    def _wheeled(self, steps: float) -> None:
+    def _wheeled(self, steps: float, _col: float, _row: float) -> None:
         self.camera = self.camera.zoomed(ZOOM_PER_STEP**steps)
         self._request(coarse=True)
         self._settle.start()
