@@ -1,6 +1,7 @@
 """Everything slow happens here, off the GUI thread: reading frames, rendering the camera and
-bird's-eye views (a thread pool), and the Open3D 3D view (a process of its own,
-:mod:`reviewer.scene_server`, talked to from one thread).
+bird's-eye views (a thread pool), and the Open3D 3D view (two processes of its own, one for the
+full renders and one for the previews while the view moves, :mod:`reviewer.scene_server`,
+talked to from one thread).
 
 Requests are answered by signals on the GUI thread. The newest request wins: an answer to a
 frame or a render that was asked for before a newer one of its kind is dropped, not shown.
@@ -20,6 +21,7 @@ being shown slows it); :attr:`FrameLoader.frame_prepared` says when one is ready
 from __future__ import annotations
 
 import json
+import threading
 import traceback
 from collections import OrderedDict
 from collections.abc import Callable
@@ -41,6 +43,7 @@ from fusion_core.render import (
     SceneOptions,
     Viewpoint,
     render_bev,
+    render_bev_base,
     render_camera,
 )
 from reviewer.frame_source import FrameFlags, FrameSource, LoadedFrame
@@ -58,6 +61,8 @@ LOW_PRIORITY = -1  # behind the work asked for: preparing the frames next to the
 FLAGS_PRIORITY = -2  # behind those: the navigator's flags of every frame
 TAG_SCALE = 0.7  # the camera tags' font scale: about 12 image pixels high, legible shrunk
 VIEWS_KEPT = 16  # drawn views kept (camera or bird's-eye of a frame, selection, layers)
+BASES_KEPT = 4  # bird's-eye bases kept (grid and points of a frame): the shown, its neighbours
+PREVIEW_SHARE = 0.5  # the sides of a 3D render while the view moves, a share of the full one's
 
 
 @dataclass(frozen=True, slots=True)
@@ -133,8 +138,9 @@ class _Job(QRunnable):
 
 
 class _SceneWorker(QObject):
-    """Talks to the 3D rendering process from a thread of its own (waiting on it releases the
-    GIL, so the window stays live while it renders)."""
+    """Talks to the 3D rendering processes from a thread of its own (waiting on them releases
+    the GIL, so the window stays live while they render): one for full renders, one for the
+    coarse ones while the view follows the mouse (:data:`PREVIEW_SHARE` of the size)."""
 
     rendered = Signal(object, object)  # key, (H, W, 3) uint8 BGR
     failed = Signal(object, str)  # key (None for a build), message
@@ -142,12 +148,17 @@ class _SceneWorker(QObject):
     def __init__(self):
         super().__init__()
         self._server = SceneServer()
+        self._preview = SceneServer(preview_share=PREVIEW_SHARE)
         self._built = False
 
     @Slot(object, object)
     def build(self, frame: LoadedFrame, options: SceneOptions) -> None:
+        """Both servers build the scene at once (each in its process); the full one's answer
+        is read by its first render, so that the preview need not wait for it."""
         try:
-            self._server.build(frame.data, options)
+            for server in (self._preview, self._server):
+                server.send_build(frame.data, options)
+            self._preview.wait()
             self._built = True
         except Exception as error:
             self._built = False
@@ -155,6 +166,7 @@ class _SceneWorker(QObject):
 
     @Slot()
     def close(self) -> None:
+        self._preview.close()
         self._server.close()
 
     @Slot(object, object, bool)
@@ -163,7 +175,8 @@ class _SceneWorker(QObject):
             self.failed.emit(key, "no 3D scene to render")
             return
         try:
-            self.rendered.emit(key, self._server.render(viewpoint, coarse))
+            server = self._preview if coarse else self._server
+            self.rendered.emit(key, server.render(viewpoint))
         except Exception as error:
             self.failed.emit(key, error_text(error))
 
@@ -219,6 +232,8 @@ class FrameLoader(QObject):
         #: prepare only the frame onwards (a drive played: the one behind would only slow it)
         self.onwards_only = False
         self._views: OrderedDict[tuple, tuple[LoadedFrame, object]] = OrderedDict()
+        self._bev_bases: OrderedDict[tuple, tuple[LoadedFrame, object]] = OrderedDict()
+        self._bases_lock = threading.Lock()  # the bases are drawn on the pool's threads
         self._layers = Layers()  # as the views asked for last
         self.prepared_opens = 0  # frames opened from what was prepared (for tests, benchmarks)
         self._ready: set[str] = set()  # the prepared frames whose views are drawn too
@@ -450,7 +465,9 @@ class FrameLoader(QObject):
         bev_view = self.bev_view
         work = {
             "camera": lambda: render_camera(frame.data, camera_options),
-            "bev": lambda: render_bev(frame.data, bev_view, bev_options),
+            "bev": lambda: render_bev(
+                frame.data, bev_view, bev_options, self._bev_base(frame, bev_view, bev_options)
+            ),
         }
         for view, render in work.items():
             key = (view, bev_view if view == "bev" else None, *request.key())
@@ -469,6 +486,20 @@ class FrameLoader(QObject):
                 answer(image)
 
             self._submit(render, keep, self.render_failed.emit, priority)
+
+    def _bev_base(self, frame: LoadedFrame, view: BevView, options: BevOptions):
+        """The frame's bird's-eye grid and points (:func:`render_bev_base`), drawn once for
+        every selection of it (on a worker thread; kept for :data:`BASES_KEPT` frames)."""
+        key = (frame.frame_id, view, replace(options, selected=None, candidate=None))
+        with self._bases_lock:
+            kept_frame, base = self._bev_bases.get(key, (None, None))
+        if kept_frame is not frame:
+            base = render_bev_base(frame.data, view, options)
+            with self._bases_lock:
+                self._bev_bases[key] = (frame, base)
+                while len(self._bev_bases) > BASES_KEPT:
+                    self._bev_bases.popitem(last=False)
+        return base
 
     # -- 3D -----------------------------------------------------------------------------------
 

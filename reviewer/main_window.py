@@ -7,6 +7,7 @@ and in the panels, and the window goes on with the others.
 
 from __future__ import annotations
 
+import gc
 from html import escape
 from pathlib import Path
 
@@ -33,6 +34,7 @@ from fusion_core.render import BevView
 from fusion_core.render.style import BACKGROUND_COLOUR, ROLE_COLOURS
 from fusion_core.whatif.margins import step
 from reviewer import commands, explain, zoom
+from reviewer.adapt_action import AdaptAction
 from reviewer.bev_editor import BevEditor
 from reviewer.box_form import BoxForm
 from reviewer.camera_panel import CameraPanel
@@ -139,7 +141,9 @@ class MainWindow(QMainWindow):
         self._pending_select = select
         self._generation = 0
         self._views_due: set[str] = set()
+        self.views_shown.connect(_freeze_startup_objects, Qt.ConnectionType.SingleShotConnection)
         self._scene_due = False
+        self._details_due = False  # the side views and the decision panel wait for the views
         self._changed_ids: frozenset[int] = frozenset()
         self.source: FrameSource | None = source
         startup_error = None
@@ -194,6 +198,7 @@ class MainWindow(QMainWindow):
             self.loader.is_prepared,
             self,
         )
+        self.adapting = AdaptAction(self, self.model, self.source)
         self.tabs = QTabWidget()
         self.tabs.addTab(self.table, "Objects")
         self.tabs.addTab(self.findings, "Findings")
@@ -253,6 +258,7 @@ class MainWindow(QMainWindow):
         handlers = {
             **frame_handlers,
             **self.tracks.handlers(frame_handlers["undo"], frame_handlers["redo"]),
+            **self.adapting.handlers(),
             "previous_frame": lambda: self.navigator.step(-1),
             "next_frame": lambda: self.navigator.step(1),
             "previous_unreviewed": lambda: self.navigator.step(-1, unreviewed=True),
@@ -334,6 +340,8 @@ class MainWindow(QMainWindow):
         self.review_actions.seed_wanted.connect(self.bev.set_seed_mode)
         self.review_actions.refused.connect(self._refused)
         self.tracks.refused.connect(self._refused)
+        self.adapting.refused.connect(self._refused)
+        self.adapting.done.connect(self._adapted)
         self.review_actions.advanced.connect(lambda: self._step_object(1))
 
     # -- frames -------------------------------------------------------------------------------
@@ -465,6 +473,10 @@ class MainWindow(QMainWindow):
         """While a drive plays, only the frame onwards is prepared."""
         self.loader.onwards_only = playing
 
+    def _adapted(self, line: str) -> None:
+        self.statusBar().showMessage(line, 10000)
+        self.loader.scan_flags(self.source.frame_ids)  # the frames decided again
+
     def _refused(self, message: str) -> None:
         self.statusBar().showMessage(message, REFUSAL_SHOWN_MS)
         self.message_bar.show_message(message, REFUSAL_SHOWN_MS)
@@ -490,21 +502,30 @@ class MainWindow(QMainWindow):
     # -- selection and views ------------------------------------------------------------------
 
     def _show_selection(self, object_id: int | None) -> None:
-        """Every panel on ``object_id``; the views re-rendered with it highlighted."""
+        """Every panel on ``object_id``; the views re-rendered with it highlighted (asked for
+        first: they are drawn on the workers while the panels here are filled; the side views
+        and the decision panel, the slowest to fill, once the views are shown)."""
         frame = self.frame
         if frame is None:
             return
+        self._render_views(with_scene=True)
         self.table.select(object_id, self.model.chosen)
         self.bev.set_selected(object_id)
         label = frame.label(object_id)
+        self.box_form.show_box(None if label is None else label.box.array7[0], self.model.writable)
+        self._details_due = True
+
+    def _show_details(self) -> None:
+        """The side views and the decision panel on the selection."""
+        frame, self._details_due = self.frame, False
+        label = None if frame is None else frame.label(self.model.selected)
         box = None if label is None else label.box.array7[0]
-        self.box_form.show_box(box, self.model.writable)
-        self.sides.show_box(box, frame.data.points_rect, self.model.writable)
+        if frame is not None:
+            self.sides.show_box(box, frame.data.points_rect, self.model.writable)
         if label is not None:
             self.decision.show_sections(explain.explain_label(frame, label))
         else:
             self.decision.show_hint("Select an object to see why fusion made it.")
-        self._render_views(with_scene=True)
 
     def _render_views(self, with_scene: bool = False) -> None:
         """Ask for the camera and bird's-eye views (and, once they are shown, the 3D scene:
@@ -532,6 +553,8 @@ class MainWindow(QMainWindow):
 
     def _render_failed(self, message: str) -> None:
         self._scene_due = False
+        if self._details_due:
+            self._show_details()
         self.report_error(message)
 
     def _view_shown(self, view: str) -> None:
@@ -539,6 +562,8 @@ class MainWindow(QMainWindow):
         if self._views_due:
             return
         self.views_shown.emit(self.frame.frame_id)
+        if self._details_due:
+            self._show_details()
         if self._scene_due:
             self._scene_due = False
             self.scene3d.show_frame(self.frame, self.model.selected, self.model.layers)
@@ -546,7 +571,7 @@ class MainWindow(QMainWindow):
     def _finding_chosen(self, finding: Finding) -> None:
         if finding.object_id is not None:
             self.model.select(finding.object_id)
-        self.bev.center_on_metres((finding.box[0], finding.box[2]))
+        self.bev.center_on_metres(tuple(finding.box.location[0, [0, 2]]))
         self.decision.show_sections(explain.explain_finding(finding))
 
     def _candidate_chosen(self, candidate: Candidate) -> None:
@@ -634,14 +659,23 @@ class MainWindow(QMainWindow):
         super().closeEvent(event)
 
 
+def _freeze_startup_objects() -> None:
+    """Once the first frame is shown: what the start made (modules, widgets) is kept out of the
+    garbage collector's full passes, which then scan only what came since (a pause of about
+    60 ms otherwise lands in a selection or a frame switch now and then)."""
+    gc.collect()
+    gc.freeze()
+
+
 def legend_html() -> str:
-    """One line of colour swatches: what each role's colour means in every view."""
-    swatches = [
-        f"<span style='color:{_hex(colour)}'>&#9632;</span>&nbsp;{escape(role)}"
+    """One line of colour swatches: what each role's colour means in every view. It wraps
+    between entries only, never inside a name."""
+    swatches = [  # hyphens made non-breaking (U+2011): nowrap alone still breaks after them
+        f"<span style='color:{_hex(colour)}'>&#9632;</span> {escape(role).replace('-', '&#8209;')}"
         for role, colour in ROLE_COLOURS.items()
     ]
-    swatches.append("&#9476;&nbsp;LiDAR proposal (dashed, class colour)")
-    return "&nbsp;&nbsp; ".join(swatches)
+    swatches.append("&#9476; LiDAR proposal (dashed, class colour)")
+    return " &nbsp; ".join(f"<span style='white-space:nowrap'>{s}</span>" for s in swatches)
 
 
 def _hex(bgr: tuple[int, int, int]) -> str:

@@ -19,10 +19,11 @@ import cv2
 import numpy as np
 import pytest
 from PySide6.QtCore import QPoint, QPointF, Qt
-from PySide6.QtGui import QWheelEvent
-from PySide6.QtWidgets import QApplication
+from PySide6.QtGui import QMouseEvent, QTextDocument, QWheelEvent
+from PySide6.QtWidgets import QApplication, QLabel
 from reviewer_window import (
     PROJECT_ROOT,
+    SETTLE_MS,
     click_table_row,
     make_run,
     matched_row,
@@ -40,6 +41,8 @@ from fusion_core.whatif.margins import recorded_calls
 from fusion_core.whatif.redecide import RecordedRun
 from reviewer.bev_editor import ZOOM_STEP
 from reviewer.loader import TAG_SCALE
+
+NO_KEYS = Qt.KeyboardModifier.NoModifier
 
 
 @pytest.fixture(scope="module")
@@ -243,6 +246,74 @@ def test_the_wheel_zooms_the_bird_s_eye_view_about_the_cursor(qtbot, kitti_root,
             assert np.linalg.norm(after - under) <= 2 * metres_per_px
 
 
+def _right_drag(widget, start: QPointF, end: QPointF, moves: int = 5) -> None:
+    """A drag with the right button from ``start`` to ``end`` (widget pixels)."""
+    right, none = Qt.MouseButton.RightButton, Qt.MouseButton.NoButton
+
+    def send(kind, point, button, buttons):
+        event = QMouseEvent(kind, point, widget.mapToGlobal(point), button, buttons, NO_KEYS)
+        QApplication.sendEvent(widget, event)
+
+    send(QMouseEvent.Type.MouseButtonPress, start, right, right)
+    for t in np.linspace(0, 1, moves + 1)[1:]:
+        send(QMouseEvent.Type.MouseMove, start + (end - start) * t, none, right)
+    send(QMouseEvent.Type.MouseButtonRelease, end, right, none)
+
+
+def test_the_camera_view_zooms_about_the_cursor_pans_and_shows_it_all_again(
+    qtbot, kitti_root, run_dir
+):
+    window = open_window(qtbot, kitti_root, run_dir, frame_id="000008")
+    view = window.camera.view
+    height, width = view.image_shape()
+    shown = view.image_rect()
+    pos = QPointF(shown.left() + 0.3 * shown.width(), shown.top() + 0.4 * shown.height())
+    under = view.to_image(pos)
+    _wheel(view, pos, 3)
+    c0, r0, c1, r1 = view.region()
+    assert (c1 - c0, r1 - r0) == pytest.approx((width, height) / np.float64(1.25**3))
+    assert view.to_image(pos) == pytest.approx(under, abs=0.5)  # it stayed under the cursor
+    # a right-drag pans: what was under the cursor follows it; it selects nothing
+    end = pos + QPointF(-80, -30)
+    _right_drag(view, pos, end)
+    assert view.to_image(end) == pytest.approx(under, abs=0.5)
+    assert window.model.selected is None
+    qtbot.mouseDClick(view, Qt.MouseButton.LeftButton, pos=pos.toPoint())
+    assert view.region() is None
+    _wheel(view, pos, 2)
+    _wheel(view, pos, -3)  # out past the whole image: all of it
+    assert view.region() is None
+
+
+def test_an_orbit_shows_previews_as_the_mouse_moves_and_the_full_render_on_release(
+    qtbot, kitti_root, run_dir
+):
+    window = open_window(qtbot, kitti_root, run_dir, frame_id="000008")
+    panel, view = window.scene3d, window.scene3d.view
+    full_before = view.shown_image()
+    shown: list[tuple[bool, np.ndarray]] = []
+    panel.image_shown.connect(lambda coarse: shown.append((coarse, view.shown_image())))
+    left, none = Qt.MouseButton.LeftButton, Qt.MouseButton.NoButton
+    centre = QPointF(view.width() / 2, view.height() / 2)
+
+    def send(kind, point, button, buttons):
+        event = QMouseEvent(kind, point, view.mapToGlobal(point), button, buttons, NO_KEYS)
+        QApplication.sendEvent(view, event)
+
+    send(QMouseEvent.Type.MouseButtonPress, centre, left, left)
+    for k in range(1, 4):
+        send(QMouseEvent.Type.MouseMove, centre + QPointF(30 * k, 0), none, left)
+        qtbot.waitUntil(lambda k=k: len(shown) >= k, timeout=SETTLE_MS)
+    send(QMouseEvent.Type.MouseButtonRelease, centre + QPointF(90, 0), left, none)
+    settle(qtbot, window)
+    previews = [image for coarse, image in shown if coarse]
+    assert len(previews) >= 3 and shown[-1][0] is False
+    width, height = panel.render_size_px
+    assert all(image.shape == (height, width, 3) for _, image in shown)  # scaled up
+    full = shown[-1][1]
+    assert not np.array_equal(full, previews[-1]) and not np.array_equal(full, full_before)
+
+
 def test_keys_start_as_commands_and_esc_leaves_the_frame_id_box(qtbot, kitti_root, run_dir):
     window = open_window(qtbot, kitti_root, run_dir, frame_id="000008")
     window.activateWindow()
@@ -316,11 +387,36 @@ def test_sigterm_closes_the_window_as_quit_does(kitti_root, run_dir, tmp_path):
     assert not lock.exists()
 
 
+def _legend_lines(legend: QLabel, width_px: int) -> list[str]:
+    """The lines the legend's text is broken into at ``width_px``, in the label's font."""
+    document = QTextDocument()
+    document.setDefaultFont(legend.font())
+    document.setHtml(legend.text())
+    document.setTextWidth(width_px)
+    document.size()  # laid out
+    block, lines = document.begin(), []
+    while block.isValid():
+        layout = block.layout()
+        for k in range(layout.lineCount()):
+            line = layout.lineAt(k)
+            lines.append(block.text()[line.textStart() : line.textStart() + line.textLength()])
+        block = block.next()
+    return lines
+
+
 def test_the_window_shows_a_legend_of_the_role_colours(qtbot, kitti_root, run_dir):
     window = open_window(qtbot, kitti_root, run_dir, frame_id="000008")
-    assert window.legend.isVisible()
-    for role, (b, g, r) in ROLE_COLOURS.items():
-        assert role in window.legend.text() and f"#{r:02x}{g:02x}{b:02x}" in window.legend.text()
+    legend = window.legend
+    assert legend.isVisible()
+    for b, g, r in ROLE_COLOURS.values():
+        assert f"#{r:02x}{g:02x}{b:02x}" in legend.text()
+    # at any width its longest entry fits in, a line breaks between entries (each starts with
+    # its swatch), never inside a name
+    for width in range(320, max(legend.width(), 1200), 20):
+        lines = _legend_lines(legend, width)
+        assert all(line.lstrip()[0] in "\u25a0\u2504" for line in lines), (width, lines)
+        shown = " ".join(lines).replace("\xa0", " ").replace("\u2011", "-")
+        assert all(role in shown for role in ROLE_COLOURS), (width, lines)
 
 
 def test_a_chosen_dropped_candidate_is_highlighted_in_the_views(qtbot, kitti_root, run_dir):
