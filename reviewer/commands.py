@@ -180,6 +180,14 @@ COMMANDS: tuple[Command, ...] = (
     ),
     Command("jump_to_frame", "Go to frame…", ("Ctrl+G",), "Go", "open a frame by its id"),
     Command(
+        "play",
+        "Play / Pause",
+        ("Space",),
+        "Go",
+        "step through the frames at the drive's 10 Hz, or as fast as they are ready; again, or "
+        "another frame asked for: pause",
+    ),
+    Command(
         "next_object",
         "Next object",
         ("J",),
@@ -423,6 +431,20 @@ COMMANDS: tuple[Command, ...] = (
         "colour the points by the next of " + ", ".join(POINT_COLOUR_MODES),
         effect=ReviewerModel.cycle_point_colours,
         text=lambda model: f"Point colours: {model.layers.point_colours}",
+    ),
+    Command(
+        "follow_ego",
+        "3D camera follows the ego vehicle",
+        ("Shift+F",),
+        "View",
+        "as frames change, the 3D camera keeps its place relative to the ego vehicle, or (the "
+        "other) stays where it was in the world, so that the scene stands still (a sequence's "
+        "ego poses)",
+        effect=ReviewerModel.toggle_follow_ego,
+        text=lambda model: (
+            "3D camera: "
+            + ("follows the ego vehicle" if model.follow_ego else "fixed in the world")
+        ),
     ),
     *(class_command(k) for k in range(1, CLASS_KEYS + 1)),
     track_command(

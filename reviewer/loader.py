@@ -12,7 +12,10 @@ labels as their review files hold them, and their camera and bird's-eye views dr
 then only opens its review: the prepared frame is used when the review's labels are those it was
 made from (else the frame is derived again), and the views drawn of that very
 :class:`LoadedFrame` are shown at once. A correction makes a new :class:`LoadedFrame` and drops
-the frame's prepared one, so nothing prepared can show labels that no longer stand.
+the frame's prepared one, so nothing prepared can show labels that no longer stand. Preparing
+starts once the frame opened has its views answered, one neighbour at a time, the one onwards in
+the direction of travel first (Python's threads share one interpreter: work beside the frame
+being shown slows it); :attr:`FrameLoader.frame_prepared` says when one is ready.
 """
 
 from __future__ import annotations
@@ -25,7 +28,7 @@ from collections.abc import Callable
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 
-from PySide6.QtCore import QObject, QRunnable, Qt, QThread, QThreadPool, QTimer, Signal, Slot
+from PySide6.QtCore import QObject, QRunnable, Qt, QThread, QThreadPool, Signal, Slot
 
 from fusion_core.annotation.codec import label_to_dict
 from fusion_core.annotation.labels import Label
@@ -116,6 +119,8 @@ class _Relay(QObject):
 
     done = Signal(object, object)  # callback, result
     failed = Signal(object, str)  # callback, message
+    soon = Signal(object, object)  # callback, result: at the GUI thread's next turn, before it
+    # repaints (a posted call goes before Qt's low-priority update requests; a zero timer after)
 
 
 class _Job(QRunnable):
@@ -188,6 +193,7 @@ class FrameLoader(QObject):
     render_failed = Signal(str)  # message
     scene_rendered = Signal(object, object)  # key, image
     scene_failed = Signal(str)
+    frame_prepared = Signal(str)  # frame id: read, and its views drawn, behind the one shown
     idle = Signal()
 
     _scene_build = Signal(object, object)
@@ -215,15 +221,25 @@ class FrameLoader(QObject):
         self._relay = _Relay(self)
         self._relay.done.connect(self._finish)
         self._relay.failed.connect(self._finish)
+        self._relay.soon.connect(self._finish, Qt.ConnectionType.QueuedConnection)
         self._pending = 0
         self._generation = 0
         self._prepared: dict[str, tuple[LoadedFrame, str]] = {}  # frame id: frame, labels key
         self._neighbours: set[str] = set()  # the frames to prepare
+        self._shown_at: int | None = None  # the index of the frame opened last
+        self._to_prepare: list[str] = []  # the neighbours to prepare, in this order
+        self._preparing = False  # one is being prepared
+        #: prepare only the frame onwards (a drive played: the one behind would only slow it)
+        self.onwards_only = False
         self._views: OrderedDict[tuple, tuple[LoadedFrame, object]] = OrderedDict()
         self._bev_bases: OrderedDict[tuple, tuple[LoadedFrame, object]] = OrderedDict()
         self._bases_lock = threading.Lock()  # the bases are drawn on the pool's threads
         self._layers = Layers()  # as the views asked for last
         self.prepared_opens = 0  # frames opened from what was prepared (for tests, benchmarks)
+        self._ready: set[str] = set()  # the prepared frames whose views are drawn too
+        #: the label a prepared frame's views are drawn selected (the window's selected track's
+        #: label there), so that they are those the frame shows when opened
+        self.selection_of: Callable[[LoadedFrame], int | None] = lambda _frame: None
         self._scene_thread = QThread(self)
         self._scene_worker = _SceneWorker()
         self._scene_worker.moveToThread(self._scene_thread)
@@ -250,14 +266,9 @@ class FrameLoader(QObject):
             if opened is not None and token == self._loads:
                 self.prepared_opens += opened.prepared
                 self.frame_loaded.emit(opened)
-                if opened.review is not None:  # after the views it asked for
-                    self._submit(
-                        lambda: prepare(opened.review),
-                        _ignore,
-                        self.render_failed.emit,
-                        LOW_PRIORITY,
-                    )
-                self._prepare_neighbours(frame_id)
+                # after the views it asked for are answered: work that would share the
+                # interpreter with showing them
+                self._soon(lambda: token == self._loads and self._prepare_behind(opened))
             elif opened is not None and opened.review is not None:
                 opened.review.close()  # superseded while its answer travelled
 
@@ -291,6 +302,14 @@ class FrameLoader(QObject):
             return None
         return FrameOpened(frame, review, prepared=prepared is not None)
 
+    def _prepare_behind(self, opened: FrameOpened) -> None:
+        """Behind the work asked for: the review's fusion state, and the frames next to it."""
+        if opened.review is not None:
+            self._submit(
+                lambda: prepare(opened.review), _ignore, self.render_failed.emit, LOW_PRIORITY
+            )
+        self._prepare_neighbours(opened.frame.frame_id)
+
     def _wanted(self, token: int) -> bool:
         return token == self._loads and not self._closing
 
@@ -300,6 +319,7 @@ class FrameLoader(QObject):
         self._relabels += 1
         wanted = self._relabels
         self._prepared.pop(frame.frame_id, None)  # prepared from labels that no longer stand
+        self._ready.discard(frame.frame_id)
         labels, dropped = review.labels, review.dropped
 
         def done(relabelled: LoadedFrame) -> None:
@@ -312,20 +332,41 @@ class FrameLoader(QObject):
 
     def _prepare_neighbours(self, frame_id: str) -> None:
         """Prepare the frames before and after ``frame_id`` (and forget the others): each read
-        with its review's labels as they stand, then its views drawn, behind the work asked for."""
+        with its review's labels as they stand, then its views drawn, behind the work asked for;
+        the one onwards in the direction of the last step first (a drive played, scrubbed), or
+        only that one (:attr:`onwards_only`)."""
         ids = self.source.frame_ids
         at = ids.index(frame_id)
-        wanted = {ids[(at + step) % len(ids)] for step in (1, -1)} - {frame_id}
+        onwards = -1 if self._shown_at is not None and self._shown_at > at else 1
+        self._shown_at = at
+        steps = (onwards,) if self.onwards_only else (onwards, -onwards)
+        order = [ids[(at + step) % len(ids)] for step in steps]
+        wanted = set(order) - {frame_id}
         self._neighbours = wanted
         for gone in set(self._prepared) - wanted:
             del self._prepared[gone]
-        for neighbour in sorted(wanted - set(self._prepared)):
-            self._submit(
-                lambda neighbour=neighbour: self._read_prepared(neighbour),
-                lambda prepared, neighbour=neighbour: self._prepared_read(neighbour, prepared),
-                _ignore,  # an unreadable frame says so when it is opened
-                LOW_PRIORITY,
-            )
+        self._ready &= wanted
+        self._to_prepare = [f for f in dict.fromkeys(order) if f in wanted - set(self._prepared)]
+        if not self._preparing:
+            self._prepare_next()
+
+    def _prepare_next(self) -> None:
+        """Prepare the first frame still to prepare, one at a time (the onwards one is ready
+        sooner for not sharing the interpreter with the other)."""
+        self._preparing = bool(self._to_prepare)
+        if not self._to_prepare:
+            return
+        neighbour = self._to_prepare.pop(0)
+
+        def failed(_message: str) -> None:  # an unreadable frame says so when it is opened
+            self._prepare_next()
+
+        self._submit(
+            lambda: self._read_prepared(neighbour),
+            lambda prepared: self._prepared_read(neighbour, prepared),
+            failed,
+            LOW_PRIORITY,
+        )
 
     def _read_prepared(self, frame_id: str) -> tuple[LoadedFrame, str]:
         source = self.source
@@ -338,9 +379,38 @@ class FrameLoader(QObject):
         return loaded, labels_key(labels, dropped)
 
     def _prepared_read(self, frame_id: str, prepared: tuple[LoadedFrame, str]) -> None:
-        if frame_id in self._neighbours:  # still next to the frame shown
-            self._prepared[frame_id] = prepared
-            self._draw(ViewRequest(prepared[0], None, self._layers), None, LOW_PRIORITY)
+        if frame_id not in self._neighbours:  # no longer next to the frame shown
+            self._prepare_next()
+            return
+        self._prepared[frame_id] = prepared
+        self._draw_prepared(prepared[0], then=self._prepare_next)
+
+    def _draw_prepared(self, frame: LoadedFrame, then: Callable[[], None] = lambda: None) -> None:
+        """Draw a prepared frame's views with the selection it will show; then it is ready."""
+        frame_id, drawn = frame.frame_id, []
+        self._ready.discard(frame_id)
+
+        def view_drawn(_image) -> None:
+            drawn.append(_image)
+            if len(drawn) < 2:
+                return
+            if self._prepared.get(frame_id, (None,))[0] is frame:
+                self._ready.add(frame_id)
+                self.frame_prepared.emit(frame_id)
+            then()
+
+        request = ViewRequest(frame, self.selection_of(frame), self._layers)
+        self._draw(request, {"camera": view_drawn, "bev": view_drawn}, LOW_PRIORITY)
+
+    def selection_changed(self) -> None:
+        """:attr:`selection_of` answers otherwise now (another track selected): the prepared
+        frames' views are drawn again with it."""
+        for frame, _key in list(self._prepared.values()):
+            self._draw_prepared(frame)
+
+    def is_prepared(self, frame_id: str) -> bool:
+        """Whether ``frame_id`` is read and its views drawn, ready to be shown at once."""
+        return frame_id in self._ready
 
     def scan_flags(self, frame_ids: list[str]) -> None:
         """The navigator's flags of every frame, in batches behind the frames and views."""
@@ -406,8 +476,7 @@ class FrameLoader(QObject):
             if kept_frame is frame:
                 self._views.move_to_end(key)
                 if answers is not None:
-                    self._pending += 1
-                    QTimer.singleShot(0, lambda a=answer, i=image: self._finish(a, i))
+                    self._soon(lambda answer=answer, image=image: answer(image))
                 continue
 
             def keep(image, key=key, answer=answer):
@@ -478,6 +547,12 @@ class FrameLoader(QObject):
     ) -> None:
         self._pending += 1
         (pool or self._pool).start(_Job(work, on_done, on_error, self._relay), priority)
+
+    def _soon(self, call: Callable[[], object]) -> None:
+        """Call ``call`` at the GUI thread's next turn, after the calls posted before it and
+        before the window repaints."""
+        self._pending += 1
+        self._relay.soon.emit(lambda _none: call(), None)
 
     def _finish(self, callback: Callable, result) -> None:
         try:

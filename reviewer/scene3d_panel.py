@@ -22,7 +22,7 @@ from fusion_core.render import Layers, SceneOptions, Viewpoint
 from reviewer.frame_source import LoadedFrame
 from reviewer.image_view import ImageView
 from reviewer.loader import FrameLoader
-from reviewer.orbit import OrbitCamera
+from reviewer.orbit import OrbitCamera, camera_for_frame
 from reviewer.picking import pick_in_scene
 
 MAX_RENDER_PIXELS = 400_000  # the render follows the panel's size up to this many pixels
@@ -67,6 +67,10 @@ class Scene3DPanel(QWidget):
         layout.addLayout(top)
         layout.addWidget(self.view, 1)
         self.camera = OrbitCamera.from_viewpoint(Viewpoint())
+        #: as frames change, the camera keeps its place relative to the ego vehicle (False: it
+        #: stays where it was in the world, through the frames' ego poses)
+        self.follow_ego = True
+        self._placed_in: tuple[str, np.ndarray | None] | None = None  # the camera's frame, pose
         self.update_ms: list[float] = []  # time of each coarse update while dragging
         self._frame: LoadedFrame | None = None
         self._scene_id = 0
@@ -102,6 +106,10 @@ class Scene3DPanel(QWidget):
             self.title.setText("3D")
             return
         self.title.setText(f"3D — frame {frame.frame_id}")
+        if self._placed_in is not None and self._placed_in[0] != frame.frame_id:
+            old = self._placed_in[1]
+            self.camera = camera_for_frame(self.camera, old, frame.world_from_rect, self.follow_ego)
+        self._placed_in = (frame.frame_id, frame.world_from_rect)
         width, height = self.render_size_px
         options = layers.options(
             SceneOptions,

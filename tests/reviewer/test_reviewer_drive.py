@@ -1,0 +1,99 @@
+"""Stepping through a drive in the reviewer window, on a sequence run (0001 frames 31–50): the
+3D camera following the ego vehicle, or fixed in the world; playback."""
+
+from __future__ import annotations
+
+import shutil
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from PySide6.QtCore import Qt
+from reviewer_window import SETTLE_MS, open_window, settle
+
+from reviewer import loader, playback
+
+
+@pytest.fixture
+def window(qtbot, sequence_run, tracking_dataset, tmp_path):
+    run = Path(shutil.copytree(sequence_run, tmp_path / "run"))
+    return open_window(qtbot, tracking_dataset.root, run, frame_id="35", annotator="tester")
+
+
+def next_frame(qtbot, window, frame_id: str) -> None:
+    window.actions["next_frame"].trigger()
+    qtbot.waitUntil(lambda: window.frame.frame_id == frame_id, timeout=60_000)
+    settle(qtbot, window)
+
+
+def in_world(window) -> np.ndarray:
+    """(2, 3) the 3D camera's eye and target in the drive's world frame."""
+    view = window.scene3d.camera.viewpoint()
+    points = np.array([[*view.eye_m, 1.0], [*view.target_m, 1.0]])
+    return (points @ window.frame.world_from_rect.T)[:, :3]
+
+
+def test_the_3d_camera_stays_put_in_the_world_unless_it_follows_the_ego(qtbot, window):
+    follow = window.actions["follow_ego"]
+    assert follow.text() == "3D camera: follows the ego vehicle"  # as it starts
+    follow.trigger()
+    assert follow.text() == "3D camera: fixed in the world"
+    before, world = window.scene3d.camera, in_world(window)
+    next_frame(qtbot, window, "000036")
+    assert window.scene3d.camera != before  # moved in the frame's rect ...
+    assert in_world(window) == pytest.approx(world, abs=1e-6)  # ... to stay where it was
+    follow.trigger()
+    assert follow.text() == "3D camera: follows the ego vehicle"
+    before, world = window.scene3d.camera, in_world(window)
+    next_frame(qtbot, window, "000037")
+    assert window.scene3d.camera == before  # the same place relative to the ego vehicle
+    assert np.linalg.norm(in_world(window) - world, axis=1).min() > 0.1  # which drove on
+
+
+def test_play_steps_through_the_drive_to_its_end_and_another_frame_asked_for_pauses(
+    qtbot, window, monkeypatch
+):
+    monkeypatch.setattr(playback, "MAX_WAIT_MS", SETTLE_MS)  # each step waits for its frame
+    window.open_frame("000046")
+    qtbot.waitUntil(lambda: window.frame.frame_id == "000046", timeout=60_000)
+    settle(qtbot, window)
+    shown: list[tuple[str, float]] = []
+    window.views_shown.connect(lambda frame_id: shown.append((frame_id, time.perf_counter())))
+    prepared = window.loader.prepared_opens
+    window.actions["play"].trigger()
+    assert window.playback.playing
+    qtbot.waitUntil(lambda: not window.playback.playing, timeout=60_000)
+    assert window.frame.frame_id == "000050"  # the run's last frame: it stopped there
+    assert [frame_id for frame_id, _ in shown] == ["000047", "000048", "000049", "000050"]
+    assert len(window.playback.step_ms) == 4
+    assert window.loader.prepared_opens - prepared == 4  # each step waited for its frame prepared
+    asked = [at - ms / 1e3 for (_, at), ms in zip(shown, window.playback.step_ms, strict=True)]
+    assert np.diff(asked).min() >= 0.099  # never faster than the drive's 10 Hz (1 ms: the timer)
+    window.actions["play"].trigger()  # at the last frame: from the first
+    qtbot.waitUntil(lambda: window.frame.frame_id == "000031", timeout=60_000)
+    window.actions["next_frame"].trigger()  # another frame asked for: pause
+    assert not window.playback.playing
+
+
+def test_the_timeline_steps_to_a_frame_prepared_with_the_tracks_object_selected(
+    qtbot, window, monkeypatch
+):
+    track3 = window.tracks.timeline.row(3)
+    window.tracks.go_to("000035", 3)
+    settle(qtbot, window)
+    qtbot.waitUntil(lambda: window.loader.is_prepared("000036"), timeout=SETTLE_MS)
+    drawn: list[str] = []
+    render_camera = loader.render_camera
+    monkeypatch.setattr(
+        loader,
+        "render_camera",
+        lambda data, options: drawn.append(data.frame.frame_id) or render_camera(data, options),
+    )
+    opened = window.loader.prepared_opens
+    qtbot.keyClick(window.tracks.strip, Qt.Key.Key_Right)
+    qtbot.waitUntil(lambda: window.frame.frame_id == "000036", timeout=SETTLE_MS)
+    settle(qtbot, window)
+    assert window.model.selected == track3.labels["000036"]
+    assert window.loader.prepared_opens == opened + 1
+    assert "000036" not in drawn  # its views were drawn, with the object selected, beforehand
