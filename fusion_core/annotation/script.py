@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import json
 import secrets
+from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -132,7 +133,7 @@ def apply_script(
                 raise InputFileError(
                     script, f"{where}{step.operation.name}): {error}; nothing was applied"
                 ) from None
-        sessions.commit()
+        sessions.commit(counts)
     return counts
 
 
@@ -194,7 +195,7 @@ def _step_track_operation(run_root, op_id, annotator, dataset_root, redo: bool) 
         for frame_id in touched:
             session = sessions.get(frame_id)
             (session.redo if redo else session.undo)()
-        sessions.commit()
+        sessions.commit(touched)
     return touched
 
 
@@ -233,9 +234,11 @@ class _Sessions:
             self._poses,
         )
 
-    def commit(self) -> None:
+    def commit(self, frame_ids: Iterable[str]) -> None:
+        """Write the review files of ``frame_ids`` (the frames changed; a frame only read, to
+        plan a track operation, keeps its file, or its lack of one) as one batch."""
         try:
-            files = dict(session.pending() for session in self.sessions.values())
+            files = dict(self.sessions[f].pending() for f in frame_ids)
         except FrameLockedError as error:  # taken over while the script applied
             raise FrameLockedError(f"{error}; nothing was applied") from None
         batch.commit(files)

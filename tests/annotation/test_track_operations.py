@@ -22,6 +22,7 @@ from fusion_core.annotation.openlabel.checks import sample_schema_path
 from fusion_core.annotation.openlabel.export import FrameLabels, write_openlabel
 from fusion_core.annotation.openlabel.imports import read_openlabel
 from fusion_core.annotation.operations import TrackEdit
+from fusion_core.annotation.review_file import review_path
 from fusion_core.annotation.script import (
     apply_script,
     read_script,
@@ -399,6 +400,19 @@ def test_track_delete_of_a_range_rejects_the_tracks_tail_alone(run):
         assert label.state == "rejected"
     with pytest.raises(InputFileError, match="track 4 has no frame from frame 000051 to its last"):
         apply(run, {"op": "track_delete", "args": {"track_id": 4, "start": "000051"}})
+
+
+def test_a_track_operation_writes_only_the_frames_it_changes(run):
+    """Planning reads every frame's review; a frame the operation leaves alone keeps having no
+    review file (else it would count as reviewed, and its lock and mtime would change)."""
+    before = {f for f in RunFolder(run).frame_ids() if review_path(run, f).exists()}
+    assert not before  # the fixture's run has no review yet
+    apply(run, {"op": "track_delete", "args": {"track_id": 4, "start": "000049"}})
+    written = {f for f in RunFolder(run).frame_ids() if review_path(run, f).exists()}
+    assert written == {"000049", "000050"}
+    op_id = _op_id(run, "000049")
+    assert sorted(undo_track_operation(run, op_id, "tester")) == ["000049", "000050"]
+    assert {f for f in RunFolder(run).frame_ids() if review_path(run, f).exists()} == written
 
 
 def test_a_box_added_by_hand_is_assigned_to_a_track(run, tracking_dataset):
