@@ -19,6 +19,8 @@ from reviewer.frame_source import FrameFlags
 from reviewer.session_bridge import REVIEWED, UNREVIEWED
 
 COLUMNS = ("frame", "fails", "review")
+#: the longest text each column shows: its width is made for it, so that none is cut off
+WIDEST = ("000000", "unreadable", "in-progress")
 FAILED_COLOUR = QColor(190, 40, 40)
 
 
@@ -33,10 +35,16 @@ class FrameNavigator(QWidget):
         self.tree.setHeaderLabels(list(COLUMNS))
         self.tree.setRootIsDecorated(False)
         self.tree.setUniformRowHeights(True)
-        self.tree.setColumnWidth(0, 58)
-        self.tree.setColumnWidth(1, 40)
+        metrics = self.tree.fontMetrics()
+        padding = 2 * metrics.horizontalAdvance("M")
+        widths = [metrics.horizontalAdvance(text) + padding for text in WIDEST]
+        for column, width in enumerate(widths):
+            self.tree.setColumnWidth(column, width)
+        scrollbar = self.tree.verticalScrollBar().sizeHint().width()
+        self.tree.setMinimumWidth(sum(widths) + scrollbar + 2 * self.tree.frameWidth())
         self.jump = QLineEdit()
-        self.jump.setPlaceholderText("go to frame id (Esc: back)")
+        self.jump.setPlaceholderText("frame id (Esc: back)")
+        self.jump.setToolTip("type a frame id and press Enter to go to it; Esc: back to the views")
         self.jump.setFocusPolicy(Qt.FocusPolicy.ClickFocus)  # keys start as commands
         self.jump.returnPressed.connect(self._jump)
         leave = QShortcut(QKeySequence(Qt.Key.Key_Escape), self.jump)

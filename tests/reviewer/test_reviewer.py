@@ -419,6 +419,20 @@ def test_the_window_shows_a_legend_of_the_role_colours(qtbot, kitti_root, run_di
         assert all(role in shown for role in ROLE_COLOURS), (width, lines)
 
 
+def test_the_frame_list_shows_each_state_whole_in_the_narrowest_window(
+    qtbot, kitti_root, run_dir
+):
+    window = open_window(qtbot, kitti_root, run_dir, frame_id="000008")
+    window.resize(window.minimumSizeHint())  # the splitter gives the list no more than it must
+    settle(qtbot, window)
+    tree = window.navigator.tree
+    metrics = tree.fontMetrics()
+    for column, longest in enumerate(("000000", "unreadable", "in-progress")):
+        assert metrics.horizontalAdvance(longest) < tree.columnWidth(column)
+    shown = sum(tree.columnWidth(c) for c in range(tree.columnCount()))
+    assert shown <= tree.viewport().width()
+
+
 def test_a_chosen_dropped_candidate_is_highlighted_in_the_views(qtbot, kitti_root, run_dir):
     window = open_window(qtbot, kitti_root, run_dir, frame_id="000008")
     data = window.frame.data
