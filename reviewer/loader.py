@@ -60,8 +60,12 @@ FLAG_BATCH = 16  # frames per flag-scanning job
 LOW_PRIORITY = -1  # behind the work asked for: preparing the frames next to the one shown
 FLAGS_PRIORITY = -2  # behind those: the navigator's flags of every frame
 TAG_SCALE = 0.7  # the camera tags' font scale: about 12 image pixels high, legible shrunk
-VIEWS_KEPT = 16  # drawn views kept (camera or bird's-eye of a frame, selection, layers)
-BASES_KEPT = 4  # bird's-eye bases kept (grid and points of a frame): the shown, its neighbours
+PREPARE_RADIUS = 10  # frames prepared either side of the one shown: a second of a drive
+FRAMES_KEPT = 2 * PREPARE_RADIUS + 4  # prepared frames kept, the least recently used forgotten
+VIEWS_KEPT = 2 * FRAMES_KEPT + 8  # drawn views kept (camera or bird's-eye of a frame, selection,
+# layers): both of every kept frame, and a few selections more
+BASES_KEPT = FRAMES_KEPT  # bird's-eye bases kept (grid and points of a frame)
+VIEWS = ("camera", "bev")  # the views drawn on the pool, in the order they are asked for
 PREVIEW_SHARE = 0.5  # the sides of a 3D render while the view moves, a share of the full one's
 
 
@@ -75,6 +79,7 @@ class FrameOpened:
     problem: str | None = None
     review_file: Path | None = None
     prepared: bool = False  # the frame prepared in the background while another was shown
+    labels_key: str | None = None  # the review's labels, as :func:`labels_key` (None: no review)
 
 
 @dataclass(frozen=True, slots=True)
@@ -150,19 +155,28 @@ class _SceneWorker(QObject):
         self._server = SceneServer()
         self._preview = SceneServer(preview_share=PREVIEW_SHARE)
         self._built = False
+        self._unbuilt: tuple[LoadedFrame, SceneOptions] | None = None  # the full one's, due
 
-    @Slot(object, object)
-    def build(self, frame: LoadedFrame, options: SceneOptions) -> None:
+    @Slot(object, object, bool)
+    def build(self, frame: LoadedFrame, options: SceneOptions, full: bool) -> None:
         """Both servers build the scene at once (each in its process); the full one's answer
-        is read by its first render, so that the preview need not wait for it."""
+        is read by its first render, so that the preview need not wait for it. ``full``
+        False: the full server builds it only when a full render is asked for."""
         try:
-            for server in (self._preview, self._server):
-                server.send_build(frame.data, options)
+            self._preview.send_build(frame.data, options)
+            self._unbuilt = (frame, options)
+            if full:
+                self._build_full()
             self._preview.wait()
             self._built = True
         except Exception as error:
             self._built = False
             self.failed.emit(None, error_text(error))
+
+    def _build_full(self) -> None:
+        frame, options = self._unbuilt
+        self._unbuilt = None
+        self._server.send_build(frame.data, options)
 
     @Slot()
     def close(self) -> None:
@@ -175,6 +189,8 @@ class _SceneWorker(QObject):
             self.failed.emit(key, "no 3D scene to render")
             return
         try:
+            if not coarse and self._unbuilt is not None:
+                self._build_full()
             server = self._preview if coarse else self._server
             self.rendered.emit(key, server.render(viewpoint))
         except Exception as error:
@@ -196,7 +212,7 @@ class FrameLoader(QObject):
     frame_prepared = Signal(str)  # frame id: read, and its views drawn, behind the one shown
     idle = Signal()
 
-    _scene_build = Signal(object, object)
+    _scene_build = Signal(object, object, bool)
     _scene_render = Signal(object, object, bool)
     _scene_close = Signal()
 
@@ -224,19 +240,20 @@ class FrameLoader(QObject):
         self._relay.soon.connect(self._finish, Qt.ConnectionType.QueuedConnection)
         self._pending = 0
         self._generation = 0
-        self._prepared: dict[str, tuple[LoadedFrame, str]] = {}  # frame id: frame, labels key
-        self._neighbours: set[str] = set()  # the frames to prepare
+        #: frame id: a frame read with its review's labels, and that labels key; the most
+        #: recently used last
+        self._prepared: OrderedDict[str, tuple[LoadedFrame, str]] = OrderedDict()
         self._shown_at: int | None = None  # the index of the frame opened last
-        self._to_prepare: list[str] = []  # the neighbours to prepare, in this order
+        self._onwards = 1  # the direction of the last step
+        self._to_prepare: list[str] = []  # the frames to prepare, in this order
         self._preparing = False  # one is being prepared
-        #: prepare only the frame onwards (a drive played: the one behind would only slow it)
+        #: prepare only the frames onwards (a drive played: those behind would only slow it)
         self.onwards_only = False
         self._views: OrderedDict[tuple, tuple[LoadedFrame, object]] = OrderedDict()
         self._bev_bases: OrderedDict[tuple, tuple[LoadedFrame, object]] = OrderedDict()
         self._bases_lock = threading.Lock()  # the bases are drawn on the pool's threads
         self._layers = Layers()  # as the views asked for last
         self.prepared_opens = 0  # frames opened from what was prepared (for tests, benchmarks)
-        self._ready: set[str] = set()  # the prepared frames whose views are drawn too
         #: the label a prepared frame's views are drawn selected (the window's selected track's
         #: label there), so that they are those the frame shows when opened
         self.selection_of: Callable[[LoadedFrame], int | None] = lambda _frame: None
@@ -265,6 +282,8 @@ class FrameLoader(QObject):
         def done(opened: FrameOpened | None) -> None:
             if opened is not None and token == self._loads:
                 self.prepared_opens += opened.prepared
+                if opened.labels_key is not None:
+                    self._keep(opened.frame, opened.labels_key)
                 self.frame_loaded.emit(opened)
                 # after the views it asked for are answered: work that would share the
                 # interpreter with showing them
@@ -288,8 +307,9 @@ class FrameLoader(QObject):
             return FrameOpened(source.load(frame_id), None, opened.problem, opened.review_file)
         review = opened.session
         try:
-            prepared, key = self._prepared.get(frame_id, (None, None))
-            if prepared is not None and key != labels_key(review.labels, review.dropped):
+            prepared, kept_key = self._prepared.get(frame_id, (None, None))
+            key = labels_key(review.labels, review.dropped)
+            if kept_key != key:
                 prepared = None  # its review changed since (another window's correction)
             frame = prepared or source.assemble(
                 *frame_inputs(review), review.labels, review.dropped
@@ -300,7 +320,7 @@ class FrameLoader(QObject):
         if not self._wanted(token):
             review.close()
             return None
-        return FrameOpened(frame, review, prepared=prepared is not None)
+        return FrameOpened(frame, review, prepared=prepared is not None, labels_key=key)
 
     def _prepare_behind(self, opened: FrameOpened) -> None:
         """Behind the work asked for: the review's fusion state, and the frames next to it."""
@@ -319,54 +339,64 @@ class FrameLoader(QObject):
         self._relabels += 1
         wanted = self._relabels
         self._prepared.pop(frame.frame_id, None)  # prepared from labels that no longer stand
-        self._ready.discard(frame.frame_id)
         labels, dropped = review.labels, review.dropped
 
-        def done(relabelled: LoadedFrame) -> None:
+        def done(relabelled: tuple[LoadedFrame, str]) -> None:
             if wanted == self._relabels:
-                self.frame_relabelled.emit(relabelled)
+                self._keep(*relabelled)
+                self.frame_relabelled.emit(relabelled[0])
 
         self._submit(
-            lambda: self.source.relabel(frame, labels, dropped), done, self.render_failed.emit
+            lambda: (self.source.relabel(frame, labels, dropped), labels_key(labels, dropped)),
+            done,
+            self.render_failed.emit,
         )
 
     def _prepare_neighbours(self, frame_id: str) -> None:
-        """Prepare the frames before and after ``frame_id`` (and forget the others): each read
-        with its review's labels as they stand, then its views drawn, behind the work asked for;
-        the one onwards in the direction of the last step first (a drive played, scrubbed), or
-        only that one (:attr:`onwards_only`)."""
-        ids = self.source.frame_ids
-        at = ids.index(frame_id)
-        onwards = -1 if self._shown_at is not None and self._shown_at > at else 1
+        """Prepare the frames around ``frame_id``, up to :data:`PREPARE_RADIUS` either side,
+        nearest first and the one onwards in the direction of the last step before the one
+        behind (a drive played, scrubbed), or onwards only (:attr:`onwards_only`): each read
+        with its review's labels as they stand, then its views drawn, behind the work asked
+        for. Frames prepared before are kept (:data:`FRAMES_KEPT`): only their views are drawn,
+        where those kept are not of that frame, selection and layers."""
+        at = self.source.frame_ids.index(frame_id)
+        if self._shown_at is not None and self._shown_at != at:
+            self._onwards = -1 if self._shown_at > at else 1
         self._shown_at = at
-        steps = (onwards,) if self.onwards_only else (onwards, -onwards)
-        order = [ids[(at + step) % len(ids)] for step in steps]
-        wanted = set(order) - {frame_id}
-        self._neighbours = wanted
-        for gone in set(self._prepared) - wanted:
-            del self._prepared[gone]
-        self._ready &= wanted
-        self._to_prepare = [f for f in dict.fromkeys(order) if f in wanted - set(self._prepared)]
+        self._queue_preparing()
+
+    def _queue_preparing(self) -> None:
+        ids, at, onwards = self.source.frame_ids, self._shown_at, self._onwards
+        if self.onwards_only:
+            steps = [onwards * k for k in range(1, 2 * PREPARE_RADIUS + 1)]
+        else:
+            steps = [s * k for k in range(1, PREPARE_RADIUS + 1) for s in (onwards, -onwards)]
+        order = dict.fromkeys(ids[(at + step) % len(ids)] for step in steps)
+        self._to_prepare = [f for f in order if f != ids[at]]
         if not self._preparing:
             self._prepare_next()
 
     def _prepare_next(self) -> None:
-        """Prepare the first frame still to prepare, one at a time (the onwards one is ready
-        sooner for not sharing the interpreter with the other)."""
+        """Prepare the first frame still to prepare, one at a time (the nearest is ready
+        sooner for not sharing the interpreter with the others)."""
+        while self._to_prepare and self.is_prepared(self._to_prepare[0]):
+            self._to_prepare.pop(0)
         self._preparing = bool(self._to_prepare)
         if not self._to_prepare:
             return
-        neighbour = self._to_prepare.pop(0)
+        frame_id = self._to_prepare.pop(0)
+        if frame_id in self._prepared:  # read before: its views only
+            self._draw_prepared(self._prepared[frame_id][0], then=self._prepare_next)
+            return
 
         def failed(_message: str) -> None:  # an unreadable frame says so when it is opened
             self._prepare_next()
 
-        self._submit(
-            lambda: self._read_prepared(neighbour),
-            lambda prepared: self._prepared_read(neighbour, prepared),
-            failed,
-            LOW_PRIORITY,
-        )
+        def read(prepared: tuple[LoadedFrame, str]) -> None:
+            self._keep(*prepared)
+            self._draw_prepared(prepared[0], then=self._prepare_next)
+
+        self._submit(lambda: self._read_prepared(frame_id), read, failed, LOW_PRIORITY)
 
     def _read_prepared(self, frame_id: str) -> tuple[LoadedFrame, str]:
         source = self.source
@@ -378,39 +408,45 @@ class FrameLoader(QObject):
         )
         return loaded, labels_key(labels, dropped)
 
-    def _prepared_read(self, frame_id: str, prepared: tuple[LoadedFrame, str]) -> None:
-        if frame_id not in self._neighbours:  # no longer next to the frame shown
-            self._prepare_next()
-            return
-        self._prepared[frame_id] = prepared
-        self._draw_prepared(prepared[0], then=self._prepare_next)
+    def _keep(self, frame: LoadedFrame, key: str) -> None:
+        """Keep ``frame``, read with the labels ``key``, for opening it again."""
+        self._prepared[frame.frame_id] = (frame, key)
+        self._prepared.move_to_end(frame.frame_id)
+        while len(self._prepared) > FRAMES_KEPT:
+            self._prepared.popitem(last=False)
 
-    def _draw_prepared(self, frame: LoadedFrame, then: Callable[[], None] = lambda: None) -> None:
+    def _draw_prepared(self, frame: LoadedFrame, then: Callable[[], None]) -> None:
         """Draw a prepared frame's views with the selection it will show; then it is ready."""
-        frame_id, drawn = frame.frame_id, []
-        self._ready.discard(frame_id)
+        drawn = []
 
         def view_drawn(_image) -> None:
             drawn.append(_image)
             if len(drawn) < 2:
                 return
-            if self._prepared.get(frame_id, (None,))[0] is frame:
-                self._ready.add(frame_id)
-                self.frame_prepared.emit(frame_id)
+            if self.is_prepared(frame.frame_id):
+                self.frame_prepared.emit(frame.frame_id)
             then()
 
-        request = ViewRequest(frame, self.selection_of(frame), self._layers)
-        self._draw(request, {"camera": view_drawn, "bev": view_drawn}, LOW_PRIORITY)
+        self._draw(self._prepared_request(frame), dict.fromkeys(VIEWS, view_drawn), LOW_PRIORITY)
+
+    def _prepared_request(self, frame: LoadedFrame) -> ViewRequest:
+        """The views ``frame`` will show when opened: with the selection of its own."""
+        return ViewRequest(frame, self.selection_of(frame), self._layers)
 
     def selection_changed(self) -> None:
         """:attr:`selection_of` answers otherwise now (another track selected): the prepared
-        frames' views are drawn again with it."""
-        for frame, _key in list(self._prepared.values()):
-            self._draw_prepared(frame)
+        frames' views are drawn again with it, nearest first."""
+        if self._shown_at is not None:
+            self._queue_preparing()
 
     def is_prepared(self, frame_id: str) -> bool:
-        """Whether ``frame_id`` is read and its views drawn, ready to be shown at once."""
-        return frame_id in self._ready
+        """Whether ``frame_id`` is read and its views drawn (with the selection it will show),
+        ready to be shown at once."""
+        frame = self._prepared.get(frame_id, (None,))[0]
+        if frame is None:
+            return False
+        request = self._prepared_request(frame)
+        return all(self._views.get(key, (None,))[0] is frame for key in self._view_keys(request))
 
     def scan_flags(self, frame_ids: list[str]) -> None:
         """The navigator's flags of every frame, in batches behind the frames and views."""
@@ -452,10 +488,10 @@ class FrameLoader(QObject):
         )
         return generation
 
-    def _draw(self, request: ViewRequest, answers: dict[str, Callable] | None, priority=0) -> None:
+    def _draw(self, request: ViewRequest, answers: dict[str, Callable], priority=0) -> None:
         """Draw the camera and bird's-eye views of ``request``, keep them, and pass each to
-        ``answers[view]`` (None: only keep them). Views kept of the same :class:`LoadedFrame`
-        are answered from the GUI thread's next turn, without drawing."""
+        ``answers[view]``. Views kept of the same :class:`LoadedFrame` are answered from the
+        GUI thread's next turn, without drawing."""
         frame, selected = request.frame, request.selected
         shown = dict(selected=selected, dimmed=frame.rejected_ids, candidate=request.candidate)
         camera_options = request.layers.options(
@@ -469,14 +505,12 @@ class FrameLoader(QObject):
                 frame.data, bev_view, bev_options, self._bev_base(frame, bev_view, bev_options)
             ),
         }
-        for view, render in work.items():
-            key = (view, bev_view if view == "bev" else None, *request.key())
+        for (view, render), key in zip(work.items(), self._view_keys(request), strict=True):
             kept_frame, image = self._views.get(key, (None, None))
-            answer = _ignore if answers is None else answers[view]
+            answer = answers[view]
             if kept_frame is frame:
                 self._views.move_to_end(key)
-                if answers is not None:
-                    self._soon(lambda answer=answer, image=image: answer(image))
+                self._soon(lambda answer=answer, image=image: answer(image))
                 continue
 
             def keep(image, key=key, answer=answer):
@@ -486,6 +520,12 @@ class FrameLoader(QObject):
                 answer(image)
 
             self._submit(render, keep, self.render_failed.emit, priority)
+
+    def _view_keys(self, request: ViewRequest) -> tuple[tuple, ...]:
+        """The keys of ``request``'s views drawn (:data:`VIEWS` in order) among those kept."""
+        return tuple(
+            (view, self.bev_view if view == "bev" else None, *request.key()) for view in VIEWS
+        )
 
     def _bev_base(self, frame: LoadedFrame, view: BevView, options: BevOptions):
         """The frame's bird's-eye grid and points (:func:`render_bev_base`), drawn once for
@@ -503,9 +543,11 @@ class FrameLoader(QObject):
 
     # -- 3D -----------------------------------------------------------------------------------
 
-    def build_scene(self, frame: LoadedFrame, options: SceneOptions) -> None:
-        """Build ``frame``'s 3D scene (then :meth:`render_scene` it from any viewpoint)."""
-        self._scene_build.emit(frame, options)
+    def build_scene(self, frame: LoadedFrame, options: SceneOptions, full: bool = True) -> None:
+        """Build ``frame``'s 3D scene (then :meth:`render_scene` it from any viewpoint);
+        ``full`` False: its decimated cloud only, until a full render is asked for (the full
+        scene built then)."""
+        self._scene_build.emit(frame, options, full)
 
     def render_scene(self, key: object, viewpoint: Viewpoint, coarse: bool) -> None:
         """Render the scene last built; answered by :attr:`scene_rendered` with ``key``."""

@@ -470,8 +470,10 @@ class MainWindow(QMainWindow):
             self.review_actions.add_from_seed(nearest_point(self.frame.data, (x_m, z_m)))
 
     def _playing(self, playing: bool) -> None:
-        """While a drive plays, only the frame onwards is prepared."""
+        """While a drive plays, only the frame onwards is prepared and the 3D view renders
+        each frame decimated (in full once it pauses)."""
         self.loader.onwards_only = playing
+        self.scene3d.set_previews_only(playing)
 
     def _adapted(self, line: str) -> None:
         self.statusBar().showMessage(line, 10000)

@@ -4,7 +4,8 @@ on the loader's 3D thread) shown as an image; the mouse orbits, pans and zooms i
 While the mouse moves, the view is re-rendered with the decimated cloud at half the size, scaled
 up (the loader's preview process), one render at a time (the newest camera waits while one is
 in flight); on release, with the full cloud at the full size. A new scene
-(a frame, a selection, a layer) is shown with the decimated cloud first, then the full one. A button
+(a frame, a selection, a layer) is shown with the decimated cloud first, then the full one (while
+a drive plays, decimated only: :attr:`Scene3DPanel.previews_only`). A button
 opens the frame in Open3D's own viewer where there is a display.
 """
 
@@ -70,6 +71,9 @@ class Scene3DPanel(QWidget):
         #: as frames change, the camera keeps its place relative to the ego vehicle (False: it
         #: stays where it was in the world, through the frames' ego poses)
         self.follow_ego = True
+        #: each new scene rendered decimated only, the full render once this is False again
+        #: (while a drive plays: a full render of every frame would take the cores it needs)
+        self.previews_only = False
         self._placed_in: tuple[str, np.ndarray | None] | None = None  # the camera's frame, pose
         self.update_ms: list[float] = []  # time of each coarse update while dragging
         self._frame: LoadedFrame | None = None
@@ -118,10 +122,17 @@ class Scene3DPanel(QWidget):
             width_px=width,
             height_px=height,
         )
-        self._loader.build_scene(frame, options)
+        self._loader.build_scene(frame, options, full=not self.previews_only)
         self._in_flight = self._wanted = None  # answers about the old scene are ignored
         self._request(coarse=True)  # the new scene soon, then in full
-        self._request(coarse=False)
+        if not self.previews_only:
+            self._request(coarse=False)
+
+    def set_previews_only(self, previews_only: bool) -> None:
+        """Render new scenes decimated only (True), or in full again: the scene shown too."""
+        was, self.previews_only = self.previews_only, previews_only
+        if was and not previews_only:
+            self._request(coarse=False)
 
     def reset_view(self) -> None:
         self.set_camera(OrbitCamera.from_viewpoint(Viewpoint()))
