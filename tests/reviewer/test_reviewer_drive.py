@@ -12,7 +12,8 @@ import pytest
 from PySide6.QtCore import Qt
 from reviewer_window import SETTLE_MS, open_window, settle
 
-from reviewer import loader, playback
+from fusion_core.render import BevOptions, CameraOptions, Layers, render_bev, render_camera
+from reviewer import frame_source, loader, playback
 
 
 @pytest.fixture
@@ -25,6 +26,18 @@ def next_frame(qtbot, window, frame_id: str) -> None:
     window.actions["next_frame"].trigger()
     qtbot.waitUntil(lambda: window.frame.frame_id == frame_id, timeout=60_000)
     settle(qtbot, window)
+
+
+def drawn_now(window) -> tuple[np.ndarray, np.ndarray]:
+    """The camera and bird's-eye views of the frame shown, drawn afresh from its labels as they
+    stand with the model's selection."""
+    frame = window.frame
+    shown = dict(selected=window.model.selected, dimmed=frame.rejected_ids)
+    camera = Layers().options(
+        CameraOptions, mask_colours="object", tag_scale=loader.TAG_SCALE, **shown
+    )
+    bev = render_bev(frame.data, window.loader.bev_view, BevOptions(**shown))
+    return render_camera(frame.data, camera), bev
 
 
 def in_world(window) -> np.ndarray:
@@ -97,3 +110,50 @@ def test_the_timeline_steps_to_a_frame_prepared_with_the_tracks_object_selected(
     assert window.model.selected == track3.labels["000036"]
     assert window.loader.prepared_opens == opened + 1
     assert "000036" not in drawn  # its views were drawn, with the object selected, beforehand
+
+
+def test_a_replay_shows_each_frame_kept_with_its_tracks_object_and_3d_previews_while_playing(
+    qtbot, window, monkeypatch
+):
+    monkeypatch.setattr(playback, "MAX_WAIT_MS", SETTLE_MS)  # each step waits for its frame
+    track3 = window.tracks.timeline.row(3)
+    window.tracks.go_to("000046", 3)
+    settle(qtbot, window)  # the drive's frames prepared around it meanwhile
+    read, drawn = [], []
+    assemble = frame_source.FrameSource.assemble
+    monkeypatch.setattr(
+        frame_source.FrameSource,
+        "assemble",
+        lambda source, frame, *args: read.append(frame.frame_id) or assemble(source, frame, *args),
+    )
+    render = loader.render_camera
+    monkeypatch.setattr(
+        loader,
+        "render_camera",
+        lambda data, options: drawn.append(data.frame.frame_id) or render(data, options),
+    )
+    shown, scenes = [], []
+
+    def views_shown(frame_id: str) -> None:
+        camera, bev = drawn_now(window)
+        same = np.array_equal(window.camera.view.shown_image(), camera) and np.array_equal(
+            window.bev.shown_image(), bev
+        )
+        shown.append((frame_id, window.frame.frame_id, window.model.selected, same))
+
+    window.views_shown.connect(views_shown)
+    window.scene3d.image_shown.connect(
+        lambda coarse: scenes.append((window.playback.playing, coarse))
+    )
+    window.actions["play"].trigger()
+    qtbot.waitUntil(lambda: not window.playback.playing, timeout=SETTLE_MS)
+    settle(qtbot, window)
+    frames = ["000047", "000048", "000049", "000050"]
+    assert shown == [(f, f, track3.labels[f], True) for f in frames]  # its boxes, its selection
+    assert read == [] and drawn == []  # each frame as prepared: nothing read or drawn again
+    assert {coarse for playing, coarse in scenes if playing} == {True}  # previews while playing
+    assert scenes[-1] == (False, False)  # the full render once it stopped
+    window.tracks.go_to("000048", 3)  # a step back: the frame as kept
+    settle(qtbot, window)
+    assert read == [] and drawn == []
+    assert np.array_equal(window.bev.shown_image(), drawn_now(window)[1])
