@@ -23,10 +23,11 @@ or make it there).
 640 live + PointRCNN's boxes, ``pointrcnn.toml``; its sequence pass done), the longest track
 selected so that its trail is drawn in the bird's-eye view and the timeline marks the frame:
 
+* how long after the window opened the drive's frames are prepared behind the first one;
 * playback (Play, at the drive's 10 Hz or as fast as frames are ready) from the first frame to
   the last: each step's wall ms from asking for the frame to its camera and bird's-eye views
   drawn (the 3D view follows as it can), how many steps opened a prepared frame, and the frames
-  a second it made;
+  a second it made; then the drive played again;
 * the timeline scrubbed with its → key, a frame at a time, each once the one before is drawn.
 
     .venv/bin/python benchmarks/gui.py [--frames 8] [--switches 16] [--run DIR] [--maximised]
@@ -164,16 +165,21 @@ def select_longest_track(window: MainWindow, frame_id: str) -> int:
 
 def play(window: MainWindow) -> tuple[list[float], int, float]:
     """Play from the frame shown to the last: each step's wall ms, how many opened a prepared
-    frame, and the frames a second."""
+    frame, and the frames a second (from the first frame played drawn to the last)."""
     playback, before = window.playback, window.loader.prepared_opens
     playback.step_ms.clear()
-    start = time.perf_counter()
+    shown: list[float] = []
+
+    def drawn(_frame_id: str) -> None:
+        shown.append(time.perf_counter())
+
+    window.views_shown.connect(drawn)
     window.actions["play"].trigger()
     while playback.playing:
         QApplication.processEvents(QEventLoop.ProcessEventsFlag.WaitForMoreEvents)
-    elapsed = time.perf_counter() - start
+    window.views_shown.disconnect(drawn)
     steps = list(playback.step_ms)
-    return steps, window.loader.prepared_opens - before, len(steps) / elapsed
+    return steps, window.loader.prepared_opens - before, (len(shown) - 1) / (shown[-1] - shown[0])
 
 
 def scrub(window: MainWindow) -> tuple[list[float], int]:
@@ -198,12 +204,13 @@ def scrub(window: MainWindow) -> tuple[list[float], int]:
 def drive(window: MainWindow) -> None:
     """The ``--drive`` measures, printed."""
     first = window.source.frame_ids[0]
-    track_id = select_longest_track(window, first)
-    steps, prepared, rate = play(window)
-    print(
-        f"playback, track {track_id} selected ({len(steps)} steps, {prepared} prepared): "
-        f"{spread(steps)} per frame, {rate:.1f} frames/s"
-    )
+    for name in ("playback", "played again"):
+        track_id = select_longest_track(window, first)
+        steps, prepared, rate = play(window)
+        print(
+            f"{name}, track {track_id} selected ({len(steps)} steps, {prepared} prepared): "
+            f"{spread(steps)} per frame, {rate:.1f} frames/s"
+        )
     select_longest_track(window, first)
     wall, prepared = scrub(window)
     print(f"timeline scrubbed with → ({len(wall)}, {prepared} prepared): {spread(wall)}")
@@ -262,10 +269,12 @@ def main() -> None:
         else:
             make_run(kitti, run, args.frames)
         app = QApplication.instance() or QApplication([])
+        start = time.perf_counter()
         window = MainWindow(kitti, run)
         window.showMaximized() if args.maximised else window.show()
         settle(window)
         if args.drive:
+            print(f"the drive prepared {time.perf_counter() - start:.1f} s after opening")
             drive(window)
             report(window, app)
             return

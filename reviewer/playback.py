@@ -1,8 +1,9 @@
 """Playback of a drive: the run's frames shown one after the other, at the sensor's 10 Hz or as
 fast as they are ready (Play / Pause).
 
-The next frame is opened once the one shown has its camera and bird's-eye views drawn, a frame
-period has passed since it was asked for, and the next one is prepared (read, its views drawn,
+The next frame is opened once the one shown has its camera and bird's-eye views drawn, its time
+in the drive has come (a frame period after the one before was due: a step opened late does not
+delay the ones after it), and the next one is prepared (read, its views drawn,
 by the loader behind the frame shown; after :data:`MAX_WAIT_MS` it is opened unprepared), so
 that each step shows a frame at once. Playback stops at the run's last frame, when a frame
 cannot be loaded, when another frame is asked for (a key, the timeline, the frame list), and
@@ -45,6 +46,7 @@ class Playback(QObject):
         self.playing = False
         self.step_ms: list[float] = []
         self._asked: tuple[str, float] | None = None  # the frame asked for, and when
+        self._beat: float | None = None  # when the step last asked for was due
         self._waiting: str | None = None  # the next frame, due but not yet prepared
         self._due = QTimer(self, singleShot=True, timerType=Qt.TimerType.PreciseTimer)
         self._due.timeout.connect(self._step)
@@ -68,7 +70,7 @@ class Playback(QObject):
     def pause(self) -> None:
         self._due.stop()
         self._gave_up.stop()
-        self._asked = self._waiting = None
+        self._asked = self._waiting = self._beat = None
         self._set_playing(False)
 
     def opened(self, frame_id: str) -> None:
@@ -77,14 +79,14 @@ class Playback(QObject):
             self.pause()
 
     def shown(self, frame_id: str) -> None:
-        """The frame ``frame_id``'s views are drawn: the next step is due a period after it was
-        asked for (at once when drawing it took longer)."""
+        """The frame ``frame_id``'s views are drawn: the next step is due a period after this
+        one was (at once when it is past)."""
         if not self.playing or self._asked is None or self._asked[0] != frame_id:
             return
         asked_at, now = self._asked[1], time.perf_counter()
         self.step_ms.append(1e3 * (now - asked_at))
         self._asked = None
-        self._due.start(max(0, round(1e3 * (self.period_s - (now - asked_at)))))
+        self._due.start(max(0, round(1e3 * (self._beat + self.period_s - now))))
 
     def prepared(self, frame_id: str) -> None:
         """The loader prepared ``frame_id``: opened now if it is the step waiting."""
@@ -108,9 +110,15 @@ class Playback(QObject):
             self._gave_up.start(MAX_WAIT_MS)
 
     def _ask(self, frame_id: str) -> None:
+        """Open ``frame_id``: on the beat when it comes less than half a period late (a
+        timer's or a busy turn's lateness, made up by the next step), else (it waited to be
+        prepared) the beat starts again now."""
         self._gave_up.stop()
         self._waiting = None
-        self._asked = (frame_id, time.perf_counter())
+        now = time.perf_counter()
+        due = None if self._beat is None else self._beat + self.period_s
+        self._beat = due if due is not None and now - due < self.period_s / 2 else now
+        self._asked = (frame_id, now)
         self._open(frame_id)
 
     def _set_playing(self, playing: bool) -> None:

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from PySide6.QtCore import Qt
+from PySide6.QtCore import Qt, QTimer
 from reviewer_window import SETTLE_MS, open_window, settle
 
 from fusion_core.render import BevOptions, CameraOptions, Layers, render_bev, render_camera
@@ -82,7 +82,8 @@ def test_play_steps_through_the_drive_to_its_end_and_another_frame_asked_for_pau
     assert len(window.playback.step_ms) == 4
     assert window.loader.prepared_opens - prepared == 4  # each step waited for its frame prepared
     asked = [at - ms / 1e3 for (_, at), ms in zip(shown, window.playback.step_ms, strict=True)]
-    assert np.diff(asked).min() >= 0.099  # never faster than the drive's 10 Hz (1 ms: the timer)
+    # never ahead of the drive's 10 Hz clock (1 ms: the timer's resolution)
+    assert (np.subtract(asked, asked[0]) >= 0.1 * np.arange(len(asked)) - 0.001).all()
     window.actions["play"].trigger()  # at the last frame: from the first
     qtbot.waitUntil(lambda: window.frame.frame_id == "000031", timeout=60_000)
     window.actions["next_frame"].trigger()  # another frame asked for: pause
@@ -157,3 +158,25 @@ def test_a_replay_shows_each_frame_kept_with_its_tracks_object_and_3d_previews_w
     settle(qtbot, window)
     assert read == [] and drawn == []
     assert np.array_equal(window.bev.shown_image(), drawn_now(window)[1])
+
+
+def test_a_step_shown_late_does_not_delay_the_steps_after_it(qtbot):
+    frames, asked = ["a", "b", "c", "d", "e"], []
+    shown_after_ms = {"b": 280}  # b's views drawn 80 ms after c was due
+    current = [frames[0]]
+    player: playback.Playback
+
+    def open_frame(frame_id: str) -> None:
+        asked.append(time.perf_counter())
+        current[0] = frame_id
+        delay = shown_after_ms.get(frame_id, 0)
+        QTimer.singleShot(delay, lambda: player.shown(frame_id))
+
+    player = playback.Playback(
+        lambda: frames, lambda: current[0], open_frame, lambda _id: True, period_s=0.2
+    )
+    player.toggle()
+    qtbot.waitUntil(lambda: not player.playing, timeout=SETTLE_MS)
+    # b asked at 0, c at 0.28 (b's views late), d and e on the beat again at 0.4 and 0.6
+    assert len(asked) == 4
+    assert asked[-1] - asked[0] < 0.64  # 0.28 + 2 × 0.2 = 0.68 had the lateness carried on
