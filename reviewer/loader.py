@@ -247,7 +247,7 @@ class FrameLoader(QObject):
         self._onwards = 1  # the direction of the last step
         self._to_prepare: list[str] = []  # the frames to prepare, in this order
         self._preparing = False  # one is being prepared
-        #: prepare only the frames onwards (a drive played: those behind would only slow it)
+        #: prepare only the frame onwards (a drive played: any other would only slow it)
         self.onwards_only = False
         self._views: OrderedDict[tuple, tuple[LoadedFrame, object]] = OrderedDict()
         self._bev_bases: OrderedDict[tuple, tuple[LoadedFrame, object]] = OrderedDict()
@@ -355,7 +355,8 @@ class FrameLoader(QObject):
     def _prepare_neighbours(self, frame_id: str) -> None:
         """Prepare the frames around ``frame_id``, up to :data:`PREPARE_RADIUS` either side,
         nearest first and the one onwards in the direction of the last step before the one
-        behind (a drive played, scrubbed), or onwards only (:attr:`onwards_only`): each read
+        behind (a drive played, scrubbed), or only the one onwards (:attr:`onwards_only`: the
+        frame being shown shares the interpreter with any one preparing): each read
         with its review's labels as they stand, then its views drawn, behind the work asked
         for. Frames prepared before are kept (:data:`FRAMES_KEPT`): only their views are drawn,
         where those kept are not of that frame, selection and layers."""
@@ -367,8 +368,8 @@ class FrameLoader(QObject):
 
     def _queue_preparing(self) -> None:
         ids, at, onwards = self.source.frame_ids, self._shown_at, self._onwards
-        if self.onwards_only:
-            steps = [onwards * k for k in range(1, 2 * PREPARE_RADIUS + 1)]
+        if self.onwards_only:  # the next frame only: one further would slow its showing
+            steps = [onwards]
         else:
             steps = [s * k for k in range(1, PREPARE_RADIUS + 1) for s in (onwards, -onwards)]
         order = dict.fromkeys(ids[(at + step) % len(ids)] for step in steps)
