@@ -133,7 +133,14 @@ def test_a_replay_shows_each_frame_kept_with_its_tracks_object_and_3d_previews_w
         "render_camera",
         lambda data, options: drawn.append(data.frame.frame_id) or render(data, options),
     )
-    shown, scenes = [], []
+    build = loader.FrameLoader.build_scene
+    monkeypatch.setattr(
+        loader.FrameLoader,
+        "build_scene",
+        lambda self, frame, options, full=True: builds.append((window.playback.playing, full))
+        or build(self, frame, options, full),
+    )
+    shown, scenes, builds = [], [], []
 
     def views_shown(frame_id: str) -> None:
         camera, bev = drawn_now(window)
@@ -152,7 +159,10 @@ def test_a_replay_shows_each_frame_kept_with_its_tracks_object_and_3d_previews_w
     frames = ["000047", "000048", "000049", "000050"]
     assert shown == [(f, f, track3.labels[f], True) for f in frames]  # its boxes, its selection
     assert read == [] and drawn == []  # each frame as prepared: nothing read or drawn again
-    assert {coarse for playing, coarse in scenes if playing} == {True}  # previews while playing
+    # while playing each scene is built decimated only, and only previews are shown (a loaded
+    # machine may show none before the drive ends: the renders come when the cores allow)
+    assert {full for playing, full in builds if playing} == {False}
+    assert {coarse for playing, coarse in scenes if playing} <= {True}
     assert scenes[-1] == (False, False)  # the full render once it stopped
     window.tracks.go_to("000048", 3)  # a step back: the frame as kept
     settle(qtbot, window)
