@@ -418,17 +418,18 @@ class FrameLoader(QObject):
 
     def _draw_prepared(self, frame: LoadedFrame, then: Callable[[], None]) -> None:
         """Draw a prepared frame's views with the selection it will show; then it is ready."""
-        drawn = []
+        waiting = set(VIEWS)
 
-        def view_drawn(_image) -> None:
-            drawn.append(_image)
-            if len(drawn) < 2:
+        def view_drawn(view: str) -> None:
+            waiting.discard(view)
+            if waiting:
                 return
             if self.is_prepared(frame.frame_id):
                 self.frame_prepared.emit(frame.frame_id)
             then()
 
-        self._draw(self._prepared_request(frame), dict.fromkeys(VIEWS, view_drawn), LOW_PRIORITY)
+        answers = {view: lambda _image, view=view: view_drawn(view) for view in VIEWS}
+        self._draw(self._prepared_request(frame), answers, LOW_PRIORITY)
 
     def _prepared_request(self, frame: LoadedFrame) -> ViewRequest:
         """The views ``frame`` will show when opened: with the selection of its own."""
