@@ -629,10 +629,14 @@ class AddBox(Operation):
     def __post_init__(self):
         _check_geometry(self)
 
+    @property
+    def box7(self) -> np.ndarray:
+        """(7,) the rect box drawn, ``[x, y, z, h, w, l, ry]`` (``ry`` wrapped into [-π, π))."""
+        return np.array([*self.location, *self.dimensions, wrap_angle(self.rotation_y)])
+
     def _apply(self, review, inputs):
         _check_class(self.class_name, inputs)
-        box7 = np.array([*self.location, *self.dimensions, wrap_angle(self.rotation_y)])
-        box = annotated_box(self.class_name, box7, 1.0)
+        box = annotated_box(self.class_name, self.box7, 1.0)
         return review.with_labels(Label(review.next_label_id, box, ReviewState.ADDED, None))
 
     def describe(self):

@@ -128,7 +128,7 @@ def _drive(run_root: Path, ground_truth: SequenceBoxes, before: RunEffort) -> _D
         for op in operations[frame_id]:
             kind = KIND_OF[op.name]
             if isinstance(op, AddBox) and rows.size:
-                box7 = np.array([*op.location, *op.dimensions, op.rotation_y])
+                box7 = op.box7
                 nearest = np.argmin(np.abs(ground_truth.boxes.array7[rows] - box7).sum(axis=1))
                 drive.added[int(ground_truth.track_id[rows[nearest]])][frame_id] = box7
             elif kind != "accept" and track_of.get(getattr(op, "label_id", None)) is not None:
