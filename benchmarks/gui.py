@@ -23,6 +23,9 @@ or make it there).
 640 live + PointRCNN's boxes, ``pointrcnn.toml``; its sequence pass done), the longest track
 selected so that its trail is drawn in the bird's-eye view and the timeline marks the frame:
 
+* playback pressed as soon as the window shows the first frame (a window of its own, closed
+  after: nothing prepared behind the first frame yet), as for the playback below, and how long
+  after the window opened its first frame was shown;
 * how long after the window opened the drive's frames are prepared behind the first one;
 * playback (Play, at the drive's 10 Hz or as fast as frames are ready) from the first frame to
   the last: each step's wall ms from asking for the frame to its camera and bird's-eye views
@@ -41,6 +44,7 @@ import os
 import statistics
 import tempfile
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 os.environ.setdefault("QT_QPA_PLATFORM", "offscreen")
@@ -163,9 +167,26 @@ def select_longest_track(window: MainWindow, frame_id: str) -> int:
     return track.track_id
 
 
-def play(window: MainWindow) -> tuple[list[float], int, float]:
-    """Play from the frame shown to the last: each step's wall ms, how many opened a prepared
-    frame, and the frames a second (from the first frame played drawn to the last)."""
+@dataclass(frozen=True)
+class Played:
+    """A drive played: each step's wall ms, how many opened a prepared frame, the frames a
+    second (from the first frame played drawn to the last) and this process's CPU ms a frame
+    (the 3D view's processes not counted)."""
+
+    steps: list[float]
+    prepared: int
+    rate: float
+    cpu_ms: float
+
+    def __str__(self) -> str:
+        return (
+            f"({len(self.steps)} steps, {self.prepared} prepared): {spread(self.steps)} per "
+            f"frame, {self.rate:.1f} frames/s, {self.cpu_ms:.0f} ms CPU a frame"
+        )
+
+
+def play(window: MainWindow) -> Played:
+    """Play from the frame shown to the last."""
     playback, before = window.playback, window.loader.prepared_opens
     playback.step_ms.clear()
     shown: list[float] = []
@@ -174,12 +195,14 @@ def play(window: MainWindow) -> tuple[list[float], int, float]:
         shown.append(time.perf_counter())
 
     window.views_shown.connect(drawn)
+    start_cpu = time.process_time()
     window.actions["play"].trigger()
     while playback.playing:
         QApplication.processEvents(QEventLoop.ProcessEventsFlag.WaitForMoreEvents)
+    cpu_ms = 1e3 * (time.process_time() - start_cpu) / len(shown)
     window.views_shown.disconnect(drawn)
-    steps = list(playback.step_ms)
-    return steps, window.loader.prepared_opens - before, (len(shown) - 1) / (shown[-1] - shown[0])
+    rate = (len(shown) - 1) / (shown[-1] - shown[0])
+    return Played(list(playback.step_ms), window.loader.prepared_opens - before, rate, cpu_ms)
 
 
 def scrub(window: MainWindow) -> tuple[list[float], int]:
@@ -201,16 +224,32 @@ def scrub(window: MainWindow) -> tuple[list[float], int]:
     return wall, window.loader.prepared_opens - before
 
 
+def cold_play(window: MainWindow, opened_at: float) -> None:
+    """Play pressed as soon as ``window``, opened at ``opened_at``, shows its first frame (the
+    longest track selected at once), printed."""
+    first = window.source.frame_ids[0]
+    shown: list[str] = []
+    window.views_shown.connect(shown.append)
+    while first not in shown:
+        QApplication.processEvents(QEventLoop.ProcessEventsFlag.WaitForMoreEvents)
+    window.views_shown.disconnect(shown.append)
+    shown_s = time.perf_counter() - opened_at
+    rows = window.tracks.timeline.rows
+    track = max(rows, key=lambda row: len(row.frames))
+    window.tracks.go_to(first, track.track_id)
+    played = play(window)
+    print(
+        f"cold playback, pressed as the first frame was shown {shown_s:.1f} s after opening, "
+        f"track {track.track_id} selected {played}"
+    )
+
+
 def drive(window: MainWindow) -> None:
     """The ``--drive`` measures, printed."""
     first = window.source.frame_ids[0]
     for name in ("playback", "played again"):
         track_id = select_longest_track(window, first)
-        steps, prepared, rate = play(window)
-        print(
-            f"{name}, track {track_id} selected ({len(steps)} steps, {prepared} prepared): "
-            f"{spread(steps)} per frame, {rate:.1f} frames/s"
-        )
+        print(f"{name}, track {track_id} selected {play(window)}")
     select_longest_track(window, first)
     wall, prepared = scrub(window)
     print(f"timeline scrubbed with → ({len(wall)}, {prepared} prepared): {spread(wall)}")
@@ -269,9 +308,15 @@ def main() -> None:
         else:
             make_run(kitti, run, args.frames)
         app = QApplication.instance() or QApplication([])
+        if args.drive:
+            opened_at = time.perf_counter()
+            cold = open_window(kitti, run, args.maximised)
+            cold_play(cold, opened_at)
+            settle(cold)
+            cold.close()
+            app.processEvents()
         start = time.perf_counter()
-        window = MainWindow(kitti, run)
-        window.showMaximized() if args.maximised else window.show()
+        window = open_window(kitti, run, args.maximised)
         settle(window)
         if args.drive:
             print(f"the drive prepared {time.perf_counter() - start:.1f} s after opening")
@@ -296,6 +341,13 @@ def main() -> None:
         )
         print(f"3D full render on release: {full_ms:.0f} ms")
         report(window, app)
+
+
+def open_window(kitti: Path, run: Path, maximised: bool) -> MainWindow:
+    """The reviewer's window on ``run``, shown (``maximised``: maximised)."""
+    window = MainWindow(kitti, run)
+    window.showMaximized() if maximised else window.show()
+    return window
 
 
 def report(window: MainWindow, app: QApplication) -> None:

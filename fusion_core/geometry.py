@@ -250,6 +250,31 @@ def points_in_boxes_rect(points_rect: np.ndarray, boxes: np.ndarray) -> np.ndarr
     )
 
 
+@dataclass(frozen=True, slots=True, eq=False)
+class ValueBins:
+    """(N,) values grouped into bins ``width`` wide, to find the rows whose value lies in a
+    range without scanning them all: a counting sort of the bins (int16), far cheaper than
+    sorting the values themselves (a scan of 120k points: about 1 ms against 7)."""
+
+    width: float
+    order: np.ndarray  # (N,) the rows, by bin (rows of one bin ascending)
+    sorted_bins: np.ndarray  # (N,) int16 their bins, ascending
+
+    @classmethod
+    def of(cls, values: np.ndarray, width: float) -> ValueBins:
+        bins = np.clip(np.floor(np.asarray(values) / width), -32768, 32767).astype(np.int16)
+        order = np.argsort(bins, kind="stable")
+        return cls(width, order, bins[order])
+
+    def rows(self, low: float, high: float) -> np.ndarray:
+        """(K,) the rows of every bin that meets [``low``, ``high``], and of one more bin
+        either side (a value on a bin's edge may round into the next): a superset of the rows
+        whose value lies in the range, to be tested exactly by the caller."""
+        first = np.searchsorted(self.sorted_bins, np.floor(low / self.width) - 1, "left")
+        last = np.searchsorted(self.sorted_bins, np.floor(high / self.width) + 1, "right")
+        return self.order[first:last]
+
+
 def project_boxes_extent(boxes: np.ndarray, P: np.ndarray, min_depth: float = 0.1) -> np.ndarray:
     """(N, 7) rect boxes -> (N, 4) image boxes (x1, y1, x2, y2) of their whole projections, pixels,
     not clipped to any image.

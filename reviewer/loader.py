@@ -61,6 +61,8 @@ LOW_PRIORITY = -1  # behind the work asked for: preparing the frames next to the
 FLAGS_PRIORITY = -2  # behind those: the navigator's flags of every frame
 TAG_SCALE = 0.7  # the camera tags' font scale: about 12 image pixels high, legible shrunk
 PREPARE_RADIUS = 10  # frames prepared either side of the one shown: a second of a drive
+PLAY_AHEAD = 3  # frames prepared onwards of the one shown while a drive plays: the next is
+# ready before its beat, the ones after it read while the window waits for that beat
 FRAMES_KEPT = 2 * PREPARE_RADIUS + 4  # prepared frames kept, the least recently used forgotten
 VIEWS_KEPT = 2 * FRAMES_KEPT + 8  # drawn views kept (camera or bird's-eye of a frame, selection,
 # layers): both of every kept frame, and a few selections more
@@ -247,8 +249,7 @@ class FrameLoader(QObject):
         self._onwards = 1  # the direction of the last step
         self._to_prepare: list[str] = []  # the frames to prepare, in this order
         self._preparing = False  # one is being prepared
-        #: prepare only the frame onwards (a drive played: any other would only slow it)
-        self.onwards_only = False
+        self._onwards_only = False
         self._views: OrderedDict[tuple, tuple[LoadedFrame, object]] = OrderedDict()
         self._bev_bases: OrderedDict[tuple, tuple[LoadedFrame, object]] = OrderedDict()
         self._bases_lock = threading.Lock()  # the bases are drawn on the pool's threads
@@ -355,8 +356,9 @@ class FrameLoader(QObject):
     def _prepare_neighbours(self, frame_id: str) -> None:
         """Prepare the frames around ``frame_id``, up to :data:`PREPARE_RADIUS` either side,
         nearest first and the one onwards in the direction of the last step before the one
-        behind (a drive played, scrubbed), or only the one onwards (:attr:`onwards_only`: the
-        frame being shown shares the interpreter with any one preparing): each read
+        behind (a drive played, scrubbed), or only the :data:`PLAY_AHEAD` onwards
+        (:attr:`onwards_only`: the frame being shown shares the interpreter with any one
+        preparing, and a drive played needs none behind): each read
         with its review's labels as they stand, then its views drawn, behind the work asked
         for. Frames prepared before are kept (:data:`FRAMES_KEPT`): only their views are drawn,
         where those kept are not of that frame, selection and layers."""
@@ -366,10 +368,22 @@ class FrameLoader(QObject):
         self._shown_at = at
         self._queue_preparing()
 
+    @property
+    def onwards_only(self) -> bool:
+        """Whether only the :data:`PLAY_AHEAD` frames onwards are prepared (a drive played:
+        any other would only slow it); set, the frames to prepare are chosen again at once."""
+        return self._onwards_only
+
+    @onwards_only.setter
+    def onwards_only(self, onwards_only: bool) -> None:
+        self._onwards_only = onwards_only
+        if self._shown_at is not None:
+            self._queue_preparing()
+
     def _queue_preparing(self) -> None:
         ids, at, onwards = self.source.frame_ids, self._shown_at, self._onwards
-        if self.onwards_only:  # the next frame only: one further would slow its showing
-            steps = [onwards]
+        if self.onwards_only:
+            steps = [onwards * k for k in range(1, PLAY_AHEAD + 1)]
         else:
             steps = [s * k for k in range(1, PREPARE_RADIUS + 1) for s in (onwards, -onwards)]
         order = dict.fromkeys(ids[(at + step) % len(ids)] for step in steps)

@@ -58,9 +58,10 @@ def mask_box(scene: FrameScene, index: int) -> np.ndarray:
     has no mask, or an empty one), pixels."""
     camera = scene.camera
     if camera.mask is not None:
-        rows, columns = np.nonzero(camera.mask[index])
+        mask = camera.mask[index]
+        rows, columns = np.flatnonzero(mask.any(axis=1)), np.flatnonzero(mask.any(axis=0))
         if len(rows):
-            return np.array([columns.min(), rows.min(), columns.max() + 1, rows.max() + 1], float)
+            return np.array([columns[0], rows[0], columns[-1] + 1, rows[-1] + 1], float)
     return np.asarray(camera.xyxy[index], np.float64)
 
 

@@ -19,13 +19,17 @@ from fusion_core.config import LiftingConfig
 from fusion_core.evaluation.rules import EVALUATED_CLASSES, NEIGHBOUR_CLASS
 from fusion_core.fusion.points_in_view import PointsInView, points_in_view
 from fusion_core.fusion.priors import ClassPrior
-from fusion_core.geometry import iou_2d, project_boxes_to_image, velo_to_rect
+from fusion_core.geometry import ValueBins, iou_2d, project_boxes_to_image, velo_to_rect
 from fusion_core.lint.beams import angles_of
 from fusion_core.model import Boxes3D, Detections2D, Frame, FusionResult, Rule
 
 #: the label classes a camera of KITTI's three classes can name: those, and their neighbours
 #: (a Van is a car to it); it says nothing of a Truck, a Tram or Misc
 CAMERA_NAMEABLE = (*EVALUATED_CLASSES, *NEIGHBOUR_CLASS.values())
+#: the bins of the scan's indices by rect x (metres) and by azimuth (degrees): a box's
+#: neighbourhood or angular window reads a few bins, not the whole scan
+_X_BIN_M = 1.0
+_AZIMUTH_BIN_DEG = 1.0
 
 
 @dataclass(frozen=True, slots=True)
@@ -92,18 +96,39 @@ class FrameScene:
         return angles_of(np.asarray(self.frame.points_velo[:, :3], np.float64))
 
     @cached_property
-    def _by_x(self) -> tuple[np.ndarray, np.ndarray]:
-        """The points' order by rect x and their sorted x, for :meth:`near`."""
-        order = np.argsort(self.points_rect[:, 0], kind="stable")
-        return order, self.points_rect[order, 0]
+    def _by_x(self) -> ValueBins:
+        """The points by rect x, in bins of :data:`_X_BIN_M`, for :meth:`near`."""
+        return ValueBins.of(self.points_rect[:, 0], _X_BIN_M)
+
+    @cached_property
+    def _by_azimuth(self) -> ValueBins:
+        """The points by azimuth, in bins of :data:`_AZIMUTH_BIN_DEG`, for
+        :meth:`in_azimuths`."""
+        return ValueBins.of(self.angles_deg[1], _AZIMUTH_BIN_DEG)
 
     def near(self, x: float, z: float, half_side_m: float) -> np.ndarray:
         """(K,) indices of the points whose rect (x, z) lies in the square of half side
-        ``half_side_m`` around (x, z), metres: the cheap first cut of a neighbourhood."""
-        order, sorted_x = self._by_x
-        low, high = np.searchsorted(sorted_x, [x - half_side_m, x + half_side_m + 1e-9])
-        rows = order[low:high]
-        return rows[np.abs(self.points_rect[rows, 2] - z) <= half_side_m]
+        ``half_side_m`` around (x, z), metres, by rect x (then index): the cheap first cut of a
+        neighbourhood."""
+        rows = self._by_x.rows(x - half_side_m, x + half_side_m)
+        near_x, near_z = self.points_rect[rows, 0], self.points_rect[rows, 2]
+        inside = (near_x >= x - half_side_m) & (near_x < x + half_side_m + 1e-9)
+        rows = rows[inside & (np.abs(near_z - z) <= half_side_m)]
+        return rows[np.argsort(self.points_rect[rows, 0], kind="stable")]
+
+    def in_azimuths(self, centre_deg: float, half_width_deg: float) -> np.ndarray:
+        """(K,) indices of the points whose azimuth lies within ``half_width_deg`` (less than
+        180) of ``centre_deg`` (degrees, velo; the window may cross ±180°)."""
+        low, high = centre_deg - half_width_deg, centre_deg + half_width_deg
+        bins = self._by_azimuth
+        parts = [bins.rows(low, high)]
+        if low < -180.0:
+            parts.append(bins.rows(low + 360.0, 180.0))
+        if high > 180.0:
+            parts.append(bins.rows(-180.0, high - 360.0))
+        rows = np.concatenate(parts)  # disjoint: the window is narrower than a turn
+        relative = (self.angles_deg[1][rows] - centre_deg + 180.0) % 360.0 - 180.0
+        return rows[np.abs(relative) <= half_width_deg]
 
     @cached_property
     def heights_m(self) -> np.ndarray:

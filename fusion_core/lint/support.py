@@ -81,13 +81,11 @@ def box_support(
     window = angular_window(upper, scene.frame.calib)
     if window is None or upper[3] <= 0:
         return None
-    elevation, azimuth = scene.angles_deg
     (low_el, high_el), (low_az, high_az) = window
-    centre_az = (low_az + high_az) / 2
-    relative_az = (azimuth - centre_az + 180.0) % 360.0 - 180.0
+    candidates = scene.in_azimuths((low_az + high_az) / 2, (high_az - low_az) / 2 + _MARGIN_DEG)
+    elevation = scene.angles_deg[0][candidates]
     near = (elevation >= low_el - _MARGIN_DEG) & (elevation <= high_el + _MARGIN_DEG)
-    near &= np.abs(relative_az) <= (high_az - low_az) / 2 + _MARGIN_DEG
-    candidates = np.flatnonzero(near)
+    candidates = candidates[near]
     points = scene.points_rect[candidates]
     in_box = int(points_in_boxes_rect(points, upper[None]).sum())
 

@@ -9,7 +9,7 @@ from typing import TypeVar
 import numpy as np
 
 from fusion_core.classes import DONTCARE, class_is
-from fusion_core.geometry import points_in_boxes_rect, velo_to_rect
+from fusion_core.geometry import ValueBins, points_in_boxes_rect, velo_to_rect
 from fusion_core.model import Boxes3D, Detections2D, Frame, FusionResult
 from fusion_core.render.style import (
     DIMMED_STYLE,
@@ -21,6 +21,7 @@ from fusion_core.render.style import (
 )
 
 L = TypeVar("L", bound="Layers")
+_X_BIN_M = 1.0  # the scan's bins by rect x, metres, to find the points near a box
 
 
 @dataclass(frozen=True, eq=False)
@@ -67,17 +68,16 @@ class ViewData:
     def points_in_fused(self) -> np.ndarray:
         """(N, M) bool: whether point n (of :attr:`points_rect`) lies in fused box m.
 
-        Each box tests only the points whose rect x is within its bird's-eye radius (a slab of
-        the scan sorted by x), not the whole scan."""
+        Each box tests only the points whose rect x is within its bird's-eye radius (a few
+        bins of the scan by x), not the whole scan."""
         rect, boxes = self.points_rect, self.fused.array7
         inside = np.zeros((len(rect), len(boxes)), bool)
-        order = np.argsort(rect[:, 0])
-        sorted_x = rect[order, 0]
+        if not len(boxes):
+            return inside
+        by_x = ValueBins.of(rect[:, 0], _X_BIN_M)
         radius = np.hypot(boxes[:, 4], boxes[:, 5]) / 2
         for m, box in enumerate(boxes):
-            lo = np.searchsorted(sorted_x, box[0] - radius[m], "left")
-            hi = np.searchsorted(sorted_x, box[0] + radius[m], "right")
-            rows = order[lo:hi]
+            rows = by_x.rows(box[0] - radius[m], box[0] + radius[m])
             inside[rows, m] = points_in_boxes_rect(rect[rows], box[None])[:, 0]
         return inside
 

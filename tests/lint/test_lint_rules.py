@@ -139,3 +139,24 @@ def test_class_disagreement_of_two_namings(car_scene):
     assert sure.severity is Severity.ERROR and dict(sure.values)["LiDAR_class"] == "Cyclist"
     unsure = flag(Naming("camera", "Pedestrian", 0.3), Naming("LiDAR", "Cyclist", 0.7))
     assert unsure.severity is Severity.WARNING
+
+
+def test_the_scenes_neighbourhoods_and_angular_windows_hold_exactly_the_points_in_them(calib):
+    """The bins lint reads a box's neighbourhood and its angular window from give the points
+    a scan of every point gives, in a window across ±180° (behind the sensor) too."""
+    rng = np.random.default_rng(7)
+    velo = np.zeros((20000, 4), np.float32)
+    velo[:, :3] = rng.uniform([-60.0, -60.0, -3.0], [60.0, 60.0, 2.0], (20000, 3))
+    scene = _scene(Frame.from_arrays("000000", calib, np.zeros((*IMAGE_SHAPE, 3)), velo))
+    x, z = scene.points_rect[:, 0], scene.points_rect[:, 2]
+    for centre_x, centre_z, half in ((0.0, 12.0, 3.5), (-41.2, -7.0, 0.4), (59.0, 59.0, 5.0)):
+        inside = (x >= centre_x - half) & (x < centre_x + half + 1e-9)
+        expected = np.flatnonzero(inside & (np.abs(z - centre_z) <= half))
+        expected = expected[np.argsort(x[expected], kind="stable")]  # by x, as lint reads them
+        assert np.array_equal(scene.near(centre_x, centre_z, half), expected)
+    azimuth = scene.angles_deg[1]
+    for centre, half in ((0.0, 4.0), (179.0, 3.5), (-178.5, 6.0), (90.25, 0.3)):
+        relative = (azimuth - centre + 180.0) % 360.0 - 180.0
+        expected = np.flatnonzero(np.abs(relative) <= half)
+        assert np.array_equal(np.sort(scene.in_azimuths(centre, half)), expected)
+        assert len(expected) > 0
