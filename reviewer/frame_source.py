@@ -30,6 +30,8 @@ from fusion_core.whatif.margins import object_queue, review_order, run_frame_cal
 
 #: the kinds of finding that are failures against the labels (flagged in the navigator)
 FAILURE_KINDS = (Kind.MISSED, Kind.FALSE_POSITIVE, Kind.CONFUSION, Kind.LOW_IOU)
+#: the lint flag of an object not linted yet (a frame prepared while a drive played)
+LINT_PENDING = "…"
 
 
 @dataclass(frozen=True, slots=True)
@@ -39,7 +41,7 @@ class ObjectRow:
     ``match_distance_m``: the matched pair's centre distance (None unless matched);
     ``lifted_points``: LiDAR points inside its camera mask; ``points_in_box``: scan points
     inside its box as it stands; ``state``: its review state; ``lint``: the lint findings of
-    its box as it stands, most severe first.
+    its box as it stands, most severe first (``lint_pending``: not linted yet, none known).
     """
 
     object_id: int
@@ -51,6 +53,7 @@ class ObjectRow:
     points_in_box: int
     state: str
     lint: tuple[LintFinding, ...] = ()
+    lint_pending: bool = False
 
     @property
     def lint_severity(self) -> Severity | None:
@@ -61,7 +64,9 @@ class ObjectRow:
     @property
     def lint_flag(self) -> str:
         """The object's lint flag: its worst severity and the rules of its warnings and errors
-        ('' for none)."""
+        ('' for none, :data:`LINT_PENDING` while it is not linted yet)."""
+        if self.lint_pending:
+            return LINT_PENDING
         if self.lint_severity is None:
             return ""
         rules = [f.rule.value for f in self.lint if f.severity.rank >= Severity.WARNING.rank]
@@ -86,8 +91,9 @@ class LoadedFrame:
     None without labels); ``labels``: the labels under review, in the order of
     ``data.result.objects``; ``findings``: those of the exported labels, most severe first
     (rescued and overridden objects only, without labels); ``config``: the run's fusion setup;
-    ``lint``: the lint findings of the labels as they stand; ``queue``: the fused objects'
-    ids by decision margin, closest first; ``world_from_rect``: (4, 4) the frame's rect → the
+    ``lint``: the lint findings of the labels as they stand (None: not linted yet, see
+    :meth:`FrameSource.linted`); ``queue``: the fused objects' ids by decision margin, closest
+    first; ``world_from_rect``: (4, 4) the frame's rect → the
     drive's world (its ego pose; None without ego poses).
     """
 
@@ -96,7 +102,7 @@ class LoadedFrame:
     labels: tuple[Label, ...]
     findings: tuple[Finding, ...]
     config: FusionConfig
-    lint: tuple[LintFinding, ...] = ()
+    lint: tuple[LintFinding, ...] | None = ()
     queue: tuple[int, ...] = ()
     world_from_rect: np.ndarray | None = None
 
@@ -119,7 +125,7 @@ class LoadedFrame:
         """One :class:`ObjectRow` per label."""
         counts = self.data.points_in_fused.sum(axis=0)
         lint: dict[int, list[LintFinding]] = {}
-        for finding in most_severe_first(self.lint):
+        for finding in most_severe_first(self.lint or ()):
             lint.setdefault(finding.object_id, []).append(finding)
         rows = []
         for k, label in enumerate(self.labels):
@@ -135,6 +141,7 @@ class LoadedFrame:
                     points_in_box=int(counts[k]),
                     state=label.state.value,
                     lint=tuple(lint.get(label.label_id, ())),
+                    lint_pending=self.lint is None,
                 )
             )
         return tuple(rows)
@@ -249,10 +256,12 @@ class FrameSource:
         labels: tuple[Label, ...],
         dropped: tuple[Candidate, ...],
         queue: tuple[int, ...] | None = None,
+        lint: bool = True,
     ) -> LoadedFrame:
         """What the window shows of a frame already read, with ``labels`` (a review's, or the
         fusion's own) and the inputs ``dropped``; the views' shared data derived now.
-        ``queue``: the fused objects by decision margin (None: read from the run)."""
+        ``queue``: the fused objects by decision margin (None: read from the run); ``lint``
+        False: not linted (its ``lint`` None, :meth:`linted` lints it)."""
         shown = FusionResult(
             result.frame_id,
             tuple(FusedObject(lab.label_id, lab.box, lab.provenance) for lab in labels),
@@ -265,9 +274,6 @@ class FrameSource:
             objects=tuple(o for o, lab in zip(shown.objects, labels, strict=True) if lab.exported),
         )
         findings = sorted(frame_findings(exported, ground_truth), key=lambda f: -f.severity)
-        outputs = RunFrame(shown.boxes(), lidar, shown, camera)
-        lint = [f for f in run_frame_findings(frame, outputs, self.config) if f.subject == FUSED]
-        lint += self.temporal_lint.on(frame.frame_id, labels)
         _derive_now(data)
         if queue is None:
             queue = object_queue(run_frame_calls(self.run, self.dataset, frame.frame_id))
@@ -277,10 +283,23 @@ class FrameSource:
             labels,
             tuple(findings),
             self.config,
-            tuple(lint),
+            self._lint(data, labels) if lint else None,
             queue,
             self.world_from_rect(frame),
         )
+
+    def linted(self, loaded: LoadedFrame) -> LoadedFrame:
+        """``loaded`` with the lint of its labels as they stand (the same ``data``: its views
+        drawn are still its own)."""
+        return replace(loaded, lint=self._lint(loaded.data, loaded.labels))
+
+    def _lint(self, data: ViewData, labels: tuple[Label, ...]) -> tuple[LintFinding, ...]:
+        """The lint of ``labels`` (``data.result``'s objects): the frame's rules, and the
+        run's temporal findings on the boxes not corrected since."""
+        outputs = RunFrame(data.result.boxes(), data.proposals, data.result, data.detections)
+        lint = run_frame_findings(data.frame, outputs, self.config)
+        own = [f for f in lint if f.subject == FUSED]
+        return (*own, *self.temporal_lint.on(data.frame.frame_id, labels))
 
     def world_from_rect(self, frame: Frame) -> np.ndarray | None:
         """(4, 4) ``frame``'s rect → the drive's world, through its ego pose (None: the dataset

@@ -121,6 +121,12 @@ def _ignore(_result) -> None:
     pass
 
 
+def _drawn_of(kept: LoadedFrame | None, frame: LoadedFrame) -> bool:
+    """Whether views drawn of ``kept`` are ``frame``'s: both show the same ``data`` (its scan
+    and the labels a frame is assembled with; its lint is not drawn)."""
+    return kept is not None and kept.data is frame.data
+
+
 class _Relay(QObject):
     """Carries a job's outcome to the GUI thread (it lives there; its signals are queued)."""
 
@@ -212,6 +218,7 @@ class FrameLoader(QObject):
     scene_rendered = Signal(object, object)  # key, image
     scene_failed = Signal(str)
     frame_prepared = Signal(str)  # frame id: read, and its views drawn, behind the one shown
+    frame_linted = Signal(object)  # LoadedFrame: a frame opened unlinted, with its lint now
     idle = Signal()
 
     _scene_build = Signal(object, object, bool)
@@ -249,6 +256,9 @@ class FrameLoader(QObject):
         self._onwards = 1  # the direction of the last step
         self._to_prepare: list[str] = []  # the frames to prepare, in this order
         self._preparing = False  # one is being prepared
+        #: the frame opened last, with its labels key, while it waits for its lint (it was
+        #: prepared while a drive played)
+        self._unlinted: tuple[LoadedFrame, str] | None = None
         self._onwards_only = False
         self._views: OrderedDict[tuple, tuple[LoadedFrame, object]] = OrderedDict()
         self._bev_bases: OrderedDict[tuple, tuple[LoadedFrame, object]] = OrderedDict()
@@ -285,6 +295,8 @@ class FrameLoader(QObject):
                 self.prepared_opens += opened.prepared
                 if opened.labels_key is not None:
                     self._keep(opened.frame, opened.labels_key)
+                unlinted = opened.frame.lint is None and opened.labels_key is not None
+                self._unlinted = (opened.frame, opened.labels_key) if unlinted else None
                 self.frame_loaded.emit(opened)
                 # after the views it asked for are answered: work that would share the
                 # interpreter with showing them
@@ -340,6 +352,8 @@ class FrameLoader(QObject):
         self._relabels += 1
         wanted = self._relabels
         self._prepared.pop(frame.frame_id, None)  # prepared from labels that no longer stand
+        if self._unlinted is not None and self._unlinted[0].frame_id == frame.frame_id:
+            self._unlinted = None  # the frame made anew is linted
         labels, dropped = review.labels, review.dropped
 
         def done(relabelled: tuple[LoadedFrame, str]) -> None:
@@ -377,6 +391,8 @@ class FrameLoader(QObject):
     @onwards_only.setter
     def onwards_only(self, onwards_only: bool) -> None:
         self._onwards_only = onwards_only
+        if not onwards_only:  # paused: the frame shown is linted before any is prepared
+            self._lint_shown(priority=0)
         if self._shown_at is not None:
             self._queue_preparing()
 
@@ -393,15 +409,20 @@ class FrameLoader(QObject):
 
     def _prepare_next(self) -> None:
         """Prepare the first frame still to prepare, one at a time (the nearest is ready
-        sooner for not sharing the interpreter with the others)."""
-        while self._to_prepare and self.is_prepared(self._to_prepare[0]):
+        sooner for not sharing the interpreter with the others); once none is left, lint the
+        frame shown if it waits for its lint. While a drive plays, frames are prepared
+        unlinted: the frame shown is linted only when the frames onwards are ready, so that
+        the drive's frames are not held up by the lint of frames already passed."""
+        while self._to_prepare and self._is_done(self._to_prepare[0]):
             self._to_prepare.pop(0)
         self._preparing = bool(self._to_prepare)
         if not self._to_prepare:
+            self._lint_shown()
             return
         frame_id = self._to_prepare.pop(0)
-        if frame_id in self._prepared:  # read before: its views only
-            self._draw_prepared(self._prepared[frame_id][0], then=self._prepare_next)
+        kept = self._prepared.get(frame_id)
+        if kept is not None and (kept[0].lint is not None or self.onwards_only):
+            self._draw_prepared(kept[0], then=self._prepare_next)  # read before: its views
             return
 
         def failed(_message: str) -> None:  # an unreadable frame says so when it is opened
@@ -411,17 +432,53 @@ class FrameLoader(QObject):
             self._keep(*prepared)
             self._draw_prepared(prepared[0], then=self._prepare_next)
 
-        self._submit(lambda: self._read_prepared(frame_id), read, failed, LOW_PRIORITY)
+        if kept is None:
+            self._submit(lambda: self._read_prepared(frame_id), read, failed, LOW_PRIORITY)
+        else:  # read unlinted while a drive played: linted now
+            linted = self.source.linted
+            self._submit(lambda: (linted(kept[0]), kept[1]), read, failed, LOW_PRIORITY)
+
+    def _is_done(self, frame_id: str) -> bool:
+        """Whether ``frame_id`` needs no more preparing: prepared, and linted unless a drive
+        plays."""
+        if not self.is_prepared(frame_id):
+            return False
+        return self.onwards_only or self._prepared[frame_id][0].lint is not None
 
     def _read_prepared(self, frame_id: str) -> tuple[LoadedFrame, str]:
+        """``frame_id`` read with its review's labels as they stand (unlinted while a drive
+        plays), and that labels key."""
         source = self.source
         frame = source.dataset.frame(frame_id)
         outputs = source.run.read(frame)
         labels, dropped = review_as_it_stands(source.results, frame_id, outputs.result)
         loaded = source.assemble(
-            frame, outputs.camera, outputs.result, outputs.baseline, labels, dropped
+            frame,
+            outputs.camera,
+            outputs.result,
+            outputs.baseline,
+            labels,
+            dropped,
+            lint=not self.onwards_only,
         )
         return loaded, labels_key(labels, dropped)
+
+    def _lint_shown(self, priority: int = LOW_PRIORITY) -> None:
+        """Lint the frame opened last if it waits for its lint; answered by
+        :attr:`frame_linted` (the window shows it if it still shows that frame's labels). The
+        frame kept is replaced by the linted one where it is still the one linted (a
+        correction meanwhile made another)."""
+        if self._unlinted is None:
+            return
+        (frame, key), self._unlinted = self._unlinted, None
+
+        def done(linted: LoadedFrame) -> None:
+            kept = self._prepared.get(linted.frame_id, (None,))[0]
+            if kept is not None and kept.data is linted.data:
+                self._keep(linted, key)
+            self.frame_linted.emit(linted)
+
+        self._submit(lambda: self.source.linted(frame), done, self.render_failed.emit, priority)
 
     def _keep(self, frame: LoadedFrame, key: str) -> None:
         """Keep ``frame``, read with the labels ``key``, for opening it again."""
@@ -462,7 +519,9 @@ class FrameLoader(QObject):
         if frame is None:
             return False
         request = self._prepared_request(frame)
-        return all(self._views.get(key, (None,))[0] is frame for key in self._view_keys(request))
+        return all(
+            _drawn_of(self._views.get(key, (None,))[0], frame) for key in self._view_keys(request)
+        )
 
     def scan_flags(self, frame_ids: list[str]) -> None:
         """The navigator's flags of every frame, in batches behind the frames and views."""
@@ -524,7 +583,7 @@ class FrameLoader(QObject):
         for (view, render), key in zip(work.items(), self._view_keys(request), strict=True):
             kept_frame, image = self._views.get(key, (None, None))
             answer = answers[view]
-            if kept_frame is frame:
+            if _drawn_of(kept_frame, frame):
                 self._views.move_to_end(key)
                 self._soon(lambda answer=answer, image=image: answer(image))
                 continue
@@ -549,7 +608,7 @@ class FrameLoader(QObject):
         key = (frame.frame_id, view, replace(options, selected=None, candidate=None))
         with self._bases_lock:
             kept_frame, base = self._bev_bases.get(key, (None, None))
-        if kept_frame is not frame:
+        if not _drawn_of(kept_frame, frame):
             base = render_bev_base(frame.data, view, options)
             with self._bases_lock:
                 self._bev_bases[key] = (frame, base)

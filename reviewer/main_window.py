@@ -47,6 +47,7 @@ from reviewer.model import (
     FOLLOW,
     FRAME,
     LAYERS,
+    LINT,
     REVIEW,
     SELECTION,
     ModelEvent,
@@ -309,6 +310,7 @@ class MainWindow(QMainWindow):
         self.navigator.typing_done.connect(self.table.view.setFocus)
         self.loader.frame_loaded.connect(self._frame_loaded)
         self.loader.frame_relabelled.connect(self._frame_relabelled)
+        self.loader.frame_linted.connect(self._frame_linted)
         self.loader.frame_failed.connect(self._frame_failed)
         self.loader.frame_failed.connect(lambda frame_id, _: self.playback.failed(frame_id))
         self.views_shown.connect(self.playback.shown)
@@ -375,6 +377,8 @@ class MainWindow(QMainWindow):
         """Show what changed in the model."""
         if event.kind == FRAME and self.model.frame is not None:
             self._show_frame(self.model.frame)
+        elif event.kind == LINT:
+            self._show_lint()
         elif event.kind == SELECTION:
             self._show_selection(self.model.selected)
         elif event.kind in (CANDIDATE, LAYERS) and self.model.frame is not None:
@@ -450,6 +454,21 @@ class MainWindow(QMainWindow):
         if made or frame.label(selected) is None:  # a label added, or one it became
             selected = made[0] if made else None
         self.model.relabelled(frame, selected)
+
+    def _frame_linted(self, frame: LoadedFrame) -> None:
+        """The lint of a frame shown unlinted: shown where the frame still shows those labels
+        (a correction since made the frame anew, linted)."""
+        if self.frame is not None and self.frame.data is frame.data:
+            self.model.linted(frame)
+
+    def _show_lint(self) -> None:
+        """The object table's lint flags and the decision panel's lint, as the frame's lint
+        came."""
+        frame = self.frame
+        self.table.set_rows(frame.rows, frame.config.matching.match_distance_m)
+        self.table.select(self.model.selected, self.model.chosen)
+        if not self._details_due:
+            self._show_details()
 
     def _close_review(self) -> None:
         """Save and close the open review (its lock given back)."""

@@ -23,11 +23,13 @@ from fusion_core.render import Layers
 from fusion_core.render.style import POINT_COLOUR_MODES
 from reviewer.frame_source import LoadedFrame
 
-#: what :attr:`ReviewerModel.changed` tells: the frame shown, the review opened or closed or
-#: changed (``review``: the session's own event), the selection, the candidate, the layers, the
-#: track selected (of a sequence run), the 3D camera's following of the ego vehicle
-FRAME, REVIEW, SELECTION, CANDIDATE, LAYERS, TRACK, FOLLOW = (
+#: what :attr:`ReviewerModel.changed` tells: the frame shown, its lint come (its labels the
+#: same), the review opened or closed or changed (``review``: the session's own event), the
+#: selection, the candidate, the layers, the track selected (of a sequence run), the 3D
+#: camera's following of the ego vehicle
+FRAME, LINT, REVIEW, SELECTION, CANDIDATE, LAYERS, TRACK, FOLLOW = (
     "frame",
+    "lint",
     "review",
     "selection",
     "candidate",
@@ -165,6 +167,12 @@ class ReviewerModel:
         """The frame shown again with its labels as they stand (after a correction)."""
         self.frame, self.selected = frame, selected
         self.changed.emit(ModelEvent(FRAME))
+
+    def linted(self, frame: LoadedFrame) -> None:
+        """The frame shown with its lint (a frame shown before it was linted): ``frame`` is it,
+        its labels and views the same."""
+        self.frame = frame
+        self.changed.emit(ModelEvent(LINT))
 
     def select(self, object_id: int | None) -> None:
         """Select a label (None: none); selecting the selected one tells nothing. A label

@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import shutil
+import threading
 import time
 from pathlib import Path
 
@@ -11,9 +12,12 @@ import numpy as np
 import pytest
 from PySide6.QtCore import Qt, QTimer
 from reviewer_window import SETTLE_MS, open_window, settle
+from waiting import TIMEOUT_S
 
 from fusion_core.render import BevOptions, CameraOptions, Layers, render_bev, render_camera
 from reviewer import frame_source, loader, playback
+from reviewer.main_window import MainWindow
+from reviewer.object_table import HEADERS
 
 
 @pytest.fixture
@@ -168,6 +172,88 @@ def test_a_replay_shows_each_frame_kept_with_its_tracks_object_and_3d_previews_w
     settle(qtbot, window)
     assert read == [] and drawn == []
     assert np.array_equal(window.bev.shown_image(), drawn_now(window)[1])
+
+
+def lint_shown(window, object_id: int) -> str:
+    """The object table's lint column for ``object_id``, as the window shows it."""
+    model, column = window.table.model, HEADERS.index("lint")
+    row = next(k for k in range(model.rowCount()) if model.row_data(k).object_id == object_id)
+    return model.index(row, column).data(Qt.ItemDataRole.DisplayRole)
+
+
+def playing_window(qtbot, dataset_root: Path, run: Path) -> MainWindow:
+    """A window on frame 35 that prepares frames as while a drive plays (the frames onwards,
+    unlinted) from its start."""
+    window = MainWindow(dataset_root, run, frame_id="35", annotator="tester")
+    qtbot.addWidget(window)
+    window.show()
+    window.loader.onwards_only = True
+    return window
+
+
+def test_a_frame_shown_before_its_lint_shows_the_lint_of_its_labels_as_they_stand(
+    qtbot, sequence_run, tracking_dataset, tmp_path, monkeypatch
+):
+    """While a drive plays the frames onwards are prepared unlinted and the frame shown is
+    linted behind them: its table says so until the lint comes. A correction made meanwhile
+    is linted with it, and the late lint of the labels before it is shown nowhere: not in the
+    window, not when the frame is opened again."""
+    run = Path(shutil.copytree(sequence_run, tmp_path / "run"))
+    entered, release = threading.Event(), threading.Event()
+    linted = frame_source.FrameSource.linted
+
+    def held(source, frame):  # the lint of a frame shown unlinted, held back until released
+        entered.set()
+        release.wait(timeout=TIMEOUT_S)
+        return linted(source, frame)
+
+    monkeypatch.setattr(frame_source.FrameSource, "linted", held)
+    window = playing_window(qtbot, tracking_dataset.root, run)
+    qtbot.waitUntil(lambda: window.loader.is_prepared("000036"), timeout=SETTLE_MS)
+    window.open_frame("000036")
+    qtbot.waitUntil(lambda: window.frame.frame_id == "000036", timeout=SETTLE_MS)
+    shown = window.frame
+    assert shown.lint is None
+    object_id = shown.rows[0].object_id
+    assert lint_shown(window, object_id) == frame_source.LINT_PENDING
+    qtbot.waitUntil(entered.is_set, timeout=SETTLE_MS)  # its lint on the way, held
+    raised = window.model.review.label(object_id).box.array7[0].copy()
+    raised[1] -= 1.0  # 1 m up (rect y points down): off the ground
+    with qtbot.waitSignal(window.loader.frame_relabelled, timeout=SETTLE_MS):
+        window.review_actions.set_box(object_id, raised)
+    corrected = window.frame
+    expected = linted(window.source, corrected).lint
+    assert corrected.lint == expected
+    assert "off-ground" in lint_shown(window, object_id)
+    with qtbot.waitSignal(window.loader.frame_linted, timeout=SETTLE_MS) as late:
+        release.set()
+    assert late.args[0].data is shown.data  # the lint of the labels before the correction ...
+    assert window.frame is corrected  # ... not shown
+    assert "off-ground" in lint_shown(window, object_id)
+    window.loader.onwards_only = False
+    for frame_id in ("000037", "000036"):  # away and back: the frame as kept
+        window.open_frame(frame_id)
+        qtbot.waitUntil(lambda frame_id=frame_id: window.frame.frame_id == frame_id)
+    settle(qtbot, window)
+    assert window.frame.lint == expected
+    assert "off-ground" in lint_shown(window, object_id)
+
+
+def test_a_frame_played_unlinted_gets_its_lint_once_the_frames_onwards_are_ready(
+    qtbot, sequence_run, tracking_dataset, tmp_path
+):
+    """The lint that follows a frame shown unlinted is the lint its labels get read afresh."""
+    run = Path(shutil.copytree(sequence_run, tmp_path / "run"))
+    window = playing_window(qtbot, tracking_dataset.root, run)
+    settle(qtbot, window)  # the frames onwards prepared, unlinted
+    assert window.loader.is_prepared("000037")
+    with qtbot.waitSignal(window.loader.frame_linted, timeout=SETTLE_MS):
+        window.open_frame("000037")
+    settle(qtbot, window)
+    fresh = window.source.load("000037")  # no review yet: the labels are the fusion's
+    assert window.frame.lint == fresh.lint
+    assert {f.rule.value for f in fresh.lint} >= {"off-ground", "size-changes"}  # and temporal
+    assert all(not row.lint_pending for row in window.frame.rows)
 
 
 def test_a_step_shown_late_does_not_delay_the_steps_after_it(qtbot):
