@@ -91,10 +91,10 @@ class LoadedFrame:
     None without labels); ``labels``: the labels under review, in the order of
     ``data.result.objects``; ``findings``: those of the exported labels, most severe first
     (rescued and overridden objects only, without labels); ``config``: the run's fusion setup;
-    ``lint``: the lint findings of the labels as they stand (None: not linted yet, see
-    :meth:`FrameSource.linted`); ``queue``: the fused objects' ids by decision margin, closest
-    first; ``world_from_rect``: (4, 4) the frame's rect → the
-    drive's world (its ego pose; None without ego poses).
+    ``lint``: the lint findings of the labels as they stand; ``queue``: the fused objects'
+    ids by decision margin, closest first (both None until :meth:`FrameSource.completed`, for
+    a frame prepared while a drive plays: no step shows them); ``world_from_rect``: (4, 4) the
+    frame's rect → the drive's world (its ego pose; None without ego poses).
     """
 
     frame_id: str
@@ -103,14 +103,19 @@ class LoadedFrame:
     findings: tuple[Finding, ...]
     config: FusionConfig
     lint: tuple[LintFinding, ...] | None = ()
-    queue: tuple[int, ...] = ()
+    queue: tuple[int, ...] | None = ()
     world_from_rect: np.ndarray | None = None
 
     @property
     def review_order(self) -> tuple[int, ...]:
         """The label ids in the order "next object" visits them: the fused objects by their
         closest decision margin (``queue``, the run's), then the labels added by hand."""
-        return review_order(self.queue, [lab.label_id for lab in self.labels])
+        return review_order(self.queue or (), [lab.label_id for lab in self.labels])
+
+    @property
+    def complete(self) -> bool:
+        """Whether the frame has its lint and its queue (see :meth:`FrameSource.completed`)."""
+        return self.lint is not None
 
     @property
     def has_ground_truth(self) -> bool:
@@ -256,12 +261,12 @@ class FrameSource:
         labels: tuple[Label, ...],
         dropped: tuple[Candidate, ...],
         queue: tuple[int, ...] | None = None,
-        lint: bool = True,
+        complete: bool = True,
     ) -> LoadedFrame:
         """What the window shows of a frame already read, with ``labels`` (a review's, or the
         fusion's own) and the inputs ``dropped``; the views' shared data derived now.
-        ``queue``: the fused objects by decision margin (None: read from the run); ``lint``
-        False: not linted (its ``lint`` None, :meth:`linted` lints it)."""
+        ``queue``: the fused objects by decision margin (None: read from the run); ``complete``
+        False: neither linted nor its queue read (both None: :meth:`completed`)."""
         shown = FusionResult(
             result.frame_id,
             tuple(FusedObject(lab.label_id, lab.box, lab.provenance) for lab in labels),
@@ -275,23 +280,28 @@ class FrameSource:
         )
         findings = sorted(frame_findings(exported, ground_truth), key=lambda f: -f.severity)
         _derive_now(data)
-        if queue is None:
-            queue = object_queue(run_frame_calls(self.run, self.dataset, frame.frame_id))
+        if queue is None and complete:
+            queue = self._queue(frame.frame_id)
         return LoadedFrame(
             frame.frame_id,
             data,
             labels,
             tuple(findings),
             self.config,
-            self._lint(data, labels) if lint else None,
+            self._lint(data, labels) if complete else None,
             queue,
             self.world_from_rect(frame),
         )
 
-    def linted(self, loaded: LoadedFrame) -> LoadedFrame:
-        """``loaded`` with the lint of its labels as they stand (the same ``data``: its views
-        drawn are still its own)."""
-        return replace(loaded, lint=self._lint(loaded.data, loaded.labels))
+    def completed(self, loaded: LoadedFrame) -> LoadedFrame:
+        """``loaded`` with the lint of its labels as they stand and its queue (the same
+        ``data``: its views drawn are still its own)."""
+        queue = self._queue(loaded.frame_id) if loaded.queue is None else loaded.queue
+        return replace(loaded, lint=self._lint(loaded.data, loaded.labels), queue=queue)
+
+    def _queue(self, frame_id: str) -> tuple[int, ...]:
+        """The frame's fused objects by decision margin, closest first, from the run."""
+        return object_queue(run_frame_calls(self.run, self.dataset, frame_id))
 
     def _lint(self, data: ViewData, labels: tuple[Label, ...]) -> tuple[LintFinding, ...]:
         """The lint of ``labels`` (``data.result``'s objects): the frame's rules, and the

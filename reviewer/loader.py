@@ -218,7 +218,7 @@ class FrameLoader(QObject):
     scene_rendered = Signal(object, object)  # key, image
     scene_failed = Signal(str)
     frame_prepared = Signal(str)  # frame id: read, and its views drawn, behind the one shown
-    frame_linted = Signal(object)  # LoadedFrame: a frame opened unlinted, with its lint now
+    frame_completed = Signal(object)  # LoadedFrame: a frame opened incomplete, completed
     idle = Signal()
 
     _scene_build = Signal(object, object, bool)
@@ -256,9 +256,9 @@ class FrameLoader(QObject):
         self._onwards = 1  # the direction of the last step
         self._to_prepare: list[str] = []  # the frames to prepare, in this order
         self._preparing = False  # one is being prepared
-        #: the frame opened last, with its labels key, while it waits for its lint (it was
-        #: prepared while a drive played)
-        self._unlinted: tuple[LoadedFrame, str] | None = None
+        #: the frame opened last, with its labels key, while it waits for its lint and queue
+        #: (it was prepared while a drive played)
+        self._incomplete: tuple[LoadedFrame, str] | None = None
         self._onwards_only = False
         self._views: OrderedDict[tuple, tuple[LoadedFrame, object]] = OrderedDict()
         self._bev_bases: OrderedDict[tuple, tuple[LoadedFrame, object]] = OrderedDict()
@@ -295,8 +295,8 @@ class FrameLoader(QObject):
                 self.prepared_opens += opened.prepared
                 if opened.labels_key is not None:
                     self._keep(opened.frame, opened.labels_key)
-                unlinted = opened.frame.lint is None and opened.labels_key is not None
-                self._unlinted = (opened.frame, opened.labels_key) if unlinted else None
+                incomplete = not opened.frame.complete and opened.labels_key is not None
+                self._incomplete = (opened.frame, opened.labels_key) if incomplete else None
                 self.frame_loaded.emit(opened)
                 # after the views it asked for are answered: work that would share the
                 # interpreter with showing them
@@ -352,8 +352,8 @@ class FrameLoader(QObject):
         self._relabels += 1
         wanted = self._relabels
         self._prepared.pop(frame.frame_id, None)  # prepared from labels that no longer stand
-        if self._unlinted is not None and self._unlinted[0].frame_id == frame.frame_id:
-            self._unlinted = None  # the frame made anew is linted
+        if self._incomplete is not None and self._incomplete[0].frame_id == frame.frame_id:
+            self._incomplete = None  # the frame made anew is complete
         labels, dropped = review.labels, review.dropped
 
         def done(relabelled: tuple[LoadedFrame, str]) -> None:
@@ -391,8 +391,8 @@ class FrameLoader(QObject):
     @onwards_only.setter
     def onwards_only(self, onwards_only: bool) -> None:
         self._onwards_only = onwards_only
-        if not onwards_only:  # paused: the frame shown is linted before any is prepared
-            self._lint_shown(priority=0)
+        if not onwards_only:  # paused: the frame shown is completed before any is prepared
+            self._complete_shown(priority=0)
         if self._shown_at is not None:
             self._queue_preparing()
 
@@ -409,19 +409,19 @@ class FrameLoader(QObject):
 
     def _prepare_next(self) -> None:
         """Prepare the first frame still to prepare, one at a time (the nearest is ready
-        sooner for not sharing the interpreter with the others); once none is left, lint the
-        frame shown if it waits for its lint. While a drive plays, frames are prepared
-        unlinted: the frame shown is linted only when the frames onwards are ready, so that
-        the drive's frames are not held up by the lint of frames already passed."""
+        sooner for not sharing the interpreter with the others); once none is left, complete
+        the frame shown if it waits for it. While a drive plays, frames are prepared
+        incomplete (no lint, no queue): the frame shown is completed only when the frames
+        onwards are ready, so that the drive is not held up by the lint of frames passed."""
         while self._to_prepare and self._is_done(self._to_prepare[0]):
             self._to_prepare.pop(0)
         self._preparing = bool(self._to_prepare)
         if not self._to_prepare:
-            self._lint_shown()
+            self._complete_shown()
             return
         frame_id = self._to_prepare.pop(0)
         kept = self._prepared.get(frame_id)
-        if kept is not None and (kept[0].lint is not None or self.onwards_only):
+        if kept is not None and (kept[0].complete or self.onwards_only):
             self._draw_prepared(kept[0], then=self._prepare_next)  # read before: its views
             return
 
@@ -434,19 +434,19 @@ class FrameLoader(QObject):
 
         if kept is None:
             self._submit(lambda: self._read_prepared(frame_id), read, failed, LOW_PRIORITY)
-        else:  # read unlinted while a drive played: linted now
-            linted = self.source.linted
-            self._submit(lambda: (linted(kept[0]), kept[1]), read, failed, LOW_PRIORITY)
+        else:  # read incomplete while a drive played: completed now
+            completed = self.source.completed
+            self._submit(lambda: (completed(kept[0]), kept[1]), read, failed, LOW_PRIORITY)
 
     def _is_done(self, frame_id: str) -> bool:
-        """Whether ``frame_id`` needs no more preparing: prepared, and linted unless a drive
+        """Whether ``frame_id`` needs no more preparing: prepared, and complete unless a drive
         plays."""
         if not self.is_prepared(frame_id):
             return False
-        return self.onwards_only or self._prepared[frame_id][0].lint is not None
+        return self.onwards_only or self._prepared[frame_id][0].complete
 
     def _read_prepared(self, frame_id: str) -> tuple[LoadedFrame, str]:
-        """``frame_id`` read with its review's labels as they stand (unlinted while a drive
+        """``frame_id`` read with its review's labels as they stand (incomplete while a drive
         plays), and that labels key."""
         source = self.source
         frame = source.dataset.frame(frame_id)
@@ -459,26 +459,27 @@ class FrameLoader(QObject):
             outputs.baseline,
             labels,
             dropped,
-            lint=not self.onwards_only,
+            complete=not self.onwards_only,
         )
         return loaded, labels_key(labels, dropped)
 
-    def _lint_shown(self, priority: int = LOW_PRIORITY) -> None:
-        """Lint the frame opened last if it waits for its lint; answered by
-        :attr:`frame_linted` (the window shows it if it still shows that frame's labels). The
-        frame kept is replaced by the linted one where it is still the one linted (a
+    def _complete_shown(self, priority: int = LOW_PRIORITY) -> None:
+        """Complete the frame opened last if it waits for it (its lint, its queue); answered
+        by :attr:`frame_completed` (the window shows it if it still shows that frame's labels).
+        The frame kept is replaced by the completed one where it is still the one completed (a
         correction meanwhile made another)."""
-        if self._unlinted is None:
+        if self._incomplete is None:
             return
-        (frame, key), self._unlinted = self._unlinted, None
+        (frame, key), self._incomplete = self._incomplete, None
 
-        def done(linted: LoadedFrame) -> None:
-            kept = self._prepared.get(linted.frame_id, (None,))[0]
-            if kept is not None and kept.data is linted.data:
-                self._keep(linted, key)
-            self.frame_linted.emit(linted)
+        def done(completed: LoadedFrame) -> None:
+            kept = self._prepared.get(completed.frame_id, (None,))[0]
+            if kept is not None and kept.data is completed.data:
+                self._keep(completed, key)
+            self.frame_completed.emit(completed)
 
-        self._submit(lambda: self.source.linted(frame), done, self.render_failed.emit, priority)
+        completed = self.source.completed
+        self._submit(lambda: completed(frame), done, self.render_failed.emit, priority)
 
     def _keep(self, frame: LoadedFrame, key: str) -> None:
         """Keep ``frame``, read with the labels ``key``, for opening it again."""

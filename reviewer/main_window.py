@@ -44,10 +44,10 @@ from reviewer.frame_source import FrameFlags, FrameSource, LoadedFrame
 from reviewer.loader import FrameLoader, FrameOpened, ViewRequest
 from reviewer.model import (
     CANDIDATE,
+    COMPLETED,
     FOLLOW,
     FRAME,
     LAYERS,
-    LINT,
     REVIEW,
     SELECTION,
     ModelEvent,
@@ -310,7 +310,7 @@ class MainWindow(QMainWindow):
         self.navigator.typing_done.connect(self.table.view.setFocus)
         self.loader.frame_loaded.connect(self._frame_loaded)
         self.loader.frame_relabelled.connect(self._frame_relabelled)
-        self.loader.frame_linted.connect(self._frame_linted)
+        self.loader.frame_completed.connect(self._frame_completed)
         self.loader.frame_failed.connect(self._frame_failed)
         self.loader.frame_failed.connect(lambda frame_id, _: self.playback.failed(frame_id))
         self.views_shown.connect(self.playback.shown)
@@ -377,7 +377,7 @@ class MainWindow(QMainWindow):
         """Show what changed in the model."""
         if event.kind == FRAME and self.model.frame is not None:
             self._show_frame(self.model.frame)
-        elif event.kind == LINT:
+        elif event.kind == COMPLETED:
             self._show_lint()
         elif event.kind == SELECTION:
             self._show_selection(self.model.selected)
@@ -455,11 +455,11 @@ class MainWindow(QMainWindow):
             selected = made[0] if made else None
         self.model.relabelled(frame, selected)
 
-    def _frame_linted(self, frame: LoadedFrame) -> None:
-        """The lint of a frame shown unlinted: shown where the frame still shows those labels
-        (a correction since made the frame anew, linted)."""
+    def _frame_completed(self, frame: LoadedFrame) -> None:
+        """A frame shown incomplete, completed: shown where the frame still shows those labels
+        (a correction since made the frame anew, complete)."""
         if self.frame is not None and self.frame.data is frame.data:
-            self.model.linted(frame)
+            self.model.completed(frame)
 
     def _show_lint(self) -> None:
         """The object table's lint flags and the decision panel's lint, as the frame's lint

@@ -23,13 +23,13 @@ from fusion_core.render import Layers
 from fusion_core.render.style import POINT_COLOUR_MODES
 from reviewer.frame_source import LoadedFrame
 
-#: what :attr:`ReviewerModel.changed` tells: the frame shown, its lint come (its labels the
-#: same), the review opened or closed or changed (``review``: the session's own event), the
-#: selection, the candidate, the layers, the track selected (of a sequence run), the 3D
-#: camera's following of the ego vehicle
-FRAME, LINT, REVIEW, SELECTION, CANDIDATE, LAYERS, TRACK, FOLLOW = (
+#: what :attr:`ReviewerModel.changed` tells: the frame shown, it completed (its lint and its
+#: queue come, its labels the same), the review opened or closed or changed (``review``: the
+#: session's own event), the selection, the candidate, the layers, the track selected (of a
+#: sequence run), the 3D camera's following of the ego vehicle
+FRAME, COMPLETED, REVIEW, SELECTION, CANDIDATE, LAYERS, TRACK, FOLLOW = (
     "frame",
-    "lint",
+    "completed",
     "review",
     "selection",
     "candidate",
@@ -168,11 +168,11 @@ class ReviewerModel:
         self.frame, self.selected = frame, selected
         self.changed.emit(ModelEvent(FRAME))
 
-    def linted(self, frame: LoadedFrame) -> None:
-        """The frame shown with its lint (a frame shown before it was linted): ``frame`` is it,
+    def completed(self, frame: LoadedFrame) -> None:
+        """The frame shown, completed (shown before its lint and queue came): ``frame`` is it,
         its labels and views the same."""
         self.frame = frame
-        self.changed.emit(ModelEvent(LINT))
+        self.changed.emit(ModelEvent(COMPLETED))
 
     def select(self, object_id: int | None) -> None:
         """Select a label (None: none); selecting the selected one tells nothing. A label

@@ -200,14 +200,14 @@ def test_a_frame_shown_before_its_lint_shows_the_lint_of_its_labels_as_they_stan
     window, not when the frame is opened again."""
     run = Path(shutil.copytree(sequence_run, tmp_path / "run"))
     entered, release = threading.Event(), threading.Event()
-    linted = frame_source.FrameSource.linted
+    completed = frame_source.FrameSource.completed
 
     def held(source, frame):  # the lint of a frame shown unlinted, held back until released
         entered.set()
         release.wait(timeout=TIMEOUT_S)
-        return linted(source, frame)
+        return completed(source, frame)
 
-    monkeypatch.setattr(frame_source.FrameSource, "linted", held)
+    monkeypatch.setattr(frame_source.FrameSource, "completed", held)
     window = playing_window(qtbot, tracking_dataset.root, run)
     qtbot.waitUntil(lambda: window.loader.is_prepared("000036"), timeout=SETTLE_MS)
     window.open_frame("000036")
@@ -222,10 +222,10 @@ def test_a_frame_shown_before_its_lint_shows_the_lint_of_its_labels_as_they_stan
     with qtbot.waitSignal(window.loader.frame_relabelled, timeout=SETTLE_MS):
         window.review_actions.set_box(object_id, raised)
     corrected = window.frame
-    expected = linted(window.source, corrected).lint
+    expected = completed(window.source, corrected).lint
     assert corrected.lint == expected
     assert "off-ground" in lint_shown(window, object_id)
-    with qtbot.waitSignal(window.loader.frame_linted, timeout=SETTLE_MS) as late:
+    with qtbot.waitSignal(window.loader.frame_completed, timeout=SETTLE_MS) as late:
         release.set()
     assert late.args[0].data is shown.data  # the lint of the labels before the correction ...
     assert window.frame is corrected  # ... not shown
@@ -247,11 +247,11 @@ def test_a_frame_played_unlinted_gets_its_lint_once_the_frames_onwards_are_ready
     window = playing_window(qtbot, tracking_dataset.root, run)
     settle(qtbot, window)  # the frames onwards prepared, unlinted
     assert window.loader.is_prepared("000037")
-    with qtbot.waitSignal(window.loader.frame_linted, timeout=SETTLE_MS):
+    with qtbot.waitSignal(window.loader.frame_completed, timeout=SETTLE_MS):
         window.open_frame("000037")
     settle(qtbot, window)
     fresh = window.source.load("000037")  # no review yet: the labels are the fusion's
-    assert window.frame.lint == fresh.lint
+    assert window.frame.lint == fresh.lint and window.frame.queue == fresh.queue
     assert {f.rule.value for f in fresh.lint} >= {"off-ground", "size-changes"}  # and temporal
     assert all(not row.lint_pending for row in window.frame.rows)
 
