@@ -256,6 +256,7 @@ class FrameLoader(QObject):
         self._onwards = 1  # the direction of the last step
         self._to_prepare: list[str] = []  # the frames to prepare, in this order
         self._preparing = False  # one is being prepared
+        self._drawing: set[str] = set()  # the frames prepared whose views are being drawn
         #: the frame opened last, with its labels key, while it waits for its lint and queue
         #: (it was prepared while a drive played)
         self._incomplete: tuple[LoadedFrame, str] | None = None
@@ -413,7 +414,9 @@ class FrameLoader(QObject):
         the frame shown if it waits for it. While a drive plays, frames are prepared
         incomplete (no lint, no queue): the frame shown is completed only when the frames
         onwards are ready, so that the drive is not held up by the lint of frames passed."""
-        while self._to_prepare and self._is_done(self._to_prepare[0]):
+        while self._to_prepare and (
+            self._is_done(self._to_prepare[0]) or self._to_prepare[0] in self._drawing
+        ):
             self._to_prepare.pop(0)
         self._preparing = bool(self._to_prepare)
         if not self._to_prepare:
@@ -430,7 +433,8 @@ class FrameLoader(QObject):
 
         def read(prepared: tuple[LoadedFrame, str]) -> None:
             self._keep(*prepared)
-            self._draw_prepared(prepared[0], then=self._prepare_next)
+            self._draw_prepared(prepared[0], then=lambda: None)
+            self._prepare_next()  # read while its views are drawn: no turn of the window between
 
         if kept is None:
             self._submit(lambda: self._read_prepared(frame_id), read, failed, LOW_PRIORITY)
@@ -491,11 +495,13 @@ class FrameLoader(QObject):
     def _draw_prepared(self, frame: LoadedFrame, then: Callable[[], None]) -> None:
         """Draw a prepared frame's views with the selection it will show; then it is ready."""
         waiting = set(VIEWS)
+        self._drawing.add(frame.frame_id)
 
         def view_drawn(view: str) -> None:
             waiting.discard(view)
             if waiting:
                 return
+            self._drawing.discard(frame.frame_id)
             if self.is_prepared(frame.frame_id):
                 self.frame_prepared.emit(frame.frame_id)
             then()
