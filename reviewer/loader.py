@@ -412,15 +412,17 @@ class FrameLoader(QObject):
         """Prepare the first frame still to prepare, one at a time (the nearest is ready
         sooner for not sharing the interpreter with the others); once none is left, complete
         the frame shown if it waits for it. While a drive plays, frames are prepared
-        incomplete (no lint, no queue): the frame shown is completed only when the frames
-        onwards are ready, so that the drive is not held up by the lint of frames passed."""
+        incomplete (no lint, no queue) and none is completed: the frame it stops on is, first
+        (:attr:`onwards_only` set False), so that the drive's frames are not held up by the lint
+        of frames it passes."""
         while self._to_prepare and (
             self._is_done(self._to_prepare[0]) or self._to_prepare[0] in self._drawing
         ):
             self._to_prepare.pop(0)
         self._preparing = bool(self._to_prepare)
         if not self._to_prepare:
-            self._complete_shown()
+            if not self.onwards_only:
+                self._complete_shown()
             return
         frame_id = self._to_prepare.pop(0)
         kept = self._prepared.get(frame_id)

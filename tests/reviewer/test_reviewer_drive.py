@@ -194,9 +194,9 @@ def playing_window(qtbot, dataset_root: Path, run: Path) -> MainWindow:
 def test_a_frame_shown_before_its_lint_shows_the_lint_of_its_labels_as_they_stand(
     qtbot, sequence_run, tracking_dataset, tmp_path, monkeypatch
 ):
-    """While a drive plays the frames onwards are prepared unlinted and the frame shown is
-    linted behind them: its table says so until the lint comes. A correction made meanwhile
-    is linted with it, and the late lint of the labels before it is shown nowhere: not in the
+    """While a drive plays the frames onwards are prepared unlinted, and the frame it stops on
+    is linted then: its table says so until the lint comes. A correction made meanwhile is
+    linted with it, and the late lint of the labels before it is shown nowhere: not in the
     window, not when the frame is opened again."""
     run = Path(shutil.copytree(sequence_run, tmp_path / "run"))
     entered, release = threading.Event(), threading.Event()
@@ -216,6 +216,7 @@ def test_a_frame_shown_before_its_lint_shows_the_lint_of_its_labels_as_they_stan
     assert shown.lint is None
     object_id = shown.rows[0].object_id
     assert lint_shown(window, object_id) == frame_source.LINT_PENDING
+    window.loader.onwards_only = False  # the drive stops here
     qtbot.waitUntil(entered.is_set, timeout=SETTLE_MS)  # its lint on the way, held
     raised = window.model.review.label(object_id).box.array7[0].copy()
     raised[1] -= 1.0  # 1 m up (rect y points down): off the ground
@@ -230,7 +231,6 @@ def test_a_frame_shown_before_its_lint_shows_the_lint_of_its_labels_as_they_stan
     assert late.args[0].data is shown.data  # the lint of the labels before the correction ...
     assert window.frame is corrected  # ... not shown
     assert "off-ground" in lint_shown(window, object_id)
-    window.loader.onwards_only = False
     for frame_id in ("000037", "000036"):  # away and back: the frame as kept
         window.open_frame(frame_id)
         qtbot.waitUntil(lambda frame_id=frame_id: window.frame.frame_id == frame_id)
@@ -239,17 +239,21 @@ def test_a_frame_shown_before_its_lint_shows_the_lint_of_its_labels_as_they_stan
     assert "off-ground" in lint_shown(window, object_id)
 
 
-def test_a_frame_played_unlinted_gets_its_lint_once_the_frames_onwards_are_ready(
+def test_a_frame_played_unlinted_gets_its_lint_when_the_drive_stops_there(
     qtbot, sequence_run, tracking_dataset, tmp_path
 ):
-    """The lint that follows a frame shown unlinted is the lint its labels get read afresh."""
+    """No lint is made while the drive plays; the lint that follows the frame it stops on is
+    the lint its labels get read afresh (and its review queue comes with it)."""
     run = Path(shutil.copytree(sequence_run, tmp_path / "run"))
     window = playing_window(qtbot, tracking_dataset.root, run)
     settle(qtbot, window)  # the frames onwards prepared, unlinted
     assert window.loader.is_prepared("000037")
-    with qtbot.waitSignal(window.loader.frame_completed, timeout=SETTLE_MS):
-        window.open_frame("000037")
+    window.open_frame("000037")
+    qtbot.waitUntil(lambda: window.frame.frame_id == "000037", timeout=SETTLE_MS)
     settle(qtbot, window)
+    assert window.frame.lint is None  # none while it plays
+    with qtbot.waitSignal(window.loader.frame_completed, timeout=SETTLE_MS):
+        window.loader.onwards_only = False  # the drive stops here
     fresh = window.source.load("000037")  # no review yet: the labels are the fusion's
     assert window.frame.lint == fresh.lint and window.frame.queue == fresh.queue
     assert {f.rule.value for f in fresh.lint} >= {"off-ground", "size-changes"}  # and temporal
