@@ -15,7 +15,9 @@ made from (else the frame is derived again), and the views drawn of that very
 the frame's prepared one, so nothing prepared can show labels that no longer stand. Preparing
 starts once the frame opened has its views answered, one neighbour at a time, the one onwards in
 the direction of travel first (Python's threads share one interpreter: work beside the frame
-being shown slows it); :attr:`FrameLoader.frame_prepared` says when one is ready.
+being shown slows it); :attr:`FrameLoader.frame_prepared` says when one is ready. While a drive
+plays, only the few frames onwards are prepared, without their lint and review queue (no step
+shows them): the frame the drive stops on is completed then (:attr:`FrameLoader.frame_completed`).
 """
 
 from __future__ import annotations
