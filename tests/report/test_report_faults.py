@@ -30,6 +30,10 @@ from fusion_core.cli import main
 from fusion_core.report import layout
 from fusion_core.runs import RunFolder
 
+#: one worker runs them all, so that the run and the reference report are made once (xdist
+#: makes a module fixture in each worker that runs a test of the module)
+pytestmark = pytest.mark.xdist_group("report-faults")
+
 #: what differs between two reports of the same run: the time written, frames rendered this time
 VARYING = (layout.INDEX,)
 

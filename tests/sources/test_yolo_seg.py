@@ -16,6 +16,10 @@ from fusion_core.model import Frame
 from fusion_core.sources import camera_source
 from fusion_core.sources.yolo_seg import ClassMapping, YoloSegConfig, YoloSegSource
 
+#: one worker runs them all, so that the 33 frames are segmented once (xdist makes a module
+#: fixture in each worker that runs a test of the module)
+pytestmark = pytest.mark.xdist_group("yolo-seg")
+
 KITTI_IOU = 0.5  # KITTI's 2D overlap for a pedestrian or cyclist (and our car criterion)
 NEAR_M = 30.0
 
