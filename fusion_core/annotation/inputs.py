@@ -10,6 +10,10 @@ from __future__ import annotations
 
 import hashlib
 import json
+import os
+import threading
+import time
+from collections import OrderedDict
 from dataclasses import dataclass
 from functools import cached_property
 from pathlib import Path
@@ -20,8 +24,9 @@ from fusion_core.config import FusionConfig
 from fusion_core.errors import InputFileError
 from fusion_core.fusion import FrameFusion
 from fusion_core.geometry import points_in_boxes_rect, velo_to_rect
+from fusion_core.kitti import KittiDataset
 from fusion_core.model import Boxes3D, Detections2D, Frame, FusionResult
-from fusion_core.runs import RunFolder
+from fusion_core.runs import RunFolder, RunManifest
 
 
 @dataclass(frozen=True, slots=True)
@@ -109,26 +114,47 @@ def load_inputs(
     replaces it, for a dataset that has moved).
     """
     run = RunFolder(run_root)
-    record = run.manifest()
-    for key in ("camera", "lidar"):
-        if getattr(record, key) is None:
-            raise InputFileError(record.path, f"no {key!r}: a review needs the run's sources")
+    record = _reviewable(run)
     config = record.fusion_config()
     dataset = record.open_dataset(dataset_root)
     frame = dataset.frame(frame_id)
     outputs = run.read(frame)
     camera = outputs.camera if outputs.camera is not None else Detections2D.empty()
     inputs = ReviewInputs(frame, outputs.result, camera, outputs.baseline, config)
+    return inputs, _fingerprint(run, record, dataset, frame_id)
+
+
+def fingerprint(
+    run_root: str | Path, frame_id: str, dataset_root: str | Path | None = None
+) -> MadeFrom:
+    """The fingerprint of frame ``frame_id``'s review inputs, as :func:`load_inputs` gives it,
+    without reading the frame."""
+    run = RunFolder(run_root)
+    record = _reviewable(run)
+    return _fingerprint(run, record, record.open_dataset(dataset_root), frame_id)
+
+
+def _reviewable(run: RunFolder) -> RunManifest:
+    """The run's manifest; :class:`InputFileError` where it names no sources to review."""
+    record = run.manifest()
+    for key in ("camera", "lidar"):
+        if getattr(record, key) is None:
+            raise InputFileError(record.path, f"no {key!r}: a review needs the run's sources")
+    return record
+
+
+def _fingerprint(
+    run: RunFolder, record: RunManifest, dataset: KittiDataset, frame_id: str
+) -> MadeFrom:
     files = {path.relative_to(run.root).as_posix(): path for path in run.input_paths(frame_id)}
     for path in (dataset.calib_path(frame_id), dataset.velodyne_path(frame_id)):
         files[path.relative_to(dataset.data_dir).as_posix()] = path
-    made_from = MadeFrom(
+    return MadeFrom(
         record.camera,
         record.lidar,
         _sha256(json.dumps(record.config, sort_keys=True, separators=(",", ":")).encode()),
         {name: _file_sha256(path) for name, path in files.items()},
     )
-    return inputs, made_from
 
 
 def _sha256(data: bytes) -> str:
@@ -136,11 +162,35 @@ def _sha256(data: bytes) -> str:
 
 
 def _file_sha256(path: Path) -> str | None:
-    """SHA-256 of a file's bytes, None when it does not exist."""
+    """SHA-256 of a file's bytes, None when it does not exist. A digest is remembered against
+    the file's identity and times (device, inode, size, mtime and ctime in ns), as build tools
+    do, unless the file changed within :data:`RACY_S` before it was hashed (a change in the
+    same clock tick would leave its times as they were)."""
     try:
         with open(path, "rb") as handle:
-            return hashlib.file_digest(handle, "sha256").hexdigest()
+            stat = os.fstat(handle.fileno())
+            key = (stat.st_dev, stat.st_ino, stat.st_size, stat.st_mtime_ns, stat.st_ctime_ns)
+            with _DIGESTS_LOCK:
+                known = _DIGESTS.get(key)
+                if known is not None:
+                    _DIGESTS.move_to_end(key)
+                    return known
+            digest = hashlib.file_digest(handle, "sha256").hexdigest()
     except FileNotFoundError:
         return None
     except OSError as error:
         raise InputFileError(path, f"cannot read it: {error.strerror or error}") from None
+    if time.time_ns() - max(stat.st_mtime_ns, stat.st_ctime_ns) > RACY_S * 1e9:
+        with _DIGESTS_LOCK:
+            _DIGESTS[key] = digest
+            if len(_DIGESTS) > DIGESTS_KEPT:
+                _DIGESTS.popitem(last=False)
+    return digest
+
+
+#: seconds: a file changed more recently than this before it is hashed is hashed again next time
+RACY_S = 2.0
+#: digests remembered, the least recently used forgotten (a 20-frame drive's reviews need 120)
+DIGESTS_KEPT = 4096
+_DIGESTS: OrderedDict[tuple[int, ...], str] = OrderedDict()
+_DIGESTS_LOCK = threading.Lock()  # the reviewer reads frames on a thread pool

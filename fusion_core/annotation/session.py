@@ -27,7 +27,7 @@ import numpy as np
 from fusion_core.annotation import batch
 from fusion_core.annotation.codec import review_to_dict
 from fusion_core.annotation.history import History
-from fusion_core.annotation.inputs import MadeFrom, ReviewInputs, load_inputs
+from fusion_core.annotation.inputs import MadeFrom, ReviewInputs, fingerprint, load_inputs
 from fusion_core.annotation.journal import (
     BEGIN_GROUP,
     CHECKPOINT,
@@ -398,7 +398,7 @@ def labels_as_they_stand(
         return FrameReview.start(RunFolder(run_root).read_record(frame_id).result).labels
     stored = read_review(path)
     if stored.made_from is not None:
-        _check_made_from(stored, load_inputs(run_root, frame_id, dataset_root)[1])
+        _check_made_from(stored, fingerprint(run_root, frame_id, dataset_root))
     return stored.review.labels
 
 

@@ -4,6 +4,7 @@ replay, groups, events, and what happens to review files that are stale, corrupt
 from __future__ import annotations
 
 import json
+import os
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -236,6 +237,27 @@ def test_a_review_of_a_redone_run_is_refused_and_kept(run_copy):
         _open(run_copy)
     assert review_path(run_copy, FRAME).read_bytes() == saved
     assert not (run_copy / "review" / f"{FRAME}.lock").exists()  # the lock was given back
+
+
+def test_an_input_rewritten_in_place_with_its_old_times_put_back_is_still_noticed(run_copy):
+    """Digests are remembered against a file's times: one changed in place (same size, its
+    mtime set back to the old one, as a copy tool preserving times would) must not pass."""
+    record = run_copy / "frames" / f"{FRAME}.json"
+    old = record.stat()
+    os.utime(record, ns=(old.st_atime_ns - 3_600 * 10**9, old.st_mtime_ns - 3_600 * 10**9))
+    with _open(run_copy) as session:  # reviewed, its digest remembered (an hour old)
+        session.apply(ops.Accept(session.labels[0].label_id))
+    with _open(run_copy):  # the same times: the remembered digest serves
+        pass
+    aged = record.stat()
+    data = record.read_bytes()
+    changed = data.replace(b'"score": 0.', b'"score": 1.', 1)
+    assert changed != data and len(changed) == len(data)
+    record.write_bytes(changed)
+    os.utime(record, ns=(aged.st_atime_ns, aged.st_mtime_ns))
+    assert record.stat().st_mtime_ns == aged.st_mtime_ns and record.stat().st_size == aged.st_size
+    with pytest.raises(StaleReviewError, match=f"frames/{FRAME}.json: sha256"):
+        _open(run_copy)
 
 
 def test_a_corrupt_review_is_refused_kept_and_set_aside_on_request(run_copy):
