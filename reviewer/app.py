@@ -42,9 +42,11 @@ def run_review(
     select: int | None = None,
     screenshot: str | Path | None = None,
     annotator: str | None = None,
+    scene_3d: bool = True,
 ) -> int:
     """Open the window on the run; with ``screenshot``, draw the state asked for, save the
-    whole window as that PNG and return instead of waiting for the user. Returns the exit
+    whole window as that PNG and return instead of waiting for the user; ``scene_3d`` False:
+    the 3D view starts off. Returns the exit
     status (1: the screenshot was taken before loading finished)."""
     if screenshot is not None and not has_display():
         os.environ.setdefault("QT_QPA_PLATFORM", "offscreen")
@@ -53,7 +55,7 @@ def run_review(
     source = FrameSource(dataset, results, labels_dir)  # a folder that is not one: refused
     qInstallMessageHandler(_print_qt_message)
     app = QApplication.instance() or QApplication([sys.argv[0]])
-    window = MainWindow(dataset, results, labels_dir, frame_id, select, annotator, source=source)
+    window = MainWindow(dataset, results, labels_dir, frame_id, select, annotator, source, scene_3d)
     window.show()
     if screenshot is None:
         with closed_on_sigterm(window) as terminated:

@@ -446,6 +446,17 @@ COMMANDS: tuple[Command, ...] = (
             + ("follows the ego vehicle" if model.follow_ego else "fixed in the world")
         ),
     ),
+    Command(
+        "toggle_3d",
+        "3D view",
+        ("F3",),
+        "View",
+        "show the 3D view, or turn it off: nothing is then built or rendered in 3D and its "
+        "rendering processes are not started, which lightens the window on a slow machine or "
+        "a remote display",
+        effect=ReviewerModel.toggle_scene_3d,
+        text=lambda model: "3D view: " + ("shown" if model.scene_3d else "off"),
+    ),
     *(class_command(k) for k in range(1, CLASS_KEYS + 1)),
     track_command(
         "track_set_class",

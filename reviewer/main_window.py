@@ -48,6 +48,7 @@ from reviewer.model import (
     FRAME,
     LAYERS,
     REVIEW,
+    SCENE,
     SELECTION,
     ModelEvent,
     ReviewerModel,
@@ -118,7 +119,8 @@ class MainWindow(QMainWindow):
     """The window over one run: ``dataset`` the KITTI root it was fused from, ``results`` the
     run folder, ``labels_dir`` the ground truth (None: the dataset's own); it opens
     ``frame_id`` (default the first) with ``select`` selected. Corrections are journalled as
-    ``annotator`` (default ``$USER``). ``source``: those folders already opened."""
+    ``annotator`` (default ``$USER``). ``source``: those folders already opened; ``scene_3d``
+    False: the 3D view starts off."""
 
     settled = Signal()  # nothing is loading or rendering any more
     views_shown = Signal(str)  # frame id: its camera and bird's-eye views are drawn
@@ -132,11 +134,13 @@ class MainWindow(QMainWindow):
         select: int | None = None,
         annotator: str | None = None,
         source: FrameSource | None = None,
+        scene_3d: bool = True,
     ):
         super().__init__()
         self.setWindowTitle(f"fusion-review — {results}")
         self.resize(*WINDOW_SIZE_PX)
         self.model = ReviewerModel()
+        self.model.scene_3d = scene_3d
         self.errors: list[str] = []  # every error shown, oldest first
         self._pending_select = select
         self._generation = 0
@@ -155,6 +159,7 @@ class MainWindow(QMainWindow):
         self._settle_check = QTimer(self, singleShot=True, interval=0)
         self._settle_check.timeout.connect(self._check_settled)
         self._build_panels()
+        self.scene3d.set_on(scene_3d)
         self._build_commands()
         self._connect()
         if self.source is None:
@@ -383,6 +388,8 @@ class MainWindow(QMainWindow):
             self._review_changed(event.review)
         elif event.kind == FOLLOW:
             self.scene3d.follow_ego = self.model.follow_ego
+        elif event.kind == SCENE:
+            self.scene3d.set_on(self.model.scene_3d)
         self._update_actions()
 
     def _frame_loaded(self, opened: FrameOpened) -> None:

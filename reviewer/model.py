@@ -25,8 +25,9 @@ from reviewer.frame_source import LoadedFrame
 
 #: what :attr:`ReviewerModel.changed` tells: the frame shown, the review opened or closed or
 #: changed (``review``: the session's own event), the selection, the candidate, the layers, the
-#: track selected (of a sequence run), the 3D camera's following of the ego vehicle
-FRAME, REVIEW, SELECTION, CANDIDATE, LAYERS, TRACK, FOLLOW = (
+#: track selected (of a sequence run), the 3D camera's following of the ego vehicle, the 3D view
+#: shown or off
+FRAME, REVIEW, SELECTION, CANDIDATE, LAYERS, TRACK, FOLLOW, SCENE = (
     "frame",
     "review",
     "selection",
@@ -34,6 +35,7 @@ FRAME, REVIEW, SELECTION, CANDIDATE, LAYERS, TRACK, FOLLOW = (
     "layers",
     "track",
     "follow",
+    "scene",
 )
 
 
@@ -62,6 +64,8 @@ class ReviewerModel:
         #: the 3D camera keeps its place relative to the ego vehicle as frames change (False:
         #: it stays where it was in the world, through the drive's ego poses)
         self.follow_ego = True
+        #: the 3D view is shown (False: off, nothing built or rendered in 3D)
+        self.scene_3d = True
 
     # -- what it holds ----------------------------------------------------------------------
 
@@ -225,6 +229,11 @@ class ReviewerModel:
         """The 3D camera follows the ego vehicle, or stays fixed in the world (the other)."""
         self.follow_ego = not self.follow_ego
         self.changed.emit(ModelEvent(FOLLOW))
+
+    def toggle_scene_3d(self) -> None:
+        """Show the 3D view, or turn it off (the other)."""
+        self.scene_3d = not self.scene_3d
+        self.changed.emit(ModelEvent(SCENE))
 
     def cycle_point_colours(self) -> None:
         """Colour the points by the next of

@@ -74,6 +74,9 @@ class Scene3DPanel(QWidget):
         #: each new scene rendered decimated only, the full render once this is False again
         #: (while a drive plays: a full render of every frame would take the cores it needs)
         self.previews_only = False
+        #: False: the view is off (hidden; nothing is built or rendered, so its rendering
+        #: processes are not started), the frames it is given kept for when it is shown again
+        self.on = True
         self._placed_in: tuple[str, np.ndarray | None] | None = None  # the camera's frame, pose
         self.update_ms: list[float] = []  # time of each coarse update while dragging
         self._frame: LoadedFrame | None = None
@@ -114,6 +117,8 @@ class Scene3DPanel(QWidget):
             old = self._placed_in[1]
             self.camera = camera_for_frame(self.camera, old, frame.world_from_rect, self.follow_ego)
         self._placed_in = (frame.frame_id, frame.world_from_rect)
+        if not self.on:
+            return
         width, height = self.render_size_px
         options = layers.options(
             SceneOptions,
@@ -142,12 +147,23 @@ class Scene3DPanel(QWidget):
         self.camera = camera
         self._request(coarse=False)
 
+    def set_on(self, on: bool) -> None:
+        """Show the view, its frame built and rendered anew, or turn it off."""
+        if on == self.on:
+            return
+        self.on = on
+        self.setVisible(on)
+        self._in_flight = self._wanted = None  # an answer still to come is not shown
+        if on and self._frame is not None:
+            self.show_frame(self._frame, self._selected, self._layers)
+
     def has_image(self) -> bool:
-        return self.view.has_image()
+        """Whether the frame's render is shown (always, while the view is off)."""
+        return not self.on or self.view.has_image()
 
     def busy(self) -> bool:
         waiting = self._in_flight is not None or self._wanted is not None
-        return waiting or self._resized.isActive()
+        return self.on and (waiting or self._resized.isActive())
 
     def resizeEvent(self, event) -> None:
         super().resizeEvent(event)
@@ -163,7 +179,7 @@ class Scene3DPanel(QWidget):
                 self.show_frame(self._frame, self._selected, self._layers)
 
     def _request(self, coarse: bool) -> None:
-        if self._frame is None:
+        if self._frame is None or not self.on:
             return
         if self._in_flight is not None:
             self._wanted = coarse if self._wanted is None else (self._wanted and coarse)

@@ -43,6 +43,10 @@ def make_run(kitti_root: Path, models_dir: Path, out: Path, *options: str) -> Pa
 
 
 def open_window(qtbot, kitti_root: Path, results: Path, **kwargs) -> MainWindow:
+    """The window on a run, shown and settled; its 3D view off unless ``scene_3d=True`` (the
+    tests of the 3D view and of what every view shows ask for it: the others spare the two
+    Open3D processes a window with a 3D view starts and feeds)."""
+    kwargs.setdefault("scene_3d", False)
     window = MainWindow(kitti_root, results, **kwargs)
     qtbot.addWidget(window)
     window.show()

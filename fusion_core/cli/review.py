@@ -38,6 +38,13 @@ def register(subparsers) -> None:
     parser.add_argument(
         "--annotator", help="who the corrections are journalled as (default: $USER)"
     )
+    parser.add_argument(
+        "--no-3d",
+        dest="scene_3d",
+        action="store_false",
+        help="start with the 3D view off (View > 3D view, F3, shows it): lighter on a slow "
+        "machine or a remote display",
+    )
     parser.set_defaults(func=review)
 
 
@@ -61,4 +68,5 @@ def review(args: argparse.Namespace) -> int:
         select=args.select,
         screenshot=args.screenshot,
         annotator=args.annotator,
+        scene_3d=args.scene_3d,
     )

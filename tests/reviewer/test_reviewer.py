@@ -6,6 +6,7 @@ the screenshot mode."""
 from __future__ import annotations
 
 import json
+import multiprocessing
 import os
 import shutil
 import signal
@@ -51,7 +52,7 @@ def run_dir(tmp_path_factory, kitti_root, models_dir) -> Path:
 
 
 def test_a_table_selection_is_shown_in_every_view_and_explained(qtbot, kitti_root, run_dir):
-    window = open_window(qtbot, kitti_root, run_dir, frame_id="000008")
+    window = open_window(qtbot, kitti_root, run_dir, frame_id="000008", scene_3d=True)
     row = matched_row(window)
     click_table_row(qtbot, window, row.object_id)
     settle(qtbot, window)
@@ -85,7 +86,7 @@ def test_a_table_selection_is_shown_in_every_view_and_explained(qtbot, kitti_roo
 
 
 def test_a_click_in_any_view_selects_the_object_there(qtbot, kitti_root, run_dir):
-    window = open_window(qtbot, kitti_root, run_dir, frame_id="000008")
+    window = open_window(qtbot, kitti_root, run_dir, frame_id="000008", scene_3d=True)
     data = window.frame.data
     row = matched_row(window)
     k = data.row_of(row.object_id)
@@ -288,7 +289,7 @@ def test_the_camera_view_zooms_about_the_cursor_pans_and_shows_it_all_again(
 def test_an_orbit_shows_previews_as_the_mouse_moves_and_the_full_render_on_release(
     qtbot, kitti_root, run_dir
 ):
-    window = open_window(qtbot, kitti_root, run_dir, frame_id="000008")
+    window = open_window(qtbot, kitti_root, run_dir, frame_id="000008", scene_3d=True)
     panel, view = window.scene3d, window.scene3d.view
     full_before = view.shown_image()
     shown: list[tuple[bool, np.ndarray]] = []
@@ -453,3 +454,27 @@ def test_a_chosen_dropped_candidate_is_highlighted_in_the_views(qtbot, kitti_roo
             bev = render_bev(data, window.loader.bev_view, BevOptions(**layers))
             assert np.array_equal(window.bev.shown_image(), bev)
             assert not np.array_equal(bev, plain_bev)
+
+
+def test_with_the_3d_view_off_no_render_process_starts_and_f3_shows_it(
+    qtbot, kitti_root, run_dir
+):
+    window = open_window(qtbot, kitti_root, run_dir, frame_id="000008", scene_3d=False)
+    toggle = window.actions["toggle_3d"]
+    assert toggle.text() == "3D view: off" and not window.scene3d.isVisible()
+    row = matched_row(window)
+    click_table_row(qtbot, window, row.object_id)
+    window.actions["next_frame"].trigger()
+    qtbot.waitUntil(lambda: window.frame.frame_id == "000010", timeout=SETTLE_MS)
+    settle(qtbot, window)
+    assert window.bev.has_image() and not window.scene3d.view.has_image()
+    assert not multiprocessing.active_children()  # no Open3D process started
+    qtbot.keyClick(window, Qt.Key.Key_F3)
+    assert toggle.text() == "3D view: shown"
+    settle(qtbot, window)
+    assert window.scene3d.isVisible() and window.scene3d.view.has_image()
+    assert window.scene3d.title.text() == "3D — frame 000010"  # the frame shown, not the first
+    rendered = window.scene3d.view.shown_image()
+    assert rendered.std() > 0  # a scene, not a blank
+    qtbot.keyClick(window, Qt.Key.Key_F3)
+    assert toggle.text() == "3D view: off" and not window.scene3d.isVisible()

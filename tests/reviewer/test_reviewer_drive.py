@@ -19,7 +19,9 @@ from reviewer import frame_source, loader, playback
 @pytest.fixture
 def window(qtbot, sequence_run, tracking_dataset, tmp_path):
     run = Path(shutil.copytree(sequence_run, tmp_path / "run"))
-    return open_window(qtbot, tracking_dataset.root, run, frame_id="35", annotator="tester")
+    return open_window(
+        qtbot, tracking_dataset.root, run, frame_id="35", annotator="tester", scene_3d=True
+    )
 
 
 def next_frame(qtbot, window, frame_id: str) -> None:

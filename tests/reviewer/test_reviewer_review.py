@@ -449,7 +449,7 @@ def test_a_bottom_0_30_m_off_is_dragged_down_in_the_side_view_in_one_undo_step(
 def test_z_zooms_every_view_to_the_selected_box_and_shift_z_shows_the_whole_frame(
     qtbot, kitti_root, run_dir
 ):
-    window = open_window(qtbot, kitti_root, run_dir, frame_id="000008")
+    window = open_window(qtbot, kitti_root, run_dir, frame_id="000008", scene_3d=True)
     far = max(window.frame.labels, key=lambda label: label.box.array7[0, 2])  # small in view
     window.model.select(far.label_id)
     settle(qtbot, window)
