@@ -288,29 +288,32 @@ def _bounds(start: str | None, end: str | None) -> tuple[float, float]:
 @track_operation
 class TrackAssign(TrackOperation):
     """Label ``label_id`` of frame ``frame_id`` (e.g. one ``add_box`` made) joins track
-    ``track_id``; refused where the frame holds a label of that track already."""
+    ``track_id`` (None: a new track, the next free id); refused where the frame holds a label
+    of that track already."""
 
     name: ClassVar[str] = "track_assign"
     frame_id: str
     label_id: int
-    track_id: int
+    track_id: int | None = None
 
     def _changes(self, view):
         review = view.reviews.get(self.frame_id)
         if review is None:
             raise OperationError(f"frame {self.frame_id} is not in the run")
         label = review.label(self.label_id)
-        held = [lb for lb in _held(review, self.track_id) if lb.label_id != self.label_id]
+        track_id = view.next_track_id() if self.track_id is None else self.track_id
+        held = [lb for lb in _held(review, track_id) if lb.label_id != self.label_id]
         if held:
             raise OperationError(
-                f"frame {self.frame_id}: track {self.track_id} holds label {held[0].label_id}"
+                f"frame {self.frame_id}: track {track_id} holds label {held[0].label_id}"
             )
-        if label.track_id == self.track_id:
+        if label.track_id == track_id:
             return {}
-        return {self.frame_id: [LabelChange(self.label_id, track_id=self.track_id)]}
+        return {self.frame_id: [LabelChange(self.label_id, track_id=track_id)]}
 
     def describe(self):
-        return f"assign label {self.label_id} of frame {self.frame_id} to track {self.track_id}"
+        which = "a new track" if self.track_id is None else f"track {self.track_id}"
+        return f"assign label {self.label_id} of frame {self.frame_id} to {which}"
 
 
 @dataclass(frozen=True, slots=True)

@@ -435,6 +435,20 @@ def test_a_box_added_by_hand_is_assigned_to_a_track(run, tracking_dataset):
         )
 
 
+def test_a_box_added_by_hand_without_a_track_id_starts_a_new_track(run, tracking_dataset):
+    box = gt_box(tracking_dataset, 5, 44)
+    add = {"location": box[:3], "dimensions": box[3:6], "rotation_y": box[6], "class_name": "Car"}
+    apply(run, {"frame_id": "000044", "op": "add_box", "args": add})
+    (label,) = [lb for lb in labels_as_they_stand(run, "000044") if lb.state == "added"]
+    ids = {lb.track_id for f in RunFolder(run).frame_ids() for lb in labels_as_they_stand(run, f)}
+    apply(run, {"op": "track_assign", "args": {"frame_id": "000044", "label_id": label.label_id}})
+    new = max(i for i in ids if i is not None) + 1
+    assert {f: lb.label_id for f, lb in track(run, new).items()} == {"000044": label.label_id}
+    with ReviewSession.open(run, "000044", "tester") as session:
+        (entry,) = [e for e in session.journal if e.op == TrackEdit.name]
+    assert entry.args["text"] == f"assign label {label.label_id} of frame 000044 to a new track"
+
+
 def test_kitti_tracking_export_carries_the_track_operations_and_reads_back_the_same(
     run, tracking_dataset, tmp_path
 ):
