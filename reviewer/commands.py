@@ -54,6 +54,17 @@ def on_a_track(model: ReviewerModel) -> bool:
     return model.writable and model.track is not None
 
 
+def on_an_untracked_label(model: ReviewerModel) -> bool:
+    """Writable, with a label selected that no track holds."""
+    return on_a_label(model) and model.track is None
+
+
+def can_join_previous(model: ReviewerModel) -> bool:
+    """Writable, with a label selected and a track selected before, not the label's own."""
+    previous = model.previous_track
+    return on_a_label(model) and previous is not None and previous != model.track
+
+
 def track_command(command_id: str, label: str, keys: tuple[str, ...], help: str) -> Command:
     """A track operation of the Track menu: over every frame of the selected track, one batch,
     one undo step (the window's track actions run it)."""
@@ -454,16 +465,62 @@ COMMANDS: tuple[Command, ...] = (
         "every frame's label of the selected track gets the class chosen",
     ),
     track_command(
-        "track_delete",
-        "Delete the track",
-        ("Ctrl+Alt+X",),
-        "the selected track is a false positive: its label rejected in every frame",
+        "track_set_size",
+        "Set the track's size…",
+        ("Ctrl+Alt+B",),
+        "every frame's box of the selected track gets the length, width and height typed "
+        "(starting from this frame's box), its bottom centre and heading kept",
     ),
     track_command(
-        "track_split",
-        "Split the track here",
-        ("Ctrl+Alt+S",),
-        "the selected track's labels from this frame on become a new track",
+        "track_fit_size",
+        "Fit the track's size to its points",
+        ("Ctrl+Alt+F",),
+        "one size for every box of the selected track, from the object's points of all its "
+        "frames gathered in its own frame",
+    ),
+    Command(
+        "track_new",
+        "Start a new track from this box",
+        ("Ctrl+Alt+N",),
+        "Track",
+        "the selected label, one no track holds (e.g. a box drawn), gets a track of its own",
+        enabled=on_an_untracked_label,
+    ),
+    Command(
+        "track_join_previous",
+        "Join the previous selection's track",
+        ("Ctrl+Alt+J",),
+        "Track",
+        "the selected label (e.g. a box just drawn) joins the track selected before it",
+        enabled=can_join_previous,
+        text=lambda model: (
+            f"Join track {model.previous_track} (the previous selection's)"
+            if model.previous_track is not None
+            else "Join the previous selection's track"
+        ),
+    ),
+    Command(
+        "track_join",
+        "Join a track nearby…",
+        ("Ctrl+Alt+Shift+J",),
+        "Track",
+        "the selected label joins the track chosen among those of the frames around, nearest "
+        "first (where each would be in this frame, ego motion removed)",
+        enabled=on_a_label,
+    ),
+    track_command(
+        "track_extend",
+        "Extend the track to this frame",
+        ("Ctrl+Alt+E",),
+        "the selected track's boxes from its last box before this frame (or its first after) to "
+        "this frame: carried at its velocity beyond its ends, interpolated inside it",
+    ),
+    track_command(
+        "track_fill_gaps",
+        "Fill the track's gaps",
+        ("Ctrl+Alt+G",),
+        "a box in every frame of the selected track's span that misses one, interpolated from "
+        "its boxes either side (world frame); the window shows the nearest frame filled",
     ),
     track_command(
         "track_interpolate",
@@ -491,6 +548,37 @@ COMMANDS: tuple[Command, ...] = (
         ("Ctrl+Alt+P",),
         "this frame's correction of the selected track (offset, turn, size, class) carried "
         "to the end of the track",
+    ),
+    track_command(
+        "track_split",
+        "Split the track here",
+        ("Ctrl+Alt+S",),
+        "the selected track's labels from this frame on become a new track",
+    ),
+    track_command(
+        "track_merge",
+        "Merge into a track…",
+        ("Ctrl+Alt+M",),
+        "the selected track's labels join the track chosen among those sharing no frame with "
+        "it, nearest first (an identity switch mended); that track keeps its id",
+    ),
+    track_command(
+        "track_delete",
+        "Delete the track",
+        ("Ctrl+Alt+X",),
+        "the selected track is a false positive: its label rejected in every frame",
+    ),
+    track_command(
+        "track_delete_up_to",
+        "Delete the track up to this frame",
+        ("Ctrl+Alt+Home",),
+        "its labels rejected from its first frame to this one (a wrong head)",
+    ),
+    track_command(
+        "track_delete_on",
+        "Delete the track from this frame on",
+        ("Ctrl+Alt+End",),
+        "its labels rejected from this frame to its last (a wrong tail)",
     ),
     Command("shortcuts", "Keyboard shortcuts", ("F1",), "Help", "this sheet"),
 )

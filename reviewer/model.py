@@ -59,6 +59,7 @@ class ReviewerModel:
         self.candidate: tuple[str, int] | None = None  # ("camera" | "lidar", input row)
         self.layers = Layers()
         self.track: int | None = None  # the track selected, kept through frames
+        self.previous_track: int | None = None  # the one selected before (a box drawn may join)
         #: the 3D camera keeps its place relative to the ego vehicle as frames change (False:
         #: it stays where it was in the world, through the drive's ego poses)
         self.follow_ego = True
@@ -180,8 +181,11 @@ class ReviewerModel:
 
     def select_track(self, track_id: int | None) -> None:
         """Select a track of a sequence run (None: none); it stays selected from frame to
-        frame, its label there selected where it has one."""
+        frame, its label there selected where it has one. The track it replaces becomes the
+        :attr:`previous_track`."""
         if track_id != self.track:
+            if self.track is not None:
+                self.previous_track = self.track
             self.track = track_id
             self.changed.emit(ModelEvent(TRACK))
 

@@ -15,7 +15,14 @@ from pathlib import Path
 import numpy as np
 from PySide6.QtCore import QObject, QTimer, Signal
 from PySide6.QtGui import QAction
-from PySide6.QtWidgets import QComboBox, QDialog, QDialogButtonBox, QFormLayout, QInputDialog
+from PySide6.QtWidgets import (
+    QComboBox,
+    QDialog,
+    QDialogButtonBox,
+    QFormLayout,
+    QInputDialog,
+    QWidget,
+)
 
 from fusion_core.annotation.operations import (
     AcceptWhere,
@@ -47,6 +54,23 @@ def set_box(label_id: int, box7: np.ndarray) -> SetBox:
 def add_box(class_name: str, box7: np.ndarray) -> AddBox:
     """The operation adding a label of ``class_name`` with the (7,) rect box ``box7``."""
     return AddBox(class_name, **geometry_fields(box7))
+
+
+def ask_form(parent: QWidget, title: str, rows: list[tuple[str, QWidget]], answer: Callable):
+    """What ``answer()`` reads of the fields once the user confirms a dialog ``title`` of the
+    (label, field) ``rows`` (None: cancelled)."""
+    dialog = QDialog(parent)
+    dialog.setWindowTitle(title)
+    form = QFormLayout(dialog)
+    for label, field in rows:
+        form.addRow(label, field)
+    buttons = QDialogButtonBox(
+        QDialogButtonBox.StandardButton.Ok | QDialogButtonBox.StandardButton.Cancel
+    )
+    buttons.accepted.connect(dialog.accept)
+    buttons.rejected.connect(dialog.reject)
+    form.addRow(buttons)
+    return answer() if dialog.exec() == QDialog.DialogCode.Accepted else None
 
 
 class ReviewActions(QObject):
@@ -254,9 +278,6 @@ class ReviewActions(QObject):
         return dict(entries)[text] if ok else None
 
     def _ask_pair(self, start: dict[str, int | None]) -> tuple[int, int] | None:
-        dialog = QDialog(self._window)
-        dialog.setWindowTitle("Match a camera object with a LiDAR box")
-        form = QFormLayout(dialog)
         boxes = {}
         for stream in ("camera", "lidar"):
             box = QComboBox()
@@ -264,17 +285,15 @@ class ReviewActions(QObject):
                 box.addItem(text, index)
             if start[stream] is not None:
                 box.setCurrentIndex(max(box.findData(start[stream]), 0))
-            form.addRow(f"{stream}:", box)
             boxes[stream] = box
-        buttons = QDialogButtonBox(
-            QDialogButtonBox.StandardButton.Ok | QDialogButtonBox.StandardButton.Cancel
+        title = "Match a camera object with a LiDAR box"
+        rows = [(f"{stream}:", box) for stream, box in boxes.items()]
+        pair = ask_form(
+            self._window, title, rows, lambda: [b.currentData() for b in boxes.values()]
         )
-        buttons.accepted.connect(dialog.accept)
-        buttons.rejected.connect(dialog.reject)
-        form.addRow(buttons)
-        if dialog.exec() != QDialog.DialogCode.Accepted:
+        if pair is None:
             return None
-        camera, lidar = boxes["camera"].currentData(), boxes["lidar"].currentData()
+        camera, lidar = pair
         if camera is None or lidar is None:
             self.refused.emit("match: the frame needs a camera object and a LiDAR box")
             return None

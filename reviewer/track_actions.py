@@ -17,7 +17,7 @@ import re
 from collections.abc import Callable
 
 from PySide6.QtCore import QObject, Signal
-from PySide6.QtWidgets import QInputDialog
+from PySide6.QtWidgets import QDoubleSpinBox, QInputDialog
 
 from fusion_core.annotation.operations import TrackEdit
 from fusion_core.annotation.script import (
@@ -27,21 +27,29 @@ from fusion_core.annotation.script import (
     undo_track_operation,
 )
 from fusion_core.annotation.tracks import (
+    TrackAdd,
+    TrackAssign,
     TrackCopy,
     TrackDelete,
+    TrackFitSize,
     TrackInterpolate,
+    TrackMerge,
     TrackOperation,
     TrackPropagate,
     TrackSetClass,
+    TrackSetSize,
     TrackSplit,
 )
 from fusion_core.errors import FusionReviewError, OperationError
 from fusion_core.runs.sequence_tracks import read_tracks
 from fusion_core.tracking import world_from_rect
 from fusion_core.tracking.world import tracking_from_rect
+from reviewer.box_form import FIELDS
 from reviewer.frame_source import LoadedFrame
 from reviewer.model import FRAME, REVIEW, SELECTION, TRACK, ModelEvent, ReviewerModel
+from reviewer.review_actions import ask_form
 from reviewer.timeline import TimelineStrip, TrackPanel, TrailItem
+from reviewer.track_choices import JOIN_REACH_FRAMES, TrackChoice, TrackStates
 from reviewer.track_view import RunLabels, TrackRow, TrackTimeline, trail_footprints
 
 _OP_ID = re.compile(r"\[([^\[\]]+)\]$")
@@ -75,7 +83,19 @@ class TrackActions(QObject):
         """The Track menu's commands, and Undo and Redo (``undo``, ``redo``: the frame's own)."""
         return {
             "track_set_class": self.set_class,
+            "track_set_size": self.set_size,
+            "track_fit_size": lambda: self.run(lambda r, f: TrackFitSize(r.track_id)),
+            "track_new": lambda: self.run_on_label(lambda f, label_id: TrackAssign(f, label_id)),
+            "track_join_previous": lambda: self.join(self.model.previous_track),
+            "track_join": self.join,
+            "track_extend": lambda: self.run(_extension),
+            "track_fill_gaps": lambda: self.run(
+                lambda r, f: TrackAdd(r.frames[0], r.frames[-1], track_id=r.track_id)
+            ),
+            "track_merge": self.merge,
             "track_delete": lambda: self.run(lambda row, f: TrackDelete(row.track_id)),
+            "track_delete_up_to": lambda: self.run(lambda r, f: TrackDelete(r.track_id, end=f)),
+            "track_delete_on": lambda: self.run(lambda r, f: TrackDelete(r.track_id, start=f)),
             "track_split": lambda: self.run(lambda row, f: TrackSplit(row.track_id, f)),
             "track_interpolate": lambda: self.run(self._interpolation),
             "track_copy_next": lambda: self.run(lambda r, f: TrackCopy(r.track_id, f, 1), 1),
@@ -152,17 +172,28 @@ class TrackActions(QObject):
         )
 
     def _trail(self, row: TrackRow, frame_id: str):
+        poses = self._tracking_poses()
+        if poses is None:
+            return []
+        boxes = row.boxes(self._labels)
+        return trail_footprints(self.timeline, row.track_id, frame_id, boxes, poses)
+
+    def _tracking_poses(self):
+        """(T, 4, 4) each frame's rect → the tracking frame (None: the run's poses are
+        unreadable)."""
         if self._poses is None:
             source = self._window.source
             try:
                 self._poses = tracking_from_rect(world_from_rect(source.dataset, source.frame_ids))
             except FusionReviewError:
-                return []
-        boxes = {}
-        for other, label_id in row.labels.items():
-            label = next(lb for lb in self._labels[other] if lb.label_id == label_id)
-            boxes[other] = label.box.array7[0]
-        return trail_footprints(self.timeline, row.track_id, frame_id, boxes, self._poses)
+                return None
+        return self._poses
+
+    def _states(self) -> TrackStates:
+        poses = self._tracking_poses()
+        if poses is None:
+            raise OperationError("the run's ego poses cannot be read: no distances between tracks")
+        return TrackStates(self.timeline, self._labels, poses)
 
     # -- going about ----------------------------------------------------------------------
 
@@ -198,6 +229,77 @@ class TrackActions(QObject):
                 return
         self.run(lambda r, f: TrackSetClass(r.track_id, class_name))
 
+    def set_size(self, size: tuple[float, float, float] | None = None) -> None:
+        """Every frame's box of the selected track gets ``size`` (l, w, h metres; None: asked,
+        starting from the size of its box shown, else its median)."""
+        row = self._row()
+        if row is None:
+            return
+        if size is None:
+            label = self.model.selected_label
+            start = row.size_lwh_m
+            if label is not None and row.labels.get(self.model.frame.frame_id) == label.label_id:
+                h, w, length = label.box.array7[0][3:6]
+                start = (float(length), float(w), float(h))
+            size = _ask_size(self._window, row.track_id, start)
+            if size is None:
+                return
+        self.run(lambda r, f: TrackSetSize(r.track_id, size))
+
+    def join(self, track_id: int | None = None) -> None:
+        """The selected label joins track ``track_id`` (None: chosen among the tracks of the
+        neighbouring frames, nearest first)."""
+        if track_id is None:
+            choice = self._choose(self._join_choices, "Join a track", "The selected box joins:")
+            if choice is None:
+                return
+            track_id = choice.track_id
+        self.run_on_label(lambda f, label_id: TrackAssign(f, label_id, track_id))
+
+    def _join_choices(self) -> list[TrackChoice]:
+        label, frame_id = self.model.selected_label, self.model.frame.frame_id
+        if label is None:
+            raise OperationError("select a label first")
+        choices = self._states().join_choices(frame_id, label.box.array7[0])
+        if not choices:
+            raise OperationError(
+                f"no other track has a box within {JOIN_REACH_FRAMES} frames of frame {frame_id}"
+            )
+        return choices
+
+    def merge(self, into: int | None = None) -> None:
+        """The selected track's labels join track ``into`` (None: chosen among the tracks that
+        share no frame with it, nearest first)."""
+        if into is None:
+            choice = self._choose(
+                self._merge_choices, "Merge into a track", "The selected track joins:"
+            )
+            if choice is None:
+                return
+            into = choice.track_id
+        self.run(lambda r, f: TrackMerge(r.track_id, into))
+
+    def _merge_choices(self) -> list[TrackChoice]:
+        if self.model.track is None:
+            raise OperationError("select an object of a track first")
+        choices = self._states().merge_choices(self.model.track)
+        if not choices:
+            raise OperationError(f"every other track shares a frame with track {self.model.track}")
+        return choices
+
+    def _choose(
+        self, choices: Callable[[], list[TrackChoice]], title: str, prompt: str
+    ) -> TrackChoice | None:
+        """The track the user picks of ``choices`` (None: cancelled, or none to pick: said)."""
+        try:
+            offered = choices()
+        except OperationError as error:
+            self.refused.emit(str(error))
+            return None
+        items = [c.describe() for c in offered]
+        item, ok = QInputDialog.getItem(self._window, title, prompt, items, 0, False)
+        return offered[items.index(item)] if ok else None
+
     def _interpolation(self, row: TrackRow, frame_id: str) -> TrackOperation:
         ends = row.gap_around(frame_id, self.timeline.frame_ids)
         if ends is None:
@@ -211,20 +313,40 @@ class TrackActions(QObject):
         if row is None or frame is None:
             self.refused.emit("select an object of a track first")
             return
+        self._apply(lambda: make(row, frame.frame_id), then)
+
+    def run_on_label(self, make: Callable[[str, int], TrackOperation]) -> None:
+        """Apply the operation ``make`` makes of the frame shown and its selected label, as
+        :meth:`run` does."""
+        frame, label = self.model.frame, self.model.selected_label
+        if frame is None or label is None:
+            self.refused.emit("select a label first")
+            return
+        self._apply(lambda: make(frame.frame_id, label.label_id))
+
+    def _apply(self, make: Callable[[], TrackOperation], then: int = 0) -> None:
+        """Apply the operation ``make`` makes (its refusal said) as one batch; then show the
+        frame ``then`` frames on."""
         try:
-            operation = make(row, frame.frame_id)
+            operation = make()
         except OperationError as error:
             self.refused.emit(str(error))
             return
         source = self._window.source
         frame_ids = source.frame_ids
-        index = frame_ids.index(frame.frame_id) + then
-        shown = frame_ids[index] if 0 <= index < len(frame_ids) else frame.frame_id
+        index = frame_ids.index(self.model.frame.frame_id) + then
+        shown = frame_ids[index] if 0 <= index < len(frame_ids) else self.model.frame.frame_id
 
-        def apply() -> None:
+        def apply() -> list[str]:
             step = ScriptStep(0, None, operation)
-            apply_script(
-                source.results, [step], self._annotator(), source.dataset.root, "track operation"
+            return list(
+                apply_script(
+                    source.results,
+                    [step],
+                    self._annotator(),
+                    source.dataset.root,
+                    "track operation",
+                )
             )
 
         self._batch(apply, shown)
@@ -265,15 +387,19 @@ class TrackActions(QObject):
             return op_id
         return None
 
-    def _batch(self, change: Callable[[], object], frame_id: str) -> None:
-        """Close the window's review, make ``change`` to the run's reviews, show ``frame_id``
-        (the frame shown: with its object selected again, in the track it now holds)."""
+    def _batch(self, change: Callable[[], list[str]], frame_id: str) -> None:
+        """Close the window's review, make ``change`` to the run's reviews (it returns the
+        frames it changed), show ``frame_id``, or the changed frame nearest it when it is not
+        one (so that Undo there takes the change back); the frame shown: with its object
+        selected again, in the track it now holds."""
         if self.model.selected is not None:
             self._reselect = (self.model.frame.frame_id, self.model.selected)
         refusal = None
         try:
             self.model.close_review()
-            change()
+            changed = change()
+            if changed and frame_id not in changed:
+                frame_id = min(changed, key=lambda f: (abs(int(f) - int(frame_id)), f))
         except FusionReviewError as error:
             refusal = str(error)
         self._window.open_frame(frame_id)
@@ -282,3 +408,30 @@ class TrackActions(QObject):
 
     def _annotator(self) -> str | None:
         return self._window.loader.annotator
+
+
+def _extension(row: TrackRow, frame_id: str) -> TrackAdd:
+    """The track's boxes from its last frame before ``frame_id`` (none: ``frame_id`` lies before
+    it, its first) to ``frame_id``, in the frames that miss one."""
+    if frame_id in row.labels:
+        raise OperationError(f"track {row.track_id} holds frame {frame_id} already")
+    before = [f for f in row.frames if int(f) < int(frame_id)]
+    ends = (before[-1], frame_id) if before else (frame_id, row.frames[0])
+    return TrackAdd(*ends, track_id=row.track_id)
+
+
+def _ask_size(parent, track_id: int, start: tuple[float, float, float]):
+    """The size (l, w, h metres) the user gives track ``track_id``, starting from ``start``
+    (None: cancelled); each within the box form's range of it."""
+    ranges = {name: (low, high) for name, _tip, low, high in FIELDS}
+    rows = []
+    for name, key, value in zip(("Length", "Width", "Height"), "lwh", start, strict=True):
+        field = QDoubleSpinBox()
+        field.setRange(*ranges[key])
+        field.setDecimals(2)
+        field.setSingleStep(0.05)
+        field.setSuffix(" m")
+        field.setValue(value)
+        rows.append((name, field))
+    title = f"Size of track {track_id}"
+    return ask_form(parent, title, rows, lambda: tuple(field.value() for _name, field in rows))

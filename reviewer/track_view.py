@@ -67,6 +67,13 @@ class TrackRow:
         after = [f for f in frame_ids if f > frame_id and f in self.labels]
         return before[-1], after[0]
 
+    def boxes(self, labels: Mapping[str, Sequence[Label]]) -> dict[str, np.ndarray]:
+        """Frame id → (7,) rect box of the track's label there, from each frame's ``labels``."""
+        return {
+            f: next(lb for lb in labels[f] if lb.label_id == label_id).box.array7[0]
+            for f, label_id in self.labels.items()
+        }
+
     def describe(self) -> str:
         """The track panel's text: id, class, frames, size, rules."""
         frames = self.frames

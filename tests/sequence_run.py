@@ -6,11 +6,12 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
 from tracking_scene import write_empty_camera
 
 from fusion_core.cli import main
 from fusion_core.config import PAPER_CONFIG
-from fusion_core.kitti import write_label
+from fusion_core.kitti import read_tracking_file, write_label
 
 POINTRCNN_CONFIG = PAPER_CONFIG.parent / "pointrcnn.toml"
 
@@ -31,3 +32,10 @@ def run_sequence(dataset, inputs, out: Path, *settings: str) -> Path:
     args += ["--lidar", f"file3d:tracking={pointrcnn}", "--config", str(POINTRCNN_CONFIG)]
     assert main([*args, *sets, "--out", str(out)]) == 0
     return out
+
+
+def gt_box(dataset, object_id: int, frame: int) -> list[float]:
+    """The label_02 box (7,) rect of object ``object_id`` in frame index ``frame``."""
+    truth = read_tracking_file(dataset.layout.labels_path)
+    (row,) = np.flatnonzero((truth.track_id == object_id) & (truth.frame_index == frame))
+    return truth.boxes.array7[row].tolist()

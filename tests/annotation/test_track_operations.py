@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from save_faults import failing_call, killed_before_call
+from sequence_run import gt_box
 
 from fusion_core.annotation import operations as ops
 from fusion_core.annotation.effort import total
@@ -315,13 +316,6 @@ def test_propagate_carries_a_correction_to_the_end_of_the_track(run, tracking_da
         np.testing.assert_allclose(after[frame_id].box.array7[0, 3:6], (1.6, 1.8, 4.5))
     for frame_id in (f for f in after if f < "000040"):
         np.testing.assert_array_equal(after[frame_id].box.array7, labels[frame_id].box.array7)
-
-
-def gt_box(dataset, track_id: int, frame: int) -> list[float]:
-    """The label_02 box (7,) rect of object ``track_id`` in frame ``frame``."""
-    truth = read_tracking_file(dataset.layout.labels_path)
-    (row,) = np.flatnonzero((truth.track_id == track_id) & (truth.frame_index == frame))
-    return truth.boxes.array7[row].tolist()
 
 
 def test_track_add_fills_a_tracks_missing_head_from_one_keyframe_and_its_own_box(

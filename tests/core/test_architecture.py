@@ -245,6 +245,7 @@ QT_FREE_REVIEWER = (
     "reviewer.zoom",
     "reviewer.orbit",
     "reviewer.track_view",
+    "reviewer.track_choices",
     "reviewer.adapting",
 )
 

@@ -219,3 +219,22 @@ def test_each_layer_command_switches_its_layer_alone_and_the_point_colours_cycle
     assert seen == [*POINT_COLOUR_MODES[1:], "depth"] and heard[-1].kind == LAYERS
     assert cycle.text(model) == "Point colours: depth"
     assert not model.layers.masks  # the layers switched off stay off
+
+
+def test_a_box_drawn_after_a_track_was_selected_may_join_that_track_and_only_that():
+    model, _ = _model(_Session())
+    join, new = command("track_join_previous"), command("track_new")
+    model.select(3)
+    assert not join.enabled(model) and new.enabled(model)  # no track selected before
+    model.select_track(6)
+    model.select_track(None)  # the box drawn next holds no track
+    assert model.previous_track == 6 and join.enabled(model) and new.enabled(model)
+    assert join.text(model) == "Join track 6 (the previous selection's)"
+    model.select_track(2)  # a label of track 2 selected: the one before is still 6
+    assert model.previous_track == 6 and join.enabled(model) and not new.enabled(model)
+    model.select_track(6)
+    assert (
+        model.previous_track == 2 and join.text(model) == "Join track 2 (the previous selection's)"
+    )
+    model.select(None)
+    assert not join.enabled(model)  # no label to join it

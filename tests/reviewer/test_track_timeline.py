@@ -10,15 +10,17 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from PySide6.QtCore import QEvent, QPointF, Qt
+from PySide6.QtCore import QEvent, QPointF, Qt, QTimer
 from PySide6.QtGui import QMouseEvent
-from PySide6.QtWidgets import QApplication
+from PySide6.QtWidgets import QApplication, QInputDialog
 from reviewer_window import open_window, settle
+from sequence_run import gt_box
 
 from fusion_core.annotation.operations import Reject
 from fusion_core.annotation.script import ScriptStep, apply_script
 from fusion_core.annotation.session import labels_as_they_stand
 from fusion_core.runs import RunFolder
+from reviewer.review_actions import add_box
 
 
 @pytest.fixture
@@ -154,3 +156,146 @@ def test_a_box_moved_in_one_frame_is_propagated_to_the_end_of_the_track(qtbot, w
     shifts = {f: np.linalg.norm(after[f][[0, 2]] - before[f][[0, 2]]) for f in before}
     assert all(shifts[f] < 1e-6 for f in before if f < "000035")  # the frames before: as they were
     assert all(abs(shifts[f] - 0.3) < 0.02 for f in before if f >= "000035")
+
+
+def pick_nearest(monkeypatch) -> list[str]:
+    """Answer the next choice of a track with the first offered (the nearest); the items."""
+    offered = []
+
+    def first(_parent, _title, _prompt, items, current, _editable):
+        offered.extend(items)
+        return items[current], True
+
+    monkeypatch.setattr(QInputDialog, "getItem", first)
+    return offered
+
+
+def test_a_box_drawn_where_its_track_ends_joins_it_or_starts_a_track_one_undo_each(
+    qtbot, window, tracking_dataset, monkeypatch
+):
+    window.tracks.go_to("000043", 1)  # object 5: track 1 holds it until frame 43
+    go(qtbot, window, "000043")
+    window.actions["next_frame"].trigger()
+    go(qtbot, window, "000044")
+    assert window.model.track == 1 and window.model.selected is None
+    window.model.apply(add_box("Car", np.array(gt_box(tracking_dataset, 5, 44))))
+    settle(qtbot, window)
+    drawn = window.model.selected  # the box drawn is selected: it holds no track
+    assert window.model.selected_label.state.value == "added" and window.model.track is None
+    join = window.actions["track_join_previous"]
+    assert join.isEnabled() and join.text() == "Join track 1 (the previous selection's)"
+    join.trigger()
+    go(qtbot, window, "000044")
+    assert track_labels(window, 1)["000044"].label_id == drawn and window.model.track == 1
+    window.actions["undo"].trigger()
+    go(qtbot, window, "000044")
+    assert "000044" not in track_labels(window, 1)
+    assert window.model.selected == drawn and window.model.track is None  # drawn, no track
+    offered = pick_nearest(monkeypatch)
+    window.actions["track_join"].trigger()
+    go(qtbot, window, "000044")
+    assert offered[0] == "Track 1 (Car): 0.0 m off, its nearest box in frame 000043"
+    assert len(offered) > 1 and "Track 3 (Car)" not in " ".join(offered)  # 3 holds frame 44
+    assert track_labels(window, 1)["000044"].label_id == drawn
+    window.actions["undo"].trigger()
+    go(qtbot, window, "000044")
+    window.actions["track_new"].trigger()
+    go(qtbot, window, "000044")
+    assert window.model.track == 16  # the next free id
+    assert {f: lb.label_id for f, lb in track_labels(window, 16).items()} == {"000044": drawn}
+    assert not window.actions["track_new"].isEnabled()  # it holds a track now
+    window.actions["undo"].trigger()
+    go(qtbot, window, "000044")
+    assert track_labels(window, 16) == {} and window.model.selected == drawn
+
+
+def test_extend_gives_a_track_its_missing_head_and_fill_its_gaps_one_undo_each(
+    qtbot, window, tracking_dataset
+):
+    window.tracks.go_to("000034", 7)  # object 10: track 7 holds it from frame 37 on
+    go(qtbot, window, "000034")
+    assert window.model.track == 7 and window.model.selected is None
+    window.actions["track_extend"].trigger()
+    go(qtbot, window, "000034")
+    held = track_labels(window, 7)
+    assert min(held) == "000034" and len(held) == 17
+    assert {held[f].state.value for f in ("000034", "000035", "000036")} == {"added"}
+    truth = np.array(gt_box(tracking_dataset, 10, 34))
+    assert np.linalg.norm(held["000034"].box.array7[0][[0, 2]] - truth[[0, 2]]) < 2.0
+    assert window.model.selected == held["000034"].label_id  # the box made here, selected
+    window.actions["undo"].trigger()
+    go(qtbot, window, "000034")
+    assert min(track_labels(window, 7)) == "000037"
+    window.tracks.go_to("000040", 7)
+    go(qtbot, window, "000040")
+    window.actions["track_extend"].trigger()  # refused where it holds the frame: one line
+    settle(qtbot, window)
+    assert window.message_bar.text() == "track 7 holds frame 000040 already"
+    window.tracks.go_to("000041", 10)
+    go(qtbot, window, "000041")
+    gaps = window.tracks.timeline.row(10).gaps
+    assert gaps == ("000042", "000043", "000046", "000047")
+    window.actions["track_fill_gaps"].trigger()
+    go(qtbot, window, "000042")  # frame 41 unchanged: the nearest frame filled is shown
+    assert sorted(track_labels(window, 10)) == [f"{i:06d}" for i in range(41, 51)]
+    assert window.tracks.timeline.row(10).gaps == ()
+    window.actions["undo"].trigger()
+    go(qtbot, window, "000042")
+    assert window.tracks.timeline.row(10).gaps == gaps
+
+
+def test_delete_a_tracks_head_or_tail_and_merge_a_split_track_back(qtbot, window, monkeypatch):
+    window.tracks.go_to("000040", 3)
+    go(qtbot, window, "000040")
+    window.actions["track_delete_up_to"].trigger()
+    go(qtbot, window, "000040")
+    assert sorted(track_labels(window, 3)) == [f"{i:06d}" for i in range(41, 51)]
+    window.actions["undo"].trigger()
+    go(qtbot, window, "000040")
+    assert len(track_labels(window, 3)) == 20
+    window.actions["track_delete_on"].trigger()
+    go(qtbot, window, "000040")
+    assert sorted(track_labels(window, 3)) == [f"{i:06d}" for i in range(31, 40)]
+    window.actions["undo"].trigger()
+    go(qtbot, window, "000040")
+    window.actions["track_split"].trigger()
+    go(qtbot, window, "000040")
+    tail = window.model.track
+    assert sorted(track_labels(window, tail)) == [f"{i:06d}" for i in range(40, 51)]
+    offered = pick_nearest(monkeypatch)
+    window.actions["track_merge"].trigger()  # the split undone by hand: track 3 the nearest
+    go(qtbot, window, "000040")
+    assert offered[0].startswith("Track 3 (Car): 0.")
+    assert len(track_labels(window, 3)) == 20 and track_labels(window, tail) == {}
+    assert window.model.track == 3
+    window.actions["undo"].trigger()
+    go(qtbot, window, "000040")
+    assert sorted(track_labels(window, tail)) == [f"{i:06d}" for i in range(40, 51)]
+
+
+def test_the_tracks_size_set_to_this_frames_box_or_fitted_to_its_points_one_undo_each(
+    qtbot, window
+):
+    window.tracks.go_to("000035", 3)
+    go(qtbot, window, "000035")
+    before = {f: lb.box.array7[0][3:6] for f, lb in track_labels(window, 3).items()}
+    assert len({tuple(hwl) for hwl in before.values()}) > 1  # sizes as detected
+    QTimer.singleShot(0, lambda: QApplication.activeModalWidget().accept())  # as offered
+    window.actions["track_set_size"].trigger()
+    go(qtbot, window, "000035")
+    sizes = {f: lb.box.array7[0][3:6] for f, lb in track_labels(window, 3).items()}
+    for hwl in sizes.values():
+        np.testing.assert_allclose(hwl, before["000035"], atol=0.005)  # the dialog's 2 decimals
+    window.actions["undo"].trigger()
+    go(qtbot, window, "000035")
+    after = {f: lb.box.array7[0][3:6] for f, lb in track_labels(window, 3).items()}
+    assert all(np.array_equal(after[f], before[f]) for f in before)
+    window.actions["track_fit_size"].trigger()
+    go(qtbot, window, "000035")
+    fitted = {tuple(lb.box.array7[0][3:6]) for lb in track_labels(window, 3).values()}
+    (h, w, length), *others = fitted
+    assert not others and 1.2 < h < 2.0 and 1.4 < w < 2.1 and 3.3 < length < 5.0  # a car
+    window.actions["undo"].trigger()
+    go(qtbot, window, "000035")
+    after = {f: lb.box.array7[0][3:6] for f, lb in track_labels(window, 3).items()}
+    assert all(np.array_equal(after[f], before[f]) for f in before)
