@@ -65,10 +65,12 @@ def can_join_previous(model: ReviewerModel) -> bool:
     return on_a_label(model) and previous is not None and previous != model.track
 
 
-def track_command(command_id: str, label: str, keys: tuple[str, ...], help: str) -> Command:
+def track_command(
+    command_id: str, label: str, keys: tuple[str, ...], help: str, separated: bool = False
+) -> Command:
     """A track operation of the Track menu: over every frame of the selected track, one batch,
     one undo step (the window's track actions run it)."""
-    return Command(command_id, label, keys, "Track", help, enabled=on_a_track)
+    return Command(command_id, label, keys, "Track", help, enabled=on_a_track, separated=separated)
 
 
 def _selected(model: ReviewerModel) -> int:
@@ -103,7 +105,7 @@ class Command:
     of them: one undo step); ``effect``: the model change it makes instead; ``checked``: a view
     layer it shows or hides (a checkable item); ``text``: its menu label as the model stands
     (None: ``label``); ``advance``: once applied, the next object of the review queue is
-    selected."""
+    selected; ``separated``: a separator above it in its menu (a group of its own begins)."""
 
     id: str
     label: str
@@ -117,6 +119,7 @@ class Command:
     checked: str | None = None
     text: Callable[[ReviewerModel], str] | None = None
     advance: bool = False
+    separated: bool = False
 
 
 def layer_command(command_id: str, label: str, key: str, layer: str, what: str) -> Command:
@@ -485,6 +488,7 @@ COMMANDS: tuple[Command, ...] = (
         "Track",
         "the selected label, one no track holds (e.g. a box drawn), gets a track of its own",
         enabled=on_an_untracked_label,
+        separated=True,
     ),
     Command(
         "track_join_previous",
@@ -514,6 +518,7 @@ COMMANDS: tuple[Command, ...] = (
         ("Ctrl+Alt+E",),
         "the selected track's boxes from its last box before this frame (or its first after) to "
         "this frame: carried at its velocity beyond its ends, interpolated inside it",
+        separated=True,
     ),
     track_command(
         "track_fill_gaps",
@@ -554,6 +559,7 @@ COMMANDS: tuple[Command, ...] = (
         "Split the track here",
         ("Ctrl+Alt+S",),
         "the selected track's labels from this frame on become a new track",
+        separated=True,
     ),
     track_command(
         "track_merge",
@@ -567,6 +573,7 @@ COMMANDS: tuple[Command, ...] = (
         "Delete the track",
         ("Ctrl+Alt+X",),
         "the selected track is a false positive: its label rejected in every frame",
+        separated=True,
     ),
     track_command(
         "track_delete_up_to",

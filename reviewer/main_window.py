@@ -292,6 +292,8 @@ class MainWindow(QMainWindow):
             if command.checked is not None:
                 action.setCheckable(True)
                 action.setChecked(getattr(self.model.layers, command.checked))
+            if command.separated:
+                menus[command.menu].addSeparator()
             menus[command.menu].addAction(action)
             if command.toolbar:
                 toolbars[command.menu].addAction(action)

@@ -89,9 +89,7 @@ class TrackActions(QObject):
             "track_join_previous": lambda: self.join(self.model.previous_track),
             "track_join": self.join,
             "track_extend": lambda: self.run(_extension),
-            "track_fill_gaps": lambda: self.run(
-                lambda r, f: TrackAdd(r.frames[0], r.frames[-1], track_id=r.track_id)
-            ),
+            "track_fill_gaps": lambda: self.run(_gaps_filled),
             "track_merge": self.merge,
             "track_delete": lambda: self.run(lambda row, f: TrackDelete(row.track_id)),
             "track_delete_up_to": lambda: self.run(lambda r, f: TrackDelete(r.track_id, end=f)),
@@ -142,22 +140,29 @@ class TrackActions(QObject):
         frame_id = model.frame.frame_id
         if event.kind == FRAME and self._reselect is not None:
             (changed, label_id), self._reselect = self._reselect, None
-            if changed == frame_id and model.frame.label(label_id) is not None:
-                model.select(label_id)  # the frame a batch changed: its object kept
+            label = model.frame.label(label_id)
+            if changed == frame_id and label is not None and label.exported:
+                model.select(label_id)  # the frame a batch changed: its object kept (one it
+                # rejected is not: the rest of its track stays selected)
         if event.kind in (FRAME, SELECTION) and model.selected is not None:
             model.select_track(self.timeline.track_of(frame_id, model.selected))
         elif event.kind == FRAME and model.track is not None:
-            model.select(self._row().labels.get(frame_id) if self._row() else None)
+            row = self._row()
+            if row is None:  # no label holds it any more (deleted)
+                model.select_track(None)
+            else:
+                model.select(row.labels.get(frame_id))
         if event.kind in (FRAME, SELECTION, TRACK):
             self._show_track()
         if event.kind == TRACK:
             self._window.loader.selection_changed()  # the frames prepared: with its label
 
     def label_in(self, frame: LoadedFrame) -> int | None:
-        """The selected track's label in ``frame`` (None: no track selected, or none there)."""
+        """The selected track's label in ``frame`` (None: no track selected, or none there;
+        the timeline may be older than ``frame``: a label since rejected is none)."""
         row = self._row()
-        label_id = None if row is None else row.labels.get(frame.frame_id)
-        return label_id if label_id is not None and frame.label(label_id) is not None else None
+        label = frame.label(None if row is None else row.labels.get(frame.frame_id))
+        return label.label_id if label is not None and label.exported else None
 
     def _row(self) -> TrackRow | None:
         return self.timeline.row(self.model.track)
@@ -400,14 +405,22 @@ class TrackActions(QObject):
             changed = change()
             if changed and frame_id not in changed:
                 frame_id = min(changed, key=lambda f: (abs(int(f) - int(frame_id)), f))
-        except FusionReviewError as error:
-            refusal = str(error)
+        except FusionReviewError as error:  # the operation's own refusal, not the script's
+            refused = error.__cause__ if isinstance(error.__cause__, OperationError) else error
+            refusal = str(refused)
         self._window.open_frame(frame_id)
         if refusal is not None:  # said once the frame is opened (which clears what was said)
             self.refused.emit(refusal)
 
     def _annotator(self) -> str | None:
         return self._window.loader.annotator
+
+
+def _gaps_filled(row: TrackRow, _frame_id: str) -> TrackAdd:
+    """A box in every frame of the track's span that misses one."""
+    if not row.gaps:
+        raise OperationError(f"track {row.track_id} has no gap to fill")
+    return TrackAdd(row.frames[0], row.frames[-1], track_id=row.track_id)
 
 
 def _extension(row: TrackRow, frame_id: str) -> TrackAdd:

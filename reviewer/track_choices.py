@@ -77,7 +77,8 @@ class TrackStates:
 
     def merge_choices(self, track_id: int) -> list[TrackChoice]:
         """The tracks track ``track_id`` may merge into (sharing no frame with it), nearest
-        first: each measured in its frame nearest in time to the track."""
+        first: where each would be at the track's end nearest to it, or the track at its end
+        nearest to the track, whichever is nearer (a short track's velocity is a poor guide)."""
         row = self.timeline.row(track_id)
         if row is None:
             raise OperationError(f"no frame holds track {track_id}")
@@ -86,9 +87,13 @@ class TrackStates:
         for other in self.timeline.rows:
             if other.track_id == track_id or set(other.frames) & set(row.frames):
                 continue
-            nearest = _nearest(other.frames, row.frames)
-            distance = _distance(states, nearest, self.of(other)[nearest])
-            choices.append(TrackChoice(other.track_id, other.classes[0], distance, nearest))
+            theirs = self.of(other)
+            end, their_end = _nearest(row.frames, other.frames), _nearest(other.frames, row.frames)
+            distance = min(
+                _distance(states, their_end, theirs[their_end]),
+                _distance(theirs, end, states[end]),
+            )
+            choices.append(TrackChoice(other.track_id, other.classes[0], distance, their_end))
         return sorted(choices, key=lambda c: (c.distance_m, c.track_id))
 
 

@@ -130,9 +130,9 @@ def apply_script(
                     sessions.get(frame_id).apply(operation)
                     counts[frame_id] = counts.get(frame_id, 0) + 1
             except OperationError as error:
-                raise InputFileError(
+                raise InputFileError(  # its cause: the operation's own refusal
                     script, f"{where}{step.operation.name}): {error}; nothing was applied"
-                ) from None
+                ) from error
         sessions.commit(counts)
     return counts
 

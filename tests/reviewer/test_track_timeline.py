@@ -117,7 +117,7 @@ def test_delete_split_and_copy_from_the_track_menu(qtbot, window):
     window.actions["track_delete"].trigger()
     go(qtbot, window, "000035")
     assert track_labels(window, new) == {}
-    assert window.tracks.timeline.row(new) is None
+    assert window.tracks.timeline.row(new) is None and window.model.track is None
     window.tracks.go_to("000034", 3)
     go(qtbot, window, "000034")
     window.actions["track_copy_next"].trigger()  # frame 35 of track 3 back, by its velocity
@@ -207,6 +207,13 @@ def test_a_box_drawn_where_its_track_ends_joins_it_or_starts_a_track_one_undo_ea
     window.actions["undo"].trigger()
     go(qtbot, window, "000044")
     assert track_labels(window, 16) == {} and window.model.selected == drawn
+    held = track_labels(window, 3)["000044"].label_id
+    window.model.select(held)  # track 3, then the box drawn: track 3 is the previous selection's
+    window.model.select(drawn)
+    window.actions["track_join_previous"].trigger()  # refused: the operation's own one line
+    go(qtbot, window, "000044")
+    assert window.message_bar.text() == f"frame 000044: track 3 holds label {held}"
+    assert track_labels(window, 3)["000044"].label_id == held
 
 
 def test_extend_gives_a_track_its_missing_head_and_fill_its_gaps_one_undo_each(
@@ -250,6 +257,7 @@ def test_delete_a_tracks_head_or_tail_and_merge_a_split_track_back(qtbot, window
     window.actions["track_delete_up_to"].trigger()
     go(qtbot, window, "000040")
     assert sorted(track_labels(window, 3)) == [f"{i:06d}" for i in range(41, 51)]
+    assert window.model.track == 3 and window.model.selected is None  # its rest selected
     window.actions["undo"].trigger()
     go(qtbot, window, "000040")
     assert len(track_labels(window, 3)) == 20
