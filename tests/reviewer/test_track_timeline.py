@@ -1,7 +1,8 @@
 """The timeline and the Track menu in the reviewer window, on a sequence run (0001 frames
 31–50, PointRCNN, no camera): a click on a cell goes to its frame with its track's object
-selected, the keys step through frames keeping the track, and track operations change every
-frame of the track as one batch, undone by one Undo and redone by one Redo."""
+selected, the keys step through frames keeping the track, and track operations (on the
+selected track, or a box drawn joining a track or starting one) change every frame they touch
+as one batch, undone by one Undo and redone by one Redo; a refusal is one line."""
 
 from __future__ import annotations
 
@@ -170,7 +171,7 @@ def pick_nearest(monkeypatch) -> list[str]:
     return offered
 
 
-def test_a_box_drawn_where_its_track_ends_joins_it_or_starts_a_track_one_undo_each(
+def test_a_box_drawn_joins_a_track_or_starts_one_and_a_track_extended_or_filled_one_undo_each(
     qtbot, window, tracking_dataset, monkeypatch
 ):
     window.tracks.go_to("000043", 1)  # object 5: track 1 holds it until frame 43
@@ -214,11 +215,6 @@ def test_a_box_drawn_where_its_track_ends_joins_it_or_starts_a_track_one_undo_ea
     go(qtbot, window, "000044")
     assert window.message_bar.text() == f"frame 000044: track 3 holds label {held}"
     assert track_labels(window, 3)["000044"].label_id == held
-
-
-def test_extend_gives_a_track_its_missing_head_and_fill_its_gaps_one_undo_each(
-    qtbot, window, tracking_dataset
-):
     window.tracks.go_to("000034", 7)  # object 10: track 7 holds it from frame 37 on
     go(qtbot, window, "000034")
     assert window.model.track == 7 and window.model.selected is None
@@ -251,7 +247,32 @@ def test_extend_gives_a_track_its_missing_head_and_fill_its_gaps_one_undo_each(
     assert window.tracks.timeline.row(10).gaps == gaps
 
 
-def test_delete_a_tracks_head_or_tail_and_merge_a_split_track_back(qtbot, window, monkeypatch):
+def test_a_tracks_size_set_or_fitted_its_head_or_tail_deleted_a_split_merged_one_undo_each(
+    qtbot, window, monkeypatch
+):
+    window.tracks.go_to("000035", 3)
+    go(qtbot, window, "000035")
+    before = {f: lb.box.array7[0][3:6] for f, lb in track_labels(window, 3).items()}
+    assert len({tuple(hwl) for hwl in before.values()}) > 1  # sizes as detected
+    QTimer.singleShot(0, lambda: QApplication.activeModalWidget().accept())  # as offered
+    window.actions["track_set_size"].trigger()
+    go(qtbot, window, "000035")
+    sizes = {f: lb.box.array7[0][3:6] for f, lb in track_labels(window, 3).items()}
+    for hwl in sizes.values():
+        np.testing.assert_allclose(hwl, before["000035"], atol=0.005)  # the dialog's 2 decimals
+    window.actions["undo"].trigger()
+    go(qtbot, window, "000035")
+    after = {f: lb.box.array7[0][3:6] for f, lb in track_labels(window, 3).items()}
+    assert all(np.array_equal(after[f], before[f]) for f in before)
+    window.actions["track_fit_size"].trigger()
+    go(qtbot, window, "000035")
+    fitted = {tuple(lb.box.array7[0][3:6]) for lb in track_labels(window, 3).values()}
+    (h, w, length), *others = fitted
+    assert not others and 1.2 < h < 2.0 and 1.4 < w < 2.1 and 3.3 < length < 5.0  # a car
+    window.actions["undo"].trigger()
+    go(qtbot, window, "000035")
+    after = {f: lb.box.array7[0][3:6] for f, lb in track_labels(window, 3).items()}
+    assert all(np.array_equal(after[f], before[f]) for f in before)
     window.tracks.go_to("000040", 3)
     go(qtbot, window, "000040")
     window.actions["track_delete_up_to"].trigger()
@@ -279,31 +300,3 @@ def test_delete_a_tracks_head_or_tail_and_merge_a_split_track_back(qtbot, window
     window.actions["undo"].trigger()
     go(qtbot, window, "000040")
     assert sorted(track_labels(window, tail)) == [f"{i:06d}" for i in range(40, 51)]
-
-
-def test_the_tracks_size_set_to_this_frames_box_or_fitted_to_its_points_one_undo_each(
-    qtbot, window
-):
-    window.tracks.go_to("000035", 3)
-    go(qtbot, window, "000035")
-    before = {f: lb.box.array7[0][3:6] for f, lb in track_labels(window, 3).items()}
-    assert len({tuple(hwl) for hwl in before.values()}) > 1  # sizes as detected
-    QTimer.singleShot(0, lambda: QApplication.activeModalWidget().accept())  # as offered
-    window.actions["track_set_size"].trigger()
-    go(qtbot, window, "000035")
-    sizes = {f: lb.box.array7[0][3:6] for f, lb in track_labels(window, 3).items()}
-    for hwl in sizes.values():
-        np.testing.assert_allclose(hwl, before["000035"], atol=0.005)  # the dialog's 2 decimals
-    window.actions["undo"].trigger()
-    go(qtbot, window, "000035")
-    after = {f: lb.box.array7[0][3:6] for f, lb in track_labels(window, 3).items()}
-    assert all(np.array_equal(after[f], before[f]) for f in before)
-    window.actions["track_fit_size"].trigger()
-    go(qtbot, window, "000035")
-    fitted = {tuple(lb.box.array7[0][3:6]) for lb in track_labels(window, 3).values()}
-    (h, w, length), *others = fitted
-    assert not others and 1.2 < h < 2.0 and 1.4 < w < 2.1 and 3.3 < length < 5.0  # a car
-    window.actions["undo"].trigger()
-    go(qtbot, window, "000035")
-    after = {f: lb.box.array7[0][3:6] for f, lb in track_labels(window, 3).items()}
-    assert all(np.array_equal(after[f], before[f]) for f in before)
