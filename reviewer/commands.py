@@ -11,6 +11,7 @@ heading, ``Page Down`` next frame.
 
 from __future__ import annotations
 
+import re
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -54,15 +55,22 @@ def on_a_track(model: ReviewerModel) -> bool:
     return model.writable and model.track is not None
 
 
+def on_a_label_in_a_sequence(model: ReviewerModel) -> bool:
+    """Writable, with a label selected, in a frame of a sequence (it has its ego pose: tracks
+    can span frames)."""
+    return on_a_label(model) and model.frame.world_from_rect is not None
+
+
 def on_an_untracked_label(model: ReviewerModel) -> bool:
-    """Writable, with a label selected that no track holds."""
-    return on_a_label(model) and model.track is None
+    """Writable, with a label selected that no track holds, in a sequence."""
+    return on_a_label_in_a_sequence(model) and model.track is None
 
 
 def can_join_previous(model: ReviewerModel) -> bool:
-    """Writable, with a label selected and a track selected before, not the label's own."""
+    """Writable, with a label selected in a sequence and a track selected before, not the
+    label's own."""
     previous = model.previous_track
-    return on_a_label(model) and previous is not None and previous != model.track
+    return on_a_label_in_a_sequence(model) and previous is not None and previous != model.track
 
 
 def track_command(
@@ -169,9 +177,15 @@ def set_classes(model: ReviewerModel, class_name: str) -> Operation | tuple[Oper
     )
 
 
+#: the end of a track operation's part's description: its op id (``TrackEdit.describe``)
+TRACK_OPERATION_ID = re.compile(r" \[([^\[\]]+)\]$")
+
+
 def _step_text(name: str, what: Callable[[ReviewerModel], str | None]):
-    """The menu label of undo or redo: what it would do."""
-    return lambda model: name + (f" {what(model)}" if what(model) else "")
+    """The menu label of undo or redo: what it would do (a track operation's id left out)."""
+    return lambda model: (
+        name + (f" {TRACK_OPERATION_ID.sub('', what(model))}" if what(model) else "")
+    )
 
 
 COMMANDS: tuple[Command, ...] = (
@@ -510,7 +524,7 @@ COMMANDS: tuple[Command, ...] = (
         "Track",
         "the selected label joins the track chosen among those of the frames around, nearest "
         "first (where each would be in this frame, ego motion removed)",
-        enabled=on_a_label,
+        enabled=on_a_label_in_a_sequence,
     ),
     track_command(
         "track_extend",

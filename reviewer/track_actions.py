@@ -13,7 +13,6 @@ Undo, when the frame's last step is a track operation's part, undoes it in every
 
 from __future__ import annotations
 
-import re
 from collections.abc import Callable
 
 from PySide6.QtCore import QObject, Signal
@@ -45,14 +44,13 @@ from fusion_core.runs.sequence_tracks import read_tracks
 from fusion_core.tracking import world_from_rect
 from fusion_core.tracking.world import tracking_from_rect
 from reviewer.box_form import FIELDS
+from reviewer.commands import TRACK_OPERATION_ID
 from reviewer.frame_source import LoadedFrame
 from reviewer.model import FRAME, REVIEW, SELECTION, TRACK, ModelEvent, ReviewerModel
 from reviewer.review_actions import ask_form
 from reviewer.timeline import TimelineStrip, TrackPanel, TrailItem
 from reviewer.track_choices import JOIN_REACH_FRAMES, TrackChoice, TrackStates
 from reviewer.track_view import RunLabels, TrackRow, TrackTimeline, trail_footprints
-
-_OP_ID = re.compile(r"\[([^\[\]]+)\]$")
 
 
 class TrackActions(QObject):
@@ -383,7 +381,7 @@ class TrackActions(QObject):
     def _track_operation(self, text: str | None) -> str | None:
         """The op id of the track operation whose part an undo or redo step ``text`` names
         (None: none)."""
-        found = None if text is None else _OP_ID.search(text)
+        found = None if text is None else TRACK_OPERATION_ID.search(text)
         if found is None:
             return None
         op_id = found.group(1)

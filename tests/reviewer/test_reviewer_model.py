@@ -72,6 +72,7 @@ class _Session:
 @dataclass
 class _Frame:
     label_ids: tuple[int, ...]
+    world_from_rect: object = None  # its ego pose: a frame of a sequence
 
     def label(self, object_id):
         return object_id if object_id in self.label_ids else None
@@ -156,6 +157,8 @@ def test_undo_is_enabled_by_the_session_and_says_what_it_undoes():
     assert command("undo").enabled(model) and model.undo_text() == "reject label 3"
     command("undo").effect(model)
     assert session.done == ["undo"]
+    session.undo_text = "set the class of track 3 to Van [0-1ceec1a4]"  # a track operation's part
+    assert command("undo").text(model) == "Undo set the class of track 3 to Van"  # no op id
 
 
 def test_every_command_has_its_own_id_and_keys():
@@ -225,6 +228,8 @@ def test_a_box_drawn_after_a_track_was_selected_may_join_that_track_and_only_tha
     model, _ = _model(_Session())
     join, new = command("track_join_previous"), command("track_new")
     model.select(3)
+    assert not new.enabled(model)  # not a frame of a sequence: no tracks
+    model.frame.world_from_rect = "its ego pose"
     assert not join.enabled(model) and new.enabled(model)  # no track selected before
     model.select_track(6)
     model.select_track(None)  # the box drawn next holds no track
