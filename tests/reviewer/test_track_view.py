@@ -1,6 +1,7 @@
 """The reviewer's track view-model, Qt-free, on a sequence run (0001 frames 31–50, PointRCNN,
 no camera): the tracks and their frames as the labels' track ids stand after review, the gaps a
-correction makes, the flickers of ``tracks.json``, and the trail of a parked car in one frame."""
+correction makes, the flickers of ``tracks.json``, the trail of a parked car in one frame, and
+the tracks a box drawn may join."""
 
 from __future__ import annotations
 
@@ -10,6 +11,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from sequence_run import gt_box
 
 from fusion_core.annotation.operations import Reject
 from fusion_core.annotation.script import apply_script, read_script
@@ -19,6 +21,7 @@ from fusion_core.runs import RunFolder
 from fusion_core.runs.sequence_tracks import read_tracks
 from fusion_core.tracking import world_from_rect
 from fusion_core.tracking.world import tracking_from_rect
+from reviewer.track_choices import JOIN_REACH_FRAMES, TrackStates
 from reviewer.track_view import FLICKER, GAP, HELD, RunLabels, TrackTimeline, trail_footprints
 
 
@@ -71,23 +74,43 @@ def test_the_timeline_follows_the_reviews_a_rejected_label_is_a_gap_a_split_a_ne
     assert len(new) == 1 and new[0].frames[-1] == "000050"
 
 
-def test_a_parked_cars_trail_lies_on_its_box_once_ego_motion_is_removed(
-    sequence_run, tracking_dataset
-):
-    folder = RunFolder(sequence_run)
+def run_states(run: Path, dataset) -> TrackStates:
+    """The run's tracks as its labels stand, in the tracking frame."""
+    folder = RunFolder(run)
     ids = folder.frame_ids()
     labels = RunLabels(folder).read(ids)
     timeline = TrackTimeline.of(ids, labels, read_tracks(folder))
+    return TrackStates(timeline, labels, tracking_from_rect(world_from_rect(dataset, ids)))
+
+
+def test_a_parked_cars_trail_lies_on_its_box_once_ego_motion_is_removed(
+    sequence_run, tracking_dataset
+):
+    states = run_states(sequence_run, tracking_dataset)
+    timeline = states.timeline
     row = timeline.row(3)  # a car parked along the street, seen over the 20 frames
-    boxes = {
-        f: next(lb for lb in labels[f] if lb.label_id == i).box.array7[0]
-        for f, i in row.labels.items()
-    }
-    poses = tracking_from_rect(world_from_rect(tracking_dataset, ids))
-    trail = trail_footprints(timeline, 3, "000040", boxes, poses)
+    boxes = row.boxes(states.labels)
+    trail = trail_footprints(timeline, 3, "000040", boxes, states.poses)
     assert [offset for offset, _ in trail] == [i - 9 for i in range(20) if i != 9]
     here = bev_corners(boxes["000040"][None])[0].mean(axis=0)
     centres = np.array([corners.mean(axis=0) for _, corners in trail])
     as_seen = np.array([b[[0, 2]] for f, b in boxes.items() if f != "000040"])
     assert np.abs(as_seen - here).max() > 5  # the ego drove past it
     assert np.linalg.norm(centres - here, axis=1).max() < 1.0
+
+
+def test_the_tracks_a_box_may_join_are_those_around_its_frame_without_one_in_it_nearest_first(
+    sequence_run, tracking_dataset
+):
+    states = run_states(sequence_run, tracking_dataset)
+    rows = states.timeline.rows
+    box = np.array(gt_box(tracking_dataset, 5, 44))  # object 5: track 1 holds it until frame 43
+    offered = states.join_choices("000044", box)
+    assert (offered[0].track_id, offered[0].nearest) == (1, "000043")
+    assert offered[0].distance_m < 0.5 < offered[1].distance_m  # where track 1 would be
+    assert [c.distance_m for c in offered] == sorted(c.distance_m for c in offered)
+    assert {c.track_id for c in offered} == {r.track_id for r in rows if "000044" not in r.labels}
+    early = {c.track_id for c in states.join_choices("000031", box)}
+    far = {r.track_id for r in rows if int(r.frames[0]) - 31 > JOIN_REACH_FRAMES}
+    assert far == {11, 12, 13, 14, 15}  # first seen from frame 44 on
+    assert early == {r.track_id for r in rows if "000031" not in r.labels} - far
