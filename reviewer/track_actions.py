@@ -1,12 +1,15 @@
 """The window's tracks: the timeline, the track panel and the trail kept on the model's frame,
-selection and track, and the Track menu's operations run over every frame of the track.
+selection and track, and the Track menu's operations run over every frame of the track (or on
+the selected label: a box drawn joins a track, the previous selection's or one chosen nearby,
+or starts one).
 
 One selection through frames: selecting a label selects its track (:attr:`ReviewerModel.track`);
 a frame shown selects the track's label there, where it has one. A track operation
 (:mod:`fusion_core.annotation.tracks`) is applied to the frames' sessions and committed as one
 batch (:func:`~fusion_core.annotation.script.apply_script`; the window's own session is saved
-and closed first, so that the batch takes every frame's lock), then the frame is opened again;
-Undo, when the frame's last step is a track operation's part, undoes it in every frame as one
+and closed first, so that the batch takes every frame's lock), then the frame is opened again
+(or, where the operation left it alone, the frame it changed nearest it); Undo, when the
+frame's last step is a track operation's part, undoes it in every frame as one
 (:func:`~fusion_core.annotation.script.undo_track_operation`), and Redo redoes it so
 (:func:`~fusion_core.annotation.script.redo_track_operation`).
 """
