@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from save_faults import failing_call, killed_before_call
+from sequence_run import gt_box
 
 from fusion_core.annotation import operations as ops
 from fusion_core.annotation.effort import total
@@ -317,13 +318,6 @@ def test_propagate_carries_a_correction_to_the_end_of_the_track(run, tracking_da
         np.testing.assert_array_equal(after[frame_id].box.array7, labels[frame_id].box.array7)
 
 
-def gt_box(dataset, track_id: int, frame: int) -> list[float]:
-    """The label_02 box (7,) rect of object ``track_id`` in frame ``frame``."""
-    truth = read_tracking_file(dataset.layout.labels_path)
-    (row,) = np.flatnonzero((truth.track_id == track_id) & (truth.frame_index == frame))
-    return truth.boxes.array7[row].tolist()
-
-
 def test_track_add_fills_a_tracks_missing_head_from_one_keyframe_and_its_own_box(
     run, tracking_dataset
 ):
@@ -433,6 +427,20 @@ def test_a_box_added_by_hand_is_assigned_to_a_track(run, tracking_dataset):
                 "args": {**assign, "frame_id": "000043", "label_id": other.label_id},
             },
         )
+
+
+def test_a_box_added_by_hand_without_a_track_id_starts_a_new_track(run, tracking_dataset):
+    box = gt_box(tracking_dataset, 5, 44)
+    add = {"location": box[:3], "dimensions": box[3:6], "rotation_y": box[6], "class_name": "Car"}
+    apply(run, {"frame_id": "000044", "op": "add_box", "args": add})
+    (label,) = [lb for lb in labels_as_they_stand(run, "000044") if lb.state == "added"]
+    ids = {lb.track_id for f in RunFolder(run).frame_ids() for lb in labels_as_they_stand(run, f)}
+    apply(run, {"op": "track_assign", "args": {"frame_id": "000044", "label_id": label.label_id}})
+    new = max(i for i in ids if i is not None) + 1
+    assert {f: lb.label_id for f, lb in track(run, new).items()} == {"000044": label.label_id}
+    with ReviewSession.open(run, "000044", "tester") as session:
+        (entry,) = [e for e in session.journal if e.op == TrackEdit.name]
+    assert entry.args["text"] == f"assign label {label.label_id} of frame 000044 to a new track"
 
 
 def test_kitti_tracking_export_carries_the_track_operations_and_reads_back_the_same(
