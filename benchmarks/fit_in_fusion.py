@@ -40,7 +40,14 @@ def main() -> None:
             prior = inputs.fusion.priors.get(str(class_name))
             if prior is None:
                 continue
-            box7, refinement = fit_box(array7[i], points, ground, prior, inputs.config.refinement)
+            box7, refinement = fit_box(
+                array7[i],
+                points,
+                ground,
+                prior,
+                inputs.config.refinement,
+                class_name=str(class_name),
+            )
             total += 1
             if refinement.applied:
                 array7[i] = np.round(box7, LABEL_DECIMALS)

@@ -13,6 +13,7 @@ LABEL_DIR defaults to the sample pack's kitti/labels_full/label_2 (all 7481 trai
 from __future__ import annotations
 
 import argparse
+from collections.abc import Collection
 from pathlib import Path
 
 import numpy as np
@@ -25,10 +26,13 @@ PROJECT_ROOT = Path(__file__).resolve().parents[1]
 MAD_TO_SIGMA = 1.4826
 
 
-def class_dimensions(label_dir: Path) -> dict[str, np.ndarray]:
-    """Per class, the (N, 3) (h, w, l) of every labelled box in ``label_dir``, metres."""
+def class_dimensions(label_dir: Path, exclude: Collection[str] = ()) -> dict[str, np.ndarray]:
+    """Per class, the (N, 3) (h, w, l) of every labelled box in ``label_dir``, metres, but those
+    of the frames named in ``exclude``."""
     rows: dict[str, list[np.ndarray]] = {}
     for path in sorted(label_dir.glob("*.txt")):
+        if path.stem in exclude:
+            continue
         boxes = read_label(path)
         for name in np.unique(boxes.class_name):
             if name != "DontCare":

@@ -302,6 +302,7 @@ class FitToPoints(Operation):
             inputs.config.refinement,
             _silhouette(label, inputs),
             inputs.points_rect,
+            label.class_name,
         )
         if not refinement.applied:
             raise OperationError(

@@ -217,7 +217,9 @@ class FrameFusion:
             points = self.in_view.object_points
             prior = self.priors.get(class_name)
             if refinement.enabled and refinement.fit_size and prior is not None:
-                self._refined[key] = fit_box(box7, points, self.in_view.ground, prior, refinement)
+                self._refined[key] = fit_box(
+                    box7, points, self.in_view.ground, prior, refinement, class_name=class_name
+                )
             elif refinement.enabled:
                 self._refined[key] = refine_box(box7, points, refinement)
             else:

@@ -33,11 +33,13 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.special import erfc
 
 from fusion_core.config import RefinementConfig
 from fusion_core.fusion.clustering import found_clusters
 from fusion_core.fusion.priors import ClassPrior
 from fusion_core.fusion.refine import grown_box, points_near_box, resolve_heading
+from fusion_core.fusion.sizes import ClassSizes, class_sizes
 from fusion_core.geometry import points_in_boxes_rect, wrap_angle
 from fusion_core.model import Refinement
 from fusion_core.pointcloud import (
@@ -51,12 +53,6 @@ from fusion_core.pointcloud import (
 #: ``box_margin_m`` on every side) to gather points: a box too short still gathers its object;
 #: a wider reach merges neighbours parked less than DBSCAN's eps apart into one cluster
 GATHER_SPREADS = 2.0
-#: the points' extent falls short of a visible face's true length by about this (metres): the
-#: beams hit a car's rounded corners and the last ray before the edge lies up to one azimuth
-#: step (0.09°, 3 cm at 20 m) and one mirror's width inside it
-EDGE_SHORTFALL_M = 0.15
-#: the standard deviation of a measured extent (metres): point spacing and the rounded corners
-MEASURED_SIGMA_M = 0.15
 #: the HDL-64E's vertical angle between beams (about 0.4°, radians): the highest beam on a roof
 #: lies up to one such step below its edge, half a step on average, uniformly spread
 BEAM_STEP_RAD = float(np.radians(0.4))
@@ -84,6 +80,27 @@ MIN_ASPECT_FOR_YAW = 1.5
 ROAD_BAND_M = 0.5
 ROAD_RING_M = 1.5
 MIN_ROAD_POINTS = 10
+SQRT2 = math.sqrt(2.0)
+
+
+@dataclass(frozen=True, slots=True)
+class ExtentModel:
+    """How the points' extent along a face seen whole relates to the label's size, along the
+    (length, width) axes: ``excess_m`` (2,) the median of extent − size, ``sigma_m`` (2,) its
+    robust spread, metres."""
+
+    excess_m: tuple[float, float]
+    sigma_m: tuple[float, float]
+
+
+#: a face's edges as the beams sample them: the outermost point lies within one azimuth step
+#: (0.09°, 3 cm at 20 m) of the edge, no excess worth counting; the spread is the object's own
+#: outline (a pedestrian's limbs, a bicycle's bars: 0.15 m)
+SAMPLED_EDGES = ExtentModel((0.0, 0.0), (0.15, 0.15))
+#: measured on the labelled drive the fit is not judged on (tracking 0001, frames 31–50:
+#: ``python scripts/measure_fit_extents.py``): a car's points reach past its label, across by
+#: its mirrors and along by the labels' tight ends
+EXTENT_MODELS = {"Car": ExtentModel((0.01, 0.04), (0.19, 0.25))}
 #: L-shape search settings (those of the clusters detector, resources/configs/clusters.toml)
 _LSHAPE = {"coarse_step_deg": 5.0, "step_deg": 1.0, "coarse_floor_m": 0.1, "floor_m": 0.01}
 
@@ -126,6 +143,55 @@ class Silhouette:
         return height, self.sigma_px * depth / abs(p[1, 1])
 
 
+@dataclass(frozen=True, slots=True)
+class Footprint:
+    """What an object's points show of its footprint (rect BEV x, z, metres): ``yaw`` the
+    heading of its length axis, ``axes`` (2, 2) its (length, width) unit axes as rows,
+    ``extent`` (2, 2) the points' (min, max) along each, ``measured`` (2,) bool whether the face
+    that shows each is seen whole (else the extent is a lower bound of the size)."""
+
+    yaw: float
+    axes: np.ndarray
+    extent: np.ndarray
+    measured: tuple[bool, bool]
+
+
+def gather_points(
+    box7: np.ndarray, object_points: np.ndarray, prior: ClassPrior, config: RefinementConfig
+) -> tuple[np.ndarray, np.ndarray]:
+    """The (K, 3) points of the (N, 3) rect points above the ground gathered around the (7,)
+    box (grown to the class's large sizes and by ``config.box_margin_m``), and the (M, 3) of
+    them in the DBSCAN cluster the box holds most of (all K where fewer than
+    ``config.min_points`` are gathered)."""
+    box7 = np.asarray(box7, np.float64)
+    gathered = points_near_box(object_points, _gathering_box(box7, prior), config.box_margin_m)
+    if len(gathered) < config.min_points:
+        return gathered, gathered
+    return gathered, gathered[_object_cluster(gathered, box7, config)]
+
+
+def footprint(
+    points: np.ndarray, yaw: float, prior: ClassPrior, model: ExtentModel = SAMPLED_EDGES
+) -> Footprint:
+    """The :class:`Footprint` of an object's (M, 3) rect points, its heading near ``yaw``: a
+    face that spans enough of the sensor's view shows its whole extent, unless the extent,
+    less the ``model``'s excess, is implausibly short for the class (far below its median)."""
+    xz = points[:, [0, 2]]
+    fitted = _fitted_yaw(xz, yaw, prior)
+    axes = np.array([[np.cos(fitted), -np.sin(fitted)], [np.sin(fitted), np.cos(fitted)]])
+    extent = extents_along(xz, axes)
+    seen = _measured_axes(extent, (prior.hwl_m[2], prior.hwl_m[1]))
+    size = np.array([prior.hwl_m[2], prior.hwl_m[1]])
+    spread = np.maximum([prior.spread_hwl_m[2], prior.spread_hwl_m[1]], 1e-3)
+    plausible = (
+        extent[:, 1] - extent[:, 0] - model.excess_m >= size - MAX_SHORTFALL_SPREADS * spread
+    )
+    whole = (bool(seen[0] and plausible[0]), bool(seen[1] and plausible[1]))
+    if _nearly_square(prior):  # a rounded outline: the points lie on its near half
+        whole = (False, False)
+    return Footprint(fitted, axes, extent, whole)
+
+
 def fit_box(
     box7: np.ndarray,
     object_points: np.ndarray,
@@ -134,19 +200,19 @@ def fit_box(
     config: RefinementConfig,
     silhouette: Silhouette | None = None,
     scan_points: np.ndarray | None = None,
+    class_name: str | None = None,
 ) -> tuple[np.ndarray, Refinement]:
     """The (7,) rect box ``[x, y, z, h, w, l, ry]`` fitted, size included, to the frame's
     (N, 3) rect points above ``ground``, and what was done; ``prior``: the box's class sizes;
     ``silhouette``: the object's camera mask, whose top edge measures its top where the LiDAR
     does not see it; ``scan_points``: the whole (M, 3) rect scan, whose road around the object
-    gives its bottom where the road is not the frame's plane (default: the plane). ``config``
-    gives the gathering margin, DBSCAN and the minimum number of
+    gives its bottom where the road is not the frame's plane (default: the plane);
+    ``class_name``: the class, whose joint size distribution (:func:`~.sizes.class_sizes`) and
+    measured extents (:data:`EXTENT_MODELS`) are used (default: the normal of ``prior``, edges
+    as sampled). ``config`` gives the gathering margin, DBSCAN and the minimum number of
     points."""
     box7 = np.asarray(box7, np.float64)
-    gathered = points_near_box(object_points, _gathering_box(box7, prior), config.box_margin_m)
-    kept = gathered
-    if len(gathered) >= config.min_points:
-        kept = gathered[_object_cluster(gathered, box7, config)]
+    gathered, kept = gather_points(box7, object_points, prior, config)
     if len(kept) < config.min_points:
         return box7, Refinement(
             False,
@@ -155,24 +221,25 @@ def fit_box(
             points_in=len(gathered),
             points_kept=len(kept),
         )
-    xz = kept[:, [0, 2]]
-    yaw = _fitted_yaw(xz, float(box7[6]), prior)
-    axes = np.array([[np.cos(yaw), -np.sin(yaw)], [np.sin(yaw), np.cos(yaw)]])  # length, width
-    extent = extents_along(xz, axes)
-    seen = _measured_axes(extent, (prior.hwl_m[2], prior.hwl_m[1]))
-    mu_h, mu_w, mu_l = prior.hwl_m
-    sd_h, sd_w, sd_l = prior.spread_hwl_m
-    length = _size(extent[0, 1] - extent[0, 0], mu_l, sd_l, seen[0])
-    width = _size(extent[1, 1] - extent[1, 0], mu_w, sd_w, seen[1])
-    centre = axes.T @ complete_extents(extent, (length, width)).mean(axis=1)
-    bottom = _bottom_y(centre, float(np.hypot(length, width)) / 2, ground, scan_points)
+    model = EXTENT_MODELS.get(class_name, SAMPLED_EDGES)
+    shape = footprint(kept, float(box7[6]), prior, model)
+    sizes = ClassSizes.normal(prior) if class_name is None else class_sizes(class_name, prior)
+    typical = (prior.hwl_m[2], prior.hwl_m[1])
+    reach = float(np.hypot(*typical)) / 2
+    bottom = _bottom_y(_centre(shape, typical), reach, ground, scan_points)
     lidar_top = bottom - float(np.quantile(kept[:, 1], TOP_QUANTILE))
     near = kept[int(np.argmin(np.hypot(kept[:, 0], kept[:, 2])))]
     camera = None if silhouette is None else silhouette.height_at(near[0], near[2], bottom)
-    height = _height(lidar_top, centre, prior, camera)
-    fitted = np.array([centre[0], bottom, centre[1], height, width, length, yaw])
+    distance = float(np.linalg.norm(shape.extent.mean(axis=1)))
+    likelihood = _footprint_likelihood(sizes.hwl_m, shape, model) * _height_likelihood(
+        sizes.hwl_m[:, 0], lidar_top, distance, prior, camera
+    )
+    height, width, length = sizes.best_size(likelihood)
+    centre = _centre(shape, (length, width))
+    fitted = np.array([centre[0], bottom, centre[1], height, width, length, shape.yaw])
     shift = float(np.linalg.norm(centre - box7[[0, 2]]))
-    yaw_change = float(wrap_angle(yaw - box7[6]))
+    yaw_change = float(wrap_angle(shape.yaw - box7[6]))
+    seen = shape.measured
     note = (
         f"fitted to {len(kept)} points: length {'measured' if seen[0] else 'from the prior'}, "
         f"width {'measured' if seen[1] else 'from the prior'}; centre moved {shift:.2f} m"
@@ -218,13 +285,18 @@ def _gathering_box(box7: np.ndarray, prior: ClassPrior) -> np.ndarray:
 def _fitted_yaw(xz: np.ndarray, yaw: float, prior: ClassPrior) -> float:
     """The heading of the L-shape rectangle's axis nearer ``yaw`` (modulo π), turned to the
     side of ``yaw``; ``yaw`` itself for a nearly square class."""
-    _, width, length = prior.hwl_m
-    if length < MIN_ASPECT_FOR_YAW * width or len(xz) < 3:
+    if _nearly_square(prior) or len(xz) < 3:
         return yaw
     axes, _ = fit_rectangle_lshape(xz, **_LSHAPE)
     candidates = [float(np.arctan2(-a[1], a[0])) for a in axes]
     best = min(candidates, key=lambda c: abs((c - yaw + np.pi / 2) % np.pi - np.pi / 2))
     return resolve_heading(best, yaw)
+
+
+def _nearly_square(prior: ClassPrior) -> bool:
+    """Whether the class's footprint is nearly square (:data:`MIN_ASPECT_FOR_YAW`)."""
+    _, width, length = prior.hwl_m
+    return length < MIN_ASPECT_FOR_YAW * width
 
 
 def _measured_axes(extent: np.ndarray, sizes: tuple[float, float]) -> tuple[bool, bool]:
@@ -240,56 +312,47 @@ def _measured_axes(extent: np.ndarray, sizes: tuple[float, float]) -> tuple[bool
     return bool(length_seen), bool(width_seen)
 
 
-def _height(
+def _centre(shape: Footprint, sizes) -> np.ndarray:
+    """(2,) rect BEV centre of the footprint completed to the (length, width) ``sizes`` away
+    from the sensor (an extent longer than its size keeps its middle)."""
+    return shape.axes.T @ complete_extents(shape.extent, sizes).mean(axis=1)
+
+
+def _footprint_likelihood(hwl: np.ndarray, shape: Footprint, model: ExtentModel) -> np.ndarray:
+    """(N,) likelihood of the footprint's extents given each of the (N, 3) sizes: a measured
+    extent is the size plus the ``model``'s excess, normal of its spread; an extent not seen
+    whole is at most that (a normal's tail: what is seen is part of the object)."""
+    likelihood = np.ones(len(hwl))
+    for axis, column in enumerate((2, 1)):
+        span = shape.extent[axis, 1] - shape.extent[axis, 0]
+        z = (span - hwl[:, column] - model.excess_m[axis]) / model.sigma_m[axis]
+        likelihood *= np.exp(-0.5 * z * z) if shape.measured[axis] else 0.5 * erfc(z / SQRT2)
+    return likelihood
+
+
+def _height_likelihood(
+    heights: np.ndarray,
     extent: float,
-    centre: np.ndarray,
+    distance: float,
     prior: ClassPrior,
     camera: tuple[float, float] | None = None,
-) -> float:
-    """The height from the points' vertical ``extent`` above the ground at the (2,) BEV
-    ``centre``, the ``camera``'s (height, its standard deviation) where there is one, and the
-    class's normal. The LiDAR top is short of the roof by half a beam step at that range
-    (uncertain by a step's uniform spread and the range noise); it is a measurement only where
-    plausible for a whole object: far too short, the roof was not seen (glass, or a roof near
-    the sensor's height met at grazing incidence) and it is a lower bound; far too tall,
-    something above was merged and it is no evidence."""
+) -> np.ndarray:
+    """(N,) likelihood of what is seen of the object's top given each of the (N,) ``heights``:
+    the points' vertical ``extent`` above the ground at ``distance`` from the sensor, and the
+    ``camera``'s (height, its standard deviation) where there is one. The LiDAR top is short of
+    the roof by half a beam step at that range (uncertain by a step's uniform spread and the
+    range noise); it is a measurement only where plausible for a whole object: far too short,
+    the roof was not seen (glass, or a roof near the sensor's height met at grazing incidence)
+    and it is a lower bound; far too tall, something above was merged and it is no evidence."""
     median, spread = prior.hwl_m[0], prior.spread_hwl_m[0]
-    step = float(np.linalg.norm(centre)) * math.tan(BEAM_STEP_RAD)
+    step = distance * math.tan(BEAM_STEP_RAD)
     observed = extent + step / 2
-    tall = extent > median + MAX_EXCESS_SPREADS * spread
-    short = observed < median - MAX_SHORTFALL_SPREADS * spread
-    values, weights = [median], [max(spread, 1e-3) ** -2]
-    if not (tall or short):
-        values.append(observed)
-        weights.append(math.hypot(step / math.sqrt(12), RANGE_SIGMA_M) ** -2)
+    sigma = math.hypot(step / math.sqrt(12), RANGE_SIGMA_M)
+    likelihood = np.ones(len(heights))
+    if observed < median - MAX_SHORTFALL_SPREADS * spread:
+        likelihood = 0.5 * erfc((extent - heights) / (sigma * SQRT2))
+    elif extent <= median + MAX_EXCESS_SPREADS * spread:
+        likelihood = np.exp(-0.5 * ((observed - heights) / sigma) ** 2)
     if camera is not None:
-        values.append(camera[0])
-        weights.append(camera[1] ** -2)
-    if len(values) == 1 and short:
-        return _size(extent, median, spread, False)
-    estimate = float(np.average(values, weights=weights))
-    return estimate if tall else max(extent, estimate)
-
-
-def _size(
-    extent: float,
-    median: float,
-    spread: float,
-    measured: bool,
-    shortfall: float = EDGE_SHORTFALL_M,
-    sigma: float = MEASURED_SIGMA_M,
-) -> float:
-    """A size from the points' ``extent`` along it and the class's normal (``median``,
-    ``spread``): measured, the two combined by their precisions (the extent raised by its
-    ``shortfall``, uncertain by ``sigma``); unseen, or implausibly short for a whole face, the
-    prior's mean above the extent (a truncated normal)."""
-    spread = max(spread, 1e-3)
-    if measured and extent + shortfall >= median - MAX_SHORTFALL_SPREADS * spread:
-        w_prior, w_seen = spread**-2, sigma**-2
-        return max(extent, (median * w_prior + (extent + shortfall) * w_seen) / (w_prior + w_seen))
-    alpha = (extent - median) / spread
-    tail = 0.5 * math.erfc(alpha / math.sqrt(2))
-    if tail < 1e-12:
-        return extent
-    density = math.exp(-0.5 * alpha * alpha) / math.sqrt(2 * math.pi)
-    return max(extent, median + spread * density / tail)
+        likelihood = likelihood * np.exp(-0.5 * ((camera[0] - heights) / camera[1]) ** 2)
+    return likelihood

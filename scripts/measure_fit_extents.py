@@ -1,0 +1,75 @@
+"""Measure how a face's points extend past the labelled box: ``fit.EXTENT_MODELS``.
+
+For every labelled object of a class with a size prior in a labelled drive with scans: its
+points as ``fit_to_points`` gathers them (the label as the box, the frame's ground removed),
+its :func:`~fusion_core.fusion.fit.footprint`, and, along each of the (length, width) axes whose
+face the fit takes as seen whole, the points' extent minus the label's size. Prints per class
+and axis the count, the median and the robust spread (1.4826 × the median absolute deviation).
+
+    python scripts/measure_fit_extents.py [ROOT] [--sequence 0001]
+
+ROOT defaults to the sample pack's kitti_tracking (sequence 0001, frames 31–50), a drive the
+fit's figures (the 33 object frames of kitti/training) are not measured on.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import numpy as np
+
+from fusion_core.config import FusionConfig
+from fusion_core.fusion.engine import class_priors
+from fusion_core.fusion.fit import footprint, gather_points
+from fusion_core.fusion.points_in_view import fit_ground
+from fusion_core.geometry import velo_to_rect
+from fusion_core.kitti import KittiDataset
+from fusion_core.samples import sample_root
+
+MAD_TO_SIGMA = 1.4826
+
+
+def excesses(dataset: KittiDataset, config: FusionConfig) -> dict[str, list[list[float]]]:
+    """Per class and axis (length, width), the extent − size of every face seen whole."""
+    priors = class_priors(config)
+    found: dict[str, list[list[float]]] = {}
+    for frame_id in dataset.available_ids:
+        frame = dataset.frame(frame_id)
+        points = velo_to_rect(frame.points_velo[:, :3], frame.calib)
+        ground, _ = fit_ground(points, config.lifting)
+        above = points[ground.height(points) > config.lifting.ground_clearance_m]
+        labels = dataset.labels(frame_id)
+        for box7, name in zip(labels.array7, labels.class_name, strict=True):
+            if name not in priors:
+                continue
+            _, kept = gather_points(box7, above, priors[name], config.refinement)
+            if len(kept) < config.refinement.min_points:
+                continue
+            shape = footprint(kept, float(box7[6]), priors[name])
+            span = shape.extent[:, 1] - shape.extent[:, 0] - box7[[5, 4]]
+            axes = found.setdefault(str(name), [[], []])
+            for axis in (0, 1):
+                if shape.measured[axis]:
+                    axes[axis].append(float(span[axis]))
+    return found
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("root", nargs="?", type=Path)
+    parser.add_argument("--sequence", default="0001")
+    args = parser.parse_args()
+    root = args.root or sample_root() / "kitti_tracking"
+    dataset = KittiDataset(root, sequence=args.sequence)
+    for name, axes in sorted(excesses(dataset, FusionConfig()).items()):
+        for axis, values in zip(("length", "width"), axes, strict=True):
+            if values:
+                v = np.array(values)
+                median = np.median(v)
+                spread = MAD_TO_SIGMA * np.median(np.abs(v - median))
+                print(f"{name} {axis}: {len(v)} faces, excess {median:+.3f} m, spread {spread:.3f} m")
+
+
+if __name__ == "__main__":
+    main()
