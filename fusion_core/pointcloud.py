@@ -5,7 +5,8 @@ Rect frame throughout (x right, y down, z forward, metres); the bird's-eye plane
 * the ground: :class:`GroundPlane` and its RANSAC fit, :func:`fit_ground_plane`, whose settings
   are a :class:`GroundFit`;
 * the axes of a BEV footprint: :func:`fit_axes_pca` (principal axes) and
-  :func:`fit_rectangle_lshape` (the edges of the best rectangle), each with the points'
+  :func:`fit_rectangle_lshape` (the edges of the best rectangle by closeness) and
+  :func:`fit_rectangle_least_squares` (by squared distance), each with the points'
   :func:`extents_along` them;
 * :func:`complete_extents`: a partly seen object's extents grown to its size away from the
   sensor.
@@ -136,14 +137,33 @@ def fit_rectangle_lshape(
     return axes, extents_along(points_xz, axes)
 
 
+def fit_rectangle_least_squares(points_xz: np.ndarray, *, step_deg: float):
+    """The rectangle of (N, 2) BEV points whose edges they lie nearest in the least-squares
+    sense: each point's squared distance to the nearest edge of the points' bounding rectangle,
+    summed (each visible side counts by its points), least over edge angles in [0°, 90°) every
+    ``step_deg``. Returns ``axes`` (2, 2), the rectangle's unit edge directions as rows, and the
+    points' (2, 2) :func:`extents_along` them."""
+    angles = np.arange(0.0, 90.0, step_deg)
+    angle = np.radians(angles[np.argmin((_edge_distances(points_xz, angles) ** 2).sum(axis=1))])
+    axes = np.array([[np.cos(angle), np.sin(angle)], [-np.sin(angle), np.cos(angle)]])
+    return axes, extents_along(points_xz, axes)
+
+
 def _closeness(points_xz: np.ndarray, angles_deg: np.ndarray, floor_m: float) -> np.ndarray:
     """(A,) closeness of (N, 2) points to the edges of their bounding rectangle at each angle."""
+    distance = _edge_distances(points_xz, angles_deg)
+    return (1.0 / np.maximum(distance, floor_m)).sum(axis=1)
+
+
+def _edge_distances(points_xz: np.ndarray, angles_deg: np.ndarray) -> np.ndarray:
+    """(A, N) distance of each of (N, 2) points to the nearest edge of their bounding rectangle
+    with its edges at each of the (A,) angles."""
     angles = np.radians(angles_deg)
     c1 = np.outer(np.cos(angles), points_xz[:, 0]) + np.outer(np.sin(angles), points_xz[:, 1])
     c2 = np.outer(-np.sin(angles), points_xz[:, 0]) + np.outer(np.cos(angles), points_xz[:, 1])
     d1 = np.minimum(c1.max(1, keepdims=True) - c1, c1 - c1.min(1, keepdims=True))
     d2 = np.minimum(c2.max(1, keepdims=True) - c2, c2 - c2.min(1, keepdims=True))
-    return (1.0 / np.maximum(np.minimum(d1, d2), floor_m)).sum(axis=1)
+    return np.minimum(d1, d2)
 
 
 def complete_extents(extent: np.ndarray, sizes) -> np.ndarray:

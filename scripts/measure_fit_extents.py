@@ -68,7 +68,9 @@ def main() -> None:
                 v = np.array(values)
                 median = np.median(v)
                 spread = MAD_TO_SIGMA * np.median(np.abs(v - median))
-                print(f"{name} {axis}: {len(v)} faces, excess {median:+.3f} m, spread {spread:.3f} m")
+                print(
+                    f"{name} {axis}: {len(v)} faces, excess {median:+.3f} m, spread {spread:.3f} m"
+                )
 
 
 if __name__ == "__main__":

@@ -46,7 +46,7 @@ from fusion_core.pointcloud import (
     GroundPlane,
     complete_extents,
     extents_along,
-    fit_rectangle_lshape,
+    fit_rectangle_least_squares,
 )
 
 #: the box is grown to the class's size this many spreads above its median (and by refinement's
@@ -87,22 +87,27 @@ SQRT2 = math.sqrt(2.0)
 class ExtentModel:
     """How the points' extent along a face seen whole relates to the label's size, along the
     (length, width) axes: ``excess_m`` (2,) the median of extent − size, ``sigma_m`` (2,) its
-    robust spread, metres."""
+    robust spread, metres; ``cut_share`` (2,) the share of such faces cut short by an occluder
+    (extent − size more than :data:`CUT_SPREADS` spreads below the median), of which any part
+    may be seen."""
 
     excess_m: tuple[float, float]
     sigma_m: tuple[float, float]
+    cut_share: tuple[float, float] = (0.0, 0.0)
 
 
+#: an extent this many spreads short of the size is not the face seen whole but cut
+CUT_SPREADS = 3.0
 #: a face's edges as the beams sample them: the outermost point lies within one azimuth step
 #: (0.09°, 3 cm at 20 m) of the edge, no excess worth counting; the spread is the object's own
 #: outline (a pedestrian's limbs, a bicycle's bars: 0.15 m)
 SAMPLED_EDGES = ExtentModel((0.0, 0.0), (0.15, 0.15))
 #: measured on the labelled drive the fit is not judged on (tracking 0001, frames 31–50:
-#: ``python scripts/measure_fit_extents.py``): a car's points reach past its label, across by
-#: its mirrors and along by the labels' tight ends
-EXTENT_MODELS = {"Car": ExtentModel((0.01, 0.04), (0.19, 0.25))}
-#: L-shape search settings (those of the clusters detector, resources/configs/clusters.toml)
-_LSHAPE = {"coarse_step_deg": 5.0, "step_deg": 1.0, "coarse_floor_m": 0.1, "floor_m": 0.01}
+#: ``python scripts/measure_fit_extents.py``, 69 lengths and 95 widths of cars)
+EXTENT_MODELS = {"Car": ExtentModel((0.03, 0.02), (0.18, 0.22), (0.09, 0.0))}
+#: the yaw is searched every this many degrees (a car's 4 m side turned by half a step moves
+#: its ends by 2 cm, below the points' spacing)
+YAW_STEP_DEG = 0.5
 
 
 @dataclass(frozen=True, slots=True)
@@ -231,8 +236,10 @@ def fit_box(
     near = kept[int(np.argmin(np.hypot(kept[:, 0], kept[:, 2])))]
     camera = None if silhouette is None else silhouette.height_at(near[0], near[2], bottom)
     distance = float(np.linalg.norm(shape.extent.mean(axis=1)))
-    likelihood = _footprint_likelihood(sizes.hwl_m, shape, model) * _height_likelihood(
-        sizes.hwl_m[:, 0], lidar_top, distance, prior, camera
+    kernel = sizes.bandwidth_m
+    likelihood = _footprint_likelihood(sizes.hwl_m, shape, model, kernel[[2, 1]])
+    likelihood *= _height_likelihood(
+        sizes.hwl_m[:, 0], lidar_top, distance, prior, camera, kernel[0]
     )
     height, width, length = sizes.best_size(likelihood)
     centre = _centre(shape, (length, width))
@@ -287,7 +294,7 @@ def _fitted_yaw(xz: np.ndarray, yaw: float, prior: ClassPrior) -> float:
     side of ``yaw``; ``yaw`` itself for a nearly square class."""
     if _nearly_square(prior) or len(xz) < 3:
         return yaw
-    axes, _ = fit_rectangle_lshape(xz, **_LSHAPE)
+    axes, _ = fit_rectangle_least_squares(xz, step_deg=YAW_STEP_DEG)
     candidates = [float(np.arctan2(-a[1], a[0])) for a in axes]
     best = min(candidates, key=lambda c: abs((c - yaw + np.pi / 2) % np.pi - np.pi / 2))
     return resolve_heading(best, yaw)
@@ -318,15 +325,27 @@ def _centre(shape: Footprint, sizes) -> np.ndarray:
     return shape.axes.T @ complete_extents(shape.extent, sizes).mean(axis=1)
 
 
-def _footprint_likelihood(hwl: np.ndarray, shape: Footprint, model: ExtentModel) -> np.ndarray:
-    """(N,) likelihood of the footprint's extents given each of the (N, 3) sizes: a measured
-    extent is the size plus the ``model``'s excess, normal of its spread; an extent not seen
-    whole is at most that (a normal's tail: what is seen is part of the object)."""
+def _footprint_likelihood(
+    hwl: np.ndarray, shape: Footprint, model: ExtentModel, kernel: np.ndarray
+) -> np.ndarray:
+    """(N,) likelihood of the footprint's extents given each of the (N, 3) sizes, each a kernel
+    of the (2,) (length, width) widths ``kernel``: a measured extent is the size plus the
+    ``model``'s excess, normal of its spread, or, for the share of faces an occluder cuts, any
+    part of it; an extent not seen whole is at most that (a normal's tail: what is seen is part
+    of the object)."""
     likelihood = np.ones(len(hwl))
     for axis, column in enumerate((2, 1)):
         span = shape.extent[axis, 1] - shape.extent[axis, 0]
-        z = (span - hwl[:, column] - model.excess_m[axis]) / model.sigma_m[axis]
-        likelihood *= np.exp(-0.5 * z * z) if shape.measured[axis] else 0.5 * erfc(z / SQRT2)
+        size = hwl[:, column] + model.excess_m[axis]
+        sigma = math.hypot(model.sigma_m[axis], kernel[axis])
+        z = (span - size) / sigma
+        part = 0.5 * erfc(z / SQRT2)
+        if shape.measured[axis]:
+            cut = model.cut_share[axis]
+            whole = np.exp(-0.5 * z * z) / (sigma * math.sqrt(2 * math.pi))
+            likelihood *= (1 - cut) * whole + cut * part / np.maximum(size, 1e-3)
+        else:
+            likelihood *= part
     return likelihood
 
 
@@ -335,9 +354,11 @@ def _height_likelihood(
     extent: float,
     distance: float,
     prior: ClassPrior,
-    camera: tuple[float, float] | None = None,
+    camera: tuple[float, float] | None,
+    kernel: float,
 ) -> np.ndarray:
-    """(N,) likelihood of what is seen of the object's top given each of the (N,) ``heights``:
+    """(N,) likelihood of what is seen of the object's top given each of the (N,) ``heights``,
+    each a kernel ``kernel`` wide (metres):
     the points' vertical ``extent`` above the ground at ``distance`` from the sensor, and the
     ``camera``'s (height, its standard deviation) where there is one. The LiDAR top is short of
     the roof by half a beam step at that range (uncertain by a step's uniform spread and the
@@ -347,12 +368,13 @@ def _height_likelihood(
     median, spread = prior.hwl_m[0], prior.spread_hwl_m[0]
     step = distance * math.tan(BEAM_STEP_RAD)
     observed = extent + step / 2
-    sigma = math.hypot(step / math.sqrt(12), RANGE_SIGMA_M)
+    sigma = math.hypot(step / math.sqrt(12), RANGE_SIGMA_M, kernel)
     likelihood = np.ones(len(heights))
     if observed < median - MAX_SHORTFALL_SPREADS * spread:
         likelihood = 0.5 * erfc((extent - heights) / (sigma * SQRT2))
     elif extent <= median + MAX_EXCESS_SPREADS * spread:
         likelihood = np.exp(-0.5 * ((observed - heights) / sigma) ** 2)
     if camera is not None:
-        likelihood = likelihood * np.exp(-0.5 * ((camera[0] - heights) / camera[1]) ** 2)
+        spread = math.hypot(camera[1], kernel)
+        likelihood = likelihood * np.exp(-0.5 * ((camera[0] - heights) / spread) ** 2)
     return likelihood

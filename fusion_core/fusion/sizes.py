@@ -50,6 +50,16 @@ class ClassSizes:
         grid = np.stack(np.meshgrid(steps, steps, steps, indexing="ij"), -1).reshape(-1, 3)
         return cls(median + grid * spread, np.exp(-0.5 * (grid**2).sum(axis=1)))
 
+    @property
+    def bandwidth_m(self) -> np.ndarray:
+        """(3,) the kernel width of each size, metres, by Scott's rule (the weighted standard
+        deviation × n^(−1/7) in three dimensions): the labels are a sample of the sizes, and
+        a likelihood sharper than their spacing must not pick single labels."""
+        weights = self.count / self.count.sum()
+        mean = weights @ self.hwl_m
+        deviation = np.sqrt(weights @ (self.hwl_m - mean) ** 2)
+        return deviation * self.count.sum() ** (-1 / 7)
+
     def best_size(self, likelihood: np.ndarray) -> np.ndarray:
         """(3,) the (h, w, l) that maximises the expected 3D IoU with the object, each size
         weighted by its count and its (N,) ``likelihood`` (of what was seen of the object,
