@@ -192,8 +192,10 @@ def footprint(
         extent[:, 1] - extent[:, 0] - model.excess_m >= size - MAX_SHORTFALL_SPREADS * spread
     )
     whole = (bool(seen[0] and plausible[0]), bool(seen[1] and plausible[1]))
-    if _nearly_square(prior):  # a rounded outline: the points lie on its near half
-        whole = (False, False)
+    if _nearly_square(prior):  # a rounded outline: seen whole across the ray, half along it
+        ray = extent.mean(axis=1)  # the centre's coordinates along the axes: the ray's direction
+        across = bool(abs(ray[0]) < abs(ray[1]))  # the length axis is the more across the ray
+        whole = (across and plausible[0], not across and plausible[1])
     return Footprint(fitted, axes, extent, whole)
 
 
