@@ -4,7 +4,9 @@ For every labelled object of a class with a size prior in a labelled drive with 
 points as ``fit_to_points`` gathers them (the label as the box, the frame's ground removed),
 its :func:`~fusion_core.fusion.fit.footprint`, and, along each of the (length, width) axes whose
 face the fit takes as seen whole, the points' extent minus the label's size. Prints per class
-and axis the count, the median and the robust spread (1.4826 × the median absolute deviation).
+and axis the count, the median and the robust spread (1.4826 × the median absolute deviation)
+of those excesses, and the share of them more than ``CUT_SPREADS`` spreads below the median
+(faces an occluder cut short).
 
     python scripts/measure_fit_extents.py [ROOT] [--sequence 0001]
 
@@ -21,9 +23,8 @@ import numpy as np
 
 from fusion_core.config import FusionConfig
 from fusion_core.fusion.engine import class_priors
-from fusion_core.fusion.fit import footprint, gather_points
-from fusion_core.fusion.points_in_view import fit_ground
-from fusion_core.geometry import velo_to_rect
+from fusion_core.fusion.fit import CUT_SPREADS, footprint, gather_points
+from fusion_core.fusion.points_in_view import scan_above_ground
 from fusion_core.kitti import KittiDataset
 from fusion_core.samples import sample_root
 
@@ -35,10 +36,7 @@ def excesses(dataset: KittiDataset, config: FusionConfig) -> dict[str, list[list
     priors = class_priors(config)
     found: dict[str, list[list[float]]] = {}
     for frame_id in dataset.available_ids:
-        frame = dataset.frame(frame_id)
-        points = velo_to_rect(frame.points_velo[:, :3], frame.calib)
-        ground, _ = fit_ground(points, config.lifting)
-        above = points[ground.height(points) > config.lifting.ground_clearance_m]
+        above, _ = scan_above_ground(dataset.frame(frame_id), config.lifting)
         labels = dataset.labels(frame_id)
         for box7, name in zip(labels.array7, labels.class_name, strict=True):
             if name not in priors:
@@ -68,8 +66,10 @@ def main() -> None:
                 v = np.array(values)
                 median = np.median(v)
                 spread = MAD_TO_SIGMA * np.median(np.abs(v - median))
+                cut = np.mean(v < median - CUT_SPREADS * spread)
                 print(
-                    f"{name} {axis}: {len(v)} faces, excess {median:+.3f} m, spread {spread:.3f} m"
+                    f"{name} {axis}: {len(v)} faces, excess {median:+.3f} m, "
+                    f"spread {spread:.3f} m, cut {cut:.3f}"
                 )
 
 

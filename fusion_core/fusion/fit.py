@@ -103,8 +103,8 @@ CUT_SPREADS = 3.0
 #: outline (a pedestrian's limbs, a bicycle's bars: 0.15 m)
 SAMPLED_EDGES = ExtentModel((0.0, 0.0), (0.15, 0.15))
 #: measured on the labelled drive the fit is not judged on (tracking 0001, frames 31–50:
-#: ``python scripts/measure_fit_extents.py``, 69 lengths and 95 widths of cars)
-EXTENT_MODELS = {"Car": ExtentModel((0.03, 0.02), (0.18, 0.22), (0.09, 0.0))}
+#: ``python scripts/measure_fit_extents.py``: 67 lengths and 94 widths of cars)
+EXTENT_MODELS = {"Car": ExtentModel((0.02, 0.04), (0.20, 0.22), (0.09, 0.0))}
 #: the yaw is searched every this many degrees (a car's 4 m side turned by half a step moves
 #: its ends by 2 cm, below the points' spacing)
 YAW_STEP_DEG = 0.5

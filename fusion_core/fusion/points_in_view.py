@@ -14,6 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from fusion_core.config import LiftingConfig
+from fusion_core.geometry import velo_to_rect
 from fusion_core.model import Frame
 from fusion_core.pointcloud import GroundFit, GroundPlane, fit_ground_plane
 
@@ -75,3 +76,12 @@ def points_in_view(frame: Frame, config: LiftingConfig) -> PointsInView:
     ground, fitted = fit_ground(points, config)
     above = ground.height(points) > config.ground_clearance_m
     return PointsInView(pixel, points, above, points[above], ground, fitted)
+
+
+def scan_above_ground(frame: Frame, config: LiftingConfig) -> tuple[np.ndarray, GroundPlane]:
+    """The (K, 3) rect points of the frame's whole scan (in view or not: the LiDAR sees past the
+    image) higher than ``ground_clearance_m`` above the ground fitted to its points in view,
+    and that ground: what :func:`~fusion_core.fusion.fit.fit_box` fits a box to."""
+    ground = points_in_view(frame, config).ground
+    points = velo_to_rect(frame.points_velo[:, :3], frame.calib)
+    return points[ground.height(points) > config.ground_clearance_m], ground

@@ -12,6 +12,7 @@ from fusion_core.pointcloud import (
     extents_along,
     fit_axes_pca,
     fit_ground_plane,
+    fit_rectangle_least_squares,
     fit_rectangle_lshape,
 )
 
@@ -114,6 +115,38 @@ def test_lshape_fit_recovers_an_l_shaped_outline():
     angle = np.degrees(np.arctan2(axes[0, 1], axes[0, 0])) % 90
     assert angle == pytest.approx(33.0, abs=1.5)  # the fine search's step, plus the noise's tilt
     assert sorted(extent[:, 1] - extent[:, 0]) == pytest.approx([1.8, 4.4], abs=0.1)
+
+
+def _noisy_l_shape(rng: np.random.Generator, yaw: float, count: int, noise_m: float) -> np.ndarray:
+    """(count, 2) BEV points on a car's side (up to 4.4 m of it) and rear (1.7 m), ``noise_m``
+    off their lines, the side's direction at ``yaw``."""
+    length_dir = np.array([np.cos(yaw), np.sin(yaw)])
+    width_dir = np.array([-np.sin(yaw), np.cos(yaw)])
+    on_side = int(0.6 * count)
+    side = np.outer(rng.uniform(0, rng.uniform(1.0, 4.4), on_side), length_dir)
+    back = np.outer(rng.uniform(0, 1.7, count - on_side), width_dir)
+    return np.vstack([side, back]) + rng.normal(0, noise_m, (count, 2)) + [5.0, 12.0]
+
+
+def test_the_least_squares_rectangle_finds_a_noisy_l_shape_s_heading():
+    # 60 points 5 cm off their sides (a car at 30 m): each side counts by its points, where the
+    # closeness criterion (1 / distance) follows the few points nearest an edge
+    errors = {"least squares": [], "closeness": []}
+    for seed in range(40):
+        rng = np.random.default_rng(seed)
+        yaw = rng.uniform(0, np.pi / 2)
+        points = _noisy_l_shape(rng, yaw, 60, 0.05)
+        fits = {
+            "least squares": fit_rectangle_least_squares(points, step_deg=0.5),
+            "closeness": fit_rectangle_lshape(
+                points, coarse_step_deg=5.0, step_deg=1.0, coarse_floor_m=0.1, floor_m=0.01
+            ),
+        }
+        for name, (axes, _) in fits.items():
+            angle = np.degrees(np.arctan2(axes[0, 1], axes[0, 0]) - yaw)
+            errors[name].append(abs((angle + 45) % 90 - 45))
+    assert np.median(errors["least squares"]) < 1.0
+    assert np.median(errors["least squares"]) < np.median(errors["closeness"])
 
 
 def test_complete_extents_grows_each_side_away_from_the_sensor():

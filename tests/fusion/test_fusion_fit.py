@@ -19,6 +19,7 @@ from fusion_core.fusion import fuse
 from fusion_core.fusion.fit import Silhouette, fit_box
 from fusion_core.fusion.priors import ClassPrior
 from fusion_core.fusion.refine import refine_box
+from fusion_core.fusion.sizes import load_class_sizes
 from fusion_core.geometry import box_corners_rect, iou_3d
 from fusion_core.model import Detections2D
 from fusion_core.pointcloud import GroundPlane
@@ -111,3 +112,40 @@ def test_the_mask_s_top_edge_gives_the_height_the_lidar_misses(kitti_root):
     fitted, _ = fit_box(truth, low, ground_plane, CAR, RefinementConfig(), silhouette)
     alone, _ = fit_box(truth, low, ground_plane, CAR, RefinementConfig())
     assert abs(fitted[3] - 1.7) < 0.1 < abs(alone[3] - 1.7)
+
+
+@pytest.mark.parametrize(
+    "truth",
+    [
+        [5.0, CAMERA_HEIGHT_M, 15.0, 1.45, 1.55, 3.1, -1.9],
+        [-4.0, CAMERA_HEIGHT_M, 12.0, 1.5, 1.7, 4.4, -1.3],
+        [3.0, CAMERA_HEIGHT_M, 25.0, 1.5, 1.6, 3.6, -1.75],
+    ],
+)
+def test_a_face_seen_whole_spans_its_size_and_no_more(truth):
+    # the rear and a side seen whole: a car's points reach its label's ends (tracking 0001),
+    # nothing is added to them
+    truth = np.array(truth)
+    wrong = truth + np.array([0.2, 0.0, 0.3, 0.05, 0.05, 0.8, -0.1])
+    fitted, _ = fit_box(
+        wrong, _visible_faces(truth), GROUND, CAR, RefinementConfig(), class_name="Car"
+    )
+    assert abs(fitted[4] - truth[4]) < 0.05
+    assert iou_3d(fitted[None], truth[None])[0, 0] >= 0.85
+
+
+def test_a_tall_car_seen_from_behind_takes_the_length_of_tall_cars():
+    # only the rear is seen: the length is the labels' given the height and width seen (the
+    # joint distribution), not the class's median
+    truth = np.array([0.2, CAMERA_HEIGHT_M, 20.0, 1.7, 1.8, 4.2, -np.pi / 2])
+    wrong = truth + np.array([0.0, 0.0, 0.3, 0.0, 0.0, -0.6, 0.0])
+    fitted, _ = fit_box(
+        wrong, _visible_faces(truth), GROUND, CAR, RefinementConfig(), class_name="Car"
+    )
+    cars = load_class_sizes()["Car"]
+    alike = (np.abs(cars.hwl_m[:, :2] - truth[3:5]) < 0.05).all(axis=1)
+    alike_length = np.median(np.repeat(cars.hwl_m[alike, 2], cars.count[alike].astype(int)))
+    assert alike_length > CAR.hwl_m[2] + 0.2  # tall, wide cars are long ones
+    assert abs(fitted[5] - alike_length) < abs(CAR.hwl_m[2] - alike_length) / 2
+    rear = truth[2] - truth[5] / 2
+    assert abs(fitted[2] - fitted[5] / 2 - rear) < 0.1  # the rear stays where it was seen
