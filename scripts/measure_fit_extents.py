@@ -6,7 +6,7 @@ its :func:`~fusion_core.fusion.fit.footprint`, and, along each of the (length, w
 face the fit takes as seen whole, the points' extent minus the label's size. Prints per class
 and axis the count, the median and the robust spread (1.4826 × the median absolute deviation)
 of those excesses, and the share of them more than ``CUT_SPREADS`` spreads below the median
-(faces an occluder cut short).
+(faces an occluder cut short); and the median error of the footprint's heading.
 
     python scripts/measure_fit_extents.py [ROOT] [--sequence 0001]
 
@@ -31,10 +31,11 @@ from fusion_core.samples import sample_root
 MAD_TO_SIGMA = 1.4826
 
 
-def excesses(dataset: KittiDataset, config: FusionConfig) -> dict[str, list[list[float]]]:
-    """Per class and axis (length, width), the extent − size of every face seen whole."""
+def measured(dataset: KittiDataset, config: FusionConfig) -> dict[str, dict[str, list[float]]]:
+    """Per class: the extent − size of every face seen whole, by axis ("length", "width"), and
+    the footprint's heading error (degrees, modulo 180°) of every object ("heading")."""
     priors = class_priors(config)
-    found: dict[str, list[list[float]]] = {}
+    found: dict[str, dict[str, list[float]]] = {}
     for frame_id in dataset.available_ids:
         above, _ = scan_above_ground(dataset.frame(frame_id), config.lifting)
         labels = dataset.labels(frame_id)
@@ -46,10 +47,12 @@ def excesses(dataset: KittiDataset, config: FusionConfig) -> dict[str, list[list
                 continue
             shape = footprint(kept, float(box7[6]), priors[name])
             span = shape.extent[:, 1] - shape.extent[:, 0] - box7[[5, 4]]
-            axes = found.setdefault(str(name), [[], []])
-            for axis in (0, 1):
+            values = found.setdefault(str(name), {"length": [], "width": [], "heading": []})
+            for axis, key in enumerate(("length", "width")):
                 if shape.measured[axis]:
-                    axes[axis].append(float(span[axis]))
+                    values[key].append(float(span[axis]))
+            error = np.degrees(shape.yaw - box7[6])
+            values["heading"].append(float(abs((error + 90.0) % 180.0 - 90.0)))
     return found
 
 
@@ -60,10 +63,10 @@ def main() -> None:
     args = parser.parse_args()
     root = args.root or sample_root() / "kitti_tracking"
     dataset = KittiDataset(root, sequence=args.sequence)
-    for name, axes in sorted(excesses(dataset, FusionConfig()).items()):
-        for axis, values in zip(("length", "width"), axes, strict=True):
-            if values:
-                v = np.array(values)
+    for name, values in sorted(measured(dataset, FusionConfig()).items()):
+        for axis in ("length", "width"):
+            if values[axis]:
+                v = np.array(values[axis])
                 median = np.median(v)
                 spread = MAD_TO_SIGMA * np.median(np.abs(v - median))
                 cut = np.mean(v < median - CUT_SPREADS * spread)
@@ -71,6 +74,8 @@ def main() -> None:
                     f"{name} {axis}: {len(v)} faces, excess {median:+.3f} m, "
                     f"spread {spread:.3f} m, cut {cut:.3f}"
                 )
+        heading = np.median(values["heading"])
+        print(f"{name} heading: {len(values['heading'])} objects, median error {heading:.2f}°")
 
 
 if __name__ == "__main__":

@@ -3,28 +3,30 @@
 Rect frame (x right, y down, z forward, metres), the LiDAR near the origin. Where refinement
 (:mod:`.refine`) keeps a box's size, :func:`fit_box` estimates it:
 
-* the evidence: the points above the ground in and around the box (the box grown to the
-  class's large sizes, so that a box too short still gathers its object), the DBSCAN cluster
-  the box itself holds most of (not a neighbour the grown box reaches);
-* the yaw: the edges of the L-shape rectangle of the footprint (the sides the sensor sees),
-  the one of its two axes nearer the box's heading taken as the length; a class whose
-  footprint is nearly square (a pedestrian) keeps its heading, which its few points cannot
-  give;
-* the size along each axis: a face turned to the sensor, spanning a few azimuth steps, shows
-  its whole extent, so an axis along it is *measured* (the class's size distribution and the
-  points' extent, a little short of the corners, combined by their precisions); an axis the
-  sensor looks along, or one far too short for a whole face (occluded), shows only a lower
-  bound, so its size is the class's distribution *given* that bound (the mean of the prior
-  normal truncated below at the points' extent); the height is measured from the ground to
-  the top of the points, short of the roof by half a beam step at that range, and by the top
-  edge of the object's camera mask (:class:`Silhouette`), which sees the roof the LiDAR
-  misses (glass, a roof at the sensor's height met at grazing incidence);
-* the position: the points' extents completed to the size away from the sensor
+* the evidence (:func:`gather_points`): the points above the ground in and around the box (the
+  box grown to the class's large sizes, so that a box too short still gathers its object), the
+  DBSCAN cluster the box itself holds most of (not a neighbour the grown box reaches);
+* the yaw (:func:`footprint`): the edges of the rectangle the points lie nearest in the
+  least-squares sense (each side the sensor sees counts by its points), the one of its two axes
+  nearer the box's heading taken as the length; a class whose footprint is nearly square (a
+  pedestrian) keeps its heading, which its few points cannot give;
+* what each side shows: a face turned to the sensor, spanning a few azimuth steps, shows its
+  whole extent, so the axis along it is *measured* — the points' extent is the size plus an
+  excess, normal of a spread, both measured on a labelled drive the fit is not judged on
+  (:data:`EXTENT_MODELS`; a car's points reach its label's ends, a share of faces is cut by an
+  occluder) — unless implausibly short for the class; an axis the sensor looks along, or one
+  far too short for a whole face (occluded), shows a lower bound; a rounded outline (a nearly
+  square class) is seen whole across the ray and half along it. The top is the points' height
+  above the ground, short of the roof by half a beam step at that range, and the top edge of
+  the object's camera mask (:class:`Silhouette`), which sees the roof the LiDAR misses (glass,
+  a roof at the sensor's height met at grazing incidence);
+* the size: the class's joint (h, w, l) distribution (:mod:`.sizes`, the KITTI training labels
+  less the sample pack's frames), each size weighted by the likelihood of all that evidence,
+  and the size of best *expected* 3D IoU with the object taken
+  (:meth:`~.sizes.ClassSizes.best_size`): the unseen length of a tall car is a tall car's;
+* the position: the points' extents completed to that size away from the sensor
   (:func:`~fusion_core.pointcloud.complete_extents`), the bottom on the road seen around the
   object (the frame's ground plane where too little of it is seen).
-
-The class's distribution is the normal of :class:`~.priors.ClassPrior` (median and robust
-spread of the 7481 KITTI training labels).
 """
 
 from __future__ import annotations
@@ -250,8 +252,8 @@ def fit_box(
     yaw_change = float(wrap_angle(shape.yaw - box7[6]))
     seen = shape.measured
     note = (
-        f"fitted to {len(kept)} points: length {'measured' if seen[0] else 'from the prior'}, "
-        f"width {'measured' if seen[1] else 'from the prior'}; centre moved {shift:.2f} m"
+        f"fitted to {len(kept)} points: length {'measured' if seen[0] else 'seen in part'}, "
+        f"width {'measured' if seen[1] else 'seen in part'}; centre moved {shift:.2f} m"
     )
     applied = not np.allclose(fitted, box7)
     return fitted, Refinement(applied, note, len(gathered), len(kept), yaw_change, shift)

@@ -20,9 +20,9 @@ LOOSE = {"Car": 0.5, "Pedestrian": 0.25, "Cyclist": 0.25}
 
 
 def test_the_fitted_heading_of_a_drive_s_cars_is_within_a_few_degrees(tracking_dataset):
-    # every labelled car of tracking 0001 (frames 31-50) with points enough: 131 of them, 5 to
+    # every labelled car of tracking 0001 (frames 31-50) with points enough: 132 of them, 5 to
     # 55 m away; the heading of its sides (the least-squares rectangle) against the label's,
-    # modulo 180°: 3.0° median, where the closeness criterion's was 3.6°
+    # modulo 180°: 3.0° median, where the closeness criterion's is 3.9°
     config = FusionConfig()
     prior = class_priors(config)["Car"]
     errors = []
