@@ -2,8 +2,10 @@
 
 For every labelled object of a class with a size prior in a labelled drive with scans: its
 points as ``fit_to_points`` gathers them (the label as the box, the frame's ground removed),
-its :func:`~fusion_core.fusion.fit.footprint`, and, along each of the (length, width) axes whose
-face the fit takes as seen whole, the points' extent minus the label's size. Prints per class
+its :func:`~fusion_core.fusion.fit.footprint`, and, along each of the (length, width) axes
+whose face the fit takes as seen whole (by the class's model as it stands: run it again after
+changing the model, until what it prints is the model), the points' extent minus the label's
+size. Prints per class
 and axis the count, the median and the robust spread (1.4826 × the median absolute deviation)
 of those excesses, and the share of them more than ``CUT_SPREADS`` spreads below the median
 (faces an occluder cut short); and the median error of the footprint's heading.
@@ -23,7 +25,13 @@ import numpy as np
 
 from fusion_core.config import FusionConfig
 from fusion_core.fusion.engine import class_priors
-from fusion_core.fusion.fit import CUT_SPREADS, footprint, gather_points
+from fusion_core.fusion.fit import (
+    CUT_SPREADS,
+    EXTENT_MODELS,
+    UNMEASURED_EDGES,
+    footprint,
+    gather_points,
+)
 from fusion_core.fusion.points_in_view import scan_above_ground
 from fusion_core.kitti import KittiDataset
 from fusion_core.samples import sample_root
@@ -45,7 +53,8 @@ def measured(dataset: KittiDataset, config: FusionConfig) -> dict[str, dict[str,
             _, kept = gather_points(box7, above, priors[name], config.refinement)
             if len(kept) < config.refinement.min_points:
                 continue
-            shape = footprint(kept, float(box7[6]), priors[name])
+            model = EXTENT_MODELS.get(str(name), UNMEASURED_EDGES)
+            shape = footprint(kept, float(box7[6]), priors[name], model)
             span = shape.extent[:, 1] - shape.extent[:, 0] - box7[[5, 4]]
             values = found.setdefault(str(name), {"length": [], "width": [], "heading": []})
             for axis, key in enumerate(("length", "width")):

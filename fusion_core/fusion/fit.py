@@ -15,8 +15,7 @@ Rect frame (x right, y down, z forward, metres), the LiDAR near the origin. Wher
   excess, normal of a spread, both measured on a labelled drive the fit is not judged on
   (:data:`EXTENT_MODELS`; a car's points reach its label's ends, a share of faces is cut by an
   occluder) — unless implausibly short for the class; an axis the sensor looks along, or one
-  far too short for a whole face (occluded), shows a lower bound; a rounded outline (a nearly
-  square class) is seen whole across the ray and half along it. The top is the points' height
+  far too short for a whole face (occluded), shows a lower bound. The top is the points' height
   above the ground, short of the roof by half a beam step at that range, and the top edge of
   the object's camera mask (:class:`Silhouette`), which sees the roof the LiDAR misses (glass,
   a roof at the sensor's height met at grazing incidence);
@@ -100,13 +99,12 @@ class ExtentModel:
 
 #: an extent this many spreads short of the size is not the face seen whole but cut
 CUT_SPREADS = 3.0
-#: a face's edges as the beams sample them: the outermost point lies within one azimuth step
-#: (0.09°, 3 cm at 20 m) of the edge, no excess worth counting; the spread is the object's own
-#: outline (a pedestrian's limbs, a bicycle's bars: 0.15 m)
-SAMPLED_EDGES = ExtentModel((0.0, 0.0), (0.15, 0.15))
+#: a class no labelled drive measures: the points end short of the outline (rounded corners,
+#: limbs, met by grazing rays) by about 0.15 m, uncertain by as much (the first fit's values)
+UNMEASURED_EDGES = ExtentModel((-0.15, -0.15), (0.15, 0.15))
 #: measured on the labelled drive the fit is not judged on (tracking 0001, frames 31–50:
-#: ``python scripts/measure_fit_extents.py``: 67 lengths and 94 widths of cars)
-EXTENT_MODELS = {"Car": ExtentModel((0.02, 0.04), (0.20, 0.22), (0.09, 0.0))}
+#: ``python scripts/measure_fit_extents.py``: 66 lengths and 86 widths of cars)
+EXTENT_MODELS = {"Car": ExtentModel((0.02, 0.05), (0.18, 0.21), (0.08, 0.0))}
 #: the yaw is searched every this many degrees (a car's 4 m side turned by half a step moves
 #: its ends by 2 cm, below the points' spacing)
 YAW_STEP_DEG = 0.5
@@ -178,7 +176,7 @@ def gather_points(
 
 
 def footprint(
-    points: np.ndarray, yaw: float, prior: ClassPrior, model: ExtentModel = SAMPLED_EDGES
+    points: np.ndarray, yaw: float, prior: ClassPrior, model: ExtentModel = UNMEASURED_EDGES
 ) -> Footprint:
     """The :class:`Footprint` of an object's (M, 3) rect points, its heading near ``yaw``: a
     face that spans enough of the sensor's view shows its whole extent, unless the extent,
@@ -194,10 +192,6 @@ def footprint(
         extent[:, 1] - extent[:, 0] - model.excess_m >= size - MAX_SHORTFALL_SPREADS * spread
     )
     whole = (bool(seen[0] and plausible[0]), bool(seen[1] and plausible[1]))
-    if _nearly_square(prior):  # a rounded outline: seen whole across the ray, half along it
-        ray = extent.mean(axis=1)  # the centre's coordinates along the axes: the ray's direction
-        across = bool(abs(ray[0]) < abs(ray[1]))  # the length axis is the more across the ray
-        whole = (across and plausible[0], not across and plausible[1])
     return Footprint(fitted, axes, extent, whole)
 
 
@@ -217,9 +211,9 @@ def fit_box(
     does not see it; ``scan_points``: the whole (M, 3) rect scan, whose road around the object
     gives its bottom where the road is not the frame's plane (default: the plane);
     ``class_name``: the class, whose joint size distribution (:func:`~.sizes.class_sizes`) and
-    measured extents (:data:`EXTENT_MODELS`) are used (default: the normal of ``prior``, edges
-    as sampled). ``config`` gives the gathering margin, DBSCAN and the minimum number of
-    points."""
+    measured extents (:data:`EXTENT_MODELS`) are used (default: the normal of ``prior``,
+    :data:`UNMEASURED_EDGES`). ``config`` gives the gathering margin, DBSCAN and the minimum
+    number of points."""
     box7 = np.asarray(box7, np.float64)
     gathered, kept = gather_points(box7, object_points, prior, config)
     if len(kept) < config.min_points:
@@ -230,7 +224,7 @@ def fit_box(
             points_in=len(gathered),
             points_kept=len(kept),
         )
-    model = EXTENT_MODELS.get(class_name, SAMPLED_EDGES)
+    model = EXTENT_MODELS.get(class_name, UNMEASURED_EDGES)
     shape = footprint(kept, float(box7[6]), prior, model)
     sizes = ClassSizes.normal(prior) if class_name is None else class_sizes(class_name, prior)
     typical = (prior.hwl_m[2], prior.hwl_m[1])

@@ -36,29 +36,31 @@ NORMAL_STEPS = 13
 @dataclass(frozen=True, eq=False, slots=True)
 class ClassSizes:
     """A class's sizes: ``hwl_m`` (N, 3) distinct (h, w, l), metres, ``count`` (N,) how many
-    labelled boxes have each (a weight)."""
+    labelled boxes have each (a weight), ``bandwidth_m`` (3,) the kernel each stands for: the
+    labels are a sample of the sizes, and a likelihood sharper than their spacing must not pick
+    single labels."""
 
     hwl_m: np.ndarray
     count: np.ndarray
+    bandwidth_m: np.ndarray
+
+    @classmethod
+    def sample(cls, hwl_m: np.ndarray, count: np.ndarray) -> ClassSizes:
+        """The sizes of labelled boxes, each a kernel by Scott's rule (the weighted standard
+        deviation × n^(−1/7) in three dimensions)."""
+        weights = count / count.sum()
+        deviation = np.sqrt(weights @ (hwl_m - weights @ hwl_m) ** 2)
+        return cls(hwl_m, count, deviation * count.sum() ** (-1 / 7))
 
     @classmethod
     def normal(cls, prior: ClassPrior) -> ClassSizes:
         """The independent normal of a :class:`ClassPrior` on a grid (for a class the labels
-        lack)."""
+        lack), each node a kernel half a step wide."""
         median, spread = np.asarray(prior.hwl_m), np.maximum(prior.spread_hwl_m, 1e-3)
         steps = np.linspace(-NORMAL_SPREADS, NORMAL_SPREADS, NORMAL_STEPS)
         grid = np.stack(np.meshgrid(steps, steps, steps, indexing="ij"), -1).reshape(-1, 3)
-        return cls(median + grid * spread, np.exp(-0.5 * (grid**2).sum(axis=1)))
-
-    @property
-    def bandwidth_m(self) -> np.ndarray:
-        """(3,) the kernel width of each size, metres, by Scott's rule (the weighted standard
-        deviation × n^(−1/7) in three dimensions): the labels are a sample of the sizes, and
-        a likelihood sharper than their spacing must not pick single labels."""
-        weights = self.count / self.count.sum()
-        mean = weights @ self.hwl_m
-        deviation = np.sqrt(weights @ (self.hwl_m - mean) ** 2)
-        return deviation * self.count.sum() ** (-1 / 7)
+        weights = np.exp(-0.5 * (grid**2).sum(axis=1))
+        return cls(median + grid * spread, weights, (steps[1] - steps[0]) / 2 * spread)
 
     def best_size(self, likelihood: np.ndarray) -> np.ndarray:
         """(3,) the (h, w, l) that maximises the expected 3D IoU with the object, each size
@@ -107,7 +109,9 @@ def load_class_sizes(path: Path = CLASS_SIZES) -> dict[str, ClassSizes]:
                 )
             values.append(value)
         rows.setdefault(line[0], []).append(values)
-    return {name: ClassSizes(np.array(v)[:, :3], np.array(v)[:, 3]) for name, v in rows.items()}
+    return {
+        name: ClassSizes.sample(np.array(v)[:, :3], np.array(v)[:, 3]) for name, v in rows.items()
+    }
 
 
 def class_sizes(class_name: str, prior: ClassPrior, path: Path = CLASS_SIZES) -> ClassSizes:

@@ -22,7 +22,7 @@ def _expected_iou(size: np.ndarray, sizes: ClassSizes, weights: np.ndarray) -> f
 
 def test_the_best_size_maximises_the_expected_iou_not_the_mean():
     # a class of short and long objects: its mean lies between the two and overlaps neither well
-    sizes = ClassSizes(
+    sizes = ClassSizes.sample(
         np.array([[1.5, 1.6, 3.0], [1.5, 1.6, 3.4], [1.5, 1.6, 5.0], [1.5, 1.6, 5.4]]),
         np.array([3.0, 2.0, 2.0, 2.0]),
     )
@@ -37,7 +37,7 @@ def test_the_best_size_maximises_the_expected_iou_not_the_mean():
 
 
 def test_an_evidence_no_size_explains_leaves_the_class_s_distribution():
-    sizes = ClassSizes(np.array([[1.5, 1.6, 3.0], [1.5, 1.6, 4.0]]), np.array([1.0, 3.0]))
+    sizes = ClassSizes.sample(np.array([[1.5, 1.6, 3.0], [1.5, 1.6, 4.0]]), np.array([1.0, 3.0]))
     np.testing.assert_allclose(sizes.best_size(np.zeros(2)), sizes.best_size(np.ones(2)))
 
 
