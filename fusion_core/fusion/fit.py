@@ -60,7 +60,7 @@ BEAM_STEP_RAD = float(np.radians(0.4))
 #: the scanner's range noise (metres), what a height measured at short range is uncertain by
 RANGE_SIGMA_M = 0.03
 #: a measured height this many spreads above the class's median is not the object's: DBSCAN
-#: merged something above it (a branch, a sign); the class's median is taken instead
+#: merged something above it (a branch, a sign); it is no evidence of the height
 MAX_EXCESS_SPREADS = 4.0
 #: a face is seen whole (its extent measured) where it spans at least this angle from the sensor
 #: (radians): 3 azimuth steps of the HDL-64E at 10 Hz (0.17° each), so that its ends are hit;
@@ -288,8 +288,8 @@ def _gathering_box(box7: np.ndarray, prior: ClassPrior) -> np.ndarray:
 
 
 def _fitted_yaw(xz: np.ndarray, yaw: float, prior: ClassPrior) -> float:
-    """The heading of the L-shape rectangle's axis nearer ``yaw`` (modulo π), turned to the
-    side of ``yaw``; ``yaw`` itself for a nearly square class."""
+    """The heading of the least-squares rectangle's axis nearer ``yaw`` (modulo π) of the (N, 2)
+    BEV points, turned to the side of ``yaw``; ``yaw`` itself for a nearly square class."""
     if _nearly_square(prior) or len(xz) < 3:
         return yaw
     axes, _ = fit_rectangle_least_squares(xz, step_deg=YAW_STEP_DEG)
@@ -317,7 +317,7 @@ def _measured_axes(extent: np.ndarray, sizes: tuple[float, float]) -> tuple[bool
     return bool(length_seen), bool(width_seen)
 
 
-def _centre(shape: Footprint, sizes) -> np.ndarray:
+def _centre(shape: Footprint, sizes: tuple[float, float]) -> np.ndarray:
     """(2,) rect BEV centre of the footprint completed to the (length, width) ``sizes`` away
     from the sensor (an extent longer than its size keeps its middle)."""
     return shape.axes.T @ complete_extents(shape.extent, sizes).mean(axis=1)
@@ -356,9 +356,9 @@ def _height_likelihood(
     kernel: float,
 ) -> np.ndarray:
     """(N,) likelihood of what is seen of the object's top given each of the (N,) ``heights``,
-    each a kernel ``kernel`` wide (metres):
-    the points' vertical ``extent`` above the ground at ``distance`` from the sensor, and the
-    ``camera``'s (height, its standard deviation) where there is one. The LiDAR top is short of
+    each a kernel ``kernel`` wide (metres): the points' vertical ``extent`` above the ground at
+    ``distance`` from the sensor, and the ``camera``'s (height, its standard deviation) where
+    there is one. The LiDAR top is short of
     the roof by half a beam step at that range (uncertain by a step's uniform spread and the
     range noise); it is a measurement only where plausible for a whole object: far too short,
     the roof was not seen (glass, or a roof near the sensor's height met at grazing incidence)

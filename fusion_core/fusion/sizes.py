@@ -1,4 +1,4 @@
-"""The joint size distribution of a class, and the size a box of it most likely overlaps.
+"""The joint size distribution of a class, and the size of best expected overlap with an object.
 
 :class:`ClassSizes` holds the distinct (h, w, l) of a class's KITTI training labels and how many
 boxes have each (``resources/class_sizes.csv``, written by ``scripts/make_class_sizes.py`` with
@@ -24,7 +24,7 @@ from fusion_core.fusion.priors import ClassPrior
 CLASS_SIZES = RESOURCES / "class_sizes.csv"
 SIZES_HEADER = "class,h_m,w_m,l_m,count"
 #: the candidates of :meth:`ClassSizes.best_size`: the most likely sizes that hold this share of
-#: the weight, at most :data:`MAX_CANDIDATES` of them (the rest cannot be the best)
+#: the weight, at most :data:`MAX_CANDIDATES` of them (a size less likely is not the best)
 CANDIDATE_MASS = 0.999
 MAX_CANDIDATES = 400
 #: :meth:`ClassSizes.normal` lays the prior's normal on a grid this many spreads either side of
