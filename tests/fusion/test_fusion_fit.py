@@ -21,6 +21,7 @@ from fusion_core.fusion.priors import ClassPrior
 from fusion_core.fusion.refine import refine_box
 from fusion_core.fusion.sizes import load_class_sizes
 from fusion_core.geometry import box_corners_rect, iou_3d
+from fusion_core.lint.beams import HDL64E, ray_box_intervals, ray_directions
 from fusion_core.model import Detections2D
 from fusion_core.pointcloud import GroundPlane
 
@@ -47,6 +48,24 @@ def _visible_faces(box7, step=0.08):
                 mid = (face_centre[0], y - 0.3 - (h - 0.3) / 2, face_centre[1])
                 faces.append(solid_box(mid, size, yaw, step))
     return np.vstack(faces)
+
+
+#: rect position of the HDL-64E: above and behind the camera (KITTI's calibration, to 0.01 m)
+LIDAR_RECT = np.array([0.0, -0.08, -0.27])
+
+
+def _lidar_sees(box7, noise_m=0.02, seed=0):
+    """(N, 3) rect points where the HDL-64E's shots (its 64 beams, every 0.18° within ±50° of
+    straight ahead) first meet the (7,) box, ``noise_m`` of range noise, those within the
+    ground's clearance (0.25 m) removed: the box as the LiDAR samples it."""
+    shots = HDL64E.rays_in((-25.0, 2.5), (-50.0, 50.0))
+    velo = ray_directions(shots[:, 0], shots[:, 1])
+    rect = np.column_stack([-velo[:, 1], -velo[:, 2], velo[:, 0]])
+    entry, exit_ = ray_box_intervals(LIDAR_RECT, rect, box7)
+    hit = entry < exit_
+    ranges = entry[hit] + np.random.default_rng(seed).normal(0, noise_m, hit.sum())
+    points = LIDAR_RECT + ranges[:, None] * rect[hit]
+    return points[points[:, 1] < box7[1] - 0.25]
 
 
 def test_an_l_shaped_car_gets_its_size_position_and_yaw():
@@ -123,20 +142,20 @@ def test_the_mask_s_top_edge_gives_the_height_the_lidar_misses(kitti_root):
     ],
 )
 def test_a_face_seen_whole_spans_its_size_and_no_more(truth):
-    # the rear and a side seen whole: a car's points reach its label's ends (tracking 0001),
-    # nothing is added to them
+    # the rear and a side seen whole, as the LiDAR samples them: a car's points reach its
+    # label's ends (tracking 0001), nothing is added to them
     truth = np.array(truth)
     wrong = truth + np.array([0.2, 0.0, 0.3, 0.05, 0.05, 0.8, -0.1])
     fitted, _ = fit_box(
-        wrong, _visible_faces(truth), GROUND, CAR, RefinementConfig(), class_name="Car"
+        wrong, _lidar_sees(truth), GROUND, CAR, RefinementConfig(), class_name="Car"
     )
     assert abs(fitted[4] - truth[4]) < 0.05
     assert iou_3d(fitted[None], truth[None])[0, 0] >= 0.85
 
 
 def test_a_tall_car_seen_from_behind_takes_the_length_of_tall_cars():
-    # only the rear is seen: the length is the labels' given the height and width seen (the
-    # joint distribution), not the class's median
+    # only the rear is seen (sampled evenly: its height and width shown exactly): the length is
+    # the labels' given the height and width seen (the joint distribution), not the median
     truth = np.array([0.2, CAMERA_HEIGHT_M, 20.0, 1.7, 1.8, 4.2, -np.pi / 2])
     wrong = truth + np.array([0.0, 0.0, 0.3, 0.0, 0.0, -0.6, 0.0])
     fitted, _ = fit_box(
