@@ -137,7 +137,9 @@ def fit_rectangle_lshape(
     return axes, extents_along(points_xz, axes)
 
 
-def fit_rectangle_least_squares(points_xz: np.ndarray, *, step_deg: float):
+def fit_rectangle_least_squares(
+    points_xz: np.ndarray, *, step_deg: float
+) -> tuple[np.ndarray, np.ndarray]:
     """The rectangle of (N, 2) BEV points whose edges they lie nearest in the least-squares
     sense: each point's squared distance to the nearest edge of the points' bounding rectangle,
     summed (each visible side counts by its points), least over edge angles in [0°, 90°) every
