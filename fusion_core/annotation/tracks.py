@@ -331,7 +331,7 @@ class TrackAdd(TrackOperation):
 
     Each frame between two of those references is interpolated in the tracking frame
     (:func:`interpolated`); one beyond them is copied from the nearest, moved by the velocity
-    of the two nearest on that side (ego motion compensated; none with one: a parked object).
+    fitted to those on that side (:func:`fitted_velocity`; ego motion compensated).
     ``track_id``: the track the boxes join (None: a new one, the next free id); ``class_name``:
     theirs (None: the track's, required for a new one). A keyframe in a frame the track holds
     sets its box there. Costs one correction a keyframe (one with none: a copy).
@@ -400,7 +400,7 @@ class TrackAdd(TrackOperation):
 def filled(references: dict[str, np.ndarray], frame: int) -> np.ndarray:
     """(7,) the state at frame index ``frame`` from the states of other frames (frame id →
     state): interpolated between the nearest on either side, else copied from the nearest and
-    moved at the velocity of the two nearest (metres per frame; none with one)."""
+    moved at the velocity fitted to those on its side (:func:`fitted_velocity`)."""
     order = sorted(references, key=int)
     before = [f for f in order if int(f) < frame]
     after = [f for f in order if int(f) > frame]
@@ -410,10 +410,37 @@ def filled(references: dict[str, np.ndarray], frame: int) -> np.ndarray:
         return interpolated(references[a], references[b], share)
     side = before[::-1] if before else after  # nearest first
     state = references[side[0]].copy()
-    if len(side) > 1:
-        velocity = (state[:3] - references[side[1]][:3]) / (int(side[0]) - int(side[1]))
-        state[:3] += velocity * (frame - int(side[0]))
+    velocity = fitted_velocity({int(f): references[f][:3] for f in side[:VELOCITY_FRAMES]})
+    state[:3] += velocity * (frame - int(side[0]))
     return state
+
+
+#: frames a track's velocity is fitted over, the nearest (a second of a 10 Hz drive): enough to
+#: average out the boxes' jitter, short enough for a vehicle's speed to hold
+VELOCITY_FRAMES = 10
+#: metres: the least noise taken on a box's centre (labels place it to a few centimetres,
+#: detectors to about a decimetre), so that two boxes alone do not set a parked car moving
+CENTRE_NOISE_M = 0.1
+
+
+def fitted_velocity(positions: dict[int, np.ndarray]) -> np.ndarray:
+    """(3,) metres per frame: the least-squares velocity of ``positions`` (frame index → (3,)
+    position in the tracking frame); zero where the bird's-eye speed does not stand out of the
+    centres' noise (under two standard errors: the residuals', at least
+    :data:`CENTRE_NOISE_M`) or there is one position."""
+    if len(positions) < 2:
+        return np.zeros(3)
+    frames = np.array(sorted(positions), np.float64)
+    points = np.stack([positions[int(f)] for f in frames])
+    dt = frames - frames.mean()
+    spread = float(dt @ dt)
+    velocity = dt @ (points - points.mean(axis=0)) / spread
+    noise = CENTRE_NOISE_M
+    if len(frames) > 2:  # the residuals' noise a bird's-eye axis, n - 2 degrees of freedom
+        residuals = (points - points.mean(axis=0) - np.outer(dt, velocity))[:, [0, 2]]
+        noise = max(noise, float(np.sqrt((residuals**2).sum() / (2 * (len(frames) - 2)))))
+    standard_error = noise / np.sqrt(spread)
+    return velocity if np.hypot(velocity[0], velocity[2]) > 2 * standard_error else np.zeros(3)
 
 
 @track_operation
@@ -459,15 +486,11 @@ class TrackMerge(TrackOperation):
 
 
 def track_velocity(view: SequenceView, track: dict[str, Label], frame_id: str) -> np.ndarray:
-    """(3,) the track's velocity at ``frame_id`` in the tracking frame (metres per frame): from
-    its box there and the nearest other frame's (zero for a track of one frame)."""
-    others = [f for f in track if f != frame_id]
-    if not others:
-        return np.zeros(3)
-    near = min(others, key=lambda f: abs(int(f) - int(frame_id)))
-    here = view.state(frame_id, track[frame_id].box.array7[0])[:3]
-    there = view.state(near, track[near].box.array7[0])[:3]
-    return (here - there) / (int(frame_id) - int(near))
+    """(3,) the track's velocity at ``frame_id`` in the tracking frame (metres per frame),
+    fitted to its boxes in the :data:`VELOCITY_FRAMES` frames nearest (:func:`fitted_velocity`;
+    zero for a track of one frame)."""
+    nearest = sorted(track, key=lambda f: (abs(int(f) - int(frame_id)), f))[:VELOCITY_FRAMES]
+    return fitted_velocity({int(f): view.state(f, track[f].box.array7[0])[:3] for f in nearest})
 
 
 @track_operation

@@ -32,6 +32,7 @@ from fusion_core.annotation.script import (
 )
 from fusion_core.annotation.session import ReviewSession, labels_as_they_stand
 from fusion_core.annotation.track_effort import measure_track_effort
+from fusion_core.annotation.tracks import CENTRE_NOISE_M, fitted_velocity
 from fusion_core.cli import main
 from fusion_core.errors import InputFileError, OperationError
 from fusion_core.evaluation.tracking import counted_only, evaluate_tracking
@@ -269,6 +270,23 @@ def test_interpolate_is_constant_velocity_in_the_world_and_turns_the_shorter_way
         np.testing.assert_allclose(s[4:], a[4:], atol=1e-6)
 
 
+def test_a_velocity_is_fitted_over_the_boxes_and_a_parked_cars_jitter_is_no_motion():
+    rng = np.random.default_rng(7)
+    frames = np.arange(10)
+    jitter = rng.normal(0.0, CENTRE_NOISE_M, (10, 3))
+    parked = {int(k): np.array([5.0, 1.6, 20.0]) + jitter[k] for k in frames}
+    np.testing.assert_array_equal(fitted_velocity(parked), 0.0)
+    # 8 m/s along x at 10 Hz, the same jitter: 0.8 m a frame, to within the noise's share
+    driving = {int(k): np.array([5.0 + 0.8 * k, 1.6, 20.0]) + jitter[k] for k in frames}
+    np.testing.assert_allclose(fitted_velocity(driving), [0.8, 0.0, 0.0], atol=0.05)
+    # two boxes alone: 0.15 m apart is their noise, 0.8 m is a car driving
+    two = {0: np.array([5.0, 1.6, 20.0]), 1: np.array([5.15, 1.6, 20.0])}
+    np.testing.assert_array_equal(fitted_velocity(two), 0.0)
+    two[1] = np.array([5.8, 1.6, 20.0])
+    np.testing.assert_allclose(fitted_velocity(two), [0.8, 0.0, 0.0])
+    np.testing.assert_array_equal(fitted_velocity({3: np.ones(3)}), 0.0)
+
+
 def test_copy_to_the_next_frame_moves_by_the_tracks_velocity_in_the_world(run, tracking_dataset):
     labels = track(run, 0)  # frames 31–38: frame 39 holds none of it
     assert "000039" not in labels
@@ -276,9 +294,8 @@ def test_copy_to_the_next_frame_moves_by_the_tracks_velocity_in_the_world(run, t
     after = track(run, 0)
     assert after["000039"].state == "added" and after["000039"].class_name == "Car"
     got = states(run, tracking_dataset, after)
-    np.testing.assert_allclose(
-        got["000039"][:3] - got["000038"][:3], got["000038"][:3] - got["000037"][:3], atol=1e-6
-    )
+    velocity = fitted_velocity({int(f): got[f][:3] for f in labels})  # frames 31–38
+    np.testing.assert_allclose(got["000039"][:3] - got["000038"][:3], velocity, atol=1e-6)
     # the ego car drives on: in its own rect frame the copy is not the box it came from
     moved = after["000039"].box.array7[0, :3] - after["000038"].box.array7[0, :3]
     world_step = got["000039"][:3] - got["000038"][:3]
@@ -343,7 +360,7 @@ def test_track_add_fills_a_tracks_missing_head_from_one_keyframe_and_its_own_box
     assert sorted(track(run, 7)) == sorted(held)
 
 
-def test_track_add_of_a_new_track_from_two_keyframes_keeps_their_velocity_beyond_them(
+def test_track_add_of_a_new_track_from_two_keyframes_fills_between_and_carries_beyond(
     run, tracking_dataset
 ):
     # object 11 of label_02: no label holds it before frame 38
@@ -362,10 +379,13 @@ def test_track_add_of_a_new_track_from_two_keyframes_keeps_their_velocity_beyond
     assert sorted(added) == [f"{f:06d}" for f in range(31, 37)]
     assert {lb.class_name for lb in added.values()} == {"Car"}
     got = states(run, tracking_dataset, added)
-    step = (got["000033"][:3] - got["000031"][:3]) / 2
-    for frame in range(32, 37):
-        expected = got["000031"][:3] + (frame - 31) * step
-        np.testing.assert_allclose(got[f"{frame:06d}"][:3], expected, atol=1e-6)
+    a, b = got["000031"][:3], got["000033"][:3]
+    np.testing.assert_allclose(got["000032"][:3], (a + b) / 2, atol=1e-6)
+    # a parked car: its keyframes, 2 frames apart, differ by under 0.04 m a frame, within two
+    # standard errors of two centres' noise (0.14 m a frame): no motion is carried beyond them
+    assert np.hypot(*(b - a)[[0, 2]]) / 2 < 0.04
+    for frame in range(34, 37):
+        np.testing.assert_allclose(got[f"{frame:06d}"][:3], b, atol=1e-6)
     truth = state(run, tracking_dataset, "000036", gt_box(tracking_dataset, 11, 36))
     assert np.linalg.norm(got["000036"][:3] - truth[:3]) < 0.5  # a parked car's
 
