@@ -393,7 +393,8 @@ class TrackAdd(TrackOperation):
 
     def describe(self):
         which = "a new track" if self.track_id is None else f"track {self.track_id}"
-        drawn = f"{len(self.keyframes)} keyframe{'s' * (len(self.keyframes) != 1)}"
+        count = len(self.keyframes)
+        drawn = f"{count} keyframe{'s' * (count != 1)}" if count else "from its own boxes"
         return f"add {which} from frame {self.start} to {self.end} ({drawn})"
 
 
