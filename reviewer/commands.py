@@ -11,6 +11,7 @@ heading, ``Page Down`` next frame.
 
 from __future__ import annotations
 
+import re
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -54,10 +55,30 @@ def on_a_track(model: ReviewerModel) -> bool:
     return model.writable and model.track is not None
 
 
-def track_command(command_id: str, label: str, keys: tuple[str, ...], help: str) -> Command:
+def on_a_label_in_a_sequence(model: ReviewerModel) -> bool:
+    """Writable, with a label selected, in a frame of a sequence (it has its ego pose: tracks
+    can span frames)."""
+    return on_a_label(model) and model.frame.world_from_rect is not None
+
+
+def on_an_untracked_label(model: ReviewerModel) -> bool:
+    """Writable, with a label selected that no track holds, in a sequence."""
+    return on_a_label_in_a_sequence(model) and model.track is None
+
+
+def can_join_previous(model: ReviewerModel) -> bool:
+    """Writable, with a label selected in a sequence and a track selected before, not the
+    label's own."""
+    previous = model.previous_track
+    return on_a_label_in_a_sequence(model) and previous is not None and previous != model.track
+
+
+def track_command(
+    command_id: str, label: str, keys: tuple[str, ...], help: str, separated: bool = False
+) -> Command:
     """A track operation of the Track menu: over every frame of the selected track, one batch,
     one undo step (the window's track actions run it)."""
-    return Command(command_id, label, keys, "Track", help, enabled=on_a_track)
+    return Command(command_id, label, keys, "Track", help, enabled=on_a_track, separated=separated)
 
 
 def _selected(model: ReviewerModel) -> int:
@@ -92,7 +113,7 @@ class Command:
     of them: one undo step); ``effect``: the model change it makes instead; ``checked``: a view
     layer it shows or hides (a checkable item); ``text``: its menu label as the model stands
     (None: ``label``); ``advance``: once applied, the next object of the review queue is
-    selected."""
+    selected; ``separated``: a separator above it in its menu (a group of its own begins)."""
 
     id: str
     label: str
@@ -106,6 +127,7 @@ class Command:
     checked: str | None = None
     text: Callable[[ReviewerModel], str] | None = None
     advance: bool = False
+    separated: bool = False
 
 
 def layer_command(command_id: str, label: str, key: str, layer: str, what: str) -> Command:
@@ -155,9 +177,15 @@ def set_classes(model: ReviewerModel, class_name: str) -> Operation | tuple[Oper
     )
 
 
+#: the end of a track operation's part's description: its op id (``TrackEdit.describe``)
+TRACK_OPERATION_ID = re.compile(r" \[([^\[\]]+)\]$")
+
+
 def _step_text(name: str, what: Callable[[ReviewerModel], str | None]):
-    """The menu label of undo or redo: what it would do."""
-    return lambda model: name + (f" {what(model)}" if what(model) else "")
+    """The menu label of undo or redo: what it would do (a track operation's id left out)."""
+    return lambda model: (
+        name + (f" {TRACK_OPERATION_ID.sub('', what(model))}" if what(model) else "")
+    )
 
 
 COMMANDS: tuple[Command, ...] = (
@@ -446,6 +474,17 @@ COMMANDS: tuple[Command, ...] = (
             + ("follows the ego vehicle" if model.follow_ego else "fixed in the world")
         ),
     ),
+    Command(
+        "toggle_3d",
+        "3D view",
+        ("F3",),
+        "View",
+        "show the 3D view, or turn it off: nothing is then built or rendered in 3D and its "
+        "rendering processes are not started, which lightens the window on a slow machine or "
+        "a remote display",
+        effect=ReviewerModel.toggle_scene_3d,
+        text=lambda model: "3D view: " + ("shown" if model.scene_3d else "off"),
+    ),
     *(class_command(k) for k in range(1, CLASS_KEYS + 1)),
     track_command(
         "track_set_class",
@@ -454,16 +493,64 @@ COMMANDS: tuple[Command, ...] = (
         "every frame's label of the selected track gets the class chosen",
     ),
     track_command(
-        "track_delete",
-        "Delete the track",
-        ("Ctrl+Alt+X",),
-        "the selected track is a false positive: its label rejected in every frame",
+        "track_set_size",
+        "Set the track's size…",
+        ("Ctrl+Alt+B",),
+        "every frame's box of the selected track gets the length, width and height typed "
+        "(starting from this frame's box), its bottom centre and heading kept",
     ),
     track_command(
-        "track_split",
-        "Split the track here",
-        ("Ctrl+Alt+S",),
-        "the selected track's labels from this frame on become a new track",
+        "track_fit_size",
+        "Fit the track's size to its points",
+        ("Ctrl+Alt+F",),
+        "one size for every box of the selected track, from the object's points of all its "
+        "frames gathered in its own frame",
+    ),
+    Command(
+        "track_new",
+        "Start a new track from this box",
+        ("Ctrl+Alt+N",),
+        "Track",
+        "the selected label, one no track holds (e.g. a box drawn), gets a track of its own",
+        enabled=on_an_untracked_label,
+        separated=True,
+    ),
+    Command(
+        "track_join_previous",
+        "Join the previous selection's track",
+        ("Ctrl+Alt+J",),
+        "Track",
+        "the selected label (e.g. a box just drawn) joins the track selected before it",
+        enabled=can_join_previous,
+        text=lambda model: (
+            f"Join track {model.previous_track} (the previous selection's)"
+            if model.previous_track is not None
+            else "Join the previous selection's track"
+        ),
+    ),
+    Command(
+        "track_join",
+        "Join a track nearby…",
+        ("Ctrl+Alt+Shift+J",),
+        "Track",
+        "the selected label joins the track chosen among those of the frames around, nearest "
+        "first (where each would be in this frame, ego motion removed)",
+        enabled=on_a_label_in_a_sequence,
+    ),
+    track_command(
+        "track_extend",
+        "Extend the track to this frame",
+        ("Ctrl+Alt+E",),
+        "the selected track's boxes from its last box before this frame (or its first after) to "
+        "this frame: carried at its velocity beyond its ends, interpolated inside it",
+        separated=True,
+    ),
+    track_command(
+        "track_fill_gaps",
+        "Fill the track's gaps",
+        ("Ctrl+Alt+G",),
+        "a box in every frame of the selected track's span that misses one, interpolated from "
+        "its boxes either side (world frame); the window shows the nearest frame filled",
     ),
     track_command(
         "track_interpolate",
@@ -491,6 +578,39 @@ COMMANDS: tuple[Command, ...] = (
         ("Ctrl+Alt+P",),
         "this frame's correction of the selected track (offset, turn, size, class) carried "
         "to the end of the track",
+    ),
+    track_command(
+        "track_split",
+        "Split the track here",
+        ("Ctrl+Alt+S",),
+        "the selected track's labels from this frame on become a new track",
+        separated=True,
+    ),
+    track_command(
+        "track_merge",
+        "Merge into a track…",
+        ("Ctrl+Alt+M",),
+        "the selected track's labels join the track chosen among those sharing no frame with "
+        "it, nearest first (an identity switch mended); that track keeps its id",
+    ),
+    track_command(
+        "track_delete",
+        "Delete the track",
+        ("Ctrl+Alt+X",),
+        "the selected track is a false positive: its label rejected in every frame",
+        separated=True,
+    ),
+    track_command(
+        "track_delete_up_to",
+        "Delete the track up to this frame",
+        ("Ctrl+Alt+Home",),
+        "its labels rejected from its first frame to this one (a wrong head)",
+    ),
+    track_command(
+        "track_delete_on",
+        "Delete the track from this frame on",
+        ("Ctrl+Alt+End",),
+        "its labels rejected from this frame to its last (a wrong tail)",
     ),
     Command("shortcuts", "Keyboard shortcuts", ("F1",), "Help", "this sheet"),
 )

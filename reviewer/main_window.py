@@ -49,6 +49,7 @@ from reviewer.model import (
     FRAME,
     LAYERS,
     REVIEW,
+    SCENE,
     SELECTION,
     ModelEvent,
     ReviewerModel,
@@ -119,7 +120,8 @@ class MainWindow(QMainWindow):
     """The window over one run: ``dataset`` the KITTI root it was fused from, ``results`` the
     run folder, ``labels_dir`` the ground truth (None: the dataset's own); it opens
     ``frame_id`` (default the first) with ``select`` selected. Corrections are journalled as
-    ``annotator`` (default ``$USER``). ``source``: those folders already opened."""
+    ``annotator`` (default ``$USER``). ``source``: those folders already opened; ``scene_3d``
+    False: the 3D view starts off."""
 
     settled = Signal()  # nothing is loading or rendering any more
     views_shown = Signal(str)  # frame id: its camera and bird's-eye views are drawn
@@ -133,11 +135,13 @@ class MainWindow(QMainWindow):
         select: int | None = None,
         annotator: str | None = None,
         source: FrameSource | None = None,
+        scene_3d: bool = True,
     ):
         super().__init__()
         self.setWindowTitle(f"fusion-review — {results}")
         self.resize(*WINDOW_SIZE_PX)
         self.model = ReviewerModel()
+        self.model.scene_3d = scene_3d
         self.errors: list[str] = []  # every error shown, oldest first
         self._pending_select = select
         self._generation = 0
@@ -156,6 +160,7 @@ class MainWindow(QMainWindow):
         self._settle_check = QTimer(self, singleShot=True, interval=0)
         self._settle_check.timeout.connect(self._check_settled)
         self._build_panels()
+        self.scene3d.set_on(scene_3d)
         self._build_commands()
         self._connect()
         if self.source is None:
@@ -293,6 +298,8 @@ class MainWindow(QMainWindow):
             if command.checked is not None:
                 action.setCheckable(True)
                 action.setChecked(getattr(self.model.layers, command.checked))
+            if command.separated:
+                menus[command.menu].addSeparator()
             menus[command.menu].addAction(action)
             if command.toolbar:
                 toolbars[command.menu].addAction(action)
@@ -387,6 +394,8 @@ class MainWindow(QMainWindow):
             self._review_changed(event.review)
         elif event.kind == FOLLOW:
             self.scene3d.follow_ego = self.model.follow_ego
+        elif event.kind == SCENE:
+            self.scene3d.set_on(self.model.scene_3d)
         self._update_actions()
 
     def _frame_loaded(self, opened: FrameOpened) -> None:

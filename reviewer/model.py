@@ -26,8 +26,8 @@ from reviewer.frame_source import LoadedFrame
 #: what :attr:`ReviewerModel.changed` tells: the frame shown, it completed (its lint and its
 #: queue come, its labels the same), the review opened or closed or changed (``review``: the
 #: session's own event), the selection, the candidate, the layers, the track selected (of a
-#: sequence run), the 3D camera's following of the ego vehicle
-FRAME, COMPLETED, REVIEW, SELECTION, CANDIDATE, LAYERS, TRACK, FOLLOW = (
+#: sequence run), the 3D camera's following of the ego vehicle, the 3D view shown or off
+FRAME, COMPLETED, REVIEW, SELECTION, CANDIDATE, LAYERS, TRACK, FOLLOW, SCENE = (
     "frame",
     "completed",
     "review",
@@ -36,6 +36,7 @@ FRAME, COMPLETED, REVIEW, SELECTION, CANDIDATE, LAYERS, TRACK, FOLLOW = (
     "layers",
     "track",
     "follow",
+    "scene",
 )
 
 
@@ -61,9 +62,12 @@ class ReviewerModel:
         self.candidate: tuple[str, int] | None = None  # ("camera" | "lidar", input row)
         self.layers = Layers()
         self.track: int | None = None  # the track selected, kept through frames
+        self.previous_track: int | None = None  # the one selected before (a box drawn may join)
         #: the 3D camera keeps its place relative to the ego vehicle as frames change (False:
         #: it stays where it was in the world, through the drive's ego poses)
         self.follow_ego = True
+        #: the 3D view is shown (False: off, nothing built or rendered in 3D)
+        self.scene_3d = True
 
     # -- what it holds ----------------------------------------------------------------------
 
@@ -188,8 +192,11 @@ class ReviewerModel:
 
     def select_track(self, track_id: int | None) -> None:
         """Select a track of a sequence run (None: none); it stays selected from frame to
-        frame, its label there selected where it has one."""
+        frame, its label there selected where it has one. The track it replaces becomes the
+        :attr:`previous_track`."""
         if track_id != self.track:
+            if self.track is not None:
+                self.previous_track = self.track
             self.track = track_id
             self.changed.emit(ModelEvent(TRACK))
 
@@ -233,6 +240,11 @@ class ReviewerModel:
         """The 3D camera follows the ego vehicle, or stays fixed in the world (the other)."""
         self.follow_ego = not self.follow_ego
         self.changed.emit(ModelEvent(FOLLOW))
+
+    def toggle_scene_3d(self) -> None:
+        """Show the 3D view, or turn it off (the other)."""
+        self.scene_3d = not self.scene_3d
+        self.changed.emit(ModelEvent(SCENE))
 
     def cycle_point_colours(self) -> None:
         """Colour the points by the next of

@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from save_faults import failing_call, killed_before_call
+from sequence_run import gt_box
 
 from fusion_core.annotation import operations as ops
 from fusion_core.annotation.effort import total
@@ -31,6 +32,7 @@ from fusion_core.annotation.script import (
 )
 from fusion_core.annotation.session import ReviewSession, labels_as_they_stand
 from fusion_core.annotation.track_effort import measure_track_effort
+from fusion_core.annotation.tracks import CENTRE_NOISE_M, fitted_velocity
 from fusion_core.cli import main
 from fusion_core.errors import InputFileError, OperationError
 from fusion_core.evaluation.tracking import counted_only, evaluate_tracking
@@ -268,6 +270,23 @@ def test_interpolate_is_constant_velocity_in_the_world_and_turns_the_shorter_way
         np.testing.assert_allclose(s[4:], a[4:], atol=1e-6)
 
 
+def test_a_velocity_is_fitted_over_the_boxes_and_a_parked_cars_jitter_is_no_motion():
+    rng = np.random.default_rng(7)
+    frames = np.arange(10)
+    jitter = rng.normal(0.0, CENTRE_NOISE_M, (10, 3))
+    parked = {int(k): np.array([5.0, 1.6, 20.0]) + jitter[k] for k in frames}
+    np.testing.assert_array_equal(fitted_velocity(parked), 0.0)
+    # 8 m/s along x at 10 Hz, the same jitter: 0.8 m a frame, to within the noise's share
+    driving = {int(k): np.array([5.0 + 0.8 * k, 1.6, 20.0]) + jitter[k] for k in frames}
+    np.testing.assert_allclose(fitted_velocity(driving), [0.8, 0.0, 0.0], atol=0.05)
+    # two boxes alone: 0.15 m apart is their noise, 0.8 m is a car driving
+    two = {0: np.array([5.0, 1.6, 20.0]), 1: np.array([5.15, 1.6, 20.0])}
+    np.testing.assert_array_equal(fitted_velocity(two), 0.0)
+    two[1] = np.array([5.8, 1.6, 20.0])
+    np.testing.assert_allclose(fitted_velocity(two), [0.8, 0.0, 0.0])
+    np.testing.assert_array_equal(fitted_velocity({3: np.ones(3)}), 0.0)
+
+
 def test_copy_to_the_next_frame_moves_by_the_tracks_velocity_in_the_world(run, tracking_dataset):
     labels = track(run, 0)  # frames 31–38: frame 39 holds none of it
     assert "000039" not in labels
@@ -275,9 +294,8 @@ def test_copy_to_the_next_frame_moves_by_the_tracks_velocity_in_the_world(run, t
     after = track(run, 0)
     assert after["000039"].state == "added" and after["000039"].class_name == "Car"
     got = states(run, tracking_dataset, after)
-    np.testing.assert_allclose(
-        got["000039"][:3] - got["000038"][:3], got["000038"][:3] - got["000037"][:3], atol=1e-6
-    )
+    velocity = fitted_velocity({int(f): got[f][:3] for f in labels})  # frames 31–38
+    np.testing.assert_allclose(got["000039"][:3] - got["000038"][:3], velocity, atol=1e-6)
     # the ego car drives on: in its own rect frame the copy is not the box it came from
     moved = after["000039"].box.array7[0, :3] - after["000038"].box.array7[0, :3]
     world_step = got["000039"][:3] - got["000038"][:3]
@@ -317,13 +335,6 @@ def test_propagate_carries_a_correction_to_the_end_of_the_track(run, tracking_da
         np.testing.assert_array_equal(after[frame_id].box.array7, labels[frame_id].box.array7)
 
 
-def gt_box(dataset, track_id: int, frame: int) -> list[float]:
-    """The label_02 box (7,) rect of object ``track_id`` in frame ``frame``."""
-    truth = read_tracking_file(dataset.layout.labels_path)
-    (row,) = np.flatnonzero((truth.track_id == track_id) & (truth.frame_index == frame))
-    return truth.boxes.array7[row].tolist()
-
-
 def test_track_add_fills_a_tracks_missing_head_from_one_keyframe_and_its_own_box(
     run, tracking_dataset
 ):
@@ -349,7 +360,7 @@ def test_track_add_fills_a_tracks_missing_head_from_one_keyframe_and_its_own_box
     assert sorted(track(run, 7)) == sorted(held)
 
 
-def test_track_add_of_a_new_track_from_two_keyframes_keeps_their_velocity_beyond_them(
+def test_track_add_of_a_new_track_from_two_keyframes_fills_between_and_carries_beyond(
     run, tracking_dataset
 ):
     # object 11 of label_02: no label holds it before frame 38
@@ -368,10 +379,13 @@ def test_track_add_of_a_new_track_from_two_keyframes_keeps_their_velocity_beyond
     assert sorted(added) == [f"{f:06d}" for f in range(31, 37)]
     assert {lb.class_name for lb in added.values()} == {"Car"}
     got = states(run, tracking_dataset, added)
-    step = (got["000033"][:3] - got["000031"][:3]) / 2
-    for frame in range(32, 37):
-        expected = got["000031"][:3] + (frame - 31) * step
-        np.testing.assert_allclose(got[f"{frame:06d}"][:3], expected, atol=1e-6)
+    a, b = got["000031"][:3], got["000033"][:3]
+    np.testing.assert_allclose(got["000032"][:3], (a + b) / 2, atol=1e-6)
+    # a parked car: its keyframes, 2 frames apart, differ by under 0.04 m a frame, within two
+    # standard errors of two centres' noise (0.14 m a frame): no motion is carried beyond them
+    assert np.hypot(*(b - a)[[0, 2]]) / 2 < 0.04
+    for frame in range(34, 37):
+        np.testing.assert_allclose(got[f"{frame:06d}"][:3], b, atol=1e-6)
     truth = state(run, tracking_dataset, "000036", gt_box(tracking_dataset, 11, 36))
     assert np.linalg.norm(got["000036"][:3] - truth[:3]) < 0.5  # a parked car's
 
@@ -433,6 +447,20 @@ def test_a_box_added_by_hand_is_assigned_to_a_track(run, tracking_dataset):
                 "args": {**assign, "frame_id": "000043", "label_id": other.label_id},
             },
         )
+
+
+def test_a_box_added_by_hand_without_a_track_id_starts_a_new_track(run, tracking_dataset):
+    box = gt_box(tracking_dataset, 5, 44)
+    add = {"location": box[:3], "dimensions": box[3:6], "rotation_y": box[6], "class_name": "Car"}
+    apply(run, {"frame_id": "000044", "op": "add_box", "args": add})
+    (label,) = [lb for lb in labels_as_they_stand(run, "000044") if lb.state == "added"]
+    ids = {lb.track_id for f in RunFolder(run).frame_ids() for lb in labels_as_they_stand(run, f)}
+    apply(run, {"op": "track_assign", "args": {"frame_id": "000044", "label_id": label.label_id}})
+    new = max(i for i in ids if i is not None) + 1
+    assert {f: lb.label_id for f, lb in track(run, new).items()} == {"000044": label.label_id}
+    with ReviewSession.open(run, "000044", "tester") as session:
+        (entry,) = [e for e in session.journal if e.op == TrackEdit.name]
+    assert entry.args["text"] == f"assign label {label.label_id} of frame 000044 to a new track"
 
 
 def test_kitti_tracking_export_carries_the_track_operations_and_reads_back_the_same(
