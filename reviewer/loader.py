@@ -262,6 +262,8 @@ class FrameLoader(QObject):
         #: the frame opened last, with its labels key, while it waits for its lint and queue
         #: (it was prepared while a drive played)
         self._incomplete: tuple[LoadedFrame, str] | None = None
+        self._unprepared: ReviewSession | None = None  # the review opened last, its fusion
+        # state not prepared yet (while a drive plays)
         self._onwards_only = False
         self._views: OrderedDict[tuple, tuple[LoadedFrame, object]] = OrderedDict()
         self._bev_bases: OrderedDict[tuple, tuple[LoadedFrame, object]] = OrderedDict()
@@ -339,12 +341,18 @@ class FrameLoader(QObject):
         return FrameOpened(frame, review, prepared=prepared is not None, labels_key=key)
 
     def _prepare_behind(self, opened: FrameOpened) -> None:
-        """Behind the work asked for: the review's fusion state, and the frames next to it."""
-        if opened.review is not None:
-            self._submit(
-                lambda: prepare(opened.review), _ignore, self.render_failed.emit, LOW_PRIORITY
-            )
+        """Behind the work asked for: the review's fusion state (while a drive plays, once it
+        stops: no correction is made while it plays), and the frames next to it."""
+        self._unprepared = opened.review
+        if not self.onwards_only:
+            self._prepare_review()
         self._prepare_neighbours(opened.frame.frame_id)
+
+    def _prepare_review(self) -> None:
+        """The fusion state of the review opened last, if it is not prepared yet."""
+        review, self._unprepared = self._unprepared, None
+        if review is not None:
+            self._submit(lambda: prepare(review), _ignore, self.render_failed.emit, LOW_PRIORITY)
 
     def _wanted(self, token: int) -> bool:
         return token == self._loads and not self._closing
@@ -396,6 +404,7 @@ class FrameLoader(QObject):
         self._onwards_only = onwards_only
         if not onwards_only:  # paused: the frame shown is completed before any is prepared
             self._complete_shown(priority=0)
+            self._prepare_review()
         if self._shown_at is not None:
             self._queue_preparing()
 
