@@ -244,8 +244,9 @@ def test_a_frame_shown_before_its_lint_shows_the_lint_of_its_labels_as_they_stan
 def test_a_frame_played_unlinted_gets_its_lint_when_the_drive_stops_there(
     qtbot, sequence_run, tracking_dataset, tmp_path
 ):
-    """No lint is made while the drive plays; the lint that follows the frame it stops on is
-    the lint its labels get read afresh (and its review queue comes with it)."""
+    """No lint is made while the drive plays, nor the review's fusion state (for corrections);
+    the lint that follows the frame it stops on is the lint its labels get read afresh (and its
+    review queue comes with it), and its review is prepared."""
     run = Path(shutil.copytree(sequence_run, tmp_path / "run"))
     window = playing_window(qtbot, tracking_dataset.root, run)
     settle(qtbot, window)  # the frames onwards prepared, unlinted
@@ -254,8 +255,11 @@ def test_a_frame_played_unlinted_gets_its_lint_when_the_drive_stops_there(
     qtbot.waitUntil(lambda: window.frame.frame_id == "000037", timeout=SETTLE_MS)
     settle(qtbot, window)
     assert window.frame.lint is None  # none while it plays
+    inputs = window.model.review.inputs
+    assert "fusion" not in vars(inputs)  # its cached fusion state: not made while it plays
     with qtbot.waitSignal(window.loader.frame_completed, timeout=SETTLE_MS):
         window.loader.onwards_only = False  # the drive stops here
+    qtbot.waitUntil(lambda: "fusion" in vars(inputs), timeout=SETTLE_MS)
     fresh = window.source.load("000037")  # no review yet: the labels are the fusion's
     assert window.frame.lint == fresh.lint and window.frame.queue == fresh.queue
     assert {f.rule.value for f in fresh.lint} >= {"off-ground", "size-changes"}  # and temporal
