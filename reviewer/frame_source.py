@@ -30,6 +30,8 @@ from fusion_core.whatif.margins import object_queue, review_order, run_frame_cal
 
 #: the kinds of finding that are failures against the labels (flagged in the navigator)
 FAILURE_KINDS = (Kind.MISSED, Kind.FALSE_POSITIVE, Kind.CONFUSION, Kind.LOW_IOU)
+#: the lint flag of an object not linted yet (a frame prepared while a drive played)
+LINT_PENDING = "…"
 
 
 @dataclass(frozen=True, slots=True)
@@ -39,7 +41,7 @@ class ObjectRow:
     ``match_distance_m``: the matched pair's centre distance (None unless matched);
     ``lifted_points``: LiDAR points inside its camera mask; ``points_in_box``: scan points
     inside its box as it stands; ``state``: its review state; ``lint``: the lint findings of
-    its box as it stands, most severe first.
+    its box as it stands, most severe first (``lint_pending``: not linted yet, none known).
     """
 
     object_id: int
@@ -51,6 +53,7 @@ class ObjectRow:
     points_in_box: int
     state: str
     lint: tuple[LintFinding, ...] = ()
+    lint_pending: bool = False
 
     @property
     def lint_severity(self) -> Severity | None:
@@ -61,7 +64,9 @@ class ObjectRow:
     @property
     def lint_flag(self) -> str:
         """The object's lint flag: its worst severity and the rules of its warnings and errors
-        ('' for none)."""
+        ('' for none, :data:`LINT_PENDING` while it is not linted yet)."""
+        if self.lint_pending:
+            return LINT_PENDING
         if self.lint_severity is None:
             return ""
         rules = [f.rule.value for f in self.lint if f.severity.rank >= Severity.WARNING.rank]
@@ -87,8 +92,9 @@ class LoadedFrame:
     ``data.result.objects``; ``findings``: those of the exported labels, most severe first
     (rescued and overridden objects only, without labels); ``config``: the run's fusion setup;
     ``lint``: the lint findings of the labels as they stand; ``queue``: the fused objects'
-    ids by decision margin, closest first; ``world_from_rect``: (4, 4) the frame's rect → the
-    drive's world (its ego pose; None without ego poses).
+    ids by decision margin, closest first (both None until :meth:`FrameSource.completed`, for
+    a frame prepared while a drive plays: no step shows them); ``world_from_rect``: (4, 4) the
+    frame's rect → the drive's world (its ego pose; None without ego poses).
     """
 
     frame_id: str
@@ -96,15 +102,20 @@ class LoadedFrame:
     labels: tuple[Label, ...]
     findings: tuple[Finding, ...]
     config: FusionConfig
-    lint: tuple[LintFinding, ...] = ()
-    queue: tuple[int, ...] = ()
+    lint: tuple[LintFinding, ...] | None = ()
+    queue: tuple[int, ...] | None = ()
     world_from_rect: np.ndarray | None = None
 
     @property
     def review_order(self) -> tuple[int, ...]:
         """The label ids in the order "next object" visits them: the fused objects by their
         closest decision margin (``queue``, the run's), then the labels added by hand."""
-        return review_order(self.queue, [lab.label_id for lab in self.labels])
+        return review_order(self.queue or (), [lab.label_id for lab in self.labels])
+
+    @property
+    def complete(self) -> bool:
+        """Whether the frame has its lint and its queue (see :meth:`FrameSource.completed`)."""
+        return self.lint is not None
 
     @property
     def has_ground_truth(self) -> bool:
@@ -119,7 +130,7 @@ class LoadedFrame:
         """One :class:`ObjectRow` per label."""
         counts = self.data.points_in_fused.sum(axis=0)
         lint: dict[int, list[LintFinding]] = {}
-        for finding in most_severe_first(self.lint):
+        for finding in most_severe_first(self.lint or ()):
             lint.setdefault(finding.object_id, []).append(finding)
         rows = []
         for k, label in enumerate(self.labels):
@@ -135,6 +146,7 @@ class LoadedFrame:
                     points_in_box=int(counts[k]),
                     state=label.state.value,
                     lint=tuple(lint.get(label.label_id, ())),
+                    lint_pending=self.lint is None,
                 )
             )
         return tuple(rows)
@@ -249,10 +261,12 @@ class FrameSource:
         labels: tuple[Label, ...],
         dropped: tuple[Candidate, ...],
         queue: tuple[int, ...] | None = None,
+        complete: bool = True,
     ) -> LoadedFrame:
         """What the window shows of a frame already read, with ``labels`` (a review's, or the
         fusion's own) and the inputs ``dropped``; the views' shared data derived now.
-        ``queue``: the fused objects by decision margin (None: read from the run)."""
+        ``queue``: the fused objects by decision margin (None: read from the run); ``complete``
+        False: neither linted nor its queue read (both None: :meth:`completed`)."""
         shown = FusionResult(
             result.frame_id,
             tuple(FusedObject(lab.label_id, lab.box, lab.provenance) for lab in labels),
@@ -265,22 +279,37 @@ class FrameSource:
             objects=tuple(o for o, lab in zip(shown.objects, labels, strict=True) if lab.exported),
         )
         findings = sorted(frame_findings(exported, ground_truth), key=lambda f: -f.severity)
-        outputs = RunFrame(shown.boxes(), lidar, shown, camera)
-        lint = [f for f in run_frame_findings(frame, outputs, self.config) if f.subject == FUSED]
-        lint += self.temporal_lint.on(frame.frame_id, labels)
         _derive_now(data)
-        if queue is None:
-            queue = object_queue(run_frame_calls(self.run, self.dataset, frame.frame_id))
+        if queue is None and complete:
+            queue = self._queue(frame.frame_id)
         return LoadedFrame(
             frame.frame_id,
             data,
             labels,
             tuple(findings),
             self.config,
-            tuple(lint),
+            self._lint(data, labels) if complete else None,
             queue,
             self.world_from_rect(frame),
         )
+
+    def completed(self, loaded: LoadedFrame) -> LoadedFrame:
+        """``loaded`` with the lint of its labels as they stand and its queue (the same
+        ``data``: its views drawn are still its own)."""
+        queue = self._queue(loaded.frame_id) if loaded.queue is None else loaded.queue
+        return replace(loaded, lint=self._lint(loaded.data, loaded.labels), queue=queue)
+
+    def _queue(self, frame_id: str) -> tuple[int, ...]:
+        """The frame's fused objects by decision margin, closest first, from the run."""
+        return object_queue(run_frame_calls(self.run, self.dataset, frame_id))
+
+    def _lint(self, data: ViewData, labels: tuple[Label, ...]) -> tuple[LintFinding, ...]:
+        """The lint of ``labels`` (``data.result``'s objects): the frame's rules, and the
+        run's temporal findings on the boxes not corrected since."""
+        outputs = RunFrame(data.result.boxes(), data.proposals, data.result, data.detections)
+        lint = run_frame_findings(data.frame, outputs, self.config)
+        own = [f for f in lint if f.subject == FUSED]
+        return (*own, *self.temporal_lint.on(data.frame.frame_id, labels))
 
     def world_from_rect(self, frame: Frame) -> np.ndarray | None:
         """(4, 4) ``frame``'s rect → the drive's world, through its ego pose (None: the dataset

@@ -15,7 +15,9 @@ made from (else the frame is derived again), and the views drawn of that very
 the frame's prepared one, so nothing prepared can show labels that no longer stand. Preparing
 starts once the frame opened has its views answered, one neighbour at a time, the one onwards in
 the direction of travel first (Python's threads share one interpreter: work beside the frame
-being shown slows it); :attr:`FrameLoader.frame_prepared` says when one is ready.
+being shown slows it); :attr:`FrameLoader.frame_prepared` says when one is ready. While a drive
+plays, only the few frames onwards are prepared, without their lint and review queue (no step
+shows them): the frame the drive stops on is completed then (:attr:`FrameLoader.frame_completed`).
 """
 
 from __future__ import annotations
@@ -61,6 +63,8 @@ LOW_PRIORITY = -1  # behind the work asked for: preparing the frames next to the
 FLAGS_PRIORITY = -2  # behind those: the navigator's flags of every frame
 TAG_SCALE = 0.7  # the camera tags' font scale: about 12 image pixels high, legible shrunk
 PREPARE_RADIUS = 10  # frames prepared either side of the one shown: a second of a drive
+PLAY_AHEAD = 3  # frames prepared onwards of the one shown while a drive plays: the next is
+# ready before its beat, the ones after it read while the window waits for that beat
 FRAMES_KEPT = 2 * PREPARE_RADIUS + 4  # prepared frames kept, the least recently used forgotten
 VIEWS_KEPT = 2 * FRAMES_KEPT + 8  # drawn views kept (camera or bird's-eye of a frame, selection,
 # layers): both of every kept frame, and a few selections more
@@ -117,6 +121,12 @@ def error_text(error: BaseException) -> str:
 
 def _ignore(_result) -> None:
     pass
+
+
+def _drawn_of(kept: LoadedFrame | None, frame: LoadedFrame) -> bool:
+    """Whether views drawn of ``kept`` are ``frame``'s: both show the same ``data`` (its scan
+    and the labels a frame is assembled with; its lint is not drawn)."""
+    return kept is not None and kept.data is frame.data
 
 
 class _Relay(QObject):
@@ -210,6 +220,7 @@ class FrameLoader(QObject):
     scene_rendered = Signal(object, object)  # key, image
     scene_failed = Signal(str)
     frame_prepared = Signal(str)  # frame id: read, and its views drawn, behind the one shown
+    frame_completed = Signal(object)  # LoadedFrame: a frame opened incomplete, completed
     idle = Signal()
 
     _scene_build = Signal(object, object, bool)
@@ -247,8 +258,13 @@ class FrameLoader(QObject):
         self._onwards = 1  # the direction of the last step
         self._to_prepare: list[str] = []  # the frames to prepare, in this order
         self._preparing = False  # one is being prepared
-        #: prepare only the frame onwards (a drive played: any other would only slow it)
-        self.onwards_only = False
+        self._drawing: set[str] = set()  # the frames prepared whose views are being drawn
+        #: the frame opened last, with its labels key, while it waits for its lint and queue
+        #: (it was prepared while a drive played)
+        self._incomplete: tuple[LoadedFrame, str] | None = None
+        self._unprepared: ReviewSession | None = None  # the review opened last, its fusion
+        # state not prepared yet (while a drive plays)
+        self._onwards_only = False
         self._views: OrderedDict[tuple, tuple[LoadedFrame, object]] = OrderedDict()
         self._bev_bases: OrderedDict[tuple, tuple[LoadedFrame, object]] = OrderedDict()
         self._bases_lock = threading.Lock()  # the bases are drawn on the pool's threads
@@ -284,6 +300,8 @@ class FrameLoader(QObject):
                 self.prepared_opens += opened.prepared
                 if opened.labels_key is not None:
                     self._keep(opened.frame, opened.labels_key)
+                incomplete = not opened.frame.complete and opened.labels_key is not None
+                self._incomplete = (opened.frame, opened.labels_key) if incomplete else None
                 self.frame_loaded.emit(opened)
                 # after the views it asked for are answered: work that would share the
                 # interpreter with showing them
@@ -323,12 +341,18 @@ class FrameLoader(QObject):
         return FrameOpened(frame, review, prepared=prepared is not None, labels_key=key)
 
     def _prepare_behind(self, opened: FrameOpened) -> None:
-        """Behind the work asked for: the review's fusion state, and the frames next to it."""
-        if opened.review is not None:
-            self._submit(
-                lambda: prepare(opened.review), _ignore, self.render_failed.emit, LOW_PRIORITY
-            )
+        """Behind the work asked for: the review's fusion state (while a drive plays, once it
+        stops: no correction is made while it plays), and the frames next to it."""
+        self._unprepared = opened.review
+        if not self.onwards_only:
+            self._prepare_review()
         self._prepare_neighbours(opened.frame.frame_id)
+
+    def _prepare_review(self) -> None:
+        """The fusion state of the review opened last, if it is not prepared yet."""
+        review, self._unprepared = self._unprepared, None
+        if review is not None:
+            self._submit(lambda: prepare(review), _ignore, self.render_failed.emit, LOW_PRIORITY)
 
     def _wanted(self, token: int) -> bool:
         return token == self._loads and not self._closing
@@ -339,6 +363,8 @@ class FrameLoader(QObject):
         self._relabels += 1
         wanted = self._relabels
         self._prepared.pop(frame.frame_id, None)  # prepared from labels that no longer stand
+        if self._incomplete is not None and self._incomplete[0].frame_id == frame.frame_id:
+            self._incomplete = None  # the frame made anew is complete
         labels, dropped = review.labels, review.dropped
 
         def done(relabelled: tuple[LoadedFrame, str]) -> None:
@@ -355,8 +381,9 @@ class FrameLoader(QObject):
     def _prepare_neighbours(self, frame_id: str) -> None:
         """Prepare the frames around ``frame_id``, up to :data:`PREPARE_RADIUS` either side,
         nearest first and the one onwards in the direction of the last step before the one
-        behind (a drive played, scrubbed), or only the one onwards (:attr:`onwards_only`: the
-        frame being shown shares the interpreter with any one preparing): each read
+        behind (a drive played, scrubbed), or only the :data:`PLAY_AHEAD` onwards
+        (:attr:`onwards_only`: the frame being shown shares the interpreter with any one
+        preparing, and a drive played needs none behind): each read
         with its review's labels as they stand, then its views drawn, behind the work asked
         for. Frames prepared before are kept (:data:`FRAMES_KEPT`): only their views are drawn,
         where those kept are not of that frame, selection and layers."""
@@ -366,10 +393,25 @@ class FrameLoader(QObject):
         self._shown_at = at
         self._queue_preparing()
 
+    @property
+    def onwards_only(self) -> bool:
+        """Whether only the :data:`PLAY_AHEAD` frames onwards are prepared (a drive played:
+        any other would only slow it); set, the frames to prepare are chosen again at once."""
+        return self._onwards_only
+
+    @onwards_only.setter
+    def onwards_only(self, onwards_only: bool) -> None:
+        self._onwards_only = onwards_only
+        if not onwards_only:  # paused: the frame shown is completed before any is prepared
+            self._complete_shown(priority=0)
+            self._prepare_review()
+        if self._shown_at is not None:
+            self._queue_preparing()
+
     def _queue_preparing(self) -> None:
         ids, at, onwards = self.source.frame_ids, self._shown_at, self._onwards
-        if self.onwards_only:  # the next frame only: one further would slow its showing
-            steps = [onwards]
+        if self.onwards_only:
+            steps = [onwards * k for k in range(1, PLAY_AHEAD + 1)]
         else:
             steps = [s * k for k in range(1, PREPARE_RADIUS + 1) for s in (onwards, -onwards)]
         order = dict.fromkeys(ids[(at + step) % len(ids)] for step in steps)
@@ -379,15 +421,24 @@ class FrameLoader(QObject):
 
     def _prepare_next(self) -> None:
         """Prepare the first frame still to prepare, one at a time (the nearest is ready
-        sooner for not sharing the interpreter with the others)."""
-        while self._to_prepare and self.is_prepared(self._to_prepare[0]):
+        sooner for not sharing the interpreter with the others); once none is left, complete
+        the frame shown if it waits for it. While a drive plays, frames are prepared
+        incomplete (no lint, no queue) and none is completed: the frame it stops on is, first
+        (:attr:`onwards_only` set False), so that the drive's frames are not held up by the lint
+        of frames it passes."""
+        while self._to_prepare and (
+            self._is_done(self._to_prepare[0]) or self._to_prepare[0] in self._drawing
+        ):
             self._to_prepare.pop(0)
         self._preparing = bool(self._to_prepare)
         if not self._to_prepare:
+            if not self.onwards_only:
+                self._complete_shown()
             return
         frame_id = self._to_prepare.pop(0)
-        if frame_id in self._prepared:  # read before: its views only
-            self._draw_prepared(self._prepared[frame_id][0], then=self._prepare_next)
+        kept = self._prepared.get(frame_id)
+        if kept is not None and (kept[0].complete or self.onwards_only):
+            self._draw_prepared(kept[0], then=self._prepare_next)  # read before: its views
             return
 
         def failed(_message: str) -> None:  # an unreadable frame says so when it is opened
@@ -395,19 +446,57 @@ class FrameLoader(QObject):
 
         def read(prepared: tuple[LoadedFrame, str]) -> None:
             self._keep(*prepared)
-            self._draw_prepared(prepared[0], then=self._prepare_next)
+            self._draw_prepared(prepared[0], then=lambda: None)
+            self._prepare_next()  # read while its views are drawn: no turn of the window between
 
-        self._submit(lambda: self._read_prepared(frame_id), read, failed, LOW_PRIORITY)
+        if kept is None:
+            self._submit(lambda: self._read_prepared(frame_id), read, failed, LOW_PRIORITY)
+        else:  # read incomplete while a drive played: completed now
+            completed = self.source.completed
+            self._submit(lambda: (completed(kept[0]), kept[1]), read, failed, LOW_PRIORITY)
+
+    def _is_done(self, frame_id: str) -> bool:
+        """Whether ``frame_id`` needs no more preparing: prepared, and complete unless a drive
+        plays."""
+        if not self.is_prepared(frame_id):
+            return False
+        return self.onwards_only or self._prepared[frame_id][0].complete
 
     def _read_prepared(self, frame_id: str) -> tuple[LoadedFrame, str]:
+        """``frame_id`` read with its review's labels as they stand (incomplete while a drive
+        plays), and that labels key."""
         source = self.source
         frame = source.dataset.frame(frame_id)
         outputs = source.run.read(frame)
         labels, dropped = review_as_it_stands(source.results, frame_id, outputs.result)
         loaded = source.assemble(
-            frame, outputs.camera, outputs.result, outputs.baseline, labels, dropped
+            frame,
+            outputs.camera,
+            outputs.result,
+            outputs.baseline,
+            labels,
+            dropped,
+            complete=not self.onwards_only,
         )
         return loaded, labels_key(labels, dropped)
+
+    def _complete_shown(self, priority: int = LOW_PRIORITY) -> None:
+        """Complete the frame opened last if it waits for it (its lint, its queue); answered
+        by :attr:`frame_completed` (the window shows it if it still shows that frame's labels).
+        The frame kept is replaced by the completed one where it is still the one completed (a
+        correction meanwhile made another)."""
+        if self._incomplete is None:
+            return
+        (frame, key), self._incomplete = self._incomplete, None
+
+        def done(completed: LoadedFrame) -> None:
+            kept = self._prepared.get(completed.frame_id, (None,))[0]
+            if kept is not None and kept.data is completed.data:
+                self._keep(completed, key)
+            self.frame_completed.emit(completed)
+
+        completed = self.source.completed
+        self._submit(lambda: completed(frame), done, self.render_failed.emit, priority)
 
     def _keep(self, frame: LoadedFrame, key: str) -> None:
         """Keep ``frame``, read with the labels ``key``, for opening it again."""
@@ -419,11 +508,13 @@ class FrameLoader(QObject):
     def _draw_prepared(self, frame: LoadedFrame, then: Callable[[], None]) -> None:
         """Draw a prepared frame's views with the selection it will show; then it is ready."""
         waiting = set(VIEWS)
+        self._drawing.add(frame.frame_id)
 
         def view_drawn(view: str) -> None:
             waiting.discard(view)
             if waiting:
                 return
+            self._drawing.discard(frame.frame_id)
             if self.is_prepared(frame.frame_id):
                 self.frame_prepared.emit(frame.frame_id)
             then()
@@ -448,7 +539,9 @@ class FrameLoader(QObject):
         if frame is None:
             return False
         request = self._prepared_request(frame)
-        return all(self._views.get(key, (None,))[0] is frame for key in self._view_keys(request))
+        return all(
+            _drawn_of(self._views.get(key, (None,))[0], frame) for key in self._view_keys(request)
+        )
 
     def scan_flags(self, frame_ids: list[str]) -> None:
         """The navigator's flags of every frame, in batches behind the frames and views."""
@@ -510,7 +603,7 @@ class FrameLoader(QObject):
         for (view, render), key in zip(work.items(), self._view_keys(request), strict=True):
             kept_frame, image = self._views.get(key, (None, None))
             answer = answers[view]
-            if kept_frame is frame:
+            if _drawn_of(kept_frame, frame):
                 self._views.move_to_end(key)
                 self._soon(lambda answer=answer, image=image: answer(image))
                 continue
@@ -535,7 +628,7 @@ class FrameLoader(QObject):
         key = (frame.frame_id, view, replace(options, selected=None, candidate=None))
         with self._bases_lock:
             kept_frame, base = self._bev_bases.get(key, (None, None))
-        if kept_frame is not frame:
+        if not _drawn_of(kept_frame, frame):
             base = render_bev_base(frame.data, view, options)
             with self._bases_lock:
                 self._bev_bases[key] = (frame, base)

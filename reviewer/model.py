@@ -23,12 +23,13 @@ from fusion_core.render import Layers
 from fusion_core.render.style import POINT_COLOUR_MODES
 from reviewer.frame_source import LoadedFrame
 
-#: what :attr:`ReviewerModel.changed` tells: the frame shown, the review opened or closed or
-#: changed (``review``: the session's own event), the selection, the candidate, the layers, the
-#: track selected (of a sequence run), the 3D camera's following of the ego vehicle, the 3D view
-#: shown or off
-FRAME, REVIEW, SELECTION, CANDIDATE, LAYERS, TRACK, FOLLOW, SCENE = (
+#: what :attr:`ReviewerModel.changed` tells: the frame shown, it completed (its lint and its
+#: queue come, its labels the same), the review opened or closed or changed (``review``: the
+#: session's own event), the selection, the candidate, the layers, the track selected (of a
+#: sequence run), the 3D camera's following of the ego vehicle, the 3D view shown or off
+FRAME, COMPLETED, REVIEW, SELECTION, CANDIDATE, LAYERS, TRACK, FOLLOW, SCENE = (
     "frame",
+    "completed",
     "review",
     "selection",
     "candidate",
@@ -170,6 +171,12 @@ class ReviewerModel:
         """The frame shown again with its labels as they stand (after a correction)."""
         self.frame, self.selected = frame, selected
         self.changed.emit(ModelEvent(FRAME))
+
+    def completed(self, frame: LoadedFrame) -> None:
+        """The frame shown, completed (shown before its lint and queue came): ``frame`` is it,
+        its labels and views the same."""
+        self.frame = frame
+        self.changed.emit(ModelEvent(COMPLETED))
 
     def select(self, object_id: int | None) -> None:
         """Select a label (None: none); selecting the selected one tells nothing. A label
