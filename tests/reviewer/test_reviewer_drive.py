@@ -20,12 +20,23 @@ from reviewer.main_window import MainWindow
 from reviewer.object_table import HEADERS
 
 
-@pytest.fixture
-def window(qtbot, sequence_run, tracking_dataset, tmp_path):
+def drive_window(qtbot, sequence_run, dataset_root: Path, tmp_path, scene_3d: bool):
     run = Path(shutil.copytree(sequence_run, tmp_path / "run"))
     return open_window(
-        qtbot, tracking_dataset.root, run, frame_id="35", annotator="tester", scene_3d=True
+        qtbot, dataset_root, run, frame_id="35", annotator="tester", scene_3d=scene_3d
     )
+
+
+@pytest.fixture
+def window(qtbot, sequence_run, tracking_dataset, tmp_path):
+    """A window on frame 35 of the drive, its 3D view off."""
+    return drive_window(qtbot, sequence_run, tracking_dataset.root, tmp_path, scene_3d=False)
+
+
+@pytest.fixture
+def window_3d(qtbot, sequence_run, tracking_dataset, tmp_path):
+    """The same with its 3D view."""
+    return drive_window(qtbot, sequence_run, tracking_dataset.root, tmp_path, scene_3d=True)
 
 
 def next_frame(qtbot, window, frame_id: str) -> None:
@@ -53,7 +64,8 @@ def in_world(window) -> np.ndarray:
     return (points @ window.frame.world_from_rect.T)[:, :3]
 
 
-def test_the_3d_camera_stays_put_in_the_world_unless_it_follows_the_ego(qtbot, window):
+def test_the_3d_camera_stays_put_in_the_world_unless_it_follows_the_ego(qtbot, window_3d):
+    window = window_3d
     follow = window.actions["follow_ego"]
     assert follow.text() == "3D camera: follows the ego vehicle"  # as it starts
     follow.trigger()
@@ -120,8 +132,9 @@ def test_the_timeline_steps_to_a_frame_prepared_with_the_tracks_object_selected(
 
 
 def test_a_replay_shows_each_frame_kept_with_its_tracks_object_and_3d_previews_while_playing(
-    qtbot, window, monkeypatch
+    qtbot, window_3d, monkeypatch
 ):
+    window = window_3d
     monkeypatch.setattr(playback, "MAX_WAIT_MS", SETTLE_MS)  # each step waits for its frame
     track3 = window.tracks.timeline.row(3)
     window.tracks.go_to("000046", 3)
@@ -186,7 +199,7 @@ def lint_shown(window, object_id: int) -> str:
 def playing_window(qtbot, dataset_root: Path, run: Path) -> MainWindow:
     """A window on frame 35 that prepares frames as while a drive plays (the frames onwards,
     unlinted) from its start."""
-    window = MainWindow(dataset_root, run, frame_id="35", annotator="tester")
+    window = MainWindow(dataset_root, run, frame_id="35", annotator="tester", scene_3d=False)
     qtbot.addWidget(window)
     window.show()
     window.loader.onwards_only = True
