@@ -132,9 +132,7 @@ def fit_rectangle_lshape(
     coarse = np.arange(0.0, 90.0, coarse_step_deg)
     best = coarse[np.argmax(_closeness(points_xz, coarse, coarse_floor_m))]
     fine = best + np.arange(-coarse_step_deg, coarse_step_deg + 1e-9, step_deg)
-    angle = np.radians(fine[np.argmax(_closeness(points_xz, fine, floor_m))])
-    axes = np.array([[np.cos(angle), np.sin(angle)], [-np.sin(angle), np.cos(angle)]])
-    return axes, extents_along(points_xz, axes)
+    return _rectangle_at(points_xz, fine[np.argmax(_closeness(points_xz, fine, floor_m))])
 
 
 def fit_rectangle_least_squares(
@@ -146,7 +144,15 @@ def fit_rectangle_least_squares(
     ``step_deg``. Returns ``axes`` (2, 2), the rectangle's unit edge directions as rows, and the
     points' (2, 2) :func:`extents_along` them."""
     angles = np.arange(0.0, 90.0, step_deg)
-    angle = np.radians(angles[np.argmin((_edge_distances(points_xz, angles) ** 2).sum(axis=1))])
+    return _rectangle_at(
+        points_xz, angles[np.argmin((_edge_distances(points_xz, angles) ** 2).sum(axis=1))]
+    )
+
+
+def _rectangle_at(points_xz: np.ndarray, angle_deg: float) -> tuple[np.ndarray, np.ndarray]:
+    """The (2, 2) unit edge directions (rows) of a rectangle whose first edge is at
+    ``angle_deg``, and the (N, 2) points' (2, 2) :func:`extents_along` them."""
+    angle = np.radians(angle_deg)
     axes = np.array([[np.cos(angle), np.sin(angle)], [-np.sin(angle), np.cos(angle)]])
     return axes, extents_along(points_xz, axes)
 
