@@ -6,6 +6,7 @@ from __future__ import annotations
 import shutil
 import threading
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -37,6 +38,24 @@ def window(qtbot, sequence_run, tracking_dataset, tmp_path):
 def window_3d(qtbot, sequence_run, tracking_dataset, tmp_path):
     """The same with its 3D view."""
     return drive_window(qtbot, sequence_run, tracking_dataset.root, tmp_path, scene_3d=True)
+
+
+def calls_recorded(monkeypatch, owner, name: str, what: Callable) -> list:
+    """``owner.name`` (a function of a module, or of a class) made to record ``what`` of the
+    arguments of each call, then to make it: the list it records into."""
+    calls, original = [], getattr(owner, name)
+
+    def recording(*args, **kwargs):
+        calls.append(what(*args, **kwargs))
+        return original(*args, **kwargs)
+
+    monkeypatch.setattr(owner, name, recording)
+    return calls
+
+
+def camera_frame(data, _options) -> str:
+    """The frame id of a camera view drawn (``render_camera``'s arguments)."""
+    return data.frame.frame_id
 
 
 def next_frame(qtbot, window, frame_id: str) -> None:
@@ -115,13 +134,7 @@ def test_the_timeline_steps_to_a_frame_prepared_with_the_tracks_object_selected(
     window.tracks.go_to("000035", 3)
     settle(qtbot, window)
     qtbot.waitUntil(lambda: window.loader.is_prepared("000036"), timeout=SETTLE_MS)
-    drawn: list[str] = []
-    render_camera = loader.render_camera
-    monkeypatch.setattr(
-        loader,
-        "render_camera",
-        lambda data, options: drawn.append(data.frame.frame_id) or render_camera(data, options),
-    )
+    drawn = calls_recorded(monkeypatch, loader, "render_camera", camera_frame)
     opened = window.loader.prepared_opens
     qtbot.keyClick(window.tracks.strip, Qt.Key.Key_Right)
     qtbot.waitUntil(lambda: window.frame.frame_id == "000036", timeout=SETTLE_MS)
@@ -139,27 +152,17 @@ def test_a_replay_shows_each_frame_kept_with_its_tracks_object_and_3d_previews_w
     track3 = window.tracks.timeline.row(3)
     window.tracks.go_to("000046", 3)
     settle(qtbot, window)  # the drive's frames prepared around it meanwhile
-    read, drawn = [], []
-    assemble = frame_source.FrameSource.assemble
-    monkeypatch.setattr(
-        frame_source.FrameSource,
-        "assemble",
-        lambda source, frame, *args: read.append(frame.frame_id) or assemble(source, frame, *args),
+    read = calls_recorded(
+        monkeypatch, frame_source.FrameSource, "assemble", lambda _source, frame, *_: frame.frame_id
     )
-    render = loader.render_camera
-    monkeypatch.setattr(
-        loader,
-        "render_camera",
-        lambda data, options: drawn.append(data.frame.frame_id) or render(data, options),
-    )
-    build = loader.FrameLoader.build_scene
-    monkeypatch.setattr(
+    drawn = calls_recorded(monkeypatch, loader, "render_camera", camera_frame)
+    builds = calls_recorded(
+        monkeypatch,
         loader.FrameLoader,
         "build_scene",
-        lambda self, frame, options, full=True: builds.append((window.playback.playing, full))
-        or build(self, frame, options, full),
+        lambda _loader, _frame, _options, full=True: (window.playback.playing, full),
     )
-    shown, scenes, builds = [], [], []
+    shown, scenes = [], []
 
     def views_shown(frame_id: str) -> None:
         camera, bev = drawn_now(window)
