@@ -345,7 +345,7 @@ class TrackAdd(TrackOperation):
     class_name: str | None = None
 
     def _changes(self, view):
-        held = self._held(view)
+        held = self._track(view)
         class_name = self.class_name or next((lb.class_name for lb in held.values()), None)
         if class_name is None:
             raise OperationError("track_add: class_name: required for a new track")
@@ -379,7 +379,8 @@ class TrackAdd(TrackOperation):
             )
         return changes
 
-    def _held(self, view: SequenceView) -> dict[str, Label]:
+    def _track(self, view: SequenceView) -> dict[str, Label]:
+        """The track's labels, frame id → label (none for a new track)."""
         if self.track_id is None:
             return {}
         try:
