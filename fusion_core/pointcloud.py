@@ -176,22 +176,16 @@ def _edge_distances(points_xz: np.ndarray, angles_deg: np.ndarray) -> np.ndarray
 
 def complete_extents(extent: np.ndarray, sizes) -> np.ndarray:
     """(2, 2) rows (min, max) of an object's extent along each of its box axes, each grown to
-    the size in ``sizes`` (2,) away from the sensor at coordinate 0.
+    the size in ``sizes`` (2,) away from the sensor at coordinate 0; (N, 2, 2) for (N, 2)
+    sizes.
 
     The LiDAR sees the faces turned to it, so the face the points lie on is the near one and
     the box grows beyond the far end; where the sensor looks along the face (the extent
     straddles 0) it grows equally both ways; an extent already as long as the size is kept.
     """
-    completed = np.array(extent, np.float64)
-    for axis, size in enumerate(sizes):
-        low, high = completed[axis]
-        grow = size - (high - low)
-        if grow <= 0:
-            continue
-        if low > 0:
-            completed[axis] = low, high + grow
-        elif high < 0:
-            completed[axis] = low - grow, high
-        else:
-            completed[axis] = low - grow / 2, high + grow / 2
-    return completed
+    low, high = np.asarray(extent, np.float64).T
+    grow = np.maximum(np.asarray(sizes, np.float64) - (high - low), 0.0)
+    # the share of the growth that goes below the extent: none beyond a near face on the low
+    # side, all of it beyond one on the high side, half where the extent straddles 0
+    below = np.where(low > 0, 0.0, np.where(high < 0, 1.0, 0.5))
+    return np.stack([low - grow * below, high + grow * (1.0 - below)], axis=-1)

@@ -19,6 +19,9 @@ Rect frame (x right, y down, z forward, metres), the LiDAR near the origin. Wher
   above the ground, short of the roof by half a beam step at that range, and the top edge of
   the object's camera mask (:class:`Silhouette`), which sees the roof the LiDAR misses (glass,
   a roof at the sensor's height met at grazing incidence);
+* the ends the LiDAR does not see: the sides of the object's camera mask, where the box's
+  projection ends (:data:`MASK_COLUMNS`, measured on the same drive); they place the far end of
+  a car turned to the camera, while one aligned with its axis shows its near corners there;
 * the size: the class's joint (h, w, l) distribution (:mod:`.sizes`, the KITTI training labels
   less the sample pack's frames), each size weighted by the likelihood of all that evidence,
   and the size of best *expected* 3D IoU with the object taken
@@ -41,7 +44,7 @@ from fusion_core.fusion.clustering import found_clusters
 from fusion_core.fusion.priors import ClassPrior
 from fusion_core.fusion.refine import grown_box, points_near_box, resolve_heading
 from fusion_core.fusion.sizes import ClassSizes, class_sizes
-from fusion_core.geometry import points_in_boxes_rect, wrap_angle
+from fusion_core.geometry import box_corners_rect, points_in_boxes_rect, rect_to_image, wrap_angle
 from fusion_core.model import Refinement
 from fusion_core.pointcloud import (
     GroundPlane,
@@ -111,30 +114,62 @@ YAW_STEP_DEG = 0.5
 
 
 @dataclass(frozen=True, slots=True)
-class Silhouette:
-    """The top edge of an object's camera mask: ``top_row`` (pixels, image_2 row of the mask's
-    highest pixel), ``p2`` (3, 4) the rect → image projection, ``sigma_px`` the edge's
-    uncertainty. The mask's top is the object's top seen from the camera, the near edge of the
-    roof (a car's) or the head (a pedestrian's)."""
+class MaskColumns:
+    """Where an instance mask's outermost column lies against its object's projected 3D box, on
+    either side: ``excess_px`` the median of how far the mask reaches past the box (negative:
+    it stops inside, the body's rounded corners), ``sigma_px`` its robust spread, and
+    ``outlier_share`` the share of sides farther than :data:`CUT_SPREADS` spreads from it (an
+    occluder cuts the mask short, or it bleeds onto a neighbour), any part of the box's
+    projection."""
 
-    top_row: float
+    excess_px: float
+    sigma_px: float
+    outlier_share: float
+
+
+#: measured on the labelled drive the fit is not judged on, with the YOLOv8n-seg model of the
+#: dev and val runs (tracking 0001, frames 31–50: ``python scripts/measure_mask_edges.py``:
+#: 194 sides of cars); a class not measured has no model, and its mask's sides are not used
+MASK_COLUMNS = {"Car": MaskColumns(-2.0, 4.9, 0.11)}
+#: a box with a corner nearer the camera's plane than this (metres) has an unbounded projection
+MIN_DEPTH_M = 0.1
+
+
+@dataclass(frozen=True, slots=True)
+class Silhouette:
+    """What an object's camera mask shows of its outline: ``top_row`` (pixels, image_2 row of
+    the mask's highest pixel; None where the image's top cuts it), ``columns`` (its leftmost
+    column and the one past its rightmost, pixels; None for a side the image's border cuts),
+    ``p2`` (3, 4) the rect → image projection, ``sigma_px`` the top edge's uncertainty. The
+    mask's top is the object's top seen from the camera, the near edge of the roof (a car's) or
+    the head (a pedestrian's); its sides are where the box's projection ends
+    (:data:`MASK_COLUMNS`), which places the ends the LiDAR does not see."""
+
+    top_row: float | None
+    columns: tuple[float | None, float | None]
     p2: np.ndarray
     sigma_px: float
 
     @classmethod
     def of_mask(cls, mask: np.ndarray, p2: np.ndarray, sigma_px: float) -> Silhouette | None:
-        """The silhouette of an (H, W) bool mask; None for an empty one or one cut by the
-        image's top border (its top not seen)."""
-        rows = np.flatnonzero(mask.any(axis=1))
-        if not len(rows) or rows[0] <= sigma_px:
+        """The silhouette of an (H, W) bool mask, each edge within ``sigma_px`` of the image's
+        border left out (cut by it); None for an empty mask."""
+        rows, columns = np.flatnonzero(mask.any(axis=1)), np.flatnonzero(mask.any(axis=0))
+        if not len(rows):
             return None
-        return cls(float(rows[0]), np.asarray(p2, np.float64), sigma_px)
+        width = mask.shape[1]
+        top = float(rows[0]) if rows[0] > sigma_px else None
+        left = float(columns[0]) if columns[0] > sigma_px else None
+        right = float(columns[-1] + 1) if columns[-1] + 1 < width - sigma_px else None
+        return cls(top, (left, right), np.asarray(p2, np.float64), sigma_px)
 
     def height_at(self, x: float, z: float, bottom_y: float) -> tuple[float, float] | None:
         """(height above ``bottom_y``, its standard deviation) of the top edge seen at rect
-        BEV (x, z): the rect y whose projection is the top row there; None behind the camera
-        or below the bottom."""
+        BEV (x, z): the rect y whose projection is the top row there; None where the top is
+        not seen, behind the camera or below the bottom."""
         p, v = self.p2, self.top_row
+        if v is None:
+            return None
         denom = v * p[2, 1] - p[1, 1]
         if z <= 0 or abs(denom) < 1e-9:
             return None
@@ -146,6 +181,30 @@ class Silhouette:
         if height <= 0:
             return None
         return height, self.sigma_px * depth / abs(p[1, 1])
+
+    def columns_likelihood(self, boxes: np.ndarray, model: MaskColumns) -> np.ndarray:
+        """(N,) likelihood of the mask's side columns given each of the (N, 7) rect boxes: each
+        side seen, the mask's reach past the box's projected edge is the ``model``'s excess,
+        normal of its spread, or, for its outlier share, anywhere over the box's projected
+        width. A box not wholly in front of the camera has likelihood 1 (no evidence)."""
+        likelihood = np.ones(len(boxes))
+        corners = box_corners_rect(boxes)
+        ahead = np.all(corners[..., 2] > MIN_DEPTH_M, axis=1)
+        if not ahead.any() or self.columns == (None, None):
+            return likelihood
+        u, _ = rect_to_image(corners[ahead].reshape(-1, 3), self.p2)
+        u = u[:, 0].reshape(-1, 8)
+        left, right = u.min(axis=1), u.max(axis=1)
+        spread = np.maximum(right - left, 1.0)
+        density = np.ones(len(left))
+        for column, edge, outward in ((self.columns[0], left, 1.0), (self.columns[1], right, -1.0)):
+            if column is None:
+                continue
+            z = (outward * (edge - column) - model.excess_px) / model.sigma_px
+            normal = np.exp(-0.5 * z * z) / (model.sigma_px * math.sqrt(2 * math.pi))
+            density *= (1 - model.outlier_share) * normal + model.outlier_share / spread
+        likelihood[ahead] = density
+        return likelihood
 
 
 @dataclass(frozen=True, slots=True)
@@ -239,6 +298,11 @@ def fit_box(
     likelihood *= _height_likelihood(
         sizes.hwl_m[:, 0], lidar_top, distance, prior, camera, kernel[0]
     )
+    columns = MASK_COLUMNS.get(class_name)
+    if silhouette is not None and columns is not None:
+        likelihood *= silhouette.columns_likelihood(
+            _candidates(shape, sizes.hwl_m, bottom), columns
+        )
     height, width, length = sizes.best_size(likelihood)
     centre = _centre(shape, (length, width))
     fitted = np.array([centre[0], bottom, centre[1], height, width, length, shape.yaw])
@@ -317,10 +381,20 @@ def _measured_axes(extent: np.ndarray, sizes: tuple[float, float]) -> tuple[bool
     return bool(length_seen), bool(width_seen)
 
 
-def _centre(shape: Footprint, sizes: tuple[float, float]) -> np.ndarray:
+def _centre(shape: Footprint, sizes) -> np.ndarray:
     """(2,) rect BEV centre of the footprint completed to the (length, width) ``sizes`` away
-    from the sensor (an extent longer than its size keeps its middle)."""
-    return shape.axes.T @ complete_extents(shape.extent, sizes).mean(axis=1)
+    from the sensor (an extent longer than its size keeps its middle); (N, 2) for (N, 2)
+    sizes."""
+    return complete_extents(shape.extent, sizes).mean(axis=-1) @ shape.axes
+
+
+def _candidates(shape: Footprint, hwl: np.ndarray, bottom: float) -> np.ndarray:
+    """(N, 7) rect boxes of the footprint completed to each of the (N, 3) sizes, on ``bottom``."""
+    centres = _centre(shape, hwl[:, [2, 1]])
+    boxes = np.empty((len(hwl), 7))
+    boxes[:, [0, 2]] = centres
+    boxes[:, 1], boxes[:, 3:6], boxes[:, 6] = bottom, hwl, shape.yaw
+    return boxes
 
 
 def _footprint_likelihood(

@@ -20,7 +20,7 @@ from fusion_core.fusion.fit import Silhouette, fit_box
 from fusion_core.fusion.priors import ClassPrior
 from fusion_core.fusion.refine import refine_box
 from fusion_core.fusion.sizes import load_class_sizes
-from fusion_core.geometry import box_corners_rect, iou_3d
+from fusion_core.geometry import box_corners_rect, iou_3d, project_boxes_extent
 from fusion_core.lint.beams import HDL64E, ray_box_intervals, ray_directions
 from fusion_core.model import Detections2D
 from fusion_core.pointcloud import GroundPlane
@@ -123,7 +123,8 @@ def test_the_mask_s_top_edge_gives_the_height_the_lidar_misses(kitti_root):
     assert height == pytest.approx(1.7, abs=0.05) and 0 < sigma < 0.15
     cut = np.zeros(IMAGE_SHAPE, bool)
     cut[:50, 600:700] = True
-    assert Silhouette.of_mask(cut, calib.P2, 2.0) is None  # its top is outside the image
+    assert Silhouette.of_mask(cut, calib.P2, 2.0).top_row is None  # its top is outside the image
+    assert Silhouette.of_mask(np.zeros(IMAGE_SHAPE, bool), calib.P2, 2.0) is None
     truth = np.array([x, bottom, z, 1.7, 1.6, 4.0, -np.pi / 2])
     low = _visible_faces(truth)
     low = low[low[:, 1] > bottom - 0.9]  # the points up to 0.9 m
@@ -168,3 +169,27 @@ def test_a_tall_car_seen_from_behind_takes_the_length_of_tall_cars():
     assert abs(fitted[5] - alike_length) < abs(CAR.hwl_m[2] - alike_length) / 2
     rear = truth[2] - truth[5] / 2
     assert abs(fitted[2] - fitted[5] / 2 - rear) < 0.1  # the rear stays where it was seen
+
+
+@pytest.mark.parametrize("length", [3.2, 4.5])
+def test_the_mask_s_sides_give_the_length_of_a_car_seen_at_an_angle(kitti_root, length):
+    # a car turned 34° to the camera's axis whose far half returns no points (dark paint, the
+    # range): the LiDAR shows a lower bound of its length; the mask's sides, where the box's
+    # projection ends (2 px inside it, as measured on tracking 0001), show where its far end is
+    calib = kitti_calib(kitti_root)
+    truth = np.array([-3.0, CAMERA_HEIGHT_M, 12.0, 1.5, 1.6, length, 0.6])
+    faces = _visible_faces(truth)
+    along = (faces[:, [0, 2]] - truth[[0, 2]]) @ np.array([np.cos(0.6), -np.sin(0.6)])
+    near_half = faces[along > -0.2]  # its length axis points towards the sensor
+    x1, y1, x2, y2 = project_boxes_extent(truth[None], calib.P2)[0]
+    mask = np.zeros(IMAGE_SHAPE, bool)
+    mask[int(y1) : int(y2), int(round(x1 + 2)) : int(round(x2 - 2))] = True
+    silhouette = Silhouette.of_mask(mask, calib.P2, 2.0)
+    assert None not in silhouette.columns
+    wrong = truth + np.array([0.1, 0.0, 0.3, 0.0, 0.0, 3.9 - length, 0.05])
+    args = (wrong, near_half, GROUND, CAR, RefinementConfig())
+    fitted, refinement = fit_box(*args, silhouette, class_name="Car")
+    alone, _ = fit_box(*args, class_name="Car")
+    assert "length seen in part" in refinement.reason
+    assert abs(fitted[5] - length) < 0.15 < 0.4 < abs(alone[5] - length)
+    assert iou_3d(fitted[None], truth[None])[0, 0] >= 0.85
