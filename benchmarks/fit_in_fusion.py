@@ -2,9 +2,10 @@
 
 Run: ``.venv/bin/python benchmarks/fit_in_fusion.py RUN OUT``, then ``fusion-review eval`` of
 ``RUN/fused`` and of ``OUT`` against the same labels: the fit used as fusion's refinement (after
-the decisions, on every kept box, with the whole scan's points; a box it cannot fit, and every
-2D box, kept as fused), measured both ways. For a run whose config refines, ``run --set
-refinement.fit_size=true`` measures the same inside the engine.
+the decisions, on every kept box, with the whole scan's points and the camera mask it was made
+from; a box it cannot fit, and every 2D box, kept as fused), measured both ways. For a run
+whose config refines, ``run --set refinement.fit_size=true`` measures the same inside the
+engine.
 """
 
 from __future__ import annotations
@@ -16,10 +17,21 @@ import numpy as np
 
 from fusion_core.annotation.inputs import load_inputs
 from fusion_core.annotation.kitti_labels import LABEL_DECIMALS
-from fusion_core.fusion.fit import fit_box
+from fusion_core.fusion.fit import Silhouette, fit_box
 from fusion_core.kitti import write_results
 from fusion_core.model import Boxes3D
 from fusion_core.runs import RunFolder
+
+
+def _silhouette(inputs, camera_index: int | None) -> Silhouette | None:
+    """The silhouette of the camera mask a fused object was made from, as ``fit_to_points``
+    takes it."""
+    masks = inputs.camera.mask
+    if camera_index is None or masks is None or camera_index >= len(masks):
+        return None
+    return Silhouette.of_mask(
+        masks[camera_index], inputs.frame.calib.P2, inputs.config.pseudo3d.edge_sigma_px
+    )
 
 
 def main() -> None:
@@ -46,7 +58,9 @@ def main() -> None:
                 ground,
                 prior,
                 inputs.config.refinement,
-                class_name=str(class_name),
+                _silhouette(inputs, inputs.result.objects[i].provenance.camera_index),
+                inputs.points_rect,
+                str(class_name),
             )
             total += 1
             if refinement.applied:

@@ -26,7 +26,7 @@ from fusion_core.fusion.decisions import (
     rescue,
     with_unmatched_reason,
 )
-from fusion_core.fusion.fit import fit_box
+from fusion_core.fusion.fit import Silhouette, fit_box
 from fusion_core.fusion.growth import WholeScan
 from fusion_core.fusion.lifting import LiftedObject, lift
 from fusion_core.fusion.matching import Match, match_objects
@@ -209,16 +209,31 @@ class FrameFusion:
 
     def refined(self, box7: np.ndarray, class_name: str) -> tuple[np.ndarray, Refinement]:
         """A (7,) rect draft box of ``class_name`` re-fitted to its points (its size too with
-        ``refinement.fit_size``, for a class with a size prior), and how (as it is when
-        refinement is disabled); computed once per box."""
+        ``refinement.fit_size``, for a class with a size prior: :func:`~.fit.fit_box` with the
+        box's own camera mask, :meth:`~.fit.Silhouette.covering`, and the road around it), and
+        how (as it is when refinement is disabled); computed once per box."""
         key = np.asarray(box7, np.float64).tobytes()
         if key not in self._refined:
             refinement = self.config.refinement
             points = self.in_view.object_points
             prior = self.priors.get(class_name)
             if refinement.enabled and refinement.fit_size and prior is not None:
+                silhouette = Silhouette.covering(
+                    box7,
+                    class_name,
+                    self.detections,
+                    self.frame.calib.P2,
+                    self.config.pseudo3d.edge_sigma_px,
+                )
                 self._refined[key] = fit_box(
-                    box7, points, self.in_view.ground, prior, refinement, class_name=class_name
+                    box7,
+                    points,
+                    self.in_view.ground,
+                    prior,
+                    refinement,
+                    silhouette,
+                    self.in_view.points_rect,
+                    class_name,
                 )
             elif refinement.enabled:
                 self._refined[key] = refine_box(box7, points, refinement)

@@ -44,8 +44,15 @@ from fusion_core.fusion.clustering import found_clusters
 from fusion_core.fusion.priors import ClassPrior
 from fusion_core.fusion.refine import grown_box, points_near_box, resolve_heading
 from fusion_core.fusion.sizes import ClassSizes, class_sizes
-from fusion_core.geometry import box_corners_rect, points_in_boxes_rect, rect_to_image, wrap_angle
-from fusion_core.model import Refinement
+from fusion_core.geometry import (
+    box_corners_rect,
+    iou_2d,
+    points_in_boxes_rect,
+    project_boxes_extent,
+    rect_to_image,
+    wrap_angle,
+)
+from fusion_core.model import Detections2D, Refinement
 from fusion_core.pointcloud import (
     GroundPlane,
     complete_extents,
@@ -133,6 +140,8 @@ class MaskColumns:
 MASK_COLUMNS = {"Car": MaskColumns(-2.0, 4.9, 0.11)}
 #: a box with a corner nearer the camera's plane than this (metres) has an unbounded projection
 MIN_DEPTH_M = 0.1
+#: a box's own mask is one whose 2D box overlaps the box's projection by at least this IoU
+MIN_MASK_IOU = 0.5
 
 
 @dataclass(frozen=True, slots=True)
@@ -162,6 +171,31 @@ class Silhouette:
         left = float(columns[0]) if columns[0] > sigma_px else None
         right = float(columns[-1] + 1) if columns[-1] + 1 < width - sigma_px else None
         return cls(top, (left, right), np.asarray(p2, np.float64), sigma_px)
+
+    @classmethod
+    def covering(
+        cls,
+        box7: np.ndarray,
+        class_name: str,
+        detections: Detections2D,
+        p2: np.ndarray,
+        sigma_px: float,
+    ) -> Silhouette | None:
+        """The silhouette of the mask of ``class_name`` among ``detections`` that the (7,) rect
+        box's projection pairs with (2D IoU ≥ :data:`MIN_MASK_IOU` between the mask's box and
+        the projection's, the best), or None: a box's own mask, chosen from the box alone, not
+        from how fusion matched it."""
+        if detections.mask is None or not len(detections.class_name):
+            return None
+        rows = np.flatnonzero(np.asarray(detections.class_name) == class_name)
+        projected = project_boxes_extent(np.asarray(box7, np.float64)[None], p2)
+        if not len(rows) or np.isnan(projected).any():
+            return None
+        overlap = iou_2d(projected, np.asarray(detections.xyxy, np.float64)[rows])[0]
+        best = int(np.argmax(overlap))
+        if overlap[best] < MIN_MASK_IOU:
+            return None
+        return cls.of_mask(detections.mask[rows[best]], p2, sigma_px)
 
     def height_at(self, x: float, z: float, bottom_y: float) -> tuple[float, float] | None:
         """(height above ``bottom_y``, its standard deviation) of the top edge seen at rect

@@ -193,3 +193,27 @@ def test_the_mask_s_sides_give_the_length_of_a_car_seen_at_an_angle(kitti_root, 
     assert "length seen in part" in refinement.reason
     assert abs(fitted[5] - length) < 0.15 < 0.4 < abs(alone[5] - length)
     assert iou_3d(fitted[None], truth[None])[0, 0] >= 0.85
+
+
+def test_a_box_s_own_mask_is_the_one_its_projection_covers(kitti_root):
+    # fusion's refinement fits a draft box before and beside any match: the mask it uses is the
+    # one of the box's class whose 2D box its projection overlaps (IoU >= 0.5), chosen from
+    # the box alone
+    calib = kitti_calib(kitti_root)
+    box = np.array([2.0, CAMERA_HEIGHT_M, 15.0, 1.5, 1.6, 3.9, -np.pi / 2])
+    x1, y1, x2, y2 = project_boxes_extent(box[None], calib.P2)[0]
+    own, person, other = (np.zeros(IMAGE_SHAPE, bool) for _ in range(3))
+    own[int(y1) : int(y2), int(x1) : int(x2)] = True
+    person[int(y1) : int(y2), int(x1) : int(x2)] = True
+    other[150:250, 100:300] = True
+    masks = np.stack([other, person, own])
+    xyxy = np.array([[100, 150, 300, 250], [x1, y1, x2, y2], [x1, y1, x2, y2]])
+    detections = Detections2D(
+        np.array(["Car", "Pedestrian", "Car"]), np.array([0.9, 0.9, 0.9]), xyxy, masks
+    )
+    silhouette = Silhouette.covering(box, "Car", detections, calib.P2, 2.0)
+    assert silhouette.columns == (float(int(x1)), float(int(x2)))
+    assert silhouette.top_row == float(int(y1))
+    elsewhere = box + np.array([-12.0, 0.0, 10.0, 0.0, 0.0, 0.0, 0.0])
+    assert Silhouette.covering(elsewhere, "Car", detections, calib.P2, 2.0) is None
+    assert Silhouette.covering(box, "Cyclist", detections, calib.P2, 2.0) is None
