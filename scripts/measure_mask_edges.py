@@ -1,14 +1,15 @@
-"""Measure where a camera mask's left and right edges lie against its object's projected box:
-``fit.MASK_COLUMNS``.
+"""Measure where a camera mask's top and sides lie against its object's projected box:
+``fit.MASK_EDGES``.
 
 For every labelled car of a labelled drive and the instance mask of the same class that pairs
 with it (the mask's bounding box and the label's projected 3D box at 2D IoU ≥ 0.5, each the
-other's best), the mask's outermost column minus the box's projected edge on each side
-(positive: the mask reaches past the box), pixels; a side the image border cuts (either within
-``BORDER_PX`` of it) is left out. Prints the count, the median and the robust spread (1.4826 ×
-the median absolute deviation) of those excesses, and the share of them more than
-``fit.CUT_SPREADS`` spreads from the median (a side an occluder cuts short, or a mask that
-bleeds onto a neighbour).
+other's best), how far the mask's highest row and its outermost column on each side reach past
+the box's projected edge there (positive: past the box), pixels; an edge the image border cuts
+(either within ``BORDER_PX`` of it) is left out. For the top and for the sides, the
+:class:`~fusion_core.fusion.fit.MaskEdge` of greatest likelihood: a median reach in pixels, a
+spread of a pixel part (the mask's resolution) and a metric part (the body's rounded outline,
+``f σ_m / depth`` pixels), and a share of outliers anywhere over the box's projection (an edge
+an occluder cuts short, a mask that bleeds onto a neighbour).
 
     python scripts/measure_mask_edges.py [ROOT] [--sequence 0001] [--camera SPEC]
 
@@ -23,14 +24,14 @@ import argparse
 from pathlib import Path
 
 import numpy as np
+from scipy.optimize import minimize
 
-from fusion_core.fusion.fit import CUT_SPREADS
+from fusion_core.fusion.fit import MaskEdge
 from fusion_core.geometry import iou_2d, project_boxes_extent
 from fusion_core.kitti import KittiDataset
 from fusion_core.samples import sample_root
 from fusion_core.sources import camera_source
 
-MAD_TO_SIGMA = 1.4826
 BORDER_PX = 3.0
 MIN_IOU = 0.5
 
@@ -46,9 +47,11 @@ def mask_boxes(masks: np.ndarray) -> np.ndarray:
     return boxes
 
 
-def excesses(dataset: KittiDataset, camera, class_name: str) -> list[float]:
-    """How far each paired mask reaches past its label's projected box, per side (pixels)."""
-    found: list[float] = []
+def reaches(dataset: KittiDataset, camera, class_name: str) -> dict[str, np.ndarray]:
+    """Per edge ("top", "sides"): (K, 3) rows of how far a paired mask reaches past its label's
+    projected box there (pixels), the label's depth (rect z, metres) and the projection's
+    extent across that edge (its height for the top, its width for a side, pixels)."""
+    found: dict[str, list] = {"top": [], "sides": []}
     for frame_id in dataset.available_ids:
         frame = dataset.frame(frame_id)
         labels = dataset.labels(frame_id)
@@ -64,12 +67,30 @@ def excesses(dataset: KittiDataset, camera, class_name: str) -> list[float]:
         for j, i in enumerate(np.argmax(overlap, axis=1)):
             if overlap[j, i] < MIN_IOU or int(np.argmax(overlap[:, i])) != j:
                 continue
-            (box_left, _, box_right, _), (mask_left, _, mask_right, _) = projected[j], seen[i]
+            box_left, box_top, box_right, box_bottom = projected[j]
+            mask_left, mask_top, mask_right, _ = seen[i]
+            depth = labels.array7[cars[j], 2]
+            across, up = box_right - box_left, box_bottom - box_top
+            if min(box_top, mask_top) > BORDER_PX:
+                found["top"].append((box_top - mask_top, depth, up))
             if min(box_left, mask_left) > BORDER_PX:
-                found.append(float(box_left - mask_left))
+                found["sides"].append((box_left - mask_left, depth, across))
             if max(box_right, mask_right) < width - BORDER_PX:
-                found.append(float(mask_right - box_right))
-    return found
+                found["sides"].append((mask_right - box_right, depth, across))
+    return {edge: np.array(rows).reshape(-1, 3) for edge, rows in found.items()}
+
+
+def most_likely(rows: np.ndarray, focal_px: float) -> MaskEdge:
+    """The :class:`MaskEdge` of greatest likelihood for the (K, 3) rows of :func:`reaches`."""
+    reach, depth, span = rows.T
+
+    def cost(params: np.ndarray) -> float:
+        edge = MaskEdge(params[0], np.exp(params[1]), abs(params[2]), 1 / (1 + np.exp(-params[3])))
+        return -float(np.log(edge.density(reach, depth, focal_px, span)).sum())
+
+    start = np.array([np.median(reach), np.log(3.0), 0.05, -2.0])
+    found = minimize(cost, start, method="Nelder-Mead", options={"maxiter": 4000}).x
+    return MaskEdge(found[0], float(np.exp(found[1])), abs(found[2]), 1 / (1 + np.exp(-found[3])))
 
 
 def main() -> None:
@@ -82,14 +103,14 @@ def main() -> None:
     root = args.root or sample_root() / "kitti_tracking"
     spec = args.camera or f"yolo:{sample_root() / 'models' / 'yolov8n-seg-640.onnx'}"
     dataset = KittiDataset(root, sequence=args.sequence)
-    v = np.array(excesses(dataset, camera_source(spec), args.class_name))
-    median = np.median(v)
-    spread = MAD_TO_SIGMA * np.median(np.abs(v - median))
-    outside = np.mean(np.abs(v - median) > CUT_SPREADS * spread)
-    print(
-        f"{args.class_name} mask sides: {len(v)}, excess {median:+.1f} px, "
-        f"spread {spread:.1f} px, outliers {outside:.3f}"
-    )
+    focal = float(dataset.frame(dataset.available_ids[0]).calib.P2[0, 0])
+    for edge, rows in reaches(dataset, camera_source(spec), args.class_name).items():
+        model = most_likely(rows, focal)
+        print(
+            f"{args.class_name} mask {edge}: {len(rows)}, excess {model.excess_px:+.1f} px, "
+            f"spread {model.sigma_px:.1f} px and {model.sigma_m:.3f} m, "
+            f"outliers {model.outlier_share:.3f}"
+        )
 
 
 if __name__ == "__main__":

@@ -16,12 +16,12 @@ Rect frame (x right, y down, z forward, metres), the LiDAR near the origin. Wher
   (:data:`EXTENT_MODELS`; a car's points reach its label's ends, a share of faces is cut by an
   occluder) — unless implausibly short for the class; an axis the sensor looks along, or one
   far too short for a whole face (occluded), shows a lower bound. The top is the points' height
-  above the ground, short of the roof by half a beam step at that range, and the top edge of
-  the object's camera mask (:class:`Silhouette`), which sees the roof the LiDAR misses (glass,
-  a roof at the sensor's height met at grazing incidence);
-* the ends the LiDAR does not see: the sides of the object's camera mask, where the box's
-  projection ends (:data:`MASK_COLUMNS`, measured on the same drive); they place the far end of
-  a car turned to the camera, while one aligned with its axis shows its near corners there;
+  above the ground, short of the roof by half a beam step at that range;
+* what the camera sees: the box's projection should cover the object's camera mask and no more
+  (:class:`Silhouette`, each edge's excess and spread measured on the same drive,
+  :data:`MASK_EDGES`): its top is the roof's far edge, which the LiDAR may miss (glass, a roof
+  met at grazing incidence), its sides place the far end of a car turned to the camera (one
+  aligned with its axis shows its near corners there);
 * the size: the class's joint (h, w, l) distribution (:mod:`.sizes`, the KITTI training labels
   less the sample pack's frames), each size weighted by the likelihood of all that evidence,
   and the size of best *expected* 3D IoU with the object taken
@@ -121,23 +121,36 @@ YAW_STEP_DEG = 0.5
 
 
 @dataclass(frozen=True, slots=True)
-class MaskColumns:
-    """Where an instance mask's outermost column lies against its object's projected 3D box, on
-    either side: ``excess_px`` the median of how far the mask reaches past the box (negative:
-    it stops inside, the body's rounded corners), ``sigma_px`` its robust spread, and
-    ``outlier_share`` the share of sides farther than :data:`CUT_SPREADS` spreads from it (an
-    occluder cuts the mask short, or it bleeds onto a neighbour), any part of the box's
-    projection."""
+class MaskEdge:
+    """Where an instance mask's outermost row or column lies against its object's projected 3D
+    box: ``excess_px`` the median of how far the mask reaches past the box's edge (negative: it
+    stops inside), normal of a spread with a pixel part ``sigma_px`` (the mask's resolution)
+    and a metric part ``sigma_m`` (the body's rounded outline, wider in pixels nearer the
+    camera); an ``outlier_share`` of edges lies anywhere over the box's projection (an occluder
+    cuts the mask short, or it bleeds onto a neighbour)."""
 
     excess_px: float
     sigma_px: float
-    outlier_share: float
+    sigma_m: float = 0.0
+    outlier_share: float = 0.0
+
+    def density(
+        self, reach_px: np.ndarray, depth_m: np.ndarray, focal_px: float, span_px: np.ndarray
+    ) -> np.ndarray:
+        """(N,) density of how far the mask reaches past the edge, ``reach_px`` (N,), for boxes
+        at rect depths ``depth_m`` (N,) whose projections span ``span_px`` (N,) across the edge,
+        seen with a focal length of ``focal_px``."""
+        sigma = np.hypot(self.sigma_px, focal_px * self.sigma_m / np.maximum(depth_m, MIN_DEPTH_M))
+        z = (reach_px - self.excess_px) / sigma
+        normal = np.exp(-0.5 * z * z) / (sigma * math.sqrt(2 * math.pi))
+        return (1 - self.outlier_share) * normal + self.outlier_share / np.maximum(span_px, 1.0)
 
 
-#: measured on the labelled drive the fit is not judged on, with the YOLOv8n-seg model of the
-#: dev and val runs (tracking 0001, frames 31–50: ``python scripts/measure_mask_edges.py``:
-#: 194 sides of cars); a class not measured has no model, and its mask's sides are not used
-MASK_COLUMNS = {"Car": MaskColumns(-2.0, 4.9, 0.11)}
+#: per class, the mask's (top, sides) against the box's projection, of greatest likelihood on the
+#: labelled drive the fit is not judged on, with the YOLOv8n-seg model of the dev and val runs
+#: (tracking 0001, frames 31–50: ``python scripts/measure_mask_edges.py``: 100 tops, 194 sides
+#: of cars); a class not measured uses its top alone, at the silhouette's own uncertainty
+MASK_EDGES = {"Car": (MaskEdge(0.1, 2.9, 0.027, 0.0), MaskEdge(-1.5, 3.5, 0.084, 0.189))}
 #: a box with a corner nearer the camera's plane than this (metres) has an unbounded projection
 MIN_DEPTH_M = 0.1
 #: a box's own mask is one whose 2D box overlaps the box's projection by at least this IoU
@@ -146,13 +159,13 @@ MIN_MASK_IOU = 0.5
 
 @dataclass(frozen=True, slots=True)
 class Silhouette:
-    """What an object's camera mask shows of its outline: ``top_row`` (pixels, image_2 row of
-    the mask's highest pixel; None where the image's top cuts it), ``columns`` (its leftmost
-    column and the one past its rightmost, pixels; None for a side the image's border cuts),
-    ``p2`` (3, 4) the rect → image projection, ``sigma_px`` the top edge's uncertainty. The
-    mask's top is the object's top seen from the camera, the near edge of the roof (a car's) or
-    the head (a pedestrian's); its sides are where the box's projection ends
-    (:data:`MASK_COLUMNS`), which places the ends the LiDAR does not see."""
+    """What an object's camera mask shows of its outline, image_2 pixels: ``top_row`` the row of
+    its highest pixel (None where the image's top cuts it), ``columns`` its leftmost column and
+    the one past its rightmost (None for a side the image's border cuts); ``p2`` (3, 4) the
+    rect → image projection, ``sigma_px`` the uncertainty of an edge no drive measured. A box's
+    projection should cover the mask and no more (:data:`MASK_EDGES`): the top is the roof's
+    far edge for a car below the camera, which the LiDAR's beams may miss (glass, a roof met at
+    grazing incidence); the sides place the far end of a car turned to the camera."""
 
     top_row: float | None
     columns: tuple[float | None, float | None]
@@ -197,46 +210,32 @@ class Silhouette:
             return None
         return cls.of_mask(detections.mask[rows[best]], p2, sigma_px)
 
-    def height_at(self, x: float, z: float, bottom_y: float) -> tuple[float, float] | None:
-        """(height above ``bottom_y``, its standard deviation) of the top edge seen at rect
-        BEV (x, z): the rect y whose projection is the top row there; None where the top is
-        not seen, behind the camera or below the bottom."""
-        p, v = self.p2, self.top_row
-        if v is None:
-            return None
-        denom = v * p[2, 1] - p[1, 1]
-        if z <= 0 or abs(denom) < 1e-9:
-            return None
-        y = (
-            p[1, 0] * x + p[1, 2] * z + p[1, 3] - v * (p[2, 0] * x + p[2, 2] * z + p[2, 3])
-        ) / denom
-        depth = p[2, 0] * x + p[2, 1] * y + p[2, 2] * z + p[2, 3]
-        height = bottom_y - y
-        if height <= 0:
-            return None
-        return height, self.sigma_px * depth / abs(p[1, 1])
-
-    def columns_likelihood(self, boxes: np.ndarray, model: MaskColumns) -> np.ndarray:
-        """(N,) likelihood of the mask's side columns given each of the (N, 7) rect boxes: each
-        side seen, the mask's reach past the box's projected edge is the ``model``'s excess,
-        normal of its spread, or, for its outlier share, anywhere over the box's projected
-        width. A box not wholly in front of the camera has likelihood 1 (no evidence)."""
+    def likelihood(self, boxes: np.ndarray, class_name: str | None) -> np.ndarray:
+        """(N,) likelihood of the mask's edges given each of the (N, 7) rect boxes of
+        ``class_name``: each edge seen, how far the mask reaches past the box's projected edge
+        is the class's :data:`MASK_EDGES` excess, normal of its spread, or, for its outlier
+        share, anywhere over the box's projected extent. A box not wholly in front of the camera
+        has likelihood 1 (no evidence)."""
         likelihood = np.ones(len(boxes))
         corners = box_corners_rect(boxes)
         ahead = np.all(corners[..., 2] > MIN_DEPTH_M, axis=1)
-        if not ahead.any() or self.columns == (None, None):
+        if not ahead.any():
             return likelihood
-        u, _ = rect_to_image(corners[ahead].reshape(-1, 3), self.p2)
-        u = u[:, 0].reshape(-1, 8)
-        left, right = u.min(axis=1), u.max(axis=1)
-        spread = np.maximum(right - left, 1.0)
-        density = np.ones(len(left))
-        for column, edge, outward in ((self.columns[0], left, 1.0), (self.columns[1], right, -1.0)):
-            if column is None:
-                continue
-            z = (outward * (edge - column) - model.excess_px) / model.sigma_px
-            normal = np.exp(-0.5 * z * z) / (model.sigma_px * math.sqrt(2 * math.pi))
-            density *= (1 - model.outlier_share) * normal + model.outlier_share / spread
+        uv, _ = rect_to_image(corners[ahead].reshape(-1, 3), self.p2)
+        u, v = uv[:, 0].reshape(-1, 8), uv[:, 1].reshape(-1, 8)
+        top, side = MASK_EDGES.get(class_name, (MaskEdge(0.0, self.sigma_px), None))
+        width, height = np.ptp(u, axis=1), np.ptp(v, axis=1)
+        depth, focal = boxes[ahead, 2], float(self.p2[0, 0])
+        left, right = self.columns
+        reaches = (  # how far the mask reaches past each edge of the box's projection
+            (None if self.top_row is None else v.min(axis=1) - self.top_row, top, height),
+            (None if left is None else u.min(axis=1) - left, side, width),
+            (None if right is None else right - u.max(axis=1), side, width),
+        )
+        density = np.ones(len(u))
+        for reach, model, span in reaches:
+            if reach is not None and model is not None:
+                density *= model.density(reach, depth, focal, span)
         likelihood[ahead] = density
         return likelihood
 
@@ -324,19 +323,12 @@ def fit_box(
     reach = float(np.hypot(*typical)) / 2
     bottom = _bottom_y(_centre(shape, typical), reach, ground, scan_points)
     lidar_top = bottom - float(np.quantile(kept[:, 1], TOP_QUANTILE))
-    near = kept[int(np.argmin(np.hypot(kept[:, 0], kept[:, 2])))]
-    camera = None if silhouette is None else silhouette.height_at(near[0], near[2], bottom)
     distance = float(np.linalg.norm(shape.extent.mean(axis=1)))
     kernel = sizes.bandwidth_m
     likelihood = _footprint_likelihood(sizes.hwl_m, shape, model, kernel[[2, 1]])
-    likelihood *= _height_likelihood(
-        sizes.hwl_m[:, 0], lidar_top, distance, prior, camera, kernel[0]
-    )
-    columns = MASK_COLUMNS.get(class_name)
-    if silhouette is not None and columns is not None:
-        likelihood *= silhouette.columns_likelihood(
-            _candidates(shape, sizes.hwl_m, bottom), columns
-        )
+    likelihood *= _height_likelihood(sizes.hwl_m[:, 0], lidar_top, distance, prior, kernel[0])
+    if silhouette is not None:
+        likelihood *= silhouette.likelihood(_candidates(shape, sizes.hwl_m, bottom), class_name)
     height, width, length = sizes.best_size(likelihood)
     centre = _centre(shape, (length, width))
     fitted = np.array([centre[0], bottom, centre[1], height, width, length, shape.yaw])
@@ -460,14 +452,12 @@ def _height_likelihood(
     extent: float,
     distance: float,
     prior: ClassPrior,
-    camera: tuple[float, float] | None,
     kernel: float,
 ) -> np.ndarray:
-    """(N,) likelihood of what is seen of the object's top given each of the (N,) ``heights``,
-    each a kernel ``kernel`` wide (metres): the points' vertical ``extent`` above the ground at
-    ``distance`` from the sensor, and the ``camera``'s (height, its standard deviation) where
-    there is one. The LiDAR top is short of
-    the roof by half a beam step at that range (uncertain by a step's uniform spread and the
+    """(N,) likelihood of what the LiDAR sees of the object's top given each of the (N,)
+    ``heights``, each a kernel ``kernel`` wide (metres): the points' vertical ``extent`` above
+    the ground at ``distance`` from the sensor. The LiDAR top is short of the roof by half a
+    beam step at that range (uncertain by a step's uniform spread and the
     range noise); it is a measurement only where plausible for a whole object: far too short,
     the roof was not seen (glass, or a roof near the sensor's height met at grazing incidence)
     and it is a lower bound; far too tall, something above was merged and it is no evidence."""
@@ -480,7 +470,4 @@ def _height_likelihood(
         likelihood = 0.5 * erfc((extent - heights) / (sigma * SQRT2))
     elif extent <= median + MAX_EXCESS_SPREADS * spread:
         likelihood = np.exp(-0.5 * ((observed - heights) / sigma) ** 2)
-    if camera is not None:
-        spread = math.hypot(camera[1], kernel)
-        likelihood = likelihood * np.exp(-0.5 * ((camera[0] - heights) / spread) ** 2)
     return likelihood

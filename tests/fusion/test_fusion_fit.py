@@ -111,21 +111,20 @@ def test_fusion_fits_the_size_with_refinement_fit_size(kitti_root):
 
 
 def test_the_mask_s_top_edge_gives_the_height_the_lidar_misses(kitti_root):
-    # a 1.7 m car at 33 m whose LiDAR points reach only 0.9 m (glass, a roof met at grazing
-    # incidence): the camera's top edge gives its top
+    # a 1.7 m car at 32 m whose LiDAR points reach only 0.9 m (glass, a roof met at grazing
+    # incidence): the top of its camera mask, where the box's projection ends, gives its top
     calib = kitti_calib(kitti_root)
-    bottom, top, x, z = 1.55, 1.55 - 1.7, 6.0, 32.0
-    row = (calib.P2 @ np.array([x, top, z, 1.0]))[:2] / (calib.P2 @ np.array([x, top, z, 1.0]))[2]
+    bottom = 1.55
+    truth = np.array([6.0, bottom, 32.0, 1.7, 1.6, 4.0, -np.pi / 2])
+    x1, y1, x2, y2 = project_boxes_extent(truth[None], calib.P2)[0]
     mask = np.zeros(IMAGE_SHAPE, bool)
-    mask[int(round(row[1])) :, 600:700] = True
+    mask[int(round(y1)) : int(round(y2)), int(round(x1)) : int(round(x2))] = True
     silhouette = Silhouette.of_mask(mask, calib.P2, 2.0)
-    height, sigma = silhouette.height_at(x, z, bottom)
-    assert height == pytest.approx(1.7, abs=0.05) and 0 < sigma < 0.15
+    assert silhouette.top_row == round(y1)
     cut = np.zeros(IMAGE_SHAPE, bool)
     cut[:50, 600:700] = True
     assert Silhouette.of_mask(cut, calib.P2, 2.0).top_row is None  # its top is outside the image
     assert Silhouette.of_mask(np.zeros(IMAGE_SHAPE, bool), calib.P2, 2.0) is None
-    truth = np.array([x, bottom, z, 1.7, 1.6, 4.0, -np.pi / 2])
     low = _visible_faces(truth)
     low = low[low[:, 1] > bottom - 0.9]  # the points up to 0.9 m
     ground_plane = GroundPlane.level(bottom)
@@ -175,7 +174,7 @@ def test_a_tall_car_seen_from_behind_takes_the_length_of_tall_cars():
 def test_the_mask_s_sides_give_the_length_of_a_car_seen_at_an_angle(kitti_root, length):
     # a car turned 34° to the camera's axis whose far half returns no points (dark paint, the
     # range): the LiDAR shows a lower bound of its length; the mask's sides, where the box's
-    # projection ends (2 px inside it, as measured on tracking 0001), show where its far end is
+    # projection ends (2 px inside it, about what tracking 0001 measures), show where its far end is
     calib = kitti_calib(kitti_root)
     truth = np.array([-3.0, CAMERA_HEIGHT_M, 12.0, 1.5, 1.6, length, 0.6])
     faces = _visible_faces(truth)
