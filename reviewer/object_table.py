@@ -1,18 +1,17 @@
 """The object table: one row per label of the frame, sortable, filtered by class, rule, score
-and review state (a :class:`QSortFilterProxyModel` over a table model of
+and review state (a :class:`QSortFilterProxyModel` over an item model of
 :class:`~reviewer.frame_source.ObjectRow`)."""
 
 from __future__ import annotations
 
 from PySide6.QtCore import (
-    QAbstractTableModel,
     QItemSelectionModel,
     QModelIndex,
     QSortFilterProxyModel,
     Qt,
     Signal,
 )
-from PySide6.QtGui import QBrush, QColor
+from PySide6.QtGui import QBrush, QColor, QStandardItem, QStandardItemModel
 from PySide6.QtWidgets import (
     QAbstractItemView,
     QComboBox,
@@ -46,80 +45,81 @@ LINT_COLOURS = {Severity.ERROR: QColor(200, 30, 30), Severity.WARNING: QColor(20
 NEAR_THRESHOLD = 0.8  # a match distance above this fraction of the threshold is shown amber
 
 
-class ObjectTableModel(QAbstractTableModel):
-    """The rows of one frame; the match distance column reads ``distance / threshold``."""
+class ObjectTableModel(QStandardItemModel):
+    """The rows of one frame, each cell's text, sort key, object id, alignment, colour and tip
+    held by Qt, so that painting and sizing the table calls no Python (a drive played repaints
+    it every frame); the match distance column reads ``distance / threshold``."""
 
     def __init__(self, parent=None):
-        super().__init__(parent)
+        super().__init__(0, len(HEADERS), parent)
+        self.setHorizontalHeaderLabels(HEADERS)
         self._rows: tuple[ObjectRow, ...] = ()
-        self._threshold_m = 0.0
 
     def set_rows(self, rows: tuple[ObjectRow, ...], match_threshold_m: float) -> None:
+        """Show ``rows``: one reset of the model (its views and proxies told once, not of
+        each row)."""
         self.beginResetModel()
-        self._rows, self._threshold_m = rows, match_threshold_m
+        self.blockSignals(True)
+        self.setRowCount(0)
+        for row in rows:
+            self.appendRow([_cell(row, column, match_threshold_m) for column in HEADERS])
+        for section, column in enumerate(HEADERS):
+            if column in HEADER_TIPS:
+                tip = HEADER_TIPS[column].format(match_threshold_m)
+                self.setHeaderData(
+                    section, Qt.Orientation.Horizontal, tip, Qt.ItemDataRole.ToolTipRole
+                )
+        self.blockSignals(False)
+        self._rows = rows
         self.endResetModel()
 
     def row_data(self, row: int) -> ObjectRow:
         return self._rows[row]
 
-    def rowCount(self, parent: QModelIndex | None = None) -> int:
-        return 0 if parent is not None and parent.isValid() else len(self._rows)
 
-    def columnCount(self, parent: QModelIndex | None = None) -> int:
-        return len(HEADERS)
+def _cell(row: ObjectRow, column: str, threshold_m: float) -> QStandardItem:
+    """The table's cell of ``row`` in ``column``."""
+    item = QStandardItem(_text(row, column, threshold_m))
+    item.setData(_sort_key(row, column), SORT_ROLE)
+    item.setData(row.object_id, ID_ROLE)
+    if column not in TEXT_COLUMNS:
+        item.setTextAlignment(Qt.AlignmentFlag.AlignRight | Qt.AlignmentFlag.AlignVCenter)
+    if column == "lint":
+        if row.lint_detail:
+            item.setToolTip(row.lint_detail)
+        if row.lint_severity:
+            item.setForeground(QBrush(LINT_COLOURS[row.lint_severity]))
+    distance = row.match_distance_m
+    if column == "match m" and distance is not None and distance > NEAR_THRESHOLD * threshold_m:
+        item.setForeground(QBrush(QColor(200, 120, 0)))
+    return item
 
-    def headerData(self, section, orientation, role=Qt.ItemDataRole.DisplayRole):
-        if role == Qt.ItemDataRole.DisplayRole and orientation == Qt.Orientation.Horizontal:
-            return HEADERS[section]
-        if role == Qt.ItemDataRole.ToolTipRole and orientation == Qt.Orientation.Horizontal:
-            return HEADER_TIPS.get(HEADERS[section], "").format(self._threshold_m)
-        return None
 
-    def data(self, index: QModelIndex, role=Qt.ItemDataRole.DisplayRole):
-        row = self._rows[index.row()]
-        column = HEADERS[index.column()]
-        if role == ID_ROLE:
-            return row.object_id
-        if role == SORT_ROLE:
-            return self._sort_key(row, column)
-        if role == Qt.ItemDataRole.DisplayRole:
-            return self._text(row, column)
-        if role == Qt.ItemDataRole.ToolTipRole and column == "lint":
-            return row.lint_detail or None
-        if role == Qt.ItemDataRole.ForegroundRole and column == "lint" and row.lint_severity:
-            return QBrush(LINT_COLOURS[row.lint_severity])
-        if role == Qt.ItemDataRole.ForegroundRole and column == "match m":
-            distance = row.match_distance_m
-            if distance is not None and distance > NEAR_THRESHOLD * self._threshold_m:
-                return QBrush(QColor(200, 120, 0))
-        if role == Qt.ItemDataRole.TextAlignmentRole and column not in TEXT_COLUMNS:
-            return int(Qt.AlignmentFlag.AlignRight | Qt.AlignmentFlag.AlignVCenter)
-        return None
+def _text(row: ObjectRow, column: str, threshold_m: float) -> str:
+    if column == "match m":
+        if row.match_distance_m is None:
+            return "—"
+        return f"{row.match_distance_m:.2f} / {threshold_m:.1f}"
+    if column == "score":
+        return f"{row.score:.2f}"
+    if column == "lint":
+        return row.lint_flag
+    return str(_sort_key(row, column))
 
-    def _text(self, row: ObjectRow, column: str) -> str:
-        if column == "match m":
-            if row.match_distance_m is None:
-                return "—"
-            return f"{row.match_distance_m:.2f} / {self._threshold_m:.1f}"
-        if column == "score":
-            return f"{row.score:.2f}"
-        if column == "lint":
-            return row.lint_flag
-        return str(self._sort_key(row, column))
 
-    @staticmethod
-    def _sort_key(row: ObjectRow, column: str):
-        return {
-            "id": row.object_id,
-            "class": row.class_name,
-            "score": row.score,
-            "rule": row.rule,
-            "match m": float("inf") if row.match_distance_m is None else row.match_distance_m,
-            "lifted": row.lifted_points,
-            "in box": row.points_in_box,
-            "review": row.state,
-            "lint": (-row.lint_severity.rank if row.lint_severity else 1, row.lint_flag),
-        }[column]
+def _sort_key(row: ObjectRow, column: str):
+    if column == "lint":
+        return (-row.lint_severity.rank if row.lint_severity else 1, row.lint_flag)
+    return {
+        "id": row.object_id,
+        "class": row.class_name,
+        "score": row.score,
+        "rule": row.rule,
+        "match m": float("inf") if row.match_distance_m is None else row.match_distance_m,
+        "lifted": row.lifted_points,
+        "in box": row.points_in_box,
+        "review": row.state,
+    }[column]
 
 
 class ObjectFilter(QSortFilterProxyModel):
