@@ -66,6 +66,7 @@ from reviewer.track_actions import TrackActions
 
 WINDOW_SIZE_PX = (1600, 1000)
 REFUSAL_SHOWN_MS = 10_000  # how long the message bar says why a command did nothing
+WHILE_PLAYING = "shown when the drive pauses"  # the side views and the decision panel, playing
 
 
 class MessageBar(QWidget):
@@ -498,10 +499,16 @@ class MainWindow(QMainWindow):
             self.review_actions.add_from_seed(nearest_point(self.frame.data, (x_m, z_m)))
 
     def _playing(self, playing: bool) -> None:
-        """While a drive plays, only the frame onwards is prepared and the 3D view renders
-        each frame decimated (in full once it pauses)."""
+        """While a drive plays, only the frame onwards is prepared, the 3D view renders each
+        frame decimated (in full once it pauses), and the side views and the decision panel,
+        the slowest panels to fill, wait for the frame it stops on."""
         self.loader.onwards_only = playing
         self.scene3d.set_previews_only(playing)
+        if playing:
+            self.sides.show_hint(WHILE_PLAYING)
+            self.decision.show_hint(WHILE_PLAYING)
+        elif not self._details_due:  # else once the frame asked for is drawn
+            self._show_details()
 
     def _adapted(self, line: str) -> None:
         self.statusBar().showMessage(line, 10000)
@@ -546,8 +553,11 @@ class MainWindow(QMainWindow):
         self._details_due = True
 
     def _show_details(self) -> None:
-        """The side views and the decision panel on the selection."""
+        """The side views and the decision panel on the selection (while a drive plays, none:
+        they say so, and show the frame it stops on)."""
         frame, self._details_due = self.frame, False
+        if self.playback.playing:
+            return
         label = None if frame is None else frame.label(self.model.selected)
         box = None if label is None else label.box.array7[0]
         if frame is not None:

@@ -19,6 +19,7 @@ from reviewer import box_edit, box_sides
 from reviewer.box_sides import BODY, BOTTOM, FRONT, MARGIN_M, MINUS, PLUS, SIDE, TOP
 
 HANDLE_PX = 7  # a click this near an edge takes it
+NO_BOX = "select a box"  # what a view says with no box to show
 NUDGE_M, NUDGE_DEG, COARSE = 0.1, 1.0, 5.0
 _CURSORS = {
     TOP: Qt.CursorShape.SizeVerCursor,
@@ -52,6 +53,7 @@ class BoxSideView(QWidget):
         self._editable = False
         self._drag: tuple[str, QPointF] | None = None  # handle, where it started
         self._preview: np.ndarray | None = None
+        self._hint = NO_BOX  # what the view says while it shows no box
         #: the box as the review holds it now (a key press may come before the view is told)
         self.current_box: Callable[[], np.ndarray | None] = lambda: None
 
@@ -59,13 +61,18 @@ class BoxSideView(QWidget):
         """Show ``box7`` (None: nothing selected) with the points of (N, 3) ``points_rect``
         near it; drags and keys are taken when ``editable``."""
         self._box = None if box7 is None else np.array(box7, np.float64)
-        self._editable = editable
+        self._editable, self._hint = editable, NO_BOX
         self._drag, self._preview = None, None
         if self._box is None or points_rect is None:
             self._points, self._inside = np.empty((0, 2)), np.empty(0, bool)
         else:
             self._points, self._inside = box_sides.project(points_rect, self._box, self.view)
         self.update()
+
+    def show_hint(self, text: str) -> None:
+        """Show no box, ``text`` instead."""
+        self.show_box(None, None, False)
+        self._hint = text
 
     def shown_box(self) -> np.ndarray | None:
         """(7,) the box drawn now (during a drag, the one it would make)."""
@@ -98,7 +105,7 @@ class BoxSideView(QWidget):
         painter.fillRect(self.rect(), _qcolour(BACKGROUND_COLOUR))
         if self._box is None:
             painter.setPen(QColor("#c0c0c0"))
-            painter.drawText(self.rect(), Qt.AlignmentFlag.AlignCenter, "select a box")
+            painter.drawText(self.rect(), Qt.AlignmentFlag.AlignCenter, self._hint)
             return
         painter.setRenderHint(QPainter.RenderHint.Antialiasing)
         scale, left, top = self._frame()
@@ -237,6 +244,11 @@ class BoxSidePanel(QWidget):
     def show_box(self, box7: np.ndarray | None, points_rect: np.ndarray | None, editable: bool):
         for view in (self.side, self.front):
             view.show_box(box7, points_rect, editable)
+
+    def show_hint(self, text: str) -> None:
+        """Both views without a box, saying ``text``."""
+        for view in (self.side, self.front):
+            view.show_hint(text)
 
     def set_current_box(self, current_box: Callable[[], np.ndarray | None]) -> None:
         """Where the views read the box as the review holds it now (for key presses)."""

@@ -203,24 +203,28 @@ class TrailItem(QGraphicsItem):
         super().__init__()
         self._editor = editor
         self.footprints: list[tuple[int, np.ndarray]] = []  # (frame offset, (4, 2) rect x, z)
+        self._drawn: list[tuple[QPen, QPolygonF]] = []  # each footprint's pen and polygon
         self.setZValue(0.5)  # over the image, under the selected box's handles
 
     def show_trail(self, footprints: list[tuple[int, np.ndarray]]) -> None:
         self.footprints = footprints
+        farthest = max((abs(offset) for offset, _ in footprints), default=1)
+        self._drawn = []
+        for offset, corners in footprints:
+            colour = QColor(TRAIL_COLOUR)
+            colour.setAlphaF(1.0 - 0.7 * (abs(offset) - 1) / max(1, farthest))
+            pen = QPen(colour, 0)
+            pen.setCosmetic(True)
+            pen.setStyle(Qt.PenStyle.SolidLine if offset < 0 else Qt.PenStyle.DashLine)
+            points = self._editor.to_scene(corners)
+            self._drawn.append((pen, QPolygonF([QPointF(*p) for p in points])))
         self.update()
 
     def boundingRect(self) -> QRectF:
         return self._editor.sceneRect()
 
     def paint(self, painter: QPainter, option, widget=None) -> None:
-        farthest = max((abs(offset) for offset, _ in self.footprints), default=1)
-        for offset, corners in self.footprints:
-            colour = QColor(TRAIL_COLOUR)
-            colour.setAlphaF(1.0 - 0.7 * (abs(offset) - 1) / max(1, farthest))
-            pen = QPen(colour, 0)
-            pen.setCosmetic(True)
-            pen.setStyle(Qt.PenStyle.SolidLine if offset < 0 else Qt.PenStyle.DashLine)
+        painter.setBrush(Qt.BrushStyle.NoBrush)
+        for pen, polygon in self._drawn:
             painter.setPen(pen)
-            painter.setBrush(Qt.BrushStyle.NoBrush)
-            points = self._editor.to_scene(corners)
-            painter.drawPolygon(QPolygonF([QPointF(*p) for p in points]))
+            painter.drawPolygon(polygon)

@@ -53,7 +53,13 @@ from reviewer.model import FRAME, REVIEW, SELECTION, TRACK, ModelEvent, Reviewer
 from reviewer.review_actions import ask_form
 from reviewer.timeline import TimelineStrip, TrackPanel, TrailItem
 from reviewer.track_choices import JOIN_REACH_FRAMES, TrackChoice, TrackStates
-from reviewer.track_view import RunLabels, TrackRow, TrackTimeline, trail_footprints
+from reviewer.track_view import (
+    RunLabels,
+    TrackRow,
+    TrackTimeline,
+    same_labels,
+    trail_footprints,
+)
 
 
 class TrackActions(QObject):
@@ -108,7 +114,7 @@ class TrackActions(QObject):
 
     def refresh(self) -> None:
         """The timeline again from every frame's labels as they stand (the frame shown: its
-        open review's)."""
+        open review's), where they changed."""
         source = self._window.source
         if source is None:
             return
@@ -123,20 +129,26 @@ class TrackActions(QObject):
             self.panel.hide()
             return
         frame_ids = source.frame_ids
-        self._labels = self._run_labels.read(frame_ids)
+        labels = self._run_labels.read(frame_ids)
         if self.model.review is not None:
-            self._labels[self.model.review.frame_id] = self.model.review.labels
-        self.timeline = TrackTimeline.of(frame_ids, self._labels, self._tracks)
+            labels[self.model.review.frame_id] = self.model.review.labels
+        unchanged = same_labels(self._labels, labels)  # a frame shown, nothing corrected
+        self._labels = labels
+        if unchanged:
+            return
+        self.timeline = TrackTimeline.of(frame_ids, labels, self._tracks)
         self.strip.show_timeline(self.timeline)
         self.strip.setVisible(bool(self.timeline.rows))
         self.panel.setVisible(bool(self.timeline.rows))
-        self._show_track()
 
     def _model_changed(self, event: ModelEvent) -> None:
         model = self.model
-        if event.kind == FRAME or (event.kind == REVIEW and event.review is not None):
+        corrected = event.kind == REVIEW and event.review is not None
+        if event.kind == FRAME or corrected:
             self.refresh()
         if model.frame is None:
+            if event.kind == FRAME:
+                self._show_track()  # none
             return
         frame_id = model.frame.frame_id
         if event.kind == FRAME and self._reselect is not None:
@@ -153,7 +165,7 @@ class TrackActions(QObject):
                 model.select_track(None)
             else:
                 model.select(row.labels.get(frame_id))
-        if event.kind in (FRAME, SELECTION, TRACK):
+        if event.kind in (FRAME, SELECTION, TRACK) or corrected:
             self._show_track()
         if event.kind == TRACK:
             self._window.loader.selection_changed()  # the frames prepared: with its label

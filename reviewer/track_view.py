@@ -167,15 +167,33 @@ def trail_footprints(
     rect box of the track there; ``poses``: (T, 4, 4) each frame's rect → tracking frame, in
     ``timeline.frame_ids`` order."""
     index = timeline.frame_ids.index
-    here = poses[index(frame_id)]
-    trail = []
-    for other, box7 in boxes.items():
-        if other == frame_id:
-            continue
-        state = to_tracking(np.asarray(box7)[None], poses[index(other)])
-        moved = to_rect(state, here)[0]
-        trail.append((index(other) - index(frame_id), bev_corners(moved[None])[0]))
-    return sorted(trail, key=lambda t: t[0])
+    others = sorted((index(f), box7) for f, box7 in boxes.items() if f != frame_id)
+    if not others:
+        return []
+    states = np.concatenate([to_tracking(np.asarray(b)[None], poses[k]) for k, b in others])
+    corners = bev_corners(to_rect(states, poses[index(frame_id)]))  # all at once, here
+    here = index(frame_id)
+    return [(k - here, c) for (k, _box), c in zip(others, corners, strict=True)]
+
+
+def same_labels(
+    before: Mapping[str, Sequence[Label]], after: Mapping[str, Sequence[Label]]
+) -> bool:
+    """Whether frames' labels ``after`` (frame id → labels) make the timeline and the trails
+    of ``before``: the same frames, each with the same labels (ids, tracks, states, classes,
+    boxes). A frame's labels read again unchanged are the same tuple, so that a frame shown
+    costs the comparison of the two it opened and closed."""
+    return before.keys() == after.keys() and all(
+        before[f] is after[f] or _held(before[f]) == _held(after[f]) for f in after
+    )
+
+
+def _held(labels: Sequence[Label]) -> list[tuple]:
+    """What the timeline and the trails read of a frame's labels."""
+    return [
+        (lb.label_id, lb.track_id, lb.exported, lb.class_name, lb.box.array7[0].tobytes())
+        for lb in labels
+    ]
 
 
 class RunLabels:
