@@ -16,7 +16,8 @@ from reviewer_window import SETTLE_MS, open_window, settle
 from waiting import TIMEOUT_S
 
 from fusion_core.render import BevOptions, CameraOptions, Layers, render_bev, render_camera
-from reviewer import frame_source, loader, playback
+from reviewer import box_sides, explain, frame_source, loader, main_window, playback, track_view
+from reviewer.decision_panel import DecisionPanel
 from reviewer.main_window import MainWindow
 from reviewer.object_table import HEADERS
 
@@ -190,6 +191,60 @@ def test_a_replay_shows_each_frame_kept_with_its_tracks_object_and_3d_previews_w
     settle(qtbot, window)
     assert read == [] and drawn == []
     assert np.array_equal(window.bev.shown_image(), drawn_now(window)[1])
+
+
+def test_while_a_drive_plays_the_details_wait_and_the_tracks_follow_then_every_panel_is_current(
+    qtbot, window, monkeypatch
+):
+    """While a drive plays, the side views and the decision panel (the slowest panels to fill)
+    say they wait and are not filled, and the timeline is not made again (no label changed);
+    each frame shown has its own rows in the table, its column marked in the timeline and its
+    trail. Once the drive stops, every panel shows the frame it stopped on."""
+    monkeypatch.setattr(playback, "MAX_WAIT_MS", SETTLE_MS)  # each step waits for its frame
+    track3 = window.tracks.timeline.row(3)
+    window.tracks.go_to("000046", 3)
+    settle(qtbot, window)
+    playing = window.playback
+    projected = calls_recorded(monkeypatch, box_sides, "project", lambda *_: playing.playing)
+    timelines = calls_recorded(monkeypatch, track_view.TrackTimeline, "of", lambda *_: True)
+    shown = []
+
+    def views_shown(frame_id: str) -> None:
+        table = window.table.model
+        here = window.source.frame_ids.index(frame_id)
+        shown.append(
+            (
+                frame_id,
+                [table.row_data(k).object_id for k in range(table.rowCount())],
+                window.tracks.strip.current,
+                [offset for offset, _ in window.tracks.trail.footprints],
+                window.sides.side.shown_box(),
+                window.decision.text_shown(),
+            )
+        )
+        assert [offset + here for offset, _ in window.tracks.trail.footprints] == [
+            k for k in range(len(window.source.frame_ids)) if k != here
+        ]  # track 3 holds all 20 frames: its trail, the 19 others, as seen from this one
+
+    window.views_shown.connect(views_shown)
+    window.actions["play"].trigger()
+    qtbot.waitUntil(lambda: not playing.playing, timeout=SETTLE_MS)
+    settle(qtbot, window)
+    frames = ["000047", "000048", "000049", "000050"]
+    assert [step[0] for step in shown] == frames
+    for frame_id, rows, current, _trail, side_box, decision in shown:
+        assert rows == [r.object_id for r in window.source.load(frame_id).rows]
+        assert current == frame_id
+        assert side_box is None and decision == main_window.WHILE_PLAYING
+    assert True not in projected  # nothing drawn in the side views while it played
+    assert timelines == []
+    label = window.frame.label(track3.labels["000050"])  # stopped there: every panel on it
+    assert window.model.selected == label.label_id
+    assert np.array_equal(window.sides.side.shown_box(), label.box.array7[0])
+    assert np.array_equal(window.sides.front.shown_box(), label.box.array7[0])
+    explained = DecisionPanel()
+    explained.show_sections(explain.explain_label(window.frame, label))
+    assert window.decision.text_shown() == explained.text_shown()
 
 
 def lint_shown(window, object_id: int) -> str:
