@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 from PySide6.QtCore import QPointF, QRect, QRectF, QSize, Qt, Signal
-from PySide6.QtGui import QColor, QPainter, QPen, QPolygonF
+from PySide6.QtGui import QColor, QPainter, QPen, QPixmap, QPolygonF
 from PySide6.QtWidgets import QGraphicsItem, QLabel, QSizePolicy, QWidget
 
 from reviewer.track_view import FLICKER, GAP, HELD, TrackTimeline
@@ -41,6 +41,7 @@ class TimelineStrip(QWidget):
         self.timeline = TrackTimeline((), ())
         self.current: str | None = None
         self.track_id: int | None = None
+        self._cells: QPixmap | None = None  # the strip but the current frame's column, drawn
         self.setFocusPolicy(Qt.FocusPolicy.StrongFocus)
         self.setSizePolicy(QSizePolicy.Policy.Expanding, QSizePolicy.Policy.Preferred)
         self.setToolTip(
@@ -50,13 +51,21 @@ class TimelineStrip(QWidget):
         )
 
     def show_timeline(self, timeline: TrackTimeline) -> None:
-        self.timeline = timeline
+        self.timeline, self._cells = timeline, None
         self.updateGeometry()
         self.update()
 
     def set_current(self, frame_id: str | None, track_id: int | None) -> None:
+        """Mark ``frame_id``'s column and ``track_id``'s row (a frame shown, the same track:
+        only the column's mark moves)."""
+        if track_id != self.track_id:
+            self._cells = None
         self.current, self.track_id = frame_id, track_id
         self.update()
+
+    def resizeEvent(self, event) -> None:
+        self._cells = None
+        super().resizeEvent(event)
 
     def sizeHint(self) -> QSize:
         return QSize(600, HEADER_PX + ROW_PX * max(1, len(self.timeline.rows)) + 2)
@@ -93,7 +102,26 @@ class TimelineStrip(QWidget):
     # -- painting -----------------------------------------------------------------------------
 
     def paintEvent(self, _event) -> None:
+        if self._cells is None:  # the cells, drawn once for every frame marked
+            ratio = self.devicePixelRatioF()
+            self._cells = QPixmap(self.size() * ratio)
+            self._cells.setDevicePixelRatio(ratio)
+            cells = QPainter(self._cells)
+            cells.setFont(self.font())
+            self._draw_cells(cells)
+            cells.end()
         painter = QPainter(self)
+        painter.drawPixmap(0, 0, self._cells)
+        frame_ids = self.timeline.frame_ids
+        if self.timeline.rows and self.current in frame_ids:
+            width = self._column_px()
+            left = NAME_PX + round(frame_ids.index(self.current) * width)
+            painter.fillRect(left, 0, max(2, round(width)), self.height(), COLOURS["current"])
+            painter.setPen(QPen(QColor("white"), 1))
+            painter.drawRect(left, 0, max(2, round(width)) - 1, self.height() - 1)
+
+    def _draw_cells(self, painter: QPainter) -> None:
+        """The frame numbers, the tracks' names and cells, the selected track's row."""
         painter.fillRect(self.rect(), COLOURS["background"])
         frame_ids, rows = self.timeline.frame_ids, self.timeline.rows
         if not rows:
@@ -130,12 +158,6 @@ class TimelineStrip(QWidget):
                     painter.drawRect(cell.adjusted(0, 0, -1, -1))
                 else:
                     painter.fillRect(cell, COLOURS[kind])
-        if self.current in frame_ids:
-            column = frame_ids.index(self.current)
-            left = NAME_PX + round(column * width)
-            painter.fillRect(left, 0, max(2, round(width)), self.height(), COLOURS["current"])
-            painter.setPen(QPen(QColor("white"), 1))
-            painter.drawRect(left, 0, max(2, round(width)) - 1, self.height() - 1)
 
     # -- input --------------------------------------------------------------------------------
 

@@ -22,6 +22,8 @@ from fusion_core.annotation.script import ScriptStep, apply_script
 from fusion_core.annotation.session import labels_as_they_stand
 from fusion_core.runs import RunFolder
 from reviewer.review_actions import add_box
+from reviewer.timeline import TimelineStrip
+from reviewer.track_view import TrackRow, TrackTimeline
 
 
 @pytest.fixture
@@ -300,3 +302,33 @@ def test_a_tracks_size_set_or_fitted_its_head_or_tail_deleted_a_split_merged_one
     window.actions["undo"].trigger()
     go(qtbot, window, "000040")
     assert sorted(track_labels(window, tail)) == [f"{i:06d}" for i in range(40, 51)]
+
+
+def test_the_strip_moves_its_frame_mark_as_a_strip_drawn_afresh_shows_it(qtbot):
+    """The strip keeps its cells drawn and moves only the current frame's mark while the track
+    stays (a drive played): what it shows after each frame and track marked is what a strip
+    drawn afresh on them shows."""
+    frames = tuple(f"{k:06d}" for k in range(31, 51))
+    rows = tuple(
+        TrackRow(t, {f: t for f in frames[t : t + 12]}, ("Car",), (4.0, 1.6, 1.5), (), (), {})
+        for t in range(1, 5)
+    )
+    timeline = TrackTimeline(frames, rows)
+
+    def strip_on(frame_id: str, track_id: int) -> TimelineStrip:
+        strip = TimelineStrip()
+        qtbot.addWidget(strip)
+        strip.resize(400, 80)
+        strip.show_timeline(timeline)
+        strip.set_current(frame_id, track_id)
+        return strip
+
+    played = strip_on(frames[0], 2)
+    played.show()  # shown, so that a grab does not resize it (which draws its cells anew)
+    qtbot.waitExposed(played)
+    first = played.grab().toImage()
+    for frame_id, track_id in ((frames[5], 2), (frames[6], 2), (frames[6], 3)):
+        played.set_current(frame_id, track_id)
+        shown = played.grab().toImage()
+        assert shown == strip_on(frame_id, track_id).grab().toImage()
+        assert shown != first
