@@ -282,22 +282,24 @@ class FrameSource:
         _derive_now(data)
         if queue is None and complete:
             queue = self._queue(frame.frame_id)
-        return LoadedFrame(
-            frame.frame_id,
-            data,
-            labels,
-            tuple(findings),
-            self.config,
-            self._lint(data, labels) if complete else None,
-            queue,
-            self.world_from_rect(frame),
+        return _with_rows(
+            LoadedFrame(
+                frame.frame_id,
+                data,
+                labels,
+                tuple(findings),
+                self.config,
+                self._lint(data, labels) if complete else None,
+                queue,
+                self.world_from_rect(frame),
+            )
         )
 
     def completed(self, loaded: LoadedFrame) -> LoadedFrame:
         """``loaded`` with the lint of its labels as they stand and its queue (the same
         ``data``: its views drawn are still its own)."""
         queue = self._queue(loaded.frame_id) if loaded.queue is None else loaded.queue
-        return replace(loaded, lint=self._lint(loaded.data, loaded.labels), queue=queue)
+        return _with_rows(replace(loaded, lint=self._lint(loaded.data, loaded.labels), queue=queue))
 
     def _queue(self, frame_id: str) -> tuple[int, ...]:
         """The frame's fused objects by decision margin, closest first, from the run."""
@@ -337,6 +339,13 @@ class FrameSource:
         result = self.run.read(self.dataset.frame(frame_id), with_camera=False).result
         kinds = Counter(f.kind for f in frame_findings(result, ground_truth))
         return FrameFlags(frame_id, {k.value: kinds[k] for k in FAILURE_KINDS if kinds[k]})
+
+
+def _with_rows(loaded: LoadedFrame) -> LoadedFrame:
+    """``loaded`` with its table rows made now (each box's points counted over the scan), on
+    the calling (worker) thread rather than by the window showing it."""
+    loaded.rows  # noqa: B018 - a cached property, computed here
+    return loaded
 
 
 def _derive_now(data: ViewData) -> None:

@@ -9,11 +9,12 @@ from PySide6.QtWidgets import QSizePolicy, QWidget
 
 
 def pixmap_of(bgr: np.ndarray) -> QPixmap:
-    """A QPixmap of an (H, W, 3) uint8 BGR image (copied)."""
+    """A QPixmap of an (H, W, 3) uint8 BGR image (copied once: converted to the format the
+    screen draws, which the pixmap then shares)."""
     bgr = np.ascontiguousarray(bgr)
     height, width = bgr.shape[:2]
     image = QImage(bgr.data, width, height, 3 * width, QImage.Format.Format_BGR888)
-    return QPixmap.fromImage(image.copy())
+    return QPixmap.fromImage(image.convertToFormat(QImage.Format.Format_RGB32))
 
 
 def bgr_of(pixmap: QPixmap) -> np.ndarray:

@@ -7,6 +7,7 @@ import shutil
 import threading
 import time
 from collections.abc import Callable
+from functools import cached_property
 from pathlib import Path
 
 import numpy as np
@@ -52,6 +53,25 @@ def calls_recorded(monkeypatch, owner, name: str, what: Callable) -> list:
 
     monkeypatch.setattr(owner, name, recording)
     return calls
+
+
+def calls_recorded_cached(monkeypatch, owner, name: str, what: Callable) -> list:
+    """:func:`calls_recorded` of a cached property ``owner.name``: ``what`` of each time it is
+    computed."""
+    calls, original = [], getattr(owner, name).func
+
+    def recording(instance):
+        calls.append(what(instance))
+        return original(instance)
+
+    made = cached_property(recording)
+    made.__set_name__(owner, name)
+    monkeypatch.setattr(owner, name, made)
+    return calls
+
+
+def in_window_thread() -> bool:
+    return threading.current_thread() is threading.main_thread()
 
 
 def camera_frame(data, _options) -> str:
@@ -207,6 +227,9 @@ def test_while_a_drive_plays_the_details_wait_and_the_tracks_follow_then_every_p
     playing = window.playback
     projected = calls_recorded(monkeypatch, box_sides, "project", lambda *_: playing.playing)
     timelines = calls_recorded(monkeypatch, track_view.TrackTimeline, "of", lambda *_: True)
+    rows_counted_by_window = calls_recorded_cached(
+        monkeypatch, frame_source.LoadedFrame, "rows", lambda _frame: in_window_thread()
+    )
     shown = []
 
     def views_shown(frame_id: str) -> None:
@@ -232,6 +255,7 @@ def test_while_a_drive_plays_the_details_wait_and_the_tracks_follow_then_every_p
     settle(qtbot, window)
     frames = ["000047", "000048", "000049", "000050"]
     assert [step[0] for step in shown] == frames
+    assert True not in rows_counted_by_window  # the table's rows: counted on the workers
     for frame_id, rows, current, _trail, side_box, decision in shown:
         assert rows == [r.object_id for r in window.source.load(frame_id).rows]
         assert current == frame_id
