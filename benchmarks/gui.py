@@ -33,23 +33,31 @@ selected so that its trail is drawn in the bird's-eye view and the timeline mark
   a second it made; then the drive played again;
 * the timeline scrubbed with its → key, a frame at a time, each once the one before is drawn.
 
+``--panels`` (with ``--drive``) also splits the window thread's CPU of the first play by panel:
+the calls that fill each panel and its paint events, each without the calls and events within
+it (the rest: the window's other work, its loader's answers among it); timing every event costs
+the window a few ms a frame more.
+
     .venv/bin/python benchmarks/gui.py [--frames 8] [--switches 16] [--run DIR] [--maximised]
-    .venv/bin/python benchmarks/gui.py --drive [--run DIR] [--maximised]
+    .venv/bin/python benchmarks/gui.py --drive [--run DIR] [--maximised] [--panels]
 """
 
 from __future__ import annotations
 
 import argparse
+import functools
 import os
 import statistics
 import tempfile
+import threading
 import time
+from collections import Counter
 from dataclasses import dataclass
 from pathlib import Path
 
 os.environ.setdefault("QT_QPA_PLATFORM", "offscreen")
 
-from PySide6.QtCore import QEventLoop, QPointF, Qt, QTimer  # noqa: E402
+from PySide6.QtCore import QEvent, QEventLoop, QObject, QPointF, Qt, QTimer  # noqa: E402
 from PySide6.QtGui import QMouseEvent  # noqa: E402
 from PySide6.QtTest import QTest  # noqa: E402
 from PySide6.QtWidgets import QApplication  # noqa: E402
@@ -57,10 +65,101 @@ from PySide6.QtWidgets import QApplication  # noqa: E402
 from fusion_core.cli import main as cli  # noqa: E402
 from fusion_core.kitti import KittiDataset  # noqa: E402
 from fusion_core.samples import sample_root  # noqa: E402
+from reviewer.bev_editor import BevEditor  # noqa: E402
+from reviewer.camera_panel import CameraPanel  # noqa: E402
+from reviewer.decision_panel import DecisionPanel  # noqa: E402
 from reviewer.main_window import MainWindow  # noqa: E402
+from reviewer.navigator import FrameNavigator  # noqa: E402
+from reviewer.object_table import ObjectTable  # noqa: E402
+from reviewer.scene3d_panel import Scene3DPanel  # noqa: E402
+from reviewer.side_views import BoxSidePanel  # noqa: E402
+from reviewer.timeline import TimelineStrip, TrackPanel  # noqa: E402
+from reviewer.track_actions import TrackActions  # noqa: E402
 
 PROJECT_ROOT = Path(__file__).resolve().parents[1]
 DRAG_STEP_MS, DRAG_MOVES, DRAG_STEP_PX = 16, 120, 4
+#: ``--panels``: each panel by its widgets (a widget painted counts for the panel it lies in) and
+#: the calls that fill it
+PANEL_WIDGETS = {
+    ObjectTable: "object table",
+    TimelineStrip: "timeline and trail",
+    TrackPanel: "timeline and trail",
+    BevEditor: "bird's-eye view",
+    CameraPanel: "camera view",
+    BoxSidePanel: "side views",
+    DecisionPanel: "decision panel",
+    Scene3DPanel: "3D view",
+    FrameNavigator: "frame list",
+}
+PANEL_CALLS = {
+    "object table": ((ObjectTable, "set_rows"), (ObjectTable, "select")),
+    "timeline and trail": ((TrackActions, "_model_changed"),),
+    "bird's-eye view": ((BevEditor, "show_frame"), (BevEditor, "show_image")),
+    "camera view": ((CameraPanel, "show_frame"), (CameraPanel, "show_image")),
+    "side views": ((BoxSidePanel, "show_box"),),
+    "decision panel": ((DecisionPanel, "show_sections"),),
+    "3D view": ((Scene3DPanel, "show_frame"),),
+    "actions (menus, toolbars)": ((MainWindow, "_update_actions"),),
+}
+
+
+class PanelClock:
+    """The window thread's CPU ms by panel while :attr:`on`: each call or event timed under a
+    name, without the timed calls and events within it."""
+
+    def __init__(self):
+        self.on = False
+        self.ms: Counter[str] = Counter()
+        self._within: list[float] = []  # the CPU s of what ran within each call or event open
+
+    def timed(self, name: str, run):
+        if not self.on or threading.current_thread() is not threading.main_thread():
+            return run()
+        start = time.thread_time()
+        self._within.append(0.0)
+        try:
+            return run()
+        finally:
+            spent = time.thread_time() - start
+            self.ms[name] += 1e3 * (spent - self._within.pop())
+            if self._within:
+                self._within[-1] += spent
+
+    def time_panels(self) -> None:
+        """Time :data:`PANEL_CALLS` (every window made from now on)."""
+        for name, calls in PANEL_CALLS.items():
+            for owner, method_name in calls:
+                setattr(owner, method_name, self._timing(name, getattr(owner, method_name)))
+
+    def _timing(self, name: str, method):
+        @functools.wraps(method)
+        def timed(*args, **kwargs):
+            return self.timed(name, lambda: method(*args, **kwargs))
+
+        return timed
+
+
+class TimedApplication(QApplication):
+    """The application, its events timed by :attr:`clock`: a paint under its panel's name, any
+    other as the rest of the window's work."""
+
+    clock = PanelClock()
+
+    def notify(self, receiver: QObject, event: QEvent) -> bool:
+        name = "the rest"
+        if event.type() == QEvent.Type.Paint:
+            name = next(
+                (PANEL_WIDGETS[type(w)] for w in _lineage(receiver) if type(w) in PANEL_WIDGETS),
+                "the rest",
+            )
+        return self.clock.timed(name, lambda: QApplication.notify(self, receiver, event))
+
+
+def _lineage(widget: QObject):
+    """``widget`` and its parents."""
+    while widget is not None:
+        yield widget
+        widget = widget.parent()
 
 
 def fuse(dataset: Path, out: Path, frames: str, camera: str, lidar: str, config: str) -> None:
@@ -224,9 +323,9 @@ def scrub(window: MainWindow) -> tuple[list[float], int]:
     return wall, window.loader.prepared_opens - before
 
 
-def cold_play(window: MainWindow, opened_at: float) -> None:
+def cold_play(window: MainWindow, opened_at: float, clock: PanelClock | None = None) -> None:
     """Play pressed as soon as ``window``, opened at ``opened_at``, shows its first frame (the
-    longest track selected at once), printed."""
+    longest track selected at once), printed; ``clock``: the window thread's CPU by panel too."""
     first = window.source.frame_ids[0]
     shown: list[str] = []
     window.views_shown.connect(shown.append)
@@ -237,11 +336,19 @@ def cold_play(window: MainWindow, opened_at: float) -> None:
     rows = window.tracks.timeline.rows
     track = max(rows, key=lambda row: len(row.frames))
     window.tracks.go_to(first, track.track_id)
+    if clock is not None:
+        clock.ms.clear()
+        clock.on, start_cpu = True, time.thread_time()
     played = play(window)
     print(
         f"cold playback, pressed as the first frame was shown {shown_s:.1f} s after opening, "
         f"track {track.track_id} selected {played}"
     )
+    if clock is not None:
+        clock.on, frames = False, len(played.steps) + 1
+        total = 1e3 * (time.thread_time() - start_cpu) / frames
+        parts = ", ".join(f"{name} {ms / frames:.1f}" for name, ms in clock.ms.most_common())
+        print(f"cold playback, the window's thread: {total:.0f} ms CPU a frame: {parts}")
 
 
 def drive(window: MainWindow) -> None:
@@ -299,6 +406,7 @@ def main() -> None:
     parser.add_argument("--run", type=Path, help="run folder to reuse or make")
     parser.add_argument("--maximised", action="store_true", help="a real window, maximised")
     parser.add_argument("--drive", action="store_true", help="playback of tracking 0001 31–50")
+    parser.add_argument("--panels", action="store_true", help="the first play's CPU by panel")
     args = parser.parse_args()
     kitti = sample_root() / ("kitti_tracking" if args.drive else "kitti")
     with tempfile.TemporaryDirectory(prefix="gui-bench-") as scratch:
@@ -307,11 +415,14 @@ def main() -> None:
             make_drive_run(kitti, run)
         else:
             make_run(kitti, run, args.frames)
-        app = QApplication.instance() or QApplication([])
+        clock = TimedApplication.clock if args.panels else None
+        if clock is not None:
+            clock.time_panels()
+        app = QApplication.instance() or (TimedApplication if clock else QApplication)([])
         if args.drive:
             opened_at = time.perf_counter()
             cold = open_window(kitti, run, args.maximised)
-            cold_play(cold, opened_at)
+            cold_play(cold, opened_at, clock)
             settle(cold)
             cold.close()
             app.processEvents()
