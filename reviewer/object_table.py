@@ -43,6 +43,7 @@ TEXT_COLUMNS = ("class", "rule", "review", "lint")
 #: the colour of a lint flag by its worst severity
 LINT_COLOURS = {Severity.ERROR: QColor(200, 30, 30), Severity.WARNING: QColor(200, 120, 0)}
 NEAR_THRESHOLD = 0.8  # a match distance above this fraction of the threshold is shown amber
+LINT_SORT_OFFSET = 100  # makes the lint column's sort key, minus a severity's rank, positive
 
 
 class ObjectTableModel(QStandardItemModel):
@@ -108,8 +109,11 @@ def _text(row: ObjectRow, column: str, threshold_m: float) -> str:
 
 
 def _sort_key(row: ObjectRow, column: str):
+    """The value ``column`` sorts ``row`` by: a number or a string, which Qt compares (it
+    cannot compare tuples); lint, the most severe first, then by its flag."""
     if column == "lint":
-        return (-row.lint_severity.rank if row.lint_severity else 1, row.lint_flag)
+        severity = -row.lint_severity.rank if row.lint_severity else 1
+        return f"{severity + LINT_SORT_OFFSET:03d} {row.lint_flag}"
     return {
         "id": row.object_id,
         "class": row.class_name,
