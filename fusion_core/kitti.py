@@ -389,7 +389,6 @@ def read_tracking_file(path: str | Path) -> SequenceBoxes:
     )
 
 
-
 def has_frame_labels(labels: str | Path, frame_id: str) -> bool:
     """Whether ``labels`` (a label_2 folder, or a tracking label file: see
     :func:`read_frame_labels`) holds labels of frame ``frame_id``: its file, or any line of

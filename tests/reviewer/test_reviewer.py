@@ -420,9 +420,7 @@ def test_the_window_shows_a_legend_of_the_role_colours(qtbot, kitti_root, run_di
         assert all(role in shown for role in ROLE_COLOURS), (width, lines)
 
 
-def test_the_frame_list_shows_each_state_whole_in_the_narrowest_window(
-    qtbot, kitti_root, run_dir
-):
+def test_the_frame_list_shows_each_state_whole_in_the_narrowest_window(qtbot, kitti_root, run_dir):
     window = open_window(qtbot, kitti_root, run_dir, frame_id="000008")
     window.resize(window.minimumSizeHint())  # the splitter gives the list no more than it must
     settle(qtbot, window)
@@ -456,9 +454,7 @@ def test_a_chosen_dropped_candidate_is_highlighted_in_the_views(qtbot, kitti_roo
             assert not np.array_equal(bev, plain_bev)
 
 
-def test_with_the_3d_view_off_no_render_process_starts_and_f3_shows_it(
-    qtbot, kitti_root, run_dir
-):
+def test_with_the_3d_view_off_no_render_process_starts_and_f3_shows_it(qtbot, kitti_root, run_dir):
     window = open_window(qtbot, kitti_root, run_dir, frame_id="000008", scene_3d=False)
     toggle = window.actions["toggle_3d"]
     assert toggle.text() == "3D view: off" and not window.scene3d.isVisible()

@@ -65,7 +65,6 @@ def test_a_redo_may_discard_the_reviews_but_not_under_an_open_session(
     assert not (run_copy / "review").exists()
 
 
-
 def test_a_rerun_leaves_the_temp_file_of_a_review_being_saved(review_run, kitti_root, tmp_path):
     """A run cleans up after killed runs, not after review sessions: those hold locks of their
     own, and one may be saving as the run starts."""
