@@ -17,21 +17,10 @@ import numpy as np
 
 from fusion_core.annotation.inputs import load_inputs
 from fusion_core.annotation.kitti_labels import LABEL_DECIMALS
-from fusion_core.fusion.fit import Silhouette, fit_box
+from fusion_core.fusion.fit import fit_box
 from fusion_core.kitti import write_results
 from fusion_core.model import Boxes3D
 from fusion_core.runs import RunFolder
-
-
-def _silhouette(inputs, camera_index: int | None) -> Silhouette | None:
-    """The silhouette of the camera mask a fused object was made from, as ``fit_to_points``
-    takes it."""
-    masks = inputs.camera.mask
-    if camera_index is None or masks is None or camera_index >= len(masks):
-        return None
-    return Silhouette.of_mask(
-        masks[camera_index], inputs.frame.calib.P2, inputs.config.pseudo3d.edge_sigma_px
-    )
 
 
 def main() -> None:
@@ -58,7 +47,7 @@ def main() -> None:
                 ground,
                 prior,
                 inputs.config.refinement,
-                _silhouette(inputs, inputs.result.objects[i].provenance.camera_index),
+                inputs.silhouette(inputs.result.objects[i].provenance.camera_index),
                 inputs.points_rect,
                 str(class_name),
             )

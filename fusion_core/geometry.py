@@ -275,6 +275,15 @@ class ValueBins:
         return self.order[first:last]
 
 
+def mask_bounds(mask: np.ndarray) -> np.ndarray | None:
+    """(4,) image box (x1, y1, x2, y2) of an (H, W) bool mask's pixels, x2 and y2 past its last
+    column and row, pixels; None for an empty mask."""
+    rows, columns = np.flatnonzero(mask.any(axis=1)), np.flatnonzero(mask.any(axis=0))
+    if not len(rows):
+        return None
+    return np.array([columns[0], rows[0], columns[-1] + 1, rows[-1] + 1], np.float64)
+
+
 def project_boxes_extent(boxes: np.ndarray, P: np.ndarray, min_depth: float = 0.1) -> np.ndarray:
     """(N, 7) rect boxes -> (N, 4) image boxes (x1, y1, x2, y2) of their whole projections, pixels,
     not clipped to any image.

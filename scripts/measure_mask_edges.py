@@ -27,7 +27,7 @@ import numpy as np
 from scipy.optimize import minimize
 
 from fusion_core.fusion.fit import MaskEdge
-from fusion_core.geometry import iou_2d, project_boxes_extent
+from fusion_core.geometry import iou_2d, mask_bounds, project_boxes_extent
 from fusion_core.kitti import KittiDataset
 from fusion_core.samples import sample_root
 from fusion_core.sources import camera_source
@@ -39,12 +39,8 @@ MIN_IOU = 0.5
 def mask_boxes(masks: np.ndarray) -> np.ndarray:
     """(N, 4) pixel boxes (x1, y1, x2, y2) of (N, H, W) bool masks (x2, y2 past the last
     pixel), NaN for an empty one."""
-    boxes = np.full((len(masks), 4), np.nan)
-    for i, mask in enumerate(masks):
-        columns, rows = np.flatnonzero(mask.any(axis=0)), np.flatnonzero(mask.any(axis=1))
-        if len(columns):
-            boxes[i] = columns[0], rows[0], columns[-1] + 1, rows[-1] + 1
-    return boxes
+    empty = np.full(4, np.nan)
+    return np.array([b if (b := mask_bounds(m)) is not None else empty for m in masks])
 
 
 def reaches(dataset: KittiDataset, camera, class_name: str) -> dict[str, np.ndarray]:
@@ -84,13 +80,17 @@ def most_likely(rows: np.ndarray, focal_px: float) -> MaskEdge:
     """The :class:`MaskEdge` of greatest likelihood for the (K, 3) rows of :func:`reaches`."""
     reach, depth, span = rows.T
 
+    def edge(params: np.ndarray) -> MaskEdge:
+        """The model of unbounded ``params``: its excess, log pixel spread, metric spread (its
+        magnitude) and the logit of its outlier share."""
+        excess, log_sigma, sigma_m, logit = params
+        return MaskEdge(excess, float(np.exp(log_sigma)), abs(sigma_m), 1 / (1 + np.exp(-logit)))
+
     def cost(params: np.ndarray) -> float:
-        edge = MaskEdge(params[0], np.exp(params[1]), abs(params[2]), 1 / (1 + np.exp(-params[3])))
-        return -float(np.log(edge.density(reach, depth, focal_px, span)).sum())
+        return -float(np.log(edge(params).density(reach, depth, focal_px, span)).sum())
 
     start = np.array([np.median(reach), np.log(3.0), 0.05, -2.0])
-    found = minimize(cost, start, method="Nelder-Mead", options={"maxiter": 4000}).x
-    return MaskEdge(found[0], float(np.exp(found[1])), abs(found[2]), 1 / (1 + np.exp(-found[3])))
+    return edge(minimize(cost, start, method="Nelder-Mead", options={"maxiter": 4000}).x)
 
 
 def main() -> None:

@@ -23,6 +23,7 @@ import numpy as np
 from fusion_core.config import FusionConfig
 from fusion_core.errors import InputFileError
 from fusion_core.fusion import FrameFusion
+from fusion_core.fusion.fit import Silhouette
 from fusion_core.geometry import points_in_boxes_rect, velo_to_rect
 from fusion_core.kitti import KittiDataset
 from fusion_core.model import Boxes3D, Detections2D, Frame, FusionResult
@@ -94,6 +95,15 @@ class ReviewInputs:
     def points_rect(self) -> np.ndarray:
         """(N, 3) float64: the whole scan (``frame.points_velo`` rows) in the rect frame."""
         return velo_to_rect(np.asarray(self.frame.points_velo[:, :3], np.float64), self.frame.calib)
+
+    def silhouette(self, camera_index: int | None) -> Silhouette | None:
+        """The silhouette of camera detection ``camera_index``'s mask (a provenance's
+        ``camera_index``), as the fit reads it; None without one."""
+        masks = self.camera.mask
+        if camera_index is None or masks is None or camera_index >= len(masks):
+            return None
+        sigma = self.config.pseudo3d.edge_sigma_px
+        return Silhouette.of_mask(masks[camera_index], self.frame.calib.P2, sigma)
 
     def points_in_box(self, box7: np.ndarray) -> np.ndarray:
         """(K,) rows of ``frame.points_velo`` inside the (7,) rect box ``[x, y, z, h, w, l, ry]``

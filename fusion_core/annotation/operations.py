@@ -29,7 +29,7 @@ from fusion_core.classes import label_classes
 from fusion_core.errors import OperationError
 from fusion_core.fusion import unless_overlapping
 from fusion_core.fusion.decisions import Draft, cluster_box
-from fusion_core.fusion.fit import Silhouette, fit_box
+from fusion_core.fusion.fit import fit_box
 from fusion_core.fusion.growth import grow_cluster
 from fusion_core.fusion.matching import Match as FusionMatch
 from fusion_core.geometry import wrap_angle
@@ -300,7 +300,7 @@ class FitToPoints(Operation):
             ground,
             prior,
             inputs.config.refinement,
-            _silhouette(label, inputs),
+            inputs.silhouette(None if label.provenance is None else label.provenance.camera_index),
             inputs.points_rect,
             label.class_name,
         )
@@ -313,16 +313,6 @@ class FitToPoints(Operation):
 
     def describe(self):
         return f"fit label {self.label_id} to its points"
-
-
-def _silhouette(label: Label, inputs: ReviewInputs) -> Silhouette | None:
-    """The top edge of the camera mask the label was fused from, if any."""
-    index = None if label.provenance is None else label.provenance.camera_index
-    masks = inputs.camera.mask
-    if index is None or masks is None or index >= len(masks):
-        return None
-    sigma = inputs.config.pseudo3d.edge_sigma_px
-    return Silhouette.of_mask(masks[index], inputs.frame.calib.P2, sigma)
 
 
 def _reshaped(label: Label, box7: np.ndarray, before: np.ndarray) -> Label:

@@ -47,9 +47,9 @@ from fusion_core.fusion.sizes import ClassSizes, class_sizes
 from fusion_core.geometry import (
     box_corners_rect,
     iou_2d,
+    mask_bounds,
     points_in_boxes_rect,
     project_boxes_extent,
-    rect_to_image,
     wrap_angle,
 )
 from fusion_core.model import Detections2D, Refinement
@@ -176,14 +176,19 @@ class Silhouette:
     def of_mask(cls, mask: np.ndarray, p2: np.ndarray, sigma_px: float) -> Silhouette | None:
         """The silhouette of an (H, W) bool mask, each edge within ``sigma_px`` of the image's
         border left out (cut by it); None for an empty mask."""
-        rows, columns = np.flatnonzero(mask.any(axis=1)), np.flatnonzero(mask.any(axis=0))
-        if not len(rows):
+        bounds = mask_bounds(mask)
+        if bounds is None:
             return None
-        width = mask.shape[1]
-        top = float(rows[0]) if rows[0] > sigma_px else None
-        left = float(columns[0]) if columns[0] > sigma_px else None
-        right = float(columns[-1] + 1) if columns[-1] + 1 < width - sigma_px else None
-        return cls(top, (left, right), np.asarray(p2, np.float64), sigma_px)
+        left, top, right, _ = (float(v) for v in bounds)
+        return cls(
+            top if top > sigma_px else None,
+            (
+                left if left > sigma_px else None,
+                right if right < mask.shape[1] - sigma_px else None,
+            ),
+            np.asarray(p2, np.float64),
+            sigma_px,
+        )
 
     @classmethod
     def covering(
@@ -217,22 +222,20 @@ class Silhouette:
         share, anywhere over the box's projected extent. A box not wholly in front of the camera
         has likelihood 1 (no evidence)."""
         likelihood = np.ones(len(boxes))
-        corners = box_corners_rect(boxes)
-        ahead = np.all(corners[..., 2] > MIN_DEPTH_M, axis=1)
+        ahead = np.all(box_corners_rect(boxes)[..., 2] > MIN_DEPTH_M, axis=1)
         if not ahead.any():
             return likelihood
-        uv, _ = rect_to_image(corners[ahead].reshape(-1, 3), self.p2)
-        u, v = uv[:, 0].reshape(-1, 8), uv[:, 1].reshape(-1, 8)
+        box_left, box_top, box_right, box_bottom = project_boxes_extent(boxes[ahead], self.p2).T
         top, side = MASK_EDGES.get(class_name, (MaskEdge(0.0, self.sigma_px), None))
-        width, height = np.ptp(u, axis=1), np.ptp(v, axis=1)
+        width, height = box_right - box_left, box_bottom - box_top
         depth, focal = boxes[ahead, 2], float(self.p2[0, 0])
         left, right = self.columns
         reaches = (  # how far the mask reaches past each edge of the box's projection
-            (None if self.top_row is None else v.min(axis=1) - self.top_row, top, height),
-            (None if left is None else u.min(axis=1) - left, side, width),
-            (None if right is None else right - u.max(axis=1), side, width),
+            (None if self.top_row is None else box_top - self.top_row, top, height),
+            (None if left is None else box_left - left, side, width),
+            (None if right is None else right - box_right, side, width),
         )
-        density = np.ones(len(u))
+        density = np.ones(len(box_left))
         for reach, model, span in reaches:
             if reach is not None and model is not None:
                 density *= model.density(reach, depth, focal, span)

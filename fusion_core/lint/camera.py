@@ -18,7 +18,7 @@ import numpy as np
 
 from fusion_core.evaluation.rules import neighbour_of
 from fusion_core.fusion.lifting import points_in_detection
-from fusion_core.geometry import project_boxes_to_image
+from fusion_core.geometry import mask_bounds, project_boxes_to_image
 from fusion_core.lint.findings import Flag, LintRule, Severity
 from fusion_core.lint.scene import FrameScene, LintBox
 from fusion_core.lint.thresholds import LintThresholds
@@ -57,12 +57,8 @@ def mask_box(scene: FrameScene, index: int) -> np.ndarray:
     """(4,) image box (x1, y1, x2, y2) of detection ``index``'s mask pixels (its box where it
     has no mask, or an empty one), pixels."""
     camera = scene.camera
-    if camera.mask is not None:
-        mask = camera.mask[index]
-        rows, columns = np.flatnonzero(mask.any(axis=1)), np.flatnonzero(mask.any(axis=0))
-        if len(rows):
-            return np.array([columns[0], rows[0], columns[-1] + 1, rows[-1] + 1], float)
-    return np.asarray(camera.xyxy[index], np.float64)
+    bounds = None if camera.mask is None else mask_bounds(camera.mask[index])
+    return np.asarray(camera.xyxy[index], np.float64) if bounds is None else bounds
 
 
 def overlap_flag(scene: FrameScene, box: LintBox, t: LintThresholds) -> Flag | None:
