@@ -8,7 +8,9 @@ track script (:mod:`~fusion_core.annotation.tracks`):
 
 * ``track_delete`` of each track the frame-by-frame script rejects in every frame;
 * ``track_split`` where a track's labels pair with another object's track than before, and
-  ``track_merge`` of the tracks that pair with one object's track (none sharing a frame);
+  ``track_merge`` of the tracks that pair with one object's track into its first; a track that
+  shares frames with that one is first split down to the frames from its first to its last
+  pairing with the object (and left out where it still shares one);
 * ``track_set_class`` where the track's class is not its object's;
 * a ``track_add`` of one keyframe (the object's box) for each box the frame-by-frame script
   adds, joining the object's track (a new one where no label holds the object): the cost of
@@ -157,31 +159,61 @@ def track_script(drive: _Drive, ground_truth: SequenceBoxes) -> tuple[list, dict
     )
     script: list[TrackOperation] = [TrackDelete(t) for t in gone]
     next_id = max(drive.frames_of, default=-1) + 1
-    pieces: dict[int, list[int]] = defaultdict(list)  # gt track → its tracks, in order
+    pieces: dict[int, list[_Piece]] = defaultdict(list)  # gt track → its tracks' pieces, in order
     for track in sorted(set(drive.pairs) - set(gone)):
         pairs = sorted(drive.pairs[track])
-        current, gt = track, pairs[0][1]
-        pieces[gt].append(current)
+        piece = _Piece(track, track, pairs[0][1], list(drive.frames_of[track]), [pairs[0][0]])
         for frame_id, other in pairs[1:]:
-            if other != gt:
-                script.append(TrackSplit(current, frame_id))
-                current, gt, next_id = next_id, other, next_id + 1
-                pieces[gt].append(current)
+            if other == piece.gt:
+                piece.paired.append(frame_id)
+                continue
+            script.append(TrackSplit(piece.track, frame_id))
+            later = [f for f in piece.frames if f >= frame_id]
+            piece.frames = [f for f in piece.frames if f < frame_id]
+            pieces[piece.gt].append(piece)
+            piece, next_id = _Piece(next_id, track, other, later, [frame_id]), next_id + 1
+        pieces[piece.gt].append(piece)
     gt_class = _gt_classes(ground_truth)
     held_by = {}
     for gt, tracks in pieces.items():
-        first = held_by[gt] = tracks[0]
+        first = tracks[0]
+        held_by[gt], taken = first.track, set(first.frames)
         for other in tracks[1:]:
-            script.append(TrackMerge(other, first))
-        majority = drive.classes[first].most_common(1)[0][0]
+            if taken & set(other.frames):  # cut off the frames it holds for no one
+                head = [f for f in other.frames if f < other.paired[0]]
+                tail = [f for f in other.frames if f > other.paired[-1]]
+                if head:
+                    script.append(TrackSplit(other.track, other.paired[0]))
+                    other.track, next_id = next_id, next_id + 1
+                if tail:
+                    script.append(TrackSplit(other.track, tail[0]))
+                    next_id += 1
+                other.frames = [f for f in other.frames if f not in head and f not in tail]
+            if not taken & set(other.frames):
+                script.append(TrackMerge(other.track, first.track))
+                taken |= set(other.frames)
+        majority = drive.classes[first.source].most_common(1)[0][0]
         if majority != gt_class[gt]:
-            script.append(TrackSetClass(first, gt_class[gt]))
+            script.append(TrackSetClass(first.track, gt_class[gt]))
     for gt, boxes in sorted(drive.added.items()):
         if gt not in held_by:
             held_by[gt], next_id = next_id, next_id + 1
         for frame_id, box7 in sorted(boxes.items()):
             script.append(_drawn(frame_id, frame_id, [(frame_id, box7)], held_by[gt], gt_class[gt]))
     return script, held_by
+
+
+@dataclass
+class _Piece:
+    """A run of the frames (frame ids, in order) of the run's track ``source``, taken for
+    ground-truth track ``gt`` and held by track ``track``: ``paired``, the frames where its
+    label pairs with it."""
+
+    track: int
+    source: int
+    gt: int
+    frames: list[str]
+    paired: list[str]
 
 
 def _gt_classes(ground_truth: SequenceBoxes) -> dict[int, str]:

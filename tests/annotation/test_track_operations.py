@@ -31,8 +31,8 @@ from fusion_core.annotation.script import (
     undo_track_operation,
 )
 from fusion_core.annotation.session import ReviewSession, labels_as_they_stand
-from fusion_core.annotation.track_effort import measure_track_effort
-from fusion_core.annotation.tracks import CENTRE_NOISE_M, fitted_velocity
+from fusion_core.annotation.track_effort import _Drive, measure_track_effort, track_script
+from fusion_core.annotation.tracks import CENTRE_NOISE_M, TrackMerge, TrackSplit, fitted_velocity
 from fusion_core.cli import main
 from fusion_core.errors import InputFileError, OperationError
 from fusion_core.evaluation.tracking import counted_only, evaluate_tracking
@@ -587,3 +587,23 @@ def test_track_effort_finds_fewer_corrections_and_leaves_tracks_without_id_switc
     # every counted object found at the criterion's 3D IoU 0.7, each by one track
     assert (car.hota_at(0.7), car.id_switches, car.mota) == (1.0, 0, 1.0)
     assert car.hota < 1.0  # averaged up to α = 0.95: the boxes are right, not the labels' own
+
+
+def test_a_track_that_holds_an_object_for_a_while_is_cut_to_those_frames_before_its_merge(
+    tracking_dataset,
+):
+    # track 3 holds object 7 in frames 31–47; track 6 holds two false labels (42–43) and then
+    # object 7 in 48–50: merging it whole would put two labels of track 3 in frames 42 and 43
+    frames = [f"{i:06d}" for i in range(31, 51)]
+    drive = _Drive(frames)
+    drive.frames_of[3] = frames[:17]
+    drive.frames_of[6] = ["000042", "000043", "000048", "000049", "000050"]
+    drive.pairs[3] = [(f, 7) for f in frames[:17]]
+    drive.pairs[6] = [("000048", 7), ("000049", 7)]
+    drive.classes[3]["Car"], drive.classes[6]["Car"] = 17, 5
+    drive.fixed[6] = {"000042": {"reject"}, "000043": {"reject"}, "000050": {"reject"}}
+    script, held_by = track_script(drive, read_tracking_file(tracking_dataset.layout.labels_path))
+    # its paired frames 48–49 become track 7 (the next free id), its tail 50 track 8, and 7
+    # joins track 3; the frames it held for no one stay track 6
+    assert script == [TrackSplit(6, "000048"), TrackSplit(7, "000050"), TrackMerge(7, 3)]
+    assert held_by == {7: 3}
