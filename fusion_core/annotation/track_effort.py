@@ -64,7 +64,7 @@ from fusion_core.annotation.tracks import (
     TrackSplit,
 )
 from fusion_core.classes import DONTCARE, class_is
-from fusion_core.errors import InputFileError
+from fusion_core.errors import FusionReviewError, InputFileError
 from fusion_core.geometry import iou_3d
 from fusion_core.kitti import SequenceBoxes, read_frame_labels, read_tracking_file
 from fusion_core.runs import RunFolder
@@ -310,6 +310,7 @@ class _Trials:
         self.classes = review_classes(config)
         self.where = {"annotator": EFFORT_ANNOTATOR, "dataset_root": dataset_root}
         self.tried = 0
+        self.refusal = ""  # why the last script that failed did
         self.labels: dict[str, tuple] = {}  # the best's labels, per frame
         self.cost: dict[str, int] = {}  # the best's frame-by-frame corrections, per frame
 
@@ -320,7 +321,9 @@ class _Trials:
         shutil.copytree(self.run_root, copy, ignore=shutil.ignore_patterns("*.lock", "*.tmp"))
         try:
             _apply(copy, script, self.dataset_root)
-        except InputFileError:  # an alternative that cannot be done here
+        except InputFileError as error:  # an alternative that cannot be done here
+            self.refusal = str(error)
+            shutil.rmtree(copy)
             return None
         labels, cost = {}, dict(self.cost)
         for frame_id in self.ground_truth:
@@ -371,6 +374,8 @@ def measure_track_effort(
     if first is None:  # a drawn box that cannot join its track: the script without adds
         script = [op for op in script if not isinstance(op, TrackAdd)]
         first = trials.run(script)
+    if first is None:
+        raise FusionReviewError(f"{run_root}: the first track script fails: {trials.refusal}")
     best = trials.keep(first)
     for choice in _choices(drive, ground_truth, held_by):
         if TrackDelete(choice.track) in script:  # deleted whole by an earlier choice
