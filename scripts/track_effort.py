@@ -44,8 +44,10 @@ def main() -> None:
         f"corrections: frame by frame {effort.without_tracks}; with track operations "
         f"{effort.with_tracks} ({len(effort.track_script)} track operations costing "
         f"{effort.track_corrections} + {after['corrections']} frame operations "
-        f"{ {k: after[k] for k in KINDS if after[k] and k != 'accept'} }); "
-        f"per-frame exact after: {after['exact']}"
+        f"{ {k: after[k] for k in KINDS if after[k] and k != 'accept'} } + "
+        f"{len(effort.track_ids)} box track ids); per-frame exact after: {after['exact']}; "
+        f"frame by frame: {total(effort.frame_by_frame.fused)['corrections']} + "
+        f"{len(effort.frame_by_frame_ids)} box track ids"
     )
     gt = read_tracking_file(labels)
     shown = (gt.frame_index >= 31) & (gt.frame_index <= 50)

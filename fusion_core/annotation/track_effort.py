@@ -18,13 +18,17 @@ track script (:mod:`~fusion_core.annotation.tracks`):
 
 Then, per track in id order, the alternatives that may do with fewer (:func:`_choices`): delete
 it whole, or its wrong head or tail; interpolate over a run of boxes that miss, set its size to
-its object's or fit it; then each run of added boxes filled from the track's own boxes or one or
+its object's or fit it, or draw its span of boxes that miss again from keyframes
+(:func:`_redrawn`); then each run of added boxes filled from the track's own boxes or one or
 two keyframes. Each alternative is tried on a copy of the run, the frames it changes corrected
 again frame by frame, and a choice's best alternative kept only where it lowers the total
 (greedily: each choice is tried on the script the earlier ones left; track operations by their
 :attr:`~fusion_core.annotation.tracks.TrackOperation.corrections`, then the frame-by-frame
-corrections still needed). Beside it, the frame-by-frame effort on the run as it stands; both
-counted in corrections (every operation but ``accept``).
+corrections still needed). A box the corrections after it still add (one a track deleted held)
+is drawn into its object's track instead (:func:`_joined_adds`). Beside it, the frame-by-frame
+effort on the run as it stands. Each way ends with the box track ids its corrected copy still
+lacks (:func:`id_assignments`), so that both export tracks with no ID switch; both counted in
+corrections (every operation but ``accept``).
 """
 
 from __future__ import annotations
@@ -48,12 +52,14 @@ from fusion_core.annotation.effort import (
     total,
 )
 from fusion_core.annotation.inputs import load_inputs
+from fusion_core.annotation.labels import Label
 from fusion_core.annotation.operations import AddBox
 from fusion_core.annotation.script import ScriptStep, apply_script
 from fusion_core.annotation.session import labels_as_they_stand
 from fusion_core.annotation.tracks import (
     Keyframe,
     TrackAdd,
+    TrackAssign,
     TrackDelete,
     TrackFitSize,
     TrackInterpolate,
@@ -76,12 +82,17 @@ PAIR_IOU = 0.5
 @dataclass(frozen=True, slots=True)
 class TrackEffort:
     """The track script, the frame-by-frame effort after it, and the frame-by-frame effort
-    without it; ``corrected``: the run folder corrected by both (track ids and all)."""
+    without it; ``corrected``: the run folder corrected by both (track ids and all).
+    ``frame_by_frame_ids`` and ``track_ids``: the ``track_assign`` of single labels each way's
+    corrected copy then takes for its tracks to be right (:func:`id_assignments`; the copies
+    have them applied), counted in its corrections."""
 
     track_script: tuple[TrackOperation, ...]
     after: RunEffort
     frame_by_frame: RunEffort
     corrected: Path
+    frame_by_frame_ids: tuple[TrackAssign, ...]
+    track_ids: tuple[TrackAssign, ...]
 
     @property
     def track_corrections(self) -> int:
@@ -90,11 +101,14 @@ class TrackEffort:
 
     @property
     def with_tracks(self) -> int:
-        return self.track_corrections + total(self.after.fused)["corrections"]
+        """Corrections: the track script's, the frame operations after it, the ids set."""
+        frames = total(self.after.fused)["corrections"]
+        return self.track_corrections + frames + len(self.track_ids)
 
     @property
     def without_tracks(self) -> int:
-        return total(self.frame_by_frame.fused)["corrections"]
+        """Corrections frame by frame, then the ids set."""
+        return total(self.frame_by_frame.fused)["corrections"] + len(self.frame_by_frame_ids)
 
 
 @dataclass
@@ -147,6 +161,67 @@ def _drive(run_root: Path, ground_truth: SequenceBoxes, before: RunEffort) -> _D
                 pair = (frame_id, int(ground_truth.track_id[rows[j]]))
                 drive.pairs[tracked[i].track_id].append(pair)
     return drive
+
+
+def id_assignments(run_root: Path, ground_truth: SequenceBoxes) -> list[TrackAssign]:
+    """The ``track_assign`` of single labels that give each object of ``ground_truth`` one
+    track of its own: the run's exported labels paired with the objects frame by frame (3D IoU
+    ≥ :data:`PAIR_IOU`, Hungarian); each object given the track holding most of its labels, no
+    track given twice (Hungarian), or a new track where none is left; then every label of an
+    object moved to its object's track (an object of one label and no track left as it is: its
+    own track on export). In an order that applies: a label joins a track once the frame's
+    label of that track has left it; where two labels of a frame would swap tracks, one goes
+    to a new track first (one assignment more)."""
+    paired: list[tuple[str, Label, int]] = []  # (frame id, label, object)
+    holding: dict[str, dict[int, int]] = {}  # frame id → track → its label there
+    for frame_id in RunFolder(run_root).frame_ids():
+        labels = [lb for lb in labels_as_they_stand(run_root, frame_id) if lb.exported]
+        holding[frame_id] = {lb.track_id: lb.label_id for lb in labels if lb.track_id is not None}
+        rows = np.flatnonzero(
+            (ground_truth.frame_index == int(frame_id))
+            & ~class_is(ground_truth.boxes.class_name, DONTCARE)
+        )
+        if not labels or not rows.size:
+            continue
+        boxes = np.stack([lb.box.array7[0] for lb in labels])
+        ious = iou_3d(boxes, ground_truth.boxes.array7[rows])
+        for i, j in zip(*linear_sum_assignment(-ious), strict=True):
+            if ious[i, j] >= PAIR_IOU:
+                paired.append((frame_id, labels[i], int(ground_truth.track_id[rows[j]])))
+    objects = sorted({gt for _, _, gt in paired})
+    tracks = sorted({lb.track_id for _, lb, _ in paired if lb.track_id is not None})
+    counts = np.zeros((len(objects), len(tracks)))
+    for _, label, gt in paired:
+        if label.track_id is not None:
+            counts[objects.index(gt), tracks.index(label.track_id)] += 1
+    rows, cols = linear_sum_assignment(-counts)
+    owner = {objects[i]: tracks[j] for i, j in zip(rows, cols, strict=True) if counts[i, j]}
+    next_id = 1 + max((t for held in holding.values() for t in held), default=-1)
+    moves: dict[str, list[tuple[int, int]]] = defaultdict(list)  # frame → (label, its track)
+    for gt in objects:
+        mine = [(f, lb) for f, lb, g in paired if g == gt]
+        if gt not in owner:
+            if len(mine) == 1 and mine[0][1].track_id is None:
+                continue
+            owner[gt], next_id = next_id, next_id + 1
+        for frame_id, label in mine:
+            if label.track_id != owner[gt]:
+                moves[frame_id].append((label.label_id, owner[gt]))
+    assignments = []
+    for frame_id, pending in sorted(moves.items()):
+        held = holding[frame_id]
+        track_of = {label_id: t for t, label_id in held.items()}
+        while pending:
+            ready = [m for m in pending if m[1] not in held]
+            label_id, target = (ready or pending)[0]
+            if not ready:  # a swap: a new track first
+                target, next_id = next_id, next_id + 1
+            else:
+                pending.remove((label_id, target))
+            held.pop(track_of.get(label_id), None)
+            held[target], track_of[label_id] = label_id, target
+            assignments.append(TrackAssign(frame_id, label_id, target))
+    return assignments
 
 
 def track_script(drive: _Drive, ground_truth: SequenceBoxes) -> tuple[list, dict[int, int]]:
@@ -263,6 +338,8 @@ def _choices(drive: _Drive, ground_truth: SequenceBoxes, held_by) -> Iterator[_C
             at = frames.index(run[0]), frames.index(run[-1])
             if len(run) >= 2 and at[0] > 0 and at[1] + 1 < len(frames):
                 options.append((TrackInterpolate(track, frames[at[0] - 1], frames[at[1] + 1]),))
+        if len(geometry) >= 3 and track in object_of:
+            options += _redrawn(track, frames, geometry, object_of[track], ground_truth)
         yield _Choice(track, (), tuple(options))
     class_of = _gt_classes(ground_truth)
     for gt, boxes in sorted(drive.added.items()):
@@ -284,6 +361,32 @@ def _choices(drive: _Drive, ground_truth: SequenceBoxes, held_by) -> Iterator[_C
             if track in drive.frames_of:
                 options.insert(0, (_drawn(first, last, [], track, class_of[gt]),))
             yield _Choice(track, singles, tuple(options))
+
+
+#: frames between the keyframes of a span redrawn (half a second of a 10 Hz drive)
+REDRAW_STEP = 5
+
+
+def _redrawn(track, frames, geometry, gt, ground_truth) -> list[tuple[TrackOperation, ...]]:
+    """The track's boxes from its first to its last box that misses, drawn again: the span's
+    labels rejected, then filled from keyframes of the object's boxes (its first, last, both, or
+    every :data:`REDRAW_STEP` frames with its last) and the track's boxes either side."""
+    rows = np.flatnonzero(ground_truth.track_id == gt)
+    box_of = {f"{ground_truth.frame_index[i]:06d}": ground_truth.boxes.array7[i] for i in rows}
+    span = frames[frames.index(geometry[0]) : frames.index(geometry[-1]) + 1]
+    drawn = [f for f in span if f in box_of]
+    if len(drawn) < 2:
+        return []
+    every = sorted({*drawn[::REDRAW_STEP], drawn[-1]})
+    keys = {(drawn[0],), (drawn[-1],), (drawn[0], drawn[-1]), tuple(every)}
+    class_name = str(ground_truth.boxes.class_name[rows[0]])
+    return [
+        (
+            TrackDelete(track, span[0], span[-1]),
+            _drawn(span[0], span[-1], [(f, box_of[f]) for f in k], track, class_name),
+        )
+        for k in sorted(keys, key=len)
+    ]
 
 
 def _runs(frames: list[str], order: list[str]) -> list[list[str]]:
@@ -353,6 +456,43 @@ def _apply(run_root: Path, script, dataset_root) -> None:
         apply_script(run_root, steps, EFFORT_ANNOTATOR, dataset_root, script="track script")
 
 
+def _corrected(run_root: Path, script, labels_dir: Path, work: Path, dataset_root) -> RunEffort:
+    """The frame-by-frame effort on the run after ``script``: ``work/run``, the run's copy the
+    script was applied to, and ``work/effort``, its corrected copies."""
+    copy = work / "run"
+    shutil.copytree(run_root, copy, ignore=shutil.ignore_patterns("*.lock", "*.tmp"))
+    _apply(copy, script, dataset_root)
+    return measure_effort(copy, labels_dir, work / "effort", dataset_root=dataset_root)
+
+
+def _joined_adds(run_root: Path, ground_truth: SequenceBoxes, effort: RunEffort) -> list:
+    """A ``track_add`` of one keyframe for each box ``effort`` adds to the run (one that a
+    track deleted held), joining the track that pairs with its object most often (a new one
+    where none does): the cost of ``add_box``, and the box carries its object's track."""
+    drive = _drive(run_root, ground_truth, effort)
+    holders: Counter = Counter()  # (object, track) → frames paired
+    for track, pairs in drive.pairs.items():
+        holders.update((gt, track) for _, gt in pairs)
+    owner = {}
+    for (gt, track), _ in holders.most_common()[::-1]:  # the most frames paired last, and kept
+        owner[gt] = track
+    ids = [
+        lb.track_id
+        for f in drive.frame_ids
+        for lb in labels_as_they_stand(run_root, f)
+        if lb.track_id is not None
+    ]
+    next_id, class_of = max(ids, default=-1) + 1, _gt_classes(ground_truth)
+    adds = []
+    for gt, boxes in sorted(drive.added.items()):
+        if gt not in owner:
+            owner[gt], next_id = next_id, next_id + 1
+        adds += [
+            _drawn(f, f, [(f, box)], owner[gt], class_of[gt]) for f, box in sorted(boxes.items())
+        ]
+    return adds
+
+
 def measure_track_effort(
     run_root: str | Path,
     labels_path: str | Path,
@@ -387,8 +527,22 @@ def measure_track_effort(
             option, result = min(tried, key=lambda t: t[1][0])
             if result[0] < best:
                 script, best = [*base, *option], trials.keep(result)
-    copy = work_dir / "tracks" / "run"
-    shutil.copytree(run_root, copy, ignore=shutil.ignore_patterns("*.lock", "*.tmp"))
-    _apply(copy, script, dataset_root)
-    after = measure_effort(copy, labels_dir, work_dir / "tracks/effort", dataset_root=dataset_root)
-    return TrackEffort(tuple(script), after, before, work_dir / "tracks/effort/fused")
+    after = _corrected(run_root, script, labels_dir, work_dir / "tracks", dataset_root)
+    joined = _joined_adds(work_dir / "tracks/run", ground_truth, after)
+    if joined:  # boxes a track deleted left to add: drawn into their object's track instead
+        shutil.rmtree(work_dir / "tracks")
+        script = [*script, *joined]
+        after = _corrected(run_root, script, labels_dir, work_dir / "tracks", dataset_root)
+    ids = {}
+    for path, corrected in (("frames/fused", "by frame"), ("tracks/effort/fused", "tracks")):
+        assignments = id_assignments(work_dir / path, ground_truth)
+        _apply(work_dir / path, assignments, dataset_root)
+        ids[corrected] = tuple(assignments)
+    return TrackEffort(
+        tuple(script),
+        after,
+        before,
+        work_dir / "tracks/effort/fused",
+        ids["by frame"],
+        ids["tracks"],
+    )

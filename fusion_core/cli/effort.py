@@ -96,6 +96,10 @@ def register(subparsers) -> None:
     parser.set_defaults(func=run)
 
 
+def _ids(count: int) -> str:
+    return f"{count} box track id{'s' * (count != 1)} set"
+
+
 def run(args: argparse.Namespace) -> int:
     labels_dir = resolve_labels_dir(args.gt)
     with tempfile.TemporaryDirectory(prefix="fusion-review-effort-") as scratch:
@@ -113,13 +117,16 @@ def run(args: argparse.Namespace) -> int:
     if args.tracks:
         with tempfile.TemporaryDirectory(prefix="fusion-review-effort-") as scratch:
             tracked = measure_track_effort(args.run, labels_dir, scratch, args.dataset)
-        left = tracked.with_tracks - tracked.track_corrections
+        ids = len(tracked.track_ids)
+        left = tracked.with_tracks - tracked.track_corrections - ids
+        by_frame = tracked.without_tracks - len(tracked.frame_by_frame_ids)
         print(
             f"With track operations: {tracked.with_tracks} corrections "
             f"({len(tracked.track_script)} track operations costing "
             f"{tracked.track_corrections}: "
             f"{'; '.join(op.describe() for op in tracked.track_script) or 'none'}; then {left} "
-            f"frame operations), frame by frame {tracked.without_tracks}."
+            f"frame operations and {_ids(ids)}), frame by frame {tracked.without_tracks} "
+            f"({by_frame} frame operations and {_ids(len(tracked.frame_by_frame_ids))})."
         )
     steps = effort_steps(effort.fused)
     for path, frames in ((args.script, effort.fused), (args.baseline_script, effort.baseline)):

@@ -31,7 +31,12 @@ from fusion_core.annotation.script import (
     undo_track_operation,
 )
 from fusion_core.annotation.session import ReviewSession, labels_as_they_stand
-from fusion_core.annotation.track_effort import _Drive, measure_track_effort, track_script
+from fusion_core.annotation.track_effort import (
+    _Drive,
+    id_assignments,
+    measure_track_effort,
+    track_script,
+)
 from fusion_core.annotation.tracks import CENTRE_NOISE_M, TrackMerge, TrackSplit, fitted_velocity
 from fusion_core.cli import main
 from fusion_core.errors import InputFileError, OperationError
@@ -571,22 +576,24 @@ def test_track_effort_finds_fewer_corrections_and_leaves_tracks_without_id_switc
     names = {op.name for op in effort.track_script}
     assert {"track_delete", "track_add"} <= names
     assert effort.with_tracks < effort.without_tracks
-    assert effort.with_tracks == effort.track_corrections + total(effort.after.fused)["corrections"]
+    frames = total(effort.after.fused)["corrections"]
+    assert effort.with_tracks == effort.track_corrections + frames + len(effort.track_ids)
     assert total(effort.after.fused)["exact"]  # per-frame F1 1 at every criterion
     assert not any(op.name == "add_box" for f in effort.after.fused for op in f.operations)
-    out = tmp_path / "export"
-    assert (
-        main(["export", str(effort.corrected), "--format", "kitti-tracking", "--out", str(out)])
-        == 0
-    )
+    # frame by frame, the boxes drawn carry no track: each takes its id set, counted
+    assert effort.frame_by_frame_ids and not effort.track_ids
     truth = read_tracking_file(labels)
     shown = (truth.frame_index >= 31) & (truth.frame_index <= 50)
     truth = SequenceBoxes(truth.frame_index[shown], truth.track_id[shown], truth.boxes[shown])
-    tracked = read_tracking_file(out / "label_02" / "0001.txt")
-    car = evaluate_tracking({"0001": (counted_only(truth), tracked)}, "3d", ("car",))["car"]
-    # every counted object found at the criterion's 3D IoU 0.7, each by one track
-    assert (car.hota_at(0.7), car.id_switches, car.mota) == (1.0, 0, 1.0)
-    assert car.hota < 1.0  # averaged up to α = 0.95: the boxes are right, not the labels' own
+    for corrected in (effort.corrected, tmp_path / "w" / "frames" / "fused"):
+        out = tmp_path / "export" / corrected.parent.name
+        args = ["export", str(corrected), "--format", "kitti-tracking", "--out", str(out)]
+        assert main(args) == 0
+        tracked = read_tracking_file(out / "label_02" / "0001.txt")
+        car = evaluate_tracking({"0001": (counted_only(truth), tracked)}, "3d", ("car",))["car"]
+        # every counted object found at the criterion's 3D IoU 0.7, each by one track
+        assert (car.hota_at(0.7), car.id_switches, car.mota) == (1.0, 0, 1.0)
+        assert car.hota < 1.0  # averaged up to α = 0.95: the boxes are right, not the labels
 
 
 def test_a_track_that_holds_an_object_for_a_while_is_cut_to_those_frames_before_its_merge(
@@ -607,3 +614,30 @@ def test_a_track_that_holds_an_object_for_a_while_is_cut_to_those_frames_before_
     # joins track 3; the frames it held for no one stay track 6
     assert script == [TrackSplit(6, "000048"), TrackSplit(7, "000050"), TrackMerge(7, 3)]
     assert held_by == {7: 3}
+
+
+def test_the_ids_to_set_move_every_object_to_its_track_and_undo_a_swap_in_one_frame(
+    run, tracking_dataset
+):
+    truth = read_tracking_file(tracking_dataset.layout.labels_path)
+    assert id_assignments(run, truth) == []  # the run's tracks hold one object each here
+    a, b = (lb for lb in labels_as_they_stand(run, "000040") if lb.track_id in (1, 3))
+    swap = [(a.label_id, 99), (b.label_id, a.track_id), (a.label_id, b.track_id)]
+    apply(
+        run,
+        *(
+            {
+                "op": "track_assign",
+                "args": {"frame_id": "000040", "label_id": label, "track_id": to},
+            }
+            for label, to in swap
+        ),
+    )
+    assert track(run, a.track_id)["000040"].label_id == b.label_id
+    assignments = id_assignments(run, truth)
+    # a swap takes three: one label to a new track, then each to its own
+    assert len(assignments) == 3 and {op.frame_id for op in assignments} == {"000040"}
+    apply(run, *(op.to_dict() for op in assignments))
+    assert track(run, a.track_id)["000040"].label_id == a.label_id
+    assert track(run, b.track_id)["000040"].label_id == b.label_id
+    assert id_assignments(run, truth) == []
