@@ -504,6 +504,12 @@ def measure_track_effort(
     frame-by-frame effort's copies), ``trials/`` (emptied as it goes) and ``tracks/``: ``run``
     (the run after the track script found) and ``effort`` (its corrected copies)."""
     run_root, work_dir = Path(run_root), Path(work_dir)
+    if RunFolder(run_root).manifest().sequence is None:
+        raise FusionReviewError(f"run_root: {run_root} is a run over object frames, no sequence")
+    if not Path(labels_path).is_file():
+        raise FusionReviewError(
+            f"labels_path: {labels_path} is no tracking label file (label_02/SSSS.txt)"
+        )
     ground_truth = read_tracking_file(labels_path)
     labels_dir = Path(labels_path)  # a tracking label file stands for a label_2 folder
     before = measure_effort(run_root, labels_dir, work_dir / "frames", dataset_root=dataset_root)

@@ -27,8 +27,10 @@ from fusion_core.annotation.script import apply_script, write_script
 from fusion_core.annotation.track_effort import measure_track_effort
 from fusion_core.cli.dataset import add_dataset_argument
 from fusion_core.cli.eval import class_list, positive_int
+from fusion_core.errors import FusionReviewError
 from fusion_core.evaluation.evaluate import resolve_labels_dir
 from fusion_core.io_utils import atomic_write_text
+from fusion_core.runs import RunFolder
 
 
 def register(subparsers) -> None:
@@ -101,6 +103,10 @@ def _ids(count: int) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
+    if args.tracks and not Path(args.gt).is_file():
+        raise FusionReviewError(f"--tracks: --gt {args.gt}: expected a label_02/SSSS.txt file")
+    if args.tracks and RunFolder(args.run).manifest().sequence is None:
+        raise FusionReviewError(f"--tracks: {args.run} is a run over object frames, no sequence")
     labels_dir = resolve_labels_dir(args.gt)
     with tempfile.TemporaryDirectory(prefix="fusion-review-effort-") as scratch:
         effort = measure_effort(

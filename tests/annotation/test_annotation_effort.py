@@ -219,8 +219,19 @@ def test_bad_requests_are_refused_before_anything_is_written(run_copy, gt_dir, t
     for extra, message in (
         (["--out", str(taken)], "not empty"),
         (["--classes", "Car,Truck"], "class 'Truck': expected one of Car, Pedestrian, Cyclist"),
+        (["--tracks"], f"--tracks: --gt {gt_dir}: expected a label_02/SSSS.txt file"),
     ):
         assert main(["effort", str(run_copy), "--gt", str(gt_dir), *extra]) == 2
         assert message in capsys.readouterr().err
     assert sorted(p.name for p in taken.iterdir()) == ["mine"]
     assert not (run_copy / "review").exists()
+
+
+def test_track_effort_on_a_run_over_object_frames_is_refused_in_one_line(
+    run_copy, tracking_dataset, capsys
+):
+    labels = tracking_dataset.layout.labels_path
+    assert main(["effort", str(run_copy), "--gt", str(labels), "--tracks"]) == 2
+    assert capsys.readouterr().err.strip().endswith(
+        f"--tracks: {run_copy} is a run over object frames, no sequence"
+    )
