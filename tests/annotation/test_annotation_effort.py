@@ -232,6 +232,8 @@ def test_track_effort_on_a_run_over_object_frames_is_refused_in_one_line(
 ):
     labels = tracking_dataset.layout.labels_path
     assert main(["effort", str(run_copy), "--gt", str(labels), "--tracks"]) == 2
-    assert capsys.readouterr().err.strip().endswith(
-        f"--tracks: {run_copy} is a run over object frames, no sequence"
+    assert (
+        capsys.readouterr()
+        .err.strip()
+        .endswith(f"--tracks: {run_copy} is a run over object frames, no sequence")
     )
