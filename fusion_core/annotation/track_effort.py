@@ -132,10 +132,7 @@ def _drive(run_root: Path, ground_truth: SequenceBoxes, before: RunEffort) -> _D
     operations = {frame.frame_id: frame.operations for frame in before.fused}
     for frame_id in drive.frame_ids:
         labels = [lb for lb in labels_as_they_stand(run_root, frame_id) if lb.exported]
-        rows = np.flatnonzero(
-            (ground_truth.frame_index == int(frame_id))
-            & ~class_is(ground_truth.boxes.class_name, DONTCARE)
-        )
+        rows = _objects_of(ground_truth, frame_id)
         track_of = {lb.label_id: lb.track_id for lb in labels}
         for label in labels:
             if label.track_id is not None:
@@ -151,16 +148,31 @@ def _drive(run_root: Path, ground_truth: SequenceBoxes, before: RunEffort) -> _D
                 kinds = drive.fixed[track_of[op.label_id]].setdefault(frame_id, set())
                 kinds.add(kind)
         tracked = [lb for lb in labels if lb.track_id is not None]
-        if not rows.size or not tracked:
-            continue
-        ious = iou_3d(
-            np.stack([lb.box.array7[0] for lb in tracked]), ground_truth.boxes.array7[rows]
-        )
-        for i, j in zip(*linear_sum_assignment(-ious), strict=True):
-            if ious[i, j] >= PAIR_IOU:
-                pair = (frame_id, int(ground_truth.track_id[rows[j]]))
-                drive.pairs[tracked[i].track_id].append(pair)
+        for label, gt in _paired(tracked, ground_truth, rows):
+            drive.pairs[label.track_id].append((frame_id, gt))
     return drive
+
+
+def _objects_of(ground_truth: SequenceBoxes, frame_id: str) -> np.ndarray:
+    """The rows of ``ground_truth``'s objects in frame ``frame_id`` (DontCare regions left out)."""
+    return np.flatnonzero(
+        (ground_truth.frame_index == int(frame_id))
+        & ~class_is(ground_truth.boxes.class_name, DONTCARE)
+    )
+
+
+def _paired(labels: list[Label], ground_truth: SequenceBoxes, rows: np.ndarray) -> list:
+    """(label, object) for each of a frame's ``labels`` that pairs with one of its objects
+    (``rows`` of ``ground_truth``) at 3D IoU ≥ :data:`PAIR_IOU`, one to one (Hungarian)."""
+    if not labels or not rows.size:
+        return []
+    boxes = np.stack([lb.box.array7[0] for lb in labels])
+    ious = iou_3d(boxes, ground_truth.boxes.array7[rows])
+    return [
+        (labels[i], int(ground_truth.track_id[rows[j]]))
+        for i, j in zip(*linear_sum_assignment(-ious), strict=True)
+        if ious[i, j] >= PAIR_IOU
+    ]
 
 
 def id_assignments(run_root: Path, ground_truth: SequenceBoxes) -> list[TrackAssign]:
@@ -177,17 +189,8 @@ def id_assignments(run_root: Path, ground_truth: SequenceBoxes) -> list[TrackAss
     for frame_id in RunFolder(run_root).frame_ids():
         labels = [lb for lb in labels_as_they_stand(run_root, frame_id) if lb.exported]
         holding[frame_id] = {lb.track_id: lb.label_id for lb in labels if lb.track_id is not None}
-        rows = np.flatnonzero(
-            (ground_truth.frame_index == int(frame_id))
-            & ~class_is(ground_truth.boxes.class_name, DONTCARE)
-        )
-        if not labels or not rows.size:
-            continue
-        boxes = np.stack([lb.box.array7[0] for lb in labels])
-        ious = iou_3d(boxes, ground_truth.boxes.array7[rows])
-        for i, j in zip(*linear_sum_assignment(-ious), strict=True):
-            if ious[i, j] >= PAIR_IOU:
-                paired.append((frame_id, labels[i], int(ground_truth.track_id[rows[j]])))
+        rows = _objects_of(ground_truth, frame_id)
+        paired += [(frame_id, lb, gt) for lb, gt in _paired(labels, ground_truth, rows)]
     objects = sorted({gt for _, _, gt in paired})
     tracks = sorted({lb.track_id for _, lb, _ in paired if lb.track_id is not None})
     counts = np.zeros((len(objects), len(tracks)))
