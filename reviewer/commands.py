@@ -560,6 +560,14 @@ COMMANDS: tuple[Command, ...] = (
         "frame, constant velocity)",
     ),
     track_command(
+        "track_interpolate_keyframes",
+        "Interpolate from the last keyframe",
+        ("Ctrl+Alt+K",),
+        "the selected track's boxes between its last keyframe before this frame (a box accepted, "
+        "corrected or added) and this frame's, interpolated in the world frame (constant "
+        "velocity, heading the shorter way round); a frame between without a box gets one",
+    ),
+    track_command(
         "track_copy_next",
         "Copy to next frame",
         ("Ctrl+Alt+Right",),

@@ -103,6 +103,9 @@ class TrackActions(QObject):
             "track_delete_on": lambda: self.run(lambda r, f: TrackDelete(r.track_id, start=f)),
             "track_split": lambda: self.run(lambda row, f: TrackSplit(row.track_id, f)),
             "track_interpolate": lambda: self.run(self._interpolation),
+            "track_interpolate_keyframes": lambda: self.run(
+                lambda row, f: TrackInterpolate(row.track_id, row.keyframe_before(f), f)
+            ),
             "track_copy_next": lambda: self.run(lambda r, f: TrackCopy(r.track_id, f, 1), 1),
             "track_copy_previous": lambda: self.run(lambda r, f: TrackCopy(r.track_id, f, -1), -1),
             "track_propagate": lambda: self.run(lambda r, f: TrackPropagate(r.track_id, f)),

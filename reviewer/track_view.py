@@ -16,10 +16,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from fusion_core.annotation import batch
-from fusion_core.annotation.labels import Label
+from fusion_core.annotation.labels import Label, ReviewState
 from fusion_core.annotation.review import FrameReview
 from fusion_core.annotation.review_file import read_review, review_path
-from fusion_core.errors import FusionReviewError
+from fusion_core.errors import FusionReviewError, OperationError
 from fusion_core.geometry import bev_corners
 from fusion_core.runs import RunFolder
 from fusion_core.runs.sequence_tracks import SequenceTracks
@@ -36,7 +36,8 @@ class TrackRow:
     ``classes`` the labels' classes (most frequent first), ``size_lwh_m`` the median
     l × w × h of its boxes, ``gaps`` the frames inside its span without a label of it,
     ``flickers`` the frames the sequence pass called a flicker, ``rules`` frame id → the rule
-    that made its object there."""
+    that made its object there, ``keyframes`` the frames whose label a person has reviewed
+    (accepted, corrected or added)."""
 
     track_id: int
     labels: dict[str, int]
@@ -45,6 +46,7 @@ class TrackRow:
     gaps: tuple[str, ...]
     flickers: tuple[str, ...]
     rules: dict[str, str]
+    keyframes: tuple[str, ...] = ()
 
     @property
     def frames(self) -> tuple[str, ...]:
@@ -66,6 +68,24 @@ class TrackRow:
         before = [f for f in frame_ids if f < frame_id and f in self.labels]
         after = [f for f in frame_ids if f > frame_id and f in self.labels]
         return before[-1], after[0]
+
+    def keyframe_before(self, frame_id: str) -> str:
+        """The track's last keyframe before ``frame_id`` (a frame of it), with frames between
+        to interpolate; :class:`OperationError` where there is none."""
+        if frame_id not in self.labels:
+            raise OperationError(f"frame {frame_id} holds no box of track {self.track_id}")
+        before = [f for f in self.keyframes if f < frame_id]
+        if not before:
+            raise OperationError(
+                f"track {self.track_id} has no keyframe before frame {frame_id}: accept or "
+                "correct its box in an earlier frame first"
+            )
+        if int(frame_id) - int(before[-1]) < 2:
+            raise OperationError(
+                f"track {self.track_id}: its keyframe {before[-1]} is the frame before "
+                f"{frame_id}: no frame between to interpolate"
+            )
+        return before[-1]
 
     def boxes(self, labels: Mapping[str, Sequence[Label]]) -> dict[str, np.ndarray]:
         """Frame id → (7,) rect box of the track's label there, from each frame's ``labels``."""
@@ -139,6 +159,7 @@ class TrackTimeline:
                     if summary is None
                     else tuple(names[f] for f in summary.flickers if f in names),
                     {names[f]: r for f, r in rules.items() if f in names and names[f] in by_frame},
+                    tuple(f for f, lb in by_frame.items() if lb.state != ReviewState.UNREVIEWED),
                 )
             )
         rows.sort(key=lambda r: (frame_ids.index(r.frames[0]), r.track_id))
@@ -191,7 +212,7 @@ def same_labels(
 def _held(labels: Sequence[Label]) -> list[tuple]:
     """What the timeline and the trails read of a frame's labels."""
     return [
-        (lb.label_id, lb.track_id, lb.exported, lb.class_name, lb.box.array7[0].tobytes())
+        (lb.label_id, lb.track_id, lb.state, lb.class_name, lb.box.array7[0].tobytes())
         for lb in labels
     ]
 

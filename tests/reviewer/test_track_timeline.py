@@ -20,6 +20,7 @@ from sequence_run import gt_box
 from fusion_core.annotation.operations import Reject
 from fusion_core.annotation.script import ScriptStep, apply_script
 from fusion_core.annotation.session import labels_as_they_stand
+from fusion_core.geometry import iou_3d
 from fusion_core.runs import RunFolder
 from reviewer.review_actions import add_box
 from reviewer.timeline import TimelineStrip
@@ -332,3 +333,36 @@ def test_the_strip_moves_its_frame_mark_as_a_strip_drawn_afresh_shows_it(qtbot):
         shown = played.grab().toImage()
         assert shown == strip_on(frame_id, track_id).grab().toImage()
         assert shown != first
+
+
+def test_two_keyframes_set_the_boxes_between_them_where_the_detector_missed(
+    qtbot, window, tracking_dataset
+):
+    # track 8 holds object 11; PointRCNN's boxes of frames 40 and 41 miss it at 3D IoU 0.7
+    window.tracks.go_to("000039", 8)
+    go(qtbot, window, "000039")
+    window.actions["track_interpolate_keyframes"].trigger()  # no keyframe yet: one line
+    settle(qtbot, window)
+    assert window.message_bar.text() == (
+        "track 8 has no keyframe before frame 000039: accept or correct its box in an earlier "
+        "frame first"
+    )
+    window.actions["accept"].trigger()  # frame 39's box is right: a keyframe
+    settle(qtbot, window)
+    window.tracks.go_to("000042", 8)
+    go(qtbot, window, "000042")
+    assert window.tracks.timeline.row(8).keyframes == ("000039",)
+    before = track_labels(window, 8)
+    window.actions["track_interpolate_keyframes"].trigger()
+    go(qtbot, window, "000041")  # the frame changed nearest the one shown
+    after = track_labels(window, 8)
+    moved = {f for f in after if not np.array_equal(after[f].box.array7, before[f].box.array7)}
+    assert moved == {"000040", "000041"}
+    for frame in (40, 41):
+        truth = np.array(gt_box(tracking_dataset, 11, frame))[None]
+        was, now = (iou_3d(b[f"{frame:06d}"].box.array7, truth)[0, 0] for b in (before, after))
+        assert was < 0.7 <= now
+    window.actions["undo"].trigger()  # one step
+    go(qtbot, window, "000041")
+    undone = track_labels(window, 8)
+    assert all(np.array_equal(undone[f].box.array7, before[f].box.array7) for f in before)

@@ -13,9 +13,10 @@ import numpy as np
 import pytest
 from sequence_run import gt_box
 
-from fusion_core.annotation.operations import Reject
+from fusion_core.annotation.operations import Accept, Reject
 from fusion_core.annotation.script import apply_script, read_script
 from fusion_core.annotation.session import ReviewSession
+from fusion_core.errors import OperationError
 from fusion_core.geometry import bev_corners
 from fusion_core.runs import RunFolder
 from fusion_core.runs.sequence_tracks import read_tracks
@@ -72,6 +73,24 @@ def test_the_timeline_follows_the_reviews_a_rejected_label_is_a_gap_a_split_a_ne
     assert after.row(3).frames[-1] == "000044"
     new = [r for r in after.rows if r.frames[0] == "000045" and r.track_id > 15]
     assert len(new) == 1 and new[0].frames[-1] == "000050"
+
+
+def test_a_tracks_keyframes_are_the_frames_a_person_reviewed_and_the_last_one_before_is_found(
+    run,
+):
+    reader = RunLabels(RunFolder(run))
+    labels = timeline_of(run, reader).row(3).labels
+    for frame_id, operation in (("000033", Accept), ("000036", Accept)):
+        with ReviewSession.open(run, frame_id, "tester") as session:
+            session.apply(operation(labels[frame_id]))
+    row = timeline_of(run, reader).row(3)  # an accept alone changes the timeline
+    assert row.keyframes == ("000033", "000036")
+    assert row.keyframe_before("000040") == "000036"
+    assert row.keyframe_before("000035") == "000033"
+    with pytest.raises(OperationError, match="its keyframe 000036 is the frame before 000037"):
+        row.keyframe_before("000037")
+    with pytest.raises(OperationError, match="track 3 has no keyframe before frame 000033"):
+        row.keyframe_before("000033")
 
 
 def run_states(run: Path, dataset) -> TrackStates:
