@@ -3,9 +3,9 @@ the selected track's trail in the bird's-eye view: each shows what :mod:`reviewe
 computed and emits what the user asked.
 
 The strip: one column a frame, one row a track; a filled cell where the track has a label, a
-hollow one in a gap, a red one at a flicker; the current frame's column and the selected
-track's row marked. A click on a cell asks for that frame and that track; Left / Right step a
-frame, Up / Down the track (Home / End: the track's first / last frame).
+hollow one in a gap, a red one at a flicker, a diamond on a keyframe; the current frame's column
+and the selected track's row marked. A click on a cell asks for that frame and that track; Left
+/ Right step a frame, Up / Down the track (Home / End: the track's first / last frame).
 """
 
 from __future__ import annotations
@@ -27,7 +27,23 @@ COLOURS = {
     "selected": QColor(255, 217, 102, 120),
     "background": QColor("#202020"),
     "text": QColor("#d0d0d0"),
+    "keyframe": QColor("white"),
 }
+
+
+def _draw_keyframe(painter: QPainter, cell: QRect) -> None:
+    """A keyframe's mark: a diamond in the middle of its cell."""
+    radius = max(1.5, min(cell.width(), cell.height()) / 2 - 1)
+    centre = QRectF(cell).center()
+    diamond = QPolygonF(
+        [
+            centre + QPointF(dx, dy)
+            for dx, dy in ((0, -radius), (radius, 0), (0, radius), (-radius, 0))
+        ]
+    )
+    painter.setPen(Qt.PenStyle.NoPen)
+    painter.setBrush(COLOURS["keyframe"])
+    painter.drawPolygon(diamond)
 
 
 class TimelineStrip(QWidget):
@@ -47,7 +63,8 @@ class TimelineStrip(QWidget):
         self.setToolTip(
             "Tracks × frames: click a cell to go to that frame and select that track's object; "
             "Left / Right a frame, Up / Down a track, Home / End the track's ends. "
-            "Blue: a label; amber: a gap; red: a flicker."
+            "Blue: a label; amber: a gap; red: a flicker; a white diamond: a keyframe (a box "
+            "accepted, corrected or drawn)."
         )
 
     def show_timeline(self, timeline: TrackTimeline) -> None:
@@ -158,6 +175,8 @@ class TimelineStrip(QWidget):
                     painter.drawRect(cell.adjusted(0, 0, -1, -1))
                 else:
                     painter.fillRect(cell, COLOURS[kind])
+                if frame_id in row.keyframes:
+                    _draw_keyframe(painter, cell)
 
     # -- input --------------------------------------------------------------------------------
 
