@@ -110,6 +110,19 @@ class TrackEffort:
         """Corrections frame by frame, then the ids set."""
         return total(self.frame_by_frame.fused)["corrections"] + len(self.frame_by_frame_ids)
 
+    def to_dict(self) -> dict:
+        """The effort JSON's ``tracks`` (docs/formats.md, "Effort JSON")."""
+        return {
+            "with_tracks": self.with_tracks,
+            "frame_by_frame": self.without_tracks,
+            "track_script": [op.to_dict() for op in self.track_script],
+            "track_corrections": self.track_corrections,
+            "frame_operations_after": total(self.after.fused)["corrections"],
+            "track_ids": [op.to_dict() for op in self.track_ids],
+            "frame_by_frame_operations": total(self.frame_by_frame.fused)["corrections"],
+            "frame_by_frame_ids": [op.to_dict() for op in self.frame_by_frame_ids],
+        }
+
 
 @dataclass
 class _Drive:

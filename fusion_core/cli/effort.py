@@ -141,6 +141,8 @@ def run(args: argparse.Namespace) -> int:
             print(f"wrote {path}")
     if args.json:
         figures = {"run": str(args.run), "gt": str(labels_dir), **effort.to_dict()}
+        if args.tracks:
+            figures["tracks"] = tracked.to_dict()
         atomic_write_text(args.json, json.dumps(figures, indent=2) + "\n")
     if args.apply:
         script = args.script or "the effort script"

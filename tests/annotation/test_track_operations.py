@@ -37,7 +37,13 @@ from fusion_core.annotation.track_effort import (
     measure_track_effort,
     track_script,
 )
-from fusion_core.annotation.tracks import CENTRE_NOISE_M, TrackMerge, TrackSplit, fitted_velocity
+from fusion_core.annotation.tracks import (
+    CENTRE_NOISE_M,
+    TrackMerge,
+    TrackSplit,
+    fitted_velocity,
+    track_operation_from_dict,
+)
 from fusion_core.cli import main
 from fusion_core.errors import InputFileError, OperationError
 from fusion_core.evaluation.tracking import counted_only, evaluate_tracking
@@ -582,6 +588,9 @@ def test_track_effort_finds_fewer_corrections_and_leaves_tracks_without_id_switc
     assert not any(op.name == "add_box" for f in effort.after.fused for op in f.operations)
     # frame by frame, the boxes drawn carry no track: each takes its id set, counted
     assert effort.frame_by_frame_ids and not effort.track_ids
+    document = json.loads(json.dumps(effort.to_dict()))  # the effort JSON's tracks
+    script = [track_operation_from_dict(op) for op in document["track_script"]]
+    assert script == list(effort.track_script) and document["with_tracks"] == effort.with_tracks
     truth = read_tracking_file(labels)
     shown = (truth.frame_index >= 31) & (truth.frame_index <= 50)
     truth = SequenceBoxes(truth.frame_index[shown], truth.track_id[shown], truth.boxes[shown])
