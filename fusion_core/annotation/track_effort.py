@@ -47,6 +47,7 @@ from fusion_core.annotation.effort import (
     KIND_OF,
     RunEffort,
     correct_frame,
+    effort_steps,
     measure_effort,
     review_classes,
     total,
@@ -109,6 +110,18 @@ class TrackEffort:
     def without_tracks(self) -> int:
         """Corrections frame by frame, then the ids set."""
         return total(self.frame_by_frame.fused)["corrections"] + len(self.frame_by_frame_ids)
+
+    def steps(self) -> list[ScriptStep]:
+        """The whole correction as one corrections script: the track script, the frame
+        operations after it, the box track ids; applied to the run, it leaves the labels of
+        ``corrected``."""
+        frame_steps = effort_steps(self.after.fused)
+        operations = [
+            *((None, op) for op in self.track_script),
+            *((step.frame_id, step.operation) for step in frame_steps),
+            *((None, op) for op in self.track_ids),
+        ]
+        return [ScriptStep(i, frame_id, op) for i, (frame_id, op) in enumerate(operations)]
 
     def to_dict(self) -> dict:
         """The effort JSON's ``tracks`` (docs/formats.md, "Effort JSON")."""

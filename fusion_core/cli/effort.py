@@ -95,6 +95,13 @@ def register(subparsers) -> None:
         help="also the effort with track operations first (a sequence run; --gt its "
         "label_02/SSSS.txt)",
     )
+    parser.add_argument(
+        "--track-script",
+        type=Path,
+        metavar="PATH",
+        help="with --tracks: write the correction with track operations here, as one "
+        "corrections script (`fusion-review apply RUN PATH`)",
+    )
     parser.set_defaults(func=run)
 
 
@@ -103,6 +110,8 @@ def _ids(count: int) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
+    if args.track_script and not args.tracks:
+        raise FusionReviewError("--track-script: needs --tracks")
     if args.tracks and not Path(args.gt).is_file():
         raise FusionReviewError(f"--tracks: --gt {args.gt}: expected a label_02/SSSS.txt file")
     if args.tracks and RunFolder(args.run).manifest().sequence is None:
@@ -134,6 +143,9 @@ def run(args: argparse.Namespace) -> int:
             f"frame operations and {_ids(ids)}), frame by frame {tracked.without_tracks} "
             f"({by_frame} frame operations and {_ids(len(tracked.frame_by_frame_ids))})."
         )
+        if args.track_script:
+            write_script(args.track_script, tracked.steps())
+            print(f"wrote {args.track_script}")
     steps = effort_steps(effort.fused)
     for path, frames in ((args.script, effort.fused), (args.baseline_script, effort.baseline)):
         if path:

@@ -220,6 +220,7 @@ def test_bad_requests_are_refused_before_anything_is_written(run_copy, gt_dir, t
         (["--out", str(taken)], "not empty"),
         (["--classes", "Car,Truck"], "class 'Truck': expected one of Car, Pedestrian, Cyclist"),
         (["--tracks"], f"--tracks: --gt {gt_dir}: expected a label_02/SSSS.txt file"),
+        (["--track-script", str(tmp_path / "t.json")], "--track-script: needs --tracks"),
     ):
         assert main(["effort", str(run_copy), "--gt", str(gt_dir), *extra]) == 2
         assert message in capsys.readouterr().err
