@@ -46,7 +46,7 @@ def main() -> None:
         f"{effort.track_corrections} + {after['corrections']} frame operations "
         f"{ {k: after[k] for k in KINDS if after[k] and k != 'accept'} } + "
         f"{len(effort.track_ids)} box track ids); per-frame exact after: {after['exact']}; "
-        f"frame by frame: {total(effort.frame_by_frame.fused)['corrections']} + "
+        f"frame by frame: {effort.frame_by_frame_operations} + "
         f"{len(effort.frame_by_frame_ids)} box track ids"
     )
     gt = read_tracking_file(labels)

@@ -101,15 +101,24 @@ class TrackEffort:
         return sum(op.corrections for op in self.track_script)
 
     @property
+    def frame_operations_after(self) -> int:
+        """The corrections frame by frame after the track script."""
+        return total(self.after.fused)["corrections"]
+
+    @property
+    def frame_by_frame_operations(self) -> int:
+        """The corrections frame by frame without it."""
+        return total(self.frame_by_frame.fused)["corrections"]
+
+    @property
     def with_tracks(self) -> int:
         """Corrections: the track script's, the frame operations after it, the ids set."""
-        frames = total(self.after.fused)["corrections"]
-        return self.track_corrections + frames + len(self.track_ids)
+        return self.track_corrections + self.frame_operations_after + len(self.track_ids)
 
     @property
     def without_tracks(self) -> int:
         """Corrections frame by frame, then the ids set."""
-        return total(self.frame_by_frame.fused)["corrections"] + len(self.frame_by_frame_ids)
+        return self.frame_by_frame_operations + len(self.frame_by_frame_ids)
 
     def steps(self) -> list[ScriptStep]:
         """The whole correction as one corrections script: the track script, the frame
@@ -130,9 +139,9 @@ class TrackEffort:
             "frame_by_frame": self.without_tracks,
             "track_script": [op.to_dict() for op in self.track_script],
             "track_corrections": self.track_corrections,
-            "frame_operations_after": total(self.after.fused)["corrections"],
+            "frame_operations_after": self.frame_operations_after,
             "track_ids": [op.to_dict() for op in self.track_ids],
-            "frame_by_frame_operations": total(self.frame_by_frame.fused)["corrections"],
+            "frame_by_frame_operations": self.frame_by_frame_operations,
             "frame_by_frame_ids": [op.to_dict() for op in self.frame_by_frame_ids],
         }
 
@@ -211,8 +220,9 @@ def id_assignments(run_root: Path, ground_truth: SequenceBoxes) -> list[TrackAss
     label of that track has left it; where two labels of a frame would swap tracks, one goes
     to a new track first (one assignment more)."""
     paired: list[tuple[str, Label, int]] = []  # (frame id, label, object)
-    holding: dict[str, dict[int, int]] = {}  # frame id → track → its label there
-    for frame_id in RunFolder(run_root).frame_ids():
+    holding: dict[str, dict[int, int]] = {}  # frame id → track → its exported label there
+    frame_ids = RunFolder(run_root).frame_ids()
+    for frame_id in frame_ids:
         labels = [lb for lb in labels_as_they_stand(run_root, frame_id) if lb.exported]
         holding[frame_id] = {lb.track_id: lb.label_id for lb in labels if lb.track_id is not None}
         rows = _objects_of(ground_truth, frame_id)
@@ -225,7 +235,7 @@ def id_assignments(run_root: Path, ground_truth: SequenceBoxes) -> list[TrackAss
             counts[objects.index(gt), tracks.index(label.track_id)] += 1
     rows, cols = linear_sum_assignment(-counts)
     owner = {objects[i]: tracks[j] for i, j in zip(rows, cols, strict=True) if counts[i, j]}
-    next_id = 1 + max((t for held in holding.values() for t in held), default=-1)
+    next_id = _free_track_id(run_root, frame_ids)
     moves: dict[str, list[tuple[int, int]]] = defaultdict(list)  # frame → (label, its track)
     for gt in objects:
         mine = [(f, lb) for f, lb, g in paired if g == gt]
@@ -494,6 +504,18 @@ def _corrected(run_root: Path, script, labels_dir: Path, work: Path, dataset_roo
     return measure_effort(copy, labels_dir, work / "effort", dataset_root=dataset_root)
 
 
+def _free_track_id(run_root: Path, frame_ids: list[str]) -> int:
+    """A track id no label of the run's frames has, rejected ones included (a deleted track
+    keeps its id), as :meth:`~fusion_core.annotation.tracks.SequenceView.next_track_id`."""
+    ids = [
+        lb.track_id
+        for f in frame_ids
+        for lb in labels_as_they_stand(run_root, f)
+        if lb.track_id is not None
+    ]
+    return max(ids, default=-1) + 1
+
+
 def _joined_adds(run_root: Path, ground_truth: SequenceBoxes, effort: RunEffort) -> list:
     """A ``track_add`` of one keyframe for each box ``effort`` adds to the run (one that a
     track deleted held), joining the track that pairs with its object most often (a new one
@@ -505,13 +527,7 @@ def _joined_adds(run_root: Path, ground_truth: SequenceBoxes, effort: RunEffort)
     owner = {}
     for (gt, track), _ in holders.most_common()[::-1]:  # the most frames paired last, and kept
         owner[gt] = track
-    ids = [
-        lb.track_id
-        for f in drive.frame_ids
-        for lb in labels_as_they_stand(run_root, f)
-        if lb.track_id is not None
-    ]
-    next_id, class_of = max(ids, default=-1) + 1, _gt_classes(ground_truth)
+    next_id, class_of = _free_track_id(run_root, drive.frame_ids), _gt_classes(ground_truth)
     adds = []
     for gt, boxes in sorted(drive.added.items()):
         if gt not in owner:

@@ -132,16 +132,15 @@ def run(args: argparse.Namespace) -> int:
     if args.tracks:
         with tempfile.TemporaryDirectory(prefix="fusion-review-effort-") as scratch:
             tracked = measure_track_effort(args.run, labels_dir, scratch, args.dataset)
-        ids = len(tracked.track_ids)
-        left = tracked.with_tracks - tracked.track_corrections - ids
-        by_frame = tracked.without_tracks - len(tracked.frame_by_frame_ids)
         print(
             f"With track operations: {tracked.with_tracks} corrections "
             f"({len(tracked.track_script)} track operations costing "
             f"{tracked.track_corrections}: "
-            f"{'; '.join(op.describe() for op in tracked.track_script) or 'none'}; then {left} "
-            f"frame operations and {_ids(ids)}), frame by frame {tracked.without_tracks} "
-            f"({by_frame} frame operations and {_ids(len(tracked.frame_by_frame_ids))})."
+            f"{'; '.join(op.describe() for op in tracked.track_script) or 'none'}; then "
+            f"{tracked.frame_operations_after} frame operations and "
+            f"{_ids(len(tracked.track_ids))}), frame by frame {tracked.without_tracks} "
+            f"({tracked.frame_by_frame_operations} frame operations and "
+            f"{_ids(len(tracked.frame_by_frame_ids))})."
         )
         if args.track_script:
             write_script(args.track_script, tracked.steps())

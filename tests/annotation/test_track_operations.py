@@ -33,6 +33,7 @@ from fusion_core.annotation.script import (
 from fusion_core.annotation.session import ReviewSession, labels_as_they_stand
 from fusion_core.annotation.track_effort import (
     _Drive,
+    _signature,
     id_assignments,
     measure_track_effort,
     track_script,
@@ -595,8 +596,7 @@ def test_track_effort_finds_fewer_corrections_and_leaves_tracks_without_id_switc
     run = Path(shutil.copytree(sequence_run, tmp_path / "run"))
     apply_script(run, effort.steps(), "tester")
     for frame_id in RunFolder(run).frame_ids():
-        mine, theirs = (labels_as_they_stand(r, frame_id) for r in (run, effort.corrected))
-        assert [signature(lb) for lb in mine] == [signature(lb) for lb in theirs]
+        assert _signature(run, frame_id) == _signature(effort.corrected, frame_id)
     truth = read_tracking_file(labels)
     shown = (truth.frame_index >= 31) & (truth.frame_index <= 50)
     truth = SequenceBoxes(truth.frame_index[shown], truth.track_id[shown], truth.boxes[shown])
@@ -609,12 +609,6 @@ def test_track_effort_finds_fewer_corrections_and_leaves_tracks_without_id_switc
         # every counted object found at the criterion's 3D IoU 0.7, each by one track
         assert (car.hota_at(0.7), car.id_switches, car.mota) == (1.0, 0, 1.0)
         assert car.hota < 1.0  # averaged up to α = 0.95: the boxes are right, not the labels
-
-
-def signature(label) -> tuple:
-    """What an export reads of a label: id, state, class, track, box."""
-    box = tuple(label.box.array7[0].round(6))
-    return (label.label_id, label.state, label.class_name, label.track_id, box)
 
 
 def test_a_track_that_holds_an_object_for_a_while_is_cut_to_those_frames_before_its_merge(
